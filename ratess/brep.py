@@ -1,0 +1,183 @@
+"""The B-rep as plain data: what :mod:`ratess.occ` extracts and every later stage reads.
+
+Nothing here imports OCP.  A :class:`Model` holds vertices, edges, faces and bodies with
+indices between them (no pointers, no sentinels: absent things are ``None``).  All
+geometry is rational Bézier in homogeneous form, weights premultiplied and stored last:
+
+* a 3D curve segment is an ``(n+1, 4)`` array ``(w*x, w*y, w*z, w)``;
+* a 2D pcurve segment is an ``(n+1, 3)`` array ``(w*u, w*v, w)``;
+* a surface patch is an ``(n+1, m+1, 4)`` array.
+
+Each Bézier piece carries the parameter interval it covers in its owner's parameter
+(the edge parameter ``t`` for curves, the face parameters ``(u, v)`` for patches); the
+Bézier parameter ``s`` in [0, 1] maps to it affinely, ``t = t0 + s * (t1 - t0)``, and
+:func:`to_local` / :func:`from_local` are the only places that mapping is written.
+
+Coordinates are in the model's length unit (millimetres unless the reader was told
+otherwise) and already include every location (assembly placement) of the instance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def to_local(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Map owner parameters ``x`` (any shape) in ``[lo, hi]`` to Bézier parameters in [0, 1]."""
+    return (np.asarray(x, dtype=np.float64) - lo) / (hi - lo)
+
+
+def from_local(s: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Map Bézier parameters ``s`` (any shape) in [0, 1] to owner parameters in ``[lo, hi]``."""
+    return lo + np.asarray(s, dtype=np.float64) * (hi - lo)
+
+
+@dataclass
+class BezierCurvePiece:
+    """One rational Bézier segment of a piecewise curve, covering ``[t0, t1]``."""
+
+    t0: float
+    t1: float
+    net: np.ndarray  # (n+1, d+1) homogeneous; d = 3 for edges, 2 for pcurves
+
+
+@dataclass
+class PiecewiseCurve:
+    """A curve as consecutive Bézier pieces (the knot spans of a B-spline).
+
+    ``pieces[k].t1 == pieces[k+1].t0``; ``breaks`` lists ``t0`` of every piece and the
+    last ``t1``.  ``continuity[k]`` is the parametric continuity order at interior break
+    ``k`` (degree minus knot multiplicity; 0 means a possible crease).
+    """
+
+    pieces: list[BezierCurvePiece]
+    continuity: list[int] = field(default_factory=list)
+
+    @property
+    def breaks(self) -> np.ndarray:
+        return np.array([p.t0 for p in self.pieces] + [self.pieces[-1].t1])
+
+    @property
+    def t_range(self) -> tuple[float, float]:
+        return self.pieces[0].t0, self.pieces[-1].t1
+
+
+@dataclass
+class Vertex:
+    index: int
+    point: np.ndarray  # (3,)
+    tolerance: float  # the model's own tolerance for this vertex
+
+
+@dataclass
+class Edge:
+    """A B-rep edge, shared by the faces that use it; discretized exactly once.
+
+    ``curve`` is the 3D curve on ``t_range`` (``None`` for a degenerate edge: a pole of a
+    sphere or cone, whose 3D image is the single vertex ``vertices[0]``).  ``vertices``
+    are the start and end vertex indices in the edge's own (FORWARD) direction; equal
+    for a closed edge.
+    """
+
+    index: int
+    t_range: tuple[float, float]
+    vertices: tuple[int, int]
+    tolerance: float
+    degenerate: bool
+    curve: PiecewiseCurve | None
+
+
+@dataclass
+class EdgeUse:
+    """One occurrence of an edge in a wire of a face.
+
+    ``pcurve`` is the edge's curve on this face's surface, parameterized by the edge
+    parameter ``t`` (OCC's SameParameter property): ``surface(pcurve(t)) ~ edge(t)``.
+    ``reversed`` is True when the wire runs the edge from ``t1`` to ``t0``.  A seam edge
+    appears twice in one face, once with each orientation and each its own pcurve.
+    """
+
+    edge: int
+    reversed: bool
+    pcurve: PiecewiseCurve  # pieces have (n+1, 3) nets in (u, v)
+
+
+@dataclass
+class Loop:
+    """A closed wire of a face, its uses in wire order (already oriented, so that walking
+    the uses in order with their orientation traces the loop).  ``outer`` marks the
+    outer boundary; the others are holes."""
+
+    uses: list[EdgeUse]
+    outer: bool
+
+
+@dataclass
+class Patch:
+    """One rational Bézier patch of a face's surface, covering ``u_range x v_range`` of
+    the face parameters; ``span`` is its (i, j) knot-span index."""
+
+    net: np.ndarray  # (n+1, m+1, 4)
+    u_range: tuple[float, float]
+    v_range: tuple[float, float]
+    span: tuple[int, int]
+
+
+@dataclass
+class Face:
+    """A trimmed face: patches of its (converted) surface plus its boundary loops.
+
+    ``reversed``: the face is REVERSED in its shell, so the outward normal is
+    ``-(S_u x S_v)`` and triangles must be wound the other way.
+    ``u_knots`` / ``v_knots``: the distinct knots of the converted surface (patch
+    boundaries); ``u_continuity`` / ``v_continuity`` give the continuity order at each
+    interior knot (0: a possible crease, never straddled by a triangle).
+    ``conversion_error``: measured distance between the converted surface and the
+    original one (0.0 where the conversion is exact), counted against the tolerance.
+    """
+
+    index: int
+    surface_type: str  # "plane", "cylinder", "cone", "sphere", "torus", "revolution", ...
+    reversed: bool
+    patches: list[Patch]
+    loops: list[Loop]
+    uv_bounds: tuple[float, float, float, float]  # umin, umax, vmin, vmax of the trim
+    u_knots: np.ndarray
+    v_knots: np.ndarray
+    u_continuity: list[int]
+    v_continuity: list[int]
+    conversion_error: float = 0.0
+    name: str | None = None
+    color: tuple[float, float, float] | None = None
+    problems: list[str] = field(default_factory=list)
+
+
+@dataclass
+class Body:
+    """A solid, an (open or closed) shell, or a loose face set: one output mesh."""
+
+    index: int
+    kind: str  # "solid", "shell" or "faces"
+    faces: list[int]
+    name: str | None = None
+    color: tuple[float, float, float] | None = None
+
+
+@dataclass
+class Model:
+    """Everything the mesher needs, in plain arrays."""
+
+    vertices: list[Vertex]
+    edges: list[Edge]
+    faces: list[Face]
+    bodies: list[Body]
+    unit: str = "mm"
+    source: str | None = None
+    problems: list[str] = field(default_factory=list)  # model-level problems (not per face)
+
+    @property
+    def max_tolerance(self) -> float:
+        """The largest tolerance the model itself carries on its edges and vertices."""
+        tols = [e.tolerance for e in self.edges] + [v.tolerance for v in self.vertices]
+        return max(tols, default=0.0)
