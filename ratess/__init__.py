@@ -30,3 +30,20 @@ __all__ = [
     "VerificationError",
     "__version__",
 ]
+
+
+def convert(source, tol=None, **kwargs):
+    """Read and mesh ``source``; the full result.  See :func:`ratess.api.convert`."""
+    from .api import convert as _convert
+
+    return _convert(source, tol, **kwargs)
+
+
+def mesh(source, tol=None, **kwargs):
+    """Mesh ``source`` within ``tol``; one ``trimesh.Trimesh``.  See :func:`ratess.api.mesh`."""
+    from .api import mesh as _mesh
+
+    return _mesh(source, tol, **kwargs)
+
+
+__all__ += ["convert", "mesh"]

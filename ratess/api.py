@@ -1,0 +1,115 @@
+"""The library entry points: ``ratess.mesh(...)`` and ``ratess.convert(...)``.
+
+They wire the stages together: read (``ratess.occ.read``) -> extract the plain-data
+B-rep (``ratess.occ.topology``) -> tessellate (``ratess.meshing``).  The OCC layer is
+imported lazily, so ``import ratess`` stays cheap and pure-numpy users never load OCP.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .brep import Model
+from .errors import ConversionError, InvalidInputError
+from .meshing import SURFACE_METHODS, MeshResult, tessellate
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Conversion", "convert", "mesh", "resolve_tolerance", "model_diagonal"]
+
+
+@dataclass
+class Conversion:
+    """The outcome of :func:`convert`: the meshes and reports (``result``), the plain-data
+    model, and the extraction (which keeps the original OCC faces for verification)."""
+
+    result: MeshResult
+    model: Model
+    extraction: object
+
+    @property
+    def mesh(self):
+        """All bodies as one ``trimesh.Trimesh``."""
+        return self.result.to_trimesh()
+
+
+def model_diagonal(model: Model) -> float:
+    """Diagonal of the axis-aligned box of every patch control point and vertex: a box
+    that contains the whole model (convex-hull property of the rational patches)."""
+    pts = [v.point[None, :] for v in model.vertices]
+    for f in model.faces:
+        for p in f.patches:
+            pts.append((p.net[..., :3] / p.net[..., 3:]).reshape(-1, 3))
+    if not pts:
+        return 0.0
+    allp = np.concatenate(pts)
+    return float(np.linalg.norm(allp.max(axis=0) - allp.min(axis=0)))
+
+
+def resolve_tolerance(model: Model, tol: float | None, tol_rel: float | None) -> float:
+    """The absolute tolerance: ``tol`` as given, or ``tol_rel`` times the model's
+    bounding-box diagonal.  Exactly one of them must be given."""
+    if (tol is None) == (tol_rel is None):
+        raise InvalidInputError("give exactly one of an absolute tolerance (tol) or a relative one (tol_rel)")
+    if tol is not None:
+        value, what = tol, "tol"
+    else:
+        value, what = tol_rel, "tol_rel"
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{what} must be a number, got {value!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise InvalidInputError(f"{what} must be a positive finite number, got {value!r}")
+    if tol is not None:
+        return value
+    diag = model_diagonal(model)
+    if diag <= 0:
+        raise InvalidInputError("tol_rel needs a model with a non-empty bounding box")
+    return value * diag
+
+
+def convert(
+    source,
+    tol: float | None = None,
+    *,
+    tol_rel: float | None = None,
+    method: str = "best",
+    unit: str = "mm",
+    allow_partial: bool = False,
+) -> Conversion:
+    """Read ``source`` (a STEP path, an OCP shape, a cadquery or build123d object) and
+    mesh it within ``tol`` (absolute, in ``unit``) or ``tol_rel`` (times the bounding-box
+    diagonal).
+
+    Raises :class:`ratess.ReadError` for unreadable input, :class:`InvalidInputError` for
+    bad arguments, and :class:`ConversionError` when a face could not be meshed within
+    the tolerance, unless ``allow_partial`` (the problems are then in
+    ``result.problems`` and every face's report).
+    """
+    if method not in SURFACE_METHODS:
+        raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
+    from .occ.read import load
+    from .occ.topology import extract
+
+    doc = load(source, unit=unit)
+    ext = extract(doc)
+    model = ext.model
+    abs_tol = resolve_tolerance(model, tol, tol_rel)
+    result = tessellate(model, abs_tol, method=method)
+    if result.problems and not allow_partial:
+        where = model.source or "input"
+        first = result.problems[0]
+        more = f" (and {len(result.problems) - 1} more)" if len(result.problems) > 1 else ""
+        raise ConversionError(f"{where}: {first}{more}")
+    return Conversion(result=result, model=model, extraction=ext)
+
+
+def mesh(source, tol: float | None = None, *, tol_rel: float | None = None, method: str = "best",
+         unit: str = "mm", allow_partial: bool = False):
+    """Mesh ``source`` within the absolute tolerance ``tol`` and return one
+    ``trimesh.Trimesh`` holding every body (see :func:`convert` for the richer result)."""
+    return convert(source, tol, tol_rel=tol_rel, method=method, unit=unit, allow_partial=allow_partial).mesh

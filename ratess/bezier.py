@@ -1,0 +1,645 @@
+"""Rational Bézier curves and surfaces in homogeneous form (pure numpy).
+
+Every net is homogeneous with the weight premultiplied and stored last, float64:
+
+* a curve of degree ``n`` in ``d`` dimensions is ``P`` of shape ``(n+1, d+1)``, row ``i``
+  being ``(w_i * P_i, w_i)``;
+* a surface of degree ``(n, m)`` is ``S`` of shape ``(n+1, m+1, d+1)``.
+
+Bézier parameters live in [0, 1] (owner parameters map to them only through
+:func:`ratess.brep.to_local` / :func:`ratess.brep.from_local`).  Parameter arrays are 1-D,
+``(T,)``; a scalar is accepted and treated as ``(1,)``: results always keep the batch
+axis, they are never squeezed.  Evaluation outside [0, 1] is plain polynomial
+extrapolation (allowed, but no longer convex and no longer guaranteed positive weight).
+
+Evaluation is a tensor product of Bernstein basis matrices; derivatives go through the
+hodographs (Bernstein nets of lower degree), which keeps everything stable up to degree
+~25 (OCC's maximum).  Projected derivatives follow from the quotient rule
+``r = R/w``, ``r' = (R' - r w')/w``, ``r'' = (R'' - 2 r' w' - r w'')/w``.
+
+The Bernstein algebra (:func:`bernstein_multiply`, :func:`bernstein_elevate`,
+:func:`bernstein_to_power`, :func:`power_to_bernstein`) works along axis 0 of an
+arbitrary coefficient array; trailing axes broadcast.
+
+Inputs are validated with explicit checks raising
+:class:`ratess.errors.InvalidInputError`; nothing here keeps a global tolerance.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+
+from .errors import InvalidInputError
+
+__all__ = [
+    "as_curve",
+    "as_surface",
+    "bernstein_matrix",
+    "curve_eval_h",
+    "curve_derivs_h",
+    "curve_eval",
+    "curve_derivs",
+    "curve_hodograph_h",
+    "rational_second_derivative",
+    "surface_eval_h",
+    "surface_eval_grid_h",
+    "surface_eval",
+    "surface_derivs_h",
+    "surface_derivs",
+    "surface_second_nets",
+    "curve_split",
+    "curve_restrict",
+    "curve_elevate",
+    "surface_split",
+    "surface_restrict",
+    "surface_elevate",
+    "bernstein_to_power",
+    "power_to_bernstein",
+    "bernstein_multiply",
+    "bernstein_elevate",
+]
+
+
+# ----------------------------------------------------------------------------------------
+# validation helpers
+# ----------------------------------------------------------------------------------------
+
+def _as_float_array(x, what: str) -> np.ndarray:
+    """Convert ``x`` to a float64 ndarray; ragged, non-numeric or non-finite input raises."""
+    if isinstance(x, np.ndarray):
+        arr = x
+    else:
+        try:
+            arr = np.asarray(x)
+        except (ValueError, TypeError) as exc:  # ragged nested lists, odd objects
+            raise InvalidInputError(f"{what} is not a regular numeric array: {exc}") from None
+    if arr.dtype == object:
+        for x in arr.flat:
+            if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
+                raise InvalidInputError(f"{what} has a non-numeric entry {x!r}")
+        try:
+            arr = arr.astype(np.float64)
+        except (ValueError, TypeError) as exc:
+            raise InvalidInputError(f"{what} is not a regular numeric array: {exc}") from None
+    if arr.dtype.kind not in "iuf":
+        raise InvalidInputError(
+            f"{what} must be real numbers (int or float); got dtype {arr.dtype}"
+        )
+    arr = arr.astype(np.float64, copy=False)
+    if not np.all(np.isfinite(arr)):
+        bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
+        where = ", ".join(str(i) for i in bad)
+        raise InvalidInputError(f"{what} must be finite; got {float(arr[bad])} at index [{where}]")
+    return arr
+
+
+def _check_weights(arr: np.ndarray, what: str) -> None:
+    w = arr[..., -1]
+    if not np.all(w > 0.0):
+        bad = tuple(int(i) for i in np.argwhere(~(w > 0.0))[0])
+        idx = ", ".join(str(i) for i in bad)
+        raise InvalidInputError(f"{what}: weights must be positive; got w[{idx}] = {float(w[bad])}")
+
+
+def as_curve(P) -> np.ndarray:
+    """Validate a homogeneous curve net.
+
+    ``P``: array-like of shape ``(n+1, d+1)`` (rows ``(w_i P_i, w_i)``), ``n >= 0``,
+    ``d >= 1``, all entries finite, all weights ``> 0``.
+    Returns the net as a float64 ndarray of the same shape (no copy when it already is one).
+    Raises :class:`InvalidInputError` otherwise (ragged, wrong ndim, empty, non-numeric,
+    non-finite, non-positive weight).
+    """
+    arr = _as_float_array(P, "curve net")
+    if arr.ndim != 2:
+        raise InvalidInputError(
+            f"curve net must have shape (n+1, d+1) (2 dimensions); got shape {arr.shape}"
+        )
+    if arr.shape[0] < 1:
+        raise InvalidInputError(f"curve net needs at least one control point; got shape {arr.shape}")
+    if arr.shape[1] < 2:
+        raise InvalidInputError(
+            f"curve net rows must be (w*P, w) with at least one coordinate; got shape {arr.shape}"
+        )
+    _check_weights(arr, "curve net")
+    return arr
+
+
+def as_surface(S) -> np.ndarray:
+    """Validate a homogeneous surface net.
+
+    ``S``: array-like of shape ``(n+1, m+1, d+1)``, ``n, m >= 0``, ``d >= 1``, all entries
+    finite, all weights ``> 0``.  Returns a float64 ndarray of the same shape.
+    Raises :class:`InvalidInputError` otherwise.
+    """
+    arr = _as_float_array(S, "surface net")
+    if arr.ndim != 3:
+        raise InvalidInputError(
+            f"surface net must have shape (n+1, m+1, d+1) (3 dimensions); got shape {arr.shape}"
+        )
+    if arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise InvalidInputError(
+            f"surface net needs at least one control point in each direction; got shape {arr.shape}"
+        )
+    if arr.shape[2] < 2:
+        raise InvalidInputError(
+            f"surface net entries must be (w*P, w) with at least one coordinate; got shape {arr.shape}"
+        )
+    _check_weights(arr, "surface net")
+    return arr
+
+
+def _as_coeffs(c, what: str) -> np.ndarray:
+    """Coefficient array for the Bernstein algebra: ndim >= 1, non-empty axis 0, finite."""
+    arr = _as_float_array(c, what)
+    if arr.ndim < 1:
+        raise InvalidInputError(f"{what} must have at least one axis (the coefficient axis)")
+    if arr.shape[0] < 1:
+        raise InvalidInputError(f"{what} needs at least one coefficient along axis 0; got shape {arr.shape}")
+    return arr
+
+
+def _as_params(t, what: str = "t") -> np.ndarray:
+    """Parameters as a 1-D float64 array ``(T,)``; a scalar becomes ``(1,)``."""
+    arr = _as_float_array(t, what)
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise InvalidInputError(f"{what} must be a scalar or a 1-D array (T,); got shape {arr.shape}")
+    return arr
+
+
+def _as_scalar(x, what: str) -> float:
+    arr = _as_float_array(x, what)
+    if arr.ndim != 0 and arr.size != 1:
+        raise InvalidInputError(f"{what} must be a single number; got shape {arr.shape}")
+    return float(arr.reshape(()))
+
+
+def _as_unit_scalar(x, what: str) -> float:
+    s = _as_scalar(x, what)
+    if not 0.0 <= s <= 1.0:
+        raise InvalidInputError(f"{what} must lie in [0, 1]; got {s!r}")
+    return s
+
+
+def _as_int(k, what: str, minimum: int = 0) -> int:
+    if isinstance(k, (bool, np.bool_)) or not isinstance(k, numbers.Integral):
+        raise InvalidInputError(f"{what} must be an integer; got {k!r}")
+    k = int(k)
+    if k < minimum:
+        raise InvalidInputError(f"{what} must be >= {minimum}; got {k}")
+    return k
+
+
+# ----------------------------------------------------------------------------------------
+# Bernstein basis and curves
+# ----------------------------------------------------------------------------------------
+
+def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
+    """Unchecked :func:`bernstein_matrix`: ``(T,) -> (T, n+1)`` by the triangular recursion
+    ``B_i^k = (1-t) B_i^{k-1} + t B_{i-1}^{k-1}`` (convex combinations on [0, 1])."""
+    B = np.zeros((t.shape[0], n + 1))
+    B[:, 0] = 1.0
+    s = 1.0 - t
+    for k in range(1, n + 1):
+        # new[i] = (1-t) old[i] + t old[i-1], vectorised over i
+        old = B[:, :k].copy()
+        B[:, :k] = s[:, None] * old
+        B[:, 1 : k + 1] += t[:, None] * old
+    return B
+
+
+def bernstein_matrix(n: int, t) -> np.ndarray:
+    """Bernstein basis of degree ``n`` at ``t``.
+
+    ``n``: int >= 0; ``t``: ``(T,)`` (or a scalar).  Returns ``(T, n+1)`` with entry
+    ``[k, i] = C(n, i) t_k^i (1 - t_k)^(n-i)``.
+    """
+    n = _as_int(n, "degree n")
+    return _bernstein(n, _as_params(t))
+
+
+def _hodograph(P: np.ndarray, k: int, axis: int = 0) -> np.ndarray:
+    """Unchecked k-th hodograph along ``axis``: ``n!/(n-k)! * Delta^k P`` (empty when k > n)."""
+    n = P.shape[axis] - 1
+    if k == 0:
+        return P.copy()
+    if k > n:
+        shape = list(P.shape)
+        shape[axis] = 0
+        return np.zeros(shape)
+    factor = float(math.perm(n, k))
+    return factor * np.diff(P, n=k, axis=axis)
+
+
+def curve_hodograph_h(P, k: int) -> np.ndarray:
+    """Homogeneous k-th derivative net of the curve, factors included.
+
+    ``P``: ``(n+1, d+1)``; ``k``: int >= 0.  Returns ``(n-k+1, d+1)``,
+    ``n!/(n-k)! * Delta^k P``, the Bézier net of degree ``n-k`` of ``d^k/dt^k (R, w)``.
+    When ``k > n`` the derivative is identically zero and the result has shape ``(0, d+1)``.
+    """
+    P = as_curve(P)
+    k = _as_int(k, "derivative order k")
+    return _hodograph(P, k)
+
+
+def _curve_derivs_h(P: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
+    n = P.shape[0] - 1
+    out = np.zeros((order + 1, t.shape[0], P.shape[1]))
+    for k in range(min(order, n) + 1):
+        H = _hodograph(P, k)
+        out[k] = _bernstein(n - k, t) @ H
+    return out
+
+
+def curve_eval_h(P, t) -> np.ndarray:
+    """Homogeneous curve points.  ``P``: ``(n+1, d+1)``, ``t``: ``(T,)`` -> ``(T, d+1)``."""
+    P = as_curve(P)
+    t = _as_params(t)
+    return _bernstein(P.shape[0] - 1, t) @ P
+
+
+def curve_derivs_h(P, t, order: int = 2) -> np.ndarray:
+    """Homogeneous derivatives ``d^k/dt^k (R, w)`` for ``k = 0..order``.
+
+    ``P``: ``(n+1, d+1)``, ``t``: ``(T,)``, ``order``: int >= 0.
+    Returns ``(order+1, T, d+1)`` (zeros for ``k > n``).
+    """
+    P = as_curve(P)
+    t = _as_params(t)
+    order = _as_int(order, "order")
+    return _curve_derivs_h(P, t, order)
+
+
+def curve_eval(P, t) -> np.ndarray:
+    """Projected curve points ``R/w``.  ``P``: ``(n+1, d+1)``, ``t``: ``(T,)`` -> ``(T, d)``."""
+    H = curve_eval_h(P, t)
+    return H[:, :-1] / H[:, -1:]
+
+
+def _project_derivs(H: np.ndarray) -> np.ndarray:
+    """Quotient rule. ``H``: ``(3, T, d+1)`` homogeneous (value, first, second) ->
+    ``(3, T, d)`` projected (r, r', r'')."""
+    w = H[:, :, -1:]
+    R = H[:, :, :-1]
+    r = R[0] / w[0]
+    r1 = (R[1] - r * w[1]) / w[0]
+    r2 = (R[2] - 2.0 * r1 * w[1] - r * w[2]) / w[0]
+    return np.stack([r, r1, r2])
+
+
+def curve_derivs(P, t) -> np.ndarray:
+    """Projected point, first and second derivative of the rational curve.
+
+    ``P``: ``(n+1, d+1)``, ``t``: ``(T,)``.  Returns ``(3, T, d)``: ``r(t), r'(t), r''(t)``.
+    """
+    P = as_curve(P)
+    t = _as_params(t)
+    return _project_derivs(_curve_derivs_h(P, t, 2))
+
+
+def rational_second_derivative(P) -> np.ndarray:
+    """``r''(t)`` of the rational curve in rational Bernstein form of degree ``3n``.
+
+    ``r'' = N / w^3`` with ``N = R'' w^2 - 2 R' w' w - R w'' w + 2 R w'^2`` (degree
+    ``3n - 2``, elevated to ``3n``).  ``P``: ``(n+1, d+1)``.  Returns ``(3n+1, d+1)``:
+    the first ``d`` columns are the Bernstein coefficients of ``N``, the last column those
+    of ``w^3``; so projecting row ``i`` gives the "rational Bernstein control point"
+    ``N_i / W_i`` and projecting the evaluated net gives ``r''(t)``.
+    For ``n = 0`` the result is ``(1, d+1)`` with ``N = 0``.  For ``n = 1`` ``N`` has degree 1
+    (``R'' = w'' = 0`` but ``r''`` is not zero in general).
+    """
+    P = as_curve(P)
+    n = P.shape[0] - 1
+    d = P.shape[1] - 1
+    R = P[:, :-1]
+    w = P[:, -1:]
+    w2 = _multiply(w, w)
+    w3 = _multiply(w2, w)
+    if n == 0:
+        return np.concatenate([np.zeros((1, d)), w3], axis=1)
+    H1 = _hodograph(P, 1)
+    R1, w1 = H1[:, :-1], H1[:, -1:]
+    # each term has degree 3n - 2
+    N = -2.0 * _multiply(_multiply(R1, w1), w) + 2.0 * _multiply(R, _multiply(w1, w1))
+    if n >= 2:
+        H2 = _hodograph(P, 2)
+        R2, w2nd = H2[:, :-1], H2[:, -1:]
+        N = N + _multiply(R2, w2) - _multiply(_multiply(R, w2nd), w)
+    N = _elevate(N, 2)
+    return np.concatenate([N, w3], axis=1)
+
+
+def _decasteljau_split(c: np.ndarray, s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Unchecked de Casteljau subdivision along axis 0 (trailing axes ride along)."""
+    n = c.shape[0] - 1
+    left = np.empty_like(c)
+    right = np.empty_like(c)
+    Q = c.copy()
+    for level in range(n + 1):
+        left[level] = Q[0]
+        right[n - level] = Q[-1]
+        if level < n:
+            Q = (1.0 - s) * Q[:-1] + s * Q[1:]
+    return left, right
+
+
+def _blossom_restrict(c: np.ndarray, a: float, b: float) -> np.ndarray:
+    """Unchecked restriction of a Bézier polynomial to ``[a, b]`` along axis 0.
+
+    Coefficient ``i`` of the result is the blossom ``c[a^(n-i), b^i]``, computed by a
+    de Casteljau table in which ``levels[j]`` holds the partial blossom with ``j``
+    arguments ``b`` (the others ``a``).
+    """
+    n = c.shape[0] - 1
+    levels = [c.copy()]
+    for step in range(n):
+        nxt = [(1.0 - a) * levels[0][:-1] + a * levels[0][1:]]
+        for j in range(1, step + 2):
+            src = levels[j - 1]
+            nxt.append((1.0 - b) * src[:-1] + b * src[1:])
+        levels = nxt
+    return np.concatenate(levels, axis=0)
+
+
+def curve_split(P, s) -> tuple[np.ndarray, np.ndarray]:
+    """De Casteljau subdivision at ``s`` in [0, 1].
+
+    ``P``: ``(n+1, d+1)``.  Returns ``(left, right)``, each ``(n+1, d+1)``, covering
+    ``[0, s]`` and ``[s, 1]`` reparameterized to [0, 1].  ``s = 0`` (``s = 1``) gives a
+    left (right) side collapsed to the point ``P(0)`` (``P(1)``), repeated ``n+1`` times.
+    """
+    P = as_curve(P)
+    s = _as_unit_scalar(s, "split parameter s")
+    return _decasteljau_split(P, s)
+
+
+def curve_restrict(P, a, b) -> np.ndarray:
+    """The net of the curve restricted to ``[a, b]`` reparameterized to [0, 1] (blossoming).
+
+    ``P``: ``(n+1, d+1)``; ``a, b`` in [0, 1].  Returns ``(n+1, d+1)`` with
+    ``Q(s) = P(a + s (b - a))``.  ``a > b`` gives the reversed piece, ``a == b`` a net
+    collapsed to the single point ``P(a)``.
+    """
+    P = as_curve(P)
+    a = _as_unit_scalar(a, "restriction start a")
+    b = _as_unit_scalar(b, "restriction end b")
+    return _blossom_restrict(P, a, b)
+
+
+def curve_elevate(P, r: int = 1) -> np.ndarray:
+    """Degree elevation by ``r >= 0``.  ``P``: ``(n+1, d+1)`` -> ``(n+r+1, d+1)``, same curve."""
+    P = as_curve(P)
+    r = _as_int(r, "elevation r")
+    return _elevate(P, r)
+
+
+# ----------------------------------------------------------------------------------------
+# Bernstein algebra along axis 0
+# ----------------------------------------------------------------------------------------
+
+def _comb_row(n: int) -> np.ndarray:
+    return np.array([float(math.comb(n, i)) for i in range(n + 1)])
+
+
+def _multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unchecked Bernstein product along axis 0 (trailing axes broadcast)."""
+    p = a.shape[0] - 1
+    q = b.shape[0] - 1
+    tail = np.broadcast_shapes(a.shape[1:], b.shape[1:])
+    ea = (slice(None),) + (None,) * (a.ndim - 1)
+    eb = (slice(None),) + (None,) * (b.ndim - 1)
+    A = a * _comb_row(p)[ea]
+    Bs = b * _comb_row(q)[eb]
+    out = np.zeros((p + q + 1,) + tail)
+    for i in range(p + 1):
+        out[i : i + q + 1] += A[i] * Bs
+    eo = (slice(None),) + (None,) * len(tail)
+    return out / _comb_row(p + q)[eo]
+
+
+def _elevate(c: np.ndarray, r: int) -> np.ndarray:
+    if r == 0:
+        return c.copy()
+    return _multiply(c, np.ones((r + 1,) + (1,) * (c.ndim - 1)))
+
+
+def bernstein_multiply(a, b) -> np.ndarray:
+    """Product of two Bernstein polynomials along axis 0.
+
+    ``a``: ``(p+1, ...)``, ``b``: ``(q+1, ...)`` with broadcast-compatible trailing shapes.
+    Returns ``(p+q+1, broadcast(...))`` with
+    ``c_k = sum_{i+j=k} C(p,i) C(q,j) / C(p+q,k) a_i b_j``.
+    """
+    a = _as_coeffs(a, "first factor a")
+    b = _as_coeffs(b, "second factor b")
+    try:
+        np.broadcast_shapes(a.shape[1:], b.shape[1:])
+    except ValueError:
+        raise InvalidInputError(
+            f"trailing shapes do not broadcast: {a.shape[1:]} and {b.shape[1:]}"
+        ) from None
+    return _multiply(a, b)
+
+
+def bernstein_elevate(c, r: int) -> np.ndarray:
+    """Degree elevation by ``r >= 0`` along axis 0: ``(n+1, ...) -> (n+r+1, ...)``."""
+    c = _as_coeffs(c, "coefficients c")
+    r = _as_int(r, "elevation r")
+    return _elevate(c, r)
+
+
+def _to_power_matrix(n: int) -> np.ndarray:
+    """``M[k, i] = C(n,k) C(k,i) (-1)^(k-i)`` (exact integers, then float)."""
+    M = np.zeros((n + 1, n + 1))
+    for k in range(n + 1):
+        for i in range(k + 1):
+            M[k, i] = float(math.comb(n, k) * math.comb(k, i) * (-1) ** (k - i))
+    return M
+
+
+def _to_bernstein_matrix(n: int) -> np.ndarray:
+    """``M[i, k] = C(i,k) / C(n,k)`` for ``k <= i``."""
+    M = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        for k in range(i + 1):
+            M[i, k] = math.comb(i, k) / math.comb(n, k)
+    return M
+
+
+def bernstein_to_power(c) -> np.ndarray:
+    """Bernstein coefficients -> monomial coefficients along axis 0.
+
+    ``c``: ``(n+1, ...)``; returns ``a`` of the same shape with
+    ``sum_i c_i B_i^n(t) = sum_k a_k t^k``, ``a_k = C(n,k) sum_{i<=k} C(k,i)(-1)^(k-i) c_i``.
+    """
+    c = _as_coeffs(c, "Bernstein coefficients c")
+    M = _to_power_matrix(c.shape[0] - 1)
+    return np.tensordot(M, c, axes=(1, 0))
+
+
+def power_to_bernstein(a) -> np.ndarray:
+    """Monomial coefficients -> Bernstein coefficients along axis 0.
+
+    ``a``: ``(n+1, ...)``; returns ``c`` of the same shape with
+    ``c_i = sum_{k<=i} C(i,k)/C(n,k) a_k``.
+    """
+    a = _as_coeffs(a, "power coefficients a")
+    M = _to_bernstein_matrix(a.shape[0] - 1)
+    return np.tensordot(M, a, axes=(1, 0))
+
+
+# ----------------------------------------------------------------------------------------
+# surfaces
+# ----------------------------------------------------------------------------------------
+
+def _as_uv(u, v) -> tuple[np.ndarray, np.ndarray]:
+    u = _as_params(u, "u")
+    v = _as_params(v, "v")
+    if u.shape != v.shape:
+        raise InvalidInputError(f"u and v must be paired (same length); got {u.shape} and {v.shape}")
+    return u, v
+
+
+def _eval_pairs(S: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unchecked paired evaluation of any (possibly empty-axis) net -> ``(N, d+1)``."""
+    if S.shape[0] == 0 or S.shape[1] == 0:
+        return np.zeros((u.shape[0], S.shape[2]))
+    Bu = _bernstein(S.shape[0] - 1, u)
+    Bv = _bernstein(S.shape[1] - 1, v)
+    tmp = np.einsum("ni,ijk->njk", Bu, S)
+    return np.einsum("njk,nj->nk", tmp, Bv)
+
+
+def surface_eval_h(S, u, v) -> np.ndarray:
+    """Homogeneous surface points at paired parameters.
+
+    ``S``: ``(n+1, m+1, d+1)``; ``u, v``: ``(N,)`` each.  Returns ``(N, d+1)``.
+    """
+    S = as_surface(S)
+    u, v = _as_uv(u, v)
+    return _eval_pairs(S, u, v)
+
+
+def surface_eval_grid_h(S, u, v) -> np.ndarray:
+    """Homogeneous surface points on the grid ``u x v``.
+
+    ``S``: ``(n+1, m+1, d+1)``; ``u``: ``(U,)``, ``v``: ``(V,)``.  Returns ``(U, V, d+1)``.
+    """
+    S = as_surface(S)
+    u = _as_params(u, "u")
+    v = _as_params(v, "v")
+    Bu = _bernstein(S.shape[0] - 1, u)
+    Bv = _bernstein(S.shape[1] - 1, v)
+    return np.einsum("ai,ijk,bj->abk", Bu, S, Bv, optimize=True)
+
+
+def surface_eval(S, u, v) -> np.ndarray:
+    """Projected surface points.  ``S``: ``(n+1, m+1, d+1)``; ``u, v``: ``(N,)`` -> ``(N, d)``."""
+    H = surface_eval_h(S, u, v)
+    return H[:, :-1] / H[:, -1:]
+
+
+def _second_nets(S: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    Huu = _hodograph(S, 2, axis=0)
+    Huv = _hodograph(_hodograph(S, 1, axis=0), 1, axis=1)
+    Hvv = _hodograph(S, 2, axis=1)
+    return Huu, Huv, Hvv
+
+
+def surface_second_nets(S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bézier nets of the homogeneous second partials, factors included.
+
+    ``S``: ``(n+1, m+1, d+1)``.  Returns ``(Huu, Huv, Hvv)`` of shapes
+    ``(n-1, m+1, d+1)`` = ``n(n-1) Delta_u^2 S``, ``(n, m, d+1)`` =
+    ``n m Delta_u Delta_v S`` and ``(n+1, m-1, d+1)`` = ``m(m-1) Delta_v^2 S``; an axis has
+    size 0 when the degree is too low (``n < 2`` for Huu, ``n < 1`` or ``m < 1`` for Huv,
+    ``m < 2`` for Hvv), meaning that partial is identically zero.
+    """
+    return _second_nets(as_surface(S))
+
+
+def _surface_derivs_h(S: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    Hu = _hodograph(S, 1, axis=0)
+    Hv = _hodograph(S, 1, axis=1)
+    Huu, Huv, Hvv = _second_nets(S)
+    return np.stack([_eval_pairs(H, u, v) for H in (S, Hu, Hv, Huu, Huv, Hvv)])
+
+
+def surface_derivs_h(S, u, v) -> np.ndarray:
+    """Homogeneous value and partials up to order 2 at paired parameters.
+
+    ``S``: ``(n+1, m+1, d+1)``; ``u, v``: ``(N,)``.  Returns ``(6, N, d+1)`` in the order
+    ``(S, S_u, S_v, S_uu, S_uv, S_vv)`` (zeros where the degree is too low).
+    """
+    S = as_surface(S)
+    u, v = _as_uv(u, v)
+    return _surface_derivs_h(S, u, v)
+
+
+def surface_derivs(S, u, v) -> np.ndarray:
+    """Projected value and partials up to order 2 at paired parameters.
+
+    ``S``: ``(n+1, m+1, d+1)``; ``u, v``: ``(N,)``.  Returns ``(6, N, d)`` in the order
+    ``(s, s_u, s_v, s_uu, s_uv, s_vv)`` by the quotient rule on ``s = R/w``.
+    """
+    S = as_surface(S)
+    u, v = _as_uv(u, v)
+    H = _surface_derivs_h(S, u, v)
+    R = H[:, :, :-1]
+    w = H[:, :, -1:]
+    s = R[0] / w[0]
+    su = (R[1] - s * w[1]) / w[0]
+    sv = (R[2] - s * w[2]) / w[0]
+    suu = (R[3] - 2.0 * su * w[1] - s * w[3]) / w[0]
+    suv = (R[4] - su * w[2] - sv * w[1] - s * w[4]) / w[0]
+    svv = (R[5] - 2.0 * sv * w[2] - s * w[5]) / w[0]
+    return np.stack([s, su, sv, suu, suv, svv])
+
+
+def _as_axis(axis) -> int:
+    if isinstance(axis, (bool, np.bool_)) or not isinstance(axis, numbers.Integral) or int(axis) not in (0, 1):
+        raise InvalidInputError(f"axis must be 0 (u) or 1 (v); got {axis!r}")
+    return int(axis)
+
+
+def surface_split(S, s, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """De Casteljau subdivision of a surface at ``s`` in [0, 1] along ``axis``
+    (0: u, 1: v).  ``S``: ``(n+1, m+1, d+1)``; returns ``(low, high)``, each of the same
+    shape, covering ``[0, s]`` and ``[s, 1]`` in that parameter."""
+    S = as_surface(S)
+    s = _as_unit_scalar(s, "split parameter s")
+    axis = _as_axis(axis)
+    if axis == 0:
+        return _decasteljau_split(S, s)
+    lo, hi = _decasteljau_split(np.swapaxes(S, 0, 1), s)
+    return np.swapaxes(lo, 0, 1).copy(), np.swapaxes(hi, 0, 1).copy()
+
+
+def surface_restrict(S, u0, u1, v0, v1) -> np.ndarray:
+    """The net of the surface restricted to ``[u0, u1] x [v0, v1]`` (each end in [0, 1]),
+    reparameterized to the unit square: ``Q(s, t) = S(u0 + s (u1-u0), v0 + t (v1-v0))``.
+    ``S``: ``(n+1, m+1, d+1)`` -> same shape."""
+    S = as_surface(S)
+    u0 = _as_unit_scalar(u0, "u0")
+    u1 = _as_unit_scalar(u1, "u1")
+    v0 = _as_unit_scalar(v0, "v0")
+    v1 = _as_unit_scalar(v1, "v1")
+    Q = _blossom_restrict(S, u0, u1)
+    Q = _blossom_restrict(np.swapaxes(Q, 0, 1), v0, v1)
+    return np.swapaxes(Q, 0, 1).copy()
+
+
+def surface_elevate(S, ru: int, rv: int) -> np.ndarray:
+    """Degree elevation by ``ru`` in u and ``rv`` in v (ints >= 0).
+    ``S``: ``(n+1, m+1, d+1)`` -> ``(n+ru+1, m+rv+1, d+1)``, same surface."""
+    S = as_surface(S)
+    ru = _as_int(ru, "elevation ru")
+    rv = _as_int(rv, "elevation rv")
+    Q = _elevate(S, ru)
+    Q = _elevate(np.swapaxes(Q, 0, 1), rv)
+    return np.swapaxes(Q, 0, 1).copy()

@@ -1,0 +1,840 @@
+"""The trimmed-domain triangulation stage: a face's (u, v) domain as certified triangles.
+
+A trimmed face lives in its parameter domain.  Its boundary loops arrive as closed
+polylines of uv points that are the *shared edge samples* (each one becomes a mesh vertex
+and keeps its index, which is what makes the mesh watertight).  Inside, the mesher adds
+grid points and constraint polylines along patch boundaries (knot lines).  This module
+
+* classifies points against the boundary (:func:`inside_domain`, even-odd rule) and
+  measures distances to it (:func:`distance_to_segments`);
+* picks the grid points that are safely inside (:func:`grid_points`);
+* builds a conforming constrained Delaunay triangulation of exactly the domain
+  (:func:`triangulate`, on pythoncdt);
+* refines it by longest-edge bisection until a caller-supplied certificate accepts every
+  triangle, reporting the boundary segments that must be split on the shared edge
+  (:func:`refine`).
+
+Conventions
+-----------
+* ``points (P, 2)`` float64; the first ``boundary_count`` rows are the boundary points.
+* ``segments (S, 2)`` int indices into ``points``.  Unless the caller says otherwise
+  (``n_boundary_segments``), a segment is a *boundary* segment when both its endpoints are
+  boundary points, otherwise it is an interior constraint.  Boundary segments must form
+  closed loops (every boundary point has an even, non-zero number of them); their
+  orientation does not matter (the domain is the even-odd region of the loops), although
+  the B-rep convention is outer loops counter-clockwise and holes clockwise.
+* Output triangles are counter-clockwise in (u, v) (by pythoncdt's exact orientation
+  predicate; for extreme slivers the floating-point signed area may round to zero).
+* Every tolerance is an argument; there is none at module level.
+
+Inside/outside classification of the CDT triangles
+--------------------------------------------------
+pythoncdt's "erase outer triangles and holes" counts every constraint edge for the
+even-odd depth, so interior knot lines would break it.  :func:`triangulate` instead
+labels the triangles topologically: two triangles sharing an edge have the same
+inside/outside state unless that edge lies on an odd number of boundary segments, in
+which case the state flips; the triangles touching CDT's super-triangle are outside.
+The labelling is a 2-colouring solved with one connected-components call on a doubled
+graph (exact, no floating-point point-in-polygon test, O(T)); an inconsistent colouring
+(open or crossing loops) raises :class:`~ratess.errors.ConversionError`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, NamedTuple
+
+import numpy as np
+import pythoncdt
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ratess.errors import ConversionError, InvalidInputError
+
+__all__ = [
+    "DomainMesh",
+    "Refinement",
+    "distance_to_segments",
+    "grid_points",
+    "inside_domain",
+    "point_segment_distance",
+    "refine",
+    "triangulate",
+]
+
+# Work-array budget (number of point/segment pairs handled at once).  A memory knob,
+# not a tolerance.
+_PAIR_BUDGET = 1 << 21
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _as_points(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{name} must be a float array of shape (N, 2): {exc}") from None
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise InvalidInputError(f"{name} must have shape (N, 2), got {a.shape}")
+    if not allow_empty and a.shape[0] == 0:
+        raise InvalidInputError(f"{name} is empty")
+    if not np.all(np.isfinite(a)):
+        raise InvalidInputError(f"{name} contains non-finite values")
+    return a + 0.0  # a fresh array, and -0.0 becomes 0.0 (exact duplicate detection)
+
+
+def _as_segments(x, n_points: int, name: str) -> np.ndarray:
+    a = np.asarray(x)
+    if a.size == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise InvalidInputError(f"{name} must have shape (S, 2), got {a.shape}")
+    if not np.issubdtype(a.dtype, np.integer):
+        if not np.issubdtype(a.dtype, np.floating) or not np.all(a == np.round(a)):
+            raise InvalidInputError(f"{name} must hold integer point indices")
+    a = a.astype(np.int64)
+    if a.min() < 0 or a.max() >= n_points:
+        raise InvalidInputError(
+            f"{name} indices must lie in [0, {n_points}), got [{a.min()}, {a.max()}]"
+        )
+    return a
+
+
+def _as_scale(scale) -> np.ndarray:
+    if scale is None:
+        return np.ones(2)
+    s = np.asarray(scale, dtype=np.float64)
+    if s.ndim == 0:
+        s = np.full(2, float(s))
+    if s.shape != (2,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
+        raise InvalidInputError(f"scale must be a positive finite scalar or (2,), got {scale!r}")
+    return s
+
+
+def _as_nonneg(x, name: str) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{name} must be a number, got {x!r}") from None
+    if not np.isfinite(v) or v < 0:
+        raise InvalidInputError(f"{name} must be finite and >= 0, got {x!r}")
+    return v
+
+
+def _as_count(x, name: str, lo: int, hi: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise InvalidInputError(f"{name} must be an integer, got {x!r}")
+    v = int(x)
+    if v < lo or v > hi:
+        raise InvalidInputError(f"{name} must lie in [{lo}, {hi}], got {v}")
+    return v
+
+
+# ------------------------------------------------------------------------ point queries
+
+
+def inside_domain(uv, points, boundary_segments, *, on_boundary: bool = False) -> np.ndarray:
+    """Even-odd classification of query points against boundary polylines.
+
+    ``uv (N, 2)`` query points, ``points (P, 2)``, ``boundary_segments (B, 2)`` int indices
+    into ``points`` (closed loops, any orientation).  Returns ``(N,)`` bool.
+
+    A point is inside when a ray towards +u crosses an odd number of segments, with the
+    half-open rule ``min(v_a, v_b) <= v < max(v_a, v_b)`` per segment, so a partition of
+    the plane into loops classifies every point into exactly one region.  Points lying
+    *exactly* on a segment (the floating-point orientation is 0 and the point is within
+    the segment's bounding box; exact for axis-aligned segments) get ``on_boundary``
+    (default False: the open domain).  The orientation is evaluated in floating point,
+    so points within a few ulps of a slanted segment may go either way.
+
+    Cost: only (point, segment) pairs whose v-ranges overlap are formed (sorted sweep),
+    in chunks of bounded size; for a grid of N points and a boundary of B segments that
+    is about N times the number of boundary crossings of a grid row.
+    """
+    uv = _as_points(uv, "uv", allow_empty=True)
+    pts = _as_points(points, "points")
+    segs = _as_segments(boundary_segments, len(pts), "boundary_segments")
+    n = len(uv)
+    if n == 0 or len(segs) == 0:
+        return np.zeros(n, dtype=bool)
+    a = pts[segs[:, 0]]
+    b = pts[segs[:, 1]]
+    up = a[:, 1] <= b[:, 1]
+    lo = np.where(up[:, None], a, b)  # lower endpoint
+    hi = np.where(up[:, None], b, a)
+    order = np.argsort(uv[:, 1], kind="stable")
+    ys = uv[order, 1]
+    start = np.searchsorted(ys, lo[:, 1], side="left")
+    stop = np.searchsorted(ys, hi[:, 1], side="right")
+    counts = stop - start
+    crossings = np.zeros(n, dtype=np.int64)
+    on = np.zeros(n, dtype=bool)
+    for idx, rep, pos in _pair_chunks(start, counts):
+        q = order[pos]
+        p = uv[q]
+        A = lo[rep]
+        B = hi[rep]
+        cross = (B[:, 0] - A[:, 0]) * (p[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (p[:, 0] - A[:, 0])
+        half = (A[:, 1] <= p[:, 1]) & (p[:, 1] < B[:, 1])
+        crossings += np.bincount(q[half & (cross > 0)], minlength=n)
+        xmin = np.minimum(A[:, 0], B[:, 0])
+        xmax = np.maximum(A[:, 0], B[:, 0])
+        hit = (cross == 0) & (p[:, 0] >= xmin) & (p[:, 0] <= xmax)
+        on[q[hit]] = True
+    inside = (crossings % 2) == 1
+    inside[on] = on_boundary
+    return inside
+
+
+def _pair_chunks(start: np.ndarray, counts: np.ndarray):
+    """Yield ``(segment_ids, rep, pos)`` chunks enumerating, for every segment ``s``, the
+    sorted positions ``start[s] .. start[s] + counts[s] - 1``; ``rep`` is the segment of
+    each pair, ``pos`` the position.  Chunks hold about ``_PAIR_BUDGET`` pairs (at least
+    one segment)."""
+    s_total = len(counts)
+    cum = np.concatenate([[0], np.cumsum(counts)])
+    s0 = 0
+    while s0 < s_total:
+        s1 = int(np.searchsorted(cum, cum[s0] + _PAIR_BUDGET, side="right")) - 1
+        s1 = min(max(s1, s0 + 1), s_total)
+        idx = np.arange(s0, s1)
+        c = counts[idx]
+        total = int(c.sum())
+        if total:
+            rep = np.repeat(idx, c)
+            within = np.arange(total) - np.repeat(cum[idx] - cum[s0], c)
+            yield idx, rep, start[rep] + within
+        s0 = s1
+
+
+def point_segment_distance(p, a, b) -> np.ndarray:
+    """Euclidean distance from points to segments, broadcasting.
+
+    ``p``, ``a``, ``b`` of shapes broadcasting to ``(..., 2)``; returns ``(...)``.
+    A zero-length segment is its point."""
+    p = np.asarray(p, dtype=np.float64)
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    ab = b - a
+    ap = p - a
+    den = np.einsum("...i,...i->...", ab, ab)
+    num = np.einsum("...i,...i->...", ap, ab)
+    t = np.divide(num, den, out=np.zeros(np.broadcast_shapes(num.shape, den.shape)), where=den > 0)
+    t = np.clip(t, 0.0, 1.0)
+    d = ap - t[..., None] * ab
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def distance_to_segments(uv, points, segments, *, scale=None, max_distance=None) -> np.ndarray:
+    """Exact distance from each query point to the nearest of the segments.
+
+    ``uv (N, 2)``, ``points (P, 2)``, ``segments (S, 2)`` int into ``points``;
+    ``scale``: None, a positive scalar or ``(2,)`` per-axis factors ``(su, sv)``: the
+    distance is measured between ``(su*u, sv*v)`` coordinates.  ``max_distance``: None
+    (exact everywhere) or a cap >= 0: distances above it are returned as ``inf``, which is
+    much faster for points far from the segments.  Returns ``(N,)`` (``inf`` everywhere
+    when ``S == 0``).
+
+    Method: the segments are cut into sub-segments of length at most ``L`` (about the
+    median segment length, capped so there are at most ~5 S of them) whose midpoints go
+    into a cKDTree.  For each point the ``k`` nearest midpoints are fetched and the exact
+    distance to their *parent* segments gives an upper bound ``d``; the true nearest
+    segment has a midpoint within ``d + L/2``, so once the ``k``-th midpoint is farther
+    than that the answer is exact; otherwise ``k`` grows (x4) for those points only.
+    Work arrays stay below a fixed number of pairs.  Without a cap, points far from the
+    segments compared with the segment length are expensive (a kd-tree nearest-neighbour
+    query from the middle of a circle of samples visits every sample); measured
+    ~10 s for 1.6e5 points against 1.2e4 segments, ~0.2 s with ``max_distance`` of a few
+    segment lengths.
+    """
+    uv = _as_points(uv, "uv", allow_empty=True)
+    pts = _as_points(points, "points")
+    segs = _as_segments(segments, len(pts), "segments")
+    sc = _as_scale(scale)
+    cap = np.inf if max_distance is None else _as_nonneg(max_distance, "max_distance")
+    n = len(uv)
+    out = np.full(n, np.inf)
+    if n == 0 or len(segs) == 0:
+        return out
+    P = uv * sc
+    A = pts[segs[:, 0]] * sc
+    B = pts[segs[:, 1]] * sc
+    s_count = len(segs)
+    seglen = np.hypot(*(B - A).T)
+    L = max(float(np.median(seglen)), float(seglen.sum()) / (4 * s_count))
+    if L <= 0:
+        nsub = np.ones(s_count, dtype=np.int64)
+    else:
+        nsub = np.maximum(1, np.ceil(seglen / L)).astype(np.int64)
+    owner = np.repeat(np.arange(s_count), nsub)
+    first = np.repeat(np.cumsum(nsub) - nsub, nsub)
+    k_in = np.arange(len(owner)) - first
+    frac = (k_in + 0.5) / nsub[owner]
+    mid = A[owner] + frac[:, None] * (B - A)[owner]
+    half = float(np.max(seglen / (2 * nsub)))
+    tree = cKDTree(mid)
+    m = len(mid)
+    todo = np.arange(n)
+    k = min(8, m)
+    while todo.size:
+        step = max(1, _PAIR_BUDGET // k)
+        remaining = []
+        for c0 in range(0, todo.size, step):
+            q = todo[c0 : c0 + step]
+            dk, jk = tree.query(P[q], k=k, distance_upper_bound=cap + half)
+            dk = dk.reshape(len(q), k)
+            jk = jk.reshape(len(q), k)
+            found = jk < m
+            o = owner[np.where(found, jk, 0)]
+            dist = point_segment_distance(P[q][:, None, :], A[o], B[o])
+            ub = np.where(found, dist, np.inf).min(axis=1)
+            # every sub-segment nearer than min(ub, cap) has its midpoint within + half
+            done = (k >= m) | (dk[:, -1] > np.minimum(ub, cap) + half)
+            out[q[done]] = np.where(ub[done] <= cap, ub[done], np.inf)
+            remaining.append(q[~done])
+        todo = np.concatenate(remaining)
+        k = min(4 * k, m)
+    return out
+
+
+def grid_points(u_lines, v_lines, points, boundary_segments, min_gap, *, scale=None) -> np.ndarray:
+    """Grid-line intersections safely inside the domain.
+
+    ``u_lines (U,)`` and ``v_lines (V,)`` parameter values (duplicates removed, sorted);
+    ``points (P, 2)``, ``boundary_segments (B, 2)`` the boundary polylines; ``min_gap``
+    >= 0, measured in the ``scale``-d metric (see :func:`distance_to_segments`).
+    Returns ``(N, 2)`` the points ``(u_i, v_j)`` (u-major order) strictly inside the
+    domain (:func:`inside_domain`, boundary excluded) at distance >= ``min_gap`` from
+    every boundary segment.
+    """
+    gap = _as_nonneg(min_gap, "min_gap")
+    lines = []
+    for name, x in (("u_lines", u_lines), ("v_lines", v_lines)):
+        a = np.asarray(x, dtype=np.float64)
+        if a.ndim != 1:
+            raise InvalidInputError(f"{name} must be 1-D, got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise InvalidInputError(f"{name} contains non-finite values")
+        lines.append(np.unique(a + 0.0))
+    uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    keep = inside_domain(uv, points, boundary_segments, on_boundary=False)
+    uv = uv[keep]
+    if gap > 0 and len(uv):
+        d = distance_to_segments(uv, points, boundary_segments, scale=scale, max_distance=gap)
+        uv = uv[d >= gap]
+    return uv
+
+
+# -------------------------------------------------------------------------- triangulate
+
+
+class DomainMesh(NamedTuple):
+    """Result of :func:`triangulate`.
+
+    ``points (Q, 2)``: the input points (all rows, unchanged, so input indices stay
+    valid) followed by the ``Q - P`` Steiner points pythoncdt added where interior
+    constraints cross (ideally none).
+    ``triangles (T, 3)`` int64, counter-clockwise, indexing ``points``; they use only
+    representative points (see ``vertex_map``) and cover exactly the domain.
+    ``vertex_map (P,)`` int64: the representative of each input point; ``i`` itself
+    unless it coincided with an earlier point (the smallest index wins, so a boundary
+    point is never replaced by an interior one; two coinciding boundary points are
+    identified this way).
+    ``edges (E, 2)`` int64: the constraint edges as they appear in the triangulation
+    (input segments, split where points lie on them or Steiner points were added).
+    ``edge_origin (E,)`` int64: the input segment each edge lies on (the smallest index
+    when several overlap).
+    ``edge_boundary (E,)`` bool: the edge lies on a boundary segment.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    vertex_map: np.ndarray
+    edges: np.ndarray
+    edge_origin: np.ndarray
+    edge_boundary: np.ndarray
+
+    @property
+    def steiner_count(self) -> int:
+        return len(self.points) - len(self.vertex_map)
+
+
+def _merge_points(pts: np.ndarray, tol: float) -> np.ndarray:
+    """``(P,)`` representative (smallest index of its group) of points closer than
+    ``tol`` (transitively); exact duplicates when ``tol == 0``."""
+    n = len(pts)
+    if tol == 0:
+        _, first, inverse = np.unique(pts, axis=0, return_index=True, return_inverse=True)
+        return first[inverse.ravel()].astype(np.int64)
+    pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.arange(n, dtype=np.int64)
+    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    rep_of_label = np.full(lab.max() + 1, n, dtype=np.int64)
+    np.minimum.at(rep_of_label, lab, np.arange(n))
+    return rep_of_label[lab]
+
+
+def _fmt(p) -> str:
+    return f"({p[0]:.17g}, {p[1]:.17g})"
+
+
+def triangulate(
+    points,
+    segments,
+    boundary_count: int,
+    *,
+    n_boundary_segments: int | None = None,
+    merge_tol: float = 0.0,
+    on_segment_tol: float = 0.0,
+) -> DomainMesh:
+    """Conforming constrained Delaunay triangulation of a trimmed domain.
+
+    ``points (P, 2)``: boundary points first (``boundary_count`` rows), then interior
+    points.  ``segments (S, 2)`` int: boundary loop edges and interior constraint
+    polylines.  Boundary segments are the first ``n_boundary_segments`` rows when given
+    (they must join boundary points), otherwise every segment joining two boundary
+    points.  ``merge_tol`` >= 0: points closer than this are merged (0: exact duplicates
+    only).  ``on_segment_tol`` >= 0: pythoncdt's ``min_dist_to_constraint_edge``, points
+    that close to a constraint are treated as lying on it (0: exactly on it).
+
+    Returns a :class:`DomainMesh` (``points, triangles, vertex_map, edges, edge_origin,
+    edge_boundary``); ``points`` is the input plus appended Steiner points.
+
+    Raises :class:`InvalidInputError` for malformed arguments and
+    :class:`ConversionError` when the domain cannot be triangulated as given: boundary
+    loops not closed or crossing, an interior point or a Steiner point on a boundary
+    segment (that would break the sharing of edge samples), an interior point outside
+    the domain, or a boundary point no triangle uses.
+    """
+    pts = _as_points(points, "points")
+    n_pts = len(pts)
+    segs = _as_segments(segments, n_pts, "segments")
+    bc = _as_count(boundary_count, "boundary_count", 3, n_pts)
+    merge_tol = _as_nonneg(merge_tol, "merge_tol")
+    on_segment_tol = _as_nonneg(on_segment_tol, "on_segment_tol")
+    s_count = len(segs)
+    if n_boundary_segments is None:
+        is_bnd = np.all(segs < bc, axis=1)
+    else:
+        nbs = _as_count(n_boundary_segments, "n_boundary_segments", 0, s_count)
+        is_bnd = np.arange(s_count) < nbs
+        if not np.all(segs[:nbs] < bc):
+            raise InvalidInputError("a boundary segment joins a non-boundary point")
+    if not np.any(is_bnd):
+        raise InvalidInputError("no boundary segments")
+
+    rep = _merge_points(pts, merge_tol)
+    seg_r = rep[segs]
+    keep = seg_r[:, 0] != seg_r[:, 1]
+    lo = np.minimum(seg_r[:, 0], seg_r[:, 1])
+    hi = np.maximum(seg_r[:, 0], seg_r[:, 1])
+    key = lo * n_pts + hi
+    ukey, inv = np.unique(key[keep], return_inverse=True)
+    inv = inv.ravel()
+    kept_ids = np.flatnonzero(keep)
+    n_pairs = len(ukey)
+    pair_lo = ukey // n_pts
+    pair_hi = ukey % n_pts
+    bnd_mult = np.bincount(inv, weights=is_bnd[kept_ids].astype(np.float64), minlength=n_pairs)
+    bnd_mult = bnd_mult.astype(np.int64)
+    pair_flip = (bnd_mult % 2) == 1
+    pair_bnd = bnd_mult > 0
+    pair_origin = np.full(n_pairs, s_count, dtype=np.int64)
+    np.minimum.at(pair_origin, inv, kept_ids)
+
+    # closed loops: every point has an even number of (parity) boundary segments
+    deg = np.bincount(np.concatenate([pair_lo[pair_flip], pair_hi[pair_flip]]), minlength=n_pts)
+    odd = np.flatnonzero(deg % 2 == 1)
+    if odd.size:
+        i = int(odd[0])
+        raise ConversionError(
+            f"boundary loops are not closed: point {i} at {_fmt(pts[i])} ends an odd number "
+            f"({deg[i]}) of boundary segments ({odd.size} such points); an interior constraint"
+            " joining two boundary points must be declared with n_boundary_segments"
+        )
+    bnd_any = np.zeros(n_pts, dtype=bool)
+    bnd_any[pair_lo[pair_bnd]] = True
+    bnd_any[pair_hi[pair_bnd]] = True
+    lonely = np.flatnonzero((rep[:bc] == np.arange(bc)) & ~bnd_any[:bc])
+    if lonely.size:
+        i = int(lonely[0])
+        raise ConversionError(
+            f"boundary point {i} at {_fmt(pts[i])} lies on no boundary segment"
+            f" ({lonely.size} such points)"
+        )
+
+    # pythoncdt on the representative points
+    uniq = np.flatnonzero(rep == np.arange(n_pts))
+    n_uniq = len(uniq)
+    to_cdt = np.cumsum(rep == np.arange(n_pts)) - 1  # CDT vertex of each representative
+
+    cdt_edges = np.stack([to_cdt[pair_lo], to_cdt[pair_hi]], axis=1)
+    try:
+        cdt = pythoncdt.Triangulation(
+            pythoncdt.VertexInsertionOrder.AUTO,
+            pythoncdt.IntersectingConstraintEdges.TRY_RESOLVE,
+            on_segment_tol,
+        )
+        cdt.insert_vertices(np.ascontiguousarray(pts[uniq]))
+        if n_pairs:
+            cdt.insert_edges(np.ascontiguousarray(cdt_edges, dtype=np.uint32))
+        va = cdt.vertices_array()
+        ta = cdt.triangles_array()
+        fixed = [(e.v1, e.v2) for e in cdt.fixed_edges]
+        p2o = {(k.v1, k.v2): [(e.v1, e.v2) for e in v] for k, v in cdt.piece_to_originals.items()}
+    except RuntimeError as exc:
+        raise ConversionError(f"constrained Delaunay triangulation failed: {exc}") from None
+
+    # CDT index c: 0..2 super triangle, 3..3+n_uniq-1 our points, then Steiner points
+    nv = len(va)
+    n_steiner = nv - 3 - n_uniq
+    cdt_xy = np.stack([va["x"], va["y"]], axis=1)
+    # (the three super-triangle rows map to 0; they are never looked up: the kept
+    # triangles and the constraint pieces do not touch the super triangle)
+    cdt_to_out = np.concatenate(
+        [np.zeros(3, dtype=np.int64), uniq, n_pts + np.arange(n_steiner, dtype=np.int64)]
+    )
+    points_out = np.concatenate([pts, cdt_xy[3 + n_uniq :]], axis=0)
+
+    # constraint pieces and what they carry
+    pair_index = {(int(to_cdt[a]) + 3, int(to_cdt[b]) + 3): j for j, (a, b) in enumerate(zip(pair_lo, pair_hi))}
+    n_fixed = len(fixed)
+    piece = np.zeros((n_fixed, 2), dtype=np.int64)
+    piece_flip = np.zeros(n_fixed, dtype=bool)
+    piece_bnd = np.zeros(n_fixed, dtype=bool)
+    piece_origin = np.zeros(n_fixed, dtype=np.int64)
+    for f, (a, b) in enumerate(fixed):
+        a, b = min(a, b), max(a, b)
+        piece[f] = a, b
+        origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
+        js = []
+        for oa, ob in origs:
+            j = pair_index.get((min(oa, ob), max(oa, ob)))
+            if j is None:
+                raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
+            js.append(j)
+        js = np.array(js)
+        piece_flip[f] = bool(np.bitwise_xor.reduce(pair_flip[js].astype(np.int64)))
+        piece_bnd[f] = bool(pair_bnd[js].any())
+        piece_origin[f] = int(pair_origin[js].min())
+
+    # adjacency and the even-odd labelling (doubled graph 2-colouring)
+    tri = ta["vertices"].astype(np.int64)
+    n_tri = len(tri)
+    he_a = tri.ravel()
+    he_b = tri[:, [1, 2, 0]].ravel()
+    he_key = np.minimum(he_a, he_b) * nv + np.maximum(he_a, he_b)
+    he_tri = np.repeat(np.arange(n_tri), 3)
+    order = np.argsort(he_key, kind="stable")
+    sk = he_key[order]
+    twin = np.flatnonzero(sk[1:] == sk[:-1])
+    t1 = he_tri[order[twin]]
+    t2 = he_tri[order[twin + 1]]
+    ekey = sk[twin]
+    flip_key = np.sort(piece[piece_flip, 0] * nv + piece[piece_flip, 1])
+    pos = np.searchsorted(flip_key, ekey)
+    eflip = (pos < len(flip_key)) & (flip_key[np.minimum(pos, len(flip_key) - 1)] == ekey)
+    src = np.concatenate([t1, t1 + n_tri])
+    dst = np.concatenate([np.where(eflip, t2 + n_tri, t2), np.where(eflip, t2, t2 + n_tri)])
+    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(2 * n_tri, 2 * n_tri))
+    _, lab = connected_components(g, directed=False)
+    seed = int(np.flatnonzero(np.any(tri < 3, axis=1))[0])
+    if np.any(lab[:n_tri] == lab[n_tri:]):
+        raise ConversionError(
+            "boundary loops are inconsistent (crossing or overlapping loops): a region is"
+            " both inside and outside"
+        )
+    inside = lab[n_tri:] == lab[seed]
+    if np.any(inside & np.any(tri < 3, axis=1)):
+        raise ConversionError("boundary loops do not close off the domain from the outside")
+    triangles = cdt_to_out[tri[inside]]
+
+    edges = cdt_to_out[piece]
+    # boundary edges must join boundary points (shared samples)
+    bad = edges[piece_bnd][~np.all(edges[piece_bnd] < bc, axis=1)]
+    if bad.size:
+        v = int(bad[0][bad[0] >= bc][0])
+        what = "a Steiner point (constraints cross the boundary)" if v >= n_pts else "interior point"
+        raise ConversionError(
+            f"{what} {v} at {_fmt(points_out[v])} lies on a boundary segment; boundary"
+            " segments may only be split at boundary points"
+        )
+    used = np.zeros(len(points_out), dtype=bool)
+    used[triangles.ravel()] = True
+    missing = np.flatnonzero(~used[:n_pts] & (rep == np.arange(n_pts)))
+    if missing.size:
+        i = int(missing[0])
+        kind = "boundary point" if i < bc else "interior point"
+        raise ConversionError(
+            f"{kind} {i} at {_fmt(pts[i])} is used by no triangle (outside the domain or on"
+            f" a degenerate part of it; {missing.size} such points)"
+        )
+    return DomainMesh(
+        points=points_out,
+        triangles=triangles,
+        vertex_map=rep,
+        edges=edges,
+        edge_origin=piece_origin,
+        edge_boundary=piece_bnd,
+    )
+
+
+# ------------------------------------------------------------------------------- refine
+
+
+@dataclass
+class Refinement:
+    """Result of :func:`refine`.
+
+    ``points (Q, 2)``: the input points, then the inserted (and Steiner) points.
+    ``triangles (T, 3)`` int64 counter-clockwise; ``ratio (T,)`` the certificate ratio
+    of each final triangle; ``rounds``: refinement rounds that inserted points;
+    ``boundary_splits (K,)`` sorted unique int64 indices into the input ``segments`` of
+    the boundary segments that are the (metric) longest edge of a failing final
+    triangle: the caller must split them on the shared edge and call again;
+    ``certified``: every ``ratio <= 1``.  ``vertex_map (P,)`` as in
+    :class:`DomainMesh`; ``segments (E, 2)`` the final constraint edges and
+    ``segment_origin (E,)`` the input segment each lies on.
+    """
+
+    points: np.ndarray
+    triangles: np.ndarray
+    ratio: np.ndarray
+    rounds: int
+    boundary_splits: np.ndarray
+    certified: bool
+    vertex_map: np.ndarray
+    segments: np.ndarray
+    segment_origin: np.ndarray
+
+
+class _RatioCache:
+    """Certificate ratios keyed by the sorted vertex triple (points never move)."""
+
+    def __init__(self, ratio_fn):
+        self.fn = ratio_fn
+        self.keys = np.zeros(0, dtype=np.int64)
+        self.vals = np.zeros(0)
+
+    def __call__(self, points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+        n = len(points)
+        t = len(tri)
+        if n >= 1 << 21:  # keys would overflow int64: no caching
+            return self._eval(points, tri)
+        s = np.sort(tri, axis=1)
+        key = (s[:, 0] * n + s[:, 1]) * n + s[:, 2]
+        # keys depend on n: re-key the cache when the point count changed
+        out = np.empty(t)
+        if len(self.keys):
+            pos = np.searchsorted(self.keys, key)
+            pos = np.minimum(pos, len(self.keys) - 1)
+            hit = self.keys[pos] == key
+        else:
+            pos = np.zeros(t, dtype=np.int64)
+            hit = np.zeros(t, dtype=bool)
+        out[hit] = self.vals[pos[hit]]
+        miss = ~hit
+        if miss.any():
+            out[miss] = self._eval(points, tri[miss])
+        order = np.argsort(key)
+        self.keys = key[order]
+        self.vals = out[order]
+        return out
+
+    def rekey(self, old_n: int, new_n: int) -> None:
+        if len(self.keys) == 0 or old_n == new_n:
+            return
+        if new_n >= 1 << 21:
+            self.keys = np.zeros(0, dtype=np.int64)
+            self.vals = np.zeros(0)
+            return
+        k = self.keys
+        i, r = np.divmod(k, old_n * old_n)
+        j, l = np.divmod(r, old_n)
+        k2 = (i * new_n + j) * new_n + l
+        order = np.argsort(k2)
+        self.keys = k2[order]
+        self.vals = self.vals[order]
+
+    def _eval(self, points, tri):
+        r = np.asarray(self.fn(points[tri]), dtype=np.float64)
+        if r.shape != (len(tri),):
+            raise InvalidInputError(f"ratio_fn must return shape ({len(tri)},), got {r.shape}")
+        if np.any(np.isnan(r)):
+            raise ConversionError("ratio_fn returned NaN")
+        return r
+
+
+def _edge_structure(tri: np.ndarray, n_points: int):
+    """Unique undirected edges of ``tri (T, 3)``: ``tri_edge (T, 3)`` edge id of the edge
+    from vertex k to vertex k+1, ``edge (E, 2)`` sorted endpoints, ``edge_tris (E, 2)``
+    the adjacent triangles (second = first when the edge has one triangle)."""
+    a = tri.ravel()
+    b = tri[:, [1, 2, 0]].ravel()
+    lo = np.minimum(a, b)
+    hi = np.maximum(a, b)
+    key = lo * n_points + hi
+    ukey, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    inv = inv.ravel()
+    n_e = len(ukey)
+    tri_edge = inv.reshape(-1, 3)
+    he_tri = np.repeat(np.arange(len(tri)), 3)
+    t_a = np.full(n_e, -1, dtype=np.int64)
+    t_b = np.full(n_e, -1, dtype=np.int64)
+    np.maximum.at(t_a, inv, he_tri)
+    t_b[:] = t_a
+    np.minimum.at(t_b, inv, he_tri)
+    edge = np.stack([lo[first], hi[first]], axis=1)
+    return tri_edge, edge, np.stack([t_b, t_a], axis=1)
+
+
+def refine(
+    points,
+    segments,
+    boundary_count: int,
+    ratio_fn: Callable[[np.ndarray], np.ndarray],
+    metric_fn: Callable[[np.ndarray], np.ndarray],
+    max_rounds: int = 40,
+    *,
+    n_boundary_segments: int | None = None,
+    merge_tol: float = 0.0,
+) -> Refinement:
+    """Longest-edge (Rivara LEPP) refinement of the domain until every triangle is
+    certified.
+
+    ``points``, ``segments``, ``boundary_count``, ``n_boundary_segments``, ``merge_tol``:
+    as for :func:`triangulate`.  ``ratio_fn(tri_uv (T, 3, 2)) -> (T,)``: each triangle's
+    certificate ratio (<= 1 certified; +inf allowed, NaN raises); it must depend on the
+    three vertices only (results are cached per vertex triple).
+    ``metric_fn(centroids (T, 2)) -> (T, 2)``: positive per-triangle scales ``(su, sv)``;
+    the length of an edge ``(du, dv)`` is ``hypot(su*du, sv*dv)``, and a shared edge
+    takes the larger of its two triangles' lengths (one length per edge keeps the LEPP
+    strictly increasing, so each walk terminates).
+
+    Each round triangulates (:func:`triangulate`), evaluates the ratios, and for every
+    failing triangle walks its longest-edge propagation path: from the triangle across
+    its longest edge while the neighbour's longest edge is longer.  The walk ends at a
+    terminal edge (longest of both its triangles), whose midpoint is inserted; an
+    interior constraint edge is split with it (the knot line stays a constraint).  The
+    walk never crosses a boundary edge: when the failing triangle's own longest edge is
+    a boundary edge nothing is inserted for it (it is reported in ``boundary_splits``);
+    when the walk reaches a triangle whose longest edge is a boundary edge, the last
+    interior edge of the walk is split instead.  Stops when certified, when a round
+    inserts nothing (every remaining failure is boundary-limited, or its edge is too
+    short to have a distinct midpoint in floating point), or after ``max_rounds``
+    rounds, with ``certified`` False.
+    """
+    pts = _as_points(points, "points")
+    n_in = len(pts)
+    segs = _as_segments(segments, n_in, "segments")
+    bc = _as_count(boundary_count, "boundary_count", 3, n_in)
+    rounds_max = _as_count(max_rounds, "max_rounds", 0, 1 << 30)
+    if not callable(ratio_fn) or not callable(metric_fn):
+        raise InvalidInputError("ratio_fn and metric_fn must be callable")
+    cache = _RatioCache(ratio_fn)
+
+    origin = np.arange(len(segs), dtype=np.int64)
+    nbs = n_boundary_segments
+    cur_pts = pts
+    n_prev = len(cur_pts)
+    rounds = 0
+    while True:
+        dm = triangulate(cur_pts, segs, bc, n_boundary_segments=nbs, merge_tol=merge_tol)
+        # constraint pieces become the segments of the next round (boundary first)
+        e_origin = origin[dm.edge_origin]
+        border = np.argsort(~dm.edge_boundary, kind="stable")
+        segs = dm.edges[border]
+        origin = e_origin[border]
+        nbs = int(dm.edge_boundary.sum())
+        is_bnd_edge = dm.edge_boundary[border]
+        cur_pts = dm.points
+        cache.rekey(n_prev, len(cur_pts))
+        n_prev = len(cur_pts)
+        tri = dm.triangles
+        ratio = cache(cur_pts, tri)
+        fail = ratio > 1
+        if not fail.any():
+            return _finish(dm, tri, ratio, rounds, np.zeros(0, dtype=np.int64), n_in, segs, origin)
+
+        tri_edge, edge, edge_tris = _edge_structure(tri, len(cur_pts))
+        n_e = len(edge)
+        cen = cur_pts[tri].mean(axis=1)
+        met = np.asarray(metric_fn(cen), dtype=np.float64)
+        if met.shape != (len(tri), 2) or not np.all(np.isfinite(met)) or np.any(met <= 0):
+            raise InvalidInputError(
+                f"metric_fn must return positive finite scales of shape ({len(tri)}, 2)"
+            )
+        d = cur_pts[edge[:, 1]] - cur_pts[edge[:, 0]]  # (E, 2)
+        len_te = np.hypot(d[tri_edge, 0] * met[:, None, 0], d[tri_edge, 1] * met[:, None, 1])
+        elen = np.zeros(n_e)
+        np.maximum.at(elen, tri_edge.ravel(), len_te.ravel())
+        # strict total order on edges: (length, id)
+        rank = np.empty(n_e, dtype=np.int64)
+        rank[np.lexsort((np.arange(n_e), elen))] = np.arange(n_e)
+        longest = tri_edge[np.arange(len(tri)), np.argmax(rank[tri_edge], axis=1)]  # (T,)
+        seg_key = np.minimum(segs[:, 0], segs[:, 1]) * len(cur_pts) + np.maximum(segs[:, 0], segs[:, 1])
+        ekey = edge[:, 0] * len(cur_pts) + edge[:, 1]
+        sorder = np.argsort(seg_key)
+        spos = np.searchsorted(seg_key[sorder], ekey)
+        spos = np.minimum(spos, len(seg_key) - 1)
+        e_is_seg = seg_key[sorder][spos] == ekey
+        e_seg = np.where(e_is_seg, sorder[spos], 0)
+        e_bnd = e_is_seg & is_bnd_edge[e_seg]
+
+        failing = np.flatnonzero(fail)
+        first_e = longest[failing]
+        blimited = e_bnd[first_e]
+        boundary_splits = np.unique(origin[e_seg[first_e[blimited]]])
+        # LEPP walks, vectorized over the failing triangles that are not boundary-limited
+        cur = failing[~blimited]
+        cur_e = longest[cur]
+        terminal = []
+        while cur.size:
+            t_other = np.where(edge_tris[cur_e, 0] == cur, edge_tris[cur_e, 1], edge_tris[cur_e, 0])
+            nxt_e = longest[t_other]
+            stop = (nxt_e == cur_e) | e_bnd[nxt_e]
+            terminal.append(cur_e[stop])
+            cur = t_other[~stop]
+            cur_e = nxt_e[~stop]
+        term = np.unique(np.concatenate(terminal)) if terminal else np.zeros(0, dtype=np.int64)
+        a = cur_pts[edge[term, 0]]
+        b = cur_pts[edge[term, 1]]
+        mid = 0.5 * (a + b)
+        ok = np.any(mid != a, axis=1) & np.any(mid != b, axis=1)
+        term, mid = term[ok], mid[ok]
+        if rounds >= rounds_max or term.size == 0:
+            return _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin)
+        rounds += 1
+        new_idx = len(cur_pts) + np.arange(len(term))
+        cur_pts = np.concatenate([cur_pts, mid], axis=0)
+        split = e_is_seg[term]
+        if split.any():
+            rows = e_seg[term[split]]
+            ends = segs[rows]
+            m_idx = new_idx[split]
+            keep = np.ones(len(segs), dtype=bool)
+            keep[rows] = False
+            segs = np.concatenate(
+                [segs[keep], np.stack([ends[:, 0], m_idx], 1), np.stack([m_idx, ends[:, 1]], 1)]
+            )
+            origin = np.concatenate([origin[keep], origin[rows], origin[rows]])
+            # only interior constraints are ever split, so the boundary rows stay first
+            nbs = int(is_bnd_edge.sum())
+
+
+def _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin) -> Refinement:
+    return Refinement(
+        points=dm.points,
+        triangles=tri,
+        ratio=ratio,
+        rounds=rounds,
+        boundary_splits=np.asarray(boundary_splits, dtype=np.int64),
+        certified=bool(np.all(ratio <= 1)),
+        vertex_map=dm.vertex_map[:n_in],
+        segments=segs,
+        segment_origin=origin,
+    )

@@ -1,0 +1,219 @@
+"""Edges sampled once: the parameters at which every B-rep edge is discretized.
+
+Every edge gets one increasing parameter array ``t`` (its own parameter, the one its 3D
+curve and all its pcurves share).  Every face that uses the edge takes exactly these
+parameters: the 3D mesh vertices are the edge curve's points ``C(t_k)`` and the face's
+boundary in (u, v) is ``pcurve(t_k)``.  That sharing is what makes the mesh watertight;
+nothing is merged by coordinates afterwards.
+
+The parameters are the union of what the edge and each adjacent face need:
+
+* the 3D curve's Bézier breaks and the curve bound of ``ratess.steps.curves`` on each
+  piece (chords within ``eps`` of the edge curve);
+* per face use: the pcurve's own breaks, its crossings with the face's knot lines (so
+  that no boundary chord leaves a Bézier patch), and a spacing no coarser than the face's
+  grid step in each direction;
+* the sliver bound: the (u, v) region between a pcurve piece and its chord, mapped
+  through the surface, must stay within the face's sliver allowance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bezier import curve_eval, curve_restrict
+from .brep import PiecewiseCurve, from_local, to_local
+
+__all__ = [
+    "EdgeSamples",
+    "bernstein_roots",
+    "chord_bulge",
+    "evaluate",
+    "merge_params",
+    "subdivide",
+    "uniform_params",
+]
+
+
+@dataclass
+class EdgeSamples:
+    """The discretization of one edge: ``t (K,)`` increasing from ``t0`` to ``t1`` and the
+    3D points ``points (K, 3)`` (all equal to the vertex for a degenerate edge)."""
+
+    t: np.ndarray
+    points: np.ndarray
+
+
+def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """Index of the piece holding each parameter.  ``t (K,)`` -> ``(K,)`` int, clipped to
+    the first/last piece outside the range."""
+    breaks = curve.breaks
+    k = np.searchsorted(breaks, t, side="right") - 1
+    return np.clip(k, 0, len(curve.pieces) - 1)
+
+
+def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
+    """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    d = curve.pieces[0].net.shape[1] - 1
+    out = np.empty((t.shape[0], d))
+    k = piece_index(curve, t)
+    for j in np.unique(k):
+        sel = k == j
+        p = curve.pieces[j]
+        out[sel] = curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
+    return out
+
+
+def uniform_params(t0: float, t1: float, count: int) -> np.ndarray:
+    """``count`` equal intervals on ``[t0, t1]``: ``(count+1,)`` parameters, exact ends."""
+    s = np.linspace(0.0, 1.0, max(int(count), 1) + 1)
+    out = from_local(s, t0, t1)
+    out[0], out[-1] = t0, t1
+    return out
+
+
+def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
+    """Sorted union of parameter arrays clipped to ``[t0, t1]``, with both ends, dropping
+    values closer than a relative 1e-12 of the range to a kept neighbour."""
+    allt = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in arrays] + [np.array([t0, t1])])
+    allt = np.clip(allt, t0, t1)
+    allt.sort()
+    gap = 1e-12 * max(abs(t1 - t0), 1e-300)
+    keep = np.concatenate([[True], np.diff(allt) > gap])
+    out = allt[keep]
+    out[0] = t0
+    if out[-1] != t1:
+        if t1 - out[-1] <= gap:
+            out[-1] = t1
+        else:
+            out = np.append(out, t1)
+    return out
+
+
+def subdivide(t: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Split interval ``[t_k, t_k+1]`` into ``counts[k]`` equal parts.  ``t (K,)``,
+    ``counts (K-1,)`` int >= 1 -> the refined ``(K',)`` parameters."""
+    counts = np.maximum(np.asarray(counts, dtype=np.int64), 1)
+    if np.all(counts == 1):
+        return t
+    parts = [t[:1]]
+    for a, b, c in zip(t[:-1], t[1:], counts):
+        if c == 1:
+            parts.append(np.array([b]))
+        else:
+            parts.append(a + (b - a) * np.arange(1, c + 1) / c)
+            parts[-1][-1] = b
+    return np.concatenate(parts)
+
+
+def bernstein_roots(c: np.ndarray, *, max_depth: int = 60, xtol: float = 1e-14) -> np.ndarray:
+    """Roots in [0, 1] of the polynomial with Bernstein coefficients ``c (n+1,)``.
+
+    Subdivision with the convex-hull (sign) test: an interval is discarded when all its
+    coefficients have one strict sign, split at 1/2 otherwise, and reported (its midpoint)
+    when narrower than ``xtol``; a degree-one piece is solved exactly.  Returns sorted
+    roots ``(R,)``; a polynomial that vanishes identically has no isolated roots (``(0,)``).
+    """
+    c = np.asarray(c, dtype=np.float64)
+    scale = np.abs(c).max() if c.size else 0.0
+    if scale == 0.0:
+        return np.zeros(0)
+    roots: list[float] = []
+    stack = [(c / scale, 0.0, 1.0, 0)]
+    while stack:
+        cc, a, b, depth = stack.pop()
+        if np.all(cc > 0) or np.all(cc < 0):
+            continue
+        n = cc.shape[0] - 1
+        if n == 1 or (b - a) < xtol or depth >= max_depth:
+            if n == 1 and cc[0] != cc[1]:
+                s = cc[0] / (cc[0] - cc[1])
+                if 0.0 <= s <= 1.0:
+                    roots.append(a + s * (b - a))
+            elif n == 1:
+                continue  # constant zero piece: not isolated
+            else:
+                roots.append(0.5 * (a + b))
+            continue
+        left, right = _split_half(cc)
+        mid = 0.5 * (a + b)
+        stack.append((left, a, mid, depth + 1))
+        stack.append((right, mid, b, depth + 1))
+    if not roots:
+        return np.zeros(0)
+    r = np.sort(np.array(roots))
+    keep = np.concatenate([[True], np.diff(r) > 1e-12])
+    return r[keep]
+
+
+def _split_half(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """de Casteljau at 1/2 of a 1-D coefficient array."""
+    n = c.shape[0] - 1
+    left = np.empty_like(c)
+    right = np.empty_like(c)
+    work = c.copy()
+    left[0] = work[0]
+    right[n] = work[n]
+    for r in range(1, n + 1):
+        work = 0.5 * (work[:-1] + work[1:])
+        left[r] = work[0]
+        right[n - r] = work[-1]
+    return left, right
+
+
+def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndarray) -> np.ndarray:
+    """Edge parameters where a pcurve crosses the lines ``u = u_lines[i]`` or
+    ``v = v_lines[j]`` (the interior knot lines of its face).  Returns ``(R,)``."""
+    out = []
+    for p in pcurve.pieces:
+        net = p.net  # (n+1, 3): (w u, w v, w)
+        w = net[:, 2]
+        uv = net[:, :2] / w[:, None]
+        for axis, lines in ((0, u_lines), (1, v_lines)):
+            if lines.size == 0:
+                continue
+            lo, hi = uv[:, axis].min(), uv[:, axis].max()
+            for k in lines[(lines > lo) & (lines < hi)]:
+                s = bernstein_roots(net[:, axis] - k * w)
+                out.append(from_local(s, p.t0, p.t1))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """For each interval ``[t_k, t_k+1]``, an upper bound of the (u, v) distance between
+    the pcurve arc and its chord: the largest distance from the restricted arc's control
+    points (projected) to the chord segment — the arc lies in their convex hull.
+
+    ``t (K,)`` -> ``(K-1,)``.  Intervals must not straddle a pcurve break (the callers
+    include the breaks in ``t``).
+    """
+    K = t.shape[0]
+    out = np.zeros(max(K - 1, 0))
+    if K < 2:
+        return out
+    mids = 0.5 * (t[:-1] + t[1:])
+    k = piece_index(pcurve, mids)
+    for j in np.unique(k):
+        p = pcurve.pieces[j]
+        idx = np.nonzero(k == j)[0]
+        if p.net.shape[0] <= 2:
+            continue  # a line in (u, v): no bulge
+        a = to_local(t[idx], p.t0, p.t1)
+        b = to_local(t[idx + 1], p.t0, p.t1)
+        for i, (aa, bb) in zip(idx, zip(a, b)):
+            sub = curve_restrict(p.net, float(np.clip(aa, 0, 1)), float(np.clip(bb, 0, 1)))
+            pts = sub[:, :2] / sub[:, 2:3]
+            out[i] = _max_distance_to_segment(pts, pts[0], pts[-1])
+    return out
+
+
+def _max_distance_to_segment(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    ab = b - a
+    L2 = float(ab @ ab)
+    if L2 == 0.0:
+        return float(np.sqrt(((pts - a) ** 2).sum(axis=1)).max())
+    s = np.clip(((pts - a) @ ab) / L2, 0.0, 1.0)
+    foot = a + s[:, None] * ab
+    return float(np.sqrt(((pts - foot) ** 2).sum(axis=1)).max())

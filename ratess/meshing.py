@@ -1,0 +1,740 @@
+"""The mesh stage (``ratess.meshing``): from the plain-data B-rep to certified, watertight triangle meshes.
+
+``tessellate(model, tol)`` runs, for a :class:`ratess.brep.Model`:
+
+1. **budget** — per face, the tolerance is split between the surface certificate, the
+   pcurve/chord sliver and the measured mismatch between edge points and the surface
+   (``docs/guarantee.md`` derives it);
+2. **patch steps** — every Bézier patch gets ``(du, dv)`` from ``ratess.steps``;
+3. **edges once** — every edge gets one parameter array (``ratess.edges``) satisfying
+   its curve bound and every adjacent face (knot crossings, grid spacing, slivers);
+4. **faces** — the (u, v) domain (loops from the pcurves at the shared edge
+   parameters, grid points, knot-line constraints) is triangulated and refined
+   (``ratess.domain``) until every triangle carries the certificate; a boundary segment
+   that limits a certificate is split on the shared edge, and the faces using that edge
+   are redone;
+5. **bodies** — triangles are numbered with global vertex ids (model vertices, then edge
+   samples, then face-interior points), so closed shells come out watertight without
+   merging a single coordinate.
+
+Nothing here imports OCP; :func:`ratess.mesh` (``ratess/api.py``) wires it to the
+reader.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import domain
+from .bezier import surface_derivs, surface_eval
+from .brep import Face, Model, to_local
+from .edges import (
+    EdgeSamples,
+    chord_bulge,
+    evaluate,
+    knot_crossings,
+    merge_params,
+    subdivide,
+    uniform_params,
+)
+from .errors import ConversionError, InvalidInputError, RatessError
+from .steps.curves import curve_step
+from .steps.gradients import surface_gradient_bound
+from .steps.surfaces import surface_step
+from .steps.triangles import triangle_ratio
+
+log = logging.getLogger(__name__)
+
+__all__ = ["BodyMesh", "FaceReport", "MeshResult", "tessellate", "SURFACE_METHODS"]
+
+SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
+
+# Shares of the per-face allowance (tol minus the conversion error).  They are
+# arguments of tessellate(), not global tolerances; see docs/guarantee.md.
+DEFAULT_SHARES = {"surface_boundary": 0.7, "sliver": 0.15, "mismatch": 0.15}
+
+_MAX_SEGMENTS_PER_PIECE = 20000
+_MAX_OUTER_ROUNDS = 12
+
+
+# ------------------------------------------------------------------------------ results
+
+
+@dataclass
+class FaceReport:
+    """What happened to one face; serializable with :meth:`to_dict`."""
+
+    index: int
+    surface_type: str
+    name: str | None
+    patches: int
+    steps: list[tuple[float, float]]  # (du, dv) per patch, in patch parameters
+    methods: list[str]
+    triangles: int = 0
+    certified: bool = False
+    bound: float = math.inf  # the certified deviation bound reached on this face
+    eps_interior: float = 0.0
+    eps_boundary: float = 0.0
+    sliver: float = 0.0
+    mismatch: float = 0.0
+    conversion_error: float = 0.0
+    refinement_rounds: int = 0
+    problems: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "index": self.index,
+            "surface_type": self.surface_type,
+            "name": self.name,
+            "patches": self.patches,
+            "steps": [[float(a), float(b)] for a, b in self.steps],
+            "methods": sorted(set(self.methods)),
+            "triangles": self.triangles,
+            "certified": self.certified,
+            "bound": _finite_or_none(self.bound),
+            "eps_interior": self.eps_interior,
+            "eps_boundary": self.eps_boundary,
+            "sliver": self.sliver,
+            "mismatch": self.mismatch,
+            "conversion_error": self.conversion_error,
+            "refinement_rounds": self.refinement_rounds,
+            "problems": list(self.problems),
+        }
+
+
+def _finite_or_none(x: float):
+    return float(x) if math.isfinite(x) else None
+
+
+@dataclass
+class BodyMesh:
+    """One output mesh: a solid, a shell or loose faces.
+
+    ``vertices (V, 3)``, ``triangles (F, 3)`` (outward winding for solids), ``normals
+    (V, 3)`` from the exact surfaces (unit, or zero where undefined), ``triangle_face
+    (F,)`` the model face index of each triangle.
+    """
+
+    index: int
+    kind: str
+    name: str | None
+    color: tuple[float, float, float] | None
+    vertices: np.ndarray
+    triangles: np.ndarray
+    normals: np.ndarray
+    triangle_face: np.ndarray
+
+    def to_trimesh(self):
+        import trimesh
+
+        return trimesh.Trimesh(self.vertices, self.triangles, vertex_normals=self.normals, process=False)
+
+
+@dataclass
+class MeshResult:
+    """Everything :func:`tessellate` produced: per-body meshes and per-face reports."""
+
+    tol: float
+    method: str
+    bodies: list[BodyMesh]
+    faces: list[FaceReport]
+    model_tolerance: float
+    unit: str
+    source: str | None
+    problems: list[str]
+    seconds: float = 0.0
+
+    @property
+    def bound(self) -> float:
+        """The largest certified deviation bound over all meshed faces."""
+        vals = [f.bound for f in self.faces if f.triangles]
+        return max(vals, default=0.0)
+
+    @property
+    def certified(self) -> bool:
+        return all(f.certified for f in self.faces) and not self.problems
+
+    def combined(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """All bodies in one array set: ``vertices, triangles, normals, triangle_face``."""
+        vs, ts, ns, fs = [], [], [], []
+        off = 0
+        for b in self.bodies:
+            vs.append(b.vertices)
+            ts.append(b.triangles + off)
+            ns.append(b.normals)
+            fs.append(b.triangle_face)
+            off += len(b.vertices)
+        if not vs:
+            return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        return np.concatenate(vs), np.concatenate(ts), np.concatenate(ns), np.concatenate(fs)
+
+    def to_trimesh(self):
+        import trimesh
+
+        v, t, n, _ = self.combined()
+        return trimesh.Trimesh(v, t, vertex_normals=n, process=False)
+
+    def to_dict(self) -> dict:
+        tm_bodies = []
+        for b in self.bodies:
+            info = {"index": b.index, "kind": b.kind, "name": b.name, "color": b.color,
+                    "vertices": int(len(b.vertices)), "triangles": int(len(b.triangles))}
+            info.update(_topology_checks(b.triangles, len(b.vertices)))
+            tm_bodies.append(info)
+        below = self.model_tolerance > self.tol
+        return {
+            "tol": self.tol,
+            "unit": self.unit,
+            "method": self.method,
+            "source": self.source,
+            "certified": self.certified,
+            "bound": self.bound,
+            "seconds": self.seconds,
+            "model_tolerance": self.model_tolerance,
+            "tolerance_below_model": (
+                {"requested": self.tol, "model": self.model_tolerance, "factor": self.model_tolerance / self.tol}
+                if below else None
+            ),
+            "triangles": int(sum(len(b.triangles) for b in self.bodies)),
+            "bodies": tm_bodies,
+            "faces": [f.to_dict() for f in self.faces],
+            "problems": list(self.problems),
+        }
+
+
+def _topology_checks(tri: np.ndarray, n_vertices: int) -> dict:
+    """Watertightness (every undirected edge used exactly twice) and winding consistency
+    (every directed edge used once) from the connectivity alone."""
+    if len(tri) == 0:
+        return {"watertight": False, "winding_consistent": False, "boundary_edges": 0}
+    a = tri.ravel()
+    b = tri[:, [1, 2, 0]].ravel()
+    und = np.unique(np.minimum(a, b) * n_vertices + np.maximum(a, b), return_counts=True)[1]
+    dirk = np.unique(a * n_vertices + b, return_counts=True)[1]
+    return {
+        "watertight": bool(np.all(und == 2)),
+        "winding_consistent": bool(np.all(dirk == 1)),
+        "boundary_edges": int(np.sum(und == 1)),
+    }
+
+
+# ------------------------------------------------------------------------- face plans
+
+
+@dataclass
+class _FacePlan:
+    """Per-face data the stages share: patch lookup, steps, certificate bounds."""
+
+    face: Face
+    report: FaceReport
+    u_knots: np.ndarray  # (KU,) distinct patch boundaries
+    v_knots: np.ndarray
+    cell_patch: np.ndarray  # (KU-1, KV-1) int patch index; valid where cell_has
+    cell_has: np.ndarray  # (KU-1, KV-1) bool
+    du_face: np.ndarray  # (P,) grid step per patch in face parameters
+    dv_face: np.ndarray
+    D_int: np.ndarray  # (P, 3) in face parameters, at eps_interior
+    s_int: np.ndarray  # (P,)
+    D_bnd: np.ndarray  # (P, 3) at eps_boundary
+    s_bnd: np.ndarray
+    grad: np.ndarray  # (P, 2) gradient bounds in face parameters
+    eps_sliver: float
+    ok: bool = True
+
+    def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
+        iu = np.clip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
+        iv = np.clip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
+        return self.cell_patch[iu, iv], self.cell_has[iu, iv]
+
+
+def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
+    report = FaceReport(
+        index=face.index, surface_type=face.surface_type, name=face.name,
+        patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
+    )
+    report.problems.extend(face.problems)
+    avail = tol - face.conversion_error
+    if not face.patches or not face.loops:
+        if not face.problems:
+            report.problems.append("face has no surface patches or no boundary loops")
+        return _empty_plan(face, report)
+    if avail <= 0:
+        report.problems.append(
+            f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
+        return _empty_plan(face, report)
+    eps_int = avail
+    eps_bnd = shares["surface_boundary"] * avail
+    report.eps_interior = eps_int
+    report.eps_boundary = eps_bnd
+    uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in face.patches]))
+    vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in face.patches]))
+    cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
+    cell_has = np.zeros_like(cell_patch, dtype=bool)
+    P = len(face.patches)
+    du = np.empty(P)
+    dv = np.empty(P)
+    D_int = np.empty((P, 3))
+    s_int = np.empty(P)
+    D_bnd = np.empty((P, 3))
+    s_bnd = np.empty(P)
+    grad = np.empty((P, 2))
+    for i, p in enumerate(face.patches):
+        iu = int(np.searchsorted(uk, p.u_range[0]))
+        iv = int(np.searchsorted(vk, p.v_range[0]))
+        cell_patch[iu, iv] = i
+        cell_has[iu, iv] = True
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        st = surface_step(p.net, eps_int, method)
+        report.steps.append((st.du, st.dv))
+        report.methods.append(st.method)
+        nu, nv = st.cells
+        du[i] = lu / nu  # the grid step actually used: the cell count rounds up
+        dv[i] = lv / nv
+        b_int = st.bounds.in_face_params(p.u_range, p.v_range)
+        D_int[i] = (b_int.D_uu, b_int.D_uv, b_int.D_vv)
+        s_int[i] = b_int.scale
+        st_b = surface_step(p.net, eps_bnd, st.method)
+        b_bnd = st_b.bounds.in_face_params(p.u_range, p.v_range)
+        D_bnd[i] = (b_bnd.D_uu, b_bnd.D_uv, b_bnd.D_vv)
+        s_bnd[i] = b_bnd.scale
+        gu, gv = surface_gradient_bound(p.net)
+        grad[i] = (gu / lu, gv / lv)
+    return _FacePlan(
+        face=face, report=report, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
+        du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
+        eps_sliver=shares["sliver"] * avail,
+    )
+
+
+def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
+    z = np.zeros(0)
+    return _FacePlan(
+        face=face, report=report, u_knots=np.zeros(2), v_knots=np.zeros(2),
+        cell_patch=np.zeros((1, 1), dtype=np.int64), cell_has=np.zeros((1, 1), dtype=bool),
+        du_face=z, dv_face=z, D_int=np.zeros((0, 3)), s_int=z, D_bnd=np.zeros((0, 3)), s_bnd=z,
+        grad=np.zeros((0, 2)), eps_sliver=0.0, ok=False,
+    )
+
+
+# ------------------------------------------------------------------------------ edges
+
+
+def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.ndarray:
+    edge = model.edges[e]
+    t0, t1 = edge.t_range
+    parts = []
+    if edge.curve is not None:
+        for p in edge.curve.pieces:
+            st = curve_step(p.net, eps, method)
+            count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
+            parts.append(uniform_params(p.t0, p.t1, count))
+    t = merge_params(parts, t0, t1)
+    if model.vertices and edge.vertices[0] == edge.vertices[1] and len(t) < 4:
+        t = uniform_params(t0, t1, 3)  # a closed edge needs at least three segments
+    return t
+
+
+def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
+    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve breaks, knot
+    crossings, spacing no coarser than the grid step, and the sliver allowance."""
+    t0, t1 = t[0], t[-1]
+    inner_u = plan.u_knots[1:-1]
+    inner_v = plan.v_knots[1:-1]
+    extra = [pcurve.breaks, knot_crossings(pcurve, inner_u, inner_v)]
+    t = merge_params([t] + extra, t0, t1)
+    for _ in range(6):
+        uv = evaluate(pcurve, t)
+        mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
+        patch, has = plan.cells(mid)
+        patch = np.where(has, patch, 0)
+        duv = np.abs(np.diff(uv, axis=0))
+        need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
+        counts = np.ceil(need - 1e-9).astype(np.int64)
+        bulge = chord_bulge(pcurve, t)
+        sl = bulge * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+        if plan.eps_sliver > 0:
+            counts = np.maximum(counts, np.where(sl > plan.eps_sliver, 2, 1))
+        counts = np.clip(counts, 1, 64)
+        if np.all(counts <= 1):
+            break
+        t = subdivide(t, counts)
+    return t
+
+
+# ----------------------------------------------------------------------------- faces
+
+
+@dataclass
+class _FaceMesh:
+    triangles: np.ndarray  # (T, 3) global vertex keys (resolved later)
+    interior_uv: np.ndarray  # (I, 2)
+    boundary_keys: np.ndarray  # (B,) global ids of boundary points
+    boundary_uv: np.ndarray  # (B, 2)
+
+
+class _Tessellator:
+    def __init__(self, model: Model, tol: float, method: str, shares: dict):
+        self.model = model
+        self.tol = tol
+        self.method = method
+        self.plans = [_plan_face(f, tol, method, shares) for f in model.faces]
+        self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
+        for f in model.faces:
+            for li, loop in enumerate(f.loops):
+                for ui, use in enumerate(loop.uses):
+                    self.uses_of_edge.setdefault(use.edge, []).append((f.index, li, ui))
+        self.edge_t: dict[int, np.ndarray] = {}
+
+    # -- edges
+    def sample_edges(self) -> None:
+        for e in range(len(self.model.edges)):
+            uses = self.uses_of_edge.get(e, [])
+            eps = min(
+                (self.plans[f].report.eps_boundary for f, _, _ in uses if self.plans[f].ok),
+                default=self.tol,
+            )
+            t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw")
+            for f, li, ui in uses:
+                plan = self.plans[f]
+                if not plan.ok:
+                    continue
+                use = plan.face.loops[li].uses[ui]
+                t = _use_params(plan, use.pcurve, t)
+            self.edge_t[e] = t
+
+    def split_edge(self, e: int, k: np.ndarray) -> None:
+        """Insert the midpoints of intervals ``k`` of edge ``e``."""
+        t = self.edge_t[e]
+        mids = 0.5 * (t[k] + t[k + 1])
+        self.edge_t[e] = merge_params([t, mids], t[0], t[-1])
+
+    def edge_points(self, e: int) -> EdgeSamples:
+        edge = self.model.edges[e]
+        t = self.edge_t[e]
+        if edge.curve is None:
+            pts = np.repeat(self.model.vertices[edge.vertices[0]].point[None, :], len(t), axis=0)
+        else:
+            pts = evaluate(edge.curve, t)
+            # the ends are the B-rep vertices themselves, shared with every other edge
+            pts[0] = self.model.vertices[edge.vertices[0]].point
+            pts[-1] = self.model.vertices[edge.vertices[1]].point
+        return EdgeSamples(t=t, points=pts)
+
+    # -- faces
+    def boundary(self, plan: _FacePlan):
+        """The boundary polylines of a face from the shared edge samples.
+
+        Returns ``uv (B, 2)``; ``keys (B, 2)`` = (edge, sample index) naming the shared
+        sample each point is; ``segments (B, 2)`` the closed loops; ``owner (B, 2)`` =
+        (edge, interval index) of the segment that starts at each point."""
+        uvs, keys, segs = [], [], []
+        owner = []  # (edge, interval index) of the segment starting at each point
+        start = 0
+        for loop in plan.face.loops:
+            lpts, lkeys, lown = [], [], []
+            for use in loop.uses:
+                t = self.edge_t[use.edge]
+                K = len(t)
+                idx = np.arange(K)
+                uv = evaluate(use.pcurve, t)
+                if use.reversed:
+                    uv = uv[::-1]
+                    idx = idx[::-1]
+                    own_int = idx[:-1] - 1  # interval between idx[j] and idx[j+1] = idx[j]-1
+                else:
+                    own_int = idx[:-1]
+                lpts.append(uv[:-1])
+                lkeys.append(np.stack([np.full(K - 1, use.edge), idx[:-1]], axis=1))
+                lown.append(np.stack([np.full(K - 1, use.edge), own_int], axis=1))
+            lp = np.concatenate(lpts)
+            n = len(lp)
+            uvs.append(lp)
+            keys.append(np.concatenate(lkeys))
+            owner.append(np.concatenate(lown))
+            i = np.arange(n)
+            segs.append(np.stack([start + i, start + (i + 1) % n], axis=1))
+            start += n
+        return np.concatenate(uvs), np.concatenate(keys), np.concatenate(segs), np.concatenate(owner)
+
+    def mesh_face(self, plan: _FacePlan):
+        """Triangulate and certify one face.  Returns (triangulation data, boundary
+        splits as (edge, interval) pairs)."""
+        buv, bkeys, bsegs, bowner = self.boundary(plan)
+        B = len(buv)
+        if B < 3:
+            raise ConversionError("boundary has fewer than three points")
+        # grid points, per patch, away from the boundary
+        interior = []
+        for i, p in enumerate(plan.face.patches):
+            nu = max(int(round((p.u_range[1] - p.u_range[0]) / plan.du_face[i])), 1)  # exact: du_face = lu/nu
+            nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
+            ul = uniform_params(p.u_range[0], p.u_range[1], nu)
+            vl = uniform_params(p.v_range[0], p.v_range[1], nv)
+            g = domain.grid_points(ul, vl, buv, bsegs, 0.3,
+                                   scale=(1.0 / plan.du_face[i], 1.0 / plan.dv_face[i]))
+            interior.append(g)
+        guv = np.concatenate(interior) if interior else np.zeros((0, 2))
+        if len(guv):
+            guv = np.unique(guv, axis=0)
+        pts = np.concatenate([buv, guv])
+        segs = [bsegs]
+        segs.extend(self._knot_constraints(plan, pts, buv, bsegs))
+        segs = np.concatenate(segs)
+        n_bseg = len(bsegs)
+        # certificate: interior eps for triangles away from the boundary, boundary eps
+        # for any triangle touching a boundary point
+        from scipy.spatial import cKDTree
+
+        btree = cKDTree(buv)
+
+        def ratio_fn(tri_uv):
+            c = tri_uv.mean(axis=1)
+            patch, has = plan.cells(c)
+            patch = np.where(has, patch, 0)
+            d, _ = btree.query(tri_uv.reshape(-1, 2))
+            touches = (d.reshape(-1, 3) == 0.0).any(axis=1)
+            D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
+            s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
+            r = triangle_ratio(D, s, tri_uv)
+            return np.where(has, r, np.inf)
+
+        def metric_fn(c):
+            patch, has = plan.cells(c)
+            patch = np.where(has, patch, 0)
+            return np.stack([1.0 / plan.du_face[patch], 1.0 / plan.dv_face[patch]], axis=1)
+
+        ref = domain.refine(pts, segs, B, ratio_fn, metric_fn, max_rounds=40, n_boundary_segments=n_bseg)
+        splits = []
+        if len(ref.boundary_splits):
+            own = bowner[ref.boundary_splits]
+            splits = [(int(e), int(k)) for e, k in own]
+        return ref, buv, bkeys, splits
+
+    def _knot_constraints(self, plan, pts, buv, bsegs):
+        """Constraint polylines along interior knot lines, inside the domain."""
+        out = []
+        scale_u = np.abs(plan.u_knots).max() + 1.0
+        scale_v = np.abs(plan.v_knots).max() + 1.0
+        for axis, knots, scale in ((0, plan.u_knots[1:-1], scale_u), (1, plan.v_knots[1:-1], scale_v)):
+            other = 1 - axis
+            for k in knots:
+                on = np.nonzero(np.abs(pts[:, axis] - k) <= 1e-11 * scale)[0]
+                if len(on) < 2:
+                    continue
+                on = on[np.argsort(pts[on, other])]
+                a, b = on[:-1], on[1:]
+                mid = 0.5 * (pts[a] + pts[b])
+                ins = domain.inside_domain(mid, buv, bsegs)
+                # a segment between two boundary points that is itself a boundary
+                # segment is already constrained
+                sel = ins & (pts[a, other] != pts[b, other])
+                if sel.any():
+                    out.append(np.stack([a[sel], b[sel]], axis=1))
+        return out
+
+    # -- the whole model
+    def run(self):
+        self.sample_edges()
+        pending = {p.face.index for p in self.plans if p.ok}
+        results: dict[int, tuple] = {}
+        for rnd in range(_MAX_OUTER_ROUNDS):
+            if not pending:
+                break
+            split_req: dict[int, set] = {}
+            for f in sorted(pending):
+                plan = self.plans[f]
+                try:
+                    ref, buv, bkeys, splits = self.mesh_face(plan)
+                except RatessError as exc:
+                    plan.report.problems.append(f"triangulation failed: {exc}")
+                    plan.ok = False
+                    results.pop(f, None)
+                    continue
+                results[f] = (ref, buv, bkeys)
+                plan.report.refinement_rounds += ref.rounds
+                for e, k in splits:
+                    split_req.setdefault(e, set()).add(k)
+            pending = set()
+            for e, ks in split_req.items():
+                self.split_edge(e, np.array(sorted(ks)))
+                pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
+        for f in pending:
+            self.plans[f].report.problems.append(
+                "certificate not reached: boundary refinement did not converge")
+        return results
+
+
+# ---------------------------------------------------------------------------- assemble
+
+
+def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> MeshResult:
+    """Certified meshes of every body of ``model`` within the absolute tolerance ``tol``.
+
+    ``method``: the surface step method (one of :data:`SURFACE_METHODS`; "best" takes,
+    per patch, the proven bound that predicts the fewest triangles).  ``shares``: the
+    split of the allowance, see :data:`DEFAULT_SHARES`.
+    """
+    t_start = time.perf_counter()
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise InvalidInputError(f"tolerance must be a positive number, got {tol!r}")
+    if method not in SURFACE_METHODS:
+        raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
+    shares = dict(DEFAULT_SHARES, **(shares or {}))
+    tess = _Tessellator(model, float(tol), method, shares)
+    results = tess.run()
+
+    # global vertex ids: model vertices, then edge samples, then face interiors
+    V0 = len(model.vertices)
+    points = [np.array([v.point for v in model.vertices]).reshape(-1, 3)]
+    edge_base: dict[int, int] = {}
+    edge_samples: dict[int, EdgeSamples] = {}
+    nxt = V0
+    for e, edge in enumerate(model.edges):
+        if e not in tess.edge_t:
+            continue
+        s = tess.edge_points(e)
+        edge_samples[e] = s
+        edge_base[e] = nxt
+        K = len(s.t)
+        if edge.curve is not None and K > 2:
+            points.append(s.points[1:-1])
+            nxt += K - 2
+
+    def key_to_id(keys: np.ndarray) -> np.ndarray:
+        out = np.empty(len(keys), dtype=np.int64)
+        for j, (e, k) in enumerate(keys):
+            edge = model.edges[e]
+            K = len(tess.edge_t[e])
+            if edge.curve is None:
+                out[j] = edge.vertices[0]
+            elif k == 0:
+                out[j] = edge.vertices[0]
+            elif k == K - 1:
+                out[j] = edge.vertices[1]
+            else:
+                out[j] = edge_base[e] + k - 1
+        return out
+
+    face_tris: dict[int, np.ndarray] = {}
+    normals_acc: dict[int, np.ndarray] = {}
+    for f, (ref, buv, bkeys) in sorted(results.items()):
+        plan = tess.plans[f]
+        face = plan.face
+        B = len(buv)
+        bid = key_to_id(bkeys)
+        # representatives: duplicates in uv collapse to the smallest index
+        npts = len(ref.points)
+        ids = np.empty(npts, dtype=np.int64)
+        ids[:B] = bid
+        inner_uv = ref.points[B:]
+        ids[B:] = nxt + np.arange(npts - B)
+        if len(inner_uv):
+            patch, has = plan.cells(inner_uv)
+            patch = np.where(has, patch, 0)
+            xyz = np.empty((len(inner_uv), 3))
+            for pi in np.unique(patch):
+                sel = patch == pi
+                p = face.patches[pi]
+                xyz[sel] = surface_eval(
+                    p.net, to_local(inner_uv[sel, 0], *p.u_range), to_local(inner_uv[sel, 1], *p.v_range))
+            points.append(xyz)
+            nxt += len(inner_uv)
+        # triangles reference representative points only (duplicates in uv resolved)
+        tri = ids[ref.triangles]
+        if face.reversed:
+            tri = tri[:, ::-1]
+        keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+        tri = tri[keep]
+        face_tris[f] = tri
+        plan.report.triangles = int(len(tri))
+        plan.report.certified = bool(ref.certified)
+        # vertex normals from the exact surface at every face point
+        all_uv = ref.points
+        patch, has = plan.cells(all_uv)
+        patch = np.where(has, patch, 0)
+        nrm = np.zeros((len(all_uv), 3))
+        for pi in np.unique(patch):
+            sel = patch == pi
+            p = face.patches[pi]
+            d = surface_derivs(p.net, to_local(np.clip(all_uv[sel, 0], *p.u_range), *p.u_range),
+                               to_local(np.clip(all_uv[sel, 1], *p.v_range), *p.v_range))
+            nrm[sel] = np.cross(d[1], d[2])
+        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
+        if face.reversed:
+            nrm = -nrm
+        normals_acc[f] = (ids, nrm)
+
+    allp = np.concatenate(points) if points else np.zeros((0, 3))
+    # mismatch between shared edge points and this face's surface, and the final bounds
+    for f, (ref, buv, bkeys) in results.items():
+        plan = tess.plans[f]
+        face = plan.face
+        patch, has = plan.cells(buv)
+        patch = np.where(has, patch, 0)
+        surf = np.empty((len(buv), 3))
+        for pi in np.unique(patch):
+            sel = patch == pi
+            p = face.patches[pi]
+            surf[sel] = surface_eval(p.net, to_local(buv[sel, 0], *p.u_range), to_local(buv[sel, 1], *p.v_range))
+        bid = key_to_id(bkeys)
+        mismatch = float(np.linalg.norm(allp[bid] - surf, axis=1).max()) if len(buv) else 0.0
+        sliver = 0.0
+        for loop in face.loops:
+            for use in loop.uses:
+                t = tess.edge_t[use.edge]
+                mid = evaluate(use.pcurve, 0.5 * (t[:-1] + t[1:]))
+                pp, hh = plan.cells(mid)
+                pp = np.where(hh, pp, 0)
+                sl = chord_bulge(use.pcurve, t) * np.hypot(plan.grad[pp, 0], plan.grad[pp, 1])
+                if len(sl):
+                    sliver = max(sliver, float(sl.max()))
+        rep = plan.report
+        rep.mismatch = mismatch
+        rep.sliver = sliver
+        bound = max(rep.eps_interior, rep.eps_boundary + sliver + mismatch) + face.conversion_error
+        rep.bound = bound if rep.certified else math.inf
+        if rep.certified and bound > tol * (1 + 1e-9):
+            rep.problems.append(
+                f"certified bound {bound:.4g} exceeds the tolerance {tol:.4g}: the model's own "
+                f"edge/surface mismatch is {mismatch:.3g} and the pcurve sliver {sliver:.3g}")
+        if not rep.certified and not rep.problems:
+            rep.problems.append("refinement stopped before every triangle was certified")
+
+    normals = np.zeros_like(allp)
+    for ids, nrm in normals_acc.values():
+        np.add.at(normals, ids, nrm)
+    ln = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(ln > 0, normals / np.where(ln > 0, ln, 1.0), 0.0)
+
+    bodies = []
+    for body in model.bodies:
+        tris = [face_tris[f] for f in body.faces if f in face_tris]
+        tface = [np.full(len(face_tris[f]), f) for f in body.faces if f in face_tris]
+        if tris:
+            T = np.concatenate(tris)
+            TF = np.concatenate(tface)
+        else:
+            T = np.zeros((0, 3), dtype=np.int64)
+            TF = np.zeros(0, dtype=np.int64)
+        used, inv = np.unique(T.ravel(), return_inverse=True)
+        bodies.append(BodyMesh(
+            index=body.index, kind=body.kind, name=body.name, color=body.color,
+            vertices=allp[used], triangles=inv.reshape(-1, 3).astype(np.int64),
+            normals=normals[used], triangle_face=TF.astype(np.int64),
+        ))
+    problems = list(model.problems)
+    for p in tess.plans:
+        for msg in p.report.problems:
+            problems.append(f"face {p.face.index} ({p.face.surface_type}): {msg}")
+    return MeshResult(
+        tol=float(tol), method=method, bodies=bodies, faces=[p.report for p in tess.plans],
+        model_tolerance=model.max_tolerance, unit=model.unit, source=model.source,
+        problems=problems, seconds=time.perf_counter() - t_start,
+    )

@@ -1,0 +1,816 @@
+"""Extract the plain-data B-rep (:mod:`ratess.brep`) from a :class:`~ratess.occ.read.Document`.
+
+The whole document (all parts together) is converted once with
+``BRepBuilderAPI_NurbsConvert``; every face, edge and vertex of the converted shape gets one
+global index (``IndexedMap`` of shapes: orientation-insensitive, location-sensitive, so
+located instances of one part give distinct edges and faces).
+
+Sharing.  OCCT's modifier maps located sub-shapes, so converting a compound holding several
+located instances of one part would convert each instance anew.  We therefore convert the
+*unlocated prototypes* (each distinct part TShape once, in one compound, so edges shared
+between prototypes stay shared) and place the converted prototype with the part's location:
+all instances of one part share their converted TShapes.
+
+Geometry.  Surfaces, 3D curves and pcurves are split into rational Bézier pieces without
+changing their parameterization; every conversion is checked by evaluating OCC's own
+geometry at sample parameters and comparing with the Bézier pieces (a mismatch becomes a
+recorded problem, never a silent error).  Periodic surfaces are made non-periodic on a copy;
+when a face sits in another period (or straddles the period boundary) the knot spans are
+repeated, shifted by whole periods, so that the kept patches cover the face's UV box in the
+face's own parameters.
+
+Problems never raise: a face without surface geometry, a failed conversion, a missing
+pcurve, a reparameterized conversion... are recorded in ``Face.problems`` (the face stays in
+the model, its patches possibly empty), and model-level ones (edges, the conversion of the
+whole document) in ``Model.problems``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from OCP.BRep import BRep_Builder, BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Surface
+from OCP.BRepBndLib import BRepBndLib
+from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+from OCP.BRepLib import BRepLib
+from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
+from OCP.Bnd import Bnd_Box
+from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as ShapeMap
+from OCP.Geom import (
+    Geom_BezierCurve,
+    Geom_BezierSurface,
+    Geom_BSplineCurve,
+    Geom_BSplineSurface,
+    Geom_Line,
+    Geom_RectangularTrimmedSurface,
+    Geom_TrimmedCurve,
+)
+from OCP.Geom2d import (
+    Geom2d_BezierCurve,
+    Geom2d_BSplineCurve,
+    Geom2d_Line,
+    Geom2d_TrimmedCurve,
+)
+from OCP.Geom2dConvert import Geom2dConvert, Geom2dConvert_BSplineCurveToBezierCurve
+from OCP.GeomAbs import GeomAbs_SurfaceType
+from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+from OCP.GeomConvert import (
+    GeomConvert,
+    GeomConvert_BSplineCurveToBezierCurve,
+    GeomConvert_BSplineSurfaceToBezierSurface,
+)
+from OCP.gp import gp_Pnt
+from OCP.TopAbs import (
+    TopAbs_EDGE,
+    TopAbs_FACE,
+    TopAbs_FORWARD,
+    TopAbs_REVERSED,
+    TopAbs_VERTEX,
+    TopAbs_WIRE,
+)
+from OCP.TopExp import TopExp, TopExp_Explorer
+from OCP.TopLoc import TopLoc_Location
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator, TopoDS_Shape, TopoDS_Vertex
+
+from .. import bezier
+from ..brep import (
+    BezierCurvePiece,
+    Body,
+    Edge,
+    EdgeUse,
+    Face,
+    Loop,
+    Model,
+    Patch,
+    PiecewiseCurve,
+    Vertex,
+    from_local,
+    to_local,
+)
+from ..errors import InvalidInputError
+from .read import Document, face_key
+
+SURFACE_TYPES = {
+    GeomAbs_SurfaceType.GeomAbs_Plane: "plane",
+    GeomAbs_SurfaceType.GeomAbs_Cylinder: "cylinder",
+    GeomAbs_SurfaceType.GeomAbs_Cone: "cone",
+    GeomAbs_SurfaceType.GeomAbs_Sphere: "sphere",
+    GeomAbs_SurfaceType.GeomAbs_Torus: "torus",
+    GeomAbs_SurfaceType.GeomAbs_BezierSurface: "bezier",
+    GeomAbs_SurfaceType.GeomAbs_BSplineSurface: "bspline",
+    GeomAbs_SurfaceType.GeomAbs_SurfaceOfRevolution: "revolution",
+    GeomAbs_SurfaceType.GeomAbs_SurfaceOfExtrusion: "extrusion",
+    GeomAbs_SurfaceType.GeomAbs_OffsetSurface: "offset",
+    GeomAbs_SurfaceType.GeomAbs_OtherSurface: "other",
+}
+#: surface types NurbsConvert converts exactly (their conversion_error is 0.0)
+EXACT_TYPES = frozenset(
+    ["plane", "cylinder", "cone", "sphere", "torus", "bezier", "bspline", "revolution", "extrusion"]
+)
+
+
+@dataclass
+class Extraction:
+    """What :func:`extract` returns."""
+
+    model: Model
+    original_faces: list  # the original (unconverted, located) TopoDS_Face of model.faces[i]
+    original_shape: TopoDS_Shape  # compound of all parts, original geometry
+
+
+# --------------------------------------------------------------------------- small helpers
+
+
+def _explore(shape: TopoDS_Shape, kind) -> list:
+    out = []
+    exp = TopExp_Explorer(shape, kind)
+    while exp.More():
+        out.append(exp.Current())
+        exp.Next()
+    return out
+
+
+def _compound(shapes) -> TopoDS_Compound:
+    comp = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(comp)
+    for s in shapes:
+        builder.Add(comp, s)
+    return comp
+
+
+def _xyz(p) -> tuple[float, float, float]:
+    return (p.X(), p.Y(), p.Z())
+
+
+def _shape_size(shape: TopoDS_Shape) -> float:
+    """The diagonal of the shape's bounding box (1.0 if it has none)."""
+    box = Bnd_Box()
+    try:
+        BRepBndLib.Add_s(shape, box, False)
+    except Exception:
+        return 1.0
+    if box.IsVoid():
+        return 1.0
+    a, b = box.CornerMin(), box.CornerMax()
+    d = math.dist(_xyz(a), _xyz(b))
+    return d if math.isfinite(d) and d > 0 else 1.0
+
+
+def _unwrap_curve(c, trimmed_types):
+    while isinstance(c, trimmed_types):
+        c = c.BasisCurve()
+    return c
+
+
+# --------------------------------------------------------------------------- curves
+
+
+def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
+    nets = []
+    for k in range(1, conv.NbArcs() + 1):
+        arc: Geom_BezierCurve = conv.Arc(k)
+        n = arc.NbPoles()
+        net = np.empty((n, 4))
+        for i in range(1, n + 1):
+            w = arc.Weight(i)
+            net[i - 1, :3] = np.multiply(_xyz(arc.Pole(i)), w)
+            net[i - 1, 3] = w
+        nets.append(net)
+    return nets
+
+
+def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
+    nets = []
+    for k in range(1, conv.NbArcs() + 1):
+        arc: Geom2d_BezierCurve = conv.Arc(k)
+        n = arc.NbPoles()
+        net = np.empty((n, 3))
+        for i in range(1, n + 1):
+            w = arc.Weight(i)
+            p = arc.Pole(i)
+            net[i - 1] = (p.X() * w, p.Y() * w, w)
+        nets.append(net)
+    return nets
+
+
+def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
+    """degree - multiplicity of ``bs`` at each interior break (0 where a knot is missing
+    would be wrong: a break that is not a knot is a C-infinity joint, reported as degree)."""
+    deg = bs.Degree()
+    knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
+    mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
+    out = []
+    for b in breaks[1:-1]:
+        k = int(np.argmin(np.abs(knots - b)))
+        out.append(deg - mults[k] if abs(knots[k] - b) <= ptol else deg)
+    return out
+
+
+def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
+    """Bézier pieces of a B-spline curve over ``[first, last]`` in its own parameter.
+
+    Returns ``(PiecewiseCurve, problems)``."""
+    problems: list[str] = []
+    cp = bs.Copy()
+    if cp.IsPeriodic():
+        period = cp.Period()
+        if last - first > period + ptol:
+            problems.append(
+                f"edge range {last - first:.6g} exceeds the curve's period {period:.6g}"
+            )
+            last = first + period
+    else:
+        k0, k1 = cp.FirstParameter(), cp.LastParameter()
+        if first < k0 - ptol or last > k1 + ptol:
+            problems.append(
+                f"range [{first:.9g}, {last:.9g}] exceeds the curve's knot range "
+                f"[{k0:.9g}, {k1:.9g}]: the pieces extrapolate"
+            )
+    # Segment keeps the parameterization and every knot inside [first, last]; for a
+    # periodic curve it also makes the copy non-periodic over [first, last].
+    if abs(cp.FirstParameter() - first) > ptol or abs(cp.LastParameter() - last) > ptol:
+        cp.Segment(first, last, ptol)
+    conv = (
+        GeomConvert_BSplineCurveToBezierCurve(cp)
+        if dim == 3
+        else Geom2dConvert_BSplineCurveToBezierCurve(cp)
+    )
+    nets = _bezier_nets_3d(conv) if dim == 3 else _bezier_nets_2d(conv)
+    breaks = np.array([cp.Knot(i) for i in range(1, cp.NbKnots() + 1)])
+    if len(breaks) != len(nets) + 1:
+        # the converter reports its own knots; use them if the counts disagree
+        from OCP.TColStd import TColStd_Array1OfReal
+
+        arr = TColStd_Array1OfReal(1, conv.NbArcs() + 1)
+        conv.Knots(arr)
+        breaks = np.array([arr.Value(i) for i in range(1, conv.NbArcs() + 2)])
+    pieces = [
+        BezierCurvePiece(float(breaks[k]), float(breaks[k + 1]), nets[k])
+        for k in range(len(nets))
+        if breaks[k + 1] > breaks[k]
+    ]
+    if not pieces:
+        raise ValueError("the curve has no piece of positive length")
+    continuity = _knot_continuity(cp, np.array([p.t0 for p in pieces] + [pieces[-1].t1]), ptol)
+    return PiecewiseCurve(pieces, continuity), problems
+
+
+def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
+    """A line is exactly one degree-1 piece with the same (affine) parameterization."""
+    a, b = curve.Value(first), curve.Value(last)
+    if dim == 3:
+        net = np.array([[*_xyz(a), 1.0], [*_xyz(b), 1.0]])
+    else:
+        net = np.array([[a.X(), a.Y(), 1.0], [b.X(), b.Y(), 1.0]])
+    return PiecewiseCurve([BezierCurvePiece(float(first), float(last), net)], [])
+
+
+def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d)."""
+    breaks = pc.breaks
+    k = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pc.pieces) - 1)
+    out = np.empty((len(t), pc.pieces[0].net.shape[1] - 1))
+    for j in np.unique(k):
+        p = pc.pieces[j]
+        sel = k == j
+        out[sel] = bezier.curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
+    return out
+
+
+def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int, tol: float):
+    """Max distance between OCC's evaluation of ``curve`` and the pieces at sample t."""
+    t = np.concatenate(
+        [from_local(np.linspace(0.0, 1.0, 5), p.t0, p.t1) for p in pc.pieces]
+        + [np.linspace(first, last, 7)]
+    )
+    t = np.clip(t, first, last)
+    ours = _eval_pieces(pc, t)
+    if dim == 3:
+        occ = np.array([_xyz(curve.Value(float(x))) for x in t])
+    else:
+        occ = np.array([(lambda p: (p.X(), p.Y()))(curve.Value(float(x))) for x in t])
+    return float(np.max(np.linalg.norm(ours - occ, axis=1)))
+
+
+def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol: float):
+    """Convert an OCC curve (``Geom_Curve`` if ``dim == 3``, ``Geom2d_Curve`` if 2) on
+    ``[first, last]`` to a :class:`PiecewiseCurve` in the same parameter.
+
+    ``tol`` is the largest accepted deviation between OCC's evaluation and the pieces
+    (checked at sample parameters); ``ptol`` a parametric tolerance. Returns
+    ``(PiecewiseCurve | None, problems)``; never raises for geometric trouble."""
+    problems: list[str] = []
+    if not (math.isfinite(first) and math.isfinite(last)) or last <= first:
+        return None, [f"bad parameter range [{first!r}, {last!r}]"]
+    trimmed = Geom_TrimmedCurve if dim == 3 else Geom2d_TrimmedCurve
+    line_t = Geom_Line if dim == 3 else Geom2d_Line
+    bs_t = Geom_BSplineCurve if dim == 3 else Geom2d_BSplineCurve
+    bz_t = Geom_BezierCurve if dim == 3 else Geom2d_BezierCurve
+    base = _unwrap_curve(curve, trimmed)
+    if isinstance(base, line_t):
+        pc = _line_piece(base, first, last, dim)
+    else:
+        if isinstance(base, bs_t):
+            bs = base
+        elif isinstance(base, bz_t):  # a Bézier curve is a B-spline on [0, 1], same t
+            bs = (GeomConvert if dim == 3 else Geom2dConvert).CurveToBSplineCurve_s(base)
+        else:
+            tc = trimmed(base, first, last)
+            bs = (GeomConvert if dim == 3 else Geom2dConvert).CurveToBSplineCurve_s(tc)
+        pc, probs = _pieces_from_bspline(bs, first, last, dim, ptol)
+        problems += probs
+    err = _check_curve(curve, pc, first, last, dim, tol)
+    if not err <= tol:
+        problems.append(
+            f"{type(base).__name__} conversion changed the parameterization "
+            f"(max deviation {err:.3g} at equal parameters, accepted {tol:.3g})"
+        )
+    return pc, problems
+
+
+# --------------------------------------------------------------------------- surfaces
+
+
+def _bezier_surface_net(patch: Geom_BezierSurface) -> np.ndarray:
+    nu, nv = patch.NbUPoles(), patch.NbVPoles()
+    net = np.empty((nu, nv, 4))
+    for i in range(1, nu + 1):
+        for j in range(1, nv + 1):
+            w = patch.Weight(i, j)
+            p = patch.Pole(i, j)
+            net[i - 1, j - 1] = (p.X() * w, p.Y() * w, p.Z() * w, w)
+    return net
+
+
+def _spans_1d(knots: np.ndarray, period: float | None, lo: float, hi: float, ptol: float):
+    """Knot spans (span index, shift index n, span lo, span hi) meeting ``[lo, hi]``.
+
+    ``knots`` are the distinct knots of the non-periodic surface; for a periodic direction
+    (``period`` not None) spans are repeated shifted by ``n * period``."""
+    N = len(knots) - 1
+    shifts = [0]
+    if period is not None:
+        n_lo = math.floor((lo - knots[0] + ptol) / period)
+        n_hi = math.ceil((hi - knots[-1] - ptol) / period)
+        shifts = list(range(n_lo, max(n_lo, n_hi) + 1))
+    out = []
+    for n in shifts:
+        off = n * period if period is not None else 0.0
+        for i in range(N):
+            a, b = knots[i] + off, knots[i + 1] + off
+            if a < hi - ptol and b > lo + ptol:
+                out.append((i, n, a, b))
+    if not out:  # a face of (almost) zero width: keep the spans touching it
+        for n in shifts:
+            off = n * period if period is not None else 0.0
+            for i in range(N):
+                a, b = knots[i] + off, knots[i + 1] + off
+                if a <= hi + ptol and b >= lo - ptol:
+                    out.append((i, n, a, b))
+                    break
+            if out:
+                break
+    return out
+
+
+def _continuity_1d(spans, deg: int, mults: list[int], seam_mult: int | None) -> list[int]:
+    """Continuity at the interior breaks between consecutive kept spans."""
+    out = []
+    for (i0, n0, _, _), (i1, n1, _, _) in zip(spans[:-1], spans[1:]):
+        if n1 == n0:
+            out.append(deg - mults[i1])  # the knot between span i1-1 and i1
+        else:  # across the period boundary: the periodic seam knot
+            out.append(deg - (seam_mult if seam_mult is not None else deg))
+    return out
+
+
+def surface_to_patches(surface, uv_bounds, tol: float, ptol: float):
+    """Split a located OCC surface into rational Bézier patches covering ``uv_bounds``.
+
+    Returns ``(patches, u_knots, v_knots, u_continuity, v_continuity, problems)``."""
+    problems: list[str] = []
+    base = surface
+    while isinstance(base, Geom_RectangularTrimmedSurface):
+        base = base.BasisSurface()
+    umin, umax, vmin, vmax = uv_bounds
+    if isinstance(base, Geom_BSplineSurface):
+        bs = base
+    elif isinstance(base, Geom_BezierSurface):
+        bs = GeomConvert.SurfaceToBSplineSurface_s(base)
+    else:
+        trimmed = Geom_RectangularTrimmedSurface(base, umin, umax, vmin, vmax)
+        bs = GeomConvert.SurfaceToBSplineSurface_s(trimmed)
+        problems.append(f"surface was a {type(base).__name__} after NurbsConvert; converted it")
+    cp = bs.Copy()
+    u_period = cp.UPeriod() if cp.IsUPeriodic() else None
+    v_period = cp.VPeriod() if cp.IsVPeriodic() else None
+    u_seam = cp.UMultiplicity(1) if u_period is not None else None
+    v_seam = cp.VMultiplicity(1) if v_period is not None else None
+    if u_period is not None:
+        cp.SetUNotPeriodic()
+    if v_period is not None:
+        cp.SetVNotPeriodic()
+    uk = np.array([cp.UKnot(i) for i in range(1, cp.NbUKnots() + 1)])
+    vk = np.array([cp.VKnot(i) for i in range(1, cp.NbVKnots() + 1)])
+    um = [cp.UMultiplicity(i) for i in range(1, cp.NbUKnots() + 1)]
+    vm = [cp.VMultiplicity(i) for i in range(1, cp.NbVKnots() + 1)]
+    for name, lo, hi, kn, per in (("u", umin, umax, uk, u_period), ("v", vmin, vmax, vk, v_period)):
+        if per is None and (lo < kn[0] - ptol or hi > kn[-1] + ptol):
+            problems.append(
+                f"face {name} range [{lo:.9g}, {hi:.9g}] exceeds the surface's knot range "
+                f"[{kn[0]:.9g}, {kn[-1]:.9g}]: the patches extrapolate"
+            )
+    conv = GeomConvert_BSplineSurfaceToBezierSurface(cp)
+    if conv.NbUPatches() != len(uk) - 1 or conv.NbVPatches() != len(vk) - 1:
+        raise ValueError(
+            f"Bézier conversion gave {conv.NbUPatches()}x{conv.NbVPatches()} patches for "
+            f"{len(uk) - 1}x{len(vk) - 1} knot spans"
+        )
+    uspans = _spans_1d(uk, u_period, umin, umax, ptol)
+    vspans = _spans_1d(vk, v_period, vmin, vmax, ptol)
+    nets: dict[tuple[int, int], np.ndarray] = {}
+    patches = []
+    Nu, Nv = len(uk) - 1, len(vk) - 1
+    for i, n, ua, ub in uspans:
+        for j, m, va, vb in vspans:
+            if (i, j) not in nets:
+                nets[(i, j)] = _bezier_surface_net(conv.Patch(i + 1, j + 1))
+            patches.append(
+                Patch(nets[(i, j)], (float(ua), float(ub)), (float(va), float(vb)), (i + n * Nu, j + m * Nv))
+            )
+    u_knots = np.array([s[2] for s in uspans] + [uspans[-1][3]])
+    v_knots = np.array([s[2] for s in vspans] + [vspans[-1][3]])
+    u_cont = _continuity_1d(uspans, cp.UDegree(), um, u_seam)
+    v_cont = _continuity_1d(vspans, cp.VDegree(), vm, v_seam)
+    # check: OCC's surface against the patches at the centre and corners of each patch
+    err = _check_patches(surface, patches)
+    if not err <= tol:
+        problems.append(
+            f"surface patches deviate from OCC's surface by {err:.3g} at equal parameters "
+            f"(accepted {tol:.3g})"
+        )
+    return patches, u_knots, v_knots, u_cont, v_cont, problems
+
+
+def _check_patches(surface, patches: list[Patch]) -> float:
+    s = np.array([0.0, 0.5, 1.0, 0.25, 0.75])
+    uu, vv = np.meshgrid(s, s, indexing="ij")
+    uu, vv = uu.ravel(), vv.ravel()
+    worst = 0.0
+    for p in patches:
+        ours = bezier.surface_eval(p.net, uu, vv)
+        u = from_local(uu, *p.u_range)
+        v = from_local(vv, *p.v_range)
+        occ = np.array([_xyz(surface.Value(float(a), float(b))) for a, b in zip(u, v)])
+        worst = max(worst, float(np.max(np.linalg.norm(ours - occ, axis=1))))
+    return worst
+
+
+def measure_conversion_error(converted, original, uv_bounds, n: int = 9) -> float:
+    """Measured estimate of the distance between the converted surface and the original
+    one: sample the converted surface on an ``n x n`` grid over the face's UV box, project
+    each point onto the original surface (``GeomAPI_ProjectPointOnSurf``) and take the
+    largest distance.  An estimate only: the UV box may reach outside the trimmed face, and
+    the maximum between samples is not bounded."""
+    umin, umax, vmin, vmax = uv_bounds
+    worst = 0.0
+    for u in np.linspace(umin, umax, n):
+        for v in np.linspace(vmin, vmax, n):
+            p = converted.Value(float(u), float(v))
+            proj = GeomAPI_ProjectPointOnSurf(p, original)
+            if proj.NbPoints() == 0:
+                return math.inf
+            worst = max(worst, proj.LowerDistance())
+    return worst
+
+
+# --------------------------------------------------------------------------- faces
+
+
+def _surface_type(face) -> str:
+    try:
+        return SURFACE_TYPES.get(BRepAdaptor_Surface(face, False).GetType(), "other")
+    except Exception:
+        return "other"
+
+
+def _wire_uses(wire, face, edge_map, tol, ptol, problems: list[str]) -> list[EdgeUse]:
+    """The edge uses of ``wire`` (of the FORWARD face) in connected order."""
+    n_edges = 0
+    it = TopoDS_Iterator(wire)
+    while it.More():
+        n_edges += 1
+        it.Next()
+    ordered = []
+    wexp = BRepTools_WireExplorer(TopoDS.Wire(wire), face)
+    while wexp.More():
+        ordered.append(TopoDS.Edge(wexp.Current()).Oriented(wexp.Orientation()))
+        wexp.Next()
+    if len(ordered) != n_edges:
+        problems.append(
+            f"wire explorer walked {len(ordered)} of the wire's {n_edges} edges; using the "
+            "wire's stored order"
+        )
+        ordered = []
+        exp = TopExp_Explorer(wire, TopAbs_EDGE)
+        while exp.More():
+            ordered.append(TopoDS.Edge(exp.Current()))
+            exp.Next()
+    uses = []
+    for e in ordered:
+        idx = edge_map.FindIndex(e)
+        if idx == 0:
+            problems.append("an edge of a wire is missing from the edge map")
+            continue
+        rev = e.Orientation() == TopAbs_REVERSED
+        c2d = BRep_Tool.CurveOnSurface_s(e, face, 0.0, 0.0)
+        if c2d is None:
+            problems.append(f"edge {idx - 1} has no pcurve on the face")
+            continue
+        first, last = BRep_Tool.Range_s(e, face)
+        pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+        problems += [f"pcurve of edge {idx - 1}: {p}" for p in probs]
+        if pc is None:
+            continue
+        uses.append(EdgeUse(edge=idx - 1, reversed=rev, pcurve=pc))
+    return uses
+
+
+def _extract_face(
+    index: int,
+    conv_face,
+    orig_face,
+    edge_map,
+    doc: Document,
+    tol: float,
+    uv_tol: float,
+    ptol: float,
+) -> Face:
+    face = Face(
+        index=index,
+        surface_type=_surface_type(orig_face),
+        reversed=conv_face.Orientation() == TopAbs_REVERSED,
+        patches=[],
+        loops=[],
+        uv_bounds=(0.0, 0.0, 0.0, 0.0),
+        u_knots=np.zeros(0),
+        v_knots=np.zeros(0),
+        u_continuity=[],
+        v_continuity=[],
+    )
+    key = face_key(orig_face)
+    face.name = doc.face_names.get(key)
+    face.color = doc.face_colors.get(key)
+    fwd = TopoDS.Face(conv_face.Oriented(TopAbs_FORWARD))
+    try:
+        surface = BRep_Tool.Surface_s(fwd)
+    except Exception as exc:
+        surface = None
+        face.problems.append(f"no surface: {exc}")
+    if surface is None:
+        face.problems.append("the face has no surface geometry (tessellation only?)")
+        return face
+    try:
+        uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+        face.uv_bounds = uv
+        if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
+            face.problems.append(f"bad UV bounds {uv}")
+            return face
+        patches, uk, vk, uc, vc, probs = surface_to_patches(surface, uv, tol, ptol)
+        face.patches, face.u_knots, face.v_knots = patches, uk, vk
+        face.u_continuity, face.v_continuity = uc, vc
+        face.problems += probs
+    except Exception as exc:
+        face.problems.append(f"surface conversion failed: {type(exc).__name__}: {exc}")
+    if face.surface_type not in EXACT_TYPES:
+        try:
+            orig_surface = BRep_Tool.Surface_s(TopoDS.Face(orig_face))
+            face.conversion_error = measure_conversion_error(surface, orig_surface, face.uv_bounds)
+        except Exception as exc:
+            face.conversion_error = math.inf
+            face.problems.append(f"could not measure the conversion error: {exc}")
+    try:
+        outer = BRepTools.OuterWire_s(fwd)
+        for wire in _explore(fwd, TopAbs_WIRE):
+            uses = _wire_uses(wire, fwd, edge_map, uv_tol, ptol, face.problems)
+            face.loops.append(Loop(uses=uses, outer=(not outer.IsNull()) and wire.IsSame(outer)))
+        if face.loops and not any(lp.outer for lp in face.loops):
+            face.problems.append("no outer wire found")
+    except Exception as exc:
+        face.problems.append(f"loop extraction failed: {type(exc).__name__}: {exc}")
+    return face
+
+
+# --------------------------------------------------------------------------- edges
+
+
+def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problems, extra_vertices):
+    fwd = TopoDS.Edge(edge.Oriented(TopAbs_FORWARD))
+    v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+    TopExp.Vertices_s(fwd, v1, v2)
+    degenerate = BRep_Tool.Degenerated_s(fwd)
+    tolerance = BRep_Tool.Tolerance_s(fwd)
+    first, last = BRep_Tool.Range_s(fwd)
+    curve = None
+    if not degenerate:
+        c3d = BRep_Tool.Curve_s(fwd, 0.0, 0.0)
+        if c3d is None:
+            try:
+                if BRepLib.BuildCurve3d_s(fwd):
+                    c3d = BRep_Tool.Curve_s(fwd, 0.0, 0.0)
+                    first, last = BRep_Tool.Range_s(fwd)
+            except Exception:
+                c3d = None
+            if c3d is None:
+                problems.append(f"edge {index}: no 3D curve")
+            else:
+                problems.append(f"edge {index}: had no 3D curve; rebuilt it from a pcurve")
+        if c3d is not None:
+            try:
+                curve, probs = curve_to_pieces(c3d, first, last, 3, tol, ptol)
+                problems += [f"edge {index}: {p}" for p in probs]
+            except Exception as exc:
+                problems.append(f"edge {index}: curve conversion failed: {exc}")
+
+    def vindex(v, at):
+        if not v.IsNull():
+            k = vertex_map.FindIndex(v)
+            if k > 0:
+                return k - 1
+        # no vertex: make one at the curve end so the edge stays usable
+        problems.append(f"edge {index}: missing vertex, made one at the curve end")
+        if curve is not None:
+            p = _eval_pieces(curve, np.array([at]))[0]
+        else:
+            p = np.full(3, np.nan)
+        extra_vertices.append((p, tolerance))
+        return None
+
+    i1 = vindex(v1, first)
+    i2 = vindex(v2, last)
+    return dict(
+        t_range=(float(first), float(last)),
+        vertices=(i1, i2),
+        tolerance=float(tolerance),
+        degenerate=bool(degenerate),
+        curve=curve,
+    )
+
+
+# --------------------------------------------------------------------------- extract
+
+
+def _convert(protos: list, model_problems: list[str]):
+    """NurbsConvert the prototypes together; on failure one by one; a prototype that cannot
+    be converted is kept as is (its faces are then converted face by face later)."""
+    try:
+        nc = BRepBuilderAPI_NurbsConvert(_compound(protos), True)
+        return [nc.ModifiedShape(p) for p in protos]
+    except Exception as exc:
+        model_problems.append(
+            f"NurbsConvert of the whole document failed ({type(exc).__name__}: {exc}); "
+            "converting part by part (edges shared between parts are no longer shared)"
+        )
+    out = []
+    for k, p in enumerate(protos):
+        try:
+            out.append(BRepBuilderAPI_NurbsConvert(p, True).Shape())
+        except Exception as exc:
+            model_problems.append(
+                f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
+                "its faces keep their original geometry"
+            )
+            out.append(p)
+    return out
+
+
+def extract(doc: Document, check_rtol: float = 1e-9) -> Extraction:
+    """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
+
+    ``check_rtol``: the deviation accepted between OCC's evaluation of a curve or surface
+    and its Bézier pieces at equal parameters, relative to the model's size (bounding-box
+    diagonal); larger deviations are recorded as problems (a changed parameterization)."""
+    if not isinstance(doc, Document):
+        raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
+    if not (isinstance(check_rtol, float | int) and check_rtol > 0 and math.isfinite(check_rtol)):
+        raise InvalidInputError(f"check_rtol must be a positive number, got {check_rtol!r}")
+    model_problems: list[str] = []
+    original_shape = _compound([p.shape for p in doc.parts])
+    size = _shape_size(original_shape)
+    tol = check_rtol * size
+    ptol = 1e-9
+
+    # unlocated prototypes, one per distinct part TShape
+    proto_index: dict[int, int] = {}
+    protos: list = []
+    for part in doc.parts:
+        key = face_key(part.shape)
+        if key not in proto_index:
+            proto_index[key] = len(protos)
+            protos.append(part.shape.Located(TopLoc_Location()))
+    converted = _convert(protos, model_problems)
+
+    face_map, edge_map, vertex_map = ShapeMap(), ShapeMap(), ShapeMap()
+    conv_parts = []
+    for part in doc.parts:
+        k = proto_index[face_key(part.shape)]
+        cp = converted[k]
+        if part.shape.Orientation() != protos[k].Orientation():
+            cp = cp.Reversed()
+        cp = cp.Moved(part.shape.Location())
+        conv_parts.append(cp)
+        TopExp.MapShapes_s(cp, TopAbs_FACE, face_map)
+        TopExp.MapShapes_s(cp, TopAbs_EDGE, edge_map)
+        TopExp.MapShapes_s(cp, TopAbs_VERTEX, vertex_map)
+
+    # faces, bodies; the original face of each converted one by parallel exploration
+    faces: list[Face | None] = [None] * face_map.Extent()
+    original_faces: list = [None] * face_map.Extent()
+    bodies = []
+    # pcurve check tolerance: the UV extent varies per face; use a relative one
+    for b, (part, cp) in enumerate(zip(doc.parts, conv_parts)):
+        orig = _explore(part.shape, TopAbs_FACE)
+        conv = _explore(cp, TopAbs_FACE)
+        if len(orig) != len(conv):
+            model_problems.append(
+                f"body {b}: {len(orig)} original faces but {len(conv)} converted ones"
+            )
+        idxs: list[int] = []
+        for of, cf in zip(orig, conv):
+            i = face_map.FindIndex(cf) - 1
+            if i in idxs:
+                continue
+            idxs.append(i)
+            if faces[i] is not None:
+                continue
+            original_faces[i] = of
+            try:
+                uv = BRepTools.UVBounds_s(TopoDS.Face(cf))
+                uv_size = max(1.0, *(abs(x) for x in uv if math.isfinite(x)))
+            except Exception:
+                uv_size = 1.0
+            try:
+                faces[i] = _extract_face(
+                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol
+                )
+            except Exception as exc:  # never crash on one face
+                faces[i] = Face(
+                    index=i,
+                    surface_type=_surface_type(of),
+                    reversed=cf.Orientation() == TopAbs_REVERSED,
+                    patches=[],
+                    loops=[],
+                    uv_bounds=(0.0, 0.0, 0.0, 0.0),
+                    u_knots=np.zeros(0),
+                    v_knots=np.zeros(0),
+                    u_continuity=[],
+                    v_continuity=[],
+                    problems=[f"face extraction failed: {type(exc).__name__}: {exc}"],
+                )
+        bodies.append(Body(index=b, kind=part.kind, faces=idxs, name=part.name, color=part.color))
+    for i, f in enumerate(faces):
+        if f is None:  # in the map but never reached by exploration (should not happen)
+            faces[i] = Face(
+                index=i, surface_type="other", reversed=False, patches=[], loops=[],
+                uv_bounds=(0.0, 0.0, 0.0, 0.0), u_knots=np.zeros(0), v_knots=np.zeros(0),
+                u_continuity=[], v_continuity=[], problems=["face not reached"],
+            )
+
+    vertices = []
+    for i in range(1, vertex_map.Extent() + 1):
+        v = TopoDS.Vertex(vertex_map.FindKey(i))
+        vertices.append(
+            Vertex(index=i - 1, point=np.array(_xyz(BRep_Tool.Pnt_s(v))), tolerance=float(BRep_Tool.Tolerance_s(v)))
+        )
+    edges = []
+    for i in range(1, edge_map.Extent() + 1):
+        extra: list = []
+        try:
+            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, model_problems, extra)
+        except Exception as exc:
+            model_problems.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
+            data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
+        # make vertices for missing ones
+        vs = list(data["vertices"])
+        for k in range(2):
+            if vs[k] is None:
+                p, t = extra.pop(0) if extra else (np.full(3, np.nan), data["tolerance"])
+                vertices.append(Vertex(index=len(vertices), point=np.asarray(p, float), tolerance=float(t)))
+                vs[k] = len(vertices) - 1
+        data["vertices"] = (vs[0], vs[1])
+        edges.append(Edge(index=i - 1, **data))
+
+    model = Model(
+        vertices=vertices,
+        edges=edges,
+        faces=faces,
+        bodies=bodies,
+        unit=doc.unit,
+        source=doc.source,
+        problems=model_problems,
+    )
+    return Extraction(model=model, original_faces=original_faces, original_shape=original_shape)

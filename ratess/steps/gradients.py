@@ -1,0 +1,72 @@
+"""First-derivative bounds of rational Bézier curves and surfaces (pure numpy).
+
+The mesher needs them for one term of its error budget: the sliver between a trimming
+pcurve and its chord in the (u, v) domain (see ``docs/guarantee.md``).  They follow the
+same homogeneous idea as the paper's second-derivative bounds:
+
+    r_u = (R_u - r w_u) / w = (R~_u - (r - c) w_u) / w,    R~ = R - c w,
+
+for any centre ``c``.  With rho = max_ij |P_ij - c| >= |r - c| (convex hull) and
+w >= w_min = min_ij w_ij,
+
+    |r_u| <= max_ij ( |Delta_u R~|_ij + rho |Delta_u w|_ij ) * n / w_min,
+
+the max taken over the Bézier coefficients of the hodograph (convexity of the norm).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..bezier import as_curve, as_surface
+
+__all__ = ["curve_speed_bound", "surface_gradient_bound"]
+
+
+def _centre_and_radius(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre of the axis-aligned box of ``points (K, d)`` and the largest distance to it."""
+    lo = points.min(axis=0)
+    hi = points.max(axis=0)
+    c = 0.5 * (lo + hi)
+    rho = float(np.sqrt(((points - c) ** 2).sum(axis=1)).max())
+    return c, rho
+
+
+def curve_speed_bound(P) -> float:
+    """An upper bound of |r'(s)| over s in [0, 1] for the rational Bézier curve ``P``.
+
+    ``P``: ``(n+1, d+1)`` homogeneous.  Returns a float (0 for a single point).
+    """
+    P = as_curve(P)
+    n = P.shape[0] - 1
+    if n == 0:
+        return 0.0
+    w = P[:, -1]
+    pts = P[:, :-1] / w[:, None]
+    c, rho = _centre_and_radius(pts)
+    Rt = P[:, :-1] - c[None, :] * w[:, None]
+    dR = np.linalg.norm(np.diff(Rt, axis=0), axis=1)
+    dw = np.abs(np.diff(w))
+    return float(n * (dR + rho * dw).max() / w.min())
+
+
+def surface_gradient_bound(S) -> tuple[float, float]:
+    """Upper bounds ``(G_u, G_v)`` of |r_u| and |r_v| over [0, 1]^2 for the patch ``S``.
+
+    ``S``: ``(n+1, m+1, d+1)`` homogeneous.  |r_u du + r_v dv| <= G_u |du| + G_v |dv|.
+    """
+    S = as_surface(S)
+    n, m = S.shape[0] - 1, S.shape[1] - 1
+    w = S[..., -1]
+    pts = (S[..., :-1] / w[..., None]).reshape(-1, S.shape[-1] - 1)
+    c, rho = _centre_and_radius(pts)
+    Rt = S[..., :-1] - c * w[..., None]
+    w_min = float(w.min())
+    out = []
+    for axis, deg in ((0, n), (1, m)):
+        if deg == 0:
+            out.append(0.0)
+            continue
+        dR = np.linalg.norm(np.diff(Rt, axis=axis), axis=-1)
+        dw = np.abs(np.diff(w, axis=axis))
+        out.append(float(deg * (dR + rho * dw).max() / w_min))
+    return out[0], out[1]

@@ -1,0 +1,450 @@
+"""Step sizes for rational Bézier surfaces: Section 4 of Zheng & Sederberg (1998).
+
+A patch ``S`` of degree ``(n, m)`` is homogeneous, ``S_ij = (w_ij P_ij, w_ij)``, over the
+unit square.  Theorem 4 of the paper: the rational surface ``r = R / w`` deviates by at
+most ``eps`` from the fractional-linear triangle ``L`` that interpolates it at the
+vertices of the right triangle with legs ``(du, dv)`` when
+
+    D_uu du^2 + 2 D_uv du dv + D_vv dv^2 <= 8 eps w_min                        (31)
+
+where ``w_min <= inf w`` and each ``D`` bounds ``N(second partial)`` over the patch, for the
+norm ``N(R, w) = |R| + k |w|`` on homogeneous vectors with ``k = r - eps`` (eq. 32);
+``r >= sup |r(u, v)|``.  With ``eps`` against ``r`` there are three cases, named as in
+:mod:`ratess.steps.curves`:
+
+* ``"eps<r"``: ``k = r - eps > 0``;
+* ``"r<=eps<2r"``: ``k = 0`` (only ``|R''|`` counts);
+* ``"2r<=eps"``: every triangle is within ``eps`` (``|r - L| <= |r| + |L| <= 2r``), all
+  ``D`` are 0 and the steps are 1 (rule ``"flat"``).
+
+The right-hand side ``8 eps w_min`` is called ``scale`` here; :mod:`ratess.steps.triangles`
+certifies *any* parameter triangle against the same ``(D_uu, D_uv, D_vv, scale)``, and
+:meth:`SurfaceBounds.in_face_params` expresses them in face parameters.  The derivation of
+everything (including the weight-point and translation variants and Cheng's bound) is in
+``docs/bounds.md``.
+
+Methods (:data:`SURFACE_METHODS`):
+
+* ``"new"``: eq. (33): the ``D`` are the largest ``N`` over the control nets of the
+  homogeneous second partials (:func:`ratess.bezier.surface_second_nets`), ``r`` the
+  largest ``|P_ij|``, ``w_min`` the smallest ``w_ij``;
+* ``"new-w"``: the nets replaced by their tensor-product weight points (end rows/columns
+  and midpoints of adjacent coefficients, in each direction): :func:`weight_point_net`;
+* ``"new-t"``: the control points first translated by the centre of their axis-aligned
+  box (``center``); ``r`` is then the largest ``|P_ij - center|``;
+* ``"new-tw"``: both;
+* ``"cheng"``: Cheng (1992): the homogeneous surface as a polynomial one in ``d+1``
+  dimensions, Euclidean norms of its second-difference nets, and the tolerance
+  ``eps_H`` of eq. (4) (``scale = 8 eps_H``; ``k`` is ``None`` since ``N`` is the
+  Euclidean norm of ``(R, w)``).
+
+:func:`surface_step` turns the bounds into ``(du, dv)`` by the rules after Theorem 4
+(:data:`SURFACE_RULES`) and, for ``method="best"``, returns whichever of the four proven
+"new" variants predicts the fewest grid triangles.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, replace
+from fractions import Fraction
+
+import numpy as np
+
+from ..bezier import as_surface, surface_second_nets
+from ..errors import InvalidInputError
+
+__all__ = [
+    "SURFACE_CASES",
+    "SURFACE_METHODS",
+    "SURFACE_RULES",
+    "SurfaceBounds",
+    "SurfaceStep",
+    "step_from_bounds",
+    "surface_bounds",
+    "surface_step",
+    "weight_point_net",
+]
+
+SURFACE_METHODS = ("cheng", "new", "new-w", "new-t", "new-tw")
+"""The proven bounds :func:`surface_bounds` computes (``surface_step`` also takes ``"best"``)."""
+
+BEST_CANDIDATES = ("new", "new-w", "new-t", "new-tw")
+"""The methods ``method="best"`` compares (each is a proven bound; ties go to the first)."""
+
+SURFACE_CASES = ("eps<r", "r<=eps<2r", "2r<=eps")
+"""``eps`` against ``r``: which line of eq. (32) applies."""
+
+SURFACE_RULES = ("flat", "D_uu=D_vv=0", "D_uu=0", "D_vv=0", "ratio", "ratio-capped")
+"""Which rule chose ``(du, dv)`` in :func:`step_from_bounds`:
+
+* ``"flat"``: all ``D`` are 0 (``2r <= eps``, or a plane): ``du = dv = 1``;
+* ``"D_uu=D_vv=0"``, ``D_uv > 0``: ``du = dv = sqrt(scale / (2 D_uv))`` (the paper's
+  ``sqrt(4 eps w / D_uv)``);
+* ``"D_uu=0"``: ``du = 1`` and ``dv`` solves (31) with equality (the paper's closed form);
+* ``"D_vv=0"``: ``dv = 1`` and ``du`` solves (31);
+* ``"ratio"``: ``du / dv = sqrt(D_vv / D_uu)`` and (31) with equality;
+* ``"ratio-capped"``: the ratio rule gave a step above 1; that step is set to 1 and the
+  other one re-solved from (31) with equality (it only grows).
+
+Every step is finally capped at 1.
+"""
+
+
+# ----------------------------------------------------------------------------------------
+# results
+# ----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class SurfaceBounds:
+    """The data of Theorem 4 for one patch: ``(31)`` reads
+    ``D_uu du^2 + 2 D_uv |du dv| + D_vv dv^2 <= scale``.
+
+    * ``method``: one of :data:`SURFACE_METHODS`;
+    * ``eps``: the tolerance;
+    * ``D_uu, D_uv, D_vv``: upper bounds of ``N(S_uu), N(S_uv), N(S_vv)`` over the patch
+      (eq. 27/32 with ``k``, from the control nets, eq. 33, or their weight points); all 0
+      in the case ``"2r<=eps"``;
+    * ``r``: the radius used, ``>= sup |r(u, v) - center|`` (largest ``|P_ij - center|``);
+    * ``w_min``: the smallest control weight, a lower bound of ``inf w``;
+    * ``k``: the weight factor of the norm ``N(R, w) = |R| + k |w|``: ``r - eps`` in the
+      case ``"eps<r"``, 0 otherwise; ``None`` for ``"cheng"``, whose ``N`` is the
+      Euclidean norm of ``(R, w)``;
+    * ``case``: one of :data:`SURFACE_CASES`;
+    * ``center``: ``(d,)`` the translation subtracted from the control points (zeros
+      unless the method has ``-t``);
+    * ``scale``: the right-hand side, ``8 eps w_min`` (Cheng: ``8 eps_H``);
+    * ``u_range, v_range``: ``None`` while the ``D`` are in patch parameters (the unit
+      square); the face-parameter intervals of the patch after :meth:`in_face_params`.
+    """
+
+    method: str
+    eps: float
+    D_uu: float
+    D_uv: float
+    D_vv: float
+    r: float
+    w_min: float
+    k: float | None
+    case: str
+    center: np.ndarray
+    scale: float
+    u_range: tuple[float, float] | None = None
+    v_range: tuple[float, float] | None = None
+
+    @property
+    def D(self) -> np.ndarray:
+        """``(3,)``: ``(D_uu, D_uv, D_vv)``, the layout :func:`ratess.steps.triangles.triangle_ratio` takes."""
+        return np.array([self.D_uu, self.D_uv, self.D_vv], dtype=np.float64)
+
+    @property
+    def in_patch_params(self) -> bool:
+        """True while the ``D`` refer to the patch's own parameters in [0, 1]^2."""
+        return self.u_range is None
+
+    def in_face_params(self, u_range, v_range) -> "SurfaceBounds":
+        """The same bounds in face parameters ``(U, V)``.
+
+        The patch covers ``u_range x v_range`` of the face and its Bézier parameters are
+        ``u = to_local(U, *u_range)``, ``v = to_local(V, *v_range)``
+        (:func:`ratess.brep.to_local`), so by the chain rule
+        ``S_UU = S_uu / (dU)^2``, ``S_UV = S_uv / (dU dV)``, ``S_VV = S_vv / (dV)^2`` with
+        ``dU = U1 - U0``, ``dV = V1 - V0``.  The returned bounds have
+        ``D_uu / dU^2, D_uv / |dU dV|, D_vv / dV^2`` and the same ``scale``: a triangle in
+        face parameters gets exactly the certificate of its image in patch parameters
+        (the quadratic form ``q`` of ``docs/bounds.md`` takes the same value on a face
+        displacement and on its patch image).  Every other field is unchanged;
+        ``u_range``/``v_range`` record the intervals.
+
+        ``u_range, v_range``: pairs of finite floats with distinct ends.  Raises
+        :class:`InvalidInputError` on bad ranges or when the bounds are already in face
+        parameters.
+        """
+        if not self.in_patch_params:
+            raise InvalidInputError("these bounds are already in face parameters")
+        u0, u1 = _as_range(u_range, "u_range")
+        v0, v1 = _as_range(v_range, "v_range")
+        # derivative of the affine map to_local(., lo, hi), i.e. 1 / (hi - lo)
+        su = 1.0 / abs(u1 - u0)
+        sv = 1.0 / abs(v1 - v0)
+        return replace(
+            self,
+            D_uu=self.D_uu * su * su,
+            D_uv=self.D_uv * su * sv,
+            D_vv=self.D_vv * sv * sv,
+            u_range=(u0, u1),
+            v_range=(v0, v1),
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceStep:
+    """Steps ``(du, dv)`` in patch parameters, each in (0, 1], satisfying (31) exactly
+    (checked in rational arithmetic on the stored floats).
+
+    ``bounds``: the :class:`SurfaceBounds` they come from; ``rule``: one of
+    :data:`SURFACE_RULES`; ``method``: the method of ``bounds`` (for ``"best"``: the
+    winner).
+    """
+
+    du: float
+    dv: float
+    bounds: SurfaceBounds
+    rule: str
+
+    @property
+    def method(self) -> str:
+        return self.bounds.method
+
+    @property
+    def cells(self) -> tuple[int, int]:
+        """``(ceil(1/du), ceil(1/dv))``: grid cells of the unit square in u and v."""
+        return math.ceil(1.0 / self.du), math.ceil(1.0 / self.dv)
+
+    @property
+    def grid_triangles(self) -> int:
+        """Predicted triangles of the uniform grid, ``2 ceil(1/du) ceil(1/dv)``."""
+        nu, nv = self.cells
+        return 2 * nu * nv
+
+
+# ----------------------------------------------------------------------------------------
+# validation
+# ----------------------------------------------------------------------------------------
+
+def _as_eps(eps) -> float:
+    if isinstance(eps, (bool, np.bool_)) or not isinstance(eps, numbers.Real):
+        raise InvalidInputError(f"eps must be a real number; got {eps!r}")
+    e = float(eps)
+    if not math.isfinite(e) or e <= 0.0:
+        raise InvalidInputError(f"eps must be finite and > 0; got {eps!r}")
+    return e
+
+
+def _as_method(method, allowed: tuple[str, ...]) -> str:
+    if not isinstance(method, str) or method not in allowed:
+        raise InvalidInputError(f"unknown method {method!r}; expected one of {allowed}")
+    return method
+
+
+def _as_range(rng, what: str) -> tuple[float, float]:
+    try:
+        lo, hi = rng
+    except (TypeError, ValueError):
+        raise InvalidInputError(f"{what} must be a pair (lo, hi); got {rng!r}") from None
+    out = []
+    for x in (lo, hi):
+        if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real) or not math.isfinite(float(x)):
+            raise InvalidInputError(f"{what} must hold two finite numbers; got {rng!r}")
+        out.append(float(x))
+    if out[0] == out[1]:
+        raise InvalidInputError(f"{what} must have distinct ends; got {rng!r}")
+    return out[0], out[1]
+
+
+# ----------------------------------------------------------------------------------------
+# control-net bounds
+# ----------------------------------------------------------------------------------------
+
+def _weight_points_1d(H: np.ndarray, axis: int) -> np.ndarray:
+    """Farin's weight points of a Bézier net along ``axis``: the two end coefficients and
+    the midpoints of adjacent ones, ``p + 1 -> p + 2`` entries (``p = 0`` keeps the single
+    coefficient twice; an empty axis stays empty)."""
+    if H.shape[axis] == 0:
+        return H.copy()
+    first = np.take(H, [0], axis=axis)
+    last = np.take(H, [-1], axis=axis)
+    a = np.take(H, np.arange(H.shape[axis] - 1), axis=axis)
+    b = np.take(H, np.arange(1, H.shape[axis]), axis=axis)
+    return np.concatenate([first, 0.5 * (a + b), last], axis=axis)
+
+
+def weight_point_net(H) -> np.ndarray:
+    """Tensor-product weight points of a Bézier net.
+
+    ``H``: ``(p+1, q+1, ...)`` Bernstein coefficients over the unit square (trailing axes
+    ride along).  Returns ``(p+2, q+2, ...)`` (a zero-size axis stays zero-size): in each
+    direction the end rows/columns and the midpoints of adjacent coefficients.  The
+    polynomial lies in the convex hull of these points (``docs/bounds.md``, section 6), so
+    every convex function (a norm) of it is bounded by its maximum over them.
+    """
+    H = np.asarray(H, dtype=np.float64)
+    if H.ndim < 2:
+        raise InvalidInputError(f"a surface net needs two parameter axes; got shape {H.shape}")
+    return _weight_points_1d(_weight_points_1d(H, 0), 1)
+
+
+def _max_norm(H: np.ndarray, k: float | None) -> float:
+    """``max_ij N(H_ij)`` over a homogeneous net ``(.., .., d+1)``, 0 for an empty net.
+    ``k = None``: the Euclidean norm of the whole vector (Cheng); else ``|R| + k |w|``."""
+    if H.size == 0:
+        return 0.0
+    if k is None:
+        vals = np.linalg.norm(H, axis=-1)
+    else:
+        vals = np.linalg.norm(H[..., :-1], axis=-1) + k * np.abs(H[..., -1])
+    return float(vals.max())
+
+
+def _case(eps: float, r: float) -> str:
+    if eps < r:
+        return "eps<r"
+    if eps < 2.0 * r:
+        return "r<=eps<2r"
+    return "2r<=eps"
+
+
+def surface_bounds(S, eps, method: str) -> SurfaceBounds:
+    """The bounds of Theorem 4 for the patch ``S`` with tolerance ``eps``.
+
+    ``S``: ``(n+1, m+1, d+1)`` homogeneous net (validated by
+    :func:`ratess.bezier.as_surface`); ``eps``: finite float > 0; ``method``: one of
+    :data:`SURFACE_METHODS` (see the module docstring).  Returns a
+    :class:`SurfaceBounds` in patch parameters.  Raises :class:`InvalidInputError` on
+    bad arguments.
+    """
+    S = as_surface(S)
+    eps = _as_eps(eps)
+    method = _as_method(method, SURFACE_METHODS)
+    d = S.shape[-1] - 1
+    w = S[..., -1]
+    w_min = float(w.min())
+    P = S[..., :-1] / w[..., None]
+    if method in ("new-t", "new-tw"):
+        flat = P.reshape(-1, d)
+        center = 0.5 * (flat.min(axis=0) + flat.max(axis=0))
+        S = S.copy()
+        S[..., :-1] = S[..., :-1] - w[..., None] * center
+        P = P - center
+    else:
+        center = np.zeros(d)
+    center.setflags(write=False)
+    r = float(np.linalg.norm(P, axis=-1).max())
+    case = _case(eps, r)
+
+    if method == "cheng":
+        k = None
+        if case == "eps<r":
+            eps_h = w_min * eps / math.sqrt(1.0 + (r - eps) ** 2)
+        else:
+            # r <= eps: eq. (4) line 2 (at eps == r line 1 gives the same value); in the
+            # flat case the D are 0 and this value is never used.
+            eps_h = w_min * eps
+        scale = 8.0 * eps_h
+    else:
+        k = r - eps if case == "eps<r" else 0.0
+        scale = 8.0 * eps * w_min
+
+    if case == "2r<=eps":
+        D = (0.0, 0.0, 0.0)
+    else:
+        nets = surface_second_nets(S)
+        if method in ("new-w", "new-tw"):
+            nets = tuple(weight_point_net(H) for H in nets)
+        D = tuple(_max_norm(H, k) for H in nets)
+    return SurfaceBounds(
+        method=method,
+        eps=eps,
+        D_uu=D[0],
+        D_uv=D[1],
+        D_vv=D[2],
+        r=r,
+        w_min=w_min,
+        k=k,
+        case=case,
+        center=center,
+        scale=scale,
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# steps
+# ----------------------------------------------------------------------------------------
+
+def _lhs31_exact(Duu: float, Duv: float, Dvv: float, du: float, dv: float) -> Fraction:
+    """The left side of (31) in exact rational arithmetic on the given floats."""
+    fu, fv = Fraction(du), Fraction(dv)
+    return Fraction(Duu) * fu * fu + 2 * Fraction(Duv) * fu * fv + Fraction(Dvv) * fv * fv
+
+
+def _solve_other(Daa: float, Dab: float, Dbb: float, scale: float, a: float) -> float:
+    """Given one step ``a``, the other step ``b`` with ``Daa a^2 + 2 Dab a b + Dbb b^2 = scale``
+    (``Daa a^2 < scale``), in the cancellation-free form
+    ``b = (scale - Daa a^2) / (sqrt((Dab a)^2 + Dbb (scale - Daa a^2)) + Dab a)``."""
+    rest = scale - Daa * a * a
+    return rest / (math.sqrt((Dab * a) ** 2 + Dbb * rest) + Dab * a)
+
+
+def _rule_steps(Duu: float, Duv: float, Dvv: float, scale: float) -> tuple[float, float, str]:
+    if Duu == 0.0 and Duv == 0.0 and Dvv == 0.0:
+        return 1.0, 1.0, "flat"
+    if Duu == 0.0 and Dvv == 0.0:
+        s = math.sqrt(scale / (2.0 * Duv))
+        return min(s, 1.0), min(s, 1.0), "D_uu=D_vv=0"
+    if Duu == 0.0:
+        return 1.0, min(_solve_other(0.0, Duv, Dvv, scale, 1.0), 1.0), "D_uu=0"
+    if Dvv == 0.0:
+        return min(_solve_other(0.0, Duv, Duu, scale, 1.0), 1.0), 1.0, "D_vv=0"
+    g = math.sqrt(Duu) * math.sqrt(Dvv)
+    den = 2.0 * (Duu * Dvv + Duv * g)
+    du = math.sqrt(scale * Dvv / den)
+    dv = math.sqrt(scale * Duu / den)
+    if du <= 1.0 and dv <= 1.0:
+        return du, dv, "ratio"
+    if du > 1.0:  # du/dv is fixed, so at most one re-solve is needed before the final caps
+        return 1.0, min(_solve_other(Duu, Duv, Dvv, scale, 1.0), 1.0), "ratio-capped"
+    return min(_solve_other(Dvv, Duv, Duu, scale, 1.0), 1.0), 1.0, "ratio-capped"
+
+
+def step_from_bounds(bounds: SurfaceBounds) -> SurfaceStep:
+    """``(du, dv)`` from the bounds by the rules after Theorem 4 (:data:`SURFACE_RULES`).
+
+    ``bounds`` must be in patch parameters.  The returned steps are in (0, 1] and satisfy
+    (31), ``D_uu du^2 + 2 D_uv du dv + D_vv dv^2 <= scale``, exactly for the stored floats
+    (checked in rational arithmetic; a step that misses by rounding is moved down by one
+    ulp at a time).
+    """
+    if not isinstance(bounds, SurfaceBounds):
+        raise InvalidInputError(f"bounds must be a SurfaceBounds; got {type(bounds).__name__}")
+    if not bounds.in_patch_params:
+        raise InvalidInputError("steps are in patch parameters; pass bounds before in_face_params")
+    Duu, Duv, Dvv, scale = bounds.D_uu, bounds.D_uv, bounds.D_vv, bounds.scale
+    du, dv, rule = _rule_steps(Duu, Duv, Dvv, scale)
+    target = Fraction(scale)
+    for _ in range(256):
+        if _lhs31_exact(Duu, Duv, Dvv, du, dv) <= target:
+            break
+        du = float(np.nextafter(du, 0.0))
+        dv = float(np.nextafter(dv, 0.0))
+    else:  # pragma: no cover - a few ulps always suffice
+        raise ArithmeticError("could not round the steps into (31)")
+    if not (du > 0.0 and dv > 0.0):
+        # only when scale underflows against the D (absurd inputs): no step is provable
+        raise InvalidInputError(
+            f"the bounds admit no positive step (D = {bounds.D.tolist()}, scale = {scale!r})"
+        )
+    return SurfaceStep(du=du, dv=dv, bounds=bounds, rule=rule)
+
+
+def surface_step(S, eps, method: str = "best") -> SurfaceStep:
+    """Parameter steps ``(du, dv)`` for the patch ``S`` within tolerance ``eps``.
+
+    ``S``: ``(n+1, m+1, d+1)`` homogeneous net; ``eps``: finite float > 0; ``method``: one
+    of :data:`SURFACE_METHODS` or ``"best"``, which computes ``new``, ``new-w``,
+    ``new-t`` and ``new-tw`` (each a proven bound) and returns the one with the fewest
+    predicted grid triangles ``2 ceil(1/du) ceil(1/dv)`` (ties: first in that order).
+    Every right triangle with legs ``(du', dv')``, ``0 < du' <= du``, ``0 < dv' <= dv``,
+    inside the unit square (either half of a grid cell) is then within ``eps`` of the
+    surface (Theorem 4).  Raises :class:`InvalidInputError` on bad arguments.
+    """
+    S = as_surface(S)
+    eps = _as_eps(eps)
+    method = _as_method(method, SURFACE_METHODS + ("best",))
+    if method != "best":
+        return step_from_bounds(surface_bounds(S, eps, method))
+    best = None
+    for m in BEST_CANDIDATES:
+        st = step_from_bounds(surface_bounds(S, eps, m))
+        if best is None or st.grid_triangles < best.grid_triangles:
+            best = st
+    return best

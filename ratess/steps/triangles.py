@@ -1,0 +1,281 @@
+"""A certificate for any parameter triangle of a rational Bézier patch (pure numpy).
+
+Theorem 4 of Zheng & Sederberg covers right triangles with axis-parallel legs.  The same
+Taylor argument covers every triangle (``docs/bounds.md``, sections 2-5): with the bounds
+``(D_uu, D_uv, D_vv, scale)`` of :func:`ratess.steps.surfaces.surface_bounds`, a triangle
+``p_0 p_1 p_2`` is within ``eps`` of the surface (parametric deviation between the surface
+and its fractional-linear interpolant, hence also both one-sided Hausdorff distances) when
+
+    diam_a(T)^2 <= scale       for some a > 0,
+
+where ``diam_a(T)`` is the diameter of the smallest circle enclosing the triangle in the
+coordinates ``(sqrt(A) u, sqrt(B) v)``, ``A = D_uu + a D_uv``, ``B = D_vv + D_uv / a``.
+The smallest enclosing circle is the circumcircle of an acute triangle and has the
+longest side as diameter otherwise (right, obtuse, degenerate).  For the right triangle
+with legs ``(du, dv)`` and ``a = dv / du`` this is exactly (31).
+
+:func:`triangle_ratio` returns ``min_a diam_a(T)^2 / scale`` (<= 1: certified).  Any ``a``
+gives a valid bound, so the minimization only buys tightness: ``diam_a^2`` is convex in
+``log a``; the three edge slopes ``|dv_k / du_k|`` are tried first (when the triangle is
+obtuse in that metric with edge ``k`` longest, that slope is the exact optimum), the rest
+by a vectorized golden-section search in ``log a`` on a bracket proven to contain the
+optimum.  No Python loop runs per triangle.
+"""
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .surfaces import SurfaceBounds
+
+__all__ = ["triangle_ratio", "triangle_ratio_for"]
+
+_GOLD = 0.5 * (np.sqrt(5.0) - 1.0)  # 0.618..., the golden-section shrink factor (not a tolerance)
+# a few ulps: "the candidate value equals q_k up to its own rounding" (only decides whether
+# the golden-section search may be skipped; the value used is the candidate's either way)
+_ONE_PLUS = 1.0 + 8.0 * np.finfo(np.float64).eps
+
+
+# ----------------------------------------------------------------------------------------
+# validation
+# ----------------------------------------------------------------------------------------
+
+def _as_finite(x, what: str) -> np.ndarray:
+    try:
+        arr = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{what} must be a real array: {exc}") from None
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f"{what} must be finite")
+    return arr
+
+
+def _as_triangles(tri_uv) -> np.ndarray:
+    tri = _as_finite(tri_uv, "tri_uv")
+    if tri.ndim != 3 or tri.shape[1:] != (3, 2):
+        raise InvalidInputError(f"tri_uv must have shape (T, 3, 2); got {tri.shape}")
+    return tri
+
+
+def _as_D(D, T: int) -> np.ndarray:
+    D = _as_finite(D, "D")
+    if D.shape == (3,):
+        D = np.broadcast_to(D, (T, 3))
+    elif D.shape != (T, 3):
+        raise InvalidInputError(f"D must have shape (3,) or (T, 3) = ({T}, 3); got {D.shape}")
+    if np.any(D < 0.0):
+        raise InvalidInputError("D (D_uu, D_uv, D_vv) must be >= 0")
+    return D
+
+
+def _as_scale(scale, T: int) -> np.ndarray:
+    s = _as_finite(scale, "scale")
+    if s.ndim == 0:
+        s = np.broadcast_to(s, (T,))
+    elif s.shape != (T,):
+        raise InvalidInputError(f"scale must be a scalar or have shape ({T},); got {s.shape}")
+    if np.any(s <= 0.0):
+        raise InvalidInputError("scale (8 eps w_min) must be > 0")
+    return s
+
+
+def _as_iterations(iterations) -> int:
+    if isinstance(iterations, (bool, np.bool_)) or not isinstance(iterations, numbers.Integral) or iterations < 0:
+        raise InvalidInputError(f"iterations must be an integer >= 0; got {iterations!r}")
+    return int(iterations)
+
+
+# ----------------------------------------------------------------------------------------
+# the smallest enclosing circle in the metric diag(A, B)
+# ----------------------------------------------------------------------------------------
+
+def _diam2(A, B, U, W, cross2):
+    """Squared diameter of the smallest circle enclosing each triangle in the metric
+    ``A du^2 + B dv^2``.
+
+    ``A, B``: ``(M,)`` >= 0; ``U, W``: triples of ``(M,)`` arrays, the squared ``du`` and
+    ``dv`` of the three edges; ``cross2``: ``(M,)`` the squared cross product of two edge
+    vectors (4 area^2).  Acute: the circumdiameter ``e0 e1 e2 / (A B cross^2)``; otherwise
+    (right, obtuse, or degenerate in the metric) the longest side.  Returns ``(M,)``.
+    """
+    e0 = A * U[0] + B * W[0]
+    e1 = A * U[1] + B * W[1]
+    e2 = A * U[2] + B * W[2]
+    emax = np.maximum(np.maximum(e0, e1), e2)
+    den = A * B * cross2
+    acute = (2.0 * emax < e0 + e1 + e2) & (den > 0.0)
+    circ = (e0 * e1) * e2 / np.where(acute, den, 1.0)
+    # an enclosing circle is never smaller than its longest chord: keeps rounding honest
+    return np.where(acute, np.maximum(circ, emax), emax)
+
+
+def _golden_min(t_lo, t_hi, f, iterations: int) -> np.ndarray:
+    """Vectorized golden-section minimization of the convex ``f(t) (M,) -> (M,)`` on
+    ``[t_lo, t_hi]``; returns the smallest value evaluated (every value is a valid bound)."""
+    lo, hi = t_lo, t_hi
+    x1 = hi - _GOLD * (hi - lo)
+    x2 = lo + _GOLD * (hi - lo)
+    f1 = f(x1)
+    f2 = f(x2)
+    best = np.minimum(f1, f2)
+    for _ in range(iterations):
+        left = f1 < f2  # the minimum lies in [lo, x2]
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        xn = np.where(left, hi - _GOLD * (hi - lo), lo + _GOLD * (hi - lo))
+        fn = f(xn)
+        x1, x2, f1, f2 = (
+            np.where(left, xn, x2),
+            np.where(left, x1, xn),
+            np.where(left, fn, f2),
+            np.where(left, f1, fn),
+        )
+        best = np.minimum(best, fn)
+    return best
+
+
+def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray, iterations: int) -> np.ndarray:
+    """``min_{a>0} diam_a^2`` for triangles with edge components ``du, dv (M, 3)``, cross
+    product ``cross (M,)`` and bounds ``D (M, 3)``.  Returns ``(M,)``."""
+    M = du.shape[0]
+    Duu, Duv, Dvv = (np.ascontiguousarray(D[:, j]) for j in range(3))
+    U = tuple(np.ascontiguousarray(du[:, k] ** 2) for k in range(3))
+    W = tuple(np.ascontiguousarray(dv[:, k] ** 2) for k in range(3))
+    cross2 = cross * cross
+    # q(edge k) = D_uu du^2 + 2 D_uv |du dv| + D_vv dv^2
+    q = tuple(Duu * U[k] + 2.0 * Duv * np.abs(du[:, k] * dv[:, k]) + Dvv * W[k] for k in range(3))
+    out = np.empty(M)
+
+    # collinear in (u, v): the error is (1/2) max_l sum l_i q(h_i) = q(longest edge)/4 exactly
+    degen = cross == 0.0
+    out[degen] = np.maximum(np.maximum(q[0], q[1]), q[2])[degen]
+
+    # D_uv = 0: the form is already diagonal, there is no a to choose
+    diag = ~degen & (Duv == 0.0)
+    if np.any(diag):
+        out[diag] = _diam2(Duu[diag], Dvv[diag], [x[diag] for x in U], [x[diag] for x in W], cross2[diag])
+
+    gen = ~degen & (Duv > 0.0)
+    if not np.any(gen):
+        return out
+    Duu, Duv, Dvv, cross2 = Duu[gen], Duv[gen], Dvv[gen], cross2[gen]
+    U = [x[gen] for x in U]
+    W = [x[gen] for x in W]
+    q = [x[gen] for x in q]
+
+    def f_a(a):
+        return _diam2(Duu + a * Duv, Dvv + Duv / a, U, W, cross2)
+
+    # candidates a = |dv_k / du_k| (edges with a finite positive slope; a non-degenerate
+    # triangle has at least one).  There e_k(a) = q_k, and diam_a^2 >= e_k(a) >= q_k for
+    # every a, so a candidate whose diameter is edge k is the exact optimum.
+    V = np.full(Duu.shape, np.inf)
+    settled = np.zeros(Duu.shape, dtype=bool)
+    for k in range(3):
+        ok = (U[k] > 0.0) & (W[k] > 0.0)
+        a = np.sqrt(np.where(ok, W[k], 1.0) / np.where(ok, U[k], 1.0))
+        dk = np.where(ok, f_a(a), np.inf)
+        settled |= ok & (dk <= q[k] * _ONE_PLUS)
+        V = np.minimum(V, dk)
+    todo = ~settled
+    if np.any(todo) and iterations > 0:
+        Du, Dm, Dv, Vt, c2 = Duu[todo], Duv[todo], Dvv[todo], V[todo], cross2[todo]
+        Ut = [x[todo] for x in U]
+        Wt = [x[todo] for x in W]
+        lo = np.zeros(Du.shape)
+        hi = np.full(Du.shape, np.inf)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for k in range(3):
+                # the optimum a* has a*^2 = F_v / F_u at the maximizing barycentric
+                # weights, a weighted mediant of the squared edge slopes: a* lies between
+                # the smallest and the largest slope (horizontal 0, vertical infinity) ...
+                s = np.where(Ut[k] > 0.0, np.sqrt(Wt[k] / Ut[k]), np.inf)
+                # ... and every edge k has e_k(a*) <= diam_{a*}^2 <= V, i.e.
+                # D_uv (a du_k^2 + dv_k^2 / a) <= c_k := V - D_uu du_k^2 - D_vv dv_k^2
+                c = np.maximum(Vt - Du * Ut[k] - Dv * Wt[k], 0.0)
+                a_hi = np.where(Ut[k] > 0.0, c / (Dm * Ut[k]), np.inf)
+                a_lo = np.where((Wt[k] > 0.0) & (c > 0.0), Dm * Wt[k] / c, 0.0)
+                if k == 0:
+                    s_min, s_max = s, s
+                else:
+                    s_min, s_max = np.minimum(s_min, s), np.maximum(s_max, s)
+                lo = np.maximum(lo, a_lo)
+                hi = np.minimum(hi, a_hi)
+        lo = np.maximum(lo, s_min)
+        hi = np.minimum(hi, s_max)
+        # both ends are finite and positive for a non-degenerate triangle; rounding can
+        # leave lo > hi only where they (nearly) coincide
+        hi = np.maximum(hi, lo)
+        # (only an absurd rounding could break finiteness; such triangles keep V)
+        good = (lo > 0.0) & (hi < np.inf)
+        if not np.all(good):
+            Du, Dm, Dv, Vt, c2, lo, hi = (x[good] for x in (Du, Dm, Dv, Vt, c2, lo, hi))
+            Ut = [x[good] for x in Ut]
+            Wt = [x[good] for x in Wt]
+            todo[todo] = good
+
+        def f_t(t):
+            a = np.exp(t)
+            return _diam2(Du + a * Dm, Dv + Dm / a, Ut, Wt, c2)
+
+        V[todo] = np.minimum(Vt, _golden_min(np.log(lo), np.log(hi), f_t, iterations))
+    out[gen] = V
+    return out
+
+
+# ----------------------------------------------------------------------------------------
+# public API
+# ----------------------------------------------------------------------------------------
+
+def triangle_ratio(D, scale, tri_uv, *, iterations: int = 16) -> np.ndarray:
+    """Certified deviation of each triangle divided by its allowance (<= 1: certified).
+
+    ``D``: ``(T, 3)`` or ``(3,)`` (broadcast) the bounds ``(D_uu, D_uv, D_vv)`` >= 0 in the
+    parameters of ``tri_uv``; ``scale``: ``(T,)`` or a scalar > 0, the right-hand side of
+    (31) (``8 eps w_min``, Cheng: ``8 eps_H``); ``tri_uv``: ``(T, 3, 2)`` vertex
+    parameters.  Returns ``(T,)``: ``min_a diam_a(T)^2 / scale`` (module docstring).
+    Since the parametric deviation is at most ``eps * ratio`` whenever ``ratio <= 1``
+    (``docs/bounds.md``), ``ratio <= 1`` certifies the triangle.  Any ``a`` is valid, so
+    a ratio is never below the true ``min_a``; ``iterations`` golden-section steps (on the
+    triangles the edge-slope candidates do not settle) only buy tightness.
+
+    The result is accurate to floating rounding (relative ~1e-15); zero-area triangles
+    get the exact bound ``q(longest edge) / scale``, coincident vertices 0.
+    Raises :class:`InvalidInputError` on bad shapes, non-finite values, negative ``D`` or
+    non-positive ``scale``.
+    """
+    tri = _as_triangles(tri_uv)
+    T = tri.shape[0]
+    D = _as_D(D, T)
+    scale = _as_scale(scale, T)
+    iterations = _as_iterations(iterations)
+    if T == 0:
+        return np.zeros(0)
+    # edge k is opposite vertex k
+    edges = tri[:, [2, 0, 1], :] - tri[:, [1, 2, 0], :]  # (T, 3, 2)
+    # normalize by the extent so that products of squares cannot under/overflow
+    h = np.abs(edges).max(axis=(1, 2))
+    live = h > 0.0
+    out = np.zeros(T)
+    if not np.any(live):
+        return out
+    e = edges[live] / h[live, None, None]
+    du, dv = e[..., 0], e[..., 1]
+    # cross of (p1 - p0) and (p2 - p0): edge 2 = p1 - p0, -edge 1 = p2 - p0
+    cross = -(du[:, 2] * dv[:, 1] - dv[:, 2] * du[:, 1])
+    d2 = _min_diam2(np.ascontiguousarray(D[live]), du, dv, cross, iterations)
+    out[live] = d2 * (h[live] ** 2) / scale[live]
+    return out
+
+
+def triangle_ratio_for(bounds: SurfaceBounds, tri_uv, *, iterations: int = 16) -> np.ndarray:
+    """:func:`triangle_ratio` with the ``D`` and ``scale`` of ``bounds``.
+
+    ``tri_uv``: ``(T, 3, 2)`` in the parameters of ``bounds``: patch parameters, or face
+    parameters after :meth:`SurfaceBounds.in_face_params`.  Returns ``(T,)``.
+    """
+    if not isinstance(bounds, SurfaceBounds):
+        raise InvalidInputError(f"bounds must be a SurfaceBounds; got {type(bounds).__name__}")
+    return triangle_ratio(bounds.D, bounds.scale, tri_uv, iterations=iterations)
