@@ -336,8 +336,9 @@ class DomainMesh(NamedTuple):
     ``points (Q, 2)``: the input points (all rows, unchanged, so input indices stay
     valid) followed by the ``Q - P`` Steiner points pythoncdt added where interior
     constraints cross (ideally none).
-    ``triangles (T, 3)`` int64, counter-clockwise, indexing ``points``; they use only
-    representative points (see ``vertex_map``) and cover exactly the domain.
+    ``triangles (T, 3)`` int64, counter-clockwise, indexing ``points``, each starting
+    at its smallest index; they use only representative points (see ``vertex_map``)
+    and cover exactly the domain.
     ``vertex_map (P,)`` int64: the representative of each input point; ``i`` itself
     unless it coincided with an earlier point (the smallest index wins, so a boundary
     point is never replaced by an interior one; two coinciding boundary points are
@@ -376,6 +377,14 @@ def _merge_points(pts: np.ndarray, tol: float) -> np.ndarray:
     rep_of_label = np.full(lab.max() + 1, n, dtype=np.int64)
     np.minimum.at(rep_of_label, lab, np.arange(n))
     return rep_of_label[lab]
+
+
+def _canonical_rotation(tri: np.ndarray) -> np.ndarray:
+    """``(T, 3)`` triangles rotated (orientation kept) so the smallest index comes first:
+    one canonical vertex order per triangle, whatever order pythoncdt produced."""
+    k = np.argmin(tri, axis=1)
+    idx = (k[:, None] + np.arange(3)[None, :]) % 3
+    return np.take_along_axis(tri, idx, axis=1)
 
 
 def _fmt(p) -> str:
@@ -551,7 +560,7 @@ def triangulate(
     inside = lab[n_tri:] == lab[seed]
     if np.any(inside & np.any(tri < 3, axis=1)):
         raise ConversionError("boundary loops do not close off the domain from the outside")
-    triangles = cdt_to_out[tri[inside]]
+    triangles = _canonical_rotation(cdt_to_out[tri[inside]])
 
     edges = cdt_to_out[piece]
     # boundary edges must join boundary points (shared samples)
@@ -613,7 +622,9 @@ class Refinement:
 
 
 class _RatioCache:
-    """Certificate ratios keyed by the sorted vertex triple (points never move)."""
+    """Certificate ratios keyed by the sorted vertex triple (points never move; the
+    triangles come in the canonical rotation, so a cached value is bit-identical to a
+    fresh evaluation)."""
 
     def __init__(self, ratio_fn):
         self.fn = ratio_fn

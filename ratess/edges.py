@@ -181,32 +181,37 @@ def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndar
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
-    """For each interval ``[t_k, t_k+1]``, an upper bound of the (u, v) distance between
-    the pcurve arc and its chord: the largest distance from the restricted arc's control
-    points (projected) to the chord segment — the arc lies in their convex hull.
+def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each interval ``[t_k, t_k+1]`` of a pcurve: ``h (K-1,)``, an upper bound of the
+    distance from any point of the convex hull ``H_k`` of the restricted arc's control
+    points to the chord segment (the arc, the chord and the sliver between them all lie
+    in ``H_k``), and ``box (K-1, 4)`` = (umin, umax, vmin, vmax) of ``H_k``.
 
-    ``t (K,)`` -> ``(K-1,)``.  Intervals must not straddle a pcurve break (the callers
-    include the breaks in ``t``).
+    ``t (K,)``.  Intervals must not straddle a pcurve break (the callers include the
+    breaks in ``t``).  A degree-one piece is its own chord: ``h = 0``.
     """
     K = t.shape[0]
-    out = np.zeros(max(K - 1, 0))
+    h = np.zeros(max(K - 1, 0))
+    box = np.zeros((max(K - 1, 0), 4))
     if K < 2:
-        return out
+        return h, box
     mids = 0.5 * (t[:-1] + t[1:])
     k = piece_index(pcurve, mids)
     for j in np.unique(k):
         p = pcurve.pieces[j]
         idx = np.nonzero(k == j)[0]
-        if p.net.shape[0] <= 2:
-            continue  # a line in (u, v): no bulge
-        a = to_local(t[idx], p.t0, p.t1)
-        b = to_local(t[idx + 1], p.t0, p.t1)
-        for i, (aa, bb) in zip(idx, zip(a, b)):
-            sub = curve_restrict(p.net, float(np.clip(aa, 0, 1)), float(np.clip(bb, 0, 1)))
-            pts = sub[:, :2] / sub[:, 2:3]
-            out[i] = _max_distance_to_segment(pts, pts[0], pts[-1])
-    return out
+        a = np.clip(to_local(t[idx], p.t0, p.t1), 0.0, 1.0)
+        b = np.clip(to_local(t[idx + 1], p.t0, p.t1), 0.0, 1.0)
+        for i, aa, bb in zip(idx, a, b):
+            if p.net.shape[0] <= 2:
+                ends = curve_eval(p.net, np.array([aa, bb]))
+                pts = ends
+            else:
+                sub = curve_restrict(p.net, float(aa), float(bb))
+                pts = sub[:, :2] / sub[:, 2:3]
+                h[i] = _max_distance_to_segment(pts, pts[0], pts[-1])
+            box[i] = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+    return h, box
 
 
 def _max_distance_to_segment(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:

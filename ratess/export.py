@@ -25,11 +25,13 @@ glb   trimesh (``export_glb``)                float32      ``NORMAL`` when ``nor
 written in the model's unit as given: GLB (whose convention is metres) and 3MF (which
 declares millimetres) are not rescaled.
 
-Why STL, OBJ, PLY and 3MF are written here: trimesh's ASCII STL and OBJ writers are slow
-(measured on a 327,680-triangle sphere: ASCII STL 3.8 s, OBJ 1.2 s), its PLY writer
-stores float32 coordinates, and its 3MF writer needs networkx and lxml, which ratess
-does not depend on.  Its GLB writer is fast (0.02 s) and deterministic, so GLB goes
-through it.
+Why STL, OBJ, PLY and 3MF are written here rather than by trimesh: the output bytes then
+depend on nothing but this module; ASCII STL keeps float64 coordinates exactly (%.16e)
+and PLY stores doubles where trimesh writes float32; trimesh's 3MF writer needs networkx
+and lxml, which ratess does not depend on.  Measured (best of 3, a 327,680-triangle
+sphere, this machine): binary STL 0.11 s here vs 0.014 s trimesh, ASCII STL 2.3 s vs
+3.0 s, OBJ 0.31 s vs 0.58 s, binary PLY 0.007 s vs 0.003 s, 3MF 1.1 s (0.8 s of it
+deflate).  trimesh's GLB writer is fast (0.02 s) and deterministic, so GLB goes through it.
 
 Determinism: no timestamps anywhere, fixed float formatting, fixed zip metadata (3MF), so
 the same input gives the same bytes (for GLB, with the same trimesh version).

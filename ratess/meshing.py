@@ -131,7 +131,8 @@ class BodyMesh:
     def to_trimesh(self):
         import trimesh
 
-        return trimesh.Trimesh(self.vertices, self.triangles, vertex_normals=self.normals, process=False)
+        normals = self.normals if len(self.vertices) else None
+        return trimesh.Trimesh(self.vertices, self.triangles, vertex_normals=normals, process=False)
 
 
 @dataclass
@@ -176,7 +177,7 @@ class MeshResult:
         import trimesh
 
         v, t, n, _ = self.combined()
-        return trimesh.Trimesh(v, t, vertex_normals=n, process=False)
+        return trimesh.Trimesh(v, t, vertex_normals=n if len(v) else None, process=False)
 
     def to_dict(self) -> dict:
         tm_bodies = []
@@ -356,15 +357,37 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
         duv = np.abs(np.diff(uv, axis=0))
         need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
         counts = np.ceil(need - 1e-9).astype(np.int64)
-        bulge = chord_bulge(pcurve, t)
-        sl = bulge * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
-        if plan.eps_sliver > 0:
-            counts = np.maximum(counts, np.where(sl > plan.eps_sliver, 2, 1))
+        sl, inside = _sliver(plan, pcurve, t, mid)
+        counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
             break
         t = subdivide(t, counts)
     return t
+
+
+def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None):
+    """Sliver term of each boundary interval (docs/guarantee.md, section 4):
+    ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
+    the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
+    lies inside that patch's cell (the bound needs it).  Returns ``(K-1,)`` float and
+    ``(K-1,)`` bool."""
+    if mid is None:
+        mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
+    patch, has = plan.cells(mid)
+    patch = np.where(has, patch, 0)
+    h, box = chord_bulge(pcurve, t)
+    iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    su = 1e-12 * (np.abs(plan.u_knots).max() + 1.0)
+    sv = 1e-12 * (np.abs(plan.v_knots).max() + 1.0)
+    inside = (
+        has
+        & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
+        & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
+    )
+    sl = 2.0 * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    return sl, inside
 
 
 # ----------------------------------------------------------------------------- faces
@@ -438,15 +461,15 @@ class _Tessellator:
         start = 0
         for loop in plan.face.loops:
             lpts, lkeys, lown = [], [], []
-            for use in loop.uses:
+            for use, rev in zip(loop.uses, self._orientations(loop)):
                 t = self.edge_t[use.edge]
                 K = len(t)
                 idx = np.arange(K)
                 uv = evaluate(use.pcurve, t)
-                if use.reversed:
+                if rev:
                     uv = uv[::-1]
                     idx = idx[::-1]
-                    own_int = idx[:-1] - 1  # interval between idx[j] and idx[j+1] = idx[j]-1
+                    own_int = idx[:-1] - 1  # the interval between samples idx[j]-1 and idx[j]
                 else:
                     own_int = idx[:-1]
                 lpts.append(uv[:-1])
@@ -461,6 +484,44 @@ class _Tessellator:
             segs.append(np.stack([start + i, start + (i + 1) % n], axis=1))
             start += n
         return np.concatenate(uvs), np.concatenate(keys), np.concatenate(segs), np.concatenate(owner)
+
+    def _orientations(self, loop) -> list[bool]:
+        """The direction to walk each use of a loop.  The B-rep's own orientation flags
+        are taken unless they break the chain of (u, v) end points (seen on degenerate
+        edges), in which case the direction that continues the chain wins."""
+        ends = []
+        for use in loop.uses:
+            t0, t1 = self.model.edges[use.edge].t_range
+            a, b = evaluate(use.pcurve, np.array([t0, t1]))
+            ends.append((a, b))
+        declared = [u.reversed for u in loop.uses]
+        n = len(ends)
+        if n < 2:
+            return declared
+
+        def first_last(i, rev):
+            a, b = ends[i]
+            return (b, a) if rev else (a, b)
+
+        def gap(flags):
+            total = 0.0
+            for i in range(n):
+                _, e = first_last(i, flags[i])
+                s0, _ = first_last((i + 1) % n, flags[(i + 1) % n])
+                total += float(np.hypot(*(e - s0)))
+            return total
+
+        best = list(declared)
+        g = gap(best)
+        if g == 0.0:
+            return best
+        for i in range(n):  # greedy single flips until no improvement
+            trial = list(best)
+            trial[i] = not trial[i]
+            gt = gap(trial)
+            if gt < g * 0.5:
+                best, g = trial, gt
+        return best
 
     def mesh_face(self, plan: _FacePlan):
         """Triangulate and certify one face.  Returns (triangulation data, boundary
@@ -688,13 +749,11 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         sliver = 0.0
         for loop in face.loops:
             for use in loop.uses:
-                t = tess.edge_t[use.edge]
-                mid = evaluate(use.pcurve, 0.5 * (t[:-1] + t[1:]))
-                pp, hh = plan.cells(mid)
-                pp = np.where(hh, pp, 0)
-                sl = chord_bulge(use.pcurve, t) * np.hypot(plan.grad[pp, 0], plan.grad[pp, 1])
+                sl, inside = _sliver(plan, use.pcurve, tess.edge_t[use.edge])
                 if len(sl):
                     sliver = max(sliver, float(sl.max()))
+                if not inside.all():
+                    sliver = math.inf  # the sliver bound does not apply: not certified
         rep = plan.report
         rep.mismatch = mismatch
         rep.sliver = sliver

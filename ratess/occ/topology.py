@@ -38,6 +38,7 @@ from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
 from OCP.BRepLib import BRepLib
 from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
 from OCP.Bnd import Bnd_Box
+from OCP.collections import Array1_double
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as ShapeMap
 from OCP.Geom import (
     Geom_BezierCurve,
@@ -240,14 +241,9 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
         else Geom2dConvert_BSplineCurveToBezierCurve(cp)
     )
     nets = _bezier_nets_3d(conv) if dim == 3 else _bezier_nets_2d(conv)
-    breaks = np.array([cp.Knot(i) for i in range(1, cp.NbKnots() + 1)])
-    if len(breaks) != len(nets) + 1:
-        # the converter reports its own knots; use them if the counts disagree
-        from OCP.TColStd import TColStd_Array1OfReal
-
-        arr = TColStd_Array1OfReal(1, conv.NbArcs() + 1)
-        conv.Knots(arr)
-        breaks = np.array([arr.Value(i) for i in range(1, conv.NbArcs() + 2)])
+    arr = Array1_double(1, conv.NbArcs() + 1)
+    conv.Knots(arr)
+    breaks = np.array([arr.Value(i) for i in range(1, conv.NbArcs() + 2)])
     pieces = [
         BezierCurvePiece(float(breaks[k]), float(breaks[k + 1]), nets[k])
         for k in range(len(nets))
@@ -346,6 +342,16 @@ def _bezier_surface_net(patch: Geom_BezierSurface) -> np.ndarray:
     return net
 
 
+def _multiplicities(breaks: np.ndarray, knots, mults, ptol: float) -> list[int]:
+    """Multiplicity of each break value among ``knots`` (0 if it is not a knot)."""
+    knots = np.asarray(knots)
+    out = []
+    for b in breaks:
+        k = int(np.argmin(np.abs(knots - b)))
+        out.append(int(mults[k]) if abs(knots[k] - b) <= ptol else 0)
+    return out
+
+
 def _spans_1d(knots: np.ndarray, period: float | None, lo: float, hi: float, ptol: float):
     """Knot spans (span index, shift index n, span lo, span hi) meeting ``[lo, hi]``.
 
@@ -388,9 +394,24 @@ def _continuity_1d(spans, deg: int, mults: list[int], seam_mult: int | None) -> 
     return out
 
 
-def surface_to_patches(surface, uv_bounds, tol: float, ptol: float):
+def _extrapolation_gap(surface, axis: int, beyond: float, edge: float, uv_bounds) -> float:
+    """Largest 3D distance between the surface extrapolated to parameter ``beyond`` and
+    its boundary at ``edge`` along ``axis`` (0: u, 1: v), sampled across the face."""
+    lo, hi = (uv_bounds[2], uv_bounds[3]) if axis == 0 else (uv_bounds[0], uv_bounds[1])
+    worst = 0.0
+    for w in np.linspace(lo, hi, 9):
+        a = surface.Value(beyond, w) if axis == 0 else surface.Value(w, beyond)
+        b = surface.Value(edge, w) if axis == 0 else surface.Value(w, edge)
+        worst = max(worst, a.Distance(b))
+    return worst
+
+
+def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: float = 0.0):
     """Split a located OCC surface into rational Bézier patches covering ``uv_bounds``.
 
+    ``tol``: accepted deviation between OCC's surface and the patches at equal parameters;
+    ``ptol``: parametric tolerance; ``excess_tol``: accepted 3D gap where the UV box reaches
+    beyond a non-periodic surface's knot range (the face's tolerance).
     Returns ``(patches, u_knots, v_knots, u_continuity, v_continuity, problems)``."""
     problems: list[str] = []
     base = surface
@@ -414,22 +435,37 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float):
         cp.SetUNotPeriodic()
     if v_period is not None:
         cp.SetVNotPeriodic()
-    uk = np.array([cp.UKnot(i) for i in range(1, cp.NbUKnots() + 1)])
-    vk = np.array([cp.VKnot(i) for i in range(1, cp.NbVKnots() + 1)])
-    um = [cp.UMultiplicity(i) for i in range(1, cp.NbUKnots() + 1)]
-    vm = [cp.VMultiplicity(i) for i in range(1, cp.NbVKnots() + 1)]
-    for name, lo, hi, kn, per in (("u", umin, umax, uk, u_period), ("v", vmin, vmax, vk, v_period)):
-        if per is None and (lo < kn[0] - ptol or hi > kn[-1] + ptol):
-            problems.append(
-                f"face {name} range [{lo:.9g}, {hi:.9g}] exceeds the surface's knot range "
-                f"[{kn[0]:.9g}, {kn[-1]:.9g}]: the patches extrapolate"
-            )
     conv = GeomConvert_BSplineSurfaceToBezierSurface(cp)
-    if conv.NbUPatches() != len(uk) - 1 or conv.NbVPatches() != len(vk) - 1:
-        raise ValueError(
-            f"Bézier conversion gave {conv.NbUPatches()}x{conv.NbVPatches()} patches for "
-            f"{len(uk) - 1}x{len(vk) - 1} knot spans"
-        )
+    # the patch boundaries (a non-periodic copy of a periodic surface has unclamped end
+    # knots outside its range, so the surface's own knot list is not the patch list)
+    ua = Array1_double(1, conv.NbUPatches() + 1)
+    conv.UKnots(ua)
+    va = Array1_double(1, conv.NbVPatches() + 1)
+    conv.VKnots(va)
+    uk = np.array([ua.Value(i) for i in range(1, conv.NbUPatches() + 2)])
+    vk = np.array([va.Value(i) for i in range(1, conv.NbVPatches() + 2)])
+    um = _multiplicities(uk, [cp.UKnot(i) for i in range(1, cp.NbUKnots() + 1)],
+                         [cp.UMultiplicity(i) for i in range(1, cp.NbUKnots() + 1)], ptol)
+    vm = _multiplicities(vk, [cp.VKnot(i) for i in range(1, cp.NbVKnots() + 1)],
+                         [cp.VMultiplicity(i) for i in range(1, cp.NbVKnots() + 1)], ptol)
+    # a face whose UV box reaches beyond a non-periodic surface's knot range uses the
+    # patches' polynomial extrapolation there; harmless when the 3D gap between the
+    # extrapolated boundary and the surface's own is within the face's tolerance
+    for axis, lo, hi, kn, per in ((0, umin, umax, uk, u_period), (1, vmin, vmax, vk, v_period)):
+        if per is not None:
+            continue
+        for beyond, edge in ((lo, kn[0]), (hi, kn[-1])):
+            if abs(beyond - edge) <= ptol or kn[0] - ptol <= beyond <= kn[-1] + ptol:
+                continue
+            gap = _extrapolation_gap(surface, axis, beyond, edge, uv_bounds)
+            if not gap <= excess_tol:
+                name = "uv"[axis]
+                problems.append(
+                    f"face {name} range [{lo:.9g}, {hi:.9g}] exceeds the surface's knot "
+                    f"range [{kn[0]:.9g}, {kn[-1]:.9g}]: the patches extrapolate, "
+                    f"{gap:.3g} away from the surface's boundary (face tolerance "
+                    f"{excess_tol:.3g})"
+                )
     uspans = _spans_1d(uk, u_period, umin, umax, ptol)
     vspans = _spans_1d(vk, v_period, vmin, vmax, ptol)
     nets: dict[tuple[int, int], np.ndarray] = {}
@@ -493,7 +529,7 @@ def measure_conversion_error(converted, original, uv_bounds, n: int = 9) -> floa
 
 def _surface_type(face) -> str:
     try:
-        return SURFACE_TYPES.get(BRepAdaptor_Surface(face, False).GetType(), "other")
+        return SURFACE_TYPES.get(BRepAdaptor_Surface(TopoDS.Face(face), False).GetType(), "other")
     except Exception:
         return "other"
 
@@ -508,7 +544,7 @@ def _wire_uses(wire, face, edge_map, tol, ptol, problems: list[str]) -> list[Edg
     ordered = []
     wexp = BRepTools_WireExplorer(TopoDS.Wire(wire), face)
     while wexp.More():
-        ordered.append(TopoDS.Edge(wexp.Current()).Oriented(wexp.Orientation()))
+        ordered.append(TopoDS.Edge(wexp.Current().Oriented(wexp.Orientation())))
         wexp.Next()
     if len(ordered) != n_edges:
         problems.append(
@@ -580,7 +616,11 @@ def _extract_face(
         if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
             face.problems.append(f"bad UV bounds {uv}")
             return face
-        patches, uk, vk, uc, vc, probs = surface_to_patches(surface, uv, tol, ptol)
+        face_tol = max(
+            BRep_Tool.Tolerance_s(fwd),
+            BRep_Tool.MaxTolerance_s(fwd, TopAbs_EDGE),
+        )
+        patches, uk, vk, uc, vc, probs = surface_to_patches(surface, uv, tol, ptol, face_tol)
         face.patches, face.u_knots, face.v_knots = patches, uk, vk
         face.u_continuity, face.v_continuity = uc, vc
         face.problems += probs

@@ -36,7 +36,8 @@ Methods (:data:`SURFACE_METHODS`):
 * ``"cheng"``: Cheng (1992): the homogeneous surface as a polynomial one in ``d+1``
   dimensions, Euclidean norms of its second-difference nets, and the tolerance
   ``eps_H`` of eq. (4) (``scale = 8 eps_H``; ``k`` is ``None`` since ``N`` is the
-  Euclidean norm of ``(R, w)``).
+  Euclidean norm of ``(R, w)``; the cases are those of eq. (4), :data:`CHENG_CASES`,
+  computed by :func:`ratess.steps.curves.cheng_eps_h`).
 
 :func:`surface_step` turns the bounds into ``(du, dv)`` by the rules after Theorem 4
 (:data:`SURFACE_RULES`) and, for ``method="best"``, returns whichever of the four proven
@@ -53,8 +54,10 @@ import numpy as np
 
 from ..bezier import as_surface, surface_second_nets
 from ..errors import InvalidInputError
+from .curves import cheng_eps_h
 
 __all__ = [
+    "CHENG_CASES",
     "SURFACE_CASES",
     "SURFACE_METHODS",
     "SURFACE_RULES",
@@ -73,7 +76,10 @@ BEST_CANDIDATES = ("new", "new-w", "new-t", "new-tw")
 """The methods ``method="best"`` compares (each is a proven bound; ties go to the first)."""
 
 SURFACE_CASES = ("eps<r", "r<=eps<2r", "2r<=eps")
-"""``eps`` against ``r``: which line of eq. (32) applies."""
+"""``eps`` against ``r``: which line of eq. (32) applies (the ``new`` methods)."""
+
+CHENG_CASES = ("eps<=r", "r<eps<=2r", "2r<eps")
+"""The lines of eq. (4) (``"cheng"``; as in :func:`ratess.steps.curves.cheng_eps_h`)."""
 
 SURFACE_RULES = ("flat", "D_uu=D_vv=0", "D_uu=0", "D_vv=0", "ratio", "ratio-capped")
 """Which rule chose ``(du, dv)`` in :func:`step_from_bounds`:
@@ -104,16 +110,19 @@ class SurfaceBounds:
     * ``eps``: the tolerance;
     * ``D_uu, D_uv, D_vv``: upper bounds of ``N(S_uu), N(S_uv), N(S_vv)`` over the patch
       (eq. 27/32 with ``k``, from the control nets, eq. 33, or their weight points); all 0
-      in the case ``"2r<=eps"``;
+      in the flat case (``"2r<=eps"``, Cheng ``"2r<eps"``);
     * ``r``: the radius used, ``>= sup |r(u, v) - center|`` (largest ``|P_ij - center|``);
     * ``w_min``: the smallest control weight, a lower bound of ``inf w``;
     * ``k``: the weight factor of the norm ``N(R, w) = |R| + k |w|``: ``r - eps`` in the
       case ``"eps<r"``, 0 otherwise; ``None`` for ``"cheng"``, whose ``N`` is the
       Euclidean norm of ``(R, w)``;
-    * ``case``: one of :data:`SURFACE_CASES`;
+    * ``case``: one of :data:`SURFACE_CASES` (``"cheng"``: :data:`CHENG_CASES`, the lines
+      of eq. (4));
     * ``center``: ``(d,)`` the translation subtracted from the control points (zeros
       unless the method has ``-t``);
-    * ``scale``: the right-hand side, ``8 eps w_min`` (Cheng: ``8 eps_H``);
+    * ``scale``: the right-hand side, ``8 eps w_min`` (Cheng: ``8 eps_H``; in the flat case,
+      where eq. (4) has ``eps_H = +infinity``, ``8 eps w_min``: with all ``D`` zero any
+      positive value certifies everything);
     * ``u_range, v_range``: ``None`` while the ``D`` are in patch parameters (the unit
       square); the face-parameter intervals of the patch after :meth:`in_face_params`.
     """
@@ -320,22 +329,21 @@ def surface_bounds(S, eps, method: str) -> SurfaceBounds:
         center = np.zeros(d)
     center.setflags(write=False)
     r = float(np.linalg.norm(P, axis=-1).max())
-    case = _case(eps, r)
 
     if method == "cheng":
+        # eq. (4), with its own case boundaries (shared with ratess.steps.curves)
         k = None
-        if case == "eps<r":
-            eps_h = w_min * eps / math.sqrt(1.0 + (r - eps) ** 2)
-        else:
-            # r <= eps: eq. (4) line 2 (at eps == r line 1 gives the same value); in the
-            # flat case the D are 0 and this value is never used.
-            eps_h = w_min * eps
-        scale = 8.0 * eps_h
+        eps_h, case = cheng_eps_h(r, w_min, eps)
+        flat = eps_h is None
+        # +infinity in the flat case: the D are 0 there and any finite scale will do
+        scale = 8.0 * (w_min * eps if flat else eps_h)
     else:
+        case = _case(eps, r)
+        flat = case == "2r<=eps"
         k = r - eps if case == "eps<r" else 0.0
         scale = 8.0 * eps * w_min
 
-    if case == "2r<=eps":
+    if flat:
         D = (0.0, 0.0, 0.0)
     else:
         nets = surface_second_nets(S)

@@ -1,0 +1,577 @@
+"""The independent deviation check: a triangle mesh against the ORIGINAL B-rep, both ways.
+
+Nothing here uses ratess's Bézier conversion or anything the mesher computed: the B-rep
+side is an OCC face set (:class:`ratess.occ.distance.FaceSet`, built lazily from a shape
+or a list of faces), the mesh side is plain arrays.  This module imports no OCP itself.
+
+mesh -> B-rep
+-------------
+Every triangle is sampled: its vertices, points along its edges (the midpoints always),
+its centroid, and a barycentric grid of level ``k`` (even, ``2 <= k <= max_subdiv``)
+growing with ``sqrt(longest edge / scale)``, ``scale`` being ``tol`` (or 1e-3 of the
+mesh's bounding-box diagonal when no ``tol`` is given).  Shared vertices and edges are
+sampled once.  The distance to the face union is 1-Lipschitz, so the deviation anywhere
+on the mesh is at most the sampled maximum plus ``mesh_sampling_gap`` (the largest
+distance from a mesh point to its triangle's nearest sample), which is reported too.
+
+When there are at most ``exact_budget`` sample points, every one gets an exact OCC query
+(``FaceSet.distance``).  Otherwise the points are screened first: an OCC ``BRepMesh``
+of the faces at ``reference_deflection`` (default ``scale / 8``) is built on copies of
+the faces, and each point's distance ``E`` to that reference triangulation is computed
+exactly (numpy point-triangle distances).  ``|d(q, B) - E(q)|`` is at most the
+Hausdorff distance between reference mesh and faces, which BRepMesh's reported
+deflection (plus the node tolerance) estimates; ``margin`` is the larger of that and the
+requested deflection, and ``E + margin`` is the screened value of a point.  This margin
+is an estimate, not a proof (BRepMesh measures its deflection at sample points).  The
+points are then measured exactly in decreasing screened value until the next screened
+value is at most ``min(tol/2, current exact maximum)`` (just the current exact maximum
+when ``tol`` is None), at least ``top_k`` of them, and at most ``exact_budget``.  When the
+loop ends before the budget, every unmeasured point's screened value is below the
+exact maximum, so ``mesh_to_brep_max`` is an exact measurement
+(``mesh_to_brep_max_exact``).  A rigorous (loose) upper bound needing no margin at all
+is reported as ``mesh_to_brep_bound``: for an unmeasured point, the distance to the
+nearest reference-mesh node (a point of the faces up to the node tolerance).
+
+Each point's final value is its exact distance when measured, else its screened value;
+max and p99 are taken over those values (so p99 is an upper estimate of the exact p99).
+
+B-rep -> mesh
+-------------
+``FaceSet.sample`` points (every face, inside its trim, including its edges) measured to
+the mesh with exact point-to-triangle distances (:class:`TriangleIndex`, a scipy
+``cKDTree`` over triangle centroids with triangles binned by size, so a few huge
+triangles never blow up a query).  A face the mesh does not cover shows up in
+``per_face_max`` with a large value (see :meth:`Deviation.faces_over`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .errors import InvalidInputError
+
+__all__ = [
+    "Deviation",
+    "TriangleIndex",
+    "as_face_set",
+    "closest_points_on_triangles",
+    "measure",
+    "mesh_sample_points",
+]
+
+
+# --------------------------------------------------------------------------- kernels
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.stack(
+        [
+            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
+        ],
+        axis=1,
+    )
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _closest_on_segments(P: np.ndarray, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """(N, 3) closest points of segments [X, Y] (N, 3) to points P (N, 3)."""
+    D = Y - X
+    dd = _dot(D, D)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(dd > 0, _dot(P - X, D) / dd, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return X + t[:, None] * D
+
+
+def closest_points_on_triangles(
+    P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closest point of triangle ``(A[i], B[i], C[i])`` to ``P[i]``, all ``(N, 3)``.
+
+    Returns ``(dist2 (N,), Q (N, 3))``.  The orthogonal projection onto the plane is
+    used when it falls inside the triangle (barycentrics from cross products), else the
+    nearest of the three edge segments; degenerate (needle or point) triangles are
+    handled by the segments alone."""
+    E0, E1 = B - A, C - A
+    n = _cross(E0, E1)
+    nn = _dot(n, n)
+    W = P - A
+    ok = nn > 1e-20 * _dot(E0, E0) * _dot(E1, E1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = np.where(ok, _dot(_cross(W, E1), n) / nn, -1.0)
+        gamma = np.where(ok, _dot(_cross(E0, W), n) / nn, -1.0)
+    inside = ok & (beta >= 0) & (gamma >= 0) & (beta + gamma <= 1)
+    Qin = A + beta[:, None] * E0 + gamma[:, None] * E1
+    best_q = _closest_on_segments(P, A, B)
+    best_d = _dot(P - best_q, P - best_q)
+    for X, Y in ((B, C), (C, A)):
+        q = _closest_on_segments(P, X, Y)
+        d = _dot(P - q, P - q)
+        better = d < best_d
+        best_q = np.where(better[:, None], q, best_q)
+        best_d = np.where(better, d, best_d)
+    Q = np.where(inside[:, None], Qin, best_q)
+    R = P - Q
+    return _dot(R, R), Q
+
+
+class TriangleIndex:
+    """Exact closest points on a triangle mesh, for many query points.
+
+    ``vertices`` (V, 3), ``triangles`` (T, 3).  For indexing, triangles whose radius
+    ``r`` (largest distance from the centroid to a vertex) is large are cut into
+    ``4**s`` congruent pieces by midpoint subdivision (``s <= max_level``; the pieces'
+    union is the triangle, so distances stay exact): every triangle is cut down to the
+    smallest radius (a power-of-two fraction of the largest) for which there are at
+    most ``max_pieces`` pieces (default ``2 T + 200000``).  Pieces are binned by radius
+    (powers of two); each bin has a ``cKDTree`` over its centroids.  A piece whose
+    centroid is at distance ``c`` from a point is at distance at least ``c - r``, so
+    querying the ``k`` nearest centroids of a bin and doubling ``k`` until the ``k``-th
+    centroid is farther than ``best + r_bin`` certifies the nearest triangle exactly,
+    with memory bounded by ``max_pairs`` whatever the triangle sizes."""
+
+    def __init__(self, vertices, triangles, *, max_level: int = 5, max_pieces: int | None = None):
+        V, T = _check_mesh(vertices, triangles)
+        max_level = _check_count(max_level, "max_level", 0)
+        self.vertices, self.triangles = V, T
+        abc = V[T]  # (T, 3, 3)
+        r = _radius(abc)
+        nT = len(T)
+        if max_pieces is None:
+            max_pieces = 2 * nT + 200_000
+        # the smallest piece radius (a power-of-two fraction of the largest r) whose
+        # subdivision fits in max_pieces
+        rmax0 = float(r.max())
+        lev = np.zeros(nT, dtype=np.int64)
+        if rmax0 > 0:
+            for j in range(0, 61):
+                r_target = rmax0 * 2.0**-j
+                with np.errstate(divide="ignore"):
+                    cand = np.ceil(np.log2(np.maximum(r, 1e-300) / r_target))
+                cand = np.clip(cand, 0, max_level).astype(np.int64)
+                if np.sum(4**cand) > max_pieces:
+                    break
+                lev = cand
+        pieces, parent = [abc[lev == 0]], [np.nonzero(lev == 0)[0]]
+        for s in range(1, max_level + 1):
+            sel = np.nonzero(lev == s)[0]
+            if len(sel):
+                sub = _subdivide(abc[sel], 2**s)  # (n, m, 3, 3)
+                pieces.append(sub.reshape(-1, 3, 3))
+                parent.append(np.repeat(sel, sub.shape[1]))
+        self._abc = np.concatenate(pieces)
+        self._parent = np.concatenate(parent)
+        G = self._abc.mean(axis=1)
+        pr = _radius(self._abc)
+        rmax = float(pr.max())
+        if rmax > 0:
+            blev = np.floor(np.log2(np.maximum(pr, rmax * 2.0**-60) / rmax)).astype(np.int64)
+        else:
+            blev = np.zeros(len(pr), dtype=np.int64)
+        self._bins = []
+        for b in np.unique(blev):
+            idx = np.nonzero(blev == b)[0]
+            self._bins.append((idx, float(pr[idx].max()), cKDTree(G[idx])))
+
+    @property
+    def n_pieces(self) -> int:
+        return len(self._abc)
+
+    def query(self, points, *, max_pairs: int = 1_000_000) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``points`` (N, 3) -> ``(dist (N,), triangle (N,) int64, closest (N, 3))``."""
+        P = _as_points(points, "query points")
+        N = len(P)
+        best2 = np.full(N, np.inf)
+        tri = np.zeros(N, dtype=np.int64)
+        Q = np.zeros((N, 3))
+        for idx, rbin, tree in self._bins:
+            nbin = len(idx)
+            todo = np.arange(N)
+            k_prev, k = 0, min(8, nbin)
+            while len(todo) and k > k_prev:
+                still = []
+                chunk = max(1, max_pairs // k)
+                for s in range(0, len(todo), chunk):
+                    sel = todo[s : s + chunk]
+                    dd, ii = tree.query(P[sel], k=k)
+                    dd = dd.reshape(len(sel), k)
+                    ii = ii.reshape(len(sel), k)[:, k_prev:]  # the new candidates only
+                    kn = ii.shape[1]
+                    cand = idx[ii]  # (n, kn) piece ids
+                    abc = self._abc[cand.ravel()]
+                    Pr = np.repeat(P[sel], kn, axis=0)
+                    d2, q = closest_points_on_triangles(Pr, abc[:, 0], abc[:, 1], abc[:, 2])
+                    d2 = d2.reshape(len(sel), kn)
+                    j = np.argmin(d2, axis=1)
+                    dmin = d2[np.arange(len(sel)), j]
+                    better = dmin < best2[sel]
+                    bs = sel[better]
+                    best2[bs] = dmin[better]
+                    tri[bs] = self._parent[cand[better, j[better]]]
+                    Q[bs] = q.reshape(len(sel), kn, 3)[better, j[better]]
+                    if k < nbin:
+                        certified = dd[:, -1] - rbin >= np.sqrt(best2[sel])
+                        still.append(sel[~certified])
+                todo = np.concatenate(still) if still else np.zeros(0, dtype=np.int64)
+                k_prev, k = k, min(2 * k, nbin)
+        return np.sqrt(best2), tri, Q
+
+
+def _radius(abc: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) triangles -> (T,) largest distance from the centroid to a vertex."""
+    G = abc.mean(axis=1)
+    return np.sqrt(np.max(np.sum((abc - G[:, None, :]) ** 2, axis=2), axis=1))
+
+
+def _subdivide(abc: np.ndarray, n: int) -> np.ndarray:
+    """(T, 3, 3) triangles -> (T, n*n, 3, 3): the uniform subdivision into n*n
+    congruent triangles (n - 1 cuts parallel to each side)."""
+    tris = []
+    for i in range(n):
+        for j in range(n - i):
+            tris.append(((i, j), (i + 1, j), (i, j + 1)))
+            if i + j < n - 1:
+                tris.append(((i + 1, j), (i + 1, j + 1), (i, j + 1)))
+    W = np.array([[(n - i - j, i, j) for (i, j) in t] for t in tris], dtype=np.float64) / n
+    # W: (n*n, 3 corners, 3 barycentric weights over A, B, C)
+    return np.einsum("pcw,twd->tpcd", W, abc)
+
+
+# --------------------------------------------------------------------------- validation
+
+
+def _as_points(points, what: str) -> np.ndarray:
+    try:
+        P = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{what} must be a numeric (N, 3) array") from exc
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise InvalidInputError(f"{what} must have shape (N, 3); got {P.shape}")
+    if not np.all(np.isfinite(P)):
+        raise InvalidInputError(f"{what} contain NaN or infinite coordinates")
+    return P
+
+
+def _check_mesh(vertices, triangles) -> tuple[np.ndarray, np.ndarray]:
+    V = _as_points(vertices, "vertices")
+    if len(V) == 0:
+        raise InvalidInputError("the mesh has no vertices")
+    try:
+        T0 = np.asarray(triangles)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError("triangles must be an integer (F, 3) array") from exc
+    if T0.ndim != 2 or T0.shape[1] != 3 or len(T0) == 0:
+        raise InvalidInputError(f"triangles must have shape (F, 3) with F >= 1; got {T0.shape}")
+    if T0.dtype.kind not in "iu":
+        if T0.dtype.kind != "f" or not np.all(np.isfinite(T0)) or np.any(T0 != np.round(T0)):
+            raise InvalidInputError("triangles must hold integer vertex indices")
+    T = T0.astype(np.int64)
+    if T.min() < 0 or T.max() >= len(V):
+        raise InvalidInputError(
+            f"triangle vertex indices must lie in [0, {len(V) - 1}]; got [{T.min()}, {T.max()}]"
+        )
+    return V, T
+
+
+def _check_positive(x, what: str, allow_none: bool = True):
+    if x is None:
+        if allow_none:
+            return None
+        raise InvalidInputError(f"{what} is required")
+    try:
+        xf = float(x)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{what} must be a positive number; got {x!r}") from exc
+    if not (math.isfinite(xf) and xf > 0):
+        raise InvalidInputError(f"{what} must be positive and finite; got {x!r}")
+    return xf
+
+
+def _check_count(x, what: str, minimum: int) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < minimum:
+        raise InvalidInputError(f"{what} must be an integer >= {minimum}; got {x!r}")
+    return int(x)
+
+
+# --------------------------------------------------------------------------- mesh samples
+
+
+def mesh_sample_points(
+    vertices, triangles, scale: float, max_subdiv: int = 4
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Sample points on every triangle of a mesh.
+
+    Each triangle gets a level ``k`` (even, in ``[2, max_subdiv]``), the smallest even
+    number at least ``sqrt(longest edge / scale)``.  Points: the vertices used by the
+    triangles (each once), ``k_e - 1`` points along each edge (each edge once, ``k_e``
+    the largest level of its triangles; midpoints always included), the strictly
+    interior barycentric grid points ``(i, j, l) / k`` and the centroid.
+
+    Returns ``(points (M, 3), triangle (M,) int64 — one triangle containing the point,
+    gap)`` with ``gap`` an upper bound of the distance from any point of the mesh to its
+    triangle's nearest sample (``longest edge / k`` over all triangles)."""
+    V, T = _check_mesh(vertices, triangles)
+    scale = _check_positive(scale, "scale", allow_none=False)
+    max_subdiv = _check_count(max_subdiv, "max_subdiv", 2)
+    max_subdiv -= max_subdiv % 2
+    A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    L = np.max(
+        np.stack(
+            [np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1), np.linalg.norm(A - C, axis=1)]
+        ),
+        axis=0,
+    )
+    k = np.ceil(np.sqrt(L / scale)).astype(np.int64)
+    k = np.clip(k + (k % 2), 2, max_subdiv)
+    nT = len(T)
+    pts, owner = [], []
+    # vertices, once each
+    used = np.unique(T.ravel())
+    vt = np.empty(len(V), dtype=np.int64)
+    vt[T[:, 0]] = np.arange(nT)
+    vt[T[:, 1]] = np.arange(nT)
+    vt[T[:, 2]] = np.arange(nT)
+    pts.append(V[used])
+    owner.append(vt[used])
+    # edges, once each, at the largest level of their triangles
+    E = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    Et = np.concatenate([np.arange(nT)] * 3)
+    Ek = np.concatenate([k] * 3)
+    Es = np.sort(E, axis=1)
+    uniq, inv = np.unique(Es, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    ke = np.zeros(len(uniq), dtype=np.int64)
+    np.maximum.at(ke, inv, Ek)
+    et = np.empty(len(uniq), dtype=np.int64)
+    et[inv] = Et
+    for kv in np.unique(ke):
+        sel = np.nonzero(ke == kv)[0]
+        t = np.arange(1, kv) / kv  # (kv-1,)
+        X, Y = V[uniq[sel, 0]], V[uniq[sel, 1]]
+        P = X[:, None, :] + t[None, :, None] * (Y - X)[:, None, :]
+        pts.append(P.reshape(-1, 3))
+        owner.append(np.repeat(et[sel], len(t)))
+    # centroids
+    pts.append((A + B + C) / 3.0)
+    owner.append(np.arange(nT))
+    # strictly interior grid points (none for k = 2; the centroid for k = 3 is skipped)
+    for kv in np.unique(k):
+        if kv < 4:
+            continue
+        sel = np.nonzero(k == kv)[0]
+        bary = np.array(
+            [(i, j, kv - i - j) for i in range(1, kv) for j in range(1, kv - i) if kv - i - j >= 1],
+            dtype=np.float64,
+        ) / kv
+        if 3 * (kv // 3) == kv:  # drop the centroid, already there
+            bary = bary[~np.all(np.isclose(bary, 1.0 / 3.0), axis=1)]
+        P = np.einsum("bi,tid->tbd", bary, np.stack([A[sel], B[sel], C[sel]], axis=1))
+        pts.append(P.reshape(-1, 3))
+        owner.append(np.repeat(sel, len(bary)))
+    gap = float(np.max(L / k))
+    return np.concatenate(pts), np.concatenate(owner), gap
+
+
+# --------------------------------------------------------------------------- results
+
+
+@dataclass
+class Deviation:
+    """Two-sided deviation between a mesh and the B-rep faces, in model units.
+
+    ``*_worst_point`` is the sample point (on the mesh for mesh->B-rep, on the B-rep
+    for B-rep->mesh) where the maximum occurs, ``*_worst_face`` the face it belongs to
+    (mesh->B-rep: its nearest face).  ``per_face_max`` maps every face index to the
+    largest deviation attributed to it in either direction.  ``measured_exactly`` /
+    ``screened``: mesh sample points given an exact OCC query / only screened."""
+
+    mesh_to_brep_max: float
+    mesh_to_brep_p99: float
+    mesh_to_brep_worst_point: np.ndarray
+    mesh_to_brep_worst_face: int | None
+    brep_to_mesh_max: float
+    brep_to_mesh_p99: float
+    brep_to_mesh_worst_point: np.ndarray
+    brep_to_mesh_worst_face: int | None
+    per_face_max: dict[int, float]
+    measured_exactly: int
+    screened: int
+    mesh_to_brep_max_exact: bool = True
+    mesh_to_brep_bound: float = math.nan
+    mesh_sampling_gap: float = 0.0
+    n_mesh_points: int = 0
+    n_brep_points: int = 0
+    screening_margin: float | None = None
+    occ_fallbacks: dict = field(default_factory=dict)
+
+    def max(self) -> float:
+        """The larger of the two one-sided maxima (the sampled Hausdorff distance)."""
+        return max(self.mesh_to_brep_max, self.brep_to_mesh_max)
+
+    def within(self, tol: float) -> bool:
+        """True when both one-sided maxima are at most ``tol``."""
+        tol = _check_positive(tol, "tol", allow_none=False)
+        return self.max() <= tol
+
+    def faces_over(self, tol: float) -> list[int]:
+        """Face indices whose deviation (either direction) exceeds ``tol``, worst first."""
+        tol = _check_positive(tol, "tol", allow_none=False)
+        bad = [(v, f) for f, v in self.per_face_max.items() if v > tol]
+        return [f for v, f in sorted(bad, reverse=True)]
+
+    def to_dict(self) -> dict:
+        """JSON-friendly dict (arrays as lists, face keys as strings)."""
+        out = {}
+        for k, v in self.__dict__.items():
+            if isinstance(v, np.ndarray):
+                v = [float(x) for x in v]
+            elif k == "per_face_max":
+                v = {str(f): float(x) for f, x in v.items()}
+            elif isinstance(v, (np.floating, np.integer)):
+                v = v.item()
+            out[k] = v
+        out["max"] = self.max()
+        return out
+
+
+# --------------------------------------------------------------------------- measure
+
+
+def as_face_set(faces):
+    """A FaceSet-like object: ``faces`` itself when it has ``distance`` and ``sample``
+    methods, else :class:`ratess.occ.distance.FaceSet` built from it (a shape, anything
+    with ``.wrapped`` or ``.shape``, or a list of faces).  OCP is imported only here."""
+    if hasattr(faces, "distance") and hasattr(faces, "sample"):
+        return faces
+    from .occ.distance import FaceSet
+
+    obj = getattr(faces, "shape", faces)
+    if isinstance(obj, (list, tuple)):
+        return FaceSet(obj)
+    return FaceSet.from_shape(obj)
+
+
+def measure(
+    faces,
+    vertices,
+    triangles,
+    *,
+    tol: float | None = None,
+    spacing: float | None = None,
+    max_brep_samples: int = 200_000,
+    exact_budget: int = 100_000,
+    top_k: int = 1000,
+    max_subdiv: int = 4,
+    reference_deflection: float | None = None,
+    batch: int = 4096,
+) -> Deviation:
+    """Measure the two-sided deviation of a mesh from B-rep faces (see the module
+    docstring for the method).
+
+    ``faces``: a FaceSet-like object, an OCC shape, or a list of faces.
+    ``vertices`` (V, 3), ``triangles`` (F, 3): the mesh, in the faces' coordinates.
+    ``tol``: the tolerance the mesh claims (sizes the mesh sampling and the exact-query
+    threshold ``tol/2``); ``spacing``: target spacing of the B-rep samples (default:
+    half the median mesh edge, coarsened so at most about ``max_brep_samples`` samples
+    are taken); ``exact_budget``: most exact OCC queries for mesh points;
+    ``reference_deflection``: deflection of the screening reference mesh."""
+    V, T = _check_mesh(vertices, triangles)
+    tol = _check_positive(tol, "tol")
+    spacing = _check_positive(spacing, "spacing")
+    reference_deflection = _check_positive(reference_deflection, "reference_deflection")
+    max_brep_samples = _check_count(max_brep_samples, "max_brep_samples", 1)
+    exact_budget = _check_count(exact_budget, "exact_budget", 1)
+    top_k = _check_count(top_k, "top_k", 0)
+    max_subdiv = _check_count(max_subdiv, "max_subdiv", 2)
+    batch = _check_count(batch, "batch", 1)
+    fs = as_face_set(faces)
+    n_faces = int(fs.n_faces)
+
+    diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+    scale = tol if tol is not None else (1e-3 * diag if diag > 0 else 1.0)
+
+    # ---- mesh -> B-rep
+    Pm, _, gap = mesh_sample_points(V, T, scale, max_subdiv)
+    M = len(Pm)
+    value = np.empty(M)
+    mface = np.zeros(M, dtype=np.int64)
+    exact = np.zeros(M, dtype=bool)
+    margin = None
+    bound = None
+    if M <= exact_budget:
+        value[:], mface[:] = fs.distance(Pm)
+        exact[:] = True
+    else:
+        defl = reference_deflection if reference_deflection is not None else scale / 8.0
+        ref = fs.triangulate(defl)
+        if len(ref.triangles) == 0:
+            raise InvalidInputError("the faces could not be triangulated for screening")
+        E, rtri, _ = TriangleIndex(ref.vertices, ref.triangles).query(Pm)
+        margin = max(defl, float(ref.deflection)) + float(ref.node_tolerance)
+        value[:] = E + margin
+        mface[:] = ref.triangle_face[rtri]
+        U = cKDTree(ref.vertices).query(Pm)[0] + float(ref.node_tolerance)
+        order = np.argsort(-value, kind="stable")
+        done, best = 0, -math.inf
+        while done < M and done < exact_budget:
+            nxt = value[order[done]]
+            thr = best if tol is None else min(0.5 * tol, best)
+            if done >= top_k and nxt <= thr:
+                break
+            sel = order[done : min(done + batch, M, exact_budget)]
+            d, f = fs.distance(Pm[sel])
+            value[sel], mface[sel], exact[sel] = d, f, True
+            best = max(best, float(d.max()))
+            done += len(sel)
+        bound = float(np.max(np.where(exact, value, U)))
+    i = int(np.argmax(value))
+    m_max, m_p99 = float(value[i]), float(np.quantile(value, 0.99))
+    m_point, m_face, m_exact = Pm[i].copy(), int(mface[i]), bool(exact[i])
+    if bound is None:
+        bound = m_max
+
+    # ---- B-rep -> mesh
+    if spacing is None:
+        A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+        edges = np.concatenate([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1)])
+        area = float(np.sum(np.linalg.norm(np.cross(B - A, C - A), axis=1)) / 2)
+        med = float(np.median(edges))
+        spacing = max(0.5 * med, math.sqrt(area / max_brep_samples) if area > 0 else 0.0)
+        if not spacing > 0:
+            spacing = scale
+    S, sface, _ = fs.sample(spacing)
+    dS, _, _ = TriangleIndex(V, T).query(S)
+    j = int(np.argmax(dS))
+    b_max, b_p99 = float(dS[j]), float(np.quantile(dS, 0.99))
+
+    per = np.zeros(n_faces)
+    np.maximum.at(per, sface, dS)
+    np.maximum.at(per, mface, value)
+    return Deviation(
+        mesh_to_brep_max=m_max,
+        mesh_to_brep_p99=m_p99,
+        mesh_to_brep_worst_point=m_point,
+        mesh_to_brep_worst_face=m_face,
+        brep_to_mesh_max=b_max,
+        brep_to_mesh_p99=b_p99,
+        brep_to_mesh_worst_point=S[j].copy(),
+        brep_to_mesh_worst_face=int(sface[j]),
+        per_face_max={f: float(per[f]) for f in range(n_faces)},
+        measured_exactly=int(exact.sum()),
+        screened=int(M - exact.sum()),
+        mesh_to_brep_max_exact=m_exact,
+        mesh_to_brep_bound=bound,
+        mesh_sampling_gap=gap,
+        n_mesh_points=M,
+        n_brep_points=len(S),
+        screening_margin=margin,
+        occ_fallbacks=dict(getattr(fs, "stats", {})),
+    )

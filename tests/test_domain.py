@@ -1,0 +1,725 @@
+"""Tests of ratess.domain: point queries against naive loops, the triangulation's
+invariants on hand-made and random domains, and the refinement loop."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from ratess import domain as D
+from ratess.errors import ConversionError, InvalidInputError
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def loop_segments(start: int, n: int) -> np.ndarray:
+    """(n, 2) segments closing the loop of points start .. start+n-1."""
+    i = np.arange(n)
+    return np.stack([start + i, start + (i + 1) % n], axis=1)
+
+
+def shoelace(poly: np.ndarray) -> float:
+    """Signed area of a closed polygon (n, 2), exact formula in Python floats."""
+    s = 0.0
+    n = len(poly)
+    for k in range(n):
+        x0, y0 = poly[k]
+        x1, y1 = poly[(k + 1) % n]
+        s += x0 * y1 - x1 * y0
+    return 0.5 * s
+
+
+def sample_polyline(corners, counts) -> np.ndarray:
+    """Closed polyline through ``corners`` with ``counts[k]`` points on side k (the
+    corner included, the next corner excluded)."""
+    out = []
+    for k, c in enumerate(counts):
+        a = np.asarray(corners[k], float)
+        b = np.asarray(corners[(k + 1) % len(corners)], float)
+        t = np.arange(c) / c
+        out.append(a + t[:, None] * (b - a))
+    return np.concatenate(out)
+
+
+def naive_inside(uv, pts, segs, on_boundary=False):
+    """Point-by-point, segment-by-segment even-odd test with the module's convention."""
+    out = []
+    for px, py in uv:
+        crossings = 0
+        on = False
+        for i, j in segs:
+            ax, ay = pts[i]
+            bx, by = pts[j]
+            if ay > by:
+                ax, ay, bx, by = bx, by, ax, ay
+            cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            if ay <= py <= by and cross == 0 and min(ax, bx) <= px <= max(ax, bx):
+                on = True
+            if ay <= py < by and cross > 0:
+                crossings += 1
+        out.append(on_boundary if on else crossings % 2 == 1)
+    return np.array(out, dtype=bool)
+
+
+def naive_distance(uv, pts, segs, scale=(1.0, 1.0)):
+    su, sv = scale
+    out = []
+    for px, py in uv:
+        px, py = px * su, py * sv
+        best = math.inf
+        for i, j in segs:
+            ax, ay = pts[i][0] * su, pts[i][1] * sv
+            bx, by = pts[j][0] * su, pts[j][1] * sv
+            dx, dy = bx - ax, by - ay
+            den = dx * dx + dy * dy
+            t = 0.0 if den == 0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / den))
+            best = min(best, math.hypot(px - ax - t * dx, py - ay - t * dy))
+        out.append(best)
+    return np.array(out)
+
+
+def signed_areas(P, T):
+    p = P[T]
+    return 0.5 * (
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    )
+
+
+def on_segment_chain(P, i, j, candidates, n_in):
+    """Indices of points among ``candidates`` lying on segment (i, j), sorted from i to
+    j, endpoints included: input points exactly on it; Steiner points (index >= n_in,
+    computed intersections) within 1e-12 of it."""
+    a, b = P[i], P[j]
+    d = b - a
+    c = P[candidates]
+    cross = d[0] * (c[:, 1] - a[1]) - d[1] * (c[:, 0] - a[0])
+    t = ((c - a) @ d) / (d @ d)
+    cand = np.asarray(candidates)
+    on = np.where(cand < n_in, cross == 0, np.abs(cross) <= 1e-12 * (d @ d))
+    sel = on & (t > 0) & (t < 1) & (cand != i) & (cand != j)
+    inner = np.asarray(candidates)[sel]
+    inner = inner[np.argsort(t[sel])]
+    return [i, *inner.tolist(), j]
+
+
+def proper_crossings(P, segs, edges):
+    """Number of (segment, edge) pairs crossing properly (interiors intersect at one
+    point, no shared endpoint)."""
+    a = P[segs[:, 0]][:, None]
+    b = P[segs[:, 1]][:, None]
+    c = P[edges[:, 0]][None]
+    d = P[edges[:, 1]][None]
+
+    def orient(p, q, r):
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    return int(np.sum((o1 * o2 < 0) & (o3 * o4 < 0)))
+
+
+def check_mesh(res, pts, segs, boundary_count, area, *, boundary_segs=None, merged_within=0.0):
+    """The invariants every triangulation must satisfy (independently of the function's
+    own bookkeeping, except ``vertex_map`` for which points are expected)."""
+    P, T = res.points, res.triangles
+    n_in = len(pts)
+    assert P.shape[1] == 2 and T.shape[1] == 2 + 1
+    assert np.array_equal(P[:n_in], pts)  # input indices stay valid
+    assert T.min() >= 0 and T.max() < len(P)
+    ar = signed_areas(P, T)
+    assert np.all(ar > 0), "triangles must be counter-clockwise and non-degenerate"
+    assert abs(ar.sum() - area) <= 1e-12 * abs(area)
+    # a valid triangulation: every directed edge once; an undirected edge twice at most
+    he = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    assert len(np.unique(he, axis=0)) == len(he)
+    und = np.sort(he, axis=1)
+    _, counts = np.unique(und, axis=0, return_counts=True)
+    assert counts.max() <= 2
+    edge_set = {tuple(e) for e in und.tolist()}
+    rep = res.vertex_map
+    used = np.unique(T)
+    reps = np.unique(rep)
+    assert set(reps.tolist()) <= set(used.tolist()), "every input point is used"
+    assert np.all(rep <= np.arange(n_in)) and np.all(rep[rep] == rep)
+    assert np.all(np.hypot(*(pts[rep] - pts).T) <= merged_within)
+    # every constraint segment is a chain of triangle edges (through the used points
+    # lying exactly on it)
+    pieces = []
+    for i, j in segs:
+        i, j = rep[i], rep[j]
+        if i == j:
+            continue
+        chain = on_segment_chain(P, i, j, used, n_in)
+        for a, b in zip(chain[:-1], chain[1:]):
+            assert (min(a, b), max(a, b)) in edge_set, f"constraint ({i}, {j}) is not a chain of edges"
+            pieces.append((a, b))
+    # no triangle edge crosses a constraint
+    assert proper_crossings(P, np.array(pieces), np.array(sorted(edge_set))) == 0
+    # boundary edges: each lies on exactly one triangle
+    if boundary_segs is None:
+        boundary_segs = np.asarray(segs)[np.all(np.asarray(segs) < boundary_count, axis=1)]
+    bset = {(min(rep[a], rep[b]), max(rep[a], rep[b])) for a, b in np.asarray(boundary_segs).tolist()}
+    cnt = dict(zip(map(tuple, np.unique(und, axis=0).tolist()), counts.tolist()))
+    for e in bset:
+        if e in cnt:
+            assert cnt[e] == 1
+    # triangle centroids inside (independent check of the classification)
+    cen = P[T].mean(axis=1)
+    assert np.all(D.inside_domain(cen, pts, boundary_segs))
+
+
+# --------------------------------------------------------------------- point queries
+
+
+def test_inside_domain_matches_naive_on_random_and_boundary_points():
+    rng = np.random.default_rng(1)
+    outer = sample_polyline([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], [3, 2, 2, 2, 2, 3])
+    hole = np.array([[0.25, 0.25], [0.25, 0.75], [0.5, 0.6], [0.75, 0.25]])
+    pts = np.vstack([outer, hole])
+    segs = np.vstack([loop_segments(0, len(outer)), loop_segments(len(outer), 4)])
+    uv = np.vstack(
+        [
+            rng.uniform(-0.5, 2.5, size=(400, 2)),
+            pts,  # the vertices themselves
+            0.5 * (pts[segs[:, 0]] + pts[segs[:, 1]]),  # midpoints (axis-aligned exact)
+            np.stack(np.meshgrid(np.linspace(0, 2, 9), np.linspace(0, 2, 9)), -1).reshape(-1, 2),
+        ]
+    )
+    for ob in (False, True):
+        fast = D.inside_domain(uv, pts, segs, on_boundary=ob)
+        assert np.array_equal(fast, naive_inside(uv, pts, segs, on_boundary=ob))
+    # the vertices and midpoints of axis-aligned segments are "on" the boundary
+    assert not D.inside_domain(pts[:len(outer)], pts, segs).any()
+    assert D.inside_domain(pts[:len(outer)], pts, segs, on_boundary=True).all()
+
+
+@given(st.integers(3, 40), st.integers(0, 2**31 - 1))
+def test_inside_domain_random_polygons_vs_naive(n, seed):
+    rng = np.random.default_rng(seed)
+    poly = star_polygon(rng, n)
+    segs = loop_segments(0, n)
+    uv = np.vstack([rng.uniform(-1.5, 1.5, (60, 2)), poly[rng.integers(0, n, 5)]])
+    assert np.array_equal(D.inside_domain(uv, poly, segs), naive_inside(uv, poly, segs))
+
+
+def test_inside_domain_empty_and_invalid():
+    pts = np.array([[0.0, 0], [1, 0], [0, 1]])
+    assert D.inside_domain(np.zeros((0, 2)), pts, loop_segments(0, 3)).shape == (0,)
+    with pytest.raises(InvalidInputError):
+        D.inside_domain(np.zeros((3,)), pts, loop_segments(0, 3))
+    with pytest.raises(InvalidInputError):
+        D.inside_domain(np.zeros((1, 2)), pts, [[0, 3]])
+    with pytest.raises(InvalidInputError):
+        D.inside_domain([[np.nan, 0.0]], pts, loop_segments(0, 3))
+
+
+@pytest.mark.parametrize("scale", [None, (1.0, 1.0), (3.0, 0.25)])
+def test_distance_to_segments_matches_naive(scale):
+    rng = np.random.default_rng(2)
+    # mixed segment lengths: long sides and a finely sampled hole, plus a zero-length one
+    outer = sample_polyline([(0, 0), (3, 0), (3, 1), (0, 1)], [1, 1, 1, 1])
+    th = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    hole = np.c_[1.5 + 0.3 * np.cos(th), 0.5 - 0.3 * np.sin(th)]
+    pts = np.vstack([outer, hole, [[2.5, 0.5]]])
+    segs = np.vstack([loop_segments(0, 4), loop_segments(4, 200), [[204, 204]]])
+    uv = np.vstack([rng.uniform(-1, 4, size=(300, 2)), [[1.5, 0.5]], pts[:6]])
+    sc = (1.0, 1.0) if scale is None else scale
+    ref = naive_distance(uv, pts, segs, sc)
+    got = D.distance_to_segments(uv, pts, segs, scale=scale)
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-15)
+    cap = 0.2
+    capped = D.distance_to_segments(uv, pts, segs, scale=scale, max_distance=cap)
+    near = ref <= cap
+    np.testing.assert_allclose(capped[near], ref[near], rtol=1e-12, atol=1e-15)
+    assert np.all(np.isinf(capped[~near]))
+
+
+def test_distance_to_segments_edge_cases():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert np.isinf(D.distance_to_segments([[0.0, 1.0]], pts, np.zeros((0, 2), int))).all()
+    assert D.distance_to_segments(np.zeros((0, 2)), pts, [[0, 1]]).shape == (0,)
+    np.testing.assert_allclose(D.distance_to_segments([[0.5, 2.0], [3.0, 0.0]], pts, [[0, 1]]), [2.0, 2.0])
+    with pytest.raises(InvalidInputError):
+        D.distance_to_segments([[0.0, 0.0]], pts, [[0, 1]], scale=(1.0, 0.0))
+    with pytest.raises(InvalidInputError):
+        D.distance_to_segments([[0.0, 0.0]], pts, [[0, 1]], max_distance=-1.0)
+
+
+def test_grid_points_matches_naive():
+    outer = sample_polyline([(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)], [7, 4, 4, 4, 4, 7])
+    hole = np.array([[0.3, 0.3], [0.3, 0.7], [0.7, 0.7], [0.7, 0.3]])
+    pts = np.vstack([outer, hole])
+    segs = np.vstack([loop_segments(0, len(outer)), loop_segments(len(outer), 4)])
+    u = np.linspace(0, 2, 21)
+    v = np.linspace(0, 2, 17)
+    scale = (2.0, 0.5)
+    gap = 0.1
+    got = D.grid_points(u, v, pts, segs, gap, scale=scale)
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    cand = np.c_[uu.ravel(), vv.ravel()]
+    ins = naive_inside(cand, pts, segs)
+    dist = naive_distance(cand, pts, segs, scale)
+    want = cand[ins & (dist >= gap)]
+    assert np.array_equal(got, want)
+    assert len(got) > 0
+    # min_gap 0 still excludes points on the boundary (grid lines along the sides)
+    g0 = D.grid_points(u, v, pts, segs, 0.0)
+    assert np.array_equal(g0, cand[ins])
+    assert not np.any(g0[:, 0] == 0.0)
+    with pytest.raises(InvalidInputError):
+        D.grid_points(u, v, pts, segs, -0.1)
+
+
+# ------------------------------------------------------------------------ triangulate
+
+
+def test_unit_square():
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    segs = loop_segments(0, 4)
+    res = D.triangulate(pts, segs, 4)
+    check_mesh(res, pts, segs, 4, 1.0)
+    assert len(res.triangles) == 2 and res.steiner_count == 0
+    assert res.edge_boundary.all() and len(res.edges) == 4
+
+
+def test_clockwise_outer_loop_is_accepted():
+    pts = np.array([[0.0, 0.0], [0.0, 1.0], [1.0, 1.0], [1.0, 0.0]])
+    segs = loop_segments(0, 4)
+    res = D.triangulate(pts, segs, 4)
+    check_mesh(res, pts, segs, 4, 1.0)
+
+
+def test_square_with_holes_and_grid():
+    outer = sample_polyline([(0, 0), (1, 0), (1, 1), (0, 1)], [10, 10, 10, 10])
+    h1 = np.array([[0.2, 0.2], [0.2, 0.4], [0.4, 0.4], [0.4, 0.2]])  # clockwise
+    th = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    h2 = np.c_[0.65 + 0.15 * np.cos(-th), 0.65 + 0.15 * np.sin(-th)]
+    bnd = np.vstack([outer, h1, h2])
+    segs = np.vstack([loop_segments(0, 40), loop_segments(40, 4), loop_segments(44, 24)])
+    grid = D.grid_points(np.linspace(0, 1, 23), np.linspace(0, 1, 23), bnd, segs, 0.02)
+    pts = np.vstack([bnd, grid])
+    res = D.triangulate(pts, segs, len(bnd))
+    area = shoelace(outer) + shoelace(h1) + shoelace(h2)
+    check_mesh(res, pts, segs, len(bnd), area)
+    assert res.steiner_count == 0
+
+
+def test_annulus_from_polylines():
+    n_out, n_in = 96, 40
+    t = np.linspace(0, 2 * np.pi, n_out, endpoint=False)
+    s = np.linspace(0, 2 * np.pi, n_in, endpoint=False)
+    outer = np.c_[np.cos(t), np.sin(t)]
+    inner = np.c_[0.5 * np.cos(-s), 0.5 * np.sin(-s)]
+    bnd = np.vstack([outer, inner])
+    segs = np.vstack([loop_segments(0, n_out), loop_segments(n_out, n_in)])
+    r = np.linspace(0.55, 0.95, 5)
+    a = np.linspace(0, 2 * np.pi, 30, endpoint=False) + 0.01
+    rr, aa = np.meshgrid(r, a)
+    interior = np.c_[(rr * np.cos(aa)).ravel(), (rr * np.sin(aa)).ravel()]
+    pts = np.vstack([bnd, interior])
+    res = D.triangulate(pts, segs, len(bnd))
+    check_mesh(res, pts, segs, len(bnd), shoelace(outer) + shoelace(inner))
+    # no triangle inside the hole
+    cen = res.points[res.triangles].mean(axis=1)
+    assert np.all(np.hypot(*cen.T) > 0.45)
+
+
+def test_concave_l():
+    corners = [(0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)]
+    bnd = sample_polyline(corners, [4, 2, 2, 2, 2, 4])
+    segs = loop_segments(0, len(bnd))
+    pts = np.vstack([bnd, [[0.5, 0.5], [1.5, 0.5], [0.5, 1.5]]])
+    res = D.triangulate(pts, segs, len(bnd))
+    check_mesh(res, pts, segs, len(bnd), 3.0)
+    cen = res.points[res.triangles].mean(axis=1)
+    assert not np.any((cen[:, 0] > 1) & (cen[:, 1] > 1))
+
+
+def test_cylinder_seam_rectangle_with_knot_lines():
+    """An unrolled cylinder: [0, 2 pi] x [0, 3], the seam sides u = 0 and u = 2 pi sampled
+    (few points), the circular edges densely; knot lines at u = pi/2, pi, 3pi/2 join
+    boundary samples of the bottom and the top edge."""
+    two_pi = 2 * np.pi
+    nb = 32
+    bottom = np.c_[np.arange(nb) * two_pi / nb, np.zeros(nb)]
+    right = np.c_[np.full(3, two_pi), np.arange(3) * 1.0]
+    top = np.c_[np.arange(nb, 0, -1) * two_pi / nb, np.full(nb, 3.0)]
+    left = np.c_[np.zeros(3), 3.0 - np.arange(3)]
+    bnd = np.vstack([bottom, right, top, left])
+    nbnd = len(bnd)
+    loop = loop_segments(0, nbnd)
+    knots = []
+    interior = []
+    for k in (8, 16, 24):  # bottom sample k is at u = k * 2pi/32
+        u = bottom[k, 0]
+        j_top = nb + 3 + (nb - k)  # top runs backwards
+        assert top[nb - k, 0] == u
+        ids = [nbnd + len(interior) + i for i in range(5)]
+        interior += [[u, 0.5 * (i + 1)] for i in range(5)]
+        chain = [k, *ids, j_top]
+        knots += list(zip(chain[:-1], chain[1:]))
+    pts = np.vstack([bnd, interior])
+    segs = np.vstack([loop, knots])
+    res = D.triangulate(pts, segs, nbnd, n_boundary_segments=len(loop))
+    check_mesh(res, pts, segs, nbnd, two_pi * 3.0, boundary_segs=loop)
+    # knot lines: no triangle straddles them
+    cen = res.points[res.triangles]
+    for k in (8, 16, 24):
+        u = bottom[k, 0]
+        side = np.sign(cen[:, :, 0] - u)
+        assert not np.any((side.max(axis=1) > 0) & (side.min(axis=1) < 0))
+    assert (~res.edge_boundary).sum() == 18
+
+
+def test_sphere_like_domain_with_pole_edges():
+    """[0, 2 pi] x [-pi/2, pi/2]: the sides v = +-pi/2 are poles (one 3D vertex each),
+    distinct points in uv; grid inside."""
+    two_pi, hp = 2 * np.pi, np.pi / 2
+    bnd = sample_polyline([(0, -hp), (two_pi, -hp), (two_pi, hp), (0, hp)], [6, 16, 6, 16])
+    segs = loop_segments(0, len(bnd))
+    grid = D.grid_points(np.linspace(0, two_pi, 13), np.linspace(-hp, hp, 9), bnd, segs, 0.05)
+    pts = np.vstack([bnd, grid])
+    res = D.triangulate(pts, segs, len(bnd))
+    check_mesh(res, pts, segs, len(bnd), two_pi * np.pi)
+    # the pole sides keep all their distinct samples as vertices
+    assert set(range(len(bnd))) <= set(res.triangles.ravel().tolist())
+
+
+def test_interior_constraint_with_points_on_it():
+    bnd = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    on_line = np.array([[0.25, 0.5], [0.5, 0.5], [0.75, 0.5]])
+    others = np.array([[0.1, 0.5], [0.9, 0.5], [0.5, 0.2], [0.5, 0.8]])
+    pts = np.vstack([bnd, on_line, others])
+    segs = np.vstack([loop_segments(0, 4), [[7, 8]], [[9, 10]]])  # 2 lines crossing at (0.5, 0.5)
+    res = D.triangulate(pts, segs, 4)
+    check_mesh(res, pts, segs, 4, 1.0)
+    # the constraint (0.1, .5)-(0.9, .5) is split at the three points on it
+    pieces = res.edges[res.edge_origin == 4]
+    assert len(pieces) == 4
+    # the crossing happens at an existing vertex: no Steiner point
+    assert res.steiner_count == 0
+
+
+def test_crossing_constraints_add_reported_steiner_point():
+    bnd = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    pts = np.vstack([bnd, [[0.2, 0.3], [0.8, 0.7], [0.2, 0.7], [0.8, 0.3]]])
+    segs = np.vstack([loop_segments(0, 4), [[4, 5], [6, 7]]])
+    res = D.triangulate(pts, segs, 4)
+    assert res.steiner_count == 1
+    np.testing.assert_allclose(res.points[8], [0.5, 0.5], atol=1e-15)
+    check_mesh(res, pts, segs, 4, 1.0)
+    assert 8 in res.triangles
+
+
+def test_duplicates_are_merged_and_reported():
+    bnd = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [1.0, 0.0]])
+    # boundary point 4 repeats boundary point 1 (a loop passing twice through a vertex
+    # is not the case here: 4 sits in the loop as a zero-length step)
+    interior = np.array([[0.5, 0.5], [0.5, 0.5], [0.0, 0.0], [0.25, 0.25]])
+    pts = np.vstack([bnd, interior])
+    segs = np.array([[0, 1], [1, 4], [4, 2], [2, 3], [3, 0]])
+    res = D.triangulate(pts, segs, 5)
+    assert res.vertex_map.tolist() == [0, 1, 2, 3, 1, 5, 5, 0, 8]
+    check_mesh(res, pts, segs, 5, 1.0)
+    assert 4 not in res.triangles and 6 not in res.triangles and 7 not in res.triangles
+
+
+def test_two_loops_touching_at_a_shared_point():
+    """A figure eight: two squares sharing a corner, given twice (once per loop)."""
+    a = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    b = np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]])
+    pts = np.vstack([a, b])
+    segs = np.vstack([loop_segments(0, 4), loop_segments(4, 4)])
+    res = D.triangulate(pts, segs, 8)
+    assert res.vertex_map[4] == 2
+    check_mesh(res, pts, segs, 8, 2.0)
+
+
+def test_merge_tol():
+    bnd = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    pts = np.vstack([bnd, [[0.5, 0.5], [0.5 + 1e-13, 0.5], [1e-14, 1.0]]])
+    segs = loop_segments(0, 4)
+    res = D.triangulate(pts, segs, 4, merge_tol=1e-12)
+    assert res.vertex_map.tolist() == [0, 1, 2, 3, 4, 4, 3]
+    check_mesh(res, pts, segs, 4, 1.0, merged_within=1e-12)
+
+
+def test_near_degenerate_loops():
+    # a sliver hole of height 1e-9 and a boundary with long collinear runs
+    outer = sample_polyline([(0, 0), (1, 0), (1, 1), (0, 1)], [50, 3, 50, 3])
+    hole = np.array([[0.3, 0.5], [0.7, 0.5 - 1e-9], [0.5, 0.5]])  # a sliver triangle
+    pts = np.vstack([outer, hole, [[0.5, 0.25], [0.5, 0.75], [0.5, 0.5 + 1e-15]]])
+    segs = np.vstack([loop_segments(0, len(outer)), loop_segments(len(outer), 3)])
+    res = D.triangulate(pts, segs, len(outer) + 3)
+    check_mesh(res, pts, segs, len(outer) + 3, 1.0 - abs(shoelace(hole)))
+
+
+def test_point_extremely_close_to_constraint():
+    bnd = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    pts = np.vstack([bnd, [[0.1, 0.5], [0.9, 0.5], [0.5, 0.5 + 1e-16], [0.3, 0.5]]])
+    segs = np.vstack([loop_segments(0, 4), [[4, 5]]])
+    res = D.triangulate(pts, segs, 4)
+    check_mesh(res, pts, segs, 4, 1.0)
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["open_loop", "interior_on_boundary", "interior_outside", "constraint_crosses_boundary", "self_crossing"],
+)
+def test_conversion_errors(case):
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    if case == "open_loop":
+        pts, segs, bc = sq, [[0, 1], [1, 2], [2, 3]], 4
+    elif case == "interior_on_boundary":
+        pts, segs, bc = np.vstack([sq, [[0.5, 0.0]]]), loop_segments(0, 4), 4
+    elif case == "interior_outside":
+        pts, segs, bc = np.vstack([sq, [[1.5, 0.5]]]), loop_segments(0, 4), 4
+    elif case == "constraint_crosses_boundary":
+        pts, segs, bc = np.vstack([sq, [[0.5, 0.5], [1.5, 0.5]]]), np.vstack([loop_segments(0, 4), [[4, 5]]]), 4
+    else:  # a bow tie: the loop crosses itself
+        pts, segs, bc = np.array([[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]), loop_segments(0, 4), 4
+    with pytest.raises(ConversionError):
+        D.triangulate(pts, segs, bc)
+
+
+def test_invalid_inputs():
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    segs = loop_segments(0, 4)
+    for args in [
+        (np.vstack([sq, [[np.nan, 0.0]]]), segs, 4),
+        (sq[:, :1], segs, 4),
+        (sq, [[0, 4]], 4),
+        (sq, [[0, -1]], 4),
+        (sq, segs, 5),
+        (sq, segs, 2),
+        (sq, segs, 4.0),
+        (sq, [[0.5, 1.0]], 4),
+    ]:
+        with pytest.raises(InvalidInputError):
+            D.triangulate(*args)
+    with pytest.raises(InvalidInputError):
+        D.triangulate(np.vstack([sq, [[0.5, 0.5]]]), np.vstack([[[0, 4]], segs]), 4, n_boundary_segments=1)
+
+
+# -------------------------------------------------------------- random star polygons
+
+
+def star_polygon(rng, n: int) -> np.ndarray:
+    """A random polygon star-shaped around the origin (origin strictly in its kernel),
+    counter-clockwise, radii in [0.3, 1]."""
+    gaps = rng.uniform(0.55, 1.0, n)  # every angular gap < pi: origin strictly inside
+    ang = np.cumsum(gaps) / gaps.sum() * 2 * np.pi
+    r = rng.uniform(0.3, 1.0, n)
+    return np.c_[r * np.cos(ang), r * np.sin(ang)]
+
+
+@given(
+    n=st.integers(3, 60),
+    n_inner=st.integers(0, 40),
+    seed=st.integers(0, 2**31 - 1),
+    clockwise=st.booleans(),
+    duplicate=st.booleans(),
+    radial=st.booleans(),
+)
+def test_random_star_polygons(n, n_inner, seed, clockwise, duplicate, radial):
+    rng = np.random.default_rng(seed)
+    poly = star_polygon(rng, n)
+    if clockwise:
+        poly = poly[::-1].copy()
+    segs = loop_segments(0, n)
+    # interior points: s * q, q on the boundary, 0 < s < 1 (inside a star-shaped domain)
+    k = rng.integers(0, n, n_inner)
+    t = rng.uniform(0, 1, n_inner)
+    q = poly[k] + t[:, None] * (poly[(k + 1) % n] - poly[k])
+    s = rng.uniform(0.05, 0.95, n_inner)
+    inner = s[:, None] * q
+    extra_segs = []
+    if radial:  # a constraint along the +u axis with a point exactly on it
+        a, b = poly, np.roll(poly, -1, axis=0)
+        cross = np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+        rho = 0.9 * np.min(cross / np.linalg.norm(b - a, axis=1))  # inscribed radius
+        inner = np.vstack([inner, [[0.2 * rho, 0.0], [0.8 * rho, 0.0], [0.5 * rho, 0.0]]])
+        base = n + len(inner) - 3
+        extra_segs = [[base, base + 1]]
+    if duplicate and len(inner):
+        inner = np.vstack([inner, inner[:1], poly[:1]])
+    pts = np.vstack([poly, inner])
+    all_segs = np.vstack([segs, np.array(extra_segs, dtype=np.int64).reshape(-1, 2)])
+    res = D.triangulate(pts, all_segs, n)
+    check_mesh(res, pts, all_segs, n, abs(shoelace(poly)))
+    if duplicate and len(inner):
+        assert res.vertex_map[-1] == 0
+
+
+# ------------------------------------------------------------------------------ refine
+
+
+def circumradius(t):
+    a = np.linalg.norm(t[:, 1] - t[:, 2], axis=1)
+    b = np.linalg.norm(t[:, 2] - t[:, 0], axis=1)
+    c = np.linalg.norm(t[:, 0] - t[:, 1], axis=1)
+    d = t[:, 1] - t[:, 0]
+    e = t[:, 2] - t[:, 0]
+    area = 0.5 * np.abs(d[:, 0] * e[:, 1] - d[:, 1] * e[:, 0])
+    return a * b * c / (4 * area)
+
+
+def unit_metric(c):
+    return np.ones_like(c)
+
+
+def square_with_knot_line(m):
+    s = np.arange(m) / m
+    bnd = np.concatenate([np.c_[s, 0 * s], np.c_[1 + 0 * s, s], np.c_[1 - s, 1 + 0 * s], np.c_[0 * s, 1 - s]])
+    loop = loop_segments(0, len(bnd))
+    assert m % 2 == 0
+    knot = [[m // 2, 3 * m - m // 2]]  # u = 0.5 from bottom to top
+    return bnd, np.vstack([loop, knot]), len(loop)
+
+
+def check_refinement(r, pts, segs, nbs):
+    bc = len(pts)
+    res = D.DomainMesh(r.points, r.triangles, r.vertex_map, r.segments, r.segment_origin, None)
+    check_mesh(res, pts, segs[:nbs], bc, 1.0, boundary_segs=segs[:nbs])
+    # the knot line (input segment nbs) is a chain of edges along u = 0.5, no straddling
+    pieces = r.segments[r.segment_origin == nbs]
+    assert np.all(r.points[pieces][:, :, 0] == 0.5)
+    tri = r.points[r.triangles]
+    side = np.sign(tri[:, :, 0] - 0.5)
+    assert not np.any((side.max(axis=1) > 0) & (side.min(axis=1) < 0))
+    # ratios are the ones of the final triangles (the cache is consistent)
+    assert r.ratio.shape == (len(r.triangles),)
+
+
+def test_refine_terminates_certified():
+    bnd, segs, nbs = square_with_knot_line(40)
+    h = 0.03
+
+    def ratio(t):
+        return (circumradius(t) / h) ** 2
+
+    r = D.refine(bnd, segs, len(bnd), ratio, unit_metric, n_boundary_segments=nbs)
+    assert r.certified and r.ratio.max() <= 1 and r.rounds > 0
+    assert r.boundary_splits.shape == (0,) and r.boundary_splits.dtype == np.int64
+    np.testing.assert_array_equal(r.ratio, ratio(r.points[r.triangles]))
+    check_refinement(r, bnd, segs, nbs)
+
+
+def test_refine_reports_boundary_splits_and_caller_loop_converges():
+    """A coarse boundary: the caller splits the reported segments and calls again."""
+    bnd, segs, nbs = square_with_knot_line(4)
+    h = 0.08
+
+    def ratio(t):
+        return (circumradius(t) / h) ** 2
+
+    r = D.refine(bnd, segs, len(bnd), ratio, unit_metric, n_boundary_segments=nbs)
+    assert not r.certified
+    seglen = np.linalg.norm(bnd[segs[:nbs, 1]] - bnd[segs[:nbs, 0]], axis=1)
+    must = set(np.flatnonzero(seglen > 2 * h).tolist())  # R >= |edge|/2 on any triangle
+    assert must <= set(r.boundary_splits.tolist())
+    assert np.all(np.diff(r.boundary_splits) > 0) and r.boundary_splits.max() < nbs
+    # caller: bisect the reported boundary segments (re-sampling the shared edge)
+    loop = bnd
+    for it in range(10):
+        n = len(loop)
+        segs_it = np.vstack([loop_segments(0, n), knot_for(loop)])
+        r = D.refine(loop, segs_it, n, ratio, unit_metric, n_boundary_segments=n)
+        if r.certified:
+            break
+        split = set(r.boundary_splits.tolist())
+        new = []
+        for k in range(n):
+            new.append(loop[k])
+            if k in split:
+                new.append(0.5 * (loop[k] + loop[(k + 1) % n]))
+        loop = np.array(new)
+    assert r.certified, f"not certified after {it + 1} caller rounds"
+    check_refinement(r, loop, segs_it, len(loop))
+
+
+def knot_for(loop):
+    """The knot segment u = 0.5 between the bottom and the top boundary samples."""
+    bottom = np.flatnonzero((loop[:, 0] == 0.5) & (loop[:, 1] == 0.0))
+    top = np.flatnonzero((loop[:, 0] == 0.5) & (loop[:, 1] == 1.0))
+    return [[bottom[0], top[0]]]
+
+
+def test_refine_anisotropic_metric():
+    """Ratio from edge lengths in the metric (1, 8): refinement splits mostly along v."""
+    bnd = sample_polyline([(0, 0), (1, 0), (1, 1), (0, 1)], [8, 64, 8, 64])
+    segs = loop_segments(0, len(bnd))
+    scale = np.array([1.0, 8.0])
+    h = 0.2
+
+    def metric(c):
+        return np.broadcast_to(scale, c.shape).copy()
+
+    def ratio(t):
+        d = (t[:, [1, 2, 0]] - t) * scale
+        return np.hypot(d[..., 0], d[..., 1]).max(axis=1) / h
+
+    r = D.refine(bnd, segs, len(bnd), ratio, metric)
+    assert r.certified
+    res = D.DomainMesh(r.points, r.triangles, r.vertex_map, r.segments, r.segment_origin, None)
+    check_mesh(res, bnd, segs, len(bnd), 1.0)
+    # triangles are short in v: every edge's |dv| <= h / 8
+    t = r.points[r.triangles]
+    dv = np.abs(t[:, [1, 2, 0], 1] - t[:, :, 1])
+    assert dv.max() <= h / 8 + 1e-15
+
+
+def test_refine_max_rounds_and_errors():
+    bnd, segs, nbs = square_with_knot_line(4)
+
+    def ratio(t):
+        return (circumradius(t) / 0.05) ** 2
+
+    r = D.refine(bnd, segs, len(bnd), ratio, unit_metric, max_rounds=0, n_boundary_segments=nbs)
+    assert r.rounds == 0 and not r.certified
+    assert len(r.points) == len(bnd)
+    with pytest.raises(InvalidInputError):
+        D.refine(bnd, segs, len(bnd), lambda t: np.ones(3), unit_metric, n_boundary_segments=nbs)
+    with pytest.raises(ConversionError):
+        D.refine(bnd, segs, len(bnd), lambda t: np.full(len(t), np.nan), unit_metric, n_boundary_segments=nbs)
+    with pytest.raises(InvalidInputError):
+        D.refine(bnd, segs, len(bnd), ratio, lambda c: -np.ones_like(c), n_boundary_segments=nbs)
+    with pytest.raises(InvalidInputError):
+        D.refine(bnd, segs, len(bnd), ratio, unit_metric, max_rounds=-1, n_boundary_segments=nbs)
+
+
+# ------------------------------------------------------------------------------ speed
+
+
+@pytest.mark.slow
+def test_speed_1e5_points(capsys):
+    m = 10000
+    th = np.linspace(0, 2 * np.pi, m, endpoint=False)
+    r = 1 + 0.1 * np.sin(7 * th)
+    outer = np.c_[r * np.cos(th), r * np.sin(th)]
+    h = 2000
+    th2 = np.linspace(0, 2 * np.pi, h, endpoint=False)
+    hole = np.c_[0.3 * np.cos(-th2) + 0.2, 0.3 * np.sin(-th2)]
+    bnd = np.vstack([outer, hole])
+    segs = np.vstack([loop_segments(0, m), loop_segments(m, h)])
+    g = np.linspace(-1.1, 1.1, 400)
+    t0 = time.perf_counter()
+    grid = D.grid_points(g, g, bnd, segs, 0.5 * (g[1] - g[0]))
+    t1 = time.perf_counter()
+    pts = np.vstack([bnd, grid])
+    res = D.triangulate(pts, segs, len(bnd))
+    t2 = time.perf_counter()
+    area = shoelace(outer) + shoelace(hole)
+    ar = signed_areas(res.points, res.triangles)
+    assert np.all(ar > 0) and abs(ar.sum() - area) <= 1e-12 * area
+    assert len(np.unique(res.triangles)) == len(pts)
+    with capsys.disabled():
+        print(
+            f"\n[domain speed] grid_points {len(grid)} of 160000 candidates vs {len(segs)}"
+            f" segments: {t1 - t0:.2f} s; triangulate {len(pts)} points -> {len(res.triangles)}"
+            f" triangles: {t2 - t1:.2f} s"
+        )
