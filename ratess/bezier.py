@@ -378,16 +378,23 @@ def curve_split(P, s) -> tuple[np.ndarray, np.ndarray]:
     return _decasteljau_split(P, s)
 
 
-def curve_restrict(P, a, b) -> np.ndarray:
+def _restrict_end(x, what: str, extrapolate: bool) -> float:
+    return _as_scalar(x, what) if extrapolate else _as_unit_scalar(x, what)
+
+
+def curve_restrict(P, a, b, *, extrapolate: bool = False) -> np.ndarray:
     """The net of the curve restricted to ``[a, b]`` reparameterized to [0, 1] (blossoming).
 
     ``P``: ``(n+1, d+1)``; ``a, b`` in [0, 1].  Returns ``(n+1, d+1)`` with
     ``Q(s) = P(a + s (b - a))``.  ``a > b`` gives the reversed piece, ``a == b`` a net
     collapsed to the single point ``P(a)``.
+    ``extrapolate=True`` lets ``a, b`` be any finite numbers (polynomial extension of the
+    curve beyond [0, 1]); the result is then *not* validated: its weights may be
+    non-positive and the caller must check them (e.g. with :func:`as_curve`).
     """
     P = as_curve(P)
-    a = _as_unit_scalar(a, "restriction start a")
-    b = _as_unit_scalar(b, "restriction end b")
+    a = _restrict_end(a, "restriction start a", extrapolate)
+    b = _restrict_end(b, "restriction end b", extrapolate)
     return _blossom_restrict(P, a, b)
 
 
@@ -620,15 +627,18 @@ def surface_split(S, s, axis: int) -> tuple[np.ndarray, np.ndarray]:
     return np.swapaxes(lo, 0, 1).copy(), np.swapaxes(hi, 0, 1).copy()
 
 
-def surface_restrict(S, u0, u1, v0, v1) -> np.ndarray:
+def surface_restrict(S, u0, u1, v0, v1, *, extrapolate: bool = False) -> np.ndarray:
     """The net of the surface restricted to ``[u0, u1] x [v0, v1]`` (each end in [0, 1]),
     reparameterized to the unit square: ``Q(s, t) = S(u0 + s (u1-u0), v0 + t (v1-v0))``.
-    ``S``: ``(n+1, m+1, d+1)`` -> same shape."""
+    ``S``: ``(n+1, m+1, d+1)`` -> same shape.
+    ``extrapolate=True`` lets the ends be any finite numbers (polynomial extension beyond
+    the unit square); the result is then not validated and its weights may be
+    non-positive: the caller must check them (e.g. with :func:`as_surface`)."""
     S = as_surface(S)
-    u0 = _as_unit_scalar(u0, "u0")
-    u1 = _as_unit_scalar(u1, "u1")
-    v0 = _as_unit_scalar(v0, "v0")
-    v1 = _as_unit_scalar(v1, "v1")
+    u0 = _restrict_end(u0, "u0", extrapolate)
+    u1 = _restrict_end(u1, "u1", extrapolate)
+    v0 = _restrict_end(v0, "v0", extrapolate)
+    v1 = _restrict_end(v1, "v1", extrapolate)
     Q = _blossom_restrict(S, u0, u1)
     Q = _blossom_restrict(np.swapaxes(Q, 0, 1), v0, v1)
     return np.swapaxes(Q, 0, 1).copy()

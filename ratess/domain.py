@@ -175,7 +175,9 @@ def inside_domain(uv, points, boundary_segments, *, on_boundary: bool = False) -
         p = uv[q]
         A = lo[rep]
         B = hi[rep]
-        cross = (B[:, 0] - A[:, 0]) * (p[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (p[:, 0] - A[:, 0])
+        cross = (B[:, 0] - A[:, 0]) * (p[:, 1] - A[:, 1]) - (B[:, 1] - A[:, 1]) * (
+            p[:, 0] - A[:, 0]
+        )
         half = (A[:, 1] <= p[:, 1]) & (p[:, 1] < B[:, 1])
         crossings += np.bincount(q[half & (cross > 0)], minlength=n)
         xmin = np.minimum(A[:, 0], B[:, 0])
@@ -245,8 +247,8 @@ def distance_to_segments(uv, points, segments, *, scale=None, max_distance=None)
     Work arrays stay below a fixed number of pairs.  Without a cap, points far from the
     segments compared with the segment length are expensive (a kd-tree nearest-neighbour
     query from the middle of a circle of samples visits every sample); measured
-    ~10 s for 1.6e5 points against 1.2e4 segments, ~0.2 s with ``max_distance`` of a few
-    segment lengths.
+    10-16 s for 1.6e5 grid points against 1.2e4 segments (2 shared cores), 0.3-1.2 s
+    with ``max_distance`` of a few segment lengths (as :func:`grid_points` uses).
     """
     uv = _as_points(uv, "uv", allow_empty=True)
     pts = _as_points(points, "points")
@@ -367,8 +369,13 @@ def _merge_points(pts: np.ndarray, tol: float) -> np.ndarray:
     ``tol`` (transitively); exact duplicates when ``tol == 0``."""
     n = len(pts)
     if tol == 0:
-        _, first, inverse = np.unique(pts, axis=0, return_index=True, return_inverse=True)
-        return first[inverse.ravel()].astype(np.int64)
+        order = np.lexsort((np.arange(n), pts[:, 1], pts[:, 0]))  # stable within groups
+        sp = pts[order]
+        new_group = np.concatenate([[True], np.any(sp[1:] != sp[:-1], axis=1)])
+        first = order[new_group]  # smallest index of each group (stable sort)
+        rep = np.empty(n, dtype=np.int64)
+        rep[order] = first[np.cumsum(new_group) - 1]
+        return rep
     pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64)
@@ -510,26 +517,28 @@ def triangulate(
     points_out = np.concatenate([pts, cdt_xy[3 + n_uniq :]], axis=0)
 
     # constraint pieces and what they carry
-    pair_index = {(int(to_cdt[a]) + 3, int(to_cdt[b]) + 3): j for j, (a, b) in enumerate(zip(pair_lo, pair_hi))}
-    n_fixed = len(fixed)
-    piece = np.zeros((n_fixed, 2), dtype=np.int64)
-    piece_flip = np.zeros(n_fixed, dtype=bool)
-    piece_bnd = np.zeros(n_fixed, dtype=bool)
-    piece_origin = np.zeros(n_fixed, dtype=np.int64)
-    for f, (a, b) in enumerate(fixed):
-        a, b = min(a, b), max(a, b)
-        piece[f] = a, b
+    cdt_lo = (to_cdt[pair_lo] + 3).tolist()
+    cdt_hi = (to_cdt[pair_hi] + 3).tolist()
+    pair_index = {(a, b): j for j, (a, b) in enumerate(zip(cdt_lo, cdt_hi))}
+    piece = np.sort(np.array(fixed, dtype=np.int64).reshape(-1, 2), axis=1)
+    n_fixed = len(piece)
+    # (piece, input pair) incidences: a piece is its own pair unless pythoncdt split or
+    # merged constraints, which it records in piece_to_originals
+    inc_piece, inc_pair = [], []
+    for f, (a, b) in enumerate(piece.tolist()):
         origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
-        js = []
         for oa, ob in origs:
             j = pair_index.get((min(oa, ob), max(oa, ob)))
             if j is None:
                 raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
-            js.append(j)
-        js = np.array(js)
-        piece_flip[f] = bool(np.bitwise_xor.reduce(pair_flip[js].astype(np.int64)))
-        piece_bnd[f] = bool(pair_bnd[js].any())
-        piece_origin[f] = int(pair_origin[js].min())
+            inc_piece.append(f)
+            inc_pair.append(j)
+    inc_piece = np.array(inc_piece, dtype=np.int64)
+    inc_pair = np.array(inc_pair, dtype=np.int64)
+    piece_flip = np.bincount(inc_piece, weights=pair_flip[inc_pair], minlength=n_fixed) % 2 == 1
+    piece_bnd = np.bincount(inc_piece, weights=pair_bnd[inc_pair], minlength=n_fixed) > 0
+    piece_origin = np.full(n_fixed, s_count, dtype=np.int64)
+    np.minimum.at(piece_origin, inc_piece, pair_origin[inc_pair])
 
     # adjacency and the even-odd labelling (doubled graph 2-colouring)
     tri = ta["vertices"].astype(np.int64)
@@ -567,7 +576,9 @@ def triangulate(
     bad = edges[piece_bnd][~np.all(edges[piece_bnd] < bc, axis=1)]
     if bad.size:
         v = int(bad[0][bad[0] >= bc][0])
-        what = "a Steiner point (constraints cross the boundary)" if v >= n_pts else "interior point"
+        what = "interior point"
+        if v >= n_pts:
+            what = "a Steiner point (constraints cross the boundary)"
         raise ConversionError(
             f"{what} {v} at {_fmt(points_out[v])} lies on a boundary segment; boundary"
             " segments may only be split at boundary points"
@@ -694,11 +705,10 @@ def _edge_structure(tri: np.ndarray, n_points: int):
     n_e = len(ukey)
     tri_edge = inv.reshape(-1, 3)
     he_tri = np.repeat(np.arange(len(tri)), 3)
-    t_a = np.full(n_e, -1, dtype=np.int64)
-    t_b = np.full(n_e, -1, dtype=np.int64)
+    t_a = np.zeros(n_e, dtype=np.int64)
+    t_b = np.full(n_e, len(tri), dtype=np.int64)
     np.maximum.at(t_a, inv, he_tri)
-    t_b[:] = t_a
-    np.minimum.at(t_b, inv, he_tri)
+    np.minimum.at(t_b, inv, he_tri)  # every edge has a half-edge: both get overwritten
     edge = np.stack([lo[first], hi[first]], axis=1)
     return tri_edge, edge, np.stack([t_b, t_a], axis=1)
 
@@ -787,7 +797,8 @@ def refine(
         rank = np.empty(n_e, dtype=np.int64)
         rank[np.lexsort((np.arange(n_e), elen))] = np.arange(n_e)
         longest = tri_edge[np.arange(len(tri)), np.argmax(rank[tri_edge], axis=1)]  # (T,)
-        seg_key = np.minimum(segs[:, 0], segs[:, 1]) * len(cur_pts) + np.maximum(segs[:, 0], segs[:, 1])
+        n_cur = len(cur_pts)
+        seg_key = np.minimum(segs[:, 0], segs[:, 1]) * n_cur + np.maximum(segs[:, 0], segs[:, 1])
         ekey = edge[:, 0] * len(cur_pts) + edge[:, 1]
         sorder = np.argsort(seg_key)
         spos = np.searchsorted(seg_key[sorder], ekey)

@@ -34,7 +34,8 @@ sphere, this machine): binary STL 0.11 s here vs 0.014 s trimesh, ASCII STL 2.3 
 deflate).  trimesh's GLB writer is fast (0.02 s) and deterministic, so GLB goes through it.
 
 Determinism: no timestamps anywhere, fixed float formatting, fixed zip metadata (3MF), so
-the same input gives the same bytes (for GLB, with the same trimesh version).
+the same input gives the same bytes (for GLB, with the same trimesh version; for 3MF,
+with the same zlib).
 
 Atomicity: the bytes go to a temporary file in the target's folder, are flushed and
 fsynced, then ``os.replace`` puts them in place; on any error the temporary file is
@@ -82,7 +83,7 @@ def validate_mesh(vertices, triangles, normals=None):
     v = _real_array(vertices, "vertices")
     if v.ndim != 2 or v.shape[1] != 3:
         raise InvalidInputError(f"vertices must have shape (V, 3), got {v.shape}")
-    t = np.asarray(triangles)
+    t = _as_array(triangles, "triangles")
     if t.dtype.kind not in "iu":
         raise InvalidInputError(f"triangles must be integers, got dtype {t.dtype}")
     if t.ndim != 2 or t.shape[1] != 3:
@@ -99,15 +100,23 @@ def validate_mesh(vertices, triangles, normals=None):
         n = _real_array(normals, "normals")
         if n.shape != v.shape:
             raise InvalidInputError(f"normals must have shape {v.shape}, got {n.shape}")
-        length = np.linalg.norm(n, axis=1)
-        if not np.all(length > 0.0):
-            raise InvalidInputError(f"{int(np.sum(~(length > 0.0)))} normals have zero length")
-        n = n / length[:, None]
+        scale = np.max(np.abs(n), axis=1)  # scale first: no overflow in the norm
+        if not np.all(scale > 0.0):
+            raise InvalidInputError(f"{int(np.sum(~(scale > 0.0)))} normals have zero length")
+        n = n / scale[:, None]
+        n = n / np.linalg.norm(n, axis=1)[:, None]
     return v, t, n
 
 
+def _as_array(x, what: str) -> np.ndarray:
+    try:
+        return np.asarray(x)
+    except (ValueError, TypeError) as exc:  # ragged nested lists and the like
+        raise InvalidInputError(f"{what} is not a rectangular array: {exc}") from None
+
+
 def _real_array(x, what: str) -> np.ndarray:
-    a = np.asarray(x)
+    a = _as_array(x, what)
     if a.dtype.kind not in "iuf":
         raise InvalidInputError(f"{what} must be real numbers, got dtype {a.dtype}")
     a = a.astype(np.float64)
@@ -123,29 +132,31 @@ def validate_groups(groups, n_triangles: int) -> tuple[list[str], np.ndarray]:
     (:func:`unique_names`) and the group index of each triangle."""
     if isinstance(groups, (str, bytes)) or not isinstance(groups, Iterable):
         raise InvalidInputError("groups must be a sequence of (name, triangle_indices) pairs")
-    names, owner = [], np.full(n_triangles, -1, dtype=np.int64)
-    count = np.zeros(n_triangles, dtype=np.int64)
+    names, arrays = [], []
     for k, entry in enumerate(groups):
         if not (isinstance(entry, tuple | list) and len(entry) == 2):
             raise InvalidInputError(f"group {k} is not a (name, triangle_indices) pair")
         name, idx = entry
         if not isinstance(name, str):
             raise InvalidInputError(f"group {k}: the name must be a str, got {type(name).__name__}")
-        idx = np.asarray(idx)
+        idx = _as_array(idx, f"group {name!r}")
         if idx.size == 0:
             idx = idx.astype(np.int64).reshape(0)
         if idx.dtype.kind not in "iu" or idx.ndim != 1:
             raise InvalidInputError(f"group {name!r}: triangle indices must be a 1-D integer array")
         if idx.size and (idx.min() < 0 or idx.max() >= n_triangles):
             raise InvalidInputError(f"group {name!r}: triangle indices outside [0, {n_triangles})")
-        np.add.at(count, idx, 1)
-        owner[idx] = k
         names.append(name)
+        arrays.append(idx.astype(np.int64))
+    every = np.concatenate(arrays) if arrays else np.zeros(0, dtype=np.int64)
+    count = np.bincount(every, minlength=n_triangles)
     if np.any(count != 1):
         missing, repeated = int(np.sum(count == 0)), int(np.sum(count > 1))
         raise InvalidInputError(
             f"groups must cover every triangle exactly once ({missing} in none, {repeated} in several)"
         )
+    owner = np.empty(n_triangles, dtype=np.int64)
+    owner[every] = np.repeat(np.arange(len(arrays)), [a.size for a in arrays])
     return unique_names(names), owner
 
 
@@ -460,7 +471,10 @@ def resolve_output(path, inputs=()) -> Path:
     if isinstance(inputs, str | bytes | os.PathLike):
         inputs = (inputs,)
     for inp in inputs:
-        inp_path = Path(os.fsdecode(os.fspath(inp)))
+        try:
+            inp_path = Path(os.fsdecode(os.fspath(inp)))
+        except TypeError:
+            raise InvalidInputError(f"inputs must be paths, got {type(inp).__name__}") from None
         same = inp_path.resolve() == target
         if not same and target.exists() and inp_path.exists():
             same = os.path.samefile(inp_path, target)

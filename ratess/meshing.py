@@ -58,6 +58,10 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 DEFAULT_SHARES = {"surface_boundary": 0.7, "sliver": 0.15, "mismatch": 0.15}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
+# The gradient bounds of a patch are taken over its cell enlarged by this fraction on
+# every side, so that a sliver hull H_k may stick out of the cell by as much (a pcurve
+# tangent to a cell side always has control points slightly outside it).
+_CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
 
 
@@ -207,6 +211,36 @@ class MeshResult:
         }
 
 
+def _remove_fins(T: np.ndarray, TF: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """Drop pairs of triangles with the same three vertex ids and opposite orientation.
+
+    Two faces sharing an edge whose samples are nearly collinear in both parameter
+    domains may each make the same sliver triangle from three consecutive samples; the
+    two copies are coincident and opposite (a zero-volume fin that makes the edge
+    non-manifold).  Removing both leaves the surface closed and manifold; it is done by
+    vertex ids, never by coordinates.  Returns the kept triangles, their faces, and the
+    number of pairs removed."""
+    if len(T) == 0:
+        return T, TF, 0
+    srt = np.sort(T, axis=1)
+    _, inv, counts = np.unique(srt, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    dup = counts[inv] == 2
+    if not dup.any():
+        return T, TF, 0
+    # orientation parity of each triangle relative to its sorted triple
+    rolled = T[:, 0] == srt[:, 0]
+    even = np.where(rolled, T[:, 1] == srt[:, 1], np.where(T[:, 1] == srt[:, 0], T[:, 2] == srt[:, 1], T[:, 0] == srt[:, 1]))
+    idx = np.nonzero(dup)[0]
+    order = idx[np.argsort(inv[idx], kind="stable")]
+    a, b = order[0::2], order[1::2]
+    opposite = even[a] != even[b]
+    drop = np.zeros(len(T), dtype=bool)
+    drop[a[opposite]] = True
+    drop[b[opposite]] = True
+    return T[~drop], TF[~drop], int(opposite.sum())
+
+
 def _topology_checks(tri: np.ndarray, n_vertices: int) -> dict:
     """Watertightness (every undirected edge used exactly twice) and winding consistency
     (every directed edge used once) from the connectivity alone."""
@@ -232,6 +266,7 @@ class _FacePlan:
 
     face: Face
     report: FaceReport
+    patches: list  # the face's patches, the outermost ones extended to cover the pcurves
     u_knots: np.ndarray  # (KU,) distinct patch boundaries
     v_knots: np.ndarray
     cell_patch: np.ndarray  # (KU-1, KV-1) int patch index; valid where cell_has
@@ -272,11 +307,15 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
     eps_bnd = shares["surface_boundary"] * avail
     report.eps_interior = eps_int
     report.eps_boundary = eps_bnd
-    uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in face.patches]))
-    vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in face.patches]))
+    patches, msg = _extend_patches(face)
+    if msg:
+        report.problems.append(msg)
+        return _empty_plan(face, report)
+    uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
+    vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
     cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
     cell_has = np.zeros_like(cell_patch, dtype=bool)
-    P = len(face.patches)
+    P = len(patches)
     du = np.empty(P)
     dv = np.empty(P)
     D_int = np.empty((P, 3))
@@ -284,7 +323,7 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
     D_bnd = np.empty((P, 3))
     s_bnd = np.empty(P)
     grad = np.empty((P, 2))
-    for i, p in enumerate(face.patches):
+    for i, p in enumerate(patches):
         iu = int(np.searchsorted(uk, p.u_range[0]))
         iv = int(np.searchsorted(vk, p.v_range[0]))
         cell_patch[iu, iv] = i
@@ -304,19 +343,86 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
         b_bnd = st_b.bounds.in_face_params(p.u_range, p.v_range)
         D_bnd[i] = (b_bnd.D_uu, b_bnd.D_uv, b_bnd.D_vv)
         s_bnd[i] = b_bnd.scale
-        gu, gv = surface_gradient_bound(p.net)
+        gu, gv = surface_gradient_bound(_enlarged(p.net, _CELL_MARGIN))
         grad[i] = (gu / lu, gv / lv)
     return _FacePlan(
-        face=face, report=report, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
+        face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
         du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
         eps_sliver=shares["sliver"] * avail,
     )
 
 
+# How far (as a fraction of the patch size) an outermost patch may be extended, by
+# polynomial extrapolation of its net, to cover pcurves that run slightly outside the
+# surface's parameter range (they do, within the model's edge tolerances).
+_MAX_EXTENSION = 0.25
+
+
+def _extend_patches(face: Face):
+    """The face's patches, with the outermost rows/columns extended (blossoming) so that
+    their cells contain the convex hulls of all pcurve pieces.  Returns ``(patches,
+    None)`` or ``(None, message)`` when a pcurve leaves the surface's range by more than
+    :data:`_MAX_EXTENSION` or an extended weight would not be positive."""
+    from dataclasses import replace as dc_replace
+
+    from .bezier import _blossom_restrict
+
+    from .bezier import curve_eval
+
+    s = np.linspace(0.0, 1.0, 65)
+    pts = [curve_eval(p.net, s) for loop in face.loops for use in loop.uses for p in use.pcurve.pieces]
+    if not pts:
+        return list(face.patches), None
+    allp = np.concatenate(pts)
+    lo = allp.min(axis=0)
+    hi = allp.max(axis=0)
+    u0 = min(p.u_range[0] for p in face.patches)
+    u1 = max(p.u_range[1] for p in face.patches)
+    v0 = min(p.v_range[0] for p in face.patches)
+    v1 = max(p.v_range[1] for p in face.patches)
+    out = []
+    for p in face.patches:
+        (a, b), (c, d) = p.u_range, p.v_range
+        lu, lv = b - a, d - c
+        ea = max(a - lo[0], 0.0) if a == u0 else 0.0
+        eb = max(hi[0] - b, 0.0) if b == u1 else 0.0
+        ec = max(c - lo[1], 0.0) if c == v0 else 0.0
+        ed = max(hi[1] - d, 0.0) if d == v1 else 0.0
+        if max(ea, eb) == 0.0 and max(ec, ed) == 0.0:
+            out.append(p)
+            continue
+        # more than the sampled overhang: the curve between samples, and the hulls of its
+        # pieces once the edge sampler has split them, must fit too
+        ea, eb, ec, ed = (x + 0.02 * l if x > 0 else 0.0 for x, l in ((ea, lu), (eb, lu), (ec, lv), (ed, lv)))
+        if max(ea, eb) > _MAX_EXTENSION * lu or max(ec, ed) > _MAX_EXTENSION * lv:
+            return None, (
+                f"the boundary curves leave the surface's parameter range by more than "
+                f"{_MAX_EXTENSION:.0%} of a patch (pcurves span u {lo[0]:.6g}..{hi[0]:.6g}, "
+                f"v {lo[1]:.6g}..{hi[1]:.6g}; surface u {u0:.6g}..{u1:.6g}, v {v0:.6g}..{v1:.6g})")
+        net = _blossom_restrict(p.net, -ea / lu, 1.0 + eb / lu)
+        net = np.swapaxes(_blossom_restrict(np.swapaxes(net, 0, 1), -ec / lv, 1.0 + ed / lv), 0, 1)
+        if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
+            return None, "extending a boundary patch to cover its pcurves gives non-positive weights"
+        out.append(dc_replace(p, net=net, u_range=(a - ea, b + eb), v_range=(c - ec, d + ed)))
+    return out, None
+
+
+def _enlarged(net: np.ndarray, margin: float) -> np.ndarray:
+    """The patch's net over [-margin, 1+margin]^2 (polynomial extrapolation by
+    blossoming), or the net itself when an extrapolated weight would not be positive."""
+    from .bezier import _blossom_restrict
+
+    Q = _blossom_restrict(net, -margin, 1.0 + margin)
+    Q = np.swapaxes(_blossom_restrict(np.swapaxes(Q, 0, 1), -margin, 1.0 + margin), 0, 1)
+    if np.all(Q[..., -1] > 0) and np.all(np.isfinite(Q)):
+        return Q
+    return net
+
+
 def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
     z = np.zeros(0)
     return _FacePlan(
-        face=face, report=report, u_knots=np.zeros(2), v_knots=np.zeros(2),
+        face=face, report=report, patches=[], u_knots=np.zeros(2), v_knots=np.zeros(2),
         cell_patch=np.zeros((1, 1), dtype=np.int64), cell_has=np.zeros((1, 1), dtype=bool),
         du_face=z, dv_face=z, D_int=np.zeros((0, 3)), s_int=z, D_bnd=np.zeros((0, 3)), s_bnd=z,
         grad=np.zeros((0, 2)), eps_sliver=0.0, ok=False,
@@ -379,8 +485,10 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     h, box = chord_bulge(pcurve, t)
     iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
     iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
-    su = 1e-12 * (np.abs(plan.u_knots).max() + 1.0)
-    sv = 1e-12 * (np.abs(plan.v_knots).max() + 1.0)
+    du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
+    dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
+    su = _CELL_MARGIN * du_cell
+    sv = _CELL_MARGIN * dv_cell
     inside = (
         has
         & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
@@ -532,7 +640,7 @@ class _Tessellator:
             raise ConversionError("boundary has fewer than three points")
         # grid points, per patch, away from the boundary
         interior = []
-        for i, p in enumerate(plan.face.patches):
+        for i, p in enumerate(plan.patches):
             nu = max(int(round((p.u_range[1] - p.u_range[0]) / plan.du_face[i])), 1)  # exact: du_face = lu/nu
             nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
             ul = uniform_params(p.u_range[0], p.u_range[1], nu)
@@ -540,6 +648,15 @@ class _Tessellator:
             g = domain.grid_points(ul, vl, buv, bsegs, 0.3,
                                    scale=(1.0 / plan.du_face[i], 1.0 / plan.dv_face[i]))
             interior.append(g)
+        # crossings of interior knot lines: both constraint lines pass through them, so
+        # they must be vertices even when close to the boundary
+        iu_k, iv_k = plan.u_knots[1:-1], plan.v_knots[1:-1]
+        if iu_k.size and iv_k.size:
+            kk = np.stack(np.meshgrid(iu_k, iv_k, indexing="ij"), axis=-1).reshape(-1, 2)
+            kk = kk[domain.inside_domain(kk, buv, bsegs)]
+            if len(kk):
+                d_b = np.min(np.abs(buv[None, :, :] - kk[:, None, :]).sum(axis=2), axis=1)
+                interior.append(kk[d_b > 0])
         guv = np.concatenate(interior) if interior else np.zeros((0, 2))
         if len(guv):
             guv = np.unique(guv, axis=0)
@@ -554,10 +671,24 @@ class _Tessellator:
 
         btree = cKDTree(buv)
 
+        inner_u = plan.u_knots[1:-1]
+        inner_v = plan.v_knots[1:-1]
+        tiny_u = 1e-11 * (np.abs(plan.u_knots).max() + 1.0)
+        tiny_v = 1e-11 * (np.abs(plan.v_knots).max() + 1.0)
+
+        def straddles(lo, hi, knots, tiny):
+            if knots.size == 0:
+                return np.zeros(lo.shape, dtype=bool)
+            i = np.searchsorted(knots, lo + tiny, side="right")
+            return (i < knots.size) & (knots[np.minimum(i, knots.size - 1)] < hi - tiny)
+
         def ratio_fn(tri_uv):
             c = tri_uv.mean(axis=1)
             patch, has = plan.cells(c)
             patch = np.where(has, patch, 0)
+            # a triangle across a knot line has no single patch to be certified by
+            has &= ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), inner_u, tiny_u)
+            has &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), inner_v, tiny_v)
             d, _ = btree.query(tri_uv.reshape(-1, 2))
             touches = (d.reshape(-1, 3) == 0.0).any(axis=1)
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
@@ -578,23 +709,37 @@ class _Tessellator:
         return ref, buv, bkeys, splits
 
     def _knot_constraints(self, plan, pts, buv, bsegs):
-        """Constraint polylines along interior knot lines, inside the domain."""
+        """Constraint polylines along interior knot lines, inside the domain: the points
+        on a knot line (grid points and boundary samples at pcurve crossings), sorted
+        along it, joined where the piece between two of them lies inside the domain and
+        crosses no boundary segment."""
         out = []
-        scale_u = np.abs(plan.u_knots).max() + 1.0
-        scale_v = np.abs(plan.v_knots).max() + 1.0
-        for axis, knots, scale in ((0, plan.u_knots[1:-1], scale_u), (1, plan.v_knots[1:-1], scale_v)):
+        for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
             other = 1 - axis
+            scale = 1e-11 * (np.abs(plan.u_knots if axis == 0 else plan.v_knots).max() + 1.0)
+            ba = buv[bsegs[:, 0]]
+            bb = buv[bsegs[:, 1]]
             for k in knots:
-                on = np.nonzero(np.abs(pts[:, axis] - k) <= 1e-11 * scale)[0]
+                on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
                 if len(on) < 2:
                     continue
-                on = on[np.argsort(pts[on, other])]
+                on = on[np.argsort(pts[on, other], kind="stable")]
                 a, b = on[:-1], on[1:]
+                lo, hi = pts[a, other], pts[b, other]
                 mid = 0.5 * (pts[a] + pts[b])
-                ins = domain.inside_domain(mid, buv, bsegs)
-                # a segment between two boundary points that is itself a boundary
-                # segment is already constrained
-                sel = ins & (pts[a, other] != pts[b, other])
+                sel = (hi > lo) & domain.inside_domain(mid, buv, bsegs)
+                # boundary segments properly crossing the line u = k (ends on the line
+                # within `scale` count as on it, not across)
+                sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
+                sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
+                cross = sa * sb < 0
+                if cross.any():
+                    pa, pb = ba[cross], bb[cross]
+                    x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
+                    x.sort()
+                    # a crossing strictly inside (lo, hi) disqualifies the piece
+                    first = np.searchsorted(x, lo, side="right")
+                    sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
                 if sel.any():
                     out.append(np.stack([a[sel], b[sel]], axis=1))
         return out
@@ -701,7 +846,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
             xyz = np.empty((len(inner_uv), 3))
             for pi in np.unique(patch):
                 sel = patch == pi
-                p = face.patches[pi]
+                p = plan.patches[pi]
                 xyz[sel] = surface_eval(
                     p.net, to_local(inner_uv[sel, 0], *p.u_range), to_local(inner_uv[sel, 1], *p.v_range))
             points.append(xyz)
@@ -722,7 +867,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         nrm = np.zeros((len(all_uv), 3))
         for pi in np.unique(patch):
             sel = patch == pi
-            p = face.patches[pi]
+            p = plan.patches[pi]
             d = surface_derivs(p.net, to_local(np.clip(all_uv[sel, 0], *p.u_range), *p.u_range),
                                to_local(np.clip(all_uv[sel, 1], *p.v_range), *p.v_range))
             nrm[sel] = np.cross(d[1], d[2])
@@ -742,7 +887,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         surf = np.empty((len(buv), 3))
         for pi in np.unique(patch):
             sel = patch == pi
-            p = face.patches[pi]
+            p = plan.patches[pi]
             surf[sel] = surface_eval(p.net, to_local(buv[sel, 0], *p.u_range), to_local(buv[sel, 1], *p.v_range))
         bid = key_to_id(bkeys)
         mismatch = float(np.linalg.norm(allp[bid] - surf, axis=1).max()) if len(buv) else 0.0
@@ -782,6 +927,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         else:
             T = np.zeros((0, 3), dtype=np.int64)
             TF = np.zeros(0, dtype=np.int64)
+        T, TF, fins = _remove_fins(T, TF)
+        if fins:
+            log.debug("body %d: removed %d coincident opposite triangle pairs", body.index, fins)
         used, inv = np.unique(T.ravel(), return_inverse=True)
         bodies.append(BodyMesh(
             index=body.index, kind=body.kind, name=body.name, color=body.color,

@@ -283,10 +283,10 @@ def ratio_stats(x: np.ndarray, seed: int, n_boot: int = 10000) -> dict:
 
     The bootstrap resamples ``x`` ``n_boot`` times with ``default_rng((seed, 1))``.
     A percentile bootstrap is used rather than a t-interval because the ratios are
-    strongly right-skewed with heavy tails: a symmetric t-interval would put the lower
-    bound too low and the upper one too low as well; the bootstrap follows the skew.
-    Neither is reliable if the tail is heavy enough to make the variance infinite, so
-    the median is reported too.
+    strongly right-skewed with heavy tails: a symmetric t-interval ignores the skew, the
+    percentile bootstrap follows it (its upper end lies farther from the mean than its
+    lower end).  Neither is reliable when the tail is so heavy that a few trials dominate
+    the mean, so the median, minimum and maximum are reported too.
     """
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 1 or x.shape[0] < 2:
@@ -460,15 +460,22 @@ def format_table2_csv(t2: list[dict]) -> str:
 
 
 def format_exact_d_text(rows: list[dict]) -> str:
-    """:func:`exact_d_investigation` as text."""
-    lines = ["exact-D investigation (eq. (25), step = sqrt(8 eps / D)):",
-             "curve   sup|r''| (t)          approx-D     sup|x''| (t)          sup|y''| (t)"
-             "          D for printed step     step: exact  approx   x-only   y-only  printed"]
+    """:func:`exact_d_investigation` as text: the D values (with the parameter of the
+    sup), the D range the printed step stands for, and the eq. (25) steps."""
+    head = ("curve", "sup|r''|", "t", "approx-D", "sup|x''|", "t", "sup|y''|", "t",
+            "D(printed) from", "to", "step exact", "approx", "x-only", "y-only", "printed")
+    table = [head]
     for r in rows:
-        lines.append(
-            f"{r['curve']:<6}{r['sup_r2']:>11.5g} ({r['t_sup']:.3g}){'':4}{r['approx_D']:>11.5g}"
-            f"{r['sup_x2']:>11.5g} ({r['t_x']:.3g}){'':4}{r['sup_y2']:>11.5g} ({r['t_y']:.3g}){'':4}"
-            f"[{r['D_printed_range'][0]:.4g}, {r['D_printed_range'][1]:.4g}]".ljust(0)
-            + f"{r['step_exact']:>10.4g}{r['step_approx']:>9.4g}{r['step_x']:>9.4g}{r['step_y']:>9.4g}"
-            f"{r['printed']:>9}")
+        table.append((
+            r["curve"], f"{r['sup_r2']:.6g}", f"{r['t_sup']:.3g}", f"{r['approx_D']:.6g}",
+            f"{r['sup_x2']:.6g}", f"{r['t_x']:.3g}", f"{r['sup_y2']:.6g}", f"{r['t_y']:.3g}",
+            f"{r['D_printed_range'][0]:.5g}", f"{r['D_printed_range'][1]:.5g}",
+            f"{r['step_exact']:.5g}", f"{r['step_approx']:.5g}", f"{r['step_x']:.5g}",
+            f"{r['step_y']:.5g}", r["printed"],
+        ))
+    widths = [max(len(row[k]) for row in table) for k in range(len(head))]
+    lines = ["exact-D investigation: D in eq. (25), step = sqrt(8 eps / D); "
+             "D(printed) = the range of D whose step rounds to the printed exact-D cell", ""]
+    for row in table:
+        lines.append("  ".join(c.rjust(wd) for c, wd in zip(row, widths)))
     return "\n".join(lines) + "\n"

@@ -16,7 +16,7 @@ distance from a mesh point to its triangle's nearest sample), which is reported 
 
 When there are at most ``exact_budget`` sample points, every one gets an exact OCC query
 (``FaceSet.distance``).  Otherwise the points are screened first: an OCC ``BRepMesh``
-of the faces at ``reference_deflection`` (default ``scale / 8``) is built on copies of
+of the faces at ``reference_deflection`` (default ``scale / 4``) is built on copies of
 the faces, and each point's distance ``E`` to that reference triangulation is computed
 exactly (numpy point-triangle distances).  ``|d(q, B) - E(q)|`` is at most the
 Hausdorff distance between reference mesh and faces, which BRepMesh's reported
@@ -66,31 +66,6 @@ __all__ = [
 # --------------------------------------------------------------------------- kernels
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.stack(
-        [
-            a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-            a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-            a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0],
-        ],
-        axis=1,
-    )
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
-def _closest_on_segments(P: np.ndarray, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
-    """(N, 3) closest points of segments [X, Y] (N, 3) to points P (N, 3)."""
-    D = Y - X
-    dd = _dot(D, D)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(dd > 0, _dot(P - X, D) / dd, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    return X + t[:, None] * D
-
-
 def closest_points_on_triangles(
     P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -99,76 +74,97 @@ def closest_points_on_triangles(
     Returns ``(dist2 (N,), Q (N, 3))``.  The orthogonal projection onto the plane is
     used when it falls inside the triangle (barycentrics from cross products), else the
     nearest of the three edge segments; degenerate (needle or point) triangles are
-    handled by the segments alone."""
-    E0, E1 = B - A, C - A
-    n = _cross(E0, E1)
-    nn = _dot(n, n)
-    W = P - A
-    ok = nn > 1e-20 * _dot(E0, E0) * _dot(E1, E1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        beta = np.where(ok, _dot(_cross(W, E1), n) / nn, -1.0)
-        gamma = np.where(ok, _dot(_cross(E0, W), n) / nn, -1.0)
+    handled by the segments alone.  Computed on coordinate columns (x, y, z separately)
+    for speed."""
+    P, A, B, C = (np.asarray(x, dtype=np.float64) for x in (P, A, B, C))
+    px, py, pz = P[:, 0], P[:, 1], P[:, 2]
+    ax, ay, az = A[:, 0], A[:, 1], A[:, 2]
+    e0x, e0y, e0z = B[:, 0] - ax, B[:, 1] - ay, B[:, 2] - az
+    e1x, e1y, e1z = C[:, 0] - ax, C[:, 1] - ay, C[:, 2] - az
+    wx, wy, wz = px - ax, py - ay, pz - az
+    nx = e0y * e1z - e0z * e1y
+    ny = e0z * e1x - e0x * e1z
+    nz = e0x * e1y - e0y * e1x
+    nn = nx * nx + ny * ny + nz * nz
+    ok = nn > 1e-20 * (e0x * e0x + e0y * e0y + e0z * e0z) * (e1x * e1x + e1y * e1y + e1z * e1z)
+    inv = np.divide(1.0, nn, out=np.zeros_like(nn), where=ok)
+    # beta = ((W x E1) . n) / nn, gamma = ((E0 x W) . n) / nn
+    beta = ((wy * e1z - wz * e1y) * nx + (wz * e1x - wx * e1z) * ny + (wx * e1y - wy * e1x) * nz) * inv
+    gamma = ((e0y * wz - e0z * wy) * nx + (e0z * wx - e0x * wz) * ny + (e0x * wy - e0y * wx) * nz) * inv
     inside = ok & (beta >= 0) & (gamma >= 0) & (beta + gamma <= 1)
-    Qin = A + beta[:, None] * E0 + gamma[:, None] * E1
-    best_q = _closest_on_segments(P, A, B)
-    best_d = _dot(P - best_q, P - best_q)
-    for X, Y in ((B, C), (C, A)):
-        q = _closest_on_segments(P, X, Y)
-        d = _dot(P - q, P - q)
-        better = d < best_d
-        best_q = np.where(better[:, None], q, best_q)
-        best_d = np.where(better, d, best_d)
-    Q = np.where(inside[:, None], Qin, best_q)
-    R = P - Q
-    return _dot(R, R), Q
+    qx = ax + beta * e0x + gamma * e1x
+    qy = ay + beta * e0y + gamma * e1y
+    qz = az + beta * e0z + gamma * e1z
+    best = None
+    for X, Y in ((A, B), (B, C), (C, A)):
+        xx, xy, xz = X[:, 0], X[:, 1], X[:, 2]
+        dx, dy, dz = Y[:, 0] - xx, Y[:, 1] - xy, Y[:, 2] - xz
+        dd = dx * dx + dy * dy + dz * dz
+        t = np.divide((px - xx) * dx + (py - xy) * dy + (pz - xz) * dz, dd, out=np.zeros_like(dd), where=dd > 0)
+        np.clip(t, 0.0, 1.0, out=t)
+        sx, sy, sz = xx + t * dx, xy + t * dy, xz + t * dz
+        d2 = (px - sx) ** 2 + (py - sy) ** 2 + (pz - sz) ** 2
+        if best is None:
+            best, bx, by, bz = d2, sx, sy, sz
+        else:
+            m = d2 < best
+            best = np.where(m, d2, best)
+            bx, by, bz = np.where(m, sx, bx), np.where(m, sy, by), np.where(m, sz, bz)
+    qx, qy, qz = np.where(inside, qx, bx), np.where(inside, qy, by), np.where(inside, qz, bz)
+    d2 = (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+    return d2, np.stack([qx, qy, qz], axis=1)
 
 
 class TriangleIndex:
     """Exact closest points on a triangle mesh, for many query points.
 
-    ``vertices`` (V, 3), ``triangles`` (T, 3).  For indexing, triangles whose radius
-    ``r`` (largest distance from the centroid to a vertex) is large are cut into
-    ``4**s`` congruent pieces by midpoint subdivision (``s <= max_level``; the pieces'
-    union is the triangle, so distances stay exact): every triangle is cut down to the
-    smallest radius (a power-of-two fraction of the largest) for which there are at
-    most ``max_pieces`` pieces (default ``2 T + 200000``).  Pieces are binned by radius
+    ``vertices`` (V, 3), ``triangles`` (T, 3).  For indexing, triangles are cut into
+    pieces by longest-edge bisection (the pieces' union is the triangle, so distances
+    stay exact; needles become fat pieces at a cost linear in their aspect ratio): down
+    to the smallest radius ``r`` (largest distance from the centroid to a vertex; a
+    power-of-two fraction of the largest) reachable with at most ``max_pieces`` pieces
+    (default ``2 T + 200000``).  Pieces are binned by radius
     (powers of two); each bin has a ``cKDTree`` over its centroids.  A piece whose
     centroid is at distance ``c`` from a point is at distance at least ``c - r``, so
     querying the ``k`` nearest centroids of a bin and doubling ``k`` until the ``k``-th
     centroid is farther than ``best + r_bin`` certifies the nearest triangle exactly,
-    with memory bounded by ``max_pairs`` whatever the triangle sizes."""
+    with memory bounded by ``max_pairs`` whatever the triangle sizes.
 
-    def __init__(self, vertices, triangles, *, max_level: int = 5, max_pieces: int | None = None):
+    ``backend="auto"`` uses libigl's ``point_mesh_squared_distance`` (an AABB tree in
+    C++, 30-50x faster) when the ``igl`` package is installed, else the numpy/scipy
+    path above; ``"igl"`` / ``"numpy"`` force one."""
+
+    def __init__(self, vertices, triangles, *, max_pieces: int | None = None, backend: str = "auto"):
         V, T = _check_mesh(vertices, triangles)
-        max_level = _check_count(max_level, "max_level", 0)
         self.vertices, self.triangles = V, T
+        if backend not in ("auto", "igl", "numpy"):
+            raise InvalidInputError(f"backend must be 'auto', 'igl' or 'numpy'; got {backend!r}")
+        self._igl = None
+        if backend in ("auto", "igl"):
+            try:
+                import igl  # libigl's AABB tree: C++, much faster
+
+                self._igl = igl
+            except ImportError:
+                if backend == "igl":
+                    raise InvalidInputError("backend='igl' needs the libigl package") from None
+        self.backend = "igl" if self._igl is not None else "numpy"
+        if self._igl is not None:
+            return
         abc = V[T]  # (T, 3, 3)
-        r = _radius(abc)
         nT = len(T)
         if max_pieces is None:
             max_pieces = 2 * nT + 200_000
-        # the smallest piece radius (a power-of-two fraction of the largest r) whose
-        # subdivision fits in max_pieces
-        rmax0 = float(r.max())
-        lev = np.zeros(nT, dtype=np.int64)
-        if rmax0 > 0:
-            for j in range(0, 61):
-                r_target = rmax0 * 2.0**-j
-                with np.errstate(divide="ignore"):
-                    cand = np.ceil(np.log2(np.maximum(r, 1e-300) / r_target))
-                cand = np.clip(cand, 0, max_level).astype(np.int64)
-                if np.sum(4**cand) > max_pieces:
-                    break
-                lev = cand
-        pieces, parent = [abc[lev == 0]], [np.nonzero(lev == 0)[0]]
-        for s in range(1, max_level + 1):
-            sel = np.nonzero(lev == s)[0]
-            if len(sel):
-                sub = _subdivide(abc[sel], 2**s)  # (n, m, 3, 3)
-                pieces.append(sub.reshape(-1, 3, 3))
-                parent.append(np.repeat(sel, sub.shape[1]))
-        self._abc = np.concatenate(pieces)
-        self._parent = np.concatenate(parent)
+        max_pieces = _check_count(max_pieces, "max_pieces", nT)
+        pieces, parent = abc, np.arange(nT)
+        thr = float(_radius(pieces).max())
+        while thr > 0:
+            trial = _bisect_down_to(pieces, parent, 0.5 * thr, max_pieces)
+            if trial is None:
+                break
+            pieces, parent = trial
+            thr *= 0.5
+        self._abc, self._parent = pieces, parent
         G = self._abc.mean(axis=1)
         pr = _radius(self._abc)
         rmax = float(pr.max())
@@ -189,6 +185,13 @@ class TriangleIndex:
         """``points`` (N, 3) -> ``(dist (N,), triangle (N,) int64, closest (N, 3))``."""
         P = _as_points(points, "query points")
         N = len(P)
+        if self._igl is not None:
+            if N == 0:
+                return np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros((0, 3))
+            d2, tri, Q = self._igl.point_mesh_squared_distance(
+                np.ascontiguousarray(P), np.ascontiguousarray(self.vertices), np.ascontiguousarray(self.triangles)
+            )
+            return np.sqrt(np.maximum(d2, 0.0)), np.asarray(tri, dtype=np.int64), np.asarray(Q)
         best2 = np.full(N, np.inf)
         tri = np.zeros(N, dtype=np.int64)
         Q = np.zeros((N, 3))
@@ -231,18 +234,44 @@ def _radius(abc: np.ndarray) -> np.ndarray:
     return np.sqrt(np.max(np.sum((abc - G[:, None, :]) ** 2, axis=2), axis=1))
 
 
-def _subdivide(abc: np.ndarray, n: int) -> np.ndarray:
-    """(T, 3, 3) triangles -> (T, n*n, 3, 3): the uniform subdivision into n*n
-    congruent triangles (n - 1 cuts parallel to each side)."""
-    tris = []
-    for i in range(n):
-        for j in range(n - i):
-            tris.append(((i, j), (i + 1, j), (i, j + 1)))
-            if i + j < n - 1:
-                tris.append(((i + 1, j), (i + 1, j + 1), (i, j + 1)))
-    W = np.array([[(n - i - j, i, j) for (i, j) in t] for t in tris], dtype=np.float64) / n
-    # W: (n*n, 3 corners, 3 barycentric weights over A, B, C)
-    return np.einsum("pcw,twd->tpcd", W, abc)
+def _bisect_down_to(abc: np.ndarray, parent: np.ndarray, thr: float, max_pieces: int):
+    """Longest-edge bisection of the triangles ``abc`` (n, 3, 3) until every piece has
+    radius <= ``thr``; ``None`` if that would take more than ``max_pieces`` pieces.
+    Returns ``(pieces (m, 3, 3), parent (m,))``."""
+    keep_abc, keep_par = [], []
+    cur, par = abc, parent
+    total = len(abc)
+    for _ in range(200):
+        big = _radius(cur) > thr
+        keep_abc.append(cur[~big])
+        keep_par.append(par[~big])
+        cur, par = cur[big], par[big]
+        if not len(cur):
+            break
+        total += len(cur)
+        if total > max_pieces:
+            return None
+        # rotate each triangle so that its longest edge is (v0, v1), then cut it at the
+        # midpoint m: (v0, m, v2) and (m, v1, v2)
+        e = np.stack(
+            [
+                np.sum((cur[:, 1] - cur[:, 0]) ** 2, axis=1),
+                np.sum((cur[:, 2] - cur[:, 1]) ** 2, axis=1),
+                np.sum((cur[:, 0] - cur[:, 2]) ** 2, axis=1),
+            ],
+            axis=1,
+        )
+        s = np.argmax(e, axis=1)
+        rot = (np.arange(3)[None, :] + s[:, None]) % 3
+        c = np.take_along_axis(cur, rot[:, :, None], axis=1)
+        m = 0.5 * (c[:, 0] + c[:, 1])
+        left = np.stack([c[:, 0], m, c[:, 2]], axis=1)
+        right = np.stack([m, c[:, 1], c[:, 2]], axis=1)
+        cur = np.concatenate([left, right])
+        par = np.concatenate([par, par])
+    else:
+        return None
+    return np.concatenate(keep_abc), np.concatenate(keep_par)
 
 
 # --------------------------------------------------------------------------- validation
@@ -459,6 +488,22 @@ def as_face_set(faces):
     return FaceSet.from_shape(obj)
 
 
+def _reference_margin(fs, ref, deflection: float, n: int, batch: int) -> float:
+    """An estimate of ``sup_{x in ref} d(x, faces)``: the requested deflection or the
+    largest exact distance to the faces of ``n`` points of the reference mesh (centroids
+    and edge midpoints of evenly spread triangles, where chordal errors peak), whichever
+    is larger, plus the node tolerance."""
+    T = ref.triangles
+    pick = np.unique(np.linspace(0, len(T) - 1, max(1, n // 2)).astype(np.int64))
+    A, B, C = (ref.vertices[T[pick, i]] for i in range(3))
+    pts = np.concatenate([(A + B + C) / 3.0, 0.5 * (A + B), 0.5 * (B + C), 0.5 * (C + A)])
+    worst = 0.0
+    for s in range(0, len(pts), batch):
+        d, _ = fs.distance(pts[s : s + batch])
+        worst = max(worst, float(d.max()))
+    return max(deflection, worst) + float(ref.node_tolerance)
+
+
 def measure(
     faces,
     vertices,
@@ -467,10 +512,11 @@ def measure(
     tol: float | None = None,
     spacing: float | None = None,
     max_brep_samples: int = 200_000,
-    exact_budget: int = 100_000,
+    exact_budget: int = 200_000,
     top_k: int = 1000,
     max_subdiv: int = 4,
     reference_deflection: float | None = None,
+    calibration: int = 2000,
     batch: int = 4096,
 ) -> Deviation:
     """Measure the two-sided deviation of a mesh from B-rep faces (see the module
@@ -492,6 +538,7 @@ def measure(
     top_k = _check_count(top_k, "top_k", 0)
     max_subdiv = _check_count(max_subdiv, "max_subdiv", 2)
     batch = _check_count(batch, "batch", 1)
+    calibration = _check_count(calibration, "calibration", 1)
     fs = as_face_set(faces)
     n_faces = int(fs.n_faces)
 
@@ -510,12 +557,12 @@ def measure(
         value[:], mface[:] = fs.distance(Pm)
         exact[:] = True
     else:
-        defl = reference_deflection if reference_deflection is not None else scale / 8.0
+        defl = reference_deflection if reference_deflection is not None else scale / 4.0
         ref = fs.triangulate(defl)
         if len(ref.triangles) == 0:
             raise InvalidInputError("the faces could not be triangulated for screening")
         E, rtri, _ = TriangleIndex(ref.vertices, ref.triangles).query(Pm)
-        margin = max(defl, float(ref.deflection)) + float(ref.node_tolerance)
+        margin = _reference_margin(fs, ref, defl, calibration, batch)
         value[:] = E + margin
         mface[:] = ref.triangle_face[rtri]
         U = cKDTree(ref.vertices).query(Pm)[0] + float(ref.node_tolerance)

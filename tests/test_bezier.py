@@ -159,6 +159,12 @@ def naive_power_eval(a, t: float):
 # ----------------------------------------------------------------------------------------
 
 
+def l1(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Sum of absolute values: an upper bound of the Euclidean norm that does not underflow
+    for tiny coordinates (np.linalg.norm squares them)."""
+    return np.abs(x).sum(axis=axis)
+
+
 def curve_scales(P, t: np.ndarray) -> np.ndarray:
     """(3, T): running bounds on the size of the terms in r, r', r'' (what rounding acts on).
 
@@ -168,11 +174,11 @@ def curve_scales(P, t: np.ndarray) -> np.ndarray:
     P = np.asarray(P, dtype=float)
     n = P.shape[0] - 1
     R, w = P[:, :-1], P[:, -1]
-    Rmax = np.linalg.norm(R, axis=1).max()
+    Rmax = l1(R).max()
     wmax = w.max()
     wt = bz.curve_eval_h(P, t)[:, -1]
     A = [falling(n, k) * 2**k for k in range(3)]
-    m0 = (Rmax + np.linalg.norm(bz.curve_eval(P, t), axis=1) * wmax) / wt
+    m0 = (Rmax + l1(bz.curve_eval(P, t)) * wmax) / wt
     m1 = (A[1] * Rmax + m0 * A[1] * wmax) / wt
     m2 = (A[2] * Rmax + 2 * m1 * A[1] * wmax + m0 * A[2] * wmax) / wt
     return np.stack([m0, m1, m2])
@@ -182,12 +188,12 @@ def surface_scales(S, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(6, N) magnitude bounds for (s, s_u, s_v, s_uu, s_uv, s_vv), as in curve_scales."""
     S = np.asarray(S, dtype=float)
     n, m = S.shape[0] - 1, S.shape[1] - 1
-    Rmax = np.linalg.norm(S[..., :-1], axis=-1).max()
+    Rmax = l1(S[..., :-1]).max()
     wmax = S[..., -1].max()
     wt = bz.surface_eval_h(S, u, v)[:, -1]
     au, av = 2 * n, 2 * m
     auu, auv, avv = 4 * n * n, 4 * n * m, 4 * m * m
-    m0 = (Rmax + np.linalg.norm(bz.surface_eval(S, u, v), axis=1) * wmax) / wt
+    m0 = (Rmax + l1(bz.surface_eval(S, u, v)) * wmax) / wt
     mu = (au * Rmax + m0 * au * wmax) / wt
     mv = (av * Rmax + m0 * av * wmax) / wt
     muu = (auu * Rmax + 2 * mu * au * wmax + m0 * auu * wmax) / wt
@@ -240,6 +246,9 @@ def surface_nets(draw, max_degree=4, coords=coord, weights=log_weight, dims=(1, 
 
 
 params = st.lists(unit, min_size=1, max_size=6).map(np.array)
+pairs = st.integers(1, 5).flatmap(lambda N: st.tuples(
+    st.lists(unit, min_size=N, max_size=N).map(np.array),
+    st.lists(unit, min_size=N, max_size=N).map(np.array)))
 
 
 def hscale(P) -> float:
@@ -530,6 +539,45 @@ def test_restrict_reversed_and_point():
     np.testing.assert_allclose(Q, np.repeat(bz.curve_eval_h(P, 0.3), 3, axis=0), rtol=1e-15)
 
 
+def eval_unchecked(net, *params):
+    """Bernstein evaluation without validation (extended nets may have weights <= 0)."""
+    mats = [bz.bernstein_matrix(net.shape[k] - 1, p) for k, p in enumerate(params)]
+    if len(mats) == 1:
+        return mats[0] @ net
+    return np.einsum("ni,ijk,nj->nk", mats[0], net, mats[1])
+
+
+@given(curve_nets(), st.floats(-0.3, 0.5), st.floats(0.6, 1.3), params)
+def test_restrict_extrapolate_reparameterizes(P, a, b, x):
+    """Q(x) = P(a + x (b - a)) with ends outside [0, 1]: blossoming against the Bernstein
+    matrix at parameters outside [0, 1].  Both sides grow like (|1-t| + |t|)^n <= 1.6^n."""
+    Q = bz.curve_restrict(P, a, b, extrapolate=True)
+    grow = 1.6 ** (P.shape[0] - 1)
+    ref = bz.curve_eval_h(P, a + x * (b - a))
+    assert_close_scaled(eval_unchecked(Q, x), ref, np.full(x.size, hscale(P) * grow), 1e-13)
+
+
+@given(surface_nets(), st.floats(-0.3, 0.0), st.floats(1.0, 1.3), pairs)
+def test_surface_restrict_extrapolate(S, lo, hi, uv):
+    u, v = uv
+    Q = bz.surface_restrict(S, lo, hi, lo, 1.0, extrapolate=True)
+    grow = 1.6 ** (S.shape[0] + S.shape[1] - 2)
+    ref = bz.surface_eval_h(S, lo + u * (hi - lo), lo + v * (1.0 - lo))
+    assert_close_scaled(eval_unchecked(Q, u, v), ref, np.full(u.size, hscale(S) * grow), 1e-13)
+
+
+def test_restrict_extrapolate_only_when_asked():
+    with pytest.raises(InvalidInputError, match=r"\[0, 1\]"):
+        bz.curve_restrict(GOOD_CURVE, -0.1, 1.0)
+    with pytest.raises(InvalidInputError, match="finite"):
+        bz.curve_restrict(GOOD_CURVE, -np.inf, 1.0, extrapolate=True)
+    Q = bz.curve_restrict(GOOD_CURVE, -1.0, 2.0, extrapolate=True)
+    np.testing.assert_allclose(bz.curve_eval_h(Q, [1 / 3, 2 / 3]), bz.curve_eval_h(GOOD_CURVE, [0.0, 1.0]),
+                               rtol=1e-14, atol=1e-14)
+    with pytest.raises(InvalidInputError, match="finite"):
+        bz.surface_restrict(GOOD_SURFACE, 0.0, np.nan, 0.0, 1.0, extrapolate=True)
+
+
 @given(curve_nets(), st.integers(0, 4), params)
 def test_elevate_keeps_curve(P, r, x):
     E = bz.curve_elevate(P, r)
@@ -634,11 +682,6 @@ def test_bernstein_functions_take_trailing_axes():
 # ----------------------------------------------------------------------------------------
 # surfaces
 # ----------------------------------------------------------------------------------------
-
-pairs = st.integers(1, 5).flatmap(lambda N: st.tuples(
-    st.lists(unit, min_size=N, max_size=N).map(np.array),
-    st.lists(unit, min_size=N, max_size=N).map(np.array)))
-
 
 @given(surface_nets(), pairs)
 def test_surface_eval_matches_naive(S, uv):

@@ -134,7 +134,15 @@ def naive_ply_binary(v, t, n=None):
 
 
 def unit(n):
-    return n / np.linalg.norm(n, axis=1)[:, None]
+    """Naive per-row normalization as the contract states it: divide by the largest
+    component (so no overflow), then by the length; plain Python floats."""
+    out = []
+    for row in np.asarray(n, dtype=np.float64).tolist():
+        m = max(abs(x) for x in row)
+        row = [x / m for x in row]
+        length = math.sqrt(row[0] * row[0] + row[1] * row[1] + row[2] * row[2])
+        out.append([x / length for x in row])
+    return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
 # --------------------------------------------------------------------------- naive vs fast
@@ -169,7 +177,7 @@ def test_ascii_stl_matches_naive(mesh):
 @given(meshes, st.booleans())
 def test_obj_matches_naive(mesh, with_normals):
     v, t = mesh
-    n = unit(v + 0.5 + 1e-3) if with_normals and np.all(np.linalg.norm(v + 0.5 + 1e-3, axis=1) > 0) else None
+    n = v + 0.5 + 1e-3 if with_normals and np.all(np.abs(v + 0.5 + 1e-3).max(axis=1) > 0) else None
     owner = np.arange(len(t)) % 3 // 2  # interleaved groups: 0 0 1 0 0 1 ...
     groups = [("a b", np.flatnonzero(owner == 0)), ("ж", np.flatnonzero(owner == 1))]
     got = encode_mesh(v, t, normals=n, groups=groups, fmt="obj")
@@ -181,7 +189,7 @@ def test_binary_ply_matches_naive(mesh):
     v, t = mesh
     n = np.tile([0.0, 0.6, 0.8], (len(v), 1))
     assert encode_mesh(v, t, fmt="ply") == naive_ply_binary(v, t)
-    assert encode_mesh(v, t, normals=n, fmt="ply") == naive_ply_binary(v, t, n)
+    assert encode_mesh(v, t, normals=n, fmt="ply") == naive_ply_binary(v, t, unit(n))
 
 
 # --------------------------------------------------------------------------- round trips
@@ -318,10 +326,9 @@ def parse_obj_groups(text: str):
     return groups
 
 
+@pytest.mark.filterwarnings("ignore:All-NaN slice:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
 def test_obj_groups_names_and_cyrillic(tmp_path):
     v, t, n = octahedron()
-    raw = ["Грань 1", "Грань 1", "bad\nname\twith  spaces", "верх#2", "", "Грань_1_2"]
-    groups = [(name, [k, k + 1] if k < 2 else [k + 2]) for k, name in enumerate(raw)]
     groups = [("Грань 1", [0, 1]), ("Грань 1", [2, 3]), ("bad\nname\twith  spaces", [4]),
               ("верх#2", [5]), ("", [6]), ("Грань_1_2", [7])]
     path = write_mesh(tmp_path / "m.obj", v, t, normals=n, groups=groups)
@@ -349,6 +356,7 @@ def test_groups_must_partition_the_triangles(tmp_path):
         ([(7, np.arange(8))], "str"),
         ([("a",)], "pair"),
         ("abc", "sequence"),
+        (5, "sequence"),
     ]:
         with pytest.raises(InvalidInputError, match=what):
             write_mesh(tmp_path / "m.obj", v, t, groups=groups)
@@ -491,6 +499,13 @@ def test_atomic_write_text_and_bytes(tmp_path):
 # --------------------------------------------------------------------------- refusals
 
 
+def test_huge_normals_are_normalized_without_overflow(tmp_path):
+    v, t, n = octahedron()
+    path = write_mesh(tmp_path / "m.ply", v, t, normals=n * 1e300)
+    got = only_geometry(load(path.read_bytes(), "ply"))
+    np.testing.assert_allclose(got.vertex_normals, n, rtol=0, atol=1e-15)
+
+
 def test_refuses_to_overwrite_an_input(tmp_path):
     v, t, _ = octahedron()
     step = tmp_path / "part.step"
@@ -507,9 +522,12 @@ def test_refuses_to_overwrite_an_input(tmp_path):
         (link, [step]),
         (hard, [step]),
         (step, [tmp_path / "other.step", os.path.relpath(step)]),
+        (tmp_path / "ghost.stl", [tmp_path / "sub" / ".." / "ghost.stl"]),  # neither exists yet
     ]:
         with pytest.raises(InvalidInputError, match="input"):
             write_mesh(out, v, t, fmt="stl", inputs=inputs)
+    with pytest.raises(InvalidInputError, match="paths"):
+        write_mesh(tmp_path / "m.stl", v, t, inputs=[None])
     assert step.read_bytes() == b"ISO-10303-21;"
     assert _leftovers(tmp_path) == ["alias.stl", "hard.stl", "part.step", "sub"]
 
@@ -560,6 +578,9 @@ def test_bad_arrays_are_refused(tmp_path):
         ((v, t), {"normals": zero_n}, "zero length"),
         ((v, t), {"normals": n[:3]}, "shape"),
         ((v, t), {"ascii": 1}, "bool"),
+        (([[0, 0, 0], [1, 0]], t), {}, "rectangular"),
+        ((v, [[0, 1, 2], [0, 1]]), {}, "rectangular"),
+        ((v, t), {"normals": np.full_like(n, np.inf)}, "NaN or infinite"),
     ]:
         with pytest.raises(InvalidInputError, match=what):
             write_mesh(tmp_path / "m.obj", *args, **kwargs)

@@ -10,32 +10,29 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from OCP.BRep import BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Surface
+from OCP.BRepCheck import BRepCheck_Analyzer
+from OCP.BRepGProp import BRepGProp
+from OCP.collections import Sequence_TDF_Label
+from OCP.gp import gp_Pnt
+from OCP.GProp import GProp_GProps
+from OCP.IFSelect import IFSelect_ReturnStatus
+from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+from OCP.ShapeAnalysis import ShapeAnalysis_Shell
+from OCP.STEPCAFControl import STEPCAFControl_Reader
+from OCP.STEPControl import STEPControl_Reader
+from OCP.TCollection import TCollection_ExtendedString
+from OCP.TDataStd import TDataStd_Name
+from OCP.TDF import TDF_Label
+from OCP.TDocStd import TDocStd_Document
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID, TopAbs_WIRE
+from OCP.TopExp import TopExp_Explorer
+from OCP.TopoDS import TopoDS
+from OCP.XCAFApp import XCAFApp_Application
+from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool
 
 pytestmark = pytest.mark.occ
-
-OCP = pytest.importorskip("OCP")
-
-from OCP.BRep import BRep_Tool  # noqa: E402
-from OCP.BRepAdaptor import BRepAdaptor_Surface  # noqa: E402
-from OCP.BRepCheck import BRepCheck_Analyzer  # noqa: E402
-from OCP.BRepGProp import BRepGProp  # noqa: E402
-from OCP.collections import Sequence_TDF_Label  # noqa: E402
-from OCP.GeomAbs import GeomAbs_SurfaceType  # noqa: E402
-from OCP.GProp import GProp_GProps  # noqa: E402
-from OCP.IFSelect import IFSelect_ReturnStatus  # noqa: E402
-from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor  # noqa: E402
-from OCP.ShapeAnalysis import ShapeAnalysis_Shell  # noqa: E402
-from OCP.STEPCAFControl import STEPCAFControl_Reader  # noqa: E402
-from OCP.STEPControl import STEPControl_Reader  # noqa: E402
-from OCP.TCollection import TCollection_ExtendedString  # noqa: E402
-from OCP.TDataStd import TDataStd_Name  # noqa: E402
-from OCP.TDF import TDF_Label  # noqa: E402
-from OCP.TDocStd import TDocStd_Document  # noqa: E402
-from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_SOLID, TopAbs_WIRE  # noqa: E402
-from OCP.TopExp import TopExp_Explorer  # noqa: E402
-from OCP.TopoDS import TopoDS  # noqa: E402
-from OCP.XCAFApp import XCAFApp_Application  # noqa: E402
-from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool, XCAFDoc_ShapeTool  # noqa: E402
 
 SAMPLES_DIR = Path(__file__).resolve().parent.parent / "samples"
 FILES = ("bracket.step", "torus.step", "sphere.step", "freeform.step", "vase.step", "assembly.step")
@@ -274,8 +271,6 @@ def test_assembly_reads_back_with_instances_names_and_colours(generator):
         got = XCAFDoc_ShapeTool.GetLocation_s(comp).Transformation()
         want = inst.location().Transformation()
         for x, y, z in ((0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)):
-            from OCP.gp import gp_Pnt
-
             a, b = gp_Pnt(x, y, z).Transformed(got), gp_Pnt(x, y, z).Transformed(want)
             assert a.Distance(b) < 1e-9
         rgb = _label_color(ref)

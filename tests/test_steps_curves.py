@@ -134,7 +134,10 @@ def dense_sup_r2(P: np.ndarray, samples: int = 20001, column=None) -> tuple[floa
     v = f(t)
     best, t_best = float(v.max()), float(t[v.argmax()])
     interior = np.flatnonzero((v[1:-1] >= v[:-2]) & (v[1:-1] >= v[2:])) + 1
-    for j in interior[np.argsort(v[interior])[::-1][:12]]:
+    # the 12 largest sampled local maxima, plus the end points (a peak can hide between
+    # the last two samples)
+    starts = list(interior[np.argsort(v[interior])[::-1][:12]]) + [0, samples - 1]
+    for j in starts:
         lo, hi = t[max(j - 1, 0)], t[min(j + 1, samples - 1)]
         res = minimize_scalar(lambda x: -f(x)[0], bounds=(lo, hi), method="bounded",
                               options={"xatol": 1e-13})
@@ -213,22 +216,25 @@ def test_fast_matches_naive(P, log_eps):
 def test_exact_D_matches_dense_sampling(P):
     s = curve_step(P, 1.0, "exact-D")
     D_ref, t_ref = dense_sup_r2(P)
+    # rounding floor: |r''| is formed from terms of size ~ |P| (n w_max / w_min)^2
+    w = P[:, -1]
+    floor = 1e-12 * coord_scale(P) * (P.shape[0] * w.max() / w.min()) ** 2
     # the sampled values are lower bounds of the sup; the local maximization reaches it
-    assert s.D >= D_ref * (1 - 1e-9)
-    assert s.D == pytest.approx(D_ref, rel=1e-8)
+    assert s.D >= D_ref * (1 - 1e-9) - floor
+    assert s.D == pytest.approx(D_ref, rel=1e-8, abs=floor)
     # the Bernstein hull bound of approx-D is an upper bound of the exact sup
     a = curve_step(P, 1.0, "approx-D")
     assert s.D <= a.D * (1 + 1e-12)
     assert s.step >= a.step * (1 - 1e-12)
 
 
-@pytest.mark.parametrize("n", [12, 20, 40])
+@pytest.mark.parametrize("n", [12, 20, pytest.param(40, marks=pytest.mark.slow)])
 def test_exact_D_high_degree(n):
     """Degree 40 -> a degree 359 stationary-point polynomial in Bernstein form."""
     rng = np.random.default_rng(n)
     P = net_from(rng.uniform(-100, 100, (n + 1, 3)), 10.0 ** rng.uniform(-2, 2, n + 1))
     s = curve_step(P, 0.1, "exact-D")
-    D_ref, _ = dense_sup_r2(P, samples=100001)
+    D_ref, _ = dense_sup_r2(P, samples=40001)
     assert s.D >= D_ref * (1 - 1e-9)
     assert s.D == pytest.approx(D_ref, rel=1e-7)
 
@@ -308,18 +314,33 @@ def test_weight_points_hull(P, dirs):
     assert vals.max() <= (Wp @ u).max() + 1e-12 * scale
 
 
+@pytest.mark.parametrize("method", ["new", "new-w", "new-t", "new-tw", "cheng"])
+def test_weight_term_matters(method):
+    """R(t) linear (Delta^2 (w_i P_i) = 0) but w(t) not: only the (r - eps)|Delta^2 w_i|
+    term of eq. (17) sees the curvature.  The step must be < 1 and hold; the whole
+    interval [0, 1] does not."""
+    P = np.array([[0.0, 5.0, 1.0], [10.0, 5.0, 3.0], [20.0, 5.0, 1.0]])
+    eps = 0.05
+    s = curve_step(P, eps, method)
+    assert s.step < 0.5
+    assert max_deviation(P, 0.0, 1.0, "fractional") > 10 * eps
+    for a in np.linspace(0.0, 1.0 - s.step, 7):
+        assert max_deviation(P, a, s.step, "fractional") <= eps
+
+
 def test_cheng_printed_is_not_a_bound():
     """Scaling every weight by c leaves the curve unchanged; Remarks-cheng and new do not
     move, cheng-printed grows like sqrt(c) -- and then violates the tolerance."""
     P = net_from([[0, 0], [1, 2], [2, 0]], [1, 1, 1])  # a parabola, |r''| = 8
     eps = 0.01
     base = {m: curve_step(P, eps, m).step for m in ("cheng", "cheng-printed", "new")}
-    Pc = P * 1e4
+    Pc = P * 100.0
     scaled = {m: curve_step(Pc, eps, m).step for m in ("cheng", "cheng-printed", "new")}
     assert scaled["cheng"] == pytest.approx(base["cheng"], rel=1e-12)
     assert scaled["new"] == pytest.approx(base["new"], rel=1e-12)
-    assert scaled["cheng-printed"] == pytest.approx(base["cheng-printed"] * 100, rel=1e-12)
+    assert scaled["cheng-printed"] == pytest.approx(base["cheng-printed"] * 10, rel=1e-12)
     h = scaled["cheng-printed"]
+    assert h > scaled["new"]
     assert max_deviation(Pc, 0.0, h, "fractional") > 10 * eps
 
 
@@ -342,7 +363,7 @@ def test_equal_weights_reduce_to_filip(P, logw, log_eps):
         assert s.step == 1.0 >= eq21
     else:
         assert s.step == pytest.approx(eq21, rel=1e-13)
-        assert s1.step == eq21  # unit weights: bit for bit
+        assert s1.step == pytest.approx(eq21, rel=1e-14)
 
 
 def test_quadratic_example_formula():

@@ -50,15 +50,18 @@ def _variances(l, tri):
 def naive_ratio_dual(D, scale, tri):
     """4 max_l [D_uu F_u + D_vv F_v + 2 D_uv sqrt(F_u F_v)] / scale over the simplex,
     one triangle at a time (SLSQP from several starts)."""
-    Duu, Duv, Dvv = D
+    Dmax = max(D)
+    if Dmax == 0:
+        return 0.0
+    Duu, Duv, Dvv = (x / Dmax for x in D)  # (linear in D; keeps SLSQP's tolerances meaningful)
 
     def negG(l):
         Fu, Fv = _variances(l, tri)
         Fu, Fv = max(Fu, 0.0), max(Fv, 0.0)
         return -(Duu * Fu + Dvv * Fv + 2.0 * Duv * math.sqrt(Fu * Fv))
 
-    starts = [np.full(3, 1 / 3)] + [np.roll([0.5, 0.5, 0.0], k) for k in range(3)]
-    starts += [np.roll([0.45, 0.45, 0.1], k) for k in range(3)]
+    # G is concave (so one start would do); the extra starts guard the kinks of sqrt
+    starts = [np.full(3, 1 / 3)] + [np.roll([0.45, 0.45, 0.1], k) for k in range(3)]
     best = 0.0
     for x0 in starts:
         res = minimize(
@@ -72,7 +75,7 @@ def naive_ratio_dual(D, scale, tri):
         l = np.clip(res.x, 0.0, None)
         l = l / l.sum()
         best = max(best, -negG(l), -negG(x0))
-    return 4.0 * best / scale
+    return 4.0 * best * Dmax / scale
 
 
 def naive_enclosing_diameter2(pts):
@@ -139,6 +142,9 @@ def triangle_shapes(draw):
     return (tri - lo) / ext * 0.999
 
 
+# D entries: 0 or normal floats (the naive references are not built for subnormals)
+d_entry = st.just(0.0) | st.floats(1e-100, 1e3)
+
 D_values = st.sampled_from(
     [
         (1.0, 0.5, 2.0),
@@ -151,7 +157,7 @@ D_values = st.sampled_from(
         (0.0, 1.0, 1.0),
         (1.0, 1.0, 0.0),
     ]
-) | st.tuples(*(st.floats(0, 1e3) for _ in range(3)))
+) | st.tuples(d_entry, d_entry, d_entry)
 
 
 # ----------------------------------------------------------------------------------------
@@ -172,7 +178,7 @@ def test_fast_matches_min_max_dual(D, tris, scale):
         assert f <= ref * (1 + 1e-6) + 1e-12 * max(D) / scale, (D, t, f, ref)
 
 
-@given(D=st.tuples(st.floats(0, 1e3), st.just(0.0), st.floats(0, 1e3)), tris=st.lists(triangle_shapes(), min_size=1, max_size=4))
+@given(D=st.tuples(d_entry, st.just(0.0), d_entry), tris=st.lists(triangle_shapes(), min_size=1, max_size=4))
 def test_diagonal_form_is_the_smallest_enclosing_circle(D, tris):
     tri = np.array(tris)
     fast = triangle_ratio(np.array(D), 1.0, tri)
@@ -259,7 +265,8 @@ def test_equilateral_in_the_scaled_metric_covers_3sqrt3_over_4_more(D, phase):
     tri = y / np.sqrt([A, B])
     ratio = triangle_ratio(np.array(D), scale, tri[None])[0]
     assert ratio == pytest.approx(1.0, rel=1e-7)  # a0 is optimal for it: nothing larger fits
-    area = 0.5 * abs(np.cross(tri[1] - tri[0], tri[2] - tri[0]))
+    e1, e2 = tri[1] - tri[0], tri[2] - tri[0]
+    area = 0.5 * abs(e1[0] * e2[1] - e1[1] * e2[0])
     assert area / right_area == pytest.approx(3 * math.sqrt(3) / 4, rel=1e-9)
 
 
@@ -293,19 +300,19 @@ def _place(tri, target, ratio, rng):
 
 
 @given(surf=rational_surfaces(), method=st.sampled_from(SURFACE_METHODS), shapes=st.lists(triangle_shapes(), min_size=2, max_size=2), data=st.data())
-def test_certified_triangles_are_within_eps(surf, method, shapes, data):
+def test_triangles_are_within_eps_times_max_1_ratio(surf, method, shapes, data):
+    """Certified triangles (ratio <= 1) are within eps; rejected ones within ratio * eps
+    (docs/bounds.md section 6).  One triangle of each kind per example."""
     S, eps = surf
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     b = surface_bounds(S, eps, method)
     slack = 1e-9 * coordinate_scale(S)
-    for shape in shapes:
+    for shape, target in zip(shapes, (rng.uniform(0.3, 1.0), rng.uniform(1.0, 4.0))):
         r0 = triangle_ratio_for(b, shape[None])[0]
-        tri = _place(shape, rng.uniform(0.3, 1.0), r0, rng)
+        tri = _place(shape, target, r0, rng)
         ratio = triangle_ratio_for(b, tri[None])[0]
-        if ratio > 1.0:  # (only when rounding put it just above 1)
-            continue
         dev = max_deviation(S, tri)
-        assert dev <= eps + slack, (method, ratio, dev, eps)
+        assert dev <= eps * max(1.0, ratio) + slack, (method, ratio, dev, eps)
 
 
 @given(q=quadratic_family(), shapes=st.lists(triangle_shapes(), min_size=3, max_size=3), data=st.data())
@@ -316,13 +323,14 @@ def test_ratio_is_exact_on_the_quadratic_family(q, shapes, data):
     S, eps = q
     rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
     b = surface_bounds(S, eps, "new")
-    assert b.D_uv == pytest.approx(0.0, abs=1e-12 * (b.D_uu + b.D_vv))
+    coords = coordinate_scale(S)
+    assert b.D_uv == pytest.approx(0.0, abs=1e-12 * coords * S[0, 0, -1])  # rounding only
     for shape in shapes:
         r0 = triangle_ratio_for(b, shape[None])[0]
         tri = _place(shape, rng.uniform(0.2, 3.0), r0, rng)
         ratio = triangle_ratio_for(b, tri[None])[0]
         dev = max_deviation(S, tri)
-        assert dev / eps == pytest.approx(ratio, rel=1e-6, abs=1e-9)
+        assert dev / eps == pytest.approx(ratio, rel=1e-6, abs=1e-12 * coords / eps)
 
 
 def test_bounds_in_face_params_certify_the_same_triangles():
@@ -405,3 +413,46 @@ def test_step_triangles_have_ratio_at_most_one():
             assert np.all(r <= 1.0 + 1e-12)
             if s.rule == "ratio":
                 np.testing.assert_allclose(r, 1.0, rtol=1e-12)
+
+
+def test_rejections_are_not_absurdly_loose():
+    """A measurement, asserted only weakly.  With the bounds of the whole patch the
+    certificate is loose on random rational surfaces (the D, w_min and r are global:
+    docs/bounds.md section 10 reports the distribution); the triangle certificate itself is
+    measured here with the bounds of the patch restricted to the triangle's box: the
+    measured deviation / eps over the ratio has a median near 0.35 ("new"); it is at most 1
+    (proven for rejected triangles, section 6), and this test only asserts that its median
+    stays above 0.05."""
+    from ratess.bezier import surface_restrict
+    from ratess.brep import to_local
+
+    rng = np.random.default_rng(2024)
+    q = []
+    for _ in range(200):
+        if len(q) == 25:
+            break
+        n, m = rng.integers(1, 6, 2)
+        L = 10 ** rng.uniform(-1, 3)
+        S = homogeneous(L * rng.uniform(-1, 1, (n + 1, m + 1, 3)) + L * rng.uniform(-1, 1, 3), 10 ** rng.uniform(0, 1.5, (n + 1, m + 1)))
+        eps = L * 10 ** rng.uniform(-4, -1)
+        tri = rng.uniform(0, 1, (3, 2))
+        lo, hi = tri.min(axis=0), tri.max(axis=0)
+        Sl = surface_restrict(S, lo[0], hi[0], lo[1], hi[1])
+        tl = np.stack([to_local(tri[:, 0], lo[0], hi[0]), to_local(tri[:, 1], lo[1], hi[1])], axis=-1)
+        b = surface_bounds(Sl, eps, "new")
+        r0 = triangle_ratio_for(b, tl[None])[0]
+        if r0 == 0.0:
+            continue
+        # shrink the triangle about its first vertex to a ratio in (1, 3]: rejected
+        lam = min(1.0, math.sqrt(rng.uniform(1.0, 3.0) / r0))
+        t = tri[0] + lam * (tri - tri[0])
+        lo, hi = t.min(axis=0), t.max(axis=0)
+        Sl = surface_restrict(S, lo[0], hi[0], lo[1], hi[1])
+        tl = np.stack([to_local(t[:, 0], lo[0], hi[0]), to_local(t[:, 1], lo[1], hi[1])], axis=-1)
+        ratio = triangle_ratio_for(surface_bounds(Sl, eps, "new"), tl[None])[0]
+        if ratio <= 1.0:
+            continue
+        q.append(max_deviation(S, t) / eps / ratio)
+    assert len(q) == 25
+    assert max(q) <= 1.0 + 1e-6
+    assert np.median(q) > 0.05, np.quantile(q, [0, 0.5, 1])

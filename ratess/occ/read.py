@@ -28,6 +28,7 @@ import contextlib
 import os
 import re
 import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -194,9 +195,10 @@ def _ext_to_str(ext: TCollection_ExtendedString) -> str:
 _HEADER_RE = re.compile(rb"^(?:\s+|/\*.*?\*/)*ISO-10303-21\s*;", re.DOTALL)
 
 
-def _check_step_file(path: Path) -> None:
+def _check_step_file(path: Path) -> bool:
     """Check the file exists, is a regular file, starts like a STEP Part 21 file and
-    ends with its trailer; raise :class:`ReadError` naming the file otherwise."""
+    ends with its trailer; raise :class:`ReadError` naming the file otherwise.  Returns
+    True when the file starts with a UTF-8 byte-order mark (which OCCT cannot parse)."""
     if not path.exists():
         raise ReadError(f"{path}: no such file")
     if path.is_dir():
@@ -213,12 +215,14 @@ def _check_step_file(path: Path) -> None:
         raise ReadError(f"{path}: cannot read ({exc.strerror or exc})") from exc
     if size == 0 or not head.strip():
         raise ReadError(f"{path}: empty file")
-    if head.startswith(b"\xef\xbb\xbf"):
+    bom = head.startswith(b"\xef\xbb\xbf")
+    if bom:
         head = head[3:]
     if not _HEADER_RE.match(head):
         raise ReadError(f"{path}: not a STEP file (no ISO-10303-21 header)")
     if b"END-ISO-10303-21" not in tail.rstrip(b" \t\r\n\x00\x1a"):
         raise ReadError(f"{path}: truncated STEP file (no END-ISO-10303-21 trailer)")
+    return bom
 
 
 def read_step(path, unit: str = "mm") -> Document:
@@ -233,29 +237,14 @@ def read_step(path, unit: str = "mm") -> Document:
         path = Path(os.fspath(path))
     except TypeError as exc:
         raise InvalidInputError(f"not a path: {type(path).__name__}") from exc
-    _check_step_file(path)
-
-    doc = TDocStd_Document(TCollection_ExtendedString("XCAF"))
-    # Output unit, in metres; the reader converts the file's own unit into it.
-    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, unit_m)
-    reader = STEPCAFControl_Reader()
-    reader.SetNameMode(True)
-    reader.SetColorMode(True)
-    reader.SetLayerMode(False)
-    try:
-        with quiet_occt():
-            status = reader.ReadFile(str(path))
-            if status != IFSelect_RetDone:
-                raise ReadError(f"{path}: the STEP reader failed ({status.name})")
-            if reader.NbRootsForTransfer() == 0:
-                raise ReadError(f"{path}: no shapes in the STEP file")
-            if not reader.Transfer(doc):
-                raise ReadError(f"{path}: the STEP transfer failed")
-    except ReadError:
-        raise
-    except Exception as exc:  # Standard_Failure and friends
-        raise ReadError(f"{path}: OpenCASCADE failed reading it: {exc}") from exc
-
+    has_bom = _check_step_file(path)
+    with contextlib.ExitStack() as stack:
+        read_path = path
+        if has_bom:  # OCCT's parser chokes on a byte-order mark: read a copy without it
+            tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="ratess-"))
+            read_path = Path(tmp) / path.name
+            read_path.write_bytes(path.read_bytes()[3:])
+        doc = _transfer(path, read_path, unit_m)
     parts, face_names, face_colors = _walk_xcaf(doc)
     if not parts:
         if _has_any_shape(doc):
@@ -271,6 +260,32 @@ def read_step(path, unit: str = "mm") -> Document:
         face_names=face_names,
         face_colors=face_colors,
     )
+
+
+def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
+    """Read ``read_path`` into a new XCAF document whose length unit is ``unit_m`` metres
+    (errors name ``path``, the user's file)."""
+    doc = TDocStd_Document(TCollection_ExtendedString("XCAF"))
+    # Output unit, in metres; the reader converts the file's own unit into it.
+    XCAFDoc_DocumentTool.SetLengthUnit_s(doc, unit_m)
+    reader = STEPCAFControl_Reader()
+    reader.SetNameMode(True)
+    reader.SetColorMode(True)
+    reader.SetLayerMode(False)
+    try:
+        with quiet_occt():
+            status = reader.ReadFile(str(read_path))
+            if status != IFSelect_RetDone:
+                raise ReadError(f"{path}: the STEP reader failed ({status.name})")
+            if reader.NbRootsForTransfer() == 0:
+                raise ReadError(f"{path}: no shapes in the STEP file")
+            if not reader.Transfer(doc):
+                raise ReadError(f"{path}: the STEP transfer failed")
+    except ReadError:
+        raise
+    except Exception as exc:  # Standard_Failure and friends
+        raise ReadError(f"{path}: OpenCASCADE failed reading it: {exc}") from exc
+    return doc
 
 
 def _has_any_shape(doc: TDocStd_Document) -> bool:

@@ -63,7 +63,6 @@ from OCP.GeomConvert import (
     GeomConvert_BSplineCurveToBezierCurve,
     GeomConvert_BSplineSurfaceToBezierSurface,
 )
-from OCP.gp import gp_Pnt
 from OCP.TopAbs import (
     TopAbs_EDGE,
     TopAbs_FACE,
@@ -74,7 +73,7 @@ from OCP.TopAbs import (
 )
 from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Iterator, TopoDS_Shape, TopoDS_Vertex
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape, TopoDS_Vertex
 
 from .. import bezier
 from ..brep import (
@@ -199,8 +198,9 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
 
 
 def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
-    """degree - multiplicity of ``bs`` at each interior break (0 where a knot is missing
-    would be wrong: a break that is not a knot is a C-infinity joint, reported as degree)."""
+    """Continuity order (degree - multiplicity in ``bs``) at each interior break; a break
+    that is not a knot of ``bs`` (cannot happen for pieces made from its own knots) would
+    be a smooth joint and is given the degree."""
     deg = bs.Degree()
     knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
     mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
@@ -211,30 +211,56 @@ def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
     return out
 
 
+def _reparam_net(net: np.ndarray, a: float, b: float) -> np.ndarray:
+    """The homogeneous Bézier net ``(n+1, d+1)`` of the same polynomial on ``[a, b]``
+    (any reals: ``a < 0`` or ``b > 1`` extrapolates), by blossoming."""
+    n = net.shape[0] - 1
+    out = np.empty_like(net)
+    for i in range(n + 1):
+        args = [a] * (n - i) + [b] * i
+        Q = net.copy()
+        for x in args:
+            Q = (1.0 - x) * Q[:-1] + x * Q[1:]
+        out[i] = Q[0]
+    return out
+
+
 def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     """Bézier pieces of a B-spline curve over ``[first, last]`` in its own parameter.
 
+    A range reaching beyond a non-periodic curve's knot range is covered by extending the
+    end pieces (the same polynomial extrapolation OCC's evaluator uses), and reported.
     Returns ``(PiecewiseCurve, problems)``."""
     problems: list[str] = []
     cp = bs.Copy()
+    seg_lo, seg_hi = first, last
     if cp.IsPeriodic():
         period = cp.Period()
         if last - first > period + ptol:
             problems.append(
                 f"edge range {last - first:.6g} exceeds the curve's period {period:.6g}"
             )
-            last = first + period
+            seg_hi = first + period
     else:
         k0, k1 = cp.FirstParameter(), cp.LastParameter()
         if first < k0 - ptol or last > k1 + ptol:
             problems.append(
                 f"range [{first:.9g}, {last:.9g}] exceeds the curve's knot range "
-                f"[{k0:.9g}, {k1:.9g}]: the pieces extrapolate"
+                f"[{k0:.9g}, {k1:.9g}]: the end pieces extrapolate"
             )
-    # Segment keeps the parameterization and every knot inside [first, last]; for a
-    # periodic curve it also makes the copy non-periodic over [first, last].
-    if abs(cp.FirstParameter() - first) > ptol or abs(cp.LastParameter() - last) > ptol:
-        cp.Segment(first, last, ptol)
+        seg_lo, seg_hi = max(first, k0), min(last, k1)
+        if not seg_hi > seg_lo:
+            raise ValueError(
+                f"range [{first:.9g}, {last:.9g}] misses the curve's knot range [{k0:.9g}, {k1:.9g}]"
+            )
+    # Segment keeps the parameterization and every knot inside the range; for a periodic
+    # curve it also makes the copy non-periodic over it.
+    if (
+        cp.IsPeriodic()
+        or abs(cp.FirstParameter() - seg_lo) > ptol
+        or abs(cp.LastParameter() - seg_hi) > ptol
+    ):
+        cp.Segment(seg_lo, seg_hi, ptol)
     conv = (
         GeomConvert_BSplineCurveToBezierCurve(cp)
         if dim == 3
@@ -252,6 +278,16 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     if not pieces:
         raise ValueError("the curve has no piece of positive length")
     continuity = _knot_continuity(cp, np.array([p.t0 for p in pieces] + [pieces[-1].t1]), ptol)
+    # the ends: snap within ptol, extend beyond
+    p0, p1 = pieces[0], pieces[-1]
+    if first < p0.t0 - ptol:
+        p0.net = _reparam_net(p0.net, float(to_local(first, p0.t0, p0.t1)), 1.0)
+    p0.t0 = float(first)
+    if last > p1.t1 + ptol:
+        p1.net = _reparam_net(p1.net, 0.0, float(to_local(last, p1.t0, p1.t1)))
+    p1.t1 = float(last)
+    if np.any(p0.net[:, -1] <= 0) or np.any(p1.net[:, -1] <= 0):
+        problems.append("the extrapolated end pieces have non-positive weights")
     return PiecewiseCurve(pieces, continuity), problems
 
 
@@ -383,6 +419,18 @@ def _spans_1d(knots: np.ndarray, period: float | None, lo: float, hi: float, pto
     return out
 
 
+def _extend_spans(spans, lo: float, hi: float):
+    """Stretch the first/last kept span of a non-periodic direction to reach ``lo``/``hi``."""
+    spans = list(spans)
+    i, n, a, b = spans[0]
+    if lo < a:
+        spans[0] = (i, n, lo, b)
+    i, n, a, b = spans[-1]
+    if hi > b:
+        spans[-1] = (i, n, a, hi)
+    return spans
+
+
 def _continuity_1d(spans, deg: int, mults: list[int], seam_mult: int | None) -> list[int]:
     """Continuity at the interior breaks between consecutive kept spans."""
     out = []
@@ -468,6 +516,12 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
                 )
     uspans = _spans_1d(uk, u_period, umin, umax, ptol)
     vspans = _spans_1d(vk, v_period, vmin, vmax, ptol)
+    # a non-periodic direction whose knot range misses part of the UV box (pcurves just
+    # beyond the surface's boundary): extend the end patches polynomially to cover it
+    if u_period is None:
+        uspans = _extend_spans(uspans, umin, umax)
+    if v_period is None:
+        vspans = _extend_spans(vspans, vmin, vmax)
     nets: dict[tuple[int, int], np.ndarray] = {}
     patches = []
     Nu, Nv = len(uk) - 1, len(vk) - 1
@@ -475,8 +529,27 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
         for j, m, va, vb in vspans:
             if (i, j) not in nets:
                 nets[(i, j)] = _bezier_surface_net(conv.Patch(i + 1, j + 1))
+            net = nets[(i, j)]
+            if ua != uk[i] + (n * u_period if u_period else 0.0) or ub != uk[i + 1] + (
+                n * u_period if u_period else 0.0
+            ):
+                k0, k1 = uk[i], uk[i + 1]
+                net = _reparam_net(net, float(to_local(ua, k0, k1)), float(to_local(ub, k0, k1)))
+            if va != vk[j] + (m * v_period if v_period else 0.0) or vb != vk[j + 1] + (
+                m * v_period if v_period else 0.0
+            ):
+                k0, k1 = vk[j], vk[j + 1]
+                net = np.swapaxes(
+                    _reparam_net(
+                        np.swapaxes(net, 0, 1), float(to_local(va, k0, k1)), float(to_local(vb, k0, k1))
+                    ),
+                    0,
+                    1,
+                ).copy()
+            if np.any(net[..., 3] <= 0):
+                problems.append(f"patch {(i, j)} extended beyond the knot range has non-positive weights")
             patches.append(
-                Patch(nets[(i, j)], (float(ua), float(ub)), (float(va), float(vb)), (i + n * Nu, j + m * Nv))
+                Patch(net, (float(ua), float(ub)), (float(va), float(vb)), (i + n * Nu, j + m * Nv))
             )
     u_knots = np.array([s[2] for s in uspans] + [uspans[-1][3]])
     v_knots = np.array([s[2] for s in vspans] + [vspans[-1][3]])
@@ -534,28 +607,94 @@ def _surface_type(face) -> str:
         return "other"
 
 
-def _wire_uses(wire, face, edge_map, tol, ptol, problems: list[str]) -> list[EdgeUse]:
-    """The edge uses of ``wire`` (of the FORWARD face) in connected order."""
-    n_edges = 0
-    it = TopoDS_Iterator(wire)
-    while it.More():
-        n_edges += 1
-        it.Next()
+def _use_ends(use: EdgeUse) -> tuple[np.ndarray, np.ndarray]:
+    """UV start and end of an edge use, in the wire's direction."""
+    t0, t1 = use.pcurve.t_range
+    ends = _eval_pieces(use.pcurve, np.array([t0, t1]))
+    return (ends[1], ends[0]) if use.reversed else (ends[0], ends[1])
+
+
+def _chain_uses(uses: list[EdgeUse]) -> list[EdgeUse]:
+    """Order edge uses into a connected loop, greedily by UV end points (each next use is
+    the unused one whose start is nearest the current end)."""
+    if not uses:
+        return uses
+    ends = [_use_ends(u) for u in uses]
+    order = [0]
+    left = set(range(1, len(uses)))
+    while left:
+        end = ends[order[-1]][1]
+        k = min(left, key=lambda j: float(np.linalg.norm(ends[j][0] - end)))
+        order.append(k)
+        left.remove(k)
+    return [uses[k] for k in order]
+
+
+def _loop_gap(uses: list[EdgeUse]) -> float:
+    """Largest UV gap between consecutive uses of a loop (closing gap included)."""
+    if not uses:
+        return 0.0
+    ends = [_use_ends(u) for u in uses]
+    return max(
+        float(np.linalg.norm(ends[k][1] - ends[(k + 1) % len(uses)][0])) for k in range(len(uses))
+    )
+
+
+def use_deviation(edge, face, surface, c2d, n: int = 17) -> tuple[float, float]:
+    """OCC's own ``max |edge(t) - surface(pcurve(t))|`` over ``n`` parameters of an edge
+    use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance."""
+    tol = BRep_Tool.Tolerance_s(edge)
+    first, last = BRep_Tool.Range_s(edge, face)
+    if BRep_Tool.Degenerated_s(edge):
+        v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+        TopExp.Vertices_s(edge, v1, v2)
+        if v1.IsNull():
+            return math.nan, tol
+        pole = BRep_Tool.Pnt_s(v1)
+
+        def ref(t):
+            return pole
+    else:
+        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+        if c3d is None:
+            return math.nan, tol
+
+        def ref(t):
+            return c3d.Value(t)
+    worst = 0.0
+    for t in np.linspace(first, last, n):
+        uv = c2d.Value(float(t))
+        worst = max(worst, surface.Value(uv.X(), uv.Y()).Distance(ref(float(t))))
+    return worst, tol
+
+
+def _wire_uses(
+    wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None
+) -> list[EdgeUse]:
+    """The edge uses of ``wire`` (of the FORWARD face) in connected order.
+
+    With ``surface`` and ``use_tol_factor``, each use whose OCC deviation
+    (:func:`use_deviation`) exceeds ``use_tol_factor`` times the edge tolerance is reported."""
+    stored = []
+    exp = TopExp_Explorer(wire, TopAbs_EDGE)  # composes the wire's orientation
+    while exp.More():
+        stored.append(TopoDS.Edge(exp.Current()))
+        exp.Next()
     ordered = []
     wexp = BRepTools_WireExplorer(TopoDS.Wire(wire), face)
     while wexp.More():
-        ordered.append(TopoDS.Edge(wexp.Current().Oriented(wexp.Orientation())))
+        # Current() is the edge as oriented in the wire (Orientation() is the orientation
+        # of the current *vertex* in the edge, not the edge's)
+        ordered.append(TopoDS.Edge(wexp.Current()))
         wexp.Next()
-    if len(ordered) != n_edges:
+    rechain = False
+    if len(ordered) != len(stored):
         problems.append(
-            f"wire explorer walked {len(ordered)} of the wire's {n_edges} edges; using the "
-            "wire's stored order"
+            f"wire explorer walked {len(ordered)} of the wire's {len(stored)} edges; "
+            "ordered the uses by their UV end points instead"
         )
-        ordered = []
-        exp = TopExp_Explorer(wire, TopAbs_EDGE)
-        while exp.More():
-            ordered.append(TopoDS.Edge(exp.Current()))
-            exp.Next()
+        ordered = stored
+        rechain = True
     uses = []
     for e in ordered:
         idx = edge_map.FindIndex(e)
@@ -563,16 +702,30 @@ def _wire_uses(wire, face, edge_map, tol, ptol, problems: list[str]) -> list[Edg
             problems.append("an edge of a wire is missing from the edge map")
             continue
         rev = e.Orientation() == TopAbs_REVERSED
-        c2d = BRep_Tool.CurveOnSurface_s(e, face, 0.0, 0.0)
-        if c2d is None:
-            problems.append(f"edge {idx - 1} has no pcurve on the face")
+        try:
+            c2d = BRep_Tool.CurveOnSurface_s(e, face, 0.0, 0.0)
+            if c2d is None:
+                problems.append(f"edge {idx - 1} has no pcurve on the face")
+                continue
+            first, last = BRep_Tool.Range_s(e, face)
+            pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+            if surface is not None and use_tol_factor is not None:
+                dev, etol = use_deviation(e, face, surface, c2d)
+                if not dev <= use_tol_factor * etol:
+                    probs.append(
+                        f"|edge(t) - surface(pcurve(t))| reaches {dev:.3g}, "
+                        f"{dev / etol if etol > 0 else math.inf:.3g} times the edge tolerance "
+                        f"{etol:.3g}"
+                    )
+        except Exception as exc:
+            problems.append(f"pcurve of edge {idx - 1}: conversion failed: {type(exc).__name__}: {exc}")
             continue
-        first, last = BRep_Tool.Range_s(e, face)
-        pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
         problems += [f"pcurve of edge {idx - 1}: {p}" for p in probs]
         if pc is None:
             continue
         uses.append(EdgeUse(edge=idx - 1, reversed=rev, pcurve=pc))
+    if rechain:
+        uses = _chain_uses(uses)
     return uses
 
 
@@ -585,6 +738,7 @@ def _extract_face(
     tol: float,
     uv_tol: float,
     ptol: float,
+    use_tol_factor: float | None = None,
 ) -> Face:
     face = Face(
         index=index,
@@ -636,7 +790,9 @@ def _extract_face(
     try:
         outer = BRepTools.OuterWire_s(fwd)
         for wire in _explore(fwd, TopAbs_WIRE):
-            uses = _wire_uses(wire, fwd, edge_map, uv_tol, ptol, face.problems)
+            uses = _wire_uses(
+                wire, fwd, edge_map, uv_tol, ptol, face.problems, surface, use_tol_factor
+            )
             face.loops.append(Loop(uses=uses, outer=(not outer.IsNull()) and wire.IsSame(outer)))
         if face.loops and not any(lp.outer for lp in face.loops):
             face.problems.append("no outer wire found")
@@ -728,16 +884,21 @@ def _convert(protos: list, model_problems: list[str]):
     return out
 
 
-def extract(doc: Document, check_rtol: float = 1e-9) -> Extraction:
+def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0) -> Extraction:
     """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
 
     ``check_rtol``: the deviation accepted between OCC's evaluation of a curve or surface
     and its Bézier pieces at equal parameters, relative to the model's size (bounding-box
-    diagonal); larger deviations are recorded as problems (a changed parameterization)."""
+    diagonal); larger deviations are recorded as problems (a changed parameterization).
+    ``use_tol_factor``: an edge use whose 3D curve and surface(pcurve) differ (OCC's own
+    evaluation, 17 parameters) by more than this many times the edge tolerance is recorded
+    as a face problem (a file whose tolerances understate its gaps, or a pcurve NurbsConvert
+    broke)."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
-    if not (isinstance(check_rtol, float | int) and check_rtol > 0 and math.isfinite(check_rtol)):
-        raise InvalidInputError(f"check_rtol must be a positive number, got {check_rtol!r}")
+    for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)):
+        if isinstance(val, bool) or not isinstance(val, float | int) or not (val > 0 and math.isfinite(val)):
+            raise InvalidInputError(f"{name} must be a positive finite number, got {val!r}")
     model_problems: list[str] = []
     original_shape = _compound([p.shape for p in doc.parts])
     size = _shape_size(original_shape)
@@ -795,7 +956,7 @@ def extract(doc: Document, check_rtol: float = 1e-9) -> Extraction:
                 uv_size = 1.0
             try:
                 faces[i] = _extract_face(
-                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol
+                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol, use_tol_factor
                 )
             except Exception as exc:  # never crash on one face
                 faces[i] = Face(

@@ -320,8 +320,8 @@ def surface_bounds(S, eps, method: str) -> SurfaceBounds:
     w_min = float(w.min())
     P = S[..., :-1] / w[..., None]
     if method in ("new-t", "new-tw"):
-        flat = P.reshape(-1, d)
-        center = 0.5 * (flat.min(axis=0) + flat.max(axis=0))
+        pts = P.reshape(-1, d)
+        center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
         S = S.copy()
         S[..., :-1] = S[..., :-1] - w[..., None] * center
         P = P - center
@@ -409,8 +409,8 @@ def step_from_bounds(bounds: SurfaceBounds) -> SurfaceStep:
 
     ``bounds`` must be in patch parameters.  The returned steps are in (0, 1] and satisfy
     (31), ``D_uu du^2 + 2 D_uv du dv + D_vv dv^2 <= scale``, exactly for the stored floats
-    (checked in rational arithmetic; a step that misses by rounding is moved down by one
-    ulp at a time).
+    (checked in rational arithmetic; a solved step that misses by rounding is moved down
+    by one ulp at a time, a step set to 1 by the rule is left alone).
     """
     if not isinstance(bounds, SurfaceBounds):
         raise InvalidInputError(f"bounds must be a SurfaceBounds; got {type(bounds).__name__}")
@@ -419,11 +419,15 @@ def step_from_bounds(bounds: SurfaceBounds) -> SurfaceStep:
     Duu, Duv, Dvv, scale = bounds.D_uu, bounds.D_uv, bounds.D_vv, bounds.scale
     du, dv, rule = _rule_steps(Duu, Duv, Dvv, scale)
     target = Fraction(scale)
+    # only the solved steps move (a step the rule set to 1 stays 1 unless both are 1)
+    move_u, move_v = (du < 1.0 or dv == 1.0), (dv < 1.0 or du == 1.0)
     for _ in range(256):
         if _lhs31_exact(Duu, Duv, Dvv, du, dv) <= target:
             break
-        du = float(np.nextafter(du, 0.0))
-        dv = float(np.nextafter(dv, 0.0))
+        if move_u:
+            du = float(np.nextafter(du, 0.0))
+        if move_v:
+            dv = float(np.nextafter(dv, 0.0))
     else:  # pragma: no cover - a few ulps always suffice
         raise ArithmeticError("could not round the steps into (31)")
     if not (du > 0.0 and dv > 0.0):

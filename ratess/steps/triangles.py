@@ -236,8 +236,8 @@ def triangle_ratio(D, scale, tri_uv, *, iterations: int = 16) -> np.ndarray:
     parameters of ``tri_uv``; ``scale``: ``(T,)`` or a scalar > 0, the right-hand side of
     (31) (``8 eps w_min``, Cheng: ``8 eps_H``); ``tri_uv``: ``(T, 3, 2)`` vertex
     parameters.  Returns ``(T,)``: ``min_a diam_a(T)^2 / scale`` (module docstring).
-    Since the parametric deviation is at most ``eps * ratio`` whenever ``ratio <= 1``
-    (``docs/bounds.md``), ``ratio <= 1`` certifies the triangle.  Any ``a`` is valid, so
+    The parametric deviation is at most ``eps * max(1, ratio)`` (``docs/bounds.md``,
+    section 6), so ``ratio <= 1`` certifies the triangle.  Any ``a`` is valid, so
     a ratio is never below the true ``min_a``; ``iterations`` golden-section steps (on the
     triangles the edge-slope candidates do not settle) only buy tightness.
 
@@ -265,8 +265,12 @@ def triangle_ratio(D, scale, tri_uv, *, iterations: int = 16) -> np.ndarray:
     du, dv = e[..., 0], e[..., 1]
     # cross of (p1 - p0) and (p2 - p0): edge 2 = p1 - p0, -edge 1 = p2 - p0
     cross = -(du[:, 2] * dv[:, 1] - dv[:, 2] * du[:, 1])
-    d2 = _min_diam2(np.ascontiguousarray(D[live]), du, dv, cross, iterations)
-    out[live] = d2 * (h[live] ** 2) / scale[live]
+    # and the D by their largest (the ratio is homogeneous of degree 1 in D)
+    Dl = D[live]
+    Dmax = Dl.max(axis=1)
+    Dn = Dl / np.where(Dmax > 0.0, Dmax, 1.0)[:, None]
+    d2 = _min_diam2(Dn, du, dv, cross, iterations)
+    out[live] = d2 * Dmax * (h[live] ** 2) / scale[live]
     return out
 
 
