@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import domain
-from .bezier import surface_derivs, surface_eval
+from .bezier import surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -44,7 +44,7 @@ from .edges import (
 from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bound
-from .steps.surfaces import surface_step
+from .steps.surfaces import surface_bounds, surface_step
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -55,7 +55,11 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 
 # Shares of the per-face allowance (tol minus the conversion error).  They are
 # arguments of tessellate(), not global tolerances; see docs/guarantee.md.
-DEFAULT_SHARES = {"surface_boundary": 0.7, "sliver": 0.15, "mismatch": 0.15}
+# "grid": the grid steps are computed at this share (so that the triangles along the
+# boundary, which also carry the sliver and the mismatch, are about the grid's size);
+# "sliver": the allowance of the pcurve/chord sliver term.  The boundary triangles get
+# what is left once the measured mismatch is taken off (see _Tessellator.set_boundary_eps).
+DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -87,7 +91,8 @@ class FaceReport:
     mismatch: float = 0.0
     conversion_error: float = 0.0
     refinement_rounds: int = 0
-    problems: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # the face failed or is not within tol
+    notes: list[str] = field(default_factory=list)  # what extraction reported; the bound accounts for it
 
     def to_dict(self) -> dict:
         return {
@@ -107,6 +112,7 @@ class FaceReport:
             "conversion_error": self.conversion_error,
             "refinement_rounds": self.refinement_rounds,
             "problems": list(self.problems),
+            "notes": list(self.notes),
         }
 
 
@@ -293,20 +299,23 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
         index=face.index, surface_type=face.surface_type, name=face.name,
         patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
     )
-    report.problems.extend(face.problems)
     avail = tol - face.conversion_error
     if not face.patches or not face.loops:
+        report.problems.extend(face.problems)
         if not face.problems:
             report.problems.append("face has no surface patches or no boundary loops")
         return _empty_plan(face, report)
+    # extraction notes (a reparameterized curve, a pcurve off its edge...) do not stop
+    # the face: the mismatch they describe is measured at every sample and counted
+    report.notes.extend(face.problems)
     if avail <= 0:
         report.problems.append(
             f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
         return _empty_plan(face, report)
     eps_int = avail
-    eps_bnd = shares["surface_boundary"] * avail
+    eps_grid = shares["grid"] * avail
     report.eps_interior = eps_int
-    report.eps_boundary = eps_bnd
+    report.eps_boundary = eps_grid
     patches, msg = _extend_patches(face)
     if msg:
         report.problems.append(msg)
@@ -330,17 +339,16 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
         cell_has[iu, iv] = True
         lu = p.u_range[1] - p.u_range[0]
         lv = p.v_range[1] - p.v_range[0]
-        st = surface_step(p.net, eps_int, method)
+        st = surface_step(p.net, eps_grid, method)
         report.steps.append((st.du, st.dv))
         report.methods.append(st.method)
         nu, nv = st.cells
         du[i] = lu / nu  # the grid step actually used: the cell count rounds up
         dv[i] = lv / nv
-        b_int = st.bounds.in_face_params(p.u_range, p.v_range)
+        b_int = surface_bounds(p.net, eps_int, st.method).in_face_params(p.u_range, p.v_range)
         D_int[i] = (b_int.D_uu, b_int.D_uv, b_int.D_vv)
         s_int[i] = b_int.scale
-        st_b = surface_step(p.net, eps_bnd, st.method)
-        b_bnd = st_b.bounds.in_face_params(p.u_range, p.v_range)
+        b_bnd = st.bounds.in_face_params(p.u_range, p.v_range)
         D_bnd[i] = (b_bnd.D_uu, b_bnd.D_uv, b_bnd.D_vv)
         s_bnd[i] = b_bnd.scale
         gu, gv = surface_gradient_bound(_enlarged(p.net, _CELL_MARGIN))
@@ -365,8 +373,6 @@ def _extend_patches(face: Face):
     :data:`_MAX_EXTENSION` or an extended weight would not be positive."""
     from dataclasses import replace as dc_replace
 
-    from .bezier import _blossom_restrict
-
     from .bezier import curve_eval
 
     s = np.linspace(0.0, 1.0, 65)
@@ -376,12 +382,24 @@ def _extend_patches(face: Face):
     allp = np.concatenate(pts)
     lo = allp.min(axis=0)
     hi = allp.max(axis=0)
-    u0 = min(p.u_range[0] for p in face.patches)
-    u1 = max(p.u_range[1] for p in face.patches)
-    v0 = min(p.v_range[0] for p in face.patches)
-    v1 = max(p.v_range[1] for p in face.patches)
-    out = []
+    # a row or column of patches that the boundary only grazes (it overlaps the curves'
+    # range by under 1% of its size) is dropped and its neighbour extended instead: a
+    # knot line a hair inside the boundary would otherwise cut every triangle there
+    patches = []
     for p in face.patches:
+        (a, b), (c, d) = p.u_range, p.v_range
+        ou = min(b, hi[0]) - max(a, lo[0])
+        ov = min(d, hi[1]) - max(c, lo[1])
+        if ou >= 0.01 * (b - a) and ov >= 0.01 * (d - c):
+            patches.append(p)
+    if not patches:
+        patches = list(face.patches)
+    u0 = min(p.u_range[0] for p in patches)
+    u1 = max(p.u_range[1] for p in patches)
+    v0 = min(p.v_range[0] for p in patches)
+    v1 = max(p.v_range[1] for p in patches)
+    out = []
+    for p in patches:
         (a, b), (c, d) = p.u_range, p.v_range
         lu, lv = b - a, d - c
         ea = max(a - lo[0], 0.0) if a == u0 else 0.0
@@ -399,8 +417,7 @@ def _extend_patches(face: Face):
                 f"the boundary curves leave the surface's parameter range by more than "
                 f"{_MAX_EXTENSION:.0%} of a patch (pcurves span u {lo[0]:.6g}..{hi[0]:.6g}, "
                 f"v {lo[1]:.6g}..{hi[1]:.6g}; surface u {u0:.6g}..{u1:.6g}, v {v0:.6g}..{v1:.6g})")
-        net = _blossom_restrict(p.net, -ea / lu, 1.0 + eb / lu)
-        net = np.swapaxes(_blossom_restrict(np.swapaxes(net, 0, 1), -ec / lv, 1.0 + ed / lv), 0, 1)
+        net = surface_restrict(p.net, -ea / lu, 1.0 + eb / lu, -ec / lv, 1.0 + ed / lv, extrapolate=True)
         if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
             return None, "extending a boundary patch to cover its pcurves gives non-positive weights"
         out.append(dc_replace(p, net=net, u_range=(a - ea, b + eb), v_range=(c - ec, d + ed)))
@@ -410,10 +427,7 @@ def _extend_patches(face: Face):
 def _enlarged(net: np.ndarray, margin: float) -> np.ndarray:
     """The patch's net over [-margin, 1+margin]^2 (polynomial extrapolation by
     blossoming), or the net itself when an extrapolated weight would not be positive."""
-    from .bezier import _blossom_restrict
-
-    Q = _blossom_restrict(net, -margin, 1.0 + margin)
-    Q = np.swapaxes(_blossom_restrict(np.swapaxes(Q, 0, 1), -margin, 1.0 + margin), 0, 1)
+    Q = surface_restrict(net, -margin, 1.0 + margin, -margin, 1.0 + margin, extrapolate=True)
     if np.all(Q[..., -1] > 0) and np.all(np.isfinite(Q)):
         return Q
     return net
@@ -538,6 +552,42 @@ class _Tessellator:
                 use = plan.face.loops[li].uses[ui]
                 t = _use_params(plan, use.pcurve, t)
             self.edge_t[e] = t
+
+    def face_mismatch(self, plan: _FacePlan) -> float:
+        """Largest |C_e(t_k) - S(pcurve(t_k))| over the face's boundary samples."""
+        worst = 0.0
+        for loop in plan.face.loops:
+            for use in loop.uses:
+                t = self.edge_t[use.edge]
+                c = self.edge_points(use.edge).points
+                uv = evaluate(use.pcurve, t)
+                worst = max(worst, float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max()))
+        return worst
+
+    @staticmethod
+    def surface_points(plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
+        """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell."""
+        patch, has = plan.cells(uv)
+        patch = np.where(has, patch, 0)
+        out = np.empty((len(uv), 3))
+        for pi in np.unique(patch):
+            sel = patch == pi
+            p = plan.patches[pi]
+            out[sel] = surface_eval(p.net, to_local(uv[sel, 0], *p.u_range), to_local(uv[sel, 1], *p.v_range))
+        return out
+
+    def set_boundary_eps(self, plan: _FacePlan) -> None:
+        """Give the boundary triangles what the face's allowance leaves once the sliver
+        allowance and the measured vertex mismatch (with a 25% margin for samples added
+        later) are taken off, but never less than a quarter of it."""
+        avail = plan.report.eps_interior
+        delta = self.face_mismatch(plan)
+        eps_bnd = max(avail - plan.eps_sliver - 1.25 * delta, 0.25 * avail)
+        plan.report.eps_boundary = eps_bnd
+        for i, p in enumerate(plan.patches):
+            b = surface_bounds(p.net, eps_bnd, plan.report.methods[i]).in_face_params(p.u_range, p.v_range)
+            plan.D_bnd[i] = (b.D_uu, b.D_uv, b.D_vv)
+            plan.s_bnd[i] = b.scale
 
     def split_edge(self, e: int, k: np.ndarray) -> None:
         """Insert the midpoints of intervals ``k`` of edge ``e``."""
@@ -701,7 +751,7 @@ class _Tessellator:
             patch = np.where(has, patch, 0)
             return np.stack([1.0 / plan.du_face[patch], 1.0 / plan.dv_face[patch]], axis=1)
 
-        ref = domain.refine(pts, segs, B, ratio_fn, metric_fn, max_rounds=40, n_boundary_segments=n_bseg)
+        ref = domain.refine(pts, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg)
         splits = []
         if len(ref.boundary_splits):
             own = bowner[ref.boundary_splits]
@@ -747,6 +797,9 @@ class _Tessellator:
     # -- the whole model
     def run(self):
         self.sample_edges()
+        for plan in self.plans:
+            if plan.ok:
+                self.set_boundary_eps(plan)
         pending = {p.face.index for p in self.plans if p.ok}
         results: dict[int, tuple] = {}
         for rnd in range(_MAX_OUTER_ROUNDS):
@@ -882,15 +935,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     for f, (ref, buv, bkeys) in results.items():
         plan = tess.plans[f]
         face = plan.face
-        patch, has = plan.cells(buv)
-        patch = np.where(has, patch, 0)
-        surf = np.empty((len(buv), 3))
-        for pi in np.unique(patch):
-            sel = patch == pi
-            p = plan.patches[pi]
-            surf[sel] = surface_eval(p.net, to_local(buv[sel, 0], *p.u_range), to_local(buv[sel, 1], *p.v_range))
-        bid = key_to_id(bkeys)
-        mismatch = float(np.linalg.norm(allp[bid] - surf, axis=1).max()) if len(buv) else 0.0
+        mismatch = tess.face_mismatch(plan)
         sliver = 0.0
         for loop in face.loops:
             for use in loop.uses:

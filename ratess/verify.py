@@ -15,22 +15,30 @@ on the mesh is at most the sampled maximum plus ``mesh_sampling_gap`` (the large
 distance from a mesh point to its triangle's nearest sample), which is reported too.
 
 When there are at most ``exact_budget`` sample points, every one gets an exact OCC query
-(``FaceSet.distance``).  Otherwise the points are screened first: an OCC ``BRepMesh``
-of the faces at ``reference_deflection`` (default ``scale / 4``) is built on copies of
-the faces, and each point's distance ``E`` to that reference triangulation is computed
-exactly (numpy point-triangle distances).  ``|d(q, B) - E(q)|`` is at most the
-Hausdorff distance between reference mesh and faces, which BRepMesh's reported
-deflection (plus the node tolerance) estimates; ``margin`` is the larger of that and the
-requested deflection, and ``E + margin`` is the screened value of a point.  This margin
-is an estimate, not a proof (BRepMesh measures its deflection at sample points).  The
-points are then measured exactly in decreasing screened value until the next screened
-value is at most ``min(tol/2, current exact maximum)`` (just the current exact maximum
-when ``tol`` is None), at least ``top_k`` of them, and at most ``exact_budget``.  When the
-loop ends before the budget, every unmeasured point's screened value is below the
-exact maximum, so ``mesh_to_brep_max`` is an exact measurement
-(``mesh_to_brep_max_exact``).  A rigorous (loose) upper bound needing no margin at all
-is reported as ``mesh_to_brep_bound``: for an unmeasured point, the distance to the
-nearest reference-mesh node (a point of the faces up to the node tolerance).
+(``FaceSet.distance``).  Otherwise the points are screened first (:func:`_screen`):
+
+* ``U``, a rigorous upper bound: the distance to the nearest point known to lie on the
+  faces (the B-rep samples of the other direction, and the nodes of the reference mesh
+  below, plus the node tolerance);
+* ``E + margin_f``, an estimate: ``E`` is the exact distance to an OCC ``BRepMesh`` of the
+  faces at ``reference_deflection`` (default ``scale / 4``), made on copies of the faces,
+  and ``margin_f`` estimates ``sup d(x, faces)`` over the reference triangles of the
+  face ``f`` of the nearest reference triangle: the larger of the requested deflection
+  and the largest exact distance measured at centroids and edge midpoints of some of
+  that face's reference triangles (``calibration`` triangles in all, at least 8 a face;
+  BRepMesh's own reported deflection is not trusted: on corpus models it is off by
+  orders of magnitude on some faces).  Since ``d(q) <= E(q) + sup d(ref, faces)``,
+  this estimate is an upper bound whenever the calibration found the worst point; it
+  is not a proof.
+
+The screened value is ``min(U, E + margin_f)``.  Points are then measured exactly in
+decreasing screened value until the next screened value is at most
+``min(tol/2, current exact maximum)`` (just the current exact maximum when ``tol`` is
+None), at least ``top_k`` of them, and at most ``exact_budget``.  When the loop ends
+before the budget, every unmeasured point's screened value is below the exact maximum,
+so ``mesh_to_brep_max`` is an exact measurement (``mesh_to_brep_max_exact``).  The
+largest of exact values and ``U`` is reported as ``mesh_to_brep_bound``: rigorous but
+loose (it is about the B-rep sample spacing).
 
 Each point's final value is its exact distance when measured, else its screened value;
 max and p99 are taken over those values (so p99 is an upper estimate of the exact p99).
@@ -38,9 +46,9 @@ max and p99 are taken over those values (so p99 is an upper estimate of the exac
 B-rep -> mesh
 -------------
 ``FaceSet.sample`` points (every face, inside its trim, including its edges) measured to
-the mesh with exact point-to-triangle distances (:class:`TriangleIndex`, a scipy
-``cKDTree`` over triangle centroids with triangles binned by size, so a few huge
-triangles never blow up a query).  A face the mesh does not cover shows up in
+the mesh with exact point-to-triangle distances (:class:`TriangleIndex`: libigl's AABB
+tree when ``igl`` is installed, else a scipy ``cKDTree`` over the centroids of
+bisected, size-binned triangle pieces, so a few huge triangles never blow up a query).  A face the mesh does not cover shows up in
 ``per_face_max`` with a large value (see :meth:`Deviation.faces_over`).
 """
 from __future__ import annotations
@@ -488,20 +496,73 @@ def as_face_set(faces):
     return FaceSet.from_shape(obj)
 
 
-def _reference_margin(fs, ref, deflection: float, n: int, batch: int) -> float:
-    """An estimate of ``sup_{x in ref} d(x, faces)``: the requested deflection or the
-    largest exact distance to the faces of ``n`` points of the reference mesh (centroids
-    and edge midpoints of evenly spread triangles, where chordal errors peak), whichever
-    is larger, plus the node tolerance."""
-    T = ref.triangles
-    pick = np.unique(np.linspace(0, len(T) - 1, max(1, n // 2)).astype(np.int64))
-    A, B, C = (ref.vertices[T[pick, i]] for i in range(3))
-    pts = np.concatenate([(A + B + C) / 3.0, 0.5 * (A + B), 0.5 * (B + C), 0.5 * (C + A)])
-    worst = 0.0
+def _reference_margins(fs, ref, deflection: float, n: int, batch: int) -> np.ndarray:
+    """Per-face estimates (F,) of ``sup_{x in ref, face f} d(x, faces)``: for each face,
+    the requested deflection or the largest exact distance to the faces of points of
+    its reference triangles (centroid and edge midpoints, where chordal errors peak;
+    triangles picked half by largest edge, half evenly spread, about ``n`` triangles in
+    all, at least 8 per face), whichever is larger, plus the node tolerance.  Faces
+    without reference triangles get the largest margin of all."""
+    T, TF = ref.triangles, ref.triangle_face
+    F = int(fs.n_faces)
+    V = ref.vertices
+    A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    L = np.max(np.stack([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1), np.linalg.norm(A - C, axis=1)]), axis=0)
+    counts = np.bincount(TF, minlength=F)
+    share = np.maximum(8, np.ceil(n * counts / max(1, len(T)))).astype(np.int64)
+    picks = []
+    for f in np.nonzero(counts)[0]:
+        idx = np.nonzero(TF == f)[0]
+        m = min(len(idx), int(share[f]))
+        by_size = idx[np.argsort(-L[idx], kind="stable")[: (m + 1) // 2]]
+        spread = idx[np.linspace(0, len(idx) - 1, m // 2 + 1).astype(np.int64)]
+        picks.append(np.unique(np.concatenate([by_size, spread])))
+    pick = np.concatenate(picks)
+    pts = np.concatenate([(A[pick] + B[pick] + C[pick]) / 3.0, 0.5 * (A[pick] + B[pick]), 0.5 * (B[pick] + C[pick]), 0.5 * (C[pick] + A[pick])])
+    owner = np.tile(TF[pick], 4)
+    worst = np.zeros(F)
     for s in range(0, len(pts), batch):
         d, _ = fs.distance(pts[s : s + batch])
-        worst = max(worst, float(d.max()))
-    return max(deflection, worst) + float(ref.node_tolerance)
+        np.maximum.at(worst, owner[s : s + batch], d)
+    out = np.maximum(worst, deflection) + float(ref.node_tolerance)
+    missing = counts == 0
+    if missing.any():
+        out[missing] = out[~missing].max() if (~missing).any() else deflection
+    return out
+
+
+def _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch):
+    """Screened values of mesh points ``Pm`` (M, 3) (module docstring).
+
+    Returns ``(value (M,), face (M,), U (M,), margin)``: ``value = min(E + margin_f, U)``
+    with ``E`` the distance to an OCC reference mesh, ``margin_f`` its calibrated
+    per-face margin and ``U`` the rigorous bound (distance to the nearest point known
+    to lie on the faces: a B-rep sample ``S`` or a reference node, plus the node
+    tolerance); ``face`` the face of the reference triangle or cloud point used;
+    ``margin`` the largest per-face margin."""
+    defl = reference_deflection if reference_deflection is not None else scale / 4.0
+    ref = fs.triangulate(defl)
+    cloud = S
+    cloud_face = sface
+    tol_nodes = 0.0
+    if len(ref.triangles):
+        cloud = np.concatenate([S, ref.vertices])
+        tol_nodes = float(ref.node_tolerance)
+    dU, iU = cKDTree(cloud).query(Pm)
+    U = dU + tol_nodes
+    if not len(ref.triangles):
+        return U.copy(), cloud_face[iU], U, None
+    vface = np.zeros(len(ref.vertices), dtype=np.int64)
+    vface[ref.triangles.ravel()] = np.repeat(ref.triangle_face, 3)
+    cloud_face = np.concatenate([sface, vface])
+    E, rtri, _ = TriangleIndex(ref.vertices, ref.triangles).query(Pm)
+    margins = _reference_margins(fs, ref, defl, calibration, batch)
+    eface = ref.triangle_face[rtri]
+    est = E + margins[eface]
+    use_u = U < est
+    value = np.where(use_u, U, est)
+    face = np.where(use_u, cloud_face[iU], eface)
+    return value, face, U, float(margins.max())
 
 
 def measure(
@@ -516,7 +577,7 @@ def measure(
     top_k: int = 1000,
     max_subdiv: int = 4,
     reference_deflection: float | None = None,
-    calibration: int = 2000,
+    calibration: int = 4000,
     batch: int = 4096,
 ) -> Deviation:
     """Measure the two-sided deviation of a mesh from B-rep faces (see the module
@@ -545,6 +606,17 @@ def measure(
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     scale = tol if tol is not None else (1e-3 * diag if diag > 0 else 1.0)
 
+    # ---- B-rep samples (also the screening cloud)
+    if spacing is None:
+        A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+        edges = np.concatenate([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1)])
+        area = float(np.sum(np.linalg.norm(np.cross(B - A, C - A), axis=1)) / 2)
+        med = float(np.median(edges))
+        spacing = max(0.5 * med, math.sqrt(area / max_brep_samples) if area > 0 else 0.0)
+        if not spacing > 0:
+            spacing = scale
+    S, sface, _ = fs.sample(spacing)
+
     # ---- mesh -> B-rep
     Pm, _, gap = mesh_sample_points(V, T, scale, max_subdiv)
     M = len(Pm)
@@ -557,15 +629,7 @@ def measure(
         value[:], mface[:] = fs.distance(Pm)
         exact[:] = True
     else:
-        defl = reference_deflection if reference_deflection is not None else scale / 4.0
-        ref = fs.triangulate(defl)
-        if len(ref.triangles) == 0:
-            raise InvalidInputError("the faces could not be triangulated for screening")
-        E, rtri, _ = TriangleIndex(ref.vertices, ref.triangles).query(Pm)
-        margin = _reference_margin(fs, ref, defl, calibration, batch)
-        value[:] = E + margin
-        mface[:] = ref.triangle_face[rtri]
-        U = cKDTree(ref.vertices).query(Pm)[0] + float(ref.node_tolerance)
+        value[:], mface[:], U, margin = _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch)
         order = np.argsort(-value, kind="stable")
         done, best = 0, -math.inf
         while done < M and done < exact_budget:
@@ -586,15 +650,6 @@ def measure(
         bound = m_max
 
     # ---- B-rep -> mesh
-    if spacing is None:
-        A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
-        edges = np.concatenate([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1)])
-        area = float(np.sum(np.linalg.norm(np.cross(B - A, C - A), axis=1)) / 2)
-        med = float(np.median(edges))
-        spacing = max(0.5 * med, math.sqrt(area / max_brep_samples) if area > 0 else 0.0)
-        if not spacing > 0:
-            spacing = scale
-    S, sface, _ = fs.sample(spacing)
     dS, _, _ = TriangleIndex(V, T).query(S)
     j = int(np.argmax(dS))
     b_max, b_p99 = float(dS[j]), float(np.quantile(dS, 0.99))

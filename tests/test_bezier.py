@@ -572,8 +572,12 @@ def test_restrict_extrapolate_only_when_asked():
     with pytest.raises(InvalidInputError, match="finite"):
         bz.curve_restrict(GOOD_CURVE, -np.inf, 1.0, extrapolate=True)
     Q = bz.curve_restrict(GOOD_CURVE, -1.0, 2.0, extrapolate=True)
-    np.testing.assert_allclose(bz.curve_eval_h(Q, [1 / 3, 2 / 3]), bz.curve_eval_h(GOOD_CURVE, [0.0, 1.0]),
+    np.testing.assert_allclose(eval_unchecked(Q, np.array([1 / 3, 2 / 3])), bz.curve_eval_h(GOOD_CURVE, [0.0, 1.0]),
                                rtol=1e-14, atol=1e-14)
+    # this extension has a negative weight: returned as is, for the caller to check
+    assert Q[:, -1].min() <= 0.0
+    with pytest.raises(InvalidInputError, match="weights must be positive"):
+        bz.as_curve(Q)
     with pytest.raises(InvalidInputError, match="finite"):
         bz.surface_restrict(GOOD_SURFACE, 0.0, np.nan, 0.0, 1.0, extrapolate=True)
 

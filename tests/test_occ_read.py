@@ -467,3 +467,33 @@ def test_cadquery_like_shape_workplane_and_assembly():
 def test_part_and_document_are_plain_dataclasses():
     d = Document(parts=[Part(BRepPrimAPI_MakeBox(1, 1, 1).Shape(), "solid", None, None)], unit="mm", source=None)
     assert d.face_names == {} and d.face_colors == {}
+
+
+def test_codepage_of_legacy_names(tmp_path):
+    """bug31670 stores its Cyrillic product names as raw Windows-1251 bytes: by default
+    (not UTF-8, so CP1252) the 17 names stay distinct; with codepage="CP1251" they read
+    right.  The global OCCT parameter is restored either way."""
+    path = CORPUS / "occt" / "bug31670_russian.stp"
+    raw = path.read_bytes()
+    with pytest.raises(UnicodeDecodeError):
+        raw.decode("utf-8")
+    STEPControl_Controller.Init_s()  # registers the parameter, so it has a value to keep
+    before = Interface_Static.CVal_s("read.step.codepage")
+    default = load(path)
+    names = [p.name for p in default.parts]
+    assert len(names) == 17 and len(set(names)) > 1
+    cyr = load(path, codepage="CP1251")
+    assert "Дет1" in {p.name for p in cyr.parts}
+    # the CP1251 names are the file's bytes decoded as CP1251
+    for name in {p.name for p in cyr.parts}:
+        assert name.encode("cp1251") in raw
+    assert Interface_Static.CVal_s("read.step.codepage") == before
+    with pytest.raises(InvalidInputError, match="codepage"):
+        load(GOOD, codepage="no-such-codepage")
+
+
+def test_non_ascii_path(tmp_path):
+    path = tmp_path / "деталь ü.stp"
+    path.write_bytes(GOOD.read_bytes())
+    doc = load(path)
+    assert faces_of(doc) == 6 and doc.source == str(path)

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, strategies as st
 from scipy.optimize import minimize_scalar
 
 from ratess.bezier import curve_derivs, curve_eval, curve_eval_h, curve_elevate

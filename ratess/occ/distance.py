@@ -13,24 +13,35 @@ distance on the *untrimmed* surface that lies inside the trim), or on the bounda
 ``F`` (on an edge: a critical point of the distance along the edge curve, or an edge end
 point).  :meth:`FaceSet.distance` computes exactly that:
 
-* ``Extrema_ExtPS`` on the face's surface over the face's uv bounds gives all critical
+* ``Extrema_ExtPS`` on the face's surface over the face's uv bounds gives the critical
   points (analytic solvers for planes, cylinders, cones, spheres, tori; a sampled grid
-  plus Newton for other surfaces); each foot is classified against the trim with
-  ``IntTools_FClass2d`` (exact near the boundary) and only feet IN or ON the face are kept;
+  plus Newton for other surfaces); each foot is classified against the trim (see
+  below) and only feet IN or ON the face are kept;
 * ``Extrema_ExtPC`` on every (non-degenerate) edge of the face, plus the edge end points;
 * the face distance is the minimum of the two.
 
 A point inside a closed solid is therefore at its true distance from the boundary
 surface, never 0.  Faces are culled per point by their bounding boxes (``Bnd_Box`` from
 the exact geometry, not from a triangulation; a box distance is a lower bound of the
-face distance): faces are visited in increasing box distance and the search stops once
-the next box is farther than the best exact distance found.
+face distance): faces are visited in increasing box distance and a point stops once its
+next box is farther than the best exact distance found.  Edges are culled the same way
+by their own boxes.
 
 When an Extrema query fails or raises, that (point, face) pair falls back to
 ``BRepExtrema_DistShapeShape`` (vertex vs face).  If that fails too, the distance to the
 nearest of a few known points of the face (its edge end points and a surface point) is
 used: an upper bound of the face distance, never a silent 0.  Every fallback is counted
 in :attr:`FaceSet.stats`.
+
+Trim classification
+-------------------
+Each face's boundary in uv is discretized from its pcurves (every edge occurrence, so
+both sides of a seam) until the chord sagitta, measured at interval midpoints, is below
+``1e-4`` of the uv box diagonal.  A uv point farther from that polygon than a band (twice
+the largest measured sagitta plus the largest gap between consecutive pcurve ends) is
+classified by even-odd crossing counting in numpy; points inside the band go to OCC's
+``IntTools_FClass2d`` (which itself hands points near the boundary to the exact
+``BRepClass_FClassifier``).
 
 Face indices
 ------------
@@ -44,6 +55,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from OCP.Bnd import Bnd_Box
 from OCP.BRep import BRep_Tool
@@ -60,8 +72,8 @@ from OCP.GCPnts import GCPnts_AbscissaPoint
 from OCP.gp import gp_Pnt, gp_Pnt2d
 from OCP.GProp import GProp_GProps
 from OCP.IntTools import IntTools_FClass2d
-from OCP.TopExp import TopExp
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_ON, TopAbs_REVERSED
+from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Face, TopoDS_Shape
 
@@ -69,7 +81,7 @@ from ..errors import InvalidInputError
 
 __all__ = ["FaceSet", "Triangulation", "occ_triangulation"]
 
-# parameter tolerances handed to the Extrema solvers (parameter space, not lengths)
+# parameter tolerance handed to the Extrema solvers (parameter space, not a length)
 _EXTREMA_PARAM_TOL = 1e-10
 
 
@@ -91,6 +103,34 @@ def _as_points(points, what: str = "points") -> np.ndarray:
     return P
 
 
+def _box_of(shape, gap_rel: float = 1e-9) -> np.ndarray | None:
+    """(2, 3) exact-geometry box of a face or edge (not from a triangulation), enlarged
+    by a relative ``gap_rel``; None if OCC fails or the box is void."""
+    box = Bnd_Box()
+    try:
+        BRepBndLib.Add_s(shape, box, False)
+    except Exception:
+        return None
+    if box.IsVoid():
+        return None
+    a, b = box.CornerMin(), box.CornerMax()
+    out = np.array([[a.X(), a.Y(), a.Z()], [b.X(), b.Y(), b.Z()]])
+    if not np.all(np.isfinite(out)):
+        return None
+    g = gap_rel * max(1.0, float(np.max(np.abs(out))))
+    out[0] -= g
+    out[1] += g
+    return out
+
+
+def _box_distance2(P: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(N, 3) points, (B, 2, 3) boxes -> (N, B) squared distance point-to-box."""
+    lo, hi = boxes[None, :, 0, :], boxes[None, :, 1, :]
+    p = P[:, None, :]
+    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
+    return np.sum(gap * gap, axis=2)
+
+
 @dataclass
 class Triangulation:
     """An OCC ``BRepMesh`` triangulation of a face set, as plain arrays.
@@ -99,19 +139,21 @@ class Triangulation:
     ``triangle_face`` (T,) the face index of each triangle, ``deflection`` the largest
     deflection BRepMesh reports for its faces (``Poly_Triangulation.Deflection``; an
     estimate measured by BRepMesh, not a proven bound), ``node_tolerance`` the largest
-    tolerance of the edges/faces whose nodes were used (the nodes lie on the face within
-    it).  Vertices are per face (not merged along edges)."""
+    tolerance of the faces/edges meshed (nodes lie on the faces within it), ``failed``
+    the faces that produced no triangles.  Vertices are per face (not merged along
+    edges)."""
 
     vertices: np.ndarray
     triangles: np.ndarray
     triangle_face: np.ndarray
     deflection: float
     node_tolerance: float
+    failed: list[int]
 
 
 class _Edge:
     """Cached Extrema machinery of one edge: its curve adaptor, an initialized
-    ``Extrema_ExtPC``, its end points and its bounding box (for culling)."""
+    ``Extrema_ExtPC``, its end points and its box."""
 
     __slots__ = ("edge", "curve", "ext", "ends", "degenerate", "t0", "t1", "ok", "box")
 
@@ -121,7 +163,6 @@ class _Edge:
         self.curve = None
         self.ext = None
         self.ok = True
-        self.box = None
         self.t0 = self.t1 = 0.0
         ends = []
         if not self.degenerate:
@@ -132,30 +173,22 @@ class _Edge:
                 self.ext = Extrema_ExtPC()
                 self.ext.Initialize(self.curve, self.t0, self.t1, _EXTREMA_PARAM_TOL)
                 ends = [self.curve.Value(self.t0), self.curve.Value(self.t1)]
-                box = Bnd_Box()
-                BRepBndLib.Add_s(edge, box, False)
-                if not box.IsVoid():
-                    a, b = box.CornerMin(), box.CornerMax()
-                    g = 1e-9 * max(1.0, abs(a.X()), abs(a.Y()), abs(a.Z()), abs(b.X()), abs(b.Y()), abs(b.Z()))
-                    self.box = (a.X() - g, a.Y() - g, a.Z() - g, b.X() + g, b.Y() + g, b.Z() + g)
             except Exception:  # OCC failure: the face-level fallback takes over
                 self.ok = False
         if not ends:
             ends = [gp_Pnt(*q) for q in _edge_vertex_points(edge)]
         self.ends = ends
+        box = _box_of(edge) if not self.degenerate else None
+        if box is None:
+            pts = np.array([(q.X(), q.Y(), q.Z()) for q in ends]).reshape(-1, 3)
+            if self.degenerate and len(pts):
+                box = np.stack([pts.min(axis=0), pts.max(axis=0)])
+            else:  # unknown extent: never cull
+                box = np.array([[-np.inf] * 3, [np.inf] * 3])
+        self.box = box
 
-    def distance2(self, p: gp_Pnt, best: float) -> float:
-        """Squared distance from ``p`` to the edge, or any value >= ``best`` when the
-        edge cannot come closer than ``best`` (box culling); raises on OCC failure."""
-        if self.box is not None:
-            x, y, z = p.X(), p.Y(), p.Z()
-            x0, y0, z0, x1, y1, z1 = self.box
-            dx = x0 - x if x < x0 else (x - x1 if x > x1 else 0.0)
-            dy = y0 - y if y < y0 else (y - y1 if y > y1 else 0.0)
-            dz = z0 - z if z < z0 else (z - z1 if z > z1 else 0.0)
-            lb = dx * dx + dy * dy + dz * dz
-            if lb >= best:
-                return lb
+    def distance2(self, p: gp_Pnt) -> float:
+        """Squared distance from ``p`` to the edge; raises on OCC failure."""
         out = math.inf
         for q in self.ends:
             d2 = p.SquareDistance(q)
@@ -172,8 +205,8 @@ class _Edge:
                 if d2 < out:
                     out = d2
         else:
-            # a point on the axis of a circle (every point extremal), say: the distance
-            # is then attained everywhere, e.g. at the mid parameter
+            # e.g. a point on the axis of a circle (every point extremal): the distance
+            # is attained everywhere, e.g. at the mid parameter
             m = self.curve.Value(0.5 * (self.t0 + self.t1))
             out = min(out, p.SquareDistance(m))
         return out
@@ -191,6 +224,147 @@ def _edge_vertex_points(edge) -> np.ndarray:
     return np.array(out, dtype=np.float64).reshape(-1, 3)
 
 
+class _UVTrim:
+    """The trim of one face as a uv polygon, for fast classification (module docstring).
+
+    Raises on OCC failure; the caller then classifies with ``IntTools_FClass2d`` only."""
+
+    def __init__(self, face: TopoDS_Face, uv_bounds, class2d):
+        u0, u1, v0, v1 = uv_bounds
+        diag = math.hypot(u1 - u0, v1 - v0)
+        if not (math.isfinite(diag) and diag > 0):
+            raise ValueError("degenerate uv box")
+        target = 1e-4 * diag
+        polys, ends = [], []
+        sag_max = 0.0
+        exp = TopExp_Explorer(face, TopAbs_EDGE)
+        while exp.More():
+            edge = TopoDS.Edge(exp.Current())
+            exp.Next()
+            c2 = BRepAdaptor_Curve2d(edge, face)
+            t0, t1 = c2.FirstParameter(), c2.LastParameter()
+            n = 16
+            while True:
+                t = np.linspace(t0, t1, n + 1)
+                pts = np.array([_p2(c2.Value(float(x))) for x in t])
+                tm = 0.5 * (t[:-1] + t[1:])
+                mid = np.array([_p2(c2.Value(float(x))) for x in tm])
+                sag = _point_segment_distance(mid, pts[:-1], pts[1:])
+                s = float(sag.max()) if len(sag) else 0.0
+                if s <= target or n >= 4096:
+                    break
+                n *= 4
+            sag_max = max(sag_max, s)
+            polys.append(pts)
+            ends.append(pts[[0, -1]])
+        if not polys:
+            raise ValueError("face without edges")
+        E = np.concatenate(ends)  # (2P, 2): start and end of each polyline
+        # close the polygon exactly: consecutive pcurves end a hair apart (or a closed
+        # edge ends a hair from its start), and a crossing ray through such a gap would
+        # flip the parity.  Each end is snapped, with its nearest other end (its partner
+        # in the wire), to their midpoint when the pairing is mutual.  The largest gap
+        # goes into the band.
+        gap = 0.0
+        if len(E) > 1:
+            dd, ii = cKDTree(E).query(E, k=2)
+            partner = ii[:, 1]
+            gap = float(dd[:, 1].max())
+            for j in range(len(E)):
+                k = int(partner[j])
+                if k > j and partner[k] == j:
+                    m = 0.5 * (E[j] + E[k])
+                    for e in (j, k):
+                        poly = polys[e // 2]
+                        poly[0 if e % 2 == 0 else -1] = m
+        self.band = 2.0 * sag_max + gap + 1e-12 * diag
+        A = np.concatenate([p[:-1] for p in polys])
+        B = np.concatenate([p[1:] for p in polys])
+        self.A, self.B = A, B
+        # densified polygon vertices for the near-boundary test
+        L = np.linalg.norm(B - A, axis=1)
+        self.rho = max(4.0 * self.band, 10.0 * target)
+        k = np.maximum(1, np.ceil(L / self.rho)).astype(np.int64)
+        seg = np.repeat(np.arange(len(A)), k)
+        frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+        dense = A[seg] + (B[seg] - A[seg]) * frac[:, None]
+        self.tree = cKDTree(np.concatenate([dense, B]))
+        self.class2d = class2d
+        self.bounds = (u0, u1, v0, v1)
+
+    def _near(self, uv: np.ndarray) -> np.ndarray:
+        d, _ = self.tree.query(uv)
+        return d < self.band + 0.5 * self.rho
+
+    def _occ(self, uv: np.ndarray, strict: bool) -> np.ndarray:
+        ok = (TopAbs_IN,) if strict else (TopAbs_IN, TopAbs_ON)
+        return np.array([self.class2d.Perform(gp_Pnt2d(float(a), float(b)), True) in ok for a, b in uv], dtype=bool)
+
+    def classify_fast(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) uv -> ``(inside (N,), near (N,))``: even-odd classification, reliable
+        where ``near`` is False (outside the band around the boundary)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        out = np.zeros(len(uv), dtype=bool)
+        if not len(uv):
+            return out, np.zeros(0, dtype=bool)
+        near = self._near(uv)
+        far = np.nonzero(~near)[0]
+        S = len(self.A)
+        chunk = max(1, 2_000_000 // max(S, 1))
+        a0, a1, b0, b1 = self.A[:, 0], self.A[:, 1], self.B[:, 0], self.B[:, 1]
+        for s in range(0, len(far), chunk):
+            sel = far[s : s + chunk]
+            u, v = uv[sel, 0:1], uv[sel, 1:2]
+            straddle = (a1 <= v) != (b1 <= v)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                uc = a0 + (v - a1) * (b0 - a0) / (b1 - a1)
+            cross = straddle & (uc < u)
+            out[sel] = (np.count_nonzero(cross, axis=1) % 2) == 1
+        return out, near
+
+    def classify(self, uv: np.ndarray, strict: bool = False) -> np.ndarray:
+        """(N, 2) uv -> (N,) bool: inside the trim (``strict``: IN only, else IN or ON)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        out, near = self.classify_fast(uv)
+        nr = np.nonzero(near)[0]
+        if len(nr):
+            out[nr] = self._occ(uv[nr], strict)
+        return out
+
+    def classify_grid(self, uu: np.ndarray, vv: np.ndarray, strict: bool = True) -> np.ndarray:
+        """A uv grid (``uu`` (nu,), ``vv`` (nv,)) -> (nu, nv) bool inside, by scanlines."""
+        out = np.zeros((len(uu), len(vv)), dtype=bool)
+        a0, a1, b0, b1 = self.A[:, 0], self.A[:, 1], self.B[:, 0], self.B[:, 1]
+        for j, v in enumerate(vv):
+            straddle = (a1 <= v) != (b1 <= v)
+            if not straddle.any():
+                continue
+            with np.errstate(divide="ignore", invalid="ignore"):
+                uc = np.sort(a0[straddle] + (v - a1[straddle]) * (b0[straddle] - a0[straddle]) / (b1[straddle] - a1[straddle]))
+            out[:, j] = (np.searchsorted(uc, uu, side="left") % 2) == 1
+        UU, VV = np.meshgrid(uu, vv, indexing="ij")
+        uv = np.stack([UU.ravel(), VV.ravel()], axis=1)
+        near = self._near(uv)
+        if near.any():
+            flat = out.ravel()
+            flat[near] = self._occ(uv[near], strict)
+            out = flat.reshape(out.shape)
+        return out
+
+
+def _p2(q) -> tuple[float, float]:
+    return (q.X(), q.Y())
+
+
+def _point_segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(N, 2) points, (N, 2) segment ends -> (N,) distances."""
+    D = B - A
+    dd = np.sum(D * D, axis=1)
+    t = np.divide(np.sum((P - A) * D, axis=1), dd, out=np.zeros_like(dd), where=dd > 0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(P - (A + t[:, None] * D), axis=1)
+
+
 class _Face:
     """Cached per-face machinery, built lazily."""
 
@@ -200,10 +374,12 @@ class _Face:
         self.surf = BRepAdaptor_Surface(face)
         self.uv = tuple(float(x) for x in BRepTools.UVBounds_s(face))
         self.tolerance = float(BRep_Tool.Tolerance_s(face))
-        self.edge_ids: list[int] = []
+        self.edge_ids = np.zeros(0, dtype=np.int64)
         self._ext = None
         self._ext_failed = False
         self._class2d = None
+        self._trim = None
+        self._trim_failed = False
         self.known_points = np.zeros((0, 3))  # points on the face: the last-resort bound
 
     def extps(self):
@@ -222,13 +398,56 @@ class _Face:
             self._class2d = IntTools_FClass2d(self.face, max(self.tolerance, 1e-7))
         return self._class2d
 
-    def inside(self, u: float, v: float) -> bool:
-        """Is (u, v) IN or ON the trim?  ``IntTools_FClass2d``: a point-in-polygon test
-        against the discretized pcurves, which hands every point within the polygon's
-        deflection band of the boundary to the exact ``BRepClass_FClassifier``, and
-        which shifts periodic parameters by periods to the face's range."""
-        st = self.class2d().Perform(gp_Pnt2d(u, v), True)
-        return st == TopAbs_IN or st == TopAbs_ON
+    def trim(self):
+        if self._trim is None and not self._trim_failed:
+            try:
+                self._trim = _UVTrim(self.face, self.uv, self.class2d())
+            except Exception:
+                self._trim_failed = True
+        return self._trim
+
+    def wrap(self, uv: np.ndarray) -> np.ndarray:
+        """(N, 2) -> (N, 2): periodic parameters shifted by periods into the uv bounds
+        where a shift does so."""
+        uv = np.array(uv, dtype=np.float64).reshape(-1, 2)
+        u0, u1, v0, v1 = self.uv
+        for axis, per, lo, hi in (
+            (0, self.surf.IsUPeriodic(), u0, u1),
+            (1, self.surf.IsVPeriodic(), v0, v1),
+        ):
+            if not per:
+                continue
+            T = self.surf.UPeriod() if axis == 0 else self.surf.VPeriod()
+            x = uv[:, axis]
+            out = (x < lo - 1e-12) | (x > hi + 1e-12)
+            uv[out, axis] = lo + np.mod(x[out] - lo, T)
+        return uv
+
+    def classify_fast(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 2) -> ``(inside (N,), undecided (N,))``: the numpy polygon test; points
+        near the boundary (or every point, without a polygon) are undecided."""
+        uv = self.wrap(uv)
+        tr = self.trim()
+        if tr is None:
+            return np.zeros(len(uv), dtype=bool), np.ones(len(uv), dtype=bool)
+        return tr.classify_fast(uv)
+
+    def classify_exact(self, uv: np.ndarray, strict: bool = False) -> np.ndarray:
+        """(N, 2) -> (N,) bool with OCC's ``IntTools_FClass2d``: IN (or ON)."""
+        uv = self.wrap(uv)
+        ok = (TopAbs_IN,) if strict else (TopAbs_IN, TopAbs_ON)
+        c = self.class2d()
+        return np.array([c.Perform(gp_Pnt2d(float(a), float(b)), True) in ok for a, b in uv], dtype=bool)
+
+    def classify(self, uv: np.ndarray, strict: bool = False) -> np.ndarray:
+        """(N, 2) -> (N,) bool: IN (or ON, unless ``strict``) the trim."""
+        uv = self.wrap(uv)
+        tr = self.trim()
+        if tr is not None:
+            return tr.classify(uv, strict)
+        ok = (TopAbs_IN,) if strict else (TopAbs_IN, TopAbs_ON)
+        c = self.class2d()
+        return np.array([c.Perform(gp_Pnt2d(float(a), float(b)), True) in ok for a, b in uv], dtype=bool)
 
     def value(self, u: float, v: float) -> tuple[float, float, float]:
         q = self.surf.Value(u, v)
@@ -269,7 +488,7 @@ class FaceSet:
                     k = emap.Add(e)
                     self._edges.append(_Edge(TopoDS.Edge(e)))
                 ids.append(k - 1)
-            fd.edge_ids = ids
+            fd.edge_ids = np.array(ids, dtype=np.int64)
             pts = [
                 np.array([(q.X(), q.Y(), q.Z()) for q in self._edges[k].ends]).reshape(-1, 3)
                 for k in ids
@@ -280,7 +499,16 @@ class FaceSet:
             except Exception:
                 pass
             fd.known_points = np.concatenate(pts) if pts else np.zeros((0, 3))
+        self.edge_boxes = (
+            np.stack([e.box for e in self._edges]) if self._edges else np.zeros((0, 2, 3))
+        )
         self.boxes = self._compute_boxes()
+        fin = self.boxes[np.all(np.isfinite(self.boxes), axis=(1, 2))]
+        size = float(np.linalg.norm(fin[:, 1].max(axis=0) - fin[:, 0].min(axis=0))) if len(fin) else 1.0
+        #: distances closer than this to each other are not told apart (1e-9 of the
+        #: size of the face set): a foot this close to the boundary distance is not
+        #: classified, the boundary distance is kept
+        self.resolution = 1e-9 * max(size, 1e-300)
 
     @classmethod
     def from_shape(cls, shape) -> "FaceSet":
@@ -302,29 +530,15 @@ class FaceSet:
 
     def _compute_boxes(self) -> np.ndarray:
         """(F, 2, 3) boxes [lo, hi] of each face from the exact geometry (not from a
-        triangulation), enlarged by the face tolerance and a relative margin."""
+        triangulation), enlarged by the face tolerance; infinite when unknown."""
         out = np.empty((self.n_faces, 2, 3))
         for i, fd in enumerate(self._faces):
-            box = Bnd_Box()
-            ok = False
-            try:
-                BRepBndLib.Add_s(fd.face, box, False)
-                ok = not box.IsVoid()
-            except Exception:
-                ok = False
-            if ok:
-                a, b = box.CornerMin(), box.CornerMax()
-                lo, hi = np.array([a.X(), a.Y(), a.Z()]), np.array([b.X(), b.Y(), b.Z()])
-            else:  # unbounded or failed: never cull this face
-                lo, hi = np.full(3, -np.inf), np.full(3, np.inf)
-            out[i, 0], out[i, 1] = lo, hi
-        finite = np.isfinite(out)
-        if finite.any():
-            span = float(np.max(np.abs(out[finite])))
-            margin = 1e-9 * max(span, 1.0)
-            tols = np.array([fd.tolerance for fd in self._faces])
-            out[:, 0] -= (margin + tols)[:, None]
-            out[:, 1] += (margin + tols)[:, None]
+            box = _box_of(fd.face)
+            if box is None:  # unbounded or failed: never cull this face
+                box = np.array([[-np.inf] * 3, [np.inf] * 3])
+            out[i] = box
+            out[i, 0] -= fd.tolerance
+            out[i, 1] += fd.tolerance
         return out
 
     def bounding_box(self) -> np.ndarray:
@@ -333,7 +547,7 @@ class FaceSet:
         return np.stack([b[:, 0].min(axis=0), b[:, 1].max(axis=0)])
 
     def face_areas(self) -> np.ndarray:
-        """(F,) surface area of each face (``BRepGProp.SurfaceProperties``)."""
+        """(F,) surface area of each face (``BRepGProp.SurfaceProperties``; 0 on failure)."""
         out = np.zeros(self.n_faces)
         for i, fd in enumerate(self._faces):
             try:
@@ -346,52 +560,103 @@ class FaceSet:
 
     # ------------------------------------------------------------------ distance
 
-    def box_lower_bounds(self, points: np.ndarray) -> np.ndarray:
-        """(N, F) distance from each point to each face's box: a lower bound of the
-        distance to the face."""
-        P = np.asarray(points, dtype=np.float64)
-        lo, hi = self.boxes[None, :, 0, :], self.boxes[None, :, 1, :]
-        p = P[:, None, :]
-        gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-        return np.sqrt(np.sum(gap * gap, axis=2))
+    def box_lower_bounds(self, points) -> np.ndarray:
+        """(N, 3) -> (N, F): distance from each point to each face's box, a lower bound
+        of the distance to the face."""
+        return np.sqrt(_box_distance2(_as_points(points), self.boxes))
 
-    def face_distance(self, point, face: int) -> float:
-        """Exact distance from one point (3,) to face ``face`` (trim respected)."""
-        pa = np.asarray(point, dtype=np.float64).reshape(3)
-        return math.sqrt(self._face_distance2(gp_Pnt(*pa), pa, face, {}))
+    def face_distance(self, points, face: int) -> np.ndarray:
+        """(N, 3) -> (N,) exact distance from each point to the single face ``face``."""
+        P = _as_points(points)
+        if not (0 <= face < self.n_faces):
+            raise InvalidInputError(f"face index {face} out of range [0, {self.n_faces})")
+        return np.sqrt(self._face_distance2(face, P, np.full(len(P), np.inf)))
 
-    def _face_distance2(self, p: gp_Pnt, pa: np.ndarray, f: int, edge_memo: dict) -> float:
-        self.stats["pairs"] += 1
+    def _face_distance2(self, f: int, P: np.ndarray, cap2: np.ndarray) -> np.ndarray:
+        """Squared distances (n,) from points ``P`` (n, 3) to face ``f``.  Values at or
+        above ``cap2`` (n,) (the caller's best so far) are only lower bounds: parts of
+        the face that cannot come closer than ``cap2`` are skipped.
+
+        Order: surface extrema; feet clearly inside/outside the trim (numpy polygon
+        test); edges (culled by box against the best so far); then the feet near the
+        boundary that would still win, each classified by OCC unless it is within
+        ``self.resolution`` of the boundary distance already found (then the boundary
+        distance, the larger, is kept)."""
         fd = self._faces[f]
-        try:
-            best = math.inf
-            ext = fd.extps()
-            if ext is None:
-                raise RuntimeError("Extrema_ExtPS initialization failed")
-            ext.Perform(p)
-            if ext.IsDone():
-                for i in range(1, ext.NbExt() + 1):
-                    d2 = ext.SquareDistance(i)
-                    if d2 >= best:
+        n = len(P)
+        self.stats["pairs"] += n
+        out = np.full(n, np.inf)
+        failed = np.zeros(n, dtype=bool)
+        gps = [gp_Pnt(float(x), float(y), float(z)) for x, y, z in P]
+        ext = fd.extps()
+        owner_a = np.zeros(0, dtype=np.int64)
+        d2_a = np.zeros(0)
+        uv_a = np.zeros((0, 2))
+        undecided = np.zeros(0, dtype=bool)
+        if ext is None:
+            failed[:] = True
+        else:
+            owner, d2s, uvs = [], [], []
+            for i, p in enumerate(gps):
+                try:
+                    ext.Perform(p)
+                    if not ext.IsDone():
+                        # e.g. the centre of a sphere (every point extremal): the boundary
+                        # distance below is then the distance (all surface points tie)
                         continue
-                    u, v = ext.Point(i).Parameter()
-                    if fd.inside(u, v):
-                        best = d2
-            # not done: e.g. the centre of a sphere (every point is extremal); the
-            # boundary distance below is then the distance (all surface points tie)
-            for k in fd.edge_ids:
-                d2 = edge_memo.get(k)
-                if d2 is None:
-                    d2 = self._edges[k].distance2(p, best)
-                    if d2 < best:  # exact (not merely a cull bound): reusable
-                        edge_memo[k] = d2
-                if d2 < best:
-                    best = d2
-            if not math.isfinite(best):
-                raise RuntimeError("no extremum found")
-            return best
-        except Exception:
-            return self._fallback2(p, pa, f)
+                    c = cap2[i]
+                    for j in range(1, ext.NbExt() + 1):
+                        d2 = ext.SquareDistance(j)
+                        if d2 < c:
+                            owner.append(i)
+                            d2s.append(d2)
+                            uvs.append(ext.Point(j).Parameter())
+                except Exception:
+                    failed[i] = True
+            if owner:
+                owner_a = np.array(owner, dtype=np.int64)
+                d2_a = np.array(d2s)
+                uv_a = np.array(uvs, dtype=np.float64)
+                try:
+                    inside, undecided = fd.classify_fast(uv_a)
+                    sure = inside & ~undecided
+                    np.minimum.at(out, owner_a[sure], d2_a[sure])
+                except Exception:
+                    failed[owner_a] = True
+                    undecided = np.zeros(len(owner_a), dtype=bool)
+        # edges, culled by their boxes against min(current, cap)
+        ids = fd.edge_ids
+        if len(ids):
+            lb = _box_distance2(P, self.edge_boxes[ids])  # (n, E)
+            ii, jj = np.nonzero(lb < np.minimum(out, cap2)[:, None])
+            for i, j in zip(ii.tolist(), jj.tolist()):
+                if failed[i] or lb[i, j] >= min(out[i], cap2[i]):
+                    continue
+                try:
+                    d2 = self._edges[ids[j]].distance2(gps[i])
+                except Exception:
+                    failed[i] = True
+                    continue
+                if d2 < out[i]:
+                    out[i] = d2
+        # feet near the boundary that would still win
+        if undecided.any():
+            k = np.nonzero(undecided)[0]
+            lim = np.minimum(out[owner_a[k]], cap2[owner_a[k]])
+            k = k[d2_a[k] < lim]
+            if len(k):
+                res = self.resolution
+                gapd = np.sqrt(np.minimum(out[owner_a[k]], cap2[owner_a[k]])) - np.sqrt(d2_a[k])
+                k = k[gapd > res]
+            if len(k):
+                try:
+                    ins = fd.classify_exact(uv_a[k])
+                    np.minimum.at(out, owner_a[k[ins]], d2_a[k[ins]])
+                except Exception:
+                    failed[owner_a[k]] = True
+        for i in np.nonzero(failed | (~np.isfinite(out) & (len(ids) == 0)))[0]:
+            out[i] = self._fallback2(gps[i], P[i], f)
+        return out
 
     def _fallback2(self, p: gp_Pnt, pa: np.ndarray, f: int) -> float:
         fd = self._faces[f]
@@ -408,40 +673,41 @@ class FaceSet:
             return float(np.min(np.sum((fd.known_points - pa) ** 2, axis=1)))
         return math.inf
 
-    def distance(self, points, *, chunk: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    def distance(self, points, *, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
         """Exact distance from each point to the union of the faces.
 
         ``points`` (N, 3) -> ``(dist (N,), face_index (N,) int64)``: the distance and the
-        index of a nearest face.  Faces are culled by their bounding boxes (exact: a box
-        distance never exceeds the face distance)."""
+        index of a nearest face.  Faces are visited per point in increasing box distance
+        until the next box is farther than the best distance found (exact culling)."""
         P = _as_points(points)
         N = len(P)
         dist = np.empty(N)
         face = np.zeros(N, dtype=np.int64)
+        F = self.n_faces
         for s in range(0, N, chunk):
             Pc = P[s : s + chunk]
-            lb = self.box_lower_bounds(Pc)
-            order = np.argsort(lb, axis=1, kind="stable")
-            lbs = np.take_along_axis(lb, order, axis=1)
-            for i in range(len(Pc)):
-                pa = Pc[i]
-                p = gp_Pnt(float(pa[0]), float(pa[1]), float(pa[2]))
-                best2, bestf = math.inf, int(order[i, 0])
-                memo: dict = {}
-                row, rowlb = order[i], lbs[i]
-                for j in range(len(row)):
-                    lbj = rowlb[j]
-                    if lbj * lbj >= best2:
-                        break
-                    f = int(row[j])
-                    d2 = self._face_distance2(p, pa, f, memo)
-                    if d2 < best2:
-                        best2, bestf = d2, f
-                dist[s + i] = math.sqrt(best2)
-                face[s + i] = bestf
+            n = len(Pc)
+            lb2 = _box_distance2(Pc, self.boxes)
+            order = np.argsort(lb2, axis=1, kind="stable")
+            lbs = np.take_along_axis(lb2, order, axis=1)
+            best2 = np.full(n, np.inf)
+            bestf = order[:, 0].copy()
+            for r in range(F):
+                active = np.nonzero(lbs[:, r] < best2)[0]
+                if not len(active):
+                    break
+                fr = order[active, r]
+                for f in np.unique(fr):
+                    idx = active[fr == f]
+                    d2 = self._face_distance2(int(f), Pc[idx], best2[idx])
+                    better = d2 < best2[idx]
+                    best2[idx[better]] = d2[better]
+                    bestf[idx[better]] = f
+            dist[s : s + n] = np.sqrt(best2)
+            face[s : s + n] = bestf
         return dist, face
 
-    def distance_to_face_set_reference(self, points) -> tuple[np.ndarray, np.ndarray]:
+    def distance_reference(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Naive reference for tests: ``BRepExtrema_DistShapeShape`` from each point (a
         vertex) to every face, no culling, no caching.  (N, 3) -> (dist (N,), face (N,))."""
         P = _as_points(points)
@@ -475,23 +741,27 @@ class FaceSet:
 
         For each face: a cell-centred uv grid over ``BRepTools.UVBounds`` with as many
         cells along u (v) as the 3D length of the face's uv box along u (v) divided by
-        the spacing, classified with ``IntTools_FClass2d`` (only IN kept), evaluated on
-        the surface; plus points along every edge of the face, evaluated as
-        ``surface(pcurve(t))`` (so every sample lies on the face's own surface).  A face
-        whose grid yields fewer than ``min_per_face`` interior points has its grid
-        refined (up to 4 times); every face gets at least its edge points.
+        the spacing (at most ``max_per_face`` cells), classified strictly IN the trim,
+        evaluated on the surface (``BRepAdaptor_Surface``); plus points along every edge
+        of the face at about the same spacing, evaluated as ``surface(pcurve(t))`` (so
+        every sample lies on the face's own surface).  A face whose grid yields fewer
+        than ``min_per_face`` interior points has its grid refined (up to 4 times);
+        every face gets at least its edge points.
 
         Returns ``(points (M, 3), face_index (M,) int64, uv (M, 2))``."""
         if (spacing is None) == (count is None):
             raise InvalidInputError("give exactly one of spacing and count")
         if count is not None:
-            if not isinstance(count, (int, np.integer)) or count <= 0:
+            if isinstance(count, bool) or not isinstance(count, (int, np.integer)) or count <= 0:
                 raise InvalidInputError(f"count must be a positive integer; got {count!r}")
             area = float(self.face_areas().sum())
             if not area > 0:
                 raise InvalidInputError("the faces have no area; give a spacing")
             spacing = math.sqrt(area / count)
-        spacing = float(spacing)
+        try:
+            spacing = float(spacing)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"spacing must be a number; got {spacing!r}") from exc
         if not (math.isfinite(spacing) and spacing > 0):
             raise InvalidInputError(f"spacing must be positive and finite; got {spacing!r}")
         if min_per_face < 1 or max_per_face < min_per_face:
@@ -522,19 +792,20 @@ class FaceSet:
         nu = max(1, math.ceil(Lu / spacing))
         nv = max(1, math.ceil(Lv / spacing))
         while nu * nv > max_per_face:
-            nu, nv = max(1, nu // 2), max(1, nv // 2)
-        cls = fd.class2d()
+            nu, nv = max(1, (nu + 1) // 2), max(1, (nv + 1) // 2)
+        trim = fd.trim()
         inner_uv = np.zeros((0, 2))
         for _ in range(5):
             uu = u0 + (np.arange(nu) + 0.5) * ((u1 - u0) / nu)
             vv = v0 + (np.arange(nv) + 0.5) * ((v1 - v0) / nv)
-            UU, VV = np.meshgrid(uu, vv, indexing="ij")
-            cand = np.stack([UU.ravel(), VV.ravel()], axis=1)
-            keep = np.array(
-                [cls.Perform(gp_Pnt2d(float(a), float(b)), True) == TopAbs_IN for a, b in cand],
-                dtype=bool,
-            )
-            inner_uv = cand[keep]
+            if trim is not None:
+                keep = trim.classify_grid(uu, vv, strict=True)
+                UU, VV = np.meshgrid(uu, vv, indexing="ij")
+                inner_uv = np.stack([UU[keep], VV[keep]], axis=1)
+            else:
+                UU, VV = np.meshgrid(uu, vv, indexing="ij")
+                cand = np.stack([UU.ravel(), VV.ravel()], axis=1)
+                inner_uv = cand[fd.classify(cand, strict=True)]
             if len(inner_uv) >= min_per_face or nu * nv * 4 > max_per_face:
                 break
             nu, nv = max(2, nu * 2), max(2, nv * 2)
@@ -549,8 +820,7 @@ class FaceSet:
                     n = 3
                 else:
                     L = GCPnts_AbscissaPoint.Length_s(ed.curve)
-                    n = max(3, math.ceil(L / spacing) + 1)
-                    n = min(n, max_per_face)
+                    n = min(max(3, math.ceil(L / spacing) + 1), max_per_face)
                 for t in np.linspace(t0, t1, n):
                     q = c2.Value(float(t))
                     # a pcurve may leave the surface's domain by a hair: stay on it
@@ -572,14 +842,15 @@ class FaceSet:
 
 def occ_triangulation(faces, deflection: float, angular: float = 0.5) -> Triangulation:
     """``BRepMesh_IncrementalMesh`` (absolute ``deflection``, ``angular`` in radians) of
-    each face of ``faces`` (a list of faces, or a shape: all its faces), meshed on a
-    copy; triangles gathered from ``BRep_Tool.Triangulation`` with their locations and
-    wound by the face orientation.  See :class:`Triangulation`."""
-    if not (isinstance(deflection, (int, float)) and math.isfinite(deflection) and deflection > 0):
-        raise InvalidInputError(f"deflection must be positive; got {deflection!r}")
+    each face of ``faces`` (a list of faces, or a shape: all its faces), each meshed on
+    its own copy; triangles gathered from ``BRep_Tool.Triangulation`` with their
+    locations and wound by the face orientation.  See :class:`Triangulation`."""
+    for name, x in (("deflection", deflection), ("angular", angular)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+            raise InvalidInputError(f"{name} must be positive and finite; got {x!r}")
     if isinstance(faces, TopoDS_Shape) or hasattr(faces, "wrapped"):
         faces = _unique_faces(getattr(faces, "wrapped", faces))
-    V, T, TF = [], [], []
+    V, T, TF, failed = [], [], [], []
     defl, ntol = 0.0, 0.0
     offset = 0
     for f, face in enumerate(faces):
@@ -590,6 +861,7 @@ def occ_triangulation(faces, deflection: float, angular: float = 0.5) -> Triangu
             loc = TopLoc_Location()
             poly = BRep_Tool.Triangulation_s(cf, loc)
             if poly is None or poly.NbTriangles() == 0:
+                failed.append(f)
                 continue
             trsf = loc.Transformation()
             nodes = np.empty((poly.NbNodes(), 3))
@@ -608,14 +880,15 @@ def occ_triangulation(faces, deflection: float, angular: float = 0.5) -> Triangu
             TF.append(np.full(len(tris), f, dtype=np.int64))
             offset += len(nodes)
             defl = max(defl, float(poly.Deflection()))
-            ftol = float(BRep_Tool.Tolerance_s(face))
-            etol = _max_edge_tolerance(face)
-            ntol = max(ntol, ftol, etol)
+            ntol = max(ntol, float(BRep_Tool.Tolerance_s(face)), _max_edge_tolerance(face))
         except Exception:
+            failed.append(f)
             continue
     if not V:
-        return Triangulation(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), defl, ntol)
-    return Triangulation(np.concatenate(V), np.concatenate(T), np.concatenate(TF), defl, ntol)
+        return Triangulation(
+            np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64), defl, ntol, failed
+        )
+    return Triangulation(np.concatenate(V), np.concatenate(T), np.concatenate(TF), defl, ntol, failed)
 
 
 def _max_edge_tolerance(face) -> float:

@@ -33,12 +33,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from OCP.IFSelect import IFSelect_RetDone
+from OCP.Interface import Interface_Static
 from OCP.Message import Message
 from OCP.Quantity import Quantity_Color, Quantity_ColorRGBA, Quantity_TOC_RGB
 from OCP.STEPCAFControl import STEPCAFControl_Reader
-from OCP.TCollection import TCollection_ExtendedString
+from OCP.STEPControl import STEPControl_Controller
+from OCP.TCollection import TCollection_AsciiString, TCollection_ExtendedString
 from OCP.TDataStd import TDataStd_Name
-from OCP.TDF import TDF_Label
+from OCP.TDF import TDF_Label, TDF_Tool
 from OCP.TDocStd import TDocStd_Document
 from OCP.TopAbs import (
     TopAbs_COMPOUND,
@@ -225,9 +227,14 @@ def _check_step_file(path: Path) -> bool:
     return bom
 
 
-def read_step(path, unit: str = "mm") -> Document:
+def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Document:
     """Read a STEP file with the XCAF reader: located parts with product names and
     colours, face-level names/colours keyed by :func:`face_key`, lengths in ``unit``.
+
+    ``codepage``: how OCCT decodes raw non-ASCII bytes in names (its
+    ``read.step.codepage``: "UTF8", "CP1251", "CP1252", ...).  By default "UTF8" when the
+    file is valid UTF-8, else "CP1252" (a guess that keeps distinct names distinct; a
+    Cyrillic file written in Windows-1251 needs ``codepage="CP1251"``).
 
     Raises :class:`ReadError` (naming the file) for a missing file, a directory, a file
     that is not STEP, an empty or truncated file, a file with no shapes, or shapes
@@ -238,12 +245,21 @@ def read_step(path, unit: str = "mm") -> Document:
     except TypeError as exc:
         raise InvalidInputError(f"not a path: {type(path).__name__}") from exc
     has_bom = _check_step_file(path)
+    if codepage is None:
+        try:
+            path.read_bytes().decode("utf-8")
+            codepage = "UTF8"
+        except UnicodeDecodeError:
+            codepage = "CP1252"
+    elif not isinstance(codepage, str):
+        raise InvalidInputError(f"codepage must be a string, not {type(codepage).__name__}")
     with contextlib.ExitStack() as stack:
         read_path = path
         if has_bom:  # OCCT's parser chokes on a byte-order mark: read a copy without it
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="ratess-"))
             read_path = Path(tmp) / path.name
             read_path.write_bytes(path.read_bytes()[3:])
+        stack.enter_context(_static_cval("read.step.codepage", codepage))
         doc = _transfer(path, read_path, unit_m)
     parts, face_names, face_colors = _walk_xcaf(doc)
     if not parts:
@@ -260,6 +276,20 @@ def read_step(path, unit: str = "mm") -> Document:
         face_names=face_names,
         face_colors=face_colors,
     )
+
+
+@contextlib.contextmanager
+def _static_cval(name: str, value: str):
+    """Set an OCCT ``Interface_Static`` parameter for the duration of a read (global state:
+    restored on exit)."""
+    STEPControl_Controller.Init_s()  # registers the STEP parameters
+    old = Interface_Static.CVal_s(name)
+    if not Interface_Static.SetCVal_s(name, value):
+        raise InvalidInputError(f"OCCT does not accept {name} = {value!r}")
+    try:
+        yield
+    finally:
+        Interface_Static.SetCVal_s(name, old)
 
 
 def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
@@ -383,9 +413,6 @@ def _walk_xcaf(doc: TDocStd_Document):
 
 
 def _entry(label: TDF_Label) -> str:
-    from OCP.TCollection import TCollection_AsciiString
-    from OCP.TDF import TDF_Tool
-
     s = TCollection_AsciiString()
     TDF_Tool.Entry_s(label, s)
     return s.ToCString()
@@ -607,11 +634,12 @@ def from_object(obj, unit: str = "mm") -> Document:
     )
 
 
-def load(source, unit: str = "mm") -> Document:
-    """Read ``source``: a path (``str`` or ``os.PathLike``) to a STEP file, or an
-    in-memory object (see :func:`from_object`)."""
+def load(source, unit: str = "mm", *, codepage: str | None = None) -> Document:
+    """Read ``source``: a path (``str``, ``bytes`` or ``os.PathLike``) to a STEP file
+    (``codepage`` as in :func:`read_step`), or an in-memory object (see
+    :func:`from_object`)."""
     if isinstance(source, (str, os.PathLike)):
-        return read_step(source, unit=unit)
+        return read_step(source, unit=unit, codepage=codepage)
     if isinstance(source, bytes):
-        return read_step(os.fsdecode(source), unit=unit)
+        return read_step(os.fsdecode(source), unit=unit, codepage=codepage)
     return from_object(source, unit=unit)

@@ -688,11 +688,7 @@ def _wire_uses(
         ordered.append(TopoDS.Edge(wexp.Current()))
         wexp.Next()
     rechain = False
-    if len(ordered) != len(stored):
-        problems.append(
-            f"wire explorer walked {len(ordered)} of the wire's {len(stored)} edges; "
-            "ordered the uses by their UV end points instead"
-        )
+    if len(ordered) != len(stored):  # it stops at some poles and non-manifold vertices
         ordered = stored
         rechain = True
     uses = []
@@ -726,6 +722,23 @@ def _wire_uses(
         uses.append(EdgeUse(edge=idx - 1, reversed=rev, pcurve=pc))
     if rechain:
         uses = _chain_uses(uses)
+        # accept the chained order when every junction closes in UV, or sits at a
+        # degenerate edge (a pole, where u is free); otherwise say so
+        degenerate = {u.edge for u in uses if BRep_Tool.Degenerated_s(TopoDS.Edge(edge_map.FindKey(u.edge + 1)))}
+        ends = [_use_ends(u) for u in uses]
+        box = np.concatenate([np.array(e) for e in ends])
+        size = float(np.max(np.ptp(box, axis=0))) if len(box) else 1.0
+        for k in range(len(uses)):
+            nxt = (k + 1) % len(uses)
+            gap = float(np.linalg.norm(ends[k][1] - ends[nxt][0]))
+            if gap > 1e-7 * max(size, 1e-300) and not (
+                uses[k].edge in degenerate or uses[nxt].edge in degenerate
+            ):
+                problems.append(
+                    "the wire explorer stopped early; ordering the uses by their UV end "
+                    f"points leaves a gap of {gap:.3g} between edges "
+                    f"{uses[k].edge} and {uses[nxt].edge}"
+                )
     return uses
 
 
@@ -865,7 +878,9 @@ def _convert(protos: list, model_problems: list[str]):
     be converted is kept as is (its faces are then converted face by face later)."""
     try:
         nc = BRepBuilderAPI_NurbsConvert(_compound(protos), True)
-        return [nc.ModifiedShape(p) for p in protos]
+        # ModifiedShape gives the image of the TShape, not of the oriented shape (a
+        # REVERSED face comes back FORWARD): put the prototype's orientation back
+        return [nc.ModifiedShape(p).Oriented(p.Orientation()) for p in protos]
     except Exception as exc:
         model_problems.append(
             f"NurbsConvert of the whole document failed ({type(exc).__name__}: {exc}); "
@@ -874,7 +889,7 @@ def _convert(protos: list, model_problems: list[str]):
     out = []
     for k, p in enumerate(protos):
         try:
-            out.append(BRepBuilderAPI_NurbsConvert(p, True).Shape())
+            out.append(BRepBuilderAPI_NurbsConvert(p, True).Shape().Oriented(p.Orientation()))
         except Exception as exc:
             model_problems.append(
                 f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
@@ -988,13 +1003,18 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             Vertex(index=i - 1, point=np.array(_xyz(BRep_Tool.Pnt_s(v))), tolerance=float(BRep_Tool.Tolerance_s(v)))
         )
     edges = []
+    edge_problems: dict[int, list[str]] = {}
     for i in range(1, edge_map.Extent() + 1):
         extra: list = []
+        probs: list[str] = []
         try:
-            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, model_problems, extra)
+            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra)
         except Exception as exc:
-            model_problems.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
+            probs.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
             data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
+        if probs:
+            model_problems.extend(probs)
+            edge_problems[i - 1] = probs
         # make vertices for missing ones
         vs = list(data["vertices"])
         for k in range(2):
@@ -1004,6 +1024,12 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 vs[k] = len(vertices) - 1
         data["vertices"] = (vs[0], vs[1])
         edges.append(Edge(index=i - 1, **data))
+
+    # a face using a troubled edge says so (the details are in Model.problems)
+    for f in faces:
+        bad = sorted({u.edge for lp in f.loops for u in lp.uses if u.edge in edge_problems})
+        for e in bad:
+            f.problems.extend(f"uses {msg}" for msg in edge_problems[e])
 
     model = Model(
         vertices=vertices,

@@ -124,6 +124,7 @@ class CurveStep:
 # ----------------------------------------------------------------------------------------
 
 def _as_eps(eps) -> float:
+    """The tolerance epsilon of eq. (9): a finite real number > 0."""
     if isinstance(eps, (bool, np.bool_)) or not isinstance(eps, numbers.Real):
         raise InvalidInputError(f"eps must be a positive real number; got {eps!r}")
     e = float(eps)
@@ -133,6 +134,7 @@ def _as_eps(eps) -> float:
 
 
 def _as_method(method) -> str:
+    """One of the Table 1 method names (:data:`CURVE_METHODS`)."""
     if not isinstance(method, str) or method not in CURVE_METHODS:
         raise InvalidInputError(
             f"unknown curve step method {method!r}; expected one of {', '.join(CURVE_METHODS)}"
@@ -195,7 +197,8 @@ def cheng_eps_h(r: float, w_min: float, eps: float) -> tuple[float | None, str]:
 
 
 def _step_from(numerator: float, D: float | None) -> float:
-    """``min(1, sqrt(numerator / D))`` with ``D in (None, 0)`` meaning step 1."""
+    """``min(1, sqrt(numerator / D))`` (eqs. (17), (25), the Remarks formula) with ``D``
+    ``None`` or 0 meaning step 1."""
     if D is None or D <= 0.0:
         return 1.0
     return min(1.0, math.sqrt(numerator / D))
@@ -206,7 +209,8 @@ def _step_from(numerator: float, D: float | None) -> float:
 # ----------------------------------------------------------------------------------------
 
 def _bernstein_derivative(c: np.ndarray) -> np.ndarray:
-    """``(K+1, ...) -> (K, ...)``: Bernstein coefficients of the derivative (degree K-1).
+    """``(K+1, ...) -> (K, ...)``: Bernstein coefficients of the derivative (degree K-1),
+    as in eq. (18) (``K * Delta c``).
     Applied to scalar (signed) coefficient arrays, which :func:`curve_hodograph_h` rejects
     (it validates weights)."""
     K = c.shape[0] - 1
@@ -216,7 +220,8 @@ def _bernstein_derivative(c: np.ndarray) -> np.ndarray:
 
 
 def _split_half(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched de Casteljau subdivision at 1/2 of ``B`` polynomials at once.
+    """Batched de Casteljau subdivision at 1/2 of ``B`` polynomials at once (the root
+    isolation behind exact-D, eq. (25)).
 
     ``C``: ``(B, K+1)`` Bernstein coefficients on ``B`` intervals.  Returns
     ``(left, right)``, each ``(B, K+1)``, on the left and right halves."""
@@ -235,7 +240,8 @@ def _split_half(C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _bernstein_root_candidates(
     g: np.ndarray, g_abs: np.ndarray, xtol: float, rtol: float, max_rows: int
 ) -> np.ndarray:
-    """Points of (0, 1) that include (to within ``xtol``) every real root of ``g``.
+    """Points of (0, 1) that include (to within ``xtol``) every real root of ``g``
+    (the stationary points of ``|r''|`` for exact-D, eq. (25)).
 
     ``g``: ``(K+1,)`` Bernstein coefficients on [0, 1]; ``g_abs``: ``(K+1,)`` non-negative
     magnitudes of the terms that were summed to get ``g`` (a rounding-error scale: a
@@ -246,7 +252,9 @@ def _bernstein_root_candidates(
     whose coefficients are *all* of unknown sign (``g`` is zero to rounding there) is
     reported by its end points and middle; every other interval (at least one sign
     variation: exactly one root when there is one variation) is bisected until it is
-    shorter than ``xtol`` and then reported by its midpoint.  Returns ``(T,)``.
+    shorter than ``xtol`` and then reported by its midpoint.  If more than ``max_rows``
+    intervals are alive at once (never seen in practice) the midpoints of all of them are
+    reported and the search stops.  Returns ``(T,)``.
     """
     C = g[None, :].astype(np.float64)
     A = g_abs[None, :].astype(np.float64)
@@ -284,7 +292,8 @@ def _bernstein_root_candidates(
 
 
 def sup_rational_norm(N: np.ndarray, W: np.ndarray, xtol: float = 1e-12) -> tuple[float, float]:
-    """``sup_{t in [0,1]} |N(t)| / W(t)`` for Bernstein polynomials ``N``, ``W > 0``.
+    """``sup_{t in [0,1]} |N(t)| / W(t)`` for Bernstein polynomials ``N``, ``W > 0``: with
+    ``r'' = N / w^3`` this is the exact ``D`` of eq. (25) (the "exact-D" of Table 1).
 
     ``N``: ``(K+1, k)`` Bernstein coefficients of a vector polynomial (any ``k >= 1``);
     ``W``: ``(K+1,)`` positive Bernstein coefficients.  ``xtol``: the parameter width to
