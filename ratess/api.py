@@ -98,10 +98,14 @@ def convert(
     doc = load(source, unit=unit)
     ext = extract(doc)
     model = ext.model
+    where = model.source or "input"
+    if model.faces and not any(f.patches for f in model.faces):
+        why = next((p for f in model.faces for p in f.problems), "no surface geometry")
+        raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "
+                              f"(face 0: {why})")
     abs_tol = resolve_tolerance(model, tol, tol_rel)
     result = tessellate(model, abs_tol, method=method)
     if result.problems and not allow_partial:
-        where = model.source or "input"
         first = result.problems[0]
         more = f" (and {len(result.problems) - 1} more)" if len(result.problems) > 1 else ""
         raise ConversionError(f"{where}: {first}{more}")

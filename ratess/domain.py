@@ -860,3 +860,61 @@ def _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin) -> Refi
         segments=segs,
         segment_origin=origin,
     )
+
+
+# ----------------------------------------------------------------- boundary self-crossings
+
+
+def crossing_segments(points, segments) -> np.ndarray:
+    """Pairs of segments that cross each other (a proper crossing or a touching at a
+    point that is not a shared end point).
+
+    ``points (P, 2)``, ``segments (S, 2)`` int.  Returns ``(K, 2)`` int64 indices into
+    ``segments``, each pair once (``i < j``).  Segments sharing an end point are not
+    tested against each other.  Candidate pairs come from a kd-tree over the segment
+    midpoints (radius: the longest segment), so the cost follows the number of nearby
+    pairs, not S².  Used before triangulating: crossing boundary chords of two nearby
+    pcurves are resolved by sampling those edges more finely.
+    """
+    pts = _as_points(points, "points")
+    segs = _as_segments(segments, len(pts), "segments")
+    if len(segs) < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    a = pts[segs[:, 0]]
+    b = pts[segs[:, 1]]
+    mid = 0.5 * (a + b)
+    half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
+    pairs = cKDTree(mid).query_pairs(2.0 * float(half.max()) + 1e-300, output_type="ndarray")
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    i, j = pairs[:, 0], pairs[:, 1]
+    # close enough for their discs to meet
+    dm = np.sqrt(((mid[i] - mid[j]) ** 2).sum(axis=1))
+    keep = dm <= half[i] + half[j]
+    si, sj = segs[i], segs[j]
+    share = (si[:, :1] == sj).any(axis=1) | (si[:, 1:] == sj).any(axis=1)
+    keep &= ~share
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    p1, p2, q1, q2 = a[i], b[i], a[j], b[j]
+
+    def orient(p, q, r):
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    d1 = orient(q1, q2, p1)
+    d2 = orient(q1, q2, p2)
+    d3 = orient(p1, p2, q1)
+    d4 = orient(p1, p2, q2)
+    hit = (d1 * d2 <= 0) & (d3 * d4 <= 0)
+    # collinear, non-overlapping pairs satisfy the sign test with zeros: require overlap
+    coll = (d1 == 0) & (d2 == 0)
+    if coll.any():
+        lo_p = np.minimum(p1, p2)
+        hi_p = np.maximum(p1, p2)
+        lo_q = np.minimum(q1, q2)
+        hi_q = np.maximum(q1, q2)
+        overlap = np.all((lo_p <= hi_q) & (lo_q <= hi_p), axis=1)
+        hit &= ~coll | overlap
+    out = np.stack([i[hit], j[hit]], axis=1).astype(np.int64)
+    return out

@@ -76,11 +76,13 @@ def uniform_params(t0: float, t1: float, count: int) -> np.ndarray:
 
 def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
     """Sorted union of parameter arrays clipped to ``[t0, t1]``, with both ends, dropping
-    values closer than a relative 1e-12 of the range to a kept neighbour."""
+    values closer than a relative 1e-9 of the range to a kept neighbour (the same
+    parameter found twice — a knot crossing seen from two faces, a pcurve break — must
+    give one sample, not two samples a rounding error apart)."""
     allt = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in arrays] + [np.array([t0, t1])])
     allt = np.clip(allt, t0, t1)
     allt.sort()
-    gap = 1e-12 * max(abs(t1 - t0), 1e-300)
+    gap = 1e-9 * max(abs(t1 - t0), 1e-300)
     keep = np.concatenate([[True], np.diff(allt) > gap])
     out = allt[keep]
     out[0] = t0

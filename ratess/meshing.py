@@ -67,6 +67,7 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 # tangent to a cell side always has control points slightly outside it).
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
+_MAX_CROSSING_ROUNDS = 6
 
 
 # ------------------------------------------------------------------------------ results
@@ -509,7 +510,38 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
     )
     sl = 2.0 * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    # where the patch-wide gradient bound is too coarse, bound the gradient over the
+    # hull's own box (the patch restricted to it): near a cone apex or a pole the
+    # surface barely moves with u, and the patch-wide bound would force pointless splits
+    redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
+    for i in redo:
+        p = plan.patches[patch[i]]
+        g = _local_gradient(p, box[i])
+        if g is not None:
+            sl[i] = min(sl[i], 2.0 * h[i] * float(np.hypot(*g)))
     return sl, inside
+
+
+def _local_gradient(p, box) -> tuple[float, float] | None:
+    """Gradient bounds ``(G_u, G_v)`` in face parameters of patch ``p`` over the (u, v)
+    box ``(umin, umax, vmin, vmax)`` (widened to a minimum size), or None if the
+    restricted net is unusable."""
+    lu = p.u_range[1] - p.u_range[0]
+    lv = p.v_range[1] - p.v_range[0]
+    a, b = to_local(np.array([box[0], box[1]]), *p.u_range)
+    c, d = to_local(np.array([box[2], box[3]]), *p.v_range)
+    w = 1e-6
+    if b - a < w:
+        a, b = a - w, b + w
+    if d - c < w:
+        c, d = c - w, d + w
+    lo, hi = -_CELL_MARGIN, 1.0 + _CELL_MARGIN
+    a, b, c, d = (float(np.clip(x, lo, hi)) for x in (a, b, c, d))
+    net = surface_restrict(p.net, a, b, c, d, extrapolate=True)
+    if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
+        return None
+    gu, gv = surface_gradient_bound(net)
+    return gu / ((b - a) * lu), gv / ((d - c) * lv)
 
 
 # ----------------------------------------------------------------------------- faces
@@ -688,6 +720,11 @@ class _Tessellator:
         B = len(buv)
         if B < 3:
             raise ConversionError("boundary has fewer than three points")
+        crossing = domain.crossing_segments(buv, bsegs)
+        if len(crossing):
+            # chords of two nearby pcurves cross: sample those edges more finely first
+            own = bowner[np.unique(crossing.ravel())]
+            return None, buv, bkeys, [(int(e), int(k)) for e, k in own]
         # grid points, per patch, away from the boundary
         interior = []
         for i, p in enumerate(plan.patches):
@@ -723,8 +760,8 @@ class _Tessellator:
 
         inner_u = plan.u_knots[1:-1]
         inner_v = plan.v_knots[1:-1]
-        tiny_u = 1e-11 * (np.abs(plan.u_knots).max() + 1.0)
-        tiny_v = 1e-11 * (np.abs(plan.v_knots).max() + 1.0)
+        tiny_u = 1e-9 * (plan.u_knots[-1] - plan.u_knots[0])
+        tiny_v = 1e-9 * (plan.v_knots[-1] - plan.v_knots[0])
 
         def straddles(lo, hi, knots, tiny):
             if knots.size == 0:
@@ -766,7 +803,8 @@ class _Tessellator:
         out = []
         for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
             other = 1 - axis
-            scale = 1e-11 * (np.abs(plan.u_knots if axis == 0 else plan.v_knots).max() + 1.0)
+            kn = plan.u_knots if axis == 0 else plan.v_knots
+            scale = 1e-9 * (kn[-1] - kn[0])
             ba = buv[bsegs[:, 0]]
             bb = buv[bsegs[:, 1]]
             for k in knots:
@@ -796,15 +834,21 @@ class _Tessellator:
 
     # -- the whole model
     def run(self):
+        """Mesh every face; split shared edges where a face asks for it and redo the faces
+        using them, until no face asks (or the rounds run out).  A face whose boundary
+        keeps crossing itself stops asking after :data:`_MAX_CROSSING_ROUNDS` rounds."""
         self.sample_edges()
         for plan in self.plans:
             if plan.ok:
                 self.set_boundary_eps(plan)
         pending = {p.face.index for p in self.plans if p.ok}
         results: dict[int, tuple] = {}
-        for rnd in range(_MAX_OUTER_ROUNDS):
+        crossing: dict[int, int] = {}  # face -> rounds its boundary was found crossing
+        asking: set[int] = set()  # faces whose last meshing asked for edge splits
+        for rnd in range(_MAX_OUTER_ROUNDS + 1):
             if not pending:
                 break
+            last = rnd == _MAX_OUTER_ROUNDS
             split_req: dict[int, set] = {}
             for f in sorted(pending):
                 plan = self.plans[f]
@@ -814,18 +858,38 @@ class _Tessellator:
                     plan.report.problems.append(f"triangulation failed: {exc}")
                     plan.ok = False
                     results.pop(f, None)
+                    asking.discard(f)
                     continue
-                results[f] = (ref, buv, bkeys)
-                plan.report.refinement_rounds += ref.rounds
-                for e, k in splits:
-                    split_req.setdefault(e, set()).add(k)
+                if ref is None:
+                    crossing[f] = crossing.get(f, 0) + 1
+                    results.pop(f, None)
+                    if crossing[f] > _MAX_CROSSING_ROUNDS:
+                        splits = []
+                else:
+                    crossing.pop(f, None)
+                    results[f] = (ref, buv, bkeys)
+                    plan.report.refinement_rounds += ref.rounds
+                if splits and not last:
+                    asking.add(f)
+                    for e, k in splits:
+                        split_req.setdefault(e, set()).add(k)
+                elif splits:
+                    asking.add(f)
+                else:
+                    asking.discard(f)
             pending = set()
             for e, ks in split_req.items():
                 self.split_edge(e, np.array(sorted(ks)))
                 pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
-        for f in pending:
-            self.plans[f].report.problems.append(
-                "certificate not reached: boundary refinement did not converge")
+        for f in sorted(set(crossing) | asking | pending):
+            plan = self.plans[f]
+            if f in crossing:
+                plan.report.problems.append(
+                    "the boundary crosses itself in (u, v) (pcurves that cross, or come closer than "
+                    "their chords can resolve)")
+            elif f in asking or f in pending:
+                plan.report.problems.append(
+                    "certificate not reached: boundary refinement did not converge")
         return results
 
 
@@ -904,7 +968,14 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
                     p.net, to_local(inner_uv[sel, 0], *p.u_range), to_local(inner_uv[sel, 1], *p.v_range))
             points.append(xyz)
             nxt += len(inner_uv)
-        # triangles reference representative points only (duplicates in uv resolved)
+        # triangles reference representative points only (duplicates in uv resolved); two
+        # distinct shared samples at one (u, v) would leave a crack: report it
+        vm = ref.vertex_map[:B]
+        merged = np.nonzero((vm != np.arange(B)) & (bid[vm] != bid))[0]
+        if len(merged):
+            plan.report.problems.append(
+                f"{len(merged)} boundary samples coincide in (u, v) with other, distinct samples "
+                f"(first at u, v = {buv[merged[0]][0]:.9g}, {buv[merged[0]][1]:.9g}); the mesh may have a crack there")
         tri = ids[ref.triangles]
         if face.reversed:
             tri = tri[:, ::-1]

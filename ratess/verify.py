@@ -21,20 +21,24 @@ When there are at most ``exact_budget`` sample points, every one gets an exact O
   faces (the B-rep samples of the other direction, and the nodes of the reference mesh
   below, plus the node tolerance);
 * ``E + margin_f``, an estimate: ``E`` is the exact distance to an OCC ``BRepMesh`` of the
-  faces at ``reference_deflection`` (default ``scale / 4``), made on copies of the faces,
+  faces made on copies of the faces, at ``reference_deflection`` (by default half the
+  largest deviation found on ``probe_count`` evenly spread mesh points measured exactly
+  first, clipped to ``[scale/100, scale/4]``: a margin well below the mesh's own
+  deviation is what lets the screen certify the maximum),
   and ``margin_f`` estimates ``sup d(x, faces)`` over the reference triangles of the
-  face ``f`` of the nearest reference triangle: the larger of the requested deflection
-  and the largest exact distance measured at centroids and edge midpoints of some of
-  that face's reference triangles (``calibration`` triangles in all, at least 8 a face;
-  BRepMesh's own reported deflection is not trusted: on corpus models it is off by
-  orders of magnitude on some faces).  Since ``d(q) <= E(q) + sup d(ref, faces)``,
-  this estimate is an upper bound whenever the calibration found the worst point; it
-  is not a proof.
+  face ``f`` of the nearest reference triangle, by measurement: the largest exact
+  distance at the level-4 grid points of some of that face's reference triangles
+  (``calibration`` triangles in all, at least 4 a face, the longest-edged among them).
+  BRepMesh's requested and reported deflections are not used: on corpus models its
+  triangles stray from some faces by orders of magnitude more.  Since
+  ``d(q) <= E(q) + sup d(ref, faces)``, the estimate is an upper bound whenever the
+  calibration found the reference mesh's worst point on that face; it is not a proof.
 
 The screened value is ``min(U, E + margin_f)``.  Points are then measured exactly in
 decreasing screened value until the next screened value is at most
 ``min(tol/2, current exact maximum)`` (just the current exact maximum when ``tol`` is
-None), at least ``top_k`` of them, and at most ``exact_budget``.  When the loop ends
+None), at least ``top_k`` of them, and at most ``exact_budget`` (probe points
+included).  When the loop ends
 before the budget, every unmeasured point's screened value is below the exact maximum,
 so ``mesh_to_brep_max`` is an exact measurement (``mesh_to_brep_max_exact``).  The
 largest of exact values and ``U`` is reported as ``mesh_to_brep_bound``: rigorous but
@@ -136,7 +140,8 @@ class TriangleIndex:
     centroid is at distance ``c`` from a point is at distance at least ``c - r``, so
     querying the ``k`` nearest centroids of a bin and doubling ``k`` until the ``k``-th
     centroid is farther than ``best + r_bin`` certifies the nearest triangle exactly,
-    with memory bounded by ``max_pairs`` whatever the triangle sizes.
+    with memory bounded by ``max_pairs`` whatever the triangle sizes; a bin is skipped
+    for the points whose best distance so far is below their distance to the bin's box.
 
     ``backend="auto"`` uses libigl's ``point_mesh_squared_distance`` (an AABB tree in
     C++, 30-50x faster) when the ``igl`` package is installed, else the numpy/scipy
@@ -183,7 +188,9 @@ class TriangleIndex:
         self._bins = []
         for b in np.unique(blev):
             idx = np.nonzero(blev == b)[0]
-            self._bins.append((idx, float(pr[idx].max()), cKDTree(G[idx])))
+            pts = self._abc[idx].reshape(-1, 3)
+            box = np.stack([pts.min(axis=0), pts.max(axis=0)])
+            self._bins.append((idx, float(pr[idx].max()), cKDTree(G[idx]), box))
 
     @property
     def n_pieces(self) -> int:
@@ -203,9 +210,19 @@ class TriangleIndex:
         best2 = np.full(N, np.inf)
         tri = np.zeros(N, dtype=np.int64)
         Q = np.zeros((N, 3))
-        for idx, rbin, tree in self._bins:
+        # a first upper bound from the nearest centroid of every bin
+        for idx, _, tree, _ in self._bins:
+            _, ii = tree.query(P, k=1)
+            cand = idx[np.asarray(ii).reshape(-1)]
+            abc = self._abc[cand]
+            d2, q = closest_points_on_triangles(P, abc[:, 0], abc[:, 1], abc[:, 2])
+            better = d2 < best2
+            best2[better], tri[better], Q[better] = d2[better], self._parent[cand[better]], q[better]
+        for idx, rbin, tree, box in self._bins:
             nbin = len(idx)
-            todo = np.arange(N)
+            # skip the points farther from the bin's box than their best so far
+            gap = np.maximum(np.maximum(box[0] - P, P - box[1]), 0.0)
+            todo = np.nonzero(np.sum(gap * gap, axis=1) < best2)[0]
             k_prev, k = 0, min(8, nbin)
             while len(todo) and k > k_prev:
                 still = []
@@ -428,7 +445,15 @@ class Deviation:
     for B-rep->mesh) where the maximum occurs, ``*_worst_face`` the face it belongs to
     (mesh->B-rep: its nearest face).  ``per_face_max`` maps every face index to the
     largest deviation attributed to it in either direction.  ``measured_exactly`` /
-    ``screened``: mesh sample points given an exact OCC query / only screened."""
+    ``screened``: mesh sample points given an exact OCC query / only screened.
+
+    Also: ``mesh_to_brep_max_exact`` (the mesh->B-rep maximum is an exact measurement,
+    not a screened estimate); ``mesh_to_brep_bound`` (a rigorous upper bound over all
+    mesh sample points, loose when points were screened); ``mesh_sampling_gap`` (the
+    deviation anywhere on the mesh is at most ``mesh_to_brep_max`` plus this, by the
+    1-Lipschitz property); ``n_mesh_points`` / ``n_brep_points``; ``screening_margin``
+    (largest calibrated per-face margin, None when nothing was screened);
+    ``occ_fallbacks`` (the face set's query statistics)."""
 
     mesh_to_brep_max: float
     mesh_to_brep_p99: float
@@ -485,7 +510,12 @@ class Deviation:
 def as_face_set(faces):
     """A FaceSet-like object: ``faces`` itself when it has ``distance`` and ``sample``
     methods, else :class:`ratess.occ.distance.FaceSet` built from it (a shape, anything
-    with ``.wrapped`` or ``.shape``, or a list of faces).  OCP is imported only here."""
+    with ``.wrapped`` or ``.shape``, or a list of faces).  OCP is imported only here.
+
+    The protocol :func:`measure` uses: ``n_faces``; ``distance(points (N, 3)) ->
+    (dist (N,), face (N,))``; ``sample(spacing) -> (points (M, 3), face (M,), uv)``;
+    ``triangulate(deflection)`` returning an object with ``vertices``, ``triangles``,
+    ``triangle_face``, ``node_tolerance`` (only when screening); optionally ``stats``."""
     if hasattr(faces, "distance") and hasattr(faces, "sample"):
         return faces
     from .occ.distance import FaceSet
@@ -496,20 +526,21 @@ def as_face_set(faces):
     return FaceSet.from_shape(obj)
 
 
-def _reference_margins(fs, ref, deflection: float, n: int, batch: int) -> np.ndarray:
-    """Per-face estimates (F,) of ``sup_{x in ref, face f} d(x, faces)``: for each face,
-    the requested deflection or the largest exact distance to the faces of points of
-    its reference triangles (centroid and edge midpoints, where chordal errors peak;
-    triangles picked half by largest edge, half evenly spread, about ``n`` triangles in
-    all, at least 8 per face), whichever is larger, plus the node tolerance.  Faces
-    without reference triangles get the largest margin of all."""
+def _reference_margins(fs, ref, n: int, batch: int) -> np.ndarray:
+    """Per-face estimates (F,) of ``sup_{x in ref, face f} d(x, faces)``, measured: the
+    largest exact distance to the faces of the edge and interior points of the level-4
+    barycentric grid (:func:`mesh_sample_points`; chordal errors peak inside and on the
+    edges of the triangles) of some of face ``f``'s reference triangles (half the
+    longest-edged, half evenly spread; about ``n`` triangles in all, at least 4 a
+    face), plus the node tolerance.  Faces without reference triangles get the largest
+    margin of all."""
     T, TF = ref.triangles, ref.triangle_face
     F = int(fs.n_faces)
     V = ref.vertices
     A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
     L = np.max(np.stack([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1), np.linalg.norm(A - C, axis=1)]), axis=0)
     counts = np.bincount(TF, minlength=F)
-    share = np.maximum(8, np.ceil(n * counts / max(1, len(T)))).astype(np.int64)
+    share = np.maximum(4, np.ceil(n * counts / max(1, len(T)))).astype(np.int64)
     picks = []
     for f in np.nonzero(counts)[0]:
         idx = np.nonzero(TF == f)[0]
@@ -518,20 +549,23 @@ def _reference_margins(fs, ref, deflection: float, n: int, batch: int) -> np.nda
         spread = idx[np.linspace(0, len(idx) - 1, m // 2 + 1).astype(np.int64)]
         picks.append(np.unique(np.concatenate([by_size, spread])))
     pick = np.concatenate(picks)
-    pts = np.concatenate([(A[pick] + B[pick] + C[pick]) / 3.0, 0.5 * (A[pick] + B[pick]), 0.5 * (B[pick] + C[pick]), 0.5 * (C[pick] + A[pick])])
-    owner = np.tile(TF[pick], 4)
+    # level-4 grid of each picked triangle, without its vertices (nodes are on the faces)
+    bary = np.array([(i, j, 4 - i - j) for i in range(5) for j in range(5 - i)], dtype=np.float64) / 4
+    bary = bary[np.max(bary, axis=1) < 1]
+    pts = np.einsum("bw,twd->tbd", bary, np.stack([A[pick], B[pick], C[pick]], axis=1)).reshape(-1, 3)
+    owner = np.repeat(TF[pick], len(bary))
     worst = np.zeros(F)
     for s in range(0, len(pts), batch):
         d, _ = fs.distance(pts[s : s + batch])
         np.maximum.at(worst, owner[s : s + batch], d)
-    out = np.maximum(worst, deflection) + float(ref.node_tolerance)
+    out = worst + float(ref.node_tolerance)
     missing = counts == 0
     if missing.any():
-        out[missing] = out[~missing].max() if (~missing).any() else deflection
+        out[missing] = out[~missing].max() if (~missing).any() else np.inf
     return out
 
 
-def _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch):
+def _screen(fs, Pm, S, sface, deflection, calibration, batch):
     """Screened values of mesh points ``Pm`` (M, 3) (module docstring).
 
     Returns ``(value (M,), face (M,), U (M,), margin)``: ``value = min(E + margin_f, U)``
@@ -540,8 +574,7 @@ def _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch):
     to lie on the faces: a B-rep sample ``S`` or a reference node, plus the node
     tolerance); ``face`` the face of the reference triangle or cloud point used;
     ``margin`` the largest per-face margin."""
-    defl = reference_deflection if reference_deflection is not None else scale / 4.0
-    ref = fs.triangulate(defl)
+    ref = fs.triangulate(deflection)
     cloud = S
     cloud_face = sface
     tol_nodes = 0.0
@@ -556,7 +589,7 @@ def _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch):
     vface[ref.triangles.ravel()] = np.repeat(ref.triangle_face, 3)
     cloud_face = np.concatenate([sface, vface])
     E, rtri, _ = TriangleIndex(ref.vertices, ref.triangles).query(Pm)
-    margins = _reference_margins(fs, ref, defl, calibration, batch)
+    margins = _reference_margins(fs, ref, calibration, batch)
     eface = ref.triangle_face[rtri]
     est = E + margins[eface]
     use_u = U < est
@@ -573,12 +606,14 @@ def measure(
     tol: float | None = None,
     spacing: float | None = None,
     max_brep_samples: int = 200_000,
-    exact_budget: int = 200_000,
+    exact_budget: int = 500_000,
     top_k: int = 1000,
     max_subdiv: int = 4,
     reference_deflection: float | None = None,
-    calibration: int = 4000,
+    calibration: int = 2000,
+    probe_count: int = 20_000,
     batch: int = 4096,
+    face_ids=None,
 ) -> Deviation:
     """Measure the two-sided deviation of a mesh from B-rep faces (see the module
     docstring for the method).
@@ -588,8 +623,12 @@ def measure(
     ``tol``: the tolerance the mesh claims (sizes the mesh sampling and the exact-query
     threshold ``tol/2``); ``spacing``: target spacing of the B-rep samples (default:
     half the median mesh edge, coarsened so at most about ``max_brep_samples`` samples
-    are taken); ``exact_budget``: most exact OCC queries for mesh points;
-    ``reference_deflection``: deflection of the screening reference mesh."""
+    are taken, and refined to at least about 20000); ``exact_budget``: most exact OCC
+    queries for mesh points; ``reference_deflection``: deflection of the screening
+    reference mesh (default: half the largest deviation found on ``probe_count`` evenly
+    spread mesh points measured exactly first, clipped to ``[scale/100, scale/4]``); ``face_ids``: the label (say the B-rep model's face index) of each
+    face of the face set, used for ``per_face_max`` and the worst faces (default: the
+    face set's own 0-based order)."""
     V, T = _check_mesh(vertices, triangles)
     tol = _check_positive(tol, "tol")
     spacing = _check_positive(spacing, "spacing")
@@ -600,8 +639,18 @@ def measure(
     max_subdiv = _check_count(max_subdiv, "max_subdiv", 2)
     batch = _check_count(batch, "batch", 1)
     calibration = _check_count(calibration, "calibration", 1)
+    probe_count = _check_count(probe_count, "probe_count", 1)
     fs = as_face_set(faces)
     n_faces = int(fs.n_faces)
+    if face_ids is None:
+        labels = np.arange(n_faces)
+    else:
+        try:
+            labels = np.asarray(face_ids)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError("face_ids must be a sequence of integers") from exc
+        if labels.shape != (n_faces,) or labels.dtype.kind not in "iu" or len(np.unique(labels)) != n_faces:
+            raise InvalidInputError(f"face_ids must be {n_faces} distinct integers, one per face")
 
     diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
     scale = tol if tol is not None else (1e-3 * diag if diag > 0 else 1.0)
@@ -612,10 +661,16 @@ def measure(
         edges = np.concatenate([np.linalg.norm(B - A, axis=1), np.linalg.norm(C - B, axis=1)])
         area = float(np.sum(np.linalg.norm(np.cross(B - A, C - A), axis=1)) / 2)
         med = float(np.median(edges))
-        spacing = max(0.5 * med, math.sqrt(area / max_brep_samples) if area > 0 else 0.0)
-        if not spacing > 0:
+        if area > 0:
+            spacing = min(0.5 * med, math.sqrt(area / 20_000))
+            spacing = max(spacing, math.sqrt(area / max_brep_samples))
+        else:
             spacing = scale
     S, sface, _ = fs.sample(spacing)
+    S = np.asarray(S, dtype=np.float64).reshape(-1, 3)
+    sface = np.asarray(sface, dtype=np.int64).reshape(-1)
+    if not len(S):
+        raise InvalidInputError("the faces yielded no sample points")
 
     # ---- mesh -> B-rep
     Pm, _, gap = mesh_sample_points(V, T, scale, max_subdiv)
@@ -629,15 +684,25 @@ def measure(
         value[:], mface[:] = fs.distance(Pm)
         exact[:] = True
     else:
-        value[:], mface[:], U, margin = _screen(fs, Pm, S, sface, scale, reference_deflection, calibration, batch)
-        order = np.argsort(-value, kind="stable")
-        done, best = 0, -math.inf
-        while done < M and done < exact_budget:
+        # probe: an evenly spread subset measured exactly sizes the reference mesh
+        probe = np.unique(np.linspace(0, M - 1, min(M, max(1, min(probe_count, exact_budget // 4)))).astype(np.int64))
+        dp, fp = fs.distance(Pm[probe])
+        m0 = float(dp.max())
+        if reference_deflection is None:
+            reference_deflection = min(max(0.5 * m0, scale / 100.0), scale / 4.0)
+        value[:], mface[:], U, margin = _screen(fs, Pm, S, sface, reference_deflection, calibration, batch)
+        value[probe], mface[probe], exact[probe] = dp, fp, True
+        best = m0
+        budget = exact_budget - len(probe)
+        todo = np.nonzero(~exact)[0]
+        order = todo[np.argsort(-value[todo], kind="stable")]
+        done = 0
+        while done < len(order) and done < budget:
             nxt = value[order[done]]
             thr = best if tol is None else min(0.5 * tol, best)
             if done >= top_k and nxt <= thr:
                 break
-            sel = order[done : min(done + batch, M, exact_budget)]
+            sel = order[done : min(done + batch, len(order), budget)]
             d, f = fs.distance(Pm[sel])
             value[sel], mface[sel], exact[sel] = d, f, True
             best = max(best, float(d.max()))
@@ -645,7 +710,7 @@ def measure(
         bound = float(np.max(np.where(exact, value, U)))
     i = int(np.argmax(value))
     m_max, m_p99 = float(value[i]), float(np.quantile(value, 0.99))
-    m_point, m_face, m_exact = Pm[i].copy(), int(mface[i]), bool(exact[i])
+    m_point, m_face, m_exact = Pm[i].copy(), int(labels[mface[i]]), bool(exact[i])
     if bound is None:
         bound = m_max
 
@@ -665,8 +730,8 @@ def measure(
         brep_to_mesh_max=b_max,
         brep_to_mesh_p99=b_p99,
         brep_to_mesh_worst_point=S[j].copy(),
-        brep_to_mesh_worst_face=int(sface[j]),
-        per_face_max={f: float(per[f]) for f in range(n_faces)},
+        brep_to_mesh_worst_face=int(labels[sface[j]]),
+        per_face_max={int(labels[f]): float(per[f]) for f in range(n_faces)},
         measured_exactly=int(exact.sum()),
         screened=int(M - exact.sum()),
         mesh_to_brep_max_exact=m_exact,

@@ -84,8 +84,16 @@ def max_deviation(S, tri, polish=3):
         l0 = _GRID[k]
         s0 = 1.0 - l0[0]
         t0 = l0[2] / s0 if s0 > 0 else 0.5
-        res = minimize(lambda z: -dev(l_of(z))[0], [s0, t0], method="SLSQP", bounds=[(0, 1), (0, 1)])
-        best = max(best, -float(res.fun))
+        # normalized by the grid maximum, so that SLSQP's ftol is a relative accuracy
+        norm = best if best > 0 else 1.0
+        res = minimize(
+            lambda z: -dev(l_of(z))[0] / norm,
+            [s0, t0],
+            method="SLSQP",
+            bounds=[(0, 1), (0, 1)],
+            options={"ftol": 1e-13, "maxiter": 200},
+        )
+        best = max(best, float(dev(l_of(np.clip(res.x, 0.0, 1.0)))[0]))
     return best
 
 

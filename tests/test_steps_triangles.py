@@ -60,8 +60,10 @@ def naive_ratio_dual(D, scale, tri):
         Fu, Fv = max(Fu, 0.0), max(Fv, 0.0)
         return -(Duu * Fu + Dvv * Fv + 2.0 * Duv * math.sqrt(Fu * Fv))
 
-    # G is concave (so one start would do); the extra starts guard the kinks of sqrt
-    starts = [np.full(3, 1 / 3)] + [np.roll([0.45, 0.45, 0.1], k) for k in range(3)]
+    # G is concave (so one start would do in exact arithmetic); the edge midpoints are the
+    # maxima of degenerate metrics, where G is nearly flat and SLSQP stops early
+    starts = [np.full(3, 1 / 3)] + [np.roll([0.5, 0.5, 0.0], k) for k in range(3)]
+    starts += [np.roll([0.45, 0.45, 0.1], k) for k in range(3)]
     best = 0.0
     for x0 in starts:
         res = minimize(

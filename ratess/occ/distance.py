@@ -13,6 +13,10 @@ distance on the *untrimmed* surface that lies inside the trim), or on the bounda
 ``F`` (on an edge: a critical point of the distance along the edge curve, or an edge end
 point).  :meth:`FaceSet.distance` computes exactly that:
 
+* the global minimum over the face's uv box first (``Extrema_ExtPS``, flag MIN, tree
+  algorithm): if it is no better than the best distance so far, the face is skipped; if
+  its foot is clearly inside the trim, it is the face distance (the face lies within the
+  box).  Otherwise:
 * ``Extrema_ExtPS`` on the face's surface over the face's uv bounds gives the critical
   points (analytic solvers for planes, cylinders, cones, spheres, tori; a sampled grid
   plus Newton for other surfaces); each foot is classified against the trim (see
@@ -67,7 +71,7 @@ from OCP.BRepGProp import BRepGProp
 from OCP.BRepMesh import BRepMesh_IncrementalMesh
 from OCP.BRepTools import BRepTools
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as _ShapeMap
-from OCP.Extrema import Extrema_ExtPC, Extrema_ExtPS
+from OCP.Extrema import Extrema_ExtAlgo_Tree, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
 from OCP.GCPnts import GCPnts_AbscissaPoint
 from OCP.gp import gp_Pnt, gp_Pnt2d
 from OCP.GProp import GProp_GProps
@@ -377,6 +381,8 @@ class _Face:
         self.edge_ids = np.zeros(0, dtype=np.int64)
         self._ext = None
         self._ext_failed = False
+        self._ext_min = None
+        self._ext_min_failed = False
         self._class2d = None
         self._trim = None
         self._trim_failed = False
@@ -392,6 +398,21 @@ class _Face:
             except Exception:
                 self._ext_failed = True
         return self._ext
+
+    def extps_min(self):
+        """``Extrema_ExtPS`` with ``Extrema_ExtFlag_MIN`` and the tree algorithm: only
+        the global minimum over the uv box (far cheaper on B-spline surfaces)."""
+        if self._ext_min is None and not self._ext_min_failed:
+            u0, u1, v0, v1 = self.uv
+            try:
+                ext = Extrema_ExtPS()
+                ext.SetFlag(Extrema_ExtFlag_MIN)
+                ext.SetAlgo(Extrema_ExtAlgo_Tree)
+                ext.Initialize(self.surf, u0, u1, v0, v1, _EXTREMA_PARAM_TOL, _EXTREMA_PARAM_TOL)
+                self._ext_min = ext
+            except Exception:
+                self._ext_min_failed = True
+        return self._ext_min
 
     def class2d(self):
         if self._class2d is None:
@@ -577,14 +598,56 @@ class FaceSet:
         above ``cap2`` (n,) (the caller's best so far) are only lower bounds: parts of
         the face that cannot come closer than ``cap2`` are skipped.
 
-        Order: surface extrema; feet clearly inside/outside the trim (numpy polygon
+        First the global minimum of the distance over the face's uv box (a superset of
+        the face): when it is at least ``cap2`` it is the lower bound returned; when its
+        foot is clearly inside the trim it is the face distance (the face is part of the
+        box, its boundary too).  Every other point takes :meth:`_face_distance2_full`."""
+        fd = self._faces[f]
+        n = len(P)
+        self.stats["pairs"] += n
+        out = np.full(n, np.inf)
+        rest = np.ones(n, dtype=bool)
+        ext = fd.extps_min()
+        if ext is not None:
+            own, d2s, uvs = [], [], []
+            for i in range(n):
+                try:
+                    ext.Perform(gp_Pnt(float(P[i, 0]), float(P[i, 1]), float(P[i, 2])))
+                    if not ext.IsDone() or ext.NbExt() == 0:
+                        continue
+                    j = min(range(1, ext.NbExt() + 1), key=ext.SquareDistance)
+                    own.append(i)
+                    d2s.append(ext.SquareDistance(j))
+                    uvs.append(ext.Point(j).Parameter())
+                except Exception:
+                    continue
+            if own:
+                own_a, d2_a = np.array(own, dtype=np.int64), np.array(d2s)
+                far = d2_a >= cap2[own_a]
+                out[own_a[far]] = d2_a[far]
+                rest[own_a[far]] = False
+                k = np.nonzero(~far)[0]
+                if len(k):
+                    try:
+                        inside, undecided = fd.classify_fast(np.array(uvs)[k])
+                        sure = k[inside & ~undecided]
+                        out[own_a[sure]] = d2_a[sure]
+                        rest[own_a[sure]] = False
+                    except Exception:
+                        pass
+        r = np.nonzero(rest)[0]
+        if len(r):
+            out[r] = self._face_distance2_full(f, P[r], cap2[r])
+        return out
+
+    def _face_distance2_full(self, f: int, P: np.ndarray, cap2: np.ndarray) -> np.ndarray:
+        """:meth:`_face_distance2` the long way: all surface extrema; feet clearly inside/outside the trim (numpy polygon
         test); edges (culled by box against the best so far); then the feet near the
         boundary that would still win, each classified by OCC unless it is within
         ``self.resolution`` of the boundary distance already found (then the boundary
         distance, the larger, is kept)."""
         fd = self._faces[f]
         n = len(P)
-        self.stats["pairs"] += n
         out = np.full(n, np.inf)
         failed = np.zeros(n, dtype=bool)
         gps = [gp_Pnt(float(x), float(y), float(z)) for x, y, z in P]

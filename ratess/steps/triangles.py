@@ -186,7 +186,7 @@ def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
         Wt = [x[todo] for x in W]
         lo = np.zeros(Du.shape)
         hi = np.full(Du.shape, np.inf)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # -> inf, 0: fine
             for k in range(3):
                 # the optimum a* has a*^2 = F_v / F_u at the maximizing barycentric
                 # weights, a weighted mediant of the squared edge slopes: a* lies between

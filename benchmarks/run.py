@@ -1,0 +1,465 @@
+"""Benchmark ratess against OpenCASCADE's BRepMesh (a script, not a test).
+
+For every model and every relative tolerance (times the bounding-box diagonal that
+``ratess mesh --tol-rel`` uses), in one run:
+
+* ``ratess``: read -> mesh -> STL written (wall time inside the job, peak RSS of the
+  job process), triangles, and the verified deviation of the written STL;
+* ``brepmesh``: BRepMesh_IncrementalMesh at deflection = tol, angular 0.5 rad, the same
+  figures (read -> mesh -> STL written);
+* ``brepmesh_tuned``: the BRepMesh deflection bisected until its verified deviation is
+  within tol both ways (:func:`ratess.occ.brepmesh.brepmesh_tuned`), then meshed again
+  in a fresh process at that deflection for the time and memory.
+
+Every job runs in its own subprocess (``--timeout`` seconds, then killed: recorded as
+``timeout``); peak memory is the child's ``ru_maxrss`` from ``os.wait4``.  The timed
+jobs run one at a time; verification and tuning (not timed against anything) run on
+``--workers`` processes.  Verification is :func:`ratess.verify.measure` on the STL read
+back as ``ratess check`` reads it.
+
+Outputs: ``--csv`` (default benchmarks/results.csv), ``--json`` (everything, with the
+tuning histories), ``--png`` (log-log triangles vs verified deviation per model) and a
+table on stdout.
+
+    python benchmarks/run.py --tols 1e-2 1e-3 --timeout 600
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+CORPUS = ROOT.parent / "shared" / "corpus"
+
+CSV_FIELDS = [
+    "file", "tol_rel", "tol", "method", "status", "error", "deflection", "time_s", "peak_rss_mb",
+    "base_rss_mb", "triangles", "watertight", "m2b", "b2m", "dev_over_tol", "within_tol",
+    "m2b_exact", "m2b_worst_ref", "verify_s", "tune_steps", "tune_s", "faces",
+]
+
+
+# --------------------------------------------------------------------------- jobs (child side)
+
+
+def _rss_mb() -> float:
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def job_prep(path: str) -> dict:
+    from ratess.api import model_diagonal
+    from ratess.occ.brepmesh import exact_properties
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    ext = extract(load(path))
+    return {"diag": model_diagonal(ext.model), "faces": len(ext.original_faces), **exact_properties(ext.original_shape)}
+
+
+def job_ratess(path: str, tol: float, out: str) -> dict:
+    import ratess
+    import ratess.occ.read  # noqa: F401  (the OCC layer loaded before the baseline, as for BRepMesh)
+    import ratess.occ.topology  # noqa: F401
+    from ratess.export import write_mesh
+
+    base = _rss_mb()
+    t0 = time.perf_counter()
+    conv = ratess.convert(path, tol, allow_partial=True)
+    V, T, N, _ = conv.result.combined()
+    write_mesh(out, V, T)
+    dt = time.perf_counter() - t0
+    return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(T)), "problems": len(conv.result.problems),
+            "bound": conv.result.bound}
+
+
+def job_brepmesh(path: str, deflection: float, out: str) -> dict:
+    from ratess.export import write_mesh
+    from ratess.occ.brepmesh import brepmesh_mesh
+    from ratess.occ.read import load
+
+    base = _rss_mb()
+    t0 = time.perf_counter()
+    m = brepmesh_mesh(load(path), deflection, angular=0.5)
+    write_mesh(out, m.vertices, m.triangles)
+    dt = time.perf_counter() - t0
+    return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(m.triangles)),
+            "failed_faces": len(m.failed_faces)}
+
+
+def job_verify(path: str, mesh: str, tol: float) -> dict:
+    from ratess.occ.distance import FaceSet
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+    from ratess.verify import measure
+    from ratess_cli.check import load_mesh
+
+    V, T = load_mesh(mesh)
+    ext = extract(load(path))
+    fs = FaceSet(ext.original_faces)
+    t0 = time.perf_counter()
+    d = measure(fs, V, T, tol=tol)
+    dt = time.perf_counter() - t0
+    # cross-check of the worst mesh point with the oracle's slow reference path
+    ref, _ = fs.distance_reference(d.mesh_to_brep_worst_point[None, :])
+    return {"m2b": d.mesh_to_brep_max, "b2m": d.brep_to_mesh_max, "m2b_exact": d.mesh_to_brep_max_exact,
+            "m2b_worst_ref": float(ref[0]), "verify_s": dt, "watertight": watertight(T)}
+
+
+def watertight(T) -> bool:
+    """Every undirected edge of ``T`` (F, 3) in exactly two triangles, once each way."""
+    import numpy as np
+
+    d = np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]])
+    _, cnt = np.unique(np.sort(d, axis=1), axis=0, return_counts=True)
+    _, dcnt = np.unique(d, axis=0, return_counts=True)
+    return bool(len(T) and np.all(cnt == 2) and np.all(dcnt == 1))
+
+
+def job_tune(path: str, tol: float) -> dict:
+    from ratess.occ.brepmesh import brepmesh_tuned
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+    from ratess.verify import measure
+
+    ext = extract(load(path))
+    faces = ext.original_faces
+    hist = []
+    t0 = time.perf_counter()
+    d, V, T, dev = brepmesh_tuned(ext.original_shape, tol, lambda v, t: measure(faces, v, t, tol=tol), history=hist)
+    return {
+        "deflection": d, "triangles": int(len(T)), "m2b": dev.mesh_to_brep_max, "b2m": dev.brep_to_mesh_max,
+        "m2b_exact": dev.mesh_to_brep_max_exact, "within_tol": bool(dev.within(tol)), "watertight": watertight(T),
+        "tune_steps": len(hist), "tune_s": time.perf_counter() - t0,
+        "history": [{"deflection": h.deflection, "triangles": h.triangles, "m2b": h.deviation.mesh_to_brep_max,
+                     "b2m": h.deviation.brep_to_mesh_max, "ok": h.ok} for h in hist],
+    }
+
+
+JOBS = {"prep": job_prep, "ratess": job_ratess, "brepmesh": job_brepmesh, "verify": job_verify, "tune": job_tune}
+
+
+def child_main(argv: list[str]) -> int:
+    kind, *rest = argv
+    args = [float(a) if _is_float(a) else a for a in rest]
+    import logging
+    import warnings
+
+    logging.disable(logging.WARNING)
+    warnings.simplefilter("ignore")
+    try:
+        res = JOBS[kind](*args)
+        res["status"] = "ok"
+    except Exception as exc:  # recorded, not hidden: the parent writes it to the CSV
+        res = {"status": "error", "error": f"{type(exc).__name__}: {str(exc)[:200]}"}
+    res["peak_rss_mb"] = _rss_mb()
+    sys.stdout.write("\n@@RESULT@@" + json.dumps(res) + "\n")
+    sys.stdout.flush()
+    return 0
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return "/" not in s
+
+
+# --------------------------------------------------------------------------- parent side
+
+
+def run_job(kind: str, *args, timeout: float) -> dict:
+    """Run one job in a subprocess; its result dict, with ``status`` ok / error /
+    timeout and ``child_maxrss_mb`` from ``os.wait4``."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--job", kind, *map(str, args)]
+    with tempfile.TemporaryFile() as out:
+        p = subprocess.Popen(cmd, stdout=out, stderr=subprocess.DEVNULL, start_new_session=True)
+        t0 = time.monotonic()
+        status = None
+        while True:
+            pid, st, ru = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                status = st
+                break
+            if time.monotonic() - t0 > timeout:
+                os.killpg(p.pid, signal.SIGKILL)
+                os.wait4(p.pid, 0)
+                p.returncode = -9
+                return {"status": "timeout", "error": f"killed after {timeout:.0f} s"}
+            time.sleep(0.02)
+        p.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        text = out.read().decode("utf-8", "replace")
+    marker = text.rfind("@@RESULT@@")
+    if marker < 0:
+        return {"status": "error", "error": f"job died (exit {p.returncode})", "peak_rss_mb": ru.ru_maxrss / 1024}
+    res = json.loads(text[marker + len("@@RESULT@@"):].splitlines()[0])
+    res["peak_rss_mb"] = ru.ru_maxrss / 1024.0  # the child's own peak, from the kernel
+    return res
+
+
+def default_files() -> list[Path]:
+    files = sorted(SAMPLES.glob("*.step"))
+    man = CORPUS / "MANIFEST.tsv"
+    if man.exists():
+        with open(man, encoding="utf-8") as f:
+            for row in csv.DictReader(f, delimiter="\t"):
+                files.append(CORPUS / row["file"])
+    return files
+
+
+def label(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(CORPUS.resolve()))
+    except ValueError:
+        return path.name
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--files", nargs="+", type=Path, help="STEP files (default: samples + corpus)")
+    ap.add_argument("--tols", nargs="+", type=float, default=[1e-2, 1e-3, 1e-4],
+                    help="tolerances relative to the bounding-box diagonal")
+    ap.add_argument("--timeout", type=float, default=600.0, help="seconds per job")
+    ap.add_argument("--workers", type=int, default=1, help="parallel verification/tuning jobs")
+    ap.add_argument("--csv", type=Path, default=ROOT / "benchmarks" / "results.csv")
+    ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
+    ap.add_argument("--png", type=Path, default=ROOT / "docs" / "benchmarks.png")
+    ap.add_argument("--no-tuned", action="store_true", help="skip the tuned BRepMesh")
+    args = ap.parse_args(argv)
+    files = args.files or default_files()
+    t_start = time.monotonic()
+
+    def log(msg):
+        print(f"[{time.monotonic() - t_start:7.1f}s] {msg}", file=sys.stderr, flush=True)
+
+    work = Path(tempfile.mkdtemp(prefix="ratess-bench-"))
+    pool = ThreadPoolExecutor(max_workers=max(1, args.workers))
+    # ---- phase 0: per-file preparation (diagonal, exact properties)
+    preps = dict(zip(files, pool.map(lambda f: run_job("prep", f, timeout=args.timeout), files)))
+    rows, history = [], {}
+    cases = []
+    for f in files:
+        pr = preps[f]
+        if pr["status"] != "ok":
+            log(f"{label(f)}: cannot be read/extracted: {pr.get('error')}")
+            for tr in args.tols:
+                for m in ("ratess", "brepmesh", "brepmesh_tuned"):
+                    rows.append({"file": label(f), "tol_rel": tr, "method": m, "status": "unreadable",
+                                 "error": pr.get("error")})
+            continue
+        for tr in args.tols:
+            cases.append((f, tr, tr * pr["diag"]))
+    # ---- phase 1: timed meshing, one job at a time
+    results = {}
+    for i, (f, tr, tol) in enumerate(cases):
+        for m in ("ratess", "brepmesh"):
+            out = work / f"{i}_{m}.stl"
+            r = run_job(m, f, tol, out, timeout=args.timeout)
+            r["mesh"] = str(out)
+            r["deflection"] = tol if m == "brepmesh" else None
+            results[(f, tr, m)] = r
+            log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
+                f"{r.get('triangles', '')} tris {r.get('error', '')}")
+    # ---- phase 2: verification and tuning (parallel)
+    def verify(key):
+        r = results[key]
+        if r["status"] != "ok":
+            return key, None
+        return key, run_job("verify", key[0], r["mesh"], _tol_of(key), timeout=args.timeout)
+
+    tols = {(f, tr): tol for f, tr, tol in cases}
+
+    def _tol_of(key):
+        return tols[(key[0], key[1])]
+
+    futs = [pool.submit(verify, k) for k in list(results)]
+    tune_futs = {}
+    if not args.no_tuned:
+        for f, tr, tol in cases:
+            tune_futs[(f, tr)] = pool.submit(run_job, "tune", f, tol, timeout=args.timeout)
+    for fu in futs:
+        key, v = fu.result()
+        if v is not None:
+            results[key]["verify"] = v
+            log(f"{label(key[0])} {key[1]:g} {key[2]} verified: {v.get('status')} "
+                f"m2b={v.get('m2b', float('nan')):.4g} b2m={v.get('b2m', float('nan')):.4g} ({v.get('verify_s', 0):.1f}s)")
+    # ---- phase 3: tuned BRepMesh timed at its deflection (after every search is done)
+    tuned = {k: fu.result() for k, fu in tune_futs.items()}
+    for i, (f, tr, tol) in enumerate(cases):
+        if (f, tr) not in tuned:
+            continue
+        t = tuned[(f, tr)]
+        history[f"{label(f)}@{tr:g}"] = t.get("history", [])
+        r = {"status": t["status"], "error": t.get("error"), "tune": t}
+        if t["status"] == "ok":
+            timed = run_job("brepmesh", f, t["deflection"], work / f"{i}_tuned.stl", timeout=args.timeout)
+            r.update({k: timed.get(k) for k in ("time_s", "peak_rss_mb", "base_rss_mb")})
+            if timed["status"] != "ok":
+                r["status"], r["error"] = timed["status"], timed.get("error")
+        results[(f, tr, "brepmesh_tuned")] = r
+        log(f"{label(f)} {tr:g} tuned: {t['status']} defl={t.get('deflection', float('nan')):.4g} "
+            f"tris={t.get('triangles')} within={t.get('within_tol')} ({t.get('tune_s', 0):.1f}s search)")
+    pool.shutdown()
+
+    # ---- rows
+    for f, tr, tol in cases:
+        for m in ("ratess", "brepmesh", "brepmesh_tuned"):
+            r = results.get((f, tr, m))
+            if r is None:
+                continue
+            row = {"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": r["status"],
+                   "error": r.get("error") or "", "faces": preps[f].get("faces")}
+            for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection"):
+                if r.get(k) is not None:
+                    row[k] = r[k]
+            v = r.get("verify") if m != "brepmesh_tuned" else r.get("tune")
+            if m == "brepmesh_tuned" and v is not None and v.get("status") == "ok":
+                row.update({k: v[k] for k in ("deflection", "triangles", "tune_steps", "tune_s", "watertight")})
+            if v is not None and v.get("status") == "ok":
+                row.update({"m2b": v["m2b"], "b2m": v["b2m"], "m2b_exact": v["m2b_exact"],
+                            "m2b_worst_ref": v.get("m2b_worst_ref")})
+                if "watertight" in v:
+                    row["watertight"] = v["watertight"]
+                row["dev_over_tol"] = max(v["m2b"], v["b2m"]) / tol
+                row["within_tol"] = max(v["m2b"], v["b2m"]) <= tol
+                if "verify_s" in v:
+                    row["verify_s"] = v["verify_s"]
+            elif v is not None and r["status"] == "ok":
+                row["error"] = f"verification {v.get('status')}: {v.get('error', '')}"
+            rows.append(row)
+
+    args.csv.parent.mkdir(parents=True, exist_ok=True)
+    with open(args.csv, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: _fmt(row.get(k)) for k in CSV_FIELDS})
+    args.json.write_text(json.dumps({"rows": rows, "tuning_history": history, "prep": {label(f): p for f, p in preps.items()}},
+                                    indent=1, default=str) + "\n", encoding="utf-8")
+    print(table(rows))
+    try:
+        plot(rows, history, args.png)
+    except ImportError:
+        log("matplotlib is not installed: no PNG (pip install matplotlib)")
+    log(f"done; CSV {args.csv}, JSON {args.json}, PNG {args.png}")
+    return 0
+
+
+def _fmt(x):
+    if isinstance(x, float):
+        return f"{x:.6g}"
+    return "" if x is None else x
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown table of the ratios ratess / BRepMesh per (file, tol) and their medians."""
+    by = {}
+    for r in rows:
+        by.setdefault((r["file"], r["tol_rel"]), {})[r["method"]] = r
+    head = ("| model | tol_rel | ratess tris | ratess s | ratess dev/tol | BRepMesh@tol tris | s | dev/tol "
+            "| tuned tris | tuned s | tuned dev/tol | time ratess/BRepMesh@tol | time ratess/tuned "
+            "| tris ratess/tuned |")
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    ratios = {"t_bm": [], "t_tu": [], "n_tu": []}
+
+    def ok(r):
+        return r is not None and r.get("status") == "ok"
+
+    def cell(r, k, f="{:.3g}"):
+        if r is None:
+            return ""
+        if r.get("status") != "ok":
+            return r.get("status", "")
+        x = r.get(k)
+        return "" if x is None else f.format(x)
+
+    for (f, tr), ms in by.items():
+        a, b, c = ms.get("ratess"), ms.get("brepmesh"), ms.get("brepmesh_tuned")
+        t_bm = a["time_s"] / b["time_s"] if ok(a) and ok(b) and b.get("time_s") else None
+        t_tu = a["time_s"] / c["time_s"] if ok(a) and ok(c) and c.get("time_s") else None
+        n_tu = a["triangles"] / c["triangles"] if ok(a) and ok(c) and c.get("triangles") and c.get("within_tol") else None
+        for k, x in (("t_bm", t_bm), ("t_tu", t_tu), ("n_tu", n_tu)):
+            if x is not None:
+                ratios[k].append(x)
+        lines.append("| " + " | ".join([
+            f, f"{tr:g}", cell(a, "triangles", "{}"), cell(a, "time_s"), cell(a, "dev_over_tol"),
+            cell(b, "triangles", "{}"), cell(b, "time_s"), cell(b, "dev_over_tol"),
+            cell(c, "triangles", "{}"), cell(c, "time_s"), cell(c, "dev_over_tol"),
+            "" if t_bm is None else f"{t_bm:.3g}", "" if t_tu is None else f"{t_tu:.3g}",
+            "" if n_tu is None else f"{n_tu:.3g}"]) + " |")
+    med = {k: (statistics.median(v) if v else math.nan) for k, v in ratios.items()}
+    lines.append("")
+    lines.append(f"median ratios (over the rows where both ran): time ratess/BRepMesh@tol {med['t_bm']:.3g} "
+                 f"(n={len(ratios['t_bm'])}), time ratess/tuned {med['t_tu']:.3g} (n={len(ratios['t_tu'])}), "
+                 f"triangles ratess/tuned {med['n_tu']:.3g} (n={len(ratios['n_tu'])})")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], history: dict, png: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    models = sorted({r["file"] for r in rows if r.get("status") == "ok" and r.get("dev_over_tol") is not None})
+    if not models:
+        return
+    n = len(models)
+    cols = min(4, n)
+    nrows = math.ceil(n / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.6 * nrows), squeeze=False)
+    style = {"ratess": ("o-", "C0"), "brepmesh": ("s--", "C1"), "brepmesh_tuned": ("^-", "C2")}
+    for ax, mname in zip(axes.ravel(), models):
+        for meth, (mk, col) in style.items():
+            pts = sorted((max(r["m2b"], r["b2m"]), r["triangles"]) for r in rows
+                         if r["file"] == mname and r["method"] == meth and r.get("status") == "ok"
+                         and r.get("m2b") is not None and r.get("triangles"))
+            if pts:
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], mk, color=col, label=meth, ms=5)
+        hx, hy = [], []
+        for key, hist in history.items():
+            if key.rsplit("@", 1)[0] == mname:
+                for h in hist:
+                    dv = max(h["m2b"], h["b2m"])
+                    if dv > 0 and h["triangles"] > 0:
+                        hx.append(dv)
+                        hy.append(h["triangles"])
+        if hx:
+            ax.plot(hx, hy, ".", color="C2", alpha=0.35, label="BRepMesh sweep (tuning steps)")
+        for r in rows:
+            if r["file"] == mname and r["method"] == "ratess" and r.get("tol"):
+                ax.axvline(r["tol"], color="0.8", lw=0.8, zorder=0)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(mname, fontsize=9)
+        ax.set_xlabel("verified deviation (max of both ways)", fontsize=8)
+        ax.set_ylabel("triangles", fontsize=8)
+        ax.tick_params(labelsize=7)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    axes.ravel()[0].legend(fontsize=7)
+    fig.suptitle("triangles vs verified deviation (grey lines: the tolerances asked)", fontsize=10)
+    fig.tight_layout()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "--job":
+        sys.exit(child_main(sys.argv[2:]))
+    sys.exit(main())
