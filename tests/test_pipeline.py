@@ -139,8 +139,6 @@ KNOWN_FAILURES = {
     "cross near a corner); edge refinement cannot separate them",
     "asitus/repatch-hpdc.stp": "face 71: boundary crosses itself in (u, v); face 123: pcurves leave the "
     "surface's parameter range by more than 25% of a patch (the file's tolerances are understated)",
-    "occt/trj7_k1-id-214.stp": "OCC's NURBS conversion damages the pcurves of ~10 faces (up to 31 mm off, "
-    "see the extraction notes); faces 1, 5, 15 cannot be triangulated",
     "occt/bug32596_abc_0_13.step": "face 65: boundary crosses itself in (u, v)",
     "asitus/nist_ctc_04_colored.stp": "at a cone apex shared by two faces, a generator's pcurve oscillates "
     "in u; one zero-area fold leaves one mesh edge used four times (closed, but not manifold)",
@@ -148,8 +146,18 @@ KNOWN_FAILURES = {
 NO_FACES = ("no faces",)
 
 
+def corpus_params():
+    out = []
+    for row in corpus_rows():
+        marks = []
+        if row["file"] in KNOWN_FAILURES:
+            marks.append(pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[row["file"]]))
+        out.append(pytest.param(row, id=row["file"], marks=marks))
+    return out
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("row", corpus_rows(), ids=lambda r: r["file"])
+@pytest.mark.parametrize("row", corpus_params())
 def test_corpus_file(corpus_dir, row):
     path = corpus_dir / row["file"]
     note = row["note"]
@@ -157,8 +165,6 @@ def test_corpus_file(corpus_dir, row):
         with pytest.raises(ReadError):
             ratess.convert(path, tol_rel=1e-2)
         return
-    if row["file"] in KNOWN_FAILURES:
-        pytest.xfail(KNOWN_FAILURES[row["file"]])
     malformed = "invalid" in note or "syntax" in note or "tessellation" in note
     try:
         conv = ratess.convert(path, tol_rel=1e-2)

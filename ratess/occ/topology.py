@@ -873,29 +873,64 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
 # --------------------------------------------------------------------------- extract
 
 
-def _convert(protos: list, model_problems: list[str]):
-    """NurbsConvert the prototypes together; on failure one by one; a prototype that cannot
-    be converted is kept as is (its faces are then converted face by face later)."""
+def _already_spline(proto) -> bool:
+    """True when every face of ``proto`` is a B-spline or Bézier surface and every edge
+    curve and pcurve a B-spline, Bézier curve or line: nothing for NurbsConvert to do
+    (and, on such files, NurbsConvert was seen to damage pcurves: corpus trj7)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
+    from OCP.GeomAbs import GeomAbs_CurveType
+
+    ok_s = (GeomAbs_SurfaceType.GeomAbs_BSplineSurface, GeomAbs_SurfaceType.GeomAbs_BezierSurface)
+    ok_c = (GeomAbs_CurveType.GeomAbs_BSplineCurve, GeomAbs_CurveType.GeomAbs_BezierCurve,
+            GeomAbs_CurveType.GeomAbs_Line)
     try:
-        nc = BRepBuilderAPI_NurbsConvert(_compound(protos), True)
+        faces = _explore(proto, TopAbs_FACE)
+        if not faces:
+            return False
+        for f in faces:
+            face = TopoDS.Face_s(f) if hasattr(TopoDS, "Face_s") else TopoDS.Face(f)
+            if BRepAdaptor_Surface(face).GetType() not in ok_s:
+                return False
+            for e in _explore(face, TopAbs_EDGE):
+                edge = TopoDS.Edge_s(e) if hasattr(TopoDS, "Edge_s") else TopoDS.Edge(e)
+                if not BRep_Tool.Degenerated_s(edge) and BRepAdaptor_Curve(edge).GetType() not in ok_c:
+                    return False
+                if BRepAdaptor_Curve2d(edge, face).GetType() not in ok_c:
+                    return False
+    except Exception:
+        return False
+    return True
+
+
+def _convert(protos: list, model_problems: list[str]):
+    """NurbsConvert the prototypes together (those that are not B-spline already); on
+    failure one by one; a prototype that cannot be converted is kept as is (its faces are
+    then converted face by face later)."""
+    todo = [k for k, p in enumerate(protos) if not _already_spline(p)]
+    out = list(protos)
+    if not todo:
+        return out
+    try:
+        nc = BRepBuilderAPI_NurbsConvert(_compound([protos[k] for k in todo]), True)
         # ModifiedShape gives the image of the TShape, not of the oriented shape (a
         # REVERSED face comes back FORWARD): put the prototype's orientation back
-        return [nc.ModifiedShape(p).Oriented(p.Orientation()) for p in protos]
+        for k in todo:
+            out[k] = nc.ModifiedShape(protos[k]).Oriented(protos[k].Orientation())
+        return out
     except Exception as exc:
         model_problems.append(
             f"NurbsConvert of the whole document failed ({type(exc).__name__}: {exc}); "
             "converting part by part (edges shared between parts are no longer shared)"
         )
-    out = []
-    for k, p in enumerate(protos):
+    for k in todo:
+        p = protos[k]
         try:
-            out.append(BRepBuilderAPI_NurbsConvert(p, True).Shape().Oriented(p.Orientation()))
+            out[k] = BRepBuilderAPI_NurbsConvert(p, True).Shape().Oriented(p.Orientation())
         except Exception as exc:
             model_problems.append(
                 f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
                 "its faces keep their original geometry"
             )
-            out.append(p)
     return out
 
 
