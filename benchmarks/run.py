@@ -45,7 +45,7 @@ CORPUS = ROOT.parent / "shared" / "corpus"
 
 CSV_FIELDS = [
     "file", "tol_rel", "tol", "method", "status", "error", "deflection", "time_s", "peak_rss_mb",
-    "base_rss_mb", "triangles", "watertight", "m2b", "b2m", "dev_over_tol", "within_tol",
+    "base_rss_mb", "triangles", "problems", "watertight", "m2b", "b2m", "dev_over_tol", "within_tol",
     "m2b_exact", "m2b_worst_ref", "verify_s", "tune_steps", "tune_s", "faces",
 ]
 
@@ -323,7 +323,7 @@ def main(argv=None) -> int:
                 continue
             row = {"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": r["status"],
                    "error": r.get("error") or "", "faces": preps[f].get("faces")}
-            for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection"):
+            for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection", "problems"):
                 if r.get(k) is not None:
                     row[k] = r[k]
             v = r.get("verify") if m != "brepmesh_tuned" else r.get("tune")

@@ -26,8 +26,10 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from dataclasses import replace as dc_replace
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from . import domain
 from .bezier import surface_derivs, surface_eval, surface_restrict
@@ -68,6 +70,9 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
 _MAX_CROSSING_ROUNDS = 6
+# Grid points closer than this (in grid cells) to the boundary are left out, so that no
+# boundary sample gets a grid point right next to it.
+_GRID_GAP = 0.3
 
 
 # ------------------------------------------------------------------------------ results
@@ -732,7 +737,7 @@ class _Tessellator:
             nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
             ul = uniform_params(p.u_range[0], p.u_range[1], nu)
             vl = uniform_params(p.v_range[0], p.v_range[1], nv)
-            g = domain.grid_points(ul, vl, buv, bsegs, 0.3,
+            g = domain.grid_points(ul, vl, buv, bsegs, _GRID_GAP,
                                    scale=(1.0 / plan.du_face[i], 1.0 / plan.dv_face[i]))
             interior.append(g)
         # crossings of interior knot lines: both constraint lines pass through them, so
@@ -754,9 +759,6 @@ class _Tessellator:
         n_bseg = len(bsegs)
         # certificate: interior eps for triangles away from the boundary, boundary eps
         # for any triangle touching a boundary point
-        from scipy.spatial import cKDTree
-
-        btree = cKDTree(buv)
 
         inner_u = plan.u_knots[1:-1]
         inner_v = plan.v_knots[1:-1]
@@ -769,26 +771,35 @@ class _Tessellator:
             i = np.searchsorted(knots, lo + tiny, side="right")
             return (i < knots.size) & (knots[np.minimum(i, knots.size - 1)] < hi - tiny)
 
-        def ratio_fn(tri_uv):
+        # The triangulation runs in coordinates scaled by the face's typical grid steps,
+        # so that a grid which is strongly anisotropic in (u, v) is (nearly) square there
+        # and Delaunay does not fan long slivers across its rows.  Certificates are
+        # computed back in face parameters.
+        sc = np.array([1.0 / float(np.median(plan.du_face)), 1.0 / float(np.median(plan.dv_face))])
+        btree_s = cKDTree(buv * sc)
+
+        def ratio_fn(tri_s):
+            tri_uv = tri_s / sc
             c = tri_uv.mean(axis=1)
             patch, has = plan.cells(c)
             patch = np.where(has, patch, 0)
             # a triangle across a knot line has no single patch to be certified by
             has &= ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), inner_u, tiny_u)
             has &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), inner_v, tiny_v)
-            d, _ = btree.query(tri_uv.reshape(-1, 2))
+            d, _ = btree_s.query(tri_s.reshape(-1, 2))
             touches = (d.reshape(-1, 3) == 0.0).any(axis=1)
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
             return np.where(has, r, np.inf)
 
-        def metric_fn(c):
-            patch, has = plan.cells(c)
+        def metric_fn(c_s):
+            patch, has = plan.cells(c_s / sc)
             patch = np.where(has, patch, 0)
-            return np.stack([1.0 / plan.du_face[patch], 1.0 / plan.dv_face[patch]], axis=1)
+            return np.stack([1.0 / (plan.du_face[patch] * sc[0]), 1.0 / (plan.dv_face[patch] * sc[1])], axis=1)
 
-        ref = domain.refine(pts, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg)
+        ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg)
+        ref = dc_replace(ref, points=ref.points / sc)
         splits = []
         if len(ref.boundary_splits):
             own = bowner[ref.boundary_splits]
