@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain
-from .bezier import surface_derivs, surface_eval, surface_restrict
+from .bezier import surface_derivs, surface_eval, surface_restrict, surface_split
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -300,7 +300,77 @@ class _FacePlan:
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
-def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
+def _predicted_cells(net: np.ndarray, eps: float, method: str) -> float:
+    """Grid cells Theorem 4 predicts for a patch: a fast estimate for the subdivision
+    decision only (the steps actually used come from :func:`surface_step`).  Uses the
+    translated bounds and the paper's ratio rule, or the one-sided closed forms."""
+    m = "new-t" if method in ("best", "new-tw", "new-t") else method
+    b = surface_bounds(net, eps, m)
+    Duu, Duv, Dvv, sc = b.D_uu, b.D_uv, b.D_vv, b.scale
+    if Duu <= 0 and Dvv <= 0:
+        du = dv = 1.0 if Duv <= 0 else math.sqrt(sc / (2.0 * Duv))
+    elif Duu <= 0:
+        du, dv = 1.0, (math.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv
+    elif Dvv <= 0:
+        du, dv = (math.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, 1.0
+    else:
+        den = Duu * Dvv + Duv * math.sqrt(Duu * Dvv)
+        du = math.sqrt(sc * Dvv / (2.0 * den))
+        dv = math.sqrt(sc * Duu / (2.0 * den))
+    return math.ceil(1.0 / min(max(du, 1e-12), 1.0)) * math.ceil(1.0 / min(max(dv, 1e-12), 1.0))
+
+
+def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 8) -> list:
+    """Adaptive de Casteljau subdivision: a patch is split in half (in u or in v, whichever
+    predicts fewer grid cells) while its two halves, each with its own, tighter bound,
+    predict at least 10% fewer cells than the patch itself (the a-priori count makes the
+    decision cheap).  The halves of a split form a full rectangle grid only if every
+    patch of a column/row is split alike, which the face's cell lookup needs, so the
+    splits are made on whole rows and columns of the face's patch grid: a column is split
+    when the sum over its patches says so."""
+    from dataclasses import replace as _rep
+
+    def split(p, axis):
+        if axis == 0:
+            a, b = surface_split(p.net, 0.5, 0)
+            m = 0.5 * (p.u_range[0] + p.u_range[1])
+            return (_rep(p, net=a, u_range=(p.u_range[0], m)), _rep(p, net=b, u_range=(m, p.u_range[1])))
+        a, b = surface_split(p.net, 0.5, 1)
+        m = 0.5 * (p.v_range[0] + p.v_range[1])
+        return (_rep(p, net=a, v_range=(p.v_range[0], m)), _rep(p, net=b, v_range=(m, p.v_range[1])))
+
+    cur = list(patches)
+    cost = {id(p): _predicted_cells(p.net, eps, method) for p in cur}
+    for _ in range(max_depth):
+        changed = False
+        for axis in (0, 1):
+            key = (lambda p: p.u_range) if axis == 0 else (lambda p: p.v_range)
+            groups: dict = {}
+            for p in cur:
+                groups.setdefault(key(p), []).append(p)
+            new = []
+            for rng, group in groups.items():
+                before = sum(cost[id(p)] for p in group)
+                halves = [split(p, axis) for p in group]
+                after_c = {}
+                for h in halves:
+                    for q in h:
+                        after_c[id(q)] = _predicted_cells(q.net, eps, method)
+                after = sum(after_c.values())
+                if after <= 0.9 * before and before > 2:
+                    for h in halves:
+                        new.extend(h)
+                    cost.update(after_c)
+                    changed = True
+                else:
+                    new.extend(group)
+            cur = new
+        if not changed:
+            break
+    return cur
+
+
+def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: bool = True) -> _FacePlan:
     report = FaceReport(
         index=face.index, surface_type=face.surface_type, name=face.name,
         patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
@@ -326,6 +396,8 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict) -> _FacePlan:
     if msg:
         report.problems.append(msg)
         return _empty_plan(face, report)
+    if subdivide:
+        patches = _subdivide_patches(patches, eps_grid, method)
     uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
     vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
     cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
