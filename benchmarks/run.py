@@ -239,7 +239,13 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
     ap.add_argument("--png", type=Path, default=ROOT / "docs" / "benchmarks.png")
     ap.add_argument("--no-tuned", action="store_true", help="skip the tuned BRepMesh")
+    ap.add_argument("--from-json", type=Path, help="no runs: print the table and redraw the PNG from a --json file")
     args = ap.parse_args(argv)
+    if args.from_json:
+        data = json.loads(args.from_json.read_text(encoding="utf-8"))
+        print(table(data["rows"]))
+        plot(data["rows"], data["tuning_history"], args.png)
+        return 0
     files = args.files or default_files()
     t_start = time.monotonic()
 
@@ -414,6 +420,7 @@ def plot(rows: list[dict], history: dict, png: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     models = sorted({r["file"] for r in rows if r.get("status") == "ok" and r.get("dev_over_tol") is not None})
     if not models:
@@ -445,6 +452,8 @@ def plot(rows: list[dict], history: dict, png: Path) -> None:
                 ax.axvline(r["tol"], color="0.8", lw=0.8, zorder=0)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_title(mname, fontsize=9)
         ax.set_xlabel("verified deviation (max of both ways)", fontsize=8)
         ax.set_ylabel("triangles", fontsize=8)
@@ -453,7 +462,7 @@ def plot(rows: list[dict], history: dict, png: Path) -> None:
         ax.axis("off")
     axes.ravel()[0].legend(fontsize=7)
     fig.suptitle("triangles vs verified deviation (grey lines: the tolerances asked)", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(png, dpi=110)
     plt.close(fig)

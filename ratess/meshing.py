@@ -143,6 +143,7 @@ class BodyMesh:
     triangles: np.ndarray
     normals: np.ndarray
     triangle_face: np.ndarray
+    free_brep_edges: int = 0  # B-rep edges used by only one face of this body
 
     def to_trimesh(self):
         import trimesh
@@ -199,7 +200,8 @@ class MeshResult:
         tm_bodies = []
         for b in self.bodies:
             info = {"index": b.index, "kind": b.kind, "name": b.name, "color": b.color,
-                    "vertices": int(len(b.vertices)), "triangles": int(len(b.triangles))}
+                    "vertices": int(len(b.vertices)), "triangles": int(len(b.triangles)),
+                    "free_brep_edges": b.free_brep_edges}
             info.update(_topology_checks(b.triangles, len(b.vertices)))
             tm_bodies.append(info)
         below = self.model_tolerance > self.tol
@@ -1130,7 +1132,14 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         if fins:
             log.debug("body %d: removed %d coincident opposite triangle pairs", body.index, fins)
         used, inv = np.unique(T.ravel(), return_inverse=True)
+        uses: dict[int, int] = {}
+        for f in body.faces:
+            for loop in model.faces[f].loops:
+                for use in loop.uses:
+                    uses[use.edge] = uses.get(use.edge, 0) + 1
+        free = sum(1 for e, n in uses.items() if n == 1 and not model.edges[e].degenerate)
         bodies.append(BodyMesh(
+            free_brep_edges=free,
             index=body.index, kind=body.kind, name=body.name, color=body.color,
             vertices=allp[used], triangles=inv.reshape(-1, 3).astype(np.int64),
             normals=normals[used], triangle_face=TF.astype(np.int64),

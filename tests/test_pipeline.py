@@ -181,6 +181,9 @@ def test_corpus_file(corpus_dir, row):
     for b in closed:
         chk = _topology_checks(b.triangles, len(b.vertices))
         assert chk["winding_consistent"], (b.name, chk)
-        if not malformed:
+        if b.free_brep_edges == 0:
+            # watertight exactly when the B-rep is closed: edges are shared, never merged
             assert chk["watertight"], (b.name, chk)
+        else:
+            assert not chk["watertight"] and chk["boundary_edges"] > 0
     assert math.isfinite(res.bound) and res.bound <= res.tol * (1 + 1e-12)
