@@ -239,6 +239,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
     ap.add_argument("--png", type=Path, default=ROOT / "docs" / "benchmarks.png")
     ap.add_argument("--no-tuned", action="store_true", help="skip the tuned BRepMesh")
+    ap.add_argument("--merge-tuned", type=Path,
+                    help="with --no-tuned: take the brepmesh_tuned rows (and sweeps) of the same (file, tol_rel) "
+                    "from an earlier --json file (valid while BRepMesh and the verifier are unchanged)")
     ap.add_argument("--from-json", type=Path, help="no runs: print the table and redraw the PNG from a --json file")
     args = ap.parse_args(argv)
     if args.from_json:
@@ -348,6 +351,16 @@ def main(argv=None) -> int:
                 row["error"] = f"verification {v.get('status')}: {v.get('error', '')}"
             rows.append(row)
 
+    if args.merge_tuned:
+        old = json.loads(args.merge_tuned.read_text(encoding="utf-8"))
+        have = {(label(f), tr) for f, tr, _ in cases}
+        for r in old["rows"]:
+            if r["method"] == "brepmesh_tuned" and (r["file"], r["tol_rel"]) in have:
+                rows.append({**r, "error": (r.get("error") or "") + f"(merged from {args.merge_tuned.name})"})
+        for k, h in old.get("tuning_history", {}).items():
+            f, tr = k.rsplit("@", 1)
+            if (f, float(tr)) in have:
+                history[k] = h
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     with open(args.csv, "w", newline="", encoding="utf-8") as fh:
         w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")

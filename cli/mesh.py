@@ -34,6 +34,9 @@ def register(sub) -> None:
     p.add_argument("--group", choices=("face", "solid"), default="face",
                    help="OBJ groups: one per face (default) or per solid")
     p.add_argument("--report", help="write a JSON report (per-face steps, triangles, problems)")
+    p.add_argument("--check", action="store_true",
+                   help="measure the written mesh against the B-rep (OCC distances, both directions); "
+                   "exit 1 if the deviation exceeds the tolerance")
     p.add_argument("--allow-partial", action="store_true",
                    help="write the mesh even when some faces failed (they are listed in the report)")
     p.set_defaults(func=run)
@@ -69,7 +72,19 @@ def run(args: argparse.Namespace) -> int:
     tri = report["triangles"]
     print(f"{out}: {tri} triangles, {len(res.bodies)} bodies, certified deviation <= "
           f"{res.bound:.4g} {res.unit} (tol {res.tol:.4g})", file=sys.stderr)
-    return 0
+    if not args.check:
+        return 0
+    from ratess.verify import measure
+
+    dev = measure(conv.extraction.original_faces, vertices, triangles, tol=res.tol)
+    report["check"] = dev.to_dict()
+    if report_path is not None:
+        atomic_write_text(report_path, json.dumps(report, indent=1, ensure_ascii=False) + "\n",
+                          inputs=(args.input,))
+    ok = dev.mesh_to_brep_max <= res.tol and dev.brep_to_mesh_max <= res.tol
+    print(f"check: mesh->B-rep max {dev.mesh_to_brep_max:.4g}, B-rep->mesh max {dev.brep_to_mesh_max:.4g} "
+          f"({'within' if ok else 'EXCEEDS'} tol {res.tol:.4g})", file=sys.stderr)
+    return 0 if ok else 1
 
 
 def _groups(conv, tface, mode: str):

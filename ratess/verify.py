@@ -44,6 +44,11 @@ so ``mesh_to_brep_max`` is an exact measurement (``mesh_to_brep_max_exact``).  T
 largest of exact values and ``U`` is reported as ``mesh_to_brep_bound``: rigorous but
 loose (it is about the B-rep sample spacing).
 
+Self-check: a B-rep sample is a point of the faces, so an exact distance larger than
+the distance to the nearest B-rep sample (plus 1e-6 of the mesh diagonal) is a wrong
+OCC answer (a missed extremum); it is replaced by that rigorous bound and counted in
+``oracle_inconsistencies``.
+
 Each point's final value is its exact distance when measured, else its screened value;
 max and p99 are taken over those values (so p99 is an upper estimate of the exact p99).
 
@@ -453,6 +458,8 @@ class Deviation:
     deviation anywhere on the mesh is at most ``mesh_to_brep_max`` plus this, by the
     1-Lipschitz property); ``n_mesh_points`` / ``n_brep_points``; ``screening_margin``
     (largest calibrated per-face margin, None when nothing was screened);
+    ``oracle_inconsistencies`` (exact OCC distances found larger than the distance to a
+    B-rep sample, i.e. wrong, and replaced by that rigorous bound: should be 0);
     ``occ_fallbacks`` (the face set's query statistics)."""
 
     mesh_to_brep_max: float
@@ -472,6 +479,7 @@ class Deviation:
     n_mesh_points: int = 0
     n_brep_points: int = 0
     screening_margin: float | None = None
+    oracle_inconsistencies: int = 0
     occ_fallbacks: dict = field(default_factory=dict)
 
     def max(self) -> float:
@@ -708,6 +716,19 @@ def measure(
             best = max(best, float(d.max()))
             done += len(sel)
         bound = float(np.max(np.where(exact, value, U)))
+    # self-check of the oracle: a B-rep sample is a point of the faces, so no exact
+    # distance may exceed the distance to the nearest sample (beyond a relative slack
+    # for the samples' own position error); an exact query that does was wrong (a
+    # missed extremum): it is replaced by the sample distance, and counted
+    dS_near, iS_near = cKDTree(S).query(Pm)
+    slack = 1e-6 * max(diag, 1e-300)
+    wrong = exact & (value > dS_near + slack)
+    n_wrong = int(wrong.sum())
+    if n_wrong:
+        value[wrong] = dS_near[wrong] + slack
+        mface[wrong] = sface[iS_near[wrong]]
+        if bound is not None:
+            bound = float(np.max(np.where(exact, value, U)))
     i = int(np.argmax(value))
     m_max, m_p99 = float(value[i]), float(np.quantile(value, 0.99))
     m_point, m_face, m_exact = Pm[i].copy(), int(labels[mface[i]]), bool(exact[i])
@@ -740,5 +761,6 @@ def measure(
         n_mesh_points=M,
         n_brep_points=len(S),
         screening_margin=margin,
+        oracle_inconsistencies=n_wrong,
         occ_fallbacks=dict(getattr(fs, "stats", {})),
     )

@@ -119,3 +119,14 @@ def test_console_script_runs(tmp_path, samples_dir):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == ""
     assert out.exists()
+
+
+def test_mesh_with_check_reports_measured_deviation(tmp_path, samples_dir, capsys):
+    out = tmp_path / "sphere.stl"
+    rep = tmp_path / "r.json"
+    code, _, err = run(["mesh", samples_dir / "sphere.step", "-o", out, "--tol", "0.2", "--check", "--report", rep], capsys)
+    assert code == 0, err
+    report = json.loads(rep.read_text())
+    chk = report["check"]
+    assert chk["mesh_to_brep_max"] <= 0.2 and chk["brep_to_mesh_max"] <= 0.2
+    assert "check:" in err

@@ -276,6 +276,34 @@ def test_distance_on_a_step_model_matches_reference():
     assert np.max(np.abs(d - dr)) < 1e-7
 
 
+def test_distance_on_strongly_rational_bspline(samples_dir):
+    """The top face of samples/freeform.step (rational B-spline, weights 0.1 to 3):
+    OCC's sampled-grid Extrema alone (and BRepExtrema_DistShapeShape) returned 1.27 for
+    this point; a brute-force search over a shrinking uv window around the nearest of
+    many samples finds a surface point within 1e-3, which bounds the true distance."""
+    read = pytest.importorskip("ratess.occ.read")
+    doc = read.load(samples_dir / "freeform.step")
+    fs = FaceSet.from_shape(doc.parts[0].shape)
+    q = np.array([[11.11984574, 1.0846412, 12.14521307]])
+    d, f = fs.distance(q)
+    # independent upper bound: surface points evaluated on uv grids
+    S, fi, uv = fs.sample(0.05)
+    k = int(np.argmin(np.linalg.norm(S - q, axis=1)))
+    fd = fs._faces[int(fi[k])]
+    u, v = uv[k]
+    bound = np.inf
+    for w in (0.05, 0.02, 0.008, 0.003, 0.001, 0.0004, 0.00015):
+        us = np.clip(np.linspace(u - w, u + w, 61), fd.uv[0], fd.uv[1])
+        vs = np.clip(np.linspace(v - w, v + w, 61), fd.uv[2], fd.uv[3])
+        G = np.array([[fd.value(a, b) for b in vs] for a in us])
+        D = np.linalg.norm(G - q[0], axis=2)
+        i, j = np.unravel_index(np.argmin(D), D.shape)
+        u, v, bound = us[i], vs[j], min(bound, float(D[i, j]))
+    assert fd.classify(np.array([[u, v]]))[0]
+    assert bound < 1e-3
+    assert d[0] <= bound + 1e-12
+
+
 def test_occ_failures_fall_back_and_are_counted(box, monkeypatch):
     """A face whose Extrema machinery fails is measured by BRepExtrema_DistShapeShape
     instead (counted), never a crash and never a silent 0."""
@@ -579,6 +607,33 @@ def test_screening_catches_a_bump_the_reference_mesh_cannot_see(sphere):
     assert dev.mesh_to_brep_max_exact
     assert dev.mesh_to_brep_max == pytest.approx(abs(np.linalg.norm(V[i]) - R_SPHERE), abs=1e-9)
     assert np.allclose(dev.mesh_to_brep_worst_point, V[i])
+
+
+class _LyingFaceSet:
+    """A FaceSet-like wrapper whose distance oracle overstates every 10th answer."""
+
+    def __init__(self, fs):
+        self.fs = fs
+        self.n_faces = fs.n_faces
+
+    def sample(self, spacing):
+        return self.fs.sample(spacing)
+
+    def distance(self, P):
+        d, f = self.fs.distance(P)
+        d = d.copy()
+        d[::10] += 1.0
+        return d, f
+
+
+def test_wrong_oracle_answers_are_caught(box):
+    _, fs = box
+    V, T, _ = box_grid_mesh(4)
+    dev = measure(_LyingFaceSet(fs), V, T, tol=0.01)
+    assert dev.oracle_inconsistencies > 0
+    assert dev.mesh_to_brep_max < 0.6  # replaced by the distance to a B-rep sample
+    honest = measure(fs, V, T, tol=0.01)
+    assert honest.oracle_inconsistencies == 0
 
 
 def test_measure_accepts_shapes_and_face_lists(box):

@@ -13,10 +13,14 @@ distance on the *untrimmed* surface that lies inside the trim), or on the bounda
 ``F`` (on an edge: a critical point of the distance along the edge curve, or an edge end
 point).  :meth:`FaceSet.distance` computes exactly that:
 
-* the global minimum over the face's uv box first (``Extrema_ExtPS``, flag MIN, tree
-  algorithm): if it is no better than the best distance so far, the face is skipped; if
+* the global minimum over the face's uv box first (``Extrema_ExtPS``, flag MIN): if it is no better than the best distance so far, the face is skipped; if
   its foot is clearly inside the trim, it is the face distance (the face lies within the
   box).  Otherwise:
+* on non-analytic surfaces, a Newton projection (``ShapeAnalysis_Surface.NextValueOfUV``)
+  from the nearest of 48 x 48 seeds spread at equal 3D arc-length steps is taken too:
+  OCC's sampled-grid Extrema (and ``BRepExtrema_DistShapeShape``, built on it) was
+  measured to miss the foot by 1.27 instead of 0.0006 on the strongly rational B-spline
+  face of ``samples/freeform.step``;
 * ``Extrema_ExtPS`` on the face's surface over the face's uv bounds gives the critical
   points (analytic solvers for planes, cylinders, cones, spheres, tori; a sampled grid
   plus Newton for other surfaces); each foot is classified against the trim (see
@@ -71,11 +75,13 @@ from OCP.BRepGProp import BRepGProp
 from OCP.BRepMesh import BRepMesh_IncrementalMesh
 from OCP.BRepTools import BRepTools
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as _ShapeMap
-from OCP.Extrema import Extrema_ExtAlgo_Tree, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
+from OCP.Extrema import Extrema_ExtAlgo_Grad, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
 from OCP.GCPnts import GCPnts_AbscissaPoint
+from OCP.GeomAbs import GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Plane, GeomAbs_Sphere, GeomAbs_Torus
 from OCP.gp import gp_Pnt, gp_Pnt2d
 from OCP.GProp import GProp_GProps
 from OCP.IntTools import IntTools_FClass2d
+from OCP.ShapeAnalysis import ShapeAnalysis_Surface
 from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_ON, TopAbs_REVERSED
 from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
@@ -87,6 +93,7 @@ __all__ = ["FaceSet", "Triangulation", "occ_triangulation"]
 
 # parameter tolerance handed to the Extrema solvers (parameter space, not a length)
 _EXTREMA_PARAM_TOL = 1e-10
+_ANALYTIC = (GeomAbs_Plane, GeomAbs_Cylinder, GeomAbs_Cone, GeomAbs_Sphere, GeomAbs_Torus)
 
 
 def _unique_faces(shape: TopoDS_Shape) -> list[TopoDS_Face]:
@@ -369,6 +376,23 @@ def _point_segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.n
     return np.linalg.norm(P - (A + t[:, None] * D), axis=1)
 
 
+class _ArcLength:
+    """Piecewise-linear map from [0, 1] (fraction of 3D arc length) to a parameter:
+    ``knots`` (m,) parameters, ``speed`` (m-1,) the largest 3D chord of each interval
+    over the other direction (so equal steps are at most that long in 3D everywhere)."""
+
+    def __init__(self, knots: np.ndarray, speed: np.ndarray):
+        cum = np.concatenate([[0.0], np.cumsum(np.maximum(speed, 0.0))])
+        self.total = float(cum[-1])
+        if not self.total > 0:  # degenerate direction: plain parameter steps
+            cum = np.linspace(0.0, 1.0, len(knots))
+        self._cum = cum / cum[-1]
+        self._knots = knots
+
+    def at(self, frac: np.ndarray) -> np.ndarray:
+        return np.interp(frac, self._cum, self._knots)
+
+
 class _Face:
     """Cached per-face machinery, built lazily."""
 
@@ -383,10 +407,64 @@ class _Face:
         self._ext_failed = False
         self._ext_min = None
         self._ext_min_failed = False
+        self._arclength = None
+        self._seeds = None
+        self._sas = None
+        #: closed-form Extrema (planes, quadrics, tori); others get a seeded local
+        #: projection besides the sampled-grid Extrema
+        self.analytic = self.surf.GetType() in _ANALYTIC
         self._class2d = None
         self._trim = None
         self._trim_failed = False
         self.known_points = np.zeros((0, 3))  # points on the face: the last-resort bound
+
+    def arclength(self):
+        """``(lu, lv)``: :class:`_ArcLength` maps of the uv box along u and along v, from
+        a 33 x 33 grid of surface points (cached)."""
+        if self._arclength is None:
+            u0, u1, v0, v1 = self.uv
+            m = 33
+            us, vs = np.linspace(u0, u1, m), np.linspace(v0, v1, m)
+            G = np.array([[self.value(u, v) for v in vs] for u in us])  # (m, m, 3)
+            su = np.max(np.linalg.norm(np.diff(G, axis=0), axis=2), axis=1)  # (m-1,)
+            sv = np.max(np.linalg.norm(np.diff(G, axis=1), axis=2), axis=0)
+            self._arclength = (_ArcLength(us, su), _ArcLength(vs, sv))
+        return self._arclength
+
+    def seeds(self):
+        """``(uv (K, 2), cKDTree of their 3D points)``: a 48 x 48 grid over the uv box
+        with lines at equal steps of 3D arc length, seeds for local projection."""
+        if self._seeds is None:
+            lu, lv = self.arclength()
+            n = 48
+            uu, vv = lu.at((np.arange(n) + 0.5) / n), lv.at((np.arange(n) + 0.5) / n)
+            UU, VV = np.meshgrid(uu, vv, indexing="ij")
+            uv = np.stack([UU.ravel(), VV.ravel()], axis=1)
+            X = np.array([self.value(float(a), float(b)) for a, b in uv])
+            self._seeds = (uv, cKDTree(X))
+        return self._seeds
+
+    def local_projection(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3) -> ``(d2 (n,), uv (n, 2))``: Newton projection
+        (``ShapeAnalysis_Surface.NextValueOfUV``) from the nearest seed of each point;
+        inf where it fails."""
+        uvs, tree = self.seeds()
+        if self._sas is None:
+            self._sas = ShapeAnalysis_Surface(BRep_Tool.Surface_s(self.face))
+        _, ii = tree.query(P)
+        d2 = np.full(len(P), np.inf)
+        uv = np.zeros((len(P), 2))
+        for i, k in enumerate(np.asarray(ii).reshape(-1)):
+            try:
+                p = gp_Pnt(float(P[i, 0]), float(P[i, 1]), float(P[i, 2]))
+                r = self._sas.NextValueOfUV(gp_Pnt2d(float(uvs[k, 0]), float(uvs[k, 1])), p, 1e-12, -1.0)
+                u, v = r.X(), r.Y()
+                q = self.surf.Value(u, v)
+                d2[i] = p.SquareDistance(q)
+                uv[i] = (u, v)
+            except Exception:
+                continue
+        return d2, uv
 
     def extps(self):
         if self._ext is None and not self._ext_failed:
@@ -400,14 +478,17 @@ class _Face:
         return self._ext
 
     def extps_min(self):
-        """``Extrema_ExtPS`` with ``Extrema_ExtFlag_MIN`` and the tree algorithm: only
-        the global minimum over the uv box (far cheaper on B-spline surfaces)."""
+        """``Extrema_ExtPS`` with ``Extrema_ExtFlag_MIN``: only the global minimum over
+        the uv box (about half the cost of all extrema on B-spline surfaces).  The
+        default gradient algorithm: ``Extrema_ExtAlgo_Tree`` is faster still but was
+        measured to return a wrong local minimum (1.42 instead of 0.33) on the rational
+        B-spline top face of ``samples/freeform.step``."""
         if self._ext_min is None and not self._ext_min_failed:
             u0, u1, v0, v1 = self.uv
             try:
                 ext = Extrema_ExtPS()
                 ext.SetFlag(Extrema_ExtFlag_MIN)
-                ext.SetAlgo(Extrema_ExtAlgo_Tree)
+                ext.SetAlgo(Extrema_ExtAlgo_Grad)
                 ext.Initialize(self.surf, u0, u1, v0, v1, _EXTREMA_PARAM_TOL, _EXTREMA_PARAM_TOL)
                 self._ext_min = ext
             except Exception:
@@ -607,6 +688,12 @@ class FaceSet:
         self.stats["pairs"] += n
         out = np.full(n, np.inf)
         rest = np.ones(n, dtype=bool)
+        seeded = None
+        if not fd.analytic:
+            try:
+                seeded = fd.local_projection(P)
+            except Exception:
+                seeded = None
         ext = fd.extps_min()
         if ext is not None:
             own, d2s, uvs = [], [], []
@@ -616,11 +703,14 @@ class FaceSet:
                     if not ext.IsDone() or ext.NbExt() == 0:
                         continue
                     j = min(range(1, ext.NbExt() + 1), key=ext.SquareDistance)
-                    own.append(i)
-                    d2s.append(ext.SquareDistance(j))
-                    uvs.append(ext.Point(j).Parameter())
+                    d2, uv = ext.SquareDistance(j), ext.Point(j).Parameter()
                 except Exception:
                     continue
+                if seeded is not None and seeded[0][i] < d2:
+                    d2, uv = float(seeded[0][i]), tuple(seeded[1][i])
+                own.append(i)
+                d2s.append(d2)
+                uvs.append(uv)
             if own:
                 own_a, d2_a = np.array(own, dtype=np.int64), np.array(d2s)
                 far = d2_a >= cap2[own_a]
@@ -637,10 +727,11 @@ class FaceSet:
                         pass
         r = np.nonzero(rest)[0]
         if len(r):
-            out[r] = self._face_distance2_full(f, P[r], cap2[r])
+            extra = None if seeded is None else (seeded[0][r], seeded[1][r])
+            out[r] = self._face_distance2_full(f, P[r], cap2[r], extra)
         return out
 
-    def _face_distance2_full(self, f: int, P: np.ndarray, cap2: np.ndarray) -> np.ndarray:
+    def _face_distance2_full(self, f: int, P: np.ndarray, cap2: np.ndarray, extra=None) -> np.ndarray:
         """:meth:`_face_distance2` the long way: all surface extrema; feet clearly inside/outside the trim (numpy polygon
         test); edges (culled by box against the best so far); then the feet near the
         boundary that would still win, each classified by OCC unless it is within
@@ -676,6 +767,11 @@ class FaceSet:
                             uvs.append(ext.Point(j).Parameter())
                 except Exception:
                     failed[i] = True
+            if extra is not None:  # the seeded local projections: one more foot each
+                for i in np.nonzero(extra[0] < cap2)[0]:
+                    owner.append(int(i))
+                    d2s.append(float(extra[0][i]))
+                    uvs.append(tuple(extra[1][i]))
             if owner:
                 owner_a = np.array(owner, dtype=np.int64)
                 d2_a = np.array(d2s)
@@ -846,21 +942,16 @@ class FaceSet:
 
     def _sample_face(self, fd: _Face, spacing: float, min_per_face: int, max_per_face: int):
         u0, u1, v0, v1 = fd.uv
-        # 3D extent of the uv box along u and v from a coarse grid of surface points
-        m = 9
-        us, vs = np.linspace(u0, u1, m), np.linspace(v0, v1, m)
-        G = np.array([[fd.value(u, v) for v in vs] for u in us])  # (m, m, 3)
-        Lu = float(np.max(np.sum(np.linalg.norm(np.diff(G, axis=0), axis=2), axis=0)))
-        Lv = float(np.max(np.sum(np.linalg.norm(np.diff(G, axis=1), axis=2), axis=1)))
-        nu = max(1, math.ceil(Lu / spacing))
-        nv = max(1, math.ceil(Lv / spacing))
+        lu, lv = fd.arclength()
+        nu = max(1, math.ceil(lu.total / spacing))
+        nv = max(1, math.ceil(lv.total / spacing))
         while nu * nv > max_per_face:
             nu, nv = max(1, (nu + 1) // 2), max(1, (nv + 1) // 2)
         trim = fd.trim()
         inner_uv = np.zeros((0, 2))
         for _ in range(5):
-            uu = u0 + (np.arange(nu) + 0.5) * ((u1 - u0) / nu)
-            vv = v0 + (np.arange(nv) + 0.5) * ((v1 - v0) / nv)
+            uu = lu.at((np.arange(nu) + 0.5) / nu)
+            vv = lv.at((np.arange(nv) + 0.5) / nv)
             if trim is not None:
                 keep = trim.classify_grid(uu, vv, strict=True)
                 UU, VV = np.meshgrid(uu, vv, indexing="ij")
