@@ -287,12 +287,12 @@ def test_distance_on_strongly_rational_bspline(samples_dir):
     q = np.array([[11.11984574, 1.0846412, 12.14521307]])
     d, f = fs.distance(q)
     # independent upper bound: surface points evaluated on uv grids
-    S, fi, uv = fs.sample(0.05)
+    S, fi, uv = fs.sample(0.3)
     k = int(np.argmin(np.linalg.norm(S - q, axis=1)))
     fd = fs._faces[int(fi[k])]
     u, v = uv[k]
     bound = np.inf
-    for w in (0.05, 0.02, 0.008, 0.003, 0.001, 0.0004, 0.00015):
+    for w in (0.1, 0.04, 0.016, 0.006, 0.0025, 0.001, 0.0004, 0.00015):
         us = np.clip(np.linspace(u - w, u + w, 61), fd.uv[0], fd.uv[1])
         vs = np.clip(np.linspace(v - w, v + w, 61), fd.uv[2], fd.uv[3])
         G = np.array([[fd.value(a, b) for b in vs] for a in us])
