@@ -1043,15 +1043,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         inner_uv = ref.points[B:]
         ids[B:] = nxt + np.arange(npts - B)
         if len(inner_uv):
-            patch, has = plan.cells(inner_uv)
-            patch = np.where(has, patch, 0)
-            xyz = np.empty((len(inner_uv), 3))
-            for pi in np.unique(patch):
-                sel = patch == pi
-                p = plan.patches[pi]
-                xyz[sel] = surface_eval(
-                    p.net, to_local(inner_uv[sel, 0], *p.u_range), to_local(inner_uv[sel, 1], *p.v_range))
-            points.append(xyz)
+            points.append(tess.surface_points(plan, inner_uv))
             nxt += len(inner_uv)
         # triangles reference representative points only (duplicates in uv resolved); two
         # distinct shared samples at one (u, v) would leave a crack: report it

@@ -103,15 +103,10 @@ def _unique_faces(shape: TopoDS_Shape) -> list[TopoDS_Face]:
 
 
 def _as_points(points, what: str = "points") -> np.ndarray:
-    try:
-        P = np.asarray(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{what} must be a numeric (N, 3) array") from exc
-    if P.ndim != 2 or P.shape[1] != 3:
-        raise InvalidInputError(f"{what} must have shape (N, 3); got {P.shape}")
-    if not np.all(np.isfinite(P)):
-        raise InvalidInputError(f"{what} contain NaN or infinite coordinates")
-    return P
+    """``points`` as a finite float64 ``(N, 3)`` array (the verifier's own check)."""
+    from ..verify import _as_points as check
+
+    return check(points, what)
 
 
 def _box_of(shape, gap_rel: float = 1e-9) -> np.ndarray | None:
