@@ -44,7 +44,13 @@ def register(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ratess.api import convert
-    from ratess.export import atomic_write_text, resolve_output, write_mesh
+    from ratess.export import (
+        atomic_write_text,
+        collapse_float32_collisions,
+        detect_format,
+        resolve_output,
+        write_mesh,
+    )
 
     # refuse bad outputs before any work is done
     out = resolve_output(args.output, inputs=(args.input,))
@@ -66,10 +72,19 @@ def run(args: argparse.Namespace) -> int:
     vertices, triangles, normals, tface = res.combined()
     if len(triangles) == 0:
         raise ConversionError(f"{args.input}: no triangles were produced")
-    groups = _groups(conv, tface, args.group)
-    write_mesh(out, vertices, triangles, normals=normals, groups=groups, fmt=args.format,
+    fmt = detect_format(out, args.format)
+    if fmt == "glb" or (fmt == "stl" and not args.ascii):
+        # float32 formats: identify vertices a reader would merge, before it does
+        kept_before = len(triangles)
+        vertices, triangles, merged = collapse_float32_collisions(vertices, triangles)
+        if merged:
+            tface = None  # groups are not written to STL/GLB
+            print(f"note: {merged} vertices closer than float32 resolution identified before writing "
+                  f"{fmt.upper()} ({kept_before - len(triangles)} collapsed triangles dropped)", file=sys.stderr)
+    groups = _groups(conv, tface, args.group) if tface is not None else None
+    write_mesh(out, vertices, triangles, normals=normals, groups=groups, fmt=fmt,
                ascii=args.ascii, inputs=(args.input,))
-    tri = report["triangles"]
+    tri = len(triangles)
     print(f"{out}: {tri} triangles, {len(res.bodies)} bodies, certified deviation <= "
           f"{res.bound:.4g} {res.unit} (tol {res.tol:.4g})", file=sys.stderr)
     if not args.check:

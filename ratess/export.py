@@ -526,3 +526,34 @@ def _fsync_folder(folder: Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def collapse_float32_collisions(vertices, triangles) -> tuple[np.ndarray, np.ndarray, int]:
+    """Make the vertex set injective in float32 before writing a float32 format.
+
+    Binary STL and GLB store float32 coordinates, and readers rebuild connectivity by
+    merging equal coordinates.  Two distinct vertices closer than float32 resolution
+    (about 6e-8 of the coordinates' magnitude; seen where a B-rep has two vertices or
+    samples a hair apart) would be merged by the reader *after* the fact, folding the
+    triangles between them.  Here they are identified first — by id, so the triangles are
+    consistent with what a reader rebuilds: the triangles that collapse are dropped, and
+    coincident opposite pairs are removed as in the mesher.  The geometric change is
+    below float32 resolution.  ``vertices (V, 3)``, ``triangles (F, 3)``; returns the
+    (unchanged) vertices, the new triangles and the number of vertices identified.
+    """
+    from .meshing import _remove_fins
+
+    V = np.asarray(vertices, dtype=np.float64)
+    T = np.asarray(triangles, dtype=np.int64)
+    if len(V) == 0:
+        return V, T, 0
+    _, first, inv = np.unique(V.astype(np.float32), axis=0, return_index=True, return_inverse=True)
+    rep = first[inv.ravel()]
+    n = int(np.count_nonzero(rep != np.arange(len(V))))
+    if n == 0:
+        return V, T, 0
+    T2 = rep[T]
+    keep = (T2[:, 0] != T2[:, 1]) & (T2[:, 1] != T2[:, 2]) & (T2[:, 0] != T2[:, 2])
+    T2 = T2[keep]
+    T2, _, _ = _remove_fins(T2, np.zeros(len(T2), dtype=np.int64))
+    return V, T2, n

@@ -130,3 +130,12 @@ def test_mesh_with_check_reports_measured_deviation(tmp_path, samples_dir, capsy
     chk = report["check"]
     assert chk["mesh_to_brep_max"] <= 0.2 and chk["brep_to_mesh_max"] <= 0.2
     assert "check:" in err
+
+
+def test_binary_stl_stays_watertight_after_float32_round_trip(tmp_path, corpus_dir, capsys):
+    # this part has two B-rep vertices 7e-8 mm apart: float32 cannot tell them apart
+    out = tmp_path / "bolt.stl"
+    code, _, err = run(["mesh", corpus_dir / "asitus" / "bolt-colored-faces.stp", "-o", out, "--tol-rel", "1e-2"], capsys)
+    assert code == 0, err
+    tm = trimesh.load(out)
+    assert tm.is_watertight and tm.is_winding_consistent
