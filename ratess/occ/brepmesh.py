@@ -86,6 +86,25 @@ class Tuning:
     ok: bool
 
 
+
+def triangulation_arrays(poly, loc, reversed_face: bool) -> tuple[np.ndarray, np.ndarray]:
+    """A face's ``Poly_Triangulation`` as arrays: ``nodes (n, 3)`` placed by ``loc`` and
+    0-based ``triangles (t, 3)``, wound outward when the face is REVERSED."""
+    trsf = loc.Transformation()
+    n = poly.NbNodes()
+    nodes = np.empty((n, 3))
+    for i in range(1, n + 1):
+        q = poly.Node(i).Transformed(trsf)
+        nodes[i - 1] = (q.X(), q.Y(), q.Z())
+    tris = np.empty((poly.NbTriangles(), 3), dtype=np.int64)
+    for i in range(1, poly.NbTriangles() + 1):
+        t = poly.Triangle(i)
+        tris[i - 1] = (t.Value(1), t.Value(2), t.Value(3))
+    tris -= 1
+    if reversed_face:
+        tris = tris[:, [0, 2, 1]]
+    return nodes, tris
+
 def _check_positive(x, what: str) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float, np.floating, np.integer)):
         raise InvalidInputError(f"{what} must be a number; got {x!r}")
@@ -164,19 +183,7 @@ def _gather(cp: TopoDS_Shape, deflection: float, angular: float) -> OccMesh:
         if poly is None or poly.NbTriangles() == 0:
             failed.append(fi - 1)
             continue
-        trsf = loc.Transformation()
-        n = poly.NbNodes()
-        nodes = np.empty((n, 3))
-        for i in range(1, n + 1):
-            q = poly.Node(i).Transformed(trsf)
-            nodes[i - 1] = (q.X(), q.Y(), q.Z())
-        tris = np.empty((poly.NbTriangles(), 3), dtype=np.int64)
-        for i in range(1, poly.NbTriangles() + 1):
-            t = poly.Triangle(i)
-            tris[i - 1] = (t.Value(1), t.Value(2), t.Value(3))
-        tris -= 1
-        if face.Orientation() == TopAbs_REVERSED:
-            tris = tris[:, [0, 2, 1]]
+        nodes, tris = triangulation_arrays(poly, loc, face.Orientation() == TopAbs_REVERSED)
         exp = TopExp_Explorer(face, TopAbs_EDGE)
         while exp.More():
             edge = TopoDS.Edge(exp.Current())

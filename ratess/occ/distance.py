@@ -1012,18 +1012,9 @@ def occ_triangulation(faces, deflection: float, angular: float = 0.5) -> Triangu
             if poly is None or poly.NbTriangles() == 0:
                 failed.append(f)
                 continue
-            trsf = loc.Transformation()
-            nodes = np.empty((poly.NbNodes(), 3))
-            for i in range(1, poly.NbNodes() + 1):
-                q = poly.Node(i).Transformed(trsf)
-                nodes[i - 1] = (q.X(), q.Y(), q.Z())
-            tris = np.empty((poly.NbTriangles(), 3), dtype=np.int64)
-            for i in range(1, poly.NbTriangles() + 1):
-                t = poly.Triangle(i)
-                tris[i - 1] = (t.Value(1), t.Value(2), t.Value(3))
-            tris -= 1
-            if face.Orientation() == TopAbs_REVERSED:
-                tris = tris[:, [0, 2, 1]]
+            from .brepmesh import triangulation_arrays
+
+            nodes, tris = triangulation_arrays(poly, loc, face.Orientation() == TopAbs_REVERSED)
             V.append(nodes)
             T.append(tris + offset)
             TF.append(np.full(len(tris), f, dtype=np.int64))
