@@ -200,7 +200,7 @@ def _gather(cp: TopoDS_Shape, deflection: float, angular: float) -> OccMesh:
         V.append(nodes)
         T.append(tris + offset)
         TF.append(np.full(len(tris), fi - 1, dtype=np.int64))
-        offset += n
+        offset += len(nodes)
     if not V:
         return OccMesh(np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros(0, np.int64),
                        deflection, angular, failed)
