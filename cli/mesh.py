@@ -29,6 +29,8 @@ def register(sub) -> None:
     p.add_argument("--method", default="best",
                    help="surface step method: best (default), new-tw, new-t, new-w, new, cheng")
     p.add_argument("--units", default="mm", help="output length unit: mm (default), cm, m, in")
+    p.add_argument("--codepage", help="decoding of raw non-ASCII bytes in the STEP's names "
+                   "(UTF8, CP1251, CP1252, ...; default: UTF8 if the file is valid UTF-8, else CP1252)")
     p.add_argument("--format", choices=FORMATS, help="output format (default: from the suffix)")
     p.add_argument("--ascii", action="store_true", help="ASCII STL/PLY instead of binary")
     p.add_argument("--group", choices=("face", "solid"), default="face",
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     report_path = resolve_output(args.report, inputs=(args.input, args.output)) if args.report else None
     try:
         conv = convert(args.input, args.tol, tol_rel=args.tol_rel, method=args.method,
-                       unit=args.units, allow_partial=True)
+                       unit=args.units, allow_partial=True, codepage=args.codepage)
     except InvalidInputError:
         raise
     res = conv.result

@@ -80,6 +80,7 @@ def convert(
     method: str = "best",
     unit: str = "mm",
     allow_partial: bool = False,
+    codepage: str | None = None,
 ) -> Conversion:
     """Read ``source`` (a STEP path, an OCP shape, a cadquery or build123d object) and
     mesh it within ``tol`` (absolute, in ``unit``) or ``tol_rel`` (times the bounding-box
@@ -88,14 +89,16 @@ def convert(
     Raises :class:`ratess.ReadError` for unreadable input, :class:`InvalidInputError` for
     bad arguments, and :class:`ConversionError` when a face could not be meshed within
     the tolerance, unless ``allow_partial`` (the problems are then in
-    ``result.problems`` and every face's report).
+    ``result.problems`` and every face's report).  ``codepage``: how raw non-ASCII bytes
+    in a STEP file's names are decoded ("UTF8", "CP1251", ...; default: UTF8 when the file
+    is valid UTF-8, else CP1252).
     """
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     from .occ.read import load
     from .occ.topology import extract
 
-    doc = load(source, unit=unit)
+    doc = load(source, unit=unit, codepage=codepage)
     ext = extract(doc)
     model = ext.model
     where = model.source or "input"

@@ -139,3 +139,14 @@ def test_binary_stl_stays_watertight_after_float32_round_trip(tmp_path, corpus_d
     assert code == 0, err
     tm = trimesh.load(out)
     assert tm.is_watertight and tm.is_winding_consistent
+
+
+@pytest.mark.slow
+def test_codepage_gives_cyrillic_names(tmp_path, corpus_dir, capsys):
+    out = tmp_path / "ru.obj"
+    code, _, err = run(["mesh", corpus_dir / "occt" / "bug31670_russian.stp", "-o", out, "--tol-rel", "1e-2",
+                        "--codepage", "CP1251", "--group", "solid"], capsys)
+    assert code == 0, err
+    groups = [ln[2:] for ln in out.read_text(encoding="utf-8").splitlines() if ln.startswith("g ")]
+    assert len(groups) == 17
+    assert all(g.startswith("Дет") for g in groups), groups[:5]
