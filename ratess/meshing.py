@@ -626,14 +626,6 @@ def _local_gradient(p, box) -> tuple[float, float] | None:
 # ----------------------------------------------------------------------------- faces
 
 
-@dataclass
-class _FaceMesh:
-    triangles: np.ndarray  # (T, 3) global vertex keys (resolved later)
-    interior_uv: np.ndarray  # (I, 2)
-    boundary_keys: np.ndarray  # (B,) global ids of boundary points
-    boundary_uv: np.ndarray  # (B, 2)
-
-
 class _Tessellator:
     def __init__(self, model: Model, tol: float, method: str, shares: dict):
         self.model = model
@@ -676,16 +668,27 @@ class _Tessellator:
         return worst
 
     @staticmethod
-    def surface_points(plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
-        """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell."""
+    def per_patch(plan: _FacePlan, uv: np.ndarray, fn, clip: bool = False) -> np.ndarray:
+        """``fn(net, s (N,), t (N,)) -> (N, 3)`` applied to each point ``uv (N, 2)`` on the
+        patch of its cell, in that patch's Bézier parameters (clipped to [0, 1] if
+        ``clip``; otherwise a point just outside its cell is evaluated by extrapolation)."""
         patch, has = plan.cells(uv)
         patch = np.where(has, patch, 0)
         out = np.empty((len(uv), 3))
         for pi in np.unique(patch):
             sel = patch == pi
             p = plan.patches[pi]
-            out[sel] = surface_eval(p.net, to_local(uv[sel, 0], *p.u_range), to_local(uv[sel, 1], *p.v_range))
+            s_ = to_local(uv[sel, 0], *p.u_range)
+            t_ = to_local(uv[sel, 1], *p.v_range)
+            if clip:
+                s_, t_ = np.clip(s_, 0.0, 1.0), np.clip(t_, 0.0, 1.0)
+            out[sel] = fn(p.net, s_, t_)
         return out
+
+    @classmethod
+    def surface_points(cls, plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
+        """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell."""
+        return cls.per_patch(plan, uv, lambda net, s, t: surface_eval(net, s, t))
 
     def set_boundary_eps(self, plan: _FacePlan) -> None:
         """Give the boundary triangles what the face's allowance leaves once the sliver
@@ -1014,20 +1017,19 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
             points.append(s.points[1:-1])
             nxt += K - 2
 
+    n_e = len(model.edges)
+    e_v0 = np.array([e.vertices[0] for e in model.edges], dtype=np.int64).reshape(n_e)
+    e_v1 = np.array([e.vertices[1] for e in model.edges], dtype=np.int64).reshape(n_e)
+    e_deg = np.array([e.curve is None for e in model.edges], dtype=bool).reshape(n_e)
+    e_K = np.array([len(tess.edge_t.get(i, ())) for i in range(n_e)], dtype=np.int64).reshape(n_e)
+    e_base = np.array([edge_base.get(i, 0) for i in range(n_e)], dtype=np.int64).reshape(n_e)
+
     def key_to_id(keys: np.ndarray) -> np.ndarray:
-        out = np.empty(len(keys), dtype=np.int64)
-        for j, (e, k) in enumerate(keys):
-            edge = model.edges[e]
-            K = len(tess.edge_t[e])
-            if edge.curve is None:
-                out[j] = edge.vertices[0]
-            elif k == 0:
-                out[j] = edge.vertices[0]
-            elif k == K - 1:
-                out[j] = edge.vertices[1]
-            else:
-                out[j] = edge_base[e] + k - 1
-        return out
+        """Global vertex id of each shared sample ``keys (B, 2)`` = (edge, sample)."""
+        e, k = keys[:, 0], keys[:, 1]
+        out = e_base[e] + k - 1
+        out = np.where(k == e_K[e] - 1, e_v1[e], out)
+        return np.where(e_deg[e] | (k == 0), e_v0[e], out)
 
     face_tris: dict[int, np.ndarray] = {}
     normals_acc: dict[int, np.ndarray] = {}
@@ -1062,16 +1064,11 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         plan.report.triangles = int(len(tri))
         plan.report.certified = bool(ref.certified)
         # vertex normals from the exact surface at every face point
-        all_uv = ref.points
-        patch, has = plan.cells(all_uv)
-        patch = np.where(has, patch, 0)
-        nrm = np.zeros((len(all_uv), 3))
-        for pi in np.unique(patch):
-            sel = patch == pi
-            p = plan.patches[pi]
-            d = surface_derivs(p.net, to_local(np.clip(all_uv[sel, 0], *p.u_range), *p.u_range),
-                               to_local(np.clip(all_uv[sel, 1], *p.v_range), *p.v_range))
-            nrm[sel] = np.cross(d[1], d[2])
+        def cross_uv(net, s_, t_):
+            d = surface_derivs(net, s_, t_)
+            return np.cross(d[1], d[2])
+
+        nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
         nrm = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
         if face.reversed:

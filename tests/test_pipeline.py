@@ -58,8 +58,6 @@ def test_sample_area_and_volume_match_occ(sample_conversions, name):
     conv = sample_conversions[name]
     res = conv.result
     ext = conv.extraction
-    for body, part in zip(res.bodies, ext.parts if hasattr(ext, "parts") else []):
-        pass
     area, volume = brep_properties(ext.original_shape)
     tm = res.to_trimesh()
     # every point of the boundary moves by at most tol, so the enclosed volume changes by
