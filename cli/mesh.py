@@ -75,17 +75,20 @@ def run(args: argparse.Namespace) -> int:
     if len(triangles) == 0:
         raise ConversionError(f"{args.input}: no triangles were produced")
     fmt = detect_format(out, args.format)
+    colors, colored = _colors(conv, tface)
     if fmt == "glb" or (fmt == "stl" and not args.ascii):
         # float32 formats: identify vertices a reader would merge, before it does
         kept_before = len(triangles)
-        vertices, triangles, merged = collapse_float32_collisions(vertices, triangles)
+        vertices, triangles, merged, kept = collapse_float32_collisions(vertices, triangles, with_kept=True)
         if merged:
-            tface = None  # groups are not written to STL/GLB
+            tface = tface[kept]
+            if colors is not None:
+                colors, colored = colors[kept], colored[kept]
             print(f"note: {merged} vertices closer than float32 resolution identified before writing "
                   f"{fmt.upper()} ({kept_before - len(triangles)} collapsed triangles dropped)", file=sys.stderr)
-    groups = _groups(conv, tface, args.group) if tface is not None else None
-    write_mesh(out, vertices, triangles, normals=normals, groups=groups, fmt=fmt,
-               ascii=args.ascii, inputs=(args.input,))
+    groups = _groups(conv, tface, args.group) if fmt == "obj" else None
+    write_mesh(out, vertices, triangles, normals=normals, groups=groups, colors=colors, colored=colored,
+               fmt=fmt, ascii=args.ascii, inputs=(args.input,))
     tri = len(triangles)
     print(f"{out}: {tri} triangles, {len(res.bodies)} bodies, certified deviation <= "
           f"{res.bound:.4g} {res.unit} (tol {res.tol:.4g})", file=sys.stderr)
@@ -102,6 +105,28 @@ def run(args: argparse.Namespace) -> int:
     print(f"check: mesh->B-rep max {dev.mesh_to_brep_max:.4g}, B-rep->mesh max {dev.brep_to_mesh_max:.4g} "
           f"({'within' if ok else 'EXCEEDS'} tol {res.tol:.4g})", file=sys.stderr)
     return 0 if ok else 1
+
+
+def _colors(conv, tface):
+    """Per-triangle colours ``(F, 3)`` linear RGB and ``colored (F,)`` bool: the face's
+    colour, else its body's, else none; ``(None, None)`` when no triangle has a colour."""
+    import numpy as np
+
+    model = conv.model
+    body_color = {}
+    for b in model.bodies:
+        for f in b.faces:
+            body_color.setdefault(f, b.color)
+    table = np.zeros((len(model.faces), 3))
+    has = np.zeros(len(model.faces), dtype=bool)
+    for face in model.faces:
+        c = face.color if face.color is not None else body_color.get(face.index)
+        if c is not None:
+            table[face.index] = c
+            has[face.index] = True
+    if not has[tface].any():
+        return None, None
+    return table[tface], has[tface]
 
 
 def _groups(conv, tface, mode: str):

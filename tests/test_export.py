@@ -585,3 +585,169 @@ def test_bad_arrays_are_refused(tmp_path):
         with pytest.raises(InvalidInputError, match=what):
             write_mesh(tmp_path / "m.obj", *args, **kwargs)
     assert list(tmp_path.iterdir()) == []
+
+
+# --------------------------------------------------------------------------- colours
+
+from ratess.export import DEFAULT_COLOR, linear_to_srgb, srgb8, srgb_to_linear  # noqa: E402
+
+
+def coloured_octahedron():
+    """The octahedron with three linear-RGB colours on its triangles (interleaved) and
+    the last triangle uncoloured."""
+    v, t, n = octahedron()
+    palette = np.array([[1.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.2, 0.3, 0.9]])
+    colors = palette[np.arange(8) % 3]
+    colored = np.arange(8) != 7
+    want = np.where(colored[:, None], colors, np.array(DEFAULT_COLOR)[None, :])  # (8, 3) linear
+    return v, t, n, colors, colored, want
+
+
+def test_srgb_transfer_is_inverted_and_default_is_cc_grey():
+    c = np.linspace(0.0, 1.0, 101)
+    np.testing.assert_allclose(srgb_to_linear(linear_to_srgb(c)), c, atol=1e-12)
+    assert srgb8(np.array(DEFAULT_COLOR)).tolist() == [204, 204, 204]
+    assert srgb8(np.array([0.0, 1.0, 0.5])).tolist() == [0, 255, 188]  # 0.5 linear = 0.7354 sRGB
+
+
+@pytest.mark.parametrize("ascii", [False, True])
+def test_ply_colours_round_trip(tmp_path, ascii):
+    v, t, n, colors, colored, want = coloured_octahedron()
+    path = write_mesh(tmp_path / "m.ply", v, t, normals=n, colors=colors, colored=colored, ascii=ascii)
+    got = only_geometry(load(path.read_bytes(), "ply"))
+    np.testing.assert_array_equal(got.vertices, v)
+    np.testing.assert_array_equal(got.faces, t)
+    assert got.visual.kind == "face"
+    np.testing.assert_array_equal(got.visual.face_colors[:, :3], srgb8(want))  # 8-bit sRGB per face
+
+
+def scene_faces_and_colours(scene, v, attr):
+    """(triangles as vertex-index triples into ``v``, their RGBA) from every geometry of
+    a loaded scene; vertices matched back to ``v`` by float32 coordinates."""
+    key = {tuple(p): i for i, p in enumerate(v.astype(np.float32).tolist())}
+    tris, cols = [], []
+    for g in scene.geometry.values():
+        ids = np.array([key[tuple(p)] for p in g.vertices.astype(np.float32).tolist()])
+        tris.append(ids[g.faces])
+        cols.append(np.tile(getattr(g.visual.material, attr), (len(g.faces), 1)))
+    return np.concatenate(tris), np.concatenate(cols)
+
+
+def sorted_by_triangle(tris, cols):
+    order = np.lexsort(tris.T[::-1])
+    return tris[order], cols[order]
+
+
+def test_glb_colours_are_materials_on_shared_vertices(tmp_path):
+    v, t, n, colors, colored, want = coloured_octahedron()
+    path = write_mesh(tmp_path / "m.glb", v, t, normals=n, colors=colors, colored=colored)
+    data = path.read_bytes()
+    (json_len,) = struct.unpack("<I", data[12:16])
+    import json as _json
+    doc = _json.loads(data[20:20 + json_len])
+    prims = doc["meshes"][0]["primitives"]
+    assert len(prims) == 4 and {p["attributes"]["POSITION"] for p in prims} == {0}  # one vertex set
+    factors = [doc["materials"][p["material"]]["pbrMetallicRoughness"]["baseColorFactor"] for p in prims]
+    np.testing.assert_array_equal(np.array(factors)[:, :3], [[1, 0, 0], [0, 0.5, 0], [0.2, 0.3, 0.9], DEFAULT_COLOR])
+    scene = load(data, "glb")
+    tris, cols = sorted_by_triangle(*scene_faces_and_colours(scene, v, "baseColorFactor"))
+    ref_t, ref_c = sorted_by_triangle(t, np.rint(want * 255).astype(np.uint8))  # trimesh: linear, 8 bit
+    np.testing.assert_array_equal(tris, ref_t)
+    np.testing.assert_array_equal(cols[:, :3], ref_c)
+
+
+@pytest.mark.filterwarnings("ignore:All-NaN slice:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
+def test_obj_colours_write_an_mtl_beside_it(tmp_path):
+    v, t, n, colors, colored, want = coloured_octahedron()
+    path = write_mesh(tmp_path / "m.obj", v, t, normals=n, colors=colors, colored=colored,
+                      groups=[("a", [0, 1, 2, 3]), ("b", [4, 5, 6, 7])])
+    assert _leftovers(tmp_path) == ["m.mtl", "m.obj"]
+    text = path.read_text(encoding="utf-8")
+    assert "mtllib m.mtl\n" in text
+    # usemtl restated after each g; the groups survive
+    assert [ln for ln in text.splitlines() if ln[:2] in ("g ", "us")][:3] == ["g a", "usemtl c_FF0000", "usemtl c_00BC00"]
+    assert parse_obj_groups(text)["b"] == t[4:].tolist()
+    mtl = (tmp_path / "m.mtl").read_text()
+    kd = {blk.split()[0]: [float(x) for x in blk.split("\nKd ")[1].split("\n")[0].split()]
+          for blk in mtl.split("newmtl ")[1:]}
+    np.testing.assert_allclose(kd["c_7C95F3"], linear_to_srgb([0.2, 0.3, 0.9]), atol=5e-7)  # sRGB in Kd
+    scene = trimesh.load(path, process=False, maintain_order=True)
+    tris, cols = sorted_by_triangle(*scene_faces_and_colours(scene, v, "diffuse"))
+    ref_t, ref_c = sorted_by_triangle(t, srgb8(want))
+    np.testing.assert_array_equal(tris, ref_t)
+    np.testing.assert_array_equal(cols[:, :3], ref_c)
+
+
+def test_obj_and_mtl_both_or_neither(tmp_path, monkeypatch):
+    v, t, n, colors, colored, _ = coloured_octahedron()
+    (tmp_path / "m.obj").write_bytes(b"old obj")
+    (tmp_path / "m.mtl").write_bytes(b"old mtl")
+    real = export.os.replace
+    calls = []
+
+    def second_fails(a, b):
+        calls.append(b)
+        if len(calls) == 2:  # the MTL is in place, the OBJ rename fails
+            raise OSError("replace failed")
+        return real(a, b)
+
+    monkeypatch.setattr(export.os, "replace", second_fails)
+    with pytest.raises(OSError):
+        write_mesh(tmp_path / "m.obj", v, t, colors=colors, colored=colored)
+    monkeypatch.setattr(export.os, "replace", real)
+    assert (tmp_path / "m.obj").read_bytes() == b"old obj"
+    assert (tmp_path / "m.mtl").read_bytes() == b"old mtl"
+    assert _leftovers(tmp_path) == ["m.mtl", "m.obj"]
+    # neither existed: neither exists after a failure
+    for p in ("m.obj", "m.mtl"):
+        (tmp_path / p).unlink()
+    calls.clear()
+    monkeypatch.setattr(export.os, "replace", second_fails)
+    with pytest.raises(OSError):
+        write_mesh(tmp_path / "m.obj", v, t, colors=colors, colored=colored)
+    assert _leftovers(tmp_path) == []
+
+
+def test_3mf_colours_are_base_materials(tmp_path):
+    v, t, n, colors, colored, want = coloured_octahedron()
+    path = write_mesh(tmp_path / "m.3mf", v, t, colors=colors, colored=colored)
+    verts, tris = read_3mf(path.read_bytes())  # the core part still reads as before
+    np.testing.assert_array_equal(tris, t)
+    ns = {"m": "http://schemas.microsoft.com/3dmanufacturing/core/2015/02"}
+    with zipfile.ZipFile(path) as zf:
+        model = ET.fromstring(zf.read("3D/3dmodel.model"))
+    (bm,) = model.iterfind(".//m:basematerials", ns)
+    hexes = [b.get("displaycolor") for b in bm.iterfind("m:base", ns)]
+    (obj,) = model.iterfind(".//m:object", ns)
+    assert obj.get("pid") == bm.get("id")
+    p1 = [int(e.get("p1")) for e in model.iterfind(".//m:triangle", ns)]
+    got = [hexes[k] for k in p1]
+    assert got == ["#" + "".join(f"{x:02X}" for x in row) for row in srgb8(want).tolist()]
+
+
+def test_stl_carries_no_colour_and_uncoloured_bytes_are_unchanged(tmp_path):
+    v, t, n, colors, colored, _ = coloured_octahedron()
+    for fmt in ("stl", "ply", "glb", "3mf", "obj"):
+        plain = encode_mesh(v, t, normals=n, fmt=fmt)
+        if fmt == "stl":
+            assert encode_mesh(v, t, normals=n, colors=colors, colored=colored, fmt=fmt) == plain
+        elif fmt == "obj":
+            with pytest.raises(InvalidInputError, match="two files"):
+                encode_mesh(v, t, normals=n, colors=colors, fmt=fmt)
+        else:
+            assert encode_mesh(v, t, normals=n, colors=colors, colored=colored, fmt=fmt) != plain
+
+
+def test_bad_colours_are_refused(tmp_path):
+    v, t, _ = octahedron()
+    for kw, what in [
+        ({"colors": np.zeros((7, 3))}, "shape"),
+        ({"colors": np.full((8, 3), 1.5)}, r"\[0, 1\]"),
+        ({"colors": np.full((8, 3), np.nan)}, "NaN"),
+        ({"colors": np.zeros((8, 3)), "colored": np.ones(8)}, "bool"),
+        ({"colored": np.ones(8, dtype=bool)}, "needs colors"),
+    ]:
+        for fmt in ("ply", "obj"):
+            with pytest.raises(InvalidInputError, match=what):
+                write_mesh(tmp_path / f"m.{fmt}", v, t, **kw)
+    assert list(tmp_path.iterdir()) == []
