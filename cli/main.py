@@ -18,7 +18,7 @@ EXIT_BAD_INPUT = 2
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from . import check, mesh, paper
+    from . import check, info, mesh, paper
 
     parser = argparse.ArgumentParser(
         prog="ratess",
@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module in (mesh, check, paper):
+    for module in (mesh, info, check, paper):
         module.register(sub)
     return parser
 

@@ -51,7 +51,7 @@ from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BodyMesh", "FaceReport", "MeshResult", "tessellate", "SURFACE_METHODS"]
+__all__ = ["BodyMesh", "FaceReport", "MeshResult", "plan", "tessellate", "SURFACE_METHODS"]
 
 SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 
@@ -438,6 +438,19 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
         du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
         eps_sliver=shares["sliver"] * avail,
     )
+
+
+def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> list[_FacePlan]:
+    """The per-face plans :func:`tessellate` starts from — sub-patches, their grid steps
+    and bounds — without meshing (for predictions: :mod:`ratess.info`).  One plan per
+    face of ``model``, in order; a plan with ``ok == False`` lists its problems in
+    ``report.problems``.  Arguments as for :func:`tessellate`."""
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
+        raise InvalidInputError(f"tolerance must be a positive number, got {tol!r}")
+    if method not in SURFACE_METHODS:
+        raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
+    shares = dict(DEFAULT_SHARES, **(shares or {}))
+    return [_plan_face(f, float(tol), method, shares) for f in model.faces]
 
 
 # How far (as a fraction of the patch size) an outermost patch may be extended, by
