@@ -47,5 +47,6 @@ def run(args: argparse.Namespace) -> int:
         sys.stdout.write(json.dumps(d, indent=1, ensure_ascii=False) + "\n")
     else:
         sys.stdout.write(info.to_text())
-        sys.stdout.write(f"\nread {t_read:.2f} s, planned and predicted in {info.seconds:.2f} s\n")
+        what = "planned and predicted" if info.tolerance is not None else "described"
+        sys.stdout.write(f"\nread {t_read:.2f} s, {what} in {info.seconds:.2f} s\n")
     return 0

@@ -1,0 +1,141 @@
+"""``ratess info``: the description, the tolerance echo, exact STL sizes, errors, and the
+measured accuracy of the a-priori triangle prediction (docs/cli.md, "ratess info")."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.info import _cell_areas, _split_at_knots, describe
+from ratess_cli.main import main
+
+# --------------------------------------------------------------------------- the area kernel
+
+
+def polygon_segments(pts):
+    return pts, np.roll(pts, -1, axis=0)
+
+
+def shoelace(pts):
+    x, y = pts[:, 0], pts[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+@given(
+    st.lists(st.floats(0.05, 0.95), min_size=0, max_size=4, unique=True),
+    st.lists(st.floats(0.05, 0.95), min_size=0, max_size=4, unique=True),
+    st.floats(0.0, 0.45), st.floats(0.55, 1.0), st.floats(0.0, 0.45), st.floats(0.55, 1.0),
+)
+def test_cell_areas_of_a_rectangle_are_the_clipped_rectangles(ku, kv, a, b, c, d):
+    uk = np.array([0.0] + sorted(ku) + [1.0])
+    vk = np.array([0.0] + sorted(kv) + [1.0])
+    rect = np.array([[a, c], [b, c], [b, d], [a, d]])
+    pa, pb, _, _ = _split_at_knots(*polygon_segments(rect), uk[1:-1], vk[1:-1])
+    got = _cell_areas(pa, pb, uk, vk)
+    wu = np.clip(np.minimum(uk[1:], b) - np.maximum(uk[:-1], a), 0, None)
+    wv = np.clip(np.minimum(vk[1:], d) - np.maximum(vk[:-1], c), 0, None)
+    np.testing.assert_allclose(got, wu[:, None] * wv[None, :], atol=1e-12)
+
+
+@given(st.lists(st.floats(0.2, 1.0), min_size=5, max_size=40), st.integers(1, 6), st.integers(1, 6),
+       st.booleans())
+def test_cell_areas_of_a_star_polygon_sum_to_its_area(radii, nu, nv, clockwise):
+    ang = np.linspace(0, 2 * math.pi, len(radii), endpoint=False)
+    pts = 0.5 + 0.45 * np.array(radii)[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    if clockwise:
+        pts = pts[::-1]
+    uk, vk = np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1)
+    pa, pb, _, _ = _split_at_knots(*polygon_segments(pts), uk[1:-1], vk[1:-1])
+    got = _cell_areas(pa, pb, uk, vk)
+    assert got.sum() == pytest.approx(shoelace(pts), abs=1e-12)
+    cell = np.diff(uk)[:, None] * np.diff(vk)[None, :]
+    sign = 1.0 if not clockwise else -1.0
+    assert np.all(sign * got >= -1e-12) and np.all(sign * got <= cell + 1e-12)
+
+
+# --------------------------------------------------------------------------- the command
+
+
+def test_info_text_without_tolerance(samples_dir, capsys):
+    assert main(["info", str(samples_dir / "bracket.step")]) == 0
+    out = capsys.readouterr().out
+    assert "bodies      1 (1 solid)" in out
+    assert "faces       23: 11 cylinder, 8 plane, 4 torus" in out
+    assert "rational" in out and "diagonal" in out and "predicted   " not in out
+
+
+def test_info_json_echoes_the_tolerance_and_stl_size_is_exact(samples_dir, capsys):
+    src = str(samples_dir / "bracket.step")
+    assert main(["info", src, "--tol-rel", "1e-2", "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    t = d["tolerance"]
+    assert t["tol_rel"] == 1e-2 and t["diagonal"] == d["bbox"]["diagonal"]
+    assert t["tol"] == pytest.approx(1e-2 * t["diagonal"], rel=1e-12)
+    lo, hi = np.array(d["bbox"]["min"]), np.array(d["bbox"]["max"])
+    assert t["diagonal"] == pytest.approx(float(np.linalg.norm(hi - lo)))
+    T = d["prediction"]["triangles"]
+    assert T == sum(f["predicted_triangles"] for f in d["face_list"])
+    assert d["prediction"]["sizes"]["stl"] == {"bytes": 84 + 50 * T, "exact": True}
+    assert all(not s["exact"] for k, s in d["prediction"]["sizes"].items() if k != "stl")
+    assert all(f["predicted_stl_bytes"] == 50 * f["predicted_triangles"] for f in d["face_list"])
+    assert d["surface_types"] == {"cylinder": 11, "plane": 8, "torus": 4}
+    assert d["body_kinds"] == {"solid": 1} and d["faces"] == 23
+    assert sum(d["degrees"].values()) == d["patches"] >= d["rational_patches"] > 0
+    # absolute tolerance: echoed as given, no diagonal factor
+    assert main(["info", src, "--tol", "0.25", "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["tolerance"] == {"tol": 0.25, "tol_rel": None, "diagonal": None}
+    assert main(["info", src, "--tol", "0.25"]) == 0
+    assert "tolerance   0.25 mm (absolute)" in capsys.readouterr().out
+    assert main(["info", src, "--tol-rel", "0.01"]) == 0
+    assert "= 0.01 x diagonal 102.47" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args", [["--tol", "-1"], ["--tol-rel", "nan"], ["--method", "nope", "--tol", "1"]])
+def test_info_bad_arguments_one_line_exit_2(samples_dir, capsys, args):
+    assert main(["info", str(samples_dir / "sphere.step"), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ratess: error:") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("name", ["missing.step", "occt/bug27333_simple.stp"])
+def test_info_bad_input_one_line_exit_2(corpus_dir, capsys, name):
+    assert main(["info", str(corpus_dir / name), "--tol", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ratess: error:") and err.count("\n") == 1
+
+
+# --------------------------------------------------------------------------- the prediction, measured
+
+# docs/cli.md, "ratess info": on the six samples the predicted/actual total lies in
+# 0.84..1.01 at tol_rel 1e-2 and 2e-3 (refinement adds points the prediction does not
+# count); asserted here with a margin.
+TOTAL_RATIO = (0.78, 1.10)
+
+
+def _ratios(path, rel):
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    model = extract(load(path)).model
+    info = describe(model, tol_rel=rel)
+    res = tessellate(model, info.tolerance["tol"])
+    pred = np.array([f.triangles or 0 for f in info.faces])
+    act = np.array([f.triangles for f in res.faces])
+    ok = act > 0
+    return pred[ok].sum() / act[ok].sum(), pred[ok] / act[ok], info.seconds, res.seconds
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["assembly", "bracket", "freeform", "sphere", "torus", "vase"])
+def test_prediction_total_within_documented_bounds(samples_dir, name):
+    total, per_face, t_info, t_mesh = _ratios(samples_dir / f"{name}.step", 1e-2)
+    assert TOTAL_RATIO[0] <= total <= TOTAL_RATIO[1], f"{name}: predicted/actual {total:.3f}"
+    # per face (docs: 0.55..1.2 on the samples); every face within a wider band
+    assert np.all((per_face >= 0.45) & (per_face <= 1.3)), per_face
+    assert t_info < t_mesh  # the plan is a part of the meshing work
