@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     write_mesh(out, vertices, triangles, normals=normals, groups=groups, colors=colors, colored=colored,
                fmt=fmt, ascii=args.ascii, inputs=(args.input,))
     tri = len(triangles)
-    print(f"{out}: {tri} triangles, {len(res.bodies)} bodies, certified deviation <= "
+    side = f" (+ {out.with_suffix('.mtl').name}: colours)" if fmt == "obj" and colors is not None else ""
+    print(f"{out}{side}: {tri} triangles, {len(res.bodies)} bodies, certified deviation <= "
           f"{res.bound:.4g} {res.unit} (tol {res.tol:.4g})", file=sys.stderr)
     if not args.check:
         return 0

@@ -228,7 +228,8 @@ def validate_colors(colors, colored, n_triangles: int) -> tuple[np.ndarray, np.n
         c = np.where(m[:, None], c, np.asarray(DEFAULT_COLOR)[None, :])
     if c.size and (c.min() < 0.0 or c.max() > 1.0):
         raise InvalidInputError("colors must lie in [0, 1] (linear RGB)")
-    _, first, inv = np.unique(c, axis=0, return_index=True, return_inverse=True)
+    rows = np.ascontiguousarray(c + 0.0).view(np.dtype((np.void, 24))).ravel()  # -0.0 -> 0.0; one key per row
+    _, first, inv = np.unique(rows, return_index=True, return_inverse=True)
     inv = inv.ravel()
     order = np.argsort(first, kind="stable")  # palette in order of first use
     rank = np.empty_like(order)
