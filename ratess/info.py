@@ -90,8 +90,8 @@ class ModelInfo:
     unit: str
     bodies: list[dict]
     faces: list[FaceInfo]
-    bbox_min: list[float]
-    bbox_max: list[float]
+    bbox_min: list[float] | None  # None: no vertices and no patches
+    bbox_max: list[float] | None
     diagonal: float
     tolerance: dict | None  # {"tol", "tol_rel", "diagonal"} when a tolerance was given
     method: str | None
@@ -146,8 +146,14 @@ class ModelInfo:
         lines.append(f"patches     {d['patches']} Bézier, {d['rational_patches']} rational; degrees "
                      + ", ".join(f"{k}: {n}" for k, n in self.degrees.items()))
         lo, hi = self.bbox_min, self.bbox_max
-        lines.append("bbox        [" + ", ".join(f"{x:.6g}" for x in lo) + "] .. ["
-                     + ", ".join(f"{x:.6g}" for x in hi) + f"]  diagonal {self.diagonal:.6g} {self.unit}")
+        if lo is None:
+            lines.append("bbox        none (no vertices, no surface patches)")
+        else:
+            lines.append("bbox        [" + ", ".join(f"{x:.6g}" for x in lo) + "] .. ["
+                         + ", ".join(f"{x:.6g}" for x in hi) + f"]  diagonal {self.diagonal:.6g} {self.unit}")
+        bad = [f for f in self.faces if f.problems]
+        if bad:
+            lines.append(f"notes       {len(bad)} faces, e.g. face {bad[0].index}: {bad[0].problems[0]}")
         if self.tolerance is None:
             lines.append("(give --tol or --tol-rel for the predicted triangle count and output sizes)")
             return "\n".join(lines) + "\n"
@@ -313,13 +319,13 @@ def _cell_areas(pa: np.ndarray, pb: np.ndarray, uk: np.ndarray, vk: np.ndarray) 
 # ------------------------------------------------------------------------- describe
 
 
-def _bbox(model: Model) -> tuple[np.ndarray, np.ndarray]:
+def _bbox(model: Model) -> tuple[np.ndarray | None, np.ndarray | None]:
     pts = [v.point[None, :] for v in model.vertices]
     for f in model.faces:
         for p in f.patches:
             pts.append((p.net[..., :3] / p.net[..., 3:]).reshape(-1, 3))
     if not pts:
-        return np.zeros(3), np.zeros(3)
+        return None, None
     allp = np.concatenate(pts)
     return allp.min(axis=0), allp.max(axis=0)
 
@@ -349,7 +355,7 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     lo, hi = _bbox(model)
-    diag = float(np.linalg.norm(hi - lo))
+    diag = 0.0 if lo is None else float(np.linalg.norm(hi - lo))
     faces = [_face_basics(f) for f in model.faces]
     bodies = [{"index": b.index, "kind": b.kind, "name": b.name, "faces": len(b.faces)} for b in model.bodies]
     tolerance = None
@@ -359,7 +365,8 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
                      "diagonal": None if tol_rel is None else diag}
         _predict(model, faces, plan(model, abs_tol, method=method), _GRID_GAP, _edge_initial_params)
     return ModelInfo(source=model.source, unit=model.unit, bodies=bodies, faces=faces,
-                     bbox_min=lo.tolist(), bbox_max=hi.tolist(), diagonal=diag, tolerance=tolerance,
+                     bbox_min=None if lo is None else lo.tolist(),
+                     bbox_max=None if hi is None else hi.tolist(), diagonal=diag, tolerance=tolerance,
                      method=method if tolerance is not None else None,
                      seconds=time.perf_counter() - t_start)
 
