@@ -139,3 +139,14 @@ def test_prediction_total_within_documented_bounds(samples_dir, name):
     # per face (docs: 0.55..1.2 on the samples); every face within a wider band
     assert np.all((per_face >= 0.45) & (per_face <= 1.3)), per_face
     assert t_info < t_mesh  # the plan is a part of the meshing work
+
+
+def test_info_on_faces_without_surfaces(corpus_dir, capsys):
+    """nist_ftc_08 carries only tessellations: described (no box, notes), but a relative
+    tolerance has no diagonal to multiply: one line, exit 2."""
+    src = str(corpus_dir / "occt/nist_ftc_08_asme1_ap242-2.stp")
+    assert main(["info", src]) == 0
+    out = capsys.readouterr().out
+    assert "bbox        none" in out and "notes       273 faces" in out
+    assert main(["info", src, "--tol-rel", "1e-2"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
