@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,6 +82,7 @@ def convert(
     unit: str = "mm",
     allow_partial: bool = False,
     codepage: str | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Conversion:
     """Read ``source`` (a STEP path, an OCP shape, a cadquery or build123d object) and
     mesh it within ``tol`` (absolute, in ``unit``) or ``tol_rel`` (times the bounding-box
@@ -91,7 +93,8 @@ def convert(
     the tolerance, unless ``allow_partial`` (the problems are then in
     ``result.problems`` and every face's report).  ``codepage``: how raw non-ASCII bytes
     in a STEP file's names are decoded ("UTF8", "CP1251", ...; default: UTF8 when the file
-    is valid UTF-8, else CP1252).
+    is valid UTF-8, else CP1252).  ``progress(faces_done, faces_total)`` is called as
+    faces are meshed (see :func:`ratess.meshing.tessellate`).
     """
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
@@ -107,7 +110,7 @@ def convert(
         raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "
                               f"(face 0: {why})")
     abs_tol = resolve_tolerance(model, tol, tol_rel)
-    result = tessellate(model, abs_tol, method=method)
+    result = tessellate(model, abs_tol, method=method, progress=progress)
     if result.problems and not allow_partial:
         first = result.problems[0]
         more = f" (and {len(result.problems) - 1} more)" if len(result.problems) > 1 else ""

@@ -25,6 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from dataclasses import replace as dc_replace
 
@@ -627,6 +628,8 @@ def _local_gradient(p, box) -> tuple[float, float] | None:
 
 
 class _Tessellator:
+    progress: Callable[[int, int], None] | None = None  # see tessellate()
+
     def __init__(self, model: Model, tol: float, method: str, shares: dict):
         self.model = model
         self.tol = tol
@@ -938,8 +941,10 @@ class _Tessellator:
                 break
             last = rnd == _MAX_OUTER_ROUNDS
             split_req: dict[int, set] = {}
-            for f in sorted(pending):
+            for i, f in enumerate(sorted(pending)):
                 plan = self.plans[f]
+                if rnd == 0 and self.progress is not None:
+                    self.progress(len(self.plans) - len(pending) + i, len(self.plans))  # unmeshable count as done
                 try:
                     ref, buv, bkeys, splits = self.mesh_face(plan)
                 except RatessError as exc:
@@ -984,12 +989,15 @@ class _Tessellator:
 # ---------------------------------------------------------------------------- assemble
 
 
-def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> MeshResult:
+def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None,
+               progress: Callable[[int, int], None] | None = None) -> MeshResult:
     """Certified meshes of every body of ``model`` within the absolute tolerance ``tol``.
 
     ``method``: the surface step method (one of :data:`SURFACE_METHODS`; "best" takes,
     per patch, the proven bound that predicts the fewest triangles).  ``shares``: the
-    split of the allowance, see :data:`DEFAULT_SHARES`.
+    split of the allowance, see :data:`DEFAULT_SHARES`.  ``progress``: called as
+    ``progress(faces_done, faces_total)`` as faces are meshed (first pass), and with
+    ``faces_done == faces_total`` at the end.
     """
     t_start = time.perf_counter()
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
@@ -998,7 +1006,10 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
     tess = _Tessellator(model, float(tol), method, shares)
+    tess.progress = progress
     results = tess.run()
+    if progress is not None:
+        progress(len(model.faces), len(model.faces))
 
     # global vertex ids: model vertices, then edge samples, then face interiors
     V0 = len(model.vertices)
