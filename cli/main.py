@@ -53,6 +53,7 @@ def _setup_logging(verbose: int) -> None:
         if getattr(h, "_ratess_cli", False):
             logger.removeHandler(h)
     if verbose <= 0:
+        logger.setLevel(logging.NOTSET)
         return
     h = logging.StreamHandler(sys.stderr)
     h._ratess_cli = True

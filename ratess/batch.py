@@ -523,12 +523,12 @@ class _Child:
     def outcome(self, opts: Options, rc: int) -> FileResult:
         job = self.job
         seconds = time.monotonic() - self.start
-        if self.killed_by_us == "timeout":
+        if self.result is not None:  # it finished (maybe just before it was killed)
+            res = FileResult(**self.result)
+        elif self.killed_by_us == "timeout":
             res = FileResult.failed(job, "timeout", EXIT_LIMIT, f"timed out after {opts.timeout:g} s")
         elif self.killed_by_us == "interrupt":
             res = FileResult.failed(job, "interrupted", EXIT_INTERRUPTED, "interrupted")
-        elif self.result is not None and rc == 0:
-            res = FileResult(**self.result)
         elif rc < 0 and -rc == signal.SIGKILL:
             lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else "?"
             res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"killed (signal 9): out of memory{lim}")
@@ -635,6 +635,11 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
         for _, child in running.values():
             child.kill("interrupt")
         for _, (i, child) in list(running.items()):
+            try:
+                while child.feed():  # a result sent before the kill still counts
+                    pass
+            except OSError:
+                pass
             rc = child.reap()
             results[i] = child.outcome(opts, rc)
         running.clear()
@@ -702,7 +707,8 @@ def run_dask(jobs: Sequence[Job], opts: Options, scheduler: str | object, *, ski
                 except Exception as exc:  # noqa: BLE001 - a lost worker, a serialization problem...
                     name = type(exc).__name__
                     status = "worker died" if name == "KilledWorker" else "failed"
-                    res = FileResult.failed(job, status, EXIT_FAILED, f"{status}: {name}: {exc}",
+                    why = " ".join(str(exc).split())[:300]
+                    res = FileResult.failed(job, status, EXIT_FAILED, f"{status}: {name}: {why}",
                                             seconds=time.monotonic() - t0[fut])
                 results[i] = res
                 emit("done", job, res)
