@@ -80,6 +80,7 @@ STEP_SUFFIXES = (".step", ".stp")
 SUMMARY_KEYS = ("input", "output", "status", "exit_code", "message", "faces", "triangles",
                 "seconds", "bound", "deviation")
 _PROGRESS_INTERVAL = 0.1  # seconds between two progress messages of one child
+_CHILD_OOM_STATUS = 86  # exit status of a worker out of memory before it could report
 
 
 @dataclass
@@ -396,6 +397,10 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
     """Body of a worker process: limits, the conversion, one JSON line per message on
     ``fd``.  Never returns normally in a forked child (the caller ``os._exit`` s)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides about Ctrl-C
+    import faulthandler
+
+    if faulthandler.is_enabled() and not log.isEnabledFor(logging.DEBUG):
+        faulthandler.disable()  # a crash is reported in one line; -vv keeps the C-level traceback
     if opts.max_memory is not None:
         import resource
 
@@ -424,8 +429,11 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
             res = FileResult.failed(job, "failed", EXIT_FAILED,
                                     f"{os.path.basename(job.input)}: internal error: {type(exc).__name__}: {exc}",
                                     detail=traceback.format_exc())
-    send({"result": asdict(res)})
-    out.close()
+    try:
+        send({"result": asdict(res)})
+        out.close()
+    except MemoryError:
+        os._exit(_CHILD_OOM_STATUS)  # not even the result fits: the supervisor maps this status
 
 
 def _child_entry() -> int:
@@ -529,6 +537,9 @@ class _Child:
             res = FileResult.failed(job, "timeout", EXIT_LIMIT, f"timed out after {opts.timeout:g} s")
         elif self.killed_by_us == "interrupt":
             res = FileResult.failed(job, "interrupted", EXIT_INTERRUPTED, "interrupted")
+        elif rc == _CHILD_OOM_STATUS:
+            lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else ""
+            res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"out of memory{lim}")
         elif rc < 0 and -rc == signal.SIGKILL:
             lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else "?"
             res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"killed (signal 9): out of memory{lim}")

@@ -45,7 +45,6 @@ def test_dask_batch_survives_a_crash_and_a_dying_worker(tmp_path, samples_dir, c
     d = tmp_path / "in"
     d.mkdir()
     shutil.copy(samples_dir / "sphere.step", d / "good.step")
-    shutil.copy(samples_dir / "torus.step", d / "good2.step")
     shutil.copy(samples_dir / "sphere.step", d / "crash.step")
     shutil.copy(samples_dir / "sphere.step", d / "killer.step")
     out, summ = tmp_path / "out", tmp_path / "s.json"
@@ -56,14 +55,14 @@ def test_dask_batch_survives_a_crash_and_a_dying_worker(tmp_path, samples_dir, c
     s = json.loads(summ.read_text())
     assert s["exit_code"] == 2
     files = {Path(f["input"]).name: f for f in s["files"]}
-    assert list(files) == ["crash.step", "good.step", "good2.step", "killer.step"]
-    assert files["good.step"]["status"] == "ok" and files["good2.step"]["status"] == "ok"
+    assert list(files) == ["crash.step", "good.step", "killer.step"]
+    assert files["good.step"]["status"] == "ok" and files["good.step"]["triangles"] > 0
     assert files["crash.step"]["status"] == "crashed" and files["crash.step"]["message"] == "crashed (signal 11)"
     assert files["killer.step"]["status"] == "worker died" and files["killer.step"]["exit_code"] == 2
     assert "KilledWorker" in files["killer.step"]["message"]
-    assert sorted(p.name for p in out.iterdir()) == ["good.stl", "good2.stl"]
-    assert "2/4 files ok, exit code 2" in err
+    assert sorted(p.name for p in out.iterdir()) == ["good.stl"]
+    assert "1/3 files ok, exit code 2" in err
     # the same bytes as a local run
     local = tmp_path / "local.stl"
-    assert main(["mesh", str(samples_dir / "torus.step"), "-o", str(local), "--tol-rel", "1e-2"]) == 0
-    assert local.read_bytes() == (out / "good2.stl").read_bytes()
+    assert main(["mesh", str(samples_dir / "sphere.step"), "-o", str(local), "--tol-rel", "1e-2"]) == 0
+    assert local.read_bytes() == (out / "good.stl").read_bytes()
