@@ -289,3 +289,23 @@ def test_ctrl_c_stops_cleanly(tmp_path, samples_dir):
     assert code == 130
     assert files["hang.step"]["status"] == "interrupted" and files["good.step"]["status"] == "ok"
     assert sorted(p.name for p in out.iterdir()) == ["good.stl"]
+
+
+def test_a_real_occ_crash_is_one_line_exit_2(tmp_path, samples_dir, capsys):
+    # bracket.step with 20 bytes replaced: OCC's STEP transfer segfaults on it (seen with
+    # cadquery-ocp-novtk 8.0.1.1); isolated, it is one line and exit code 2 (also if a
+    # later OCC reads it without crashing and ratess rejects it)
+    import random
+
+    rnd = random.Random(1)
+    b = bytearray((samples_dir / "bracket.step").read_bytes())
+    for _ in range(20):
+        k = rnd.randrange(len(b))
+        b[k] = rnd.randrange(32, 127)
+    src = tmp_path / "fuzz0.step"
+    src.write_bytes(bytes(b))
+    out = tmp_path / "o.stl"
+    code, _, err = run(["mesh", src, "-o", out, *TOL], capsys)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("ratess: error:") and "fuzz0.step" in lines[0]
+    assert not out.exists()
