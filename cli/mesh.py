@@ -101,16 +101,30 @@ def _show_progress(args) -> bool:
 
 
 def run(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
     from ratess.batch import is_batch
 
     opts = _options(args)
-    if is_batch(args.input):
-        return run_batch(args, opts)
-    return run_single(args, opts)
+    # SIGTERM stops like Ctrl-C: workers killed, temporary files removed, exit code 130
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt) if main_thread else None
+    try:
+        if is_batch(args.input):
+            return run_batch(args, opts)
+        return run_single(args, opts)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def run_single(args, opts) -> int:
-    from ratess.batch import EXIT_OK, Job, convert_file, run_isolated, summary_dict
+    from ratess.batch import EXIT_OK, Job, convert_file, run_isolated, run_local, summary_dict
     from ratess.export import atomic_write_text, resolve_output
 
     src = args.input[0]
@@ -128,7 +142,10 @@ def run_single(args, opts) -> int:
     job = Job(input=str(Path(src).absolute()), output=str(out), report=str(report) if report else None)
     bar = _face_bar(args)
     try:
-        if args.no_isolation:
+        if args.skip_existing and out.exists():
+            res = run_local([job], opts, skip_existing=True)[0]
+            res.notes.append(f"{out}: exists, skipped (--skip-existing)")
+        elif args.no_isolation:
             res = convert_file(job, opts, progress=bar)
         else:
             res = run_isolated(job, opts, progress=bar)

@@ -397,6 +397,8 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
     """Body of a worker process: limits, the conversion, one JSON line per message on
     ``fd``.  Never returns normally in a forked child (the caller ``os._exit`` s)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the supervisor decides about Ctrl-C
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _die_with_parent()
     import faulthandler
 
     if faulthandler.is_enabled() and not log.isEnabledFor(logging.DEBUG):
@@ -434,6 +436,20 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
         out.close()
     except MemoryError:
         os._exit(_CHILD_OOM_STATUS)  # not even the result fits: the supervisor maps this status
+
+
+def _die_with_parent() -> None:
+    """Linux: the kernel kills this worker when its supervisor dies (prctl
+    PR_SET_PDEATHSIG), so no orphan keeps converting after ``ratess`` was killed."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
 
 
 def _child_entry() -> int:

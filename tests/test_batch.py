@@ -223,12 +223,21 @@ def test_single_file_segfault_is_one_line_exit_2(tmp_path, samples_dir, capsys, 
     src = tmp_path / "crash.step"
     shutil.copy(samples_dir / "sphere.step", src)
     monkeypatch.setenv("RATESS_TEST_SEGFAULT", "crash.step")
-    out = tmp_path / "o.stl"
-    code, _, err = run(["mesh", src, "-o", out, *TOL], capsys)
+    out, summ = tmp_path / "o.stl", tmp_path / "s.json"
+    code, _, err = run(["mesh", src, "-o", out, *TOL, "--summary", summ], capsys)
     assert code == 2
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert lines == [f"ratess: error: {src}: crashed (signal 11)"]
     assert not out.exists()
+    s = json.loads(summ.read_text())
+    assert s["exit_code"] == 2 and tuple(s["files"][0]) == SUMMARY_KEYS and s["files"][0]["status"] == "crashed"
+
+
+def test_single_file_skip_existing(tmp_path, samples_dir, capsys):
+    out = tmp_path / "o.stl"
+    out.write_bytes(b"previous")
+    code, _, err = run(["mesh", samples_dir / "sphere.step", "-o", out, *TOL, "--skip-existing"], capsys)
+    assert code == 0 and "skipped" in err and out.read_bytes() == b"previous"
 
 
 def test_single_file_timeout_exit_3(tmp_path, samples_dir, capsys, monkeypatch):
