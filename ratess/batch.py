@@ -23,12 +23,15 @@ Isolation: how the child is made
 --------------------------------
 ``launcher="fork"`` (the default for local runs) forks the caller after the OCC stack is
 imported (:func:`preload`), so a child starts in milliseconds with everything loaded.
-``launcher="spawn"`` starts a fresh interpreter (``python -m ratess.batch``) per file,
-which pays the imports (numpy, scipy, OCP, trimesh: 1-3 s on the development machine)
-every time; it is used inside Dask workers, which are multi-threaded processes where a
-``fork`` is unsafe (another thread may hold a lock the child then needs).  The child
-talks to its supervisor through a pipe of JSON lines: ``{"progress": [done, total]}``
-while faces are meshed, then ``{"result": {...}}``.
+``launcher="server"`` (the default inside Dask workers, which are multi-threaded
+processes where a ``fork`` is unsafe: another thread may hold a lock the child then
+needs) asks a fork server, a single-threaded ``python -m ratess.batch --serve``
+subprocess started once per process with the stack imported, to fork the worker.
+``launcher="spawn"`` starts a fresh interpreter per file, which pays the imports (numpy,
+scipy, OCP, trimesh: 1-4 s on the development machine) every time (environment variable
+``RATESS_DASK_LAUNCHER=spawn`` selects it for Dask tasks).  The worker talks to its
+supervisor through a pipe of JSON lines: ``{"progress": [done, total]}`` while faces are
+meshed, then ``{"result": {...}}`` (and, from the fork server, ``{"exit": status}``).
 
 Exit codes (per file, and a batch exits with the largest over its files):
 0 ok (or skipped), 1 ``--check`` measured a deviation above the tolerance, 2 bad input
@@ -53,6 +56,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
@@ -81,6 +85,7 @@ SUMMARY_KEYS = ("input", "output", "status", "exit_code", "message", "faces", "t
                 "seconds", "bound", "deviation")
 _PROGRESS_INTERVAL = 0.1  # seconds between two progress messages of one child
 _CHILD_OOM_STATUS = 86  # exit status of a worker out of memory before it could report
+_SERVER_LOST_STATUS = 1000  # no status: the fork server died (not a process status)
 
 
 @dataclass
@@ -454,11 +459,147 @@ def _die_with_parent() -> None:
 
 def _child_entry() -> int:
     """``python -m ratess.batch FD`` (the spawn launcher): job and options as one JSON
-    object on stdin, messages on file descriptor FD."""
+    object on stdin, messages on file descriptor FD; ``--serve FD``: the fork server."""
+    if sys.argv[1] == "--serve":
+        return _serve(int(sys.argv[2]))
     fd = int(sys.argv[1])
     spec = json.loads(sys.stdin.read())
     _child_main(Job(**spec["job"]), Options(**spec["options"]), fd)
     return 0
+
+
+def _serve(ctrl_fd: int) -> int:
+    """``python -m ratess.batch --serve FD``: a single-threaded fork server.  It imports
+    the conversion stack once, then for every request on the SOCK_SEQPACKET socket FD (a
+    JSON packet ``{"job", "options"}`` carrying the write end of a message pipe) forks a
+    worker that runs :func:`_child_main` on that pipe, replies ``{"pid": N}``, and once
+    the worker is reaped writes ``{"exit": status}`` on the pipe and closes it.  It exits
+    (killing its workers) when the socket closes, i.e. when its Dask worker is gone."""
+    import socket
+
+    preload(check=True)
+    sock = socket.socket(fileno=ctrl_fd)
+    wake_r, wake_w = os.pipe()
+    os.set_blocking(wake_w, False)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGCHLD, lambda *a: None)
+    signal.set_wakeup_fd(wake_w)
+    pipes: dict[int, int] = {}  # worker pid -> our copy of its pipe's write end
+    while True:
+        try:
+            ready, _, _ = select.select([sock, wake_r], [], [], 1.0)
+        except InterruptedError:
+            ready = []
+        if wake_r in ready:
+            os.read(wake_r, 4096)
+        while pipes:  # reap
+            try:
+                pid, status = os.waitpid(-1, os.WNOHANG)
+            except ChildProcessError:
+                break
+            if pid == 0:
+                break
+            fd = pipes.pop(pid, None)
+            if fd is not None:
+                try:
+                    os.write(fd, (json.dumps({"exit": os.waitstatus_to_exitcode(status)}) + "\n").encode())
+                except OSError:
+                    pass
+                os.close(fd)
+        if sock not in ready:
+            continue
+        msg, fds, _, _ = socket.recv_fds(sock, 1 << 20, 1)
+        if not msg:  # our Dask worker is gone
+            for pid in pipes:
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            return 0
+        spec = json.loads(msg)
+        pid = os.fork()
+        if pid == 0:
+            code = 0
+            try:
+                signal.set_wakeup_fd(-1)
+                signal.signal(signal.SIGCHLD, signal.SIG_DFL)
+                sock.close()
+                os.close(wake_r)
+                os.close(wake_w)
+                for other in pipes.values():
+                    os.close(other)
+                _child_main(Job(**spec["job"]), Options(**spec["options"]), fds[0])
+            except BaseException:  # noqa: BLE001
+                code = 70
+            finally:
+                os._exit(code)
+        pipes[pid] = fds[0]
+        sock.send(json.dumps({"pid": pid}).encode())
+
+
+class _ForkServerClient:
+    """The connection of a (multi-threaded) process to its fork server."""
+
+    def __init__(self):
+        import socket
+
+        a, b = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self.proc = subprocess.Popen([sys.executable, "-m", "ratess.batch", "--serve", str(b.fileno())],
+                                     pass_fds=(b.fileno(),), start_new_session=True)
+        b.close()
+        self.sock = a
+        self.lock = threading.Lock()
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def launch(self, job: Job, opts: Options) -> tuple[int, int]:
+        """Fork a worker for ``job``: its pid and the read end of its message pipe."""
+        import socket
+
+        r, w = os.pipe()
+        try:
+            spec = json.dumps({"job": asdict(job), "options": asdict(opts)}).encode()
+            with self.lock:
+                socket.send_fds(self.sock, [spec], [w])
+                reply = self.sock.recv(4096)
+        except BaseException:
+            os.close(r)
+            raise
+        finally:
+            os.close(w)
+        if not reply:
+            os.close(r)
+            raise RatessError("the ratess fork server died")
+        return int(json.loads(reply)["pid"]), r
+
+
+_SERVER: _ForkServerClient | None = None
+_SERVER_LOCK = threading.Lock()
+
+
+def stop_fork_server() -> None:
+    """Stop this process's fork server, if any (the next use starts a new one, with the
+    environment of that moment)."""
+    global _SERVER
+    with _SERVER_LOCK:
+        if _SERVER is not None:
+            _SERVER.sock.close()
+            try:
+                _SERVER.proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                _SERVER.proc.kill()
+                _SERVER.proc.wait()
+            _SERVER = None
+
+
+def _fork_server() -> _ForkServerClient:
+    """This process's fork server, started on first use (and again if it died)."""
+    global _SERVER
+    with _SERVER_LOCK:
+        if _SERVER is None or not _SERVER.alive():
+            _SERVER = _ForkServerClient()
+        return _SERVER
 
 
 # --------------------------------------------------------------------------- the supervisor side
@@ -469,13 +610,20 @@ class _Child:
 
     def __init__(self, job: Job, opts: Options, launcher: str):
         self.job = job
-        self.start = time.monotonic()
-        self.deadline = self.start + opts.timeout if opts.timeout is not None else math.inf
         self.buf = b""
         self.result: dict | None = None
         self.progress: tuple[int, int] | None = None
         self.killed_by_us: str | None = None  # "timeout" / "interrupt"
         self.proc: subprocess.Popen | None = None
+        self.exit_status: int | None = None  # sent by the fork server, which reaps its children
+        self.via_server = launcher == "server"
+        if launcher == "server":
+            self.pid, self.fd = _fork_server().launch(job, opts)  # the server's start is not counted
+            self._clock(opts)
+            return
+        self._clock(opts)
+        if launcher not in ("fork", "spawn"):
+            raise InvalidInputError(f"unknown launcher {launcher!r}")
         r, w = os.pipe()
         if launcher == "fork":
             for s in (sys.stdout, sys.stderr):
@@ -494,7 +642,7 @@ class _Child:
                 finally:
                     os._exit(code)
             self.pid = pid
-        elif launcher == "spawn":
+        else:
             spec = json.dumps({"job": asdict(job), "options": asdict(opts)})
             self.proc = subprocess.Popen([sys.executable, "-m", "ratess.batch", str(w)], stdin=subprocess.PIPE,
                                          pass_fds=(w,), start_new_session=True)
@@ -504,12 +652,12 @@ class _Child:
                 self.proc.stdin.close()
             except BrokenPipeError:
                 pass
-        else:
-            os.close(r)
-            os.close(w)
-            raise InvalidInputError(f"unknown launcher {launcher!r}")
         os.close(w)
         self.fd = r
+
+    def _clock(self, opts: Options) -> None:
+        self.start = time.monotonic()
+        self.deadline = self.start + opts.timeout if opts.timeout is not None else math.inf
 
     def feed(self) -> bool:
         """Read what is available; return False at end of file."""
@@ -527,6 +675,8 @@ class _Child:
                 self.progress = tuple(msg["progress"])
             elif "result" in msg:
                 self.result = msg["result"]
+            elif "exit" in msg:
+                self.exit_status = int(msg["exit"])
         return True
 
     def kill(self, why: str) -> None:
@@ -538,6 +688,11 @@ class _Child:
 
     def reap(self) -> int:
         """Wait for the process; return its status as a Popen returncode (-N: signal N)."""
+        if self.via_server:  # the status comes last on the pipe, then end of file
+            while self.feed():
+                pass
+            os.close(self.fd)
+            return self.exit_status if self.exit_status is not None else _SERVER_LOST_STATUS
         os.close(self.fd)
         if self.proc is not None:
             return self.proc.wait()
@@ -556,6 +711,8 @@ class _Child:
         elif rc == _CHILD_OOM_STATUS:
             lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else ""
             res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"out of memory{lim}")
+        elif rc == _SERVER_LOST_STATUS:
+            res = FileResult.failed(job, "crashed", EXIT_FAILED, "crashed (its fork server died)")
         elif rc < 0 and -rc == signal.SIGKILL:
             lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else "?"
             res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"killed (signal 9): out of memory{lim}")
@@ -690,12 +847,13 @@ def run_isolated(job: Job, opts: Options, *, launcher: str = "fork",
 
 
 def _dask_task(job: dict, opts: dict) -> dict:
-    """One file as a Dask task: the conversion in a fresh subprocess (a Dask worker is
-    multi-threaded, so it is not forked), the result as a plain dict."""
+    """One file as a Dask task: the conversion in a worker forked by this Dask worker's
+    fork server (a Dask worker is multi-threaded, so it is not forked itself), the
+    result as a plain dict."""
     j = Job(**job)
     if _hooked("RATESS_TEST_KILL_WORKER", j.input):  # TEST HOOK: the Dask worker dies
         os._exit(1)
-    return asdict(run_isolated(j, Options(**opts), launcher="spawn"))
+    return asdict(run_isolated(j, Options(**opts), launcher=os.environ.get("RATESS_DASK_LAUNCHER", "server")))
 
 
 def run_dask(jobs: Sequence[Job], opts: Options, scheduler: str | object, *, skip_existing: bool = False,

@@ -318,3 +318,27 @@ def test_a_real_occ_crash_is_one_line_exit_2(tmp_path, samples_dir, capsys):
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert code == 2 and len(lines) == 1 and lines[0].startswith("ratess: error:") and "fuzz0.step" in lines[0]
     assert not out.exists()
+
+
+def test_fork_server_launcher(tmp_path, samples_dir, monkeypatch):
+    # the launcher of Dask tasks: a single-threaded fork server subprocess forks the workers
+    from ratess.batch import Job, Options, run_local, stop_fork_server
+
+    stop_fork_server()
+    monkeypatch.setenv("RATESS_TEST_SEGFAULT", "crash.step")
+    monkeypatch.setenv("RATESS_TEST_HANG", "hang.step")
+    jobs = []
+    for name in ("crash.step", "hang.step", "good.step"):
+        shutil.copy(samples_dir / "sphere.step", tmp_path / name)
+        jobs.append(Job(str(tmp_path / name), str(tmp_path / name.replace(".step", ".stl"))))
+    try:
+        res = run_local(jobs, Options(tol_rel=1e-2, timeout=1.5), n_jobs=2, launcher="server")
+    finally:
+        stop_fork_server()
+    assert [(r.status, r.exit_code, r.message) for r in res] == [
+        ("crashed", 2, "crashed (signal 11)"), ("timeout", 3, "timed out after 1.5 s"), ("ok", 0, "")]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".stl") == ["good.stl"]
+    # the same bytes as a forked worker gives
+    ref = tmp_path / "ref.stl"
+    assert run_local([Job(jobs[2].input, str(ref))], Options(tol_rel=1e-2))[0].status == "ok"
+    assert ref.read_bytes() == (tmp_path / "good.stl").read_bytes()
