@@ -342,3 +342,31 @@ def test_fork_server_launcher(tmp_path, samples_dir, monkeypatch):
     ref = tmp_path / "ref.stl"
     assert run_local([Job(jobs[2].input, str(ref))], Options(tol_rel=1e-2))[0].status == "ok"
     assert ref.read_bytes() == (tmp_path / "good.stl").read_bytes()
+
+
+def test_a_failed_check_is_exit_1_and_a_worse_file_wins(tmp_path, samples_dir, capsys, monkeypatch):
+    # simulate a measurement above the tolerance (the forked workers inherit the patch)
+    import dataclasses
+
+    import ratess.verify
+
+    real = ratess.verify.measure
+
+    def inflated(*a, **kw):
+        dev = real(*a, **kw)
+        return dataclasses.replace(dev, mesh_to_brep_max=dev.mesh_to_brep_max * 1000)
+
+    monkeypatch.setattr(ratess.verify, "measure", inflated)
+    d = tmp_path / "in"
+    d.mkdir()
+    shutil.copy(samples_dir / "sphere.step", d / "a.step")
+    out, summ = tmp_path / "out", tmp_path / "s.json"
+    code, _, err = run(["mesh", d, "-o", out, *TOL, "--check", "--summary", summ], capsys)
+    assert code == 1, err
+    _, files = summary_by_name(summ)
+    f = files["a.step"]
+    assert f["status"] == "verify failed" and f["exit_code"] == 1 and f["deviation"] > f["bound"]
+    assert (out / "a.stl").exists()  # the mesh is written; the check only measures it
+    (d / "bad.step").write_text("not STEP\n")
+    code, _, err = run(["mesh", d, "-o", tmp_path / "out2", *TOL, "--check"], capsys)
+    assert code == 2, err
