@@ -42,9 +42,12 @@ def _add_common(p: argparse.ArgumentParser, top: bool) -> None:
     """-v/-q on the main parser and on every subcommand (SUPPRESS: a subcommand's
     default does not override what was given before it)."""
     kw = {} if top else {"default": argparse.SUPPRESS}
-    p.add_argument("-v", "--verbose", action="count", help="log to stderr (-v INFO, -vv DEBUG)",
-                   **({"default": 0} if top else kw))
-    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars", **kw)
+    have = p._option_string_actions  # a subcommand may define its own -v / -q: keep them
+    if not {"-v", "--verbose"} & set(have):
+        p.add_argument("-v", "--verbose", action="count", help="log to stderr (-v INFO, -vv DEBUG)",
+                       **({"default": 0} if top else kw))
+    if not {"-q", "--quiet"} & set(have):
+        p.add_argument("-q", "--quiet", action="store_true", help="no progress bars", **kw)
 
 
 def _setup_logging(verbose: int) -> None:
@@ -65,7 +68,7 @@ def _setup_logging(verbose: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    _setup_logging(args.verbose or 0)
+    _setup_logging(int(getattr(args, "verbose", 0) or 0))
     try:
         return int(args.func(args))
     except RatessError as exc:
