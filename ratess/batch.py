@@ -291,7 +291,7 @@ def convert_file(job: Job, opts: Options, progress: Callable[[int, int], None] |
     try:
         res = _convert_file(job, opts, progress)
     except RatessError as exc:
-        res = FileResult.failed(job, "failed", EXIT_FAILED, str(exc) or type(exc).__name__)
+        res = FileResult.failed(job, "failed", EXIT_FAILED, _one_line(str(exc) or type(exc).__name__))
     res.seconds = time.perf_counter() - t0
     return res
 
@@ -351,6 +351,10 @@ def _convert_file(job: Job, opts: Options, progress) -> FileResult:
         result.status, result.exit_code = "verify failed", EXIT_VERIFY_FAILED
         result.message = f"measured deviation {result.deviation:.4g} exceeds tol {res.tol:.4g}"
     return result
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.splitlines()).strip()
 
 
 def _finite_or_none(x) -> float | None:
@@ -434,7 +438,8 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
             res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"out of memory{limit}")
         else:
             res = FileResult.failed(job, "failed", EXIT_FAILED,
-                                    f"{os.path.basename(job.input)}: internal error: {type(exc).__name__}: {exc}",
+                                    _one_line(f"{os.path.basename(job.input)}: internal error: "
+                                              f"{type(exc).__name__}: {exc}"),
                                     detail=traceback.format_exc())
     try:
         send({"result": asdict(res)})
@@ -813,6 +818,8 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
                 rc = child.reap()
                 results[i] = child.outcome(opts, rc)
                 log.info("%s: %s (%s)", jobs[i].input, results[i].status, results[i].message or "-")
+                for note in results[i].notes:
+                    log.debug("%s", note)
                 emit("done", jobs[i], results[i])
     except KeyboardInterrupt:
         log.info("interrupted: killing %d workers", len(running))
