@@ -755,6 +755,13 @@ Event = Callable[[str, Job, object], None]
 ``(faces_done, faces_total)``) or "done" (payload the :class:`FileResult`)."""
 
 
+def _size(path: str) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
 def _skip(job: Job) -> FileResult:
     return FileResult(input=job.input, output=job.output, status="skipped", exit_code=EXIT_OK,
                       message="output exists", seconds=0.0)
@@ -763,7 +770,8 @@ def _skip(job: Job) -> FileResult:
 def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, skip_existing: bool = False,
               launcher: str = "fork", on_event: Event | None = None) -> list[FileResult]:
     """Run ``jobs``, each in its own worker process, at most ``n_jobs`` at once (default
-    ``os.cpu_count()``); return their results in the order of ``jobs``.  A worker that
+    ``os.cpu_count()``), biggest files first; return their results in the order of
+    ``jobs``.  A worker that
     crashes, hangs past ``opts.timeout`` or exhausts ``opts.max_memory`` fails its file
     only.  On KeyboardInterrupt the running workers are killed, their temporary files
     removed, and every unfinished file is reported "interrupted" (exit code 130): the
@@ -780,6 +788,7 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
                 on_event("done", job, results[i])
         else:
             todo.append(i)
+    todo.sort(key=lambda i: -_size(jobs[i].input))  # biggest first: a shorter tail with several workers
     if todo and launcher == "fork":
         preload(opts.check)
     emit = on_event or (lambda *a: None)
@@ -881,7 +890,8 @@ def run_dask(jobs: Sequence[Job], opts: Options, scheduler: str | object, *, ski
     client = Client(scheduler) if own else scheduler
     futures = {}
     try:
-        for i, job in enumerate(jobs):
+        for i in sorted(range(len(jobs)), key=lambda i: -_size(jobs[i].input)):  # biggest first
+            job = jobs[i]
             if skip_existing and os.path.exists(job.output):
                 results[i] = _skip(job)
                 emit("done", job, results[i])
