@@ -112,6 +112,17 @@ class Options:
     max_memory: float | None = None
 
     def __post_init__(self):
+        # the checks every file would fail, made once before any worker starts
+        from .meshing import SURFACE_METHODS
+
+        if (self.tol is None) == (self.tol_rel is None):
+            raise InvalidInputError("give exactly one of an absolute tolerance (tol) or a relative one (tol_rel)")
+        for name in ("tol", "tol_rel"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InvalidInputError(f"{name} must be a positive finite number, got {v!r}")
+        if self.method not in SURFACE_METHODS:
+            raise InvalidInputError(f"unknown method {self.method!r}; choose one of {', '.join(SURFACE_METHODS)}")
         for name in ("timeout", "max_memory"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -829,6 +840,8 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
                 log.info("%s: %s (%s)", jobs[i].input, results[i].status, results[i].message or "-")
                 for note in results[i].notes:
                     log.debug("%s", note)
+                if results[i].detail:
+                    log.debug("%s: %s", jobs[i].input, results[i].detail)
                 emit("done", jobs[i], results[i])
     except KeyboardInterrupt:
         log.info("interrupted: killing %d workers", len(running))

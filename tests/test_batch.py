@@ -370,3 +370,13 @@ def test_a_failed_check_is_exit_1_and_a_worse_file_wins(tmp_path, samples_dir, c
     (d / "bad.step").write_text("not STEP\n")
     code, _, err = run(["mesh", d, "-o", tmp_path / "out2", *TOL, "--check"], capsys)
     assert code == 2, err
+
+
+def test_bad_arguments_stop_a_batch_before_any_work(tmp_path, small_dir, capsys):
+    for args in (["--tol", "0"], ["--tol-rel", "nan"], ["--tol", "1", "--method", "nope"], ["--tol", "1", "--timeout", "-1"]):
+        out = tmp_path / "out"
+        code, _, err = run(["mesh", small_dir, "-o", out, *args], capsys)
+        assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("ratess: error:"), err
+        assert not out.exists()
+    code, _, err = run(["mesh", small_dir, tmp_path / "missing.step", "-o", tmp_path / "out", *TOL], capsys)
+    assert code == 2 and "missing.step" in err and not (tmp_path / "out").exists()
