@@ -35,8 +35,9 @@ meshed, then ``{"result": {...}}`` (and, from the fork server, ``{"exit": status
 
 Exit codes (per file, and a batch exits with the largest over its files):
 0 ok (or skipped), 1 ``--check`` measured a deviation above the tolerance, 2 bad input
-or failed conversion (including a crash of the worker on that file), 3 the file hit
-the timeout or the memory limit, 130 interrupted.
+or failed conversion (including a crash of the worker on that file, and running out of
+memory when no limit was set), 3 the file hit the timeout or the memory limit set,
+130 interrupted.
 
 Test hooks (inert unless their environment variable is set; each holds a
 comma-separated list of input *file names*, matched against the input's base name):
@@ -406,6 +407,14 @@ def obj_groups(conv, tface, mode: str):
 # --------------------------------------------------------------------------- the child side
 
 
+def _out_of_memory(job: Job, opts: Options, prefix: str = "") -> FileResult:
+    """Exit code 3 when the file hit the ``max_memory`` the user set; without a limit the
+    machine ran out, which is a failed conversion (2) like any other."""
+    if opts.max_memory is not None:
+        return FileResult.failed(job, "out of memory", EXIT_LIMIT, f"{prefix}out of memory (limit {opts.max_memory:g} MB)")
+    return FileResult.failed(job, "out of memory", EXIT_FAILED, f"{prefix}out of memory")
+
+
 def _is_out_of_memory(exc: BaseException) -> bool:
     if isinstance(exc, MemoryError):
         return True
@@ -445,8 +454,7 @@ def _child_main(job: Job, opts: Options, fd: int) -> None:
         res = convert_file(job, opts, progress)
     except BaseException as exc:  # noqa: BLE001 - everything becomes a per-file result
         if _is_out_of_memory(exc):
-            limit = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else ""
-            res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"out of memory{limit}")
+            res = _out_of_memory(job, opts)
         else:
             res = FileResult.failed(job, "failed", EXIT_FAILED,
                                     _one_line(f"{os.path.basename(job.input)}: internal error: "
@@ -725,13 +733,11 @@ class _Child:
         elif self.killed_by_us == "interrupt":
             res = FileResult.failed(job, "interrupted", EXIT_INTERRUPTED, "interrupted")
         elif rc == _CHILD_OOM_STATUS:
-            lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else ""
-            res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"out of memory{lim}")
+            res = _out_of_memory(job, opts)
         elif rc == _SERVER_LOST_STATUS:
             res = FileResult.failed(job, "crashed", EXIT_FAILED, "crashed (its fork server died)")
         elif rc < 0 and -rc == signal.SIGKILL:
-            lim = f" (limit {opts.max_memory:g} MB)" if opts.max_memory is not None else "?"
-            res = FileResult.failed(job, "out of memory", EXIT_LIMIT, f"killed (signal 9): out of memory{lim}")
+            res = _out_of_memory(job, opts, "killed (signal 9): ")
         elif rc < 0:
             res = FileResult.failed(job, "crashed", EXIT_FAILED, f"crashed (signal {-rc})")
         else:
