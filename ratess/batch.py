@@ -792,7 +792,9 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
     crashes, hangs past ``opts.timeout`` or exhausts ``opts.max_memory`` fails its file
     only.  On KeyboardInterrupt the running workers are killed, their temporary files
     removed, and every unfinished file is reported "interrupted" (exit code 130): the
-    results are returned, not the exception."""
+    results are returned, not the exception.  ``launcher``: "fork" (fork this process,
+    after :func:`preload`), "server" (ask this process's fork server) or "spawn" (a fresh
+    interpreter per file), see the module docstring.  ``on_event``: see :data:`Event`."""
     n_jobs = n_jobs or os.cpu_count() or 1
     if n_jobs < 1:
         raise InvalidInputError(f"jobs must be at least 1, got {n_jobs}")

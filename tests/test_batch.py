@@ -145,11 +145,12 @@ def test_timeout_fails_that_file_only(tmp_path, samples_dir, capsys, monkeypatch
     d = hooked_dir(tmp_path, samples_dir, "hang.step")
     out, summ = tmp_path / "out", tmp_path / "s.json"
     t0 = time.monotonic()
-    code, _, err = run(["mesh", d, "-o", out, *TOL, "--jobs", "2", "--timeout", "1", "--summary", summ], capsys)
+    # the timeout leaves the good file (0.4-1.6 s on a loaded machine) a wide margin
+    code, _, err = run(["mesh", d, "-o", out, *TOL, "--jobs", "2", "--timeout", "6", "--summary", summ], capsys)
     assert time.monotonic() - t0 < 60
     assert code == 3, err
     _, files = summary_by_name(summ)
-    assert files["hang.step"]["status"] == "timeout" and files["hang.step"]["message"] == "timed out after 1 s"
+    assert files["hang.step"]["status"] == "timeout" and files["hang.step"]["message"] == "timed out after 6 s"
     assert files["hang.step"]["exit_code"] == 3
     assert files["good.step"]["status"] == "ok"
     assert leftovers(out) == []
@@ -332,11 +333,11 @@ def test_fork_server_launcher(tmp_path, samples_dir, monkeypatch):
         shutil.copy(samples_dir / "sphere.step", tmp_path / name)
         jobs.append(Job(str(tmp_path / name), str(tmp_path / name.replace(".step", ".stl"))))
     try:
-        res = run_local(jobs, Options(tol_rel=1e-2, timeout=1.5), n_jobs=2, launcher="server")
+        res = run_local(jobs, Options(tol_rel=1e-2, timeout=6.5), n_jobs=2, launcher="server")
     finally:
         stop_fork_server()
     assert [(r.status, r.exit_code, r.message) for r in res] == [
-        ("crashed", 2, "crashed (signal 11)"), ("timeout", 3, "timed out after 1.5 s"), ("ok", 0, "")]
+        ("crashed", 2, "crashed (signal 11)"), ("timeout", 3, "timed out after 6.5 s"), ("ok", 0, "")]
     assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".stl") == ["good.stl"]
     # the same bytes as a forked worker gives
     ref = tmp_path / "ref.stl"
