@@ -867,6 +867,14 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
         for i, job in enumerate(jobs):
             if results[i] is None:
                 results[i] = FileResult.failed(job, "interrupted", EXIT_INTERRUPTED, "interrupted")
+    finally:  # an unexpected error here: leave no worker behind
+        for _, child in running.values():
+            child.kill("interrupt")
+            try:
+                child.reap()
+            except OSError:
+                pass
+            _remove_partial(child.job)
     return [r for r in results if r is not None]
 
 
