@@ -200,6 +200,9 @@ def run_batch(args, opts) -> int:
         raise InvalidInputError("--report names one file: with several inputs or a folder use --report-dir")
     if args.no_isolation:
         raise InvalidInputError("--no-isolation takes a single input file")
+    outp = Path(args.output)
+    if not outp.exists() and outp.suffix.lower().lstrip(".") in FORMATS:
+        raise InvalidInputError(f"with several inputs or a folder, -o names a folder, not a mesh file: {outp}")
     summary = Path(args.summary).resolve() if args.summary else None
     if summary is not None and not summary.parent.is_dir():
         raise InvalidInputError(f"the summary's folder {summary.parent} does not exist")

@@ -379,5 +379,7 @@ def test_bad_arguments_stop_a_batch_before_any_work(tmp_path, small_dir, capsys)
         code, _, err = run(["mesh", small_dir, "-o", out, *args], capsys)
         assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("ratess: error:"), err
         assert not out.exists()
+    code, _, err = run(["mesh", small_dir, "-o", tmp_path / "out.stl", *TOL], capsys)
+    assert code == 2 and "names a folder" in err and not (tmp_path / "out.stl").exists()
     code, _, err = run(["mesh", small_dir, tmp_path / "missing.step", "-o", tmp_path / "out", *TOL], capsys)
     assert code == 2 and "missing.step" in err and not (tmp_path / "out").exists()
