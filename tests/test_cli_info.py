@@ -150,3 +150,22 @@ def test_info_on_faces_without_surfaces(corpus_dir, capsys):
     assert "bbox        none" in out and "notes       273 faces" in out
     assert main(["info", src, "--tol-rel", "1e-2"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_info_into_a_closed_pipe_is_quiet(samples_dir):
+    """`ratess info ... | head -1`: the reader has gone when the command writes; no
+    traceback, exit 0."""
+    import os
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)  # the reader left before the first write
+    try:
+        proc = subprocess.run([sys.executable, "-m", "ratess_cli.main", "info", str(samples_dir / "bracket.step")],
+                              stdout=w, stderr=subprocess.PIPE, timeout=120)
+    finally:
+        os.close(w)
+    err = proc.stderr.decode()
+    assert "Traceback" not in err, err
+    assert proc.returncode == 0, err
