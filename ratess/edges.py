@@ -183,7 +183,7 @@ def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndar
     return np.concatenate(out) if out else np.zeros(0)
 
 
-def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """For each interval ``[t_k, t_k+1]`` of a pcurve: ``h (K-1,)``, an upper bound of the
     distance from any point of the convex hull ``H_k`` of the restricted arc's control
     points to the chord segment (the arc, the chord and the sliver between them all lie
@@ -191,6 +191,13 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.n
 
     ``t (K,)``.  Intervals must not straddle a pcurve break (the callers include the
     breaks in ``t``).  A degree-one piece is its own chord: ``h = 0``.
+
+    ``ends (K, 2)``: where the boundary samples actually are when a repair moved them off
+    the pcurve (``ratess.repair``).  ``H_k`` then also holds ``ends[k]`` and
+    ``ends[k+1]``, the chord is the one between them, and ``h`` becomes ``max(h_k,
+    |ends[k] - pcurve(t_k)|, |ends[k+1] - pcurve(t_k+1)|)``: every point of the
+    enlarged hull is within ``h_k`` of the pcurve's chord plus that displacement of the
+    new one, and the old chord is within ``h_k`` of the arc (docs/guarantee.md, section 7).
     """
     K = t.shape[0]
     h = np.zeros(max(K - 1, 0))
@@ -206,13 +213,20 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.n
         b = np.clip(to_local(t[idx + 1], p.t0, p.t1), 0.0, 1.0)
         for i, aa, bb in zip(idx, a, b):
             if p.net.shape[0] <= 2:
-                ends = curve_eval(p.net, np.array([aa, bb]))
-                pts = ends
+                pts = curve_eval(p.net, np.array([aa, bb]))
             else:
                 sub = curve_restrict(p.net, float(aa), float(bb))
                 pts = sub[:, :2] / sub[:, 2:3]
                 h[i] = _max_distance_to_segment(pts, pts[0], pts[-1])
             box[i] = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+    if ends is not None:
+        ends = np.asarray(ends, dtype=np.float64)
+        disp = np.sqrt(((ends - evaluate(pcurve, t)) ** 2).sum(axis=1))
+        h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
+        box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
+        box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
     return h, box
 
 

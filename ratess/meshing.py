@@ -31,7 +31,7 @@ from dataclasses import replace as dc_replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import domain
+from . import domain, repair
 from .bezier import surface_derivs, surface_eval, surface_restrict, surface_split
 from .brep import Face, Model, to_local
 from .edges import (
@@ -70,6 +70,12 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
 _MAX_CROSSING_ROUNDS = 6
+# After this many rounds of a face's boundary crossing itself (edge splits did not
+# separate the chords), the (u, v) of the samples of the edges involved are re-derived
+# by projecting their 3D points onto the surface; after _UNTANGLE_AFTER rounds, lobes
+# that still cross are cut off (ratess.repair, docs/guarantee.md section 7).
+_PROJECT_AFTER = 2
+_UNTANGLE_AFTER = 4
 # Grid points closer than this (in grid cells) to the boundary are left out, so that no
 # boundary sample gets a grid point right next to it.
 _GRID_GAP = 0.3
@@ -443,7 +449,7 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
 # How far (as a fraction of the patch size) an outermost patch may be extended, by
 # polynomial extrapolation of its net, to cover pcurves that run slightly outside the
 # surface's parameter range (they do, within the model's edge tolerances).
-_MAX_EXTENSION = 0.25
+_MAX_EXTENSION = 1.0
 
 
 def _extend_patches(face: Face):
@@ -566,17 +572,20 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
     return t
 
 
-def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None):
+def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
+            ends: np.ndarray | None = None):
     """Sliver term of each boundary interval (docs/guarantee.md, section 4):
     ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
     the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
-    lies inside that patch's cell (the bound needs it).  Returns ``(K-1,)`` float and
-    ``(K-1,)`` bool."""
+    lies inside that patch's cell (the bound needs it).  ``ends (K, 2)``: the samples'
+    (u, v) where a repair moved them off the pcurve (section 7); an interval with a
+    moved end may also use ``G_u w_u + G_v w_v`` over its hull's box ``w_u x w_v``.
+    Returns ``(K-1,)`` float and ``(K-1,)`` bool."""
     if mid is None:
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
     patch, has = plan.cells(mid)
     patch = np.where(has, patch, 0)
-    h, box = chord_bulge(pcurve, t)
+    h, box = chord_bulge(pcurve, t, ends)
     iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
     iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
@@ -592,12 +601,20 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
+    moved = np.zeros(len(sl), dtype=bool)
+    if ends is not None:
+        disp = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
+        moved = disp[:-1] | disp[1:]
+        wu, wv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
+        sl = np.where(moved, np.minimum(sl, plan.grad[patch, 0] * wu + plan.grad[patch, 1] * wv), sl)
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
     for i in redo:
         p = plan.patches[patch[i]]
         g = _local_gradient(p, box[i])
         if g is not None:
             sl[i] = min(sl[i], 2.0 * h[i] * float(np.hypot(*g)))
+            if moved[i]:
+                sl[i] = min(sl[i], g[0] * (box[i, 1] - box[i, 0]) + g[1] * (box[i, 3] - box[i, 2]))
     return sl, inside
 
 
@@ -638,6 +655,13 @@ class _Tessellator:
                 for ui, use in enumerate(loop.uses):
                     self.uses_of_edge.setdefault(use.edge, []).append((f.index, li, ui))
         self.edge_t: dict[int, np.ndarray] = {}
+        # boundary repairs (ratess.repair): per face, how far repairs have gone (0 none,
+        # 1 projection, 2 untangling; it never goes back), the uses whose samples are
+        # projected onto the surface, and the (u, v) (in edge-parameter order) the last
+        # meshing of the face used for each use moved off its pcurve
+        self.repair_level: dict[int, int] = {}
+        self.projected: set[tuple[int, int, int]] = set()
+        self.moved_uv: dict[tuple[int, int, int], np.ndarray] = {}
 
     # -- edges
     def sample_edges(self) -> None:
@@ -657,15 +681,58 @@ class _Tessellator:
             self.edge_t[e] = t
 
     def face_mismatch(self, plan: _FacePlan) -> float:
-        """Largest |C_e(t_k) - S(pcurve(t_k))| over the face's boundary samples."""
+        """Largest |C_e(t_k) - S(uv_k)| over the face's boundary samples, ``uv_k`` the
+        sample's (u, v) as meshed (the pcurve's, or a repaired one)."""
         worst = 0.0
-        for loop in plan.face.loops:
-            for use in loop.uses:
-                t = self.edge_t[use.edge]
+        for li, loop in enumerate(plan.face.loops):
+            for ui, use in enumerate(loop.uses):
                 c = self.edge_points(use.edge).points
-                uv = evaluate(use.pcurve, t)
+                uv = self.use_uv(plan, li, ui)
                 worst = max(worst, float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max()))
         return worst
+
+    def use_uv(self, plan: _FacePlan, li: int, ui: int, *, current: bool = True) -> np.ndarray:
+        """``(K, 2)`` (u, v) of the samples of use ``ui`` of loop ``li``, in edge-parameter
+        order: what the last meshing of the face used (``current``) if a repair moved
+        them, else the pcurve's, projected onto the surface where the face asked for it."""
+        key = (plan.face.index, li, ui)
+        use = plan.face.loops[li].uses[ui]
+        t = self.edge_t[use.edge]
+        if current and key in self.moved_uv and len(self.moved_uv[key]) == len(t):
+            return self.moved_uv[key]
+        uv = evaluate(use.pcurve, t)
+        if key in self.projected:
+            c = self.edge_points(use.edge).points
+            # samples on interior knot lines (knot crossings) stay on them: the knot-line
+            # constraints pass through them
+            fixed = np.zeros(uv.shape, dtype=bool)
+            for axis, kn in ((0, plan.u_knots), (1, plan.v_knots)):
+                inner = kn[1:-1]
+                if inner.size:
+                    j = np.clip(np.searchsorted(inner, uv[:, axis]), 1, inner.size) - 1
+                    near = np.minimum(np.abs(uv[:, axis] - inner[j]),
+                                      np.abs(uv[:, axis] - inner[np.minimum(j + 1, inner.size - 1)]))
+                    fixed[:, axis] = near <= 1e-9 * (kn[-1] - kn[0])
+            uv = repair.project_to_surface(uv, c, lambda x: self.surface_derivs_face(plan, x), fixed=fixed)
+        return uv
+
+    @staticmethod
+    def surface_derivs_face(plan: _FacePlan, uv: np.ndarray):
+        """``(S, S_u, S_v)``, each ``(N, 3)``, in face parameters at ``uv (N, 2)``, each
+        point on the patch of its cell (extrapolated just outside it)."""
+        patch, has = plan.cells(uv)
+        patch = np.where(has, patch, 0)
+        S = np.empty((len(uv), 3))
+        Su = np.empty((len(uv), 3))
+        Sv = np.empty((len(uv), 3))
+        for pi in np.unique(patch):
+            sel = patch == pi
+            p = plan.patches[pi]
+            lu = p.u_range[1] - p.u_range[0]
+            lv = p.v_range[1] - p.v_range[0]
+            d = surface_derivs(p.net, to_local(uv[sel, 0], *p.u_range), to_local(uv[sel, 1], *p.v_range))
+            S[sel], Su[sel], Sv[sel] = d[0], d[1] / lu, d[2] / lv
+        return S, Su, Sv
 
     @staticmethod
     def per_patch(plan: _FacePlan, uv: np.ndarray, fn, clip: bool = False) -> np.ndarray:
@@ -731,13 +798,13 @@ class _Tessellator:
         uvs, keys, segs = [], [], []
         owner = []  # (edge, interval index) of the segment starting at each point
         start = 0
-        for loop in plan.face.loops:
+        for li, loop in enumerate(plan.face.loops):
             lpts, lkeys, lown = [], [], []
-            for use, rev in zip(loop.uses, self._orientations(loop)):
+            for ui, (use, rev) in enumerate(zip(loop.uses, self._orientations(loop))):
                 t = self.edge_t[use.edge]
                 K = len(t)
                 idx = np.arange(K)
-                uv = evaluate(use.pcurve, t)
+                uv = self.use_uv(plan, li, ui, current=False)
                 if rev:
                     uv = uv[::-1]
                     idx = idx[::-1]
@@ -795,6 +862,52 @@ class _Tessellator:
                 best, g = trial, gt
         return best
 
+    def _record_uv(self, plan: _FacePlan, buv: np.ndarray) -> None:
+        """Remember, per use, the (u, v) the face is meshed with where it is not the
+        pcurve's (a projection or an untangling moved it), in edge-parameter order."""
+        f = plan.face.index
+        pos = 0
+        for li, loop in enumerate(plan.face.loops):
+            n_loop = sum(len(self.edge_t[u.edge]) - 1 for u in loop.uses)
+            start = pos
+            for ui, (use, rev) in enumerate(zip(loop.uses, self._orientations(loop))):
+                K = len(self.edge_t[use.edge])
+                walk = buv[start + (pos - start + np.arange(K)) % n_loop]
+                pos += K - 1
+                uv = walk[::-1] if rev else walk
+                key = (f, li, ui)
+                if np.array_equal(uv, evaluate(use.pcurve, self.edge_t[use.edge])):
+                    self.moved_uv.pop(key, None)
+                else:
+                    self.moved_uv[key] = uv
+
+    def _repair_boundary(self, plan: _FacePlan, buv, bsegs, bowner, crossing):
+        """Escalating repairs of a self-crossing boundary (``self.repair_level``): project
+        the samples of the edges involved onto the surface, then cut lobes off.  Returns
+        the repaired ``buv`` or None while it still crosses."""
+        f = plan.face.index
+        level = self.repair_level.get(f, 0)
+        if level >= 1:
+            involved = {int(e) for e in bowner[np.unique(crossing.ravel()), 0]}
+            new = [(f, li, ui) for li, loop in enumerate(plan.face.loops)
+                   for ui, use in enumerate(loop.uses) if use.edge in involved]
+            new = [k for k in new if k not in self.projected]
+            if new:
+                self.projected.update(new)
+                buv2, _, _, _ = self.boundary(plan)
+                if not len(domain.crossing_segments(buv2, bsegs)):
+                    return buv2
+                # the projection did not untangle the boundary: keep the pcurves
+                self.projected.difference_update(new)
+        if level >= 2:
+            starts = np.cumsum([0] + [sum(len(self.edge_t[u.edge]) - 1 for u in loop.uses)
+                                      for loop in plan.face.loops])
+            fixed, moved, clean = repair.untangle_loops(buv, starts)
+            if clean:
+                log.debug("face %d: %d boundary samples moved to untangle its boundary", f, int(moved.sum()))
+                return fixed
+        return None
+
     def mesh_face(self, plan: _FacePlan):
         """Triangulate and certify one face.  Returns (triangulation data, boundary
         splits as (edge, interval) pairs)."""
@@ -804,9 +917,17 @@ class _Tessellator:
             raise ConversionError("boundary has fewer than three points")
         crossing = domain.crossing_segments(buv, bsegs)
         if len(crossing):
-            # chords of two nearby pcurves cross: sample those edges more finely first
-            own = bowner[np.unique(crossing.ravel())]
-            return None, buv, bkeys, [(int(e), int(k)) for e, k in own]
+            fixed = self._repair_boundary(plan, buv, bsegs, bowner, crossing)
+            if fixed is None:
+                # chords of two nearby pcurves cross: sample those edges more finely first
+                own = bowner[np.unique(crossing.ravel())]
+                return None, buv, bkeys, [(int(e), int(k)) for e, k in own]
+            buv = fixed
+        if self.repair_level.get(plan.face.index, 0):
+            # the repaired (u, v) change the measured mismatch: the boundary triangles
+            # get what the allowance leaves with it
+            self._record_uv(plan, buv)
+            self.set_boundary_eps(plan)
         # grid points, per patch, away from the boundary
         interior = []
         for i, p in enumerate(plan.patches):
@@ -951,6 +1072,10 @@ class _Tessellator:
                 if ref is None:
                     crossing[f] = crossing.get(f, 0) + 1
                     results.pop(f, None)
+                    if crossing[f] >= _PROJECT_AFTER:
+                        self.repair_level[f] = max(self.repair_level.get(f, 0), 1)
+                    if crossing[f] >= _UNTANGLE_AFTER:
+                        self.repair_level[f] = 2
                     if crossing[f] > _MAX_CROSSING_ROUNDS:
                         splits = []
                 else:
@@ -982,6 +1107,48 @@ class _Tessellator:
 
 
 # ---------------------------------------------------------------------------- assemble
+
+
+def _sample_lookup(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: int):
+    """``sample_of(ids (N,)) -> (edge (N, E), k (N, E))`` for global vertex ids: the
+    (non-degenerate) edges each vertex is a sample of and its index on each, ``-1``
+    padding (see :func:`ratess.repair.remove_edge_folds`)."""
+    inc: list[list[tuple[int, int]]] = [[] for _ in range(V0)]
+    for e, edge in enumerate(model.edges):
+        if e_deg[e] or e not in tess.edge_t:
+            continue
+        inc[edge.vertices[0]].append((e, 0))
+        if edge.vertices[1] != edge.vertices[0]:
+            inc[edge.vertices[1]].append((e, int(e_K[e]) - 1))
+    width = max([len(x) for x in inc] + [1])
+    vE = np.full((V0, width), -1, dtype=np.int64)
+    vK = np.full((V0, width), -1, dtype=np.int64)
+    for v, lst in enumerate(inc):
+        for j, (e, k) in enumerate(lst):
+            vE[v, j], vK[v, j] = e, k
+    # edge-interior samples: ids e_base[e] .. e_base[e] + K - 3
+    has_inner = (~e_deg) & (e_K > 2) & np.array([model.edges[e].curve is not None for e in range(len(model.edges))], dtype=bool)
+    edges_in = np.nonzero(has_inner)[0]
+    lo = e_base[edges_in]
+    order = np.argsort(lo)
+    lo, edges_in = lo[order], edges_in[order]
+
+    def sample_of(ids: np.ndarray):
+        ids = np.asarray(ids, dtype=np.int64)
+        E = np.full((len(ids), width), -1, dtype=np.int64)
+        Kx = np.full((len(ids), width), -1, dtype=np.int64)
+        mv = ids < V0
+        E[mv], Kx[mv] = vE[ids[mv]], vK[ids[mv]]
+        if len(edges_in):
+            j = np.searchsorted(lo, ids, side="right") - 1
+            jj = np.clip(j, 0, len(lo) - 1)
+            e = edges_in[jj]
+            k = ids - lo[jj] + 1
+            ok = (~mv) & (j >= 0) & (k >= 1) & (k <= e_K[e] - 2)
+            E[ok, 0], Kx[ok, 0] = e[ok], k[ok]
+        return E, Kx
+
+    return sample_of
 
 
 def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> MeshResult:
@@ -1076,21 +1243,47 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         normals_acc[f] = (ids, nrm)
 
     allp = np.concatenate(points) if points else np.zeros((0, 3))
+    sample_of = _sample_lookup(model, tess, e_base, e_K, e_deg, V0)
+    body_tris = []
+    fold_extra: dict[int, float] = {}
+    for body in model.bodies:
+        tris = [face_tris[f] for f in body.faces if f in face_tris]
+        tface = [np.full(len(face_tris[f]), f) for f in body.faces if f in face_tris]
+        if tris:
+            T = np.concatenate(tris)
+            TF = np.concatenate(tface)
+        else:
+            T = np.zeros((0, 3), dtype=np.int64)
+            TF = np.zeros(0, dtype=np.int64)
+        T, TF, fins = _remove_fins(T, TF)
+        if fins:
+            log.debug("body %d: removed %d coincident opposite triangle pairs", body.index, fins)
+        T, TF, extra, folded = repair.remove_edge_folds(T, TF, allp, sample_of)
+        if folded:
+            log.debug("body %d: removed %d triangles of zero-volume folds along edges", body.index, folded)
+            for f, r in extra.items():
+                fold_extra[f] = max(fold_extra.get(f, 0.0), r)
+        body_tris.append((T, TF))
     # mismatch between shared edge points and this face's surface, and the final bounds
     for f, (ref, buv, bkeys) in results.items():
         plan = tess.plans[f]
         face = plan.face
         mismatch = tess.face_mismatch(plan)
         sliver = 0.0
-        for loop in face.loops:
-            for use in loop.uses:
-                sl, inside = _sliver(plan, use.pcurve, tess.edge_t[use.edge])
+        for li, loop in enumerate(face.loops):
+            for ui, use in enumerate(loop.uses):
+                ends = tess.moved_uv.get((f, li, ui))
+                stale = ends is not None and len(ends) != len(tess.edge_t[use.edge])
+                sl, inside = _sliver(plan, use.pcurve, tess.edge_t[use.edge], ends=None if stale else ends)
                 if len(sl):
                     sliver = max(sliver, float(sl.max()))
-                if not inside.all():
+                if stale or not inside.all():
                     sliver = math.inf  # the sliver bound does not apply: not certified
         rep = plan.report
         rep.mismatch = mismatch
+        # a fold removed along one of its edges: its triangles were within `fold` of a
+        # chord that remains (ratess.repair.remove_edge_folds), counted on the boundary side
+        sliver += fold_extra.get(f, 0.0)
         rep.sliver = sliver
         bound = max(rep.eps_interior, rep.eps_boundary + sliver + mismatch) + face.conversion_error
         rep.bound = bound if rep.certified else math.inf
@@ -1108,18 +1301,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     normals = np.where(ln > 0, normals / np.where(ln > 0, ln, 1.0), 0.0)
 
     bodies = []
-    for body in model.bodies:
-        tris = [face_tris[f] for f in body.faces if f in face_tris]
-        tface = [np.full(len(face_tris[f]), f) for f in body.faces if f in face_tris]
-        if tris:
-            T = np.concatenate(tris)
-            TF = np.concatenate(tface)
-        else:
-            T = np.zeros((0, 3), dtype=np.int64)
-            TF = np.zeros(0, dtype=np.int64)
-        T, TF, fins = _remove_fins(T, TF)
-        if fins:
-            log.debug("body %d: removed %d coincident opposite triangle pairs", body.index, fins)
+    for body, (T, TF) in zip(model.bodies, body_tris):
         used, inv = np.unique(T.ravel(), return_inverse=True)
         uses: dict[int, int] = {}
         for f in body.faces:

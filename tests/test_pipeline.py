@@ -132,15 +132,7 @@ def corpus_rows():
 
 # Files whose failure is measured and understood, kept as strict expected failures so
 # that a fix shows up (see the notes on issue 3 and docs/guarantee.md "Open points").
-KNOWN_FAILURES = {
-    "occt/bug25013_25013faces.stp": "face 1: its boundary polyline crosses itself in (u, v) (two pcurves "
-    "cross near a corner); edge refinement cannot separate them",
-    "asitus/repatch-hpdc.stp": "face 71: boundary crosses itself in (u, v); face 123: pcurves leave the "
-    "surface's parameter range by more than 25% of a patch (the file's tolerances are understated)",
-    "occt/bug32596_abc_0_13.step": "face 65: boundary crosses itself in (u, v)",
-    "asitus/nist_ctc_04_colored.stp": "at a cone apex shared by two faces, a generator's pcurve oscillates "
-    "in u; one zero-area fold leaves one mesh edge used four times (closed, but not manifold)",
-}
+KNOWN_FAILURES: dict[str, str] = {}
 NO_FACES = ("no faces",)
 
 
