@@ -72,8 +72,9 @@ _MAX_OUTER_ROUNDS = 12
 _MAX_CROSSING_ROUNDS = 6
 # After this many rounds of a face's boundary crossing itself (edge splits did not
 # separate the chords), the (u, v) of the samples of the edges involved are re-derived
-# by projecting their 3D points onto the surface; after _UNTANGLE_AFTER rounds, lobes
-# that still cross are cut off (ratess.repair, docs/guarantee.md section 7).
+# by projecting their 3D points onto the surface; after _UNTANGLE_AFTER rounds, a loop
+# that still crosses is untangled by moving its samples (ratess.repair,
+# docs/guarantee.md section 7).
 _PROJECT_AFTER = 2
 _UNTANGLE_AFTER = 4
 # Grid points closer than this (in grid cells) to the boundary are left out, so that no
@@ -763,7 +764,16 @@ class _Tessellator:
         later) are taken off, but never less than a quarter of it."""
         avail = plan.report.eps_interior
         delta = self.face_mismatch(plan)
-        eps_bnd = max(avail - plan.eps_sliver - 1.25 * delta, 0.25 * avail)
+        # samples a repair moved off their pcurves carry a sliver term of their own, which
+        # edge sampling does not keep under the allowance: take it off as measured
+        sliver = plan.eps_sliver
+        for li, loop in enumerate(plan.face.loops):
+            for ui, use in enumerate(loop.uses):
+                ends = self.moved_uv.get((plan.face.index, li, ui))
+                if ends is not None and len(ends) == len(self.edge_t[use.edge]):
+                    sl, _ = _sliver(plan, use.pcurve, self.edge_t[use.edge], ends=ends)
+                    sliver = max(sliver, float(sl.max(initial=0.0)))
+        eps_bnd = max(avail - sliver - 1.25 * delta, 0.25 * avail)
         plan.report.eps_boundary = eps_bnd
         for i, p in enumerate(plan.patches):
             b = surface_bounds(p.net, eps_bnd, plan.report.methods[i]).in_face_params(p.u_range, p.v_range)
@@ -888,7 +898,9 @@ class _Tessellator:
         f = plan.face.index
         level = self.repair_level.get(f, 0)
         if level >= 1:
-            involved = {int(e) for e in bowner[np.unique(crossing.ravel()), 0]}
+            # (a degenerate edge's samples are one point in 3D: nothing to project)
+            involved = {int(e) for e in bowner[np.unique(crossing.ravel()), 0]
+                        if self.model.edges[int(e)].curve is not None}
             new = [(f, li, ui) for li, loop in enumerate(plan.face.loops)
                    for ui, use in enumerate(loop.uses) if use.edge in involved]
             new = [k for k in new if k not in self.projected]

@@ -116,6 +116,21 @@ def _segment_intersection(p1, p2, q1, q2) -> np.ndarray | None:
     return p1 + min(max(t, 0.0), 1.0) * r
 
 
+def _onto_chord(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Points ``pts (n, 2)`` placed on the chord from ``a`` to ``b``, in their order and
+    distinct: near their own feet on it (nondecreasing), blended with an even spacing so
+    that the parameters strictly increase inside (0, 1)."""
+    n = len(pts)
+    d = b - a
+    L2 = float(d @ d)
+    even = np.arange(1, n + 1) / (n + 1)
+    if L2 == 0.0:
+        return np.repeat(a[None, :], n, axis=0)
+    foot = np.maximum.accumulate(np.clip(((pts - a) @ d) / L2, 0.0, 1.0))
+    s = 0.9 * foot + 0.1 * even
+    return a + s[:, None] * d[None, :]
+
+
 def untangle_loops(
     uv: np.ndarray, loop_starts: np.ndarray, *, max_cuts: int = 64
 ) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -127,8 +142,8 @@ def untangle_loops(
 
     * **cutting a lobe off**: two crossing segments ``i < j`` split the loop into the
       points after ``i`` up to ``j`` and the rest; one side has its points placed, in
-      loop order and evenly spaced, on the chord from the last point before it to the
-      first point after it (a pcurve hooking around a corner);
+      loop order and distinct, near their feet on the chord from the last point before
+      it to the first point after it (a pcurve hooking around a corner);
     * **unfolding a lens**: two crossings ``X1`` (segments ``i1``, ``j1``) and ``X2``
       (``i2``, ``j2``) with ``i1 <= i2 < j2 <= j1`` bound a lens where two chains of the
       loop (points ``i1+1 .. i2`` and ``j2+1 .. j1``) run on each other's wrong side (two
@@ -173,8 +188,7 @@ def untangle_loops(
                     idx = s0 + (first + np.arange(count)) % nq
                     before = uv[s0 + (first - 1) % nq]
                     after = uv[s0 + (first + count) % nq]
-                    f = (np.arange(1, count + 1) / (count + 1))[:, None]
-                    new = before + f * (after - before)
+                    new = _onto_chord(uv[idx], before, after)
                     d = float(np.sqrt(((new - uv[idx]) ** 2).sum(axis=1)).max())
                     if best is None or d < best[0]:
                         best = (d, idx, new)
