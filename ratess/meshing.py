@@ -1295,7 +1295,21 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         rep.mismatch = mismatch
         # a fold removed along one of its edges: its triangles were within `fold` of a
         # chord that remains (ratess.repair.remove_edge_folds), counted on the boundary side
-        sliver += fold_extra.get(f, 0.0)
+        if f in fold_extra:
+            sliver += fold_extra[f]
+            rep.notes.append(f"a zero-volume fold along an edge was removed (its triangles within "
+                             f"{fold_extra[f]:.3g} of a remaining chord; counted in the sliver term)")
+        moved = [(k, v) for k, v in tess.moved_uv.items() if k[0] == f]
+        if moved:
+            n_mv = 0
+            d_mv = 0.0
+            for (_, li, ui), uv in moved:
+                use = face.loops[li].uses[ui]
+                d = np.sqrt(((uv - evaluate(use.pcurve, tess.edge_t[use.edge])) ** 2).sum(axis=1))
+                n_mv += int((d > 0).sum())
+                d_mv = max(d_mv, float(d.max()))
+            rep.notes.append(f"the boundary crossed itself in (u, v) and was repaired: {n_mv} samples moved off "
+                             f"their pcurves (up to {d_mv:.3g} in (u, v)); counted in the mismatch and sliver terms")
         rep.sliver = sliver
         bound = max(rep.eps_interior, rep.eps_boundary + sliver + mismatch) + face.conversion_error
         rep.bound = bound if rep.certified else math.inf

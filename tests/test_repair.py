@@ -196,6 +196,7 @@ def test_hooked_pcurve_is_untangled_and_certified():
     # the samples were moved off the hook (projected onto the straight 3D edge): the
     # region between the hook and the new chord is counted in the sliver term
     assert res.faces[0].sliver > 0.1 * tol
+    assert any("repaired" in n for n in res.faces[0].notes)
     body = res.bodies[0]
     V, F = body.vertices, body.triangles
     # (a) every mesh point is within tol of the square, (b) every point of the square
