@@ -1124,7 +1124,19 @@ class _Tessellator:
 def _sample_lookup(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: int):
     """``sample_of(ids (N,)) -> (edge (N, E), k (N, E))`` for global vertex ids: the
     (non-degenerate) edges each vertex is a sample of and its index on each, ``-1``
-    padding (see :func:`ratess.repair.remove_edge_folds`)."""
+    padding (see :func:`ratess.repair.remove_edge_folds`).  The tables are built on the
+    first call only (most meshes never need them)."""
+    built: list = []
+
+    def sample_of(ids: np.ndarray):
+        if not built:
+            built.append(_sample_tables(model, tess, e_base, e_K, e_deg, V0))
+        return built[0](ids)
+
+    return sample_of
+
+
+def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: int):
     inc: list[list[tuple[int, int]]] = [[] for _ in range(V0)]
     for e, edge in enumerate(model.edges):
         if e_deg[e] or e not in tess.edge_t:
