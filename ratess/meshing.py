@@ -1151,7 +1151,8 @@ def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: i
         for j, (e, k) in enumerate(lst):
             vE[v, j], vK[v, j] = e, k
     # edge-interior samples: ids e_base[e] .. e_base[e] + K - 3
-    has_inner = (~e_deg) & (e_K > 2) & np.array([model.edges[e].curve is not None for e in range(len(model.edges))], dtype=bool)
+    has_curve = np.array([edge.curve is not None for edge in model.edges], dtype=bool).reshape(len(model.edges))
+    has_inner = (~e_deg) & (e_K > 2) & has_curve
     edges_in = np.nonzero(has_inner)[0]
     lo = e_base[edges_in]
     order = np.argsort(lo)
