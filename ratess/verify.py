@@ -460,7 +460,12 @@ class Deviation:
     (largest calibrated per-face margin, None when nothing was screened);
     ``oracle_inconsistencies`` (exact OCC distances found larger than the distance to a
     B-rep sample, i.e. wrong, and replaced by that rigorous bound: should be 0);
-    ``occ_fallbacks`` (the face set's query statistics)."""
+    ``occ_fallbacks`` (the face set's query statistics); ``fast_measured`` (mesh points
+    whose value is the fast projection's upper bound only, see the module docstring);
+    ``fast_below_exact`` (points measured both ways where the fast bound, a distance to
+    an actual face point, was below OCC's exact answer: OCC missed a nearer foot);
+    ``fast_excess_max`` (largest ``fast - exact`` over the points measured both ways:
+    how loose the fast bound was; None when nothing was measured both ways)."""
 
     mesh_to_brep_max: float
     mesh_to_brep_p99: float
@@ -481,6 +486,9 @@ class Deviation:
     screening_margin: float | None = None
     oracle_inconsistencies: int = 0
     occ_fallbacks: dict = field(default_factory=dict)
+    fast_measured: int = 0
+    fast_below_exact: int = 0
+    fast_excess_max: float | None = None
 
     def max(self) -> float:
         """The larger of the two one-sided maxima (the sampled Hausdorff distance)."""
@@ -622,6 +630,8 @@ def measure(
     probe_count: int = 20_000,
     batch: int = 4096,
     face_ids=None,
+    fast: bool = True,
+    exact_all: int = 20_000,
 ) -> Deviation:
     """Measure the two-sided deviation of a mesh from B-rep faces (see the module
     docstring for the method).
@@ -636,7 +646,10 @@ def measure(
     reference mesh (default: half the largest deviation found on ``probe_count`` evenly
     spread mesh points measured exactly first, clipped to ``[scale/100, scale/4]``); ``face_ids``: the label (say the B-rep model's face index) of each
     face of the face set, used for ``per_face_max`` and the worst faces (default: the
-    face set's own 0-based order)."""
+    face set's own 0-based order); ``fast``: use the face set's ``fast_distance``
+    (when it has one) as described in the module docstring; ``exact_all``: with the
+    fast path, meshes with at most this many sample points get an exact query for every
+    point too (the smaller of the two values is kept)."""
     V, T = _check_mesh(vertices, triangles)
     tol = _check_positive(tol, "tol")
     spacing = _check_positive(spacing, "spacing")
@@ -648,6 +661,7 @@ def measure(
     batch = _check_count(batch, "batch", 1)
     calibration = _check_count(calibration, "calibration", 1)
     probe_count = _check_count(probe_count, "probe_count", 1)
+    exact_all = _check_count(exact_all, "exact_all", 0)
     fs = as_face_set(faces)
     n_faces = int(fs.n_faces)
     if face_ids is None:
@@ -688,7 +702,42 @@ def measure(
     exact = np.zeros(M, dtype=bool)
     margin = None
     bound = None
-    if M <= exact_budget:
+    use_fast = bool(fast) and hasattr(fs, "fast_distance")
+    n_fast_below, fast_excess = 0, None
+    slack = 1e-6 * max(diag, 1e-300)
+    if use_fast:
+        # fast upper bounds for every point, then exact queries in decreasing bound
+        # until the next bound is at most the exact maximum (module docstring)
+        eta = 1e-3 * scale  # the interpolation accuracy asked, and the loop's slack
+        Fv, Ff = fs.fast_distance(Pm, eps=eta)
+        value[:], mface[:] = Fv, Ff
+        if M <= min(exact_all, exact_budget):
+            sel_all = np.arange(M)
+        else:
+            sel_all = None
+        order = np.argsort(-Fv, kind="stable") if sel_all is None else sel_all
+        best = -math.inf
+        done = 0
+        chunk = batch if sel_all is not None else max(1, min(batch, top_k))
+        excess = []
+        while done < len(order) and done < exact_budget:
+            if sel_all is None and done >= top_k and Fv[order[done]] <= best + eta:
+                break
+            sel = order[done : min(done + chunk, len(order), exact_budget)]
+            chunk = min(batch, 2 * chunk)  # top_k first, then growing batches
+            d, f = fs.distance(Pm[sel])
+            lower = d < Fv[sel]
+            value[sel] = np.where(lower, d, Fv[sel])
+            mface[sel] = np.where(lower, f, Ff[sel])
+            exact[sel] = True
+            n_fast_below += int(np.sum(Fv[sel] < d - slack))
+            excess.append(float(np.max(Fv[sel] - d)))
+            best = max(best, float(value[sel].max()))
+            done += len(sel)
+        fast_excess = max(excess) if excess else None
+        bound = float(value.max())
+        best_exact = best
+    elif M <= exact_budget:
         value[:], mface[:] = fs.distance(Pm)
         exact[:] = True
     else:
@@ -721,17 +770,22 @@ def measure(
     # for the samples' own position error); an exact query that does was wrong (a
     # missed extremum): it is replaced by the sample distance, and counted
     dS_near, iS_near = cKDTree(S).query(Pm)
-    slack = 1e-6 * max(diag, 1e-300)
-    wrong = exact & (value > dS_near + slack)
-    n_wrong = int(wrong.sum())
-    if n_wrong:
+    # (the fast bounds are checked the same way: a looser one is replaced, not counted)
+    checked = exact | use_fast
+    wrong = checked & (value > dS_near + slack)
+    n_wrong = int((wrong & exact).sum())
+    if wrong.any():
         value[wrong] = dS_near[wrong] + slack
         mface[wrong] = sface[iS_near[wrong]]
-        if bound is not None:
+        if use_fast:
+            bound = float(value.max())
+        elif bound is not None:
             bound = float(np.max(np.where(exact, value, U)))
     i = int(np.argmax(value))
     m_max, m_p99 = float(value[i]), float(np.quantile(value, 0.99))
     m_point, m_face, m_exact = Pm[i].copy(), int(labels[mface[i]]), bool(exact[i])
+    if use_fast:
+        m_exact = m_exact or m_max <= best_exact + eta
     if bound is None:
         bound = m_max
 
@@ -754,7 +808,7 @@ def measure(
         brep_to_mesh_worst_face=int(labels[sface[j]]),
         per_face_max={int(labels[f]): float(per[f]) for f in range(n_faces)},
         measured_exactly=int(exact.sum()),
-        screened=int(M - exact.sum()),
+        screened=0 if use_fast else int(M - exact.sum()),
         mesh_to_brep_max_exact=m_exact,
         mesh_to_brep_bound=bound,
         mesh_sampling_gap=gap,
@@ -763,4 +817,7 @@ def measure(
         screening_margin=margin,
         oracle_inconsistencies=n_wrong,
         occ_fallbacks=dict(getattr(fs, "stats", {})),
+        fast_measured=int(M - exact.sum()) if use_fast else 0,
+        fast_below_exact=n_fast_below,
+        fast_excess_max=fast_excess,
     )

@@ -470,9 +470,17 @@ def test_fine_brepmesh_small_both_ways(name, oracle, defl, request):
     shape, fs = request.getfixturevalue(name)
     tol = 0.05
     tri = occ_triangulation(shape, defl)
-    dev = measure(fs, tri.vertices, tri.triangles, tol=tol)
+    dev = measure(fs, tri.vertices, tri.triangles, tol=tol, fast=False)
     assert dev.screened == 0 and dev.measured_exactly == dev.n_mesh_points
     assert dev.mesh_to_brep_max_exact
+    # the fast path (upper bounds for every point, exact queries on the worst) finds the
+    # same maximum with far fewer exact queries
+    fdev = measure(fs, tri.vertices, tri.triangles, tol=tol, exact_all=0, top_k=100)
+    assert fdev.mesh_to_brep_max_exact and fdev.screened == 0
+    assert fdev.fast_measured > 0 and fdev.measured_exactly + fdev.fast_measured == dev.n_mesh_points
+    assert fdev.mesh_to_brep_max == pytest.approx(dev.mesh_to_brep_max, abs=1e-9)
+    assert fdev.mesh_to_brep_p99 >= dev.mesh_to_brep_p99 - 1e-9
+    assert fdev.brep_to_mesh_max == dev.brep_to_mesh_max
     assert dev.within(tol)
     # mesh -> B-rep equals the analytic maximum over the same sample points
     Pm, _, _ = mesh_sample_points(tri.vertices, tri.triangles, tol, 4)
@@ -581,7 +589,7 @@ def test_screened_measure_agrees_with_all_exact(sphere):
     tol = 0.05
     tri = occ_triangulation(shape, 0.03)
     full = measure(fs, tri.vertices, tri.triangles, tol=tol)
-    scr = measure(fs, tri.vertices, tri.triangles, tol=tol, exact_budget=3000, top_k=200)
+    scr = measure(fs, tri.vertices, tri.triangles, tol=tol, exact_budget=3000, top_k=200, fast=False)
     assert scr.screened > 0 and scr.measured_exactly <= 3000
     assert scr.measured_exactly + scr.screened == scr.n_mesh_points == full.n_mesh_points
     assert scr.screening_margin is not None
@@ -602,11 +610,16 @@ def test_screening_catches_a_bump_the_reference_mesh_cannot_see(sphere):
     V = tri.vertices.copy()
     i = len(V) // 2
     V[i] *= 1 + 0.2 / R_SPHERE  # one vertex 0.2 outwards
-    dev = measure(fs, V, tri.triangles, tol=tol, exact_budget=3000, top_k=200)
+    dev = measure(fs, V, tri.triangles, tol=tol, exact_budget=3000, top_k=200, fast=False)
     assert dev.screened > 0
     assert dev.mesh_to_brep_max_exact
     assert dev.mesh_to_brep_max == pytest.approx(abs(np.linalg.norm(V[i]) - R_SPHERE), abs=1e-9)
     assert np.allclose(dev.mesh_to_brep_worst_point, V[i])
+    # the fast path finds it too, exactly, with a few hundred exact queries
+    fdev = measure(fs, V, tri.triangles, tol=tol, exact_all=0, top_k=200)
+    assert fdev.mesh_to_brep_max_exact and fdev.fast_measured > 0 and fdev.measured_exactly < 5000
+    assert fdev.mesh_to_brep_max == pytest.approx(abs(np.linalg.norm(V[i]) - R_SPHERE), abs=1e-9)
+    assert np.allclose(fdev.mesh_to_brep_worst_point, V[i])
 
 
 class _LyingFaceSet:

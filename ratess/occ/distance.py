@@ -78,7 +78,7 @@ from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as _
 from OCP.Extrema import Extrema_ExtAlgo_Grad, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
 from OCP.GCPnts import GCPnts_AbscissaPoint
 from OCP.GeomAbs import GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Plane, GeomAbs_Sphere, GeomAbs_Torus
-from OCP.gp import gp_Pnt, gp_Pnt2d
+from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Vec
 from OCP.GProp import GProp_GProps
 from OCP.IntTools import IntTools_FClass2d
 from OCP.ShapeAnalysis import ShapeAnalysis_Surface
@@ -358,6 +358,10 @@ class _UVTrim:
         return out
 
 
+def _xyz(q) -> tuple[float, float, float]:
+    return (q.X(), q.Y(), q.Z())
+
+
 def _p2(q) -> tuple[float, float]:
     return (q.X(), q.Y())
 
@@ -369,6 +373,244 @@ def _point_segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.n
     t = np.divide(np.sum((P - A) * D, axis=1), dd, out=np.zeros_like(dd), where=dd > 0)
     t = np.clip(t, 0.0, 1.0)
     return np.linalg.norm(P - (A + t[:, None] * D), axis=1)
+
+
+# --------------------------------------------------------------------------- fast projection (pure numpy)
+
+
+def _cubic_basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) in [0, 1] -> cubic Bernstein values and derivatives, each (N, 4)."""
+    t = 1.0 - s
+    B = np.stack([t * t * t, 3.0 * s * t * t, 3.0 * s * s * t, s * s * s], axis=1)
+    D = np.stack([-3.0 * t * t, 3.0 * t * (t - 2.0 * s), 3.0 * s * (2.0 * t - s), 3.0 * s * s], axis=1)
+    return B, D
+
+
+class HermiteGrid:
+    """C1 bicubic Hermite interpolant of a surface over a (non-uniform) uv grid, for
+    vectorized local projection.  Pure numpy: the surface is only seen through its
+    samples.
+
+    ``uu`` (nu,), ``vv`` (nv,) increasing node parameters (nu, nv >= 2); ``P``, ``Su``,
+    ``Sv``, ``Suv`` (nu, nv, 3): the surface point and its partials at the nodes.  Each
+    cell is the bicubic Bézier patch with those corner points, tangents and twists (so
+    the interpolant matches the surface to first order at every node and is exact for
+    bicubic polynomial surfaces, planes included).
+
+    :meth:`project` is a damped Gauss-Newton minimization of ``|X(u, v) - p|`` over the
+    uv box from the nearest node: a LOCAL minimum of the INTERPOLANT.  The caller turns
+    its uv into a real surface point (the distance to which is an upper bound of the
+    distance to the surface, whatever the interpolation error)."""
+
+    def __init__(self, uu, vv, P, Su, Sv, Suv):
+        self.uu = np.asarray(uu, dtype=np.float64)
+        self.vv = np.asarray(vv, dtype=np.float64)
+        P, Su, Sv, Suv = (np.asarray(a, dtype=np.float64) for a in (P, Su, Sv, Suv))
+        nu, nv = len(self.uu), len(self.vv)
+        if nu < 2 or nv < 2 or P.shape != (nu, nv, 3) or not (np.all(np.diff(self.uu) > 0) and np.all(np.diff(self.vv) > 0)):
+            raise InvalidInputError("HermiteGrid needs increasing nodes (>= 2 each way) and (nu, nv, 3) samples")
+        hu = np.diff(self.uu)[:, None, None]  # (nu-1, 1, 1)
+        hv = np.diff(self.vv)[None, :, None]
+        nets = np.empty((nu - 1, nv - 1, 4, 4, 3))
+        for a in (0, 1):
+            for b in (0, 1):
+                sl = (slice(a, nu - 1 + a), slice(b, nv - 1 + b))
+                sa, sb = (1.0 if a == 0 else -1.0), (1.0 if b == 0 else -1.0)
+                ia, ib = 3 * a, 3 * b
+                ja, jb = (1 if a == 0 else 2), (1 if b == 0 else 2)
+                p, du, dv, dt = P[sl], Su[sl] * hu / 3.0, Sv[sl] * hv / 3.0, Suv[sl] * hu * hv / 9.0
+                nets[:, :, ia, ib] = p
+                nets[:, :, ja, ib] = p + sa * du
+                nets[:, :, ia, jb] = p + sb * dv
+                nets[:, :, ja, jb] = p + sa * du + sb * dv + sa * sb * dt
+        self.nets = nets.reshape(-1, 4, 4, 3)
+        self._nv1 = nv - 1
+        self.nodes = P.reshape(-1, 3)
+        UU, VV = np.meshgrid(self.uu, self.vv, indexing="ij")
+        self.node_uv = np.stack([UU.ravel(), VV.ravel()], axis=1)
+        self.tree = cKDTree(self.nodes)
+        self.lo = np.array([self.uu[0], self.vv[0]])
+        self.hi = np.array([self.uu[-1], self.vv[-1]])
+
+    def _cells(self, uv: np.ndarray):
+        i = np.clip(np.searchsorted(self.uu, uv[:, 0], side="right") - 1, 0, len(self.uu) - 2)
+        j = np.clip(np.searchsorted(self.vv, uv[:, 1], side="right") - 1, 0, len(self.vv) - 2)
+        hu = self.uu[i + 1] - self.uu[i]
+        hv = self.vv[j + 1] - self.vv[j]
+        s = (uv[:, 0] - self.uu[i]) / hu
+        t = (uv[:, 1] - self.vv[j]) / hv
+        return i * self._nv1 + j, s, t, hu, hv
+
+    def evaluate(self, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, 2) uv (clamped to the grid) -> ``(X, X_u, X_v)``, each (N, 3)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        uv = np.stack([np.clip(uv[:, 0], self.uu[0], self.uu[-1]), np.clip(uv[:, 1], self.vv[0], self.vv[-1])], axis=1)
+        c, s, t, hu, hv = self._cells(uv)
+        Bs, Ds = _cubic_basis(s)
+        Bt, Dt = _cubic_basis(t)
+        Q = self.nets[c]  # (N, 4, 4, 3)
+        A = np.einsum("ni,nijk->njk", Bs, Q)
+        Ad = np.einsum("ni,nijk->njk", Ds, Q)
+        X = np.einsum("nj,njk->nk", Bt, A)
+        Xu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
+        Xv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
+        return X, Xu, Xv
+
+    def project(self, P, *, iters: int = 20, cap2=None) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) -> ``(uv (N, 2), d2 (N,))``: a local minimum of the squared distance
+        to the interpolant from the nearest node (damped Gauss-Newton clamped to the uv
+        box, with an active set on the bounds: a step that does not decrease the
+        distance is halved and retried on the next iteration).  ``cap2`` (N,): points
+        still farther than twice ``sqrt(cap2)`` after 3 iterations are abandoned (their
+        value is then not a local minimum; the caller skips them)."""
+        return _gauss_newton(self, P, iters, cap2)
+
+
+def _bernstein_d(n: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) in [0, 1] -> Bernstein values and derivatives of degree ``n``, (N, n+1) each."""
+    from ..bezier import _bernstein
+
+    B = _bernstein(n, t)
+    D = np.zeros_like(B)
+    if n > 0:
+        L = _bernstein(n - 1, t)
+        D[:, 1:] += n * L
+        D[:, :-1] -= n * L
+    return B, D
+
+
+class BezierPatches:
+    """A face's surface as a grid of rational Bézier patches in the face's own
+    parameters (``ratess.occ.topology.surface_to_patches``: the knot spans of its
+    B-spline), for vectorized local projection like :class:`HermiteGrid`.  Pure numpy.
+
+    ``nets`` (nu_s, nv_s, n+1, m+1, 4) homogeneous control points (weights last),
+    ``uk`` (nu_s+1,), ``vk`` (nv_s+1,) the span breaks.  Seeds: a grid of each patch,
+    at least 4 a direction and about 48 a direction over the face."""
+
+    def __init__(self, nets, uk, vk):
+        nets = np.asarray(nets, dtype=np.float64)
+        self.uk, self.vk = np.asarray(uk, dtype=np.float64), np.asarray(vk, dtype=np.float64)
+        if nets.ndim != 5 or nets.shape[:2] != (len(self.uk) - 1, len(self.vk) - 1) or nets.shape[4] != 4:
+            raise InvalidInputError("BezierPatches needs (nu, nv, n+1, m+1, 4) nets and nu+1, nv+1 breaks")
+        if not (np.all(np.diff(self.uk) > 0) and np.all(np.diff(self.vk) > 0)) or np.any(nets[..., 3] <= 0):
+            raise InvalidInputError("BezierPatches needs increasing breaks and positive weights")
+        self._nv = nets.shape[1]
+        self.n, self.m = nets.shape[2] - 1, nets.shape[3] - 1
+        self.nets = nets.reshape(-1, self.n + 1, self.m + 1, 4)
+        self.lo = np.array([self.uk[0], self.vk[0]])
+        self.hi = np.array([self.uk[-1], self.vk[-1]])
+        gu = (np.arange(max(4, -(-48 // (len(self.uk) - 1)))) + 0.5) / max(4, -(-48 // (len(self.uk) - 1)))
+        gv = (np.arange(max(4, -(-48 // (len(self.vk) - 1)))) + 0.5) / max(4, -(-48 // (len(self.vk) - 1)))
+        us = (self.uk[:-1, None] + np.diff(self.uk)[:, None] * gu[None, :]).ravel()
+        vs = (self.vk[:-1, None] + np.diff(self.vk)[:, None] * gv[None, :]).ravel()
+        UU, VV = np.meshgrid(us, vs, indexing="ij")
+        self.node_uv = np.stack([UU.ravel(), VV.ravel()], axis=1)
+        self.nodes, _, _ = self.evaluate(self.node_uv)
+        self.tree = cKDTree(self.nodes)
+
+    def evaluate(self, uv) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(N, 2) uv (clamped to the patches) -> ``(X, X_u, X_v)``, each (N, 3)."""
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        u = np.clip(uv[:, 0], self.lo[0], self.hi[0])
+        v = np.clip(uv[:, 1], self.lo[1], self.hi[1])
+        i = np.clip(np.searchsorted(self.uk, u, side="right") - 1, 0, len(self.uk) - 2)
+        j = np.clip(np.searchsorted(self.vk, v, side="right") - 1, 0, len(self.vk) - 2)
+        hu, hv = self.uk[i + 1] - self.uk[i], self.vk[j + 1] - self.vk[j]
+        Bs, Ds = _bernstein_d(self.n, (u - self.uk[i]) / hu)
+        Bt, Dt = _bernstein_d(self.m, (v - self.vk[j]) / hv)
+        Q = self.nets[i * self._nv + j]  # (N, n+1, m+1, 4)
+        A = np.einsum("ni,nijk->njk", Bs, Q)
+        Ad = np.einsum("ni,nijk->njk", Ds, Q)
+        H = np.einsum("nj,njk->nk", Bt, A)
+        Hu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
+        Hv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
+        w = H[:, 3:4]
+        X = H[:, :3] / w
+        return X, (Hu[:, :3] - X * Hu[:, 3:4]) / w, (Hv[:, :3] - X * Hv[:, 3:4]) / w
+
+    def project(self, P, *, iters: int = 20, cap2=None) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`HermiteGrid.project`, on the patches."""
+        return _gauss_newton(self, P, iters, cap2)
+
+
+def _gauss_newton(surf, P, iters: int, cap2=None) -> tuple[np.ndarray, np.ndarray]:
+    """Shared by the evaluators (``surf.evaluate``, ``surf.tree``, ``surf.node_uv``,
+    ``surf.lo``, ``surf.hi``): see :meth:`HermiteGrid.project`."""
+    P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+    N = len(P)
+    if N == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    _, k = surf.tree.query(P)
+    uv = surf.node_uv[np.asarray(k).reshape(-1)].copy()
+    lo, hi = surf.lo, surf.hi
+    scale = np.maximum(hi - lo, 1e-300)
+    # a direction whose box is a whole period wraps around instead of stopping at the
+    # seam (the foot of a point near the seam may be on the other side)
+    per = getattr(surf, "periods", (None, None))
+    wrap = np.array([p is not None for p in per])
+    T = np.array([p if p is not None else 1.0 for p in per])
+
+    def _box(x):
+        y = np.clip(x, lo, hi)
+        if wrap.any():
+            y[:, wrap] = lo[wrap] + np.mod(x[:, wrap] - lo[wrap], T[wrap])
+        return y
+
+    X, Xu, Xv = surf.evaluate(uv)
+    r = X - P
+    f = np.sum(r * r, axis=1)
+    step = np.zeros((N, 2))
+    fresh = np.ones(N, dtype=bool)  # the step must be recomputed from the derivatives
+    act = np.arange(N)
+    for it in range(iters):
+        if cap2 is not None and it == 3 and len(act):
+            act = act[f[act] <= 4.0 * cap2[act]]
+        if not len(act):
+            break
+        nf = act[fresh[act]]
+        if len(nf):
+            ra, xu, xv = r[nf], Xu[nf], Xv[nf]
+            a = np.einsum("ij,ij->i", xu, xu)
+            b = np.einsum("ij,ij->i", xu, xv)
+            c = np.einsum("ij,ij->i", xv, xv)
+            gu = np.einsum("ij,ij->i", xu, ra)
+            gv = np.einsum("ij,ij->i", xv, ra)
+            lam = 1e-12 * (a + c) + 1e-300
+            a, c = a + lam, c + lam
+            det = a * c - b * b
+            s = np.stack([-(c * gu - b * gv) / det, -(a * gv - b * gu) / det], axis=1)
+            # active set: a coordinate on its bound with the step pointing out stays
+            # there, the other one takes its own 1D Gauss-Newton step
+            cur = uv[nf]
+            out_u = (((cur[:, 0] <= lo[0]) & (s[:, 0] < 0)) | ((cur[:, 0] >= hi[0]) & (s[:, 0] > 0))) & ~wrap[0]
+            out_v = (((cur[:, 1] <= lo[1]) & (s[:, 1] < 0)) | ((cur[:, 1] >= hi[1]) & (s[:, 1] > 0))) & ~wrap[1]
+            s[out_u, 0] = 0.0
+            s[out_u, 1] = -gv[out_u] / c[out_u]
+            s[out_v, 1] = 0.0
+            s[out_v & ~out_u, 0] = -gu[out_v & ~out_u] / a[out_v & ~out_u]
+            s[out_u & out_v] = 0.0
+            s[~np.isfinite(s)] = 0.0
+            step[nf] = s
+        trial = _box(uv[act] + step[act])
+        tX, tXu, tXv = surf.evaluate(trial)
+        tr = tX - P[act]
+        tf = np.einsum("ij,ij->i", tr, tr)
+        ok = tf < f[act]
+        g = act[ok]
+        moved = np.max(np.abs(step[g]) / scale, axis=1)
+        uv[g], X[g], Xu[g], Xv[g], f[g], r[g] = trial[ok], tX[ok], tXu[ok], tXv[ok], tf[ok], tr[ok]
+        fresh[g] = True
+        bad = act[~ok]
+        step[bad] *= 0.5
+        fresh[bad] = False
+        # done: converged (the accepted move, or the halved step, below 1e-11 of the box;
+        # distances are stationary there, so the remaining error is second order)
+        live = (np.max(np.abs(_box(uv[bad] + step[bad]) - uv[bad]) / scale, axis=1) > 1e-11) & (
+            np.max(np.abs(step[bad]) / scale, axis=1) > 1e-11
+        )
+        act = np.concatenate([g[moved > 1e-11], bad[live]])
+    return uv, f
 
 
 class _ArcLength:
@@ -405,6 +647,9 @@ class _Face:
         self._arclength = None
         self._seeds = None
         self._sas = None
+        self._grid = None  # (eps, HermiteGrid | None)
+        self.grid_error = None  # measured interpolation error of the last grid built
+        self._extent = None
         #: closed-form Extrema (planes, quadrics, tori); others get a seeded local
         #: projection besides the sampled-grid Extrema
         self.analytic = self.surf.GetType() in _ANALYTIC
@@ -423,6 +668,8 @@ class _Face:
             G = np.array([[self.value(u, v) for v in vs] for u in us])  # (m, m, 3)
             su = np.max(np.linalg.norm(np.diff(G, axis=0), axis=2), axis=1)  # (m-1,)
             sv = np.max(np.linalg.norm(np.diff(G, axis=1), axis=2), axis=0)
+            flat = G.reshape(-1, 3)
+            self._extent = float(np.linalg.norm(flat.max(axis=0) - flat.min(axis=0)))
             self._arclength = (_ArcLength(us, su), _ArcLength(vs, sv))
         return self._arclength
 
@@ -460,6 +707,102 @@ class _Face:
             except Exception:
                 continue
         return d2, uv
+
+    def fast_grid(self, eps: float, nmax: int = 129):
+        """The face's :class:`HermiteGrid` (cached), refined (nodes doubled along u or
+        v) until the interpolant is within ``eps`` of the surface at the midpoints of
+        the cell edges and at the cell centres (measured, not proven), or ``nmax``
+        nodes a direction; None if OCC fails.  A finer ``eps`` than the cached one
+        rebuilds it."""
+        if self._grid is not None and self._grid[0] <= eps:
+            return self._grid[1]
+        grid = None
+        if not self.analytic:
+            try:
+                grid = self._build_patches(eps)
+            except Exception:
+                grid = None
+        if grid is None:
+            try:
+                grid = self._build_grid(eps, nmax)
+            except Exception:
+                grid = None
+        if grid is not None:
+            per = []
+            for is_per, period, lo, hi in (
+                (self.surf.IsUPeriodic(), self.surf.UPeriod if self.surf.IsUPeriodic() else None, grid.lo[0], grid.hi[0]),
+                (self.surf.IsVPeriodic(), self.surf.VPeriod if self.surf.IsVPeriodic() else None, grid.lo[1], grid.hi[1]),
+            ):
+                T = float(period()) if is_per else None
+                per.append(T if T is not None and hi - lo >= T * (1 - 1e-12) else None)
+            grid.periods = tuple(per)
+        self._grid = (eps, grid)
+        return grid
+
+    def _d2(self, u: float, v: float):
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        duu, dvv, duv = gp_Vec(), gp_Vec(), gp_Vec()
+        try:
+            self.surf.D2(u, v, p, du, dv, duu, dvv, duv)
+            t = (duv.X(), duv.Y(), duv.Z())
+        except Exception:  # not C2 there: first order only
+            self.surf.D1(u, v, p, du, dv)
+            t = (0.0, 0.0, 0.0)
+        return (p.X(), p.Y(), p.Z()), (du.X(), du.Y(), du.Z()), (dv.X(), dv.Y(), dv.Z()), t
+
+    def _build_patches(self, eps: float):
+        """:class:`BezierPatches` of the face's surface, or None when the patches are
+        not at equal parameters with OCC's surface within ``eps`` (checked at their
+        seeds: revolution surfaces, for one, convert to a different parametrization)."""
+        from .topology import surface_to_patches
+
+        uvb = self.uv
+        patches, uk, vk, _, _, _ = surface_to_patches(BRep_Tool.Surface_s(self.face), uvb, math.inf, 1e-9)
+        nu, nv = len(uk) - 1, len(vk) - 1
+        if len(patches) != nu * nv or len({p.net.shape for p in patches}) != 1:
+            return None
+        nets = np.stack([p.net for p in patches]).reshape(nu, nv, *patches[0].net.shape)
+        bp = BezierPatches(nets, uk, vk)
+        Y = np.array([self.value(float(a), float(b)) for a, b in bp.node_uv])
+        err = float(np.max(np.linalg.norm(bp.nodes - Y, axis=1)))
+        if not err <= eps:
+            return None
+        # add the 48 x 48 seeds at equal 3D arc-length steps (strongly rational
+        # patches bunch equal parameter steps in 3D)
+        suv, stree = self.seeds()
+        bp.node_uv = np.concatenate([bp.node_uv, suv])
+        bp.nodes = np.concatenate([bp.nodes, stree.data])
+        bp.tree = cKDTree(bp.nodes)
+        self.grid_error = err
+        return bp
+
+    def _build_grid(self, eps: float, nmax: int):
+        lu, lv = self.arclength()
+        n0 = 2 if self.surf.GetType() == GeomAbs_Plane else 9
+        nu = nv = n0
+        while True:
+            uu = np.unique(lu.at(np.linspace(0.0, 1.0, nu)))
+            vv = np.unique(lv.at(np.linspace(0.0, 1.0, nv)))
+            D = [[self._d2(float(a), float(b)) for b in vv] for a in uu]
+            arr = np.array(D, dtype=np.float64)  # (nu, nv, 4, 3)
+            grid = HermiteGrid(uu, vv, arr[:, :, 0], arr[:, :, 1], arr[:, :, 2], arr[:, :, 3])
+            mu, mv = 0.5 * (uu[:-1] + uu[1:]), 0.5 * (vv[:-1] + vv[1:])
+            err = []
+            for a, b in ((mu, vv), (uu, mv), (mu, mv)):
+                A, B = np.meshgrid(a, b, indexing="ij")
+                uv = np.stack([A.ravel(), B.ravel()], axis=1)
+                X, _, _ = grid.evaluate(uv)
+                Y = np.array([self.value(float(x), float(y)) for x, y in uv])
+                err.append(float(np.max(np.linalg.norm(X - Y, axis=1))))
+            self.grid_error = max(err)
+            ref_u, ref_v = max(err[0], err[2]) > eps, max(err[1], err[2]) > eps
+            if not (ref_u and nu < nmax) and not (ref_v and nv < nmax):
+                return grid
+            if ref_u and nu < nmax:
+                nu = 2 * nu - 1
+            if ref_v and nv < nmax:
+                nv = 2 * nv - 1
+
 
     def extps(self):
         if self._ext is None and not self._ext_failed:
@@ -860,6 +1203,126 @@ class FaceSet:
             dist[s : s + n] = np.sqrt(best2)
             face[s : s + n] = bestf
         return dist, face
+
+    def fast_distance(self, points, *, eps: float, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+        """Fast upper bounds of the distance from each point to the union of the faces.
+
+        ``points`` (N, 3), ``eps`` (> 0) the interpolation accuracy asked of each face's
+        :class:`HermiteGrid` -> ``(dist (N,), face (N,) int64)``.
+
+        Faces are visited per point in increasing box distance, as in :meth:`distance`.
+        On each face the point is projected onto the face's interpolant (vectorized
+        Gauss-Newton, :meth:`HermiteGrid.project`); the foot's uv is evaluated on the
+        OCC surface and classified against the trim (numpy polygon test, OCC's
+        ``IntTools_FClass2d`` near the boundary).  A foot IN (or ON) the face gives the
+        distance to that surface point; otherwise the face's edges are measured exactly
+        (``Extrema_ExtPC``, culled by their boxes).  Every value is thus the distance to
+        an actual point of a face: an UPPER BOUND of the true distance, whatever the
+        interpolation error or a missed minimum (either only makes it larger).  A face
+        is skipped when the interpolant's local minimum is farther than the best so far
+        (plus ``2 eps``) -- a heuristic that can only make the bound larger too.  Faces
+        whose grid cannot be built use the exact path (:meth:`_face_distance2`); points
+        left without any value (every foot outside, no edge) get :meth:`distance`.
+
+        Counted in ``stats``: ``fast_pairs`` (point, face) pairs projected,
+        ``fast_edge_pairs`` (point, edge) exact edge queries, ``fast_exact_faces`` pairs
+        on faces without a grid, ``fast_fallback_points``."""
+        P = _as_points(points)
+        try:
+            eps = float(eps)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"eps must be a positive number; got {eps!r}") from exc
+        if not (math.isfinite(eps) and eps > 0):
+            raise InvalidInputError(f"eps must be positive and finite; got {eps!r}")
+        for k in ("fast_pairs", "fast_edge_pairs", "fast_exact_faces", "fast_fallback_points"):
+            self.stats.setdefault(k, 0)
+        N = len(P)
+        dist = np.empty(N)
+        face = np.zeros(N, dtype=np.int64)
+        F = self.n_faces
+        for s in range(0, N, chunk):
+            Pc = P[s : s + chunk]
+            n = len(Pc)
+            lb2 = _box_distance2(Pc, self.boxes)
+            order = np.argsort(lb2, axis=1, kind="stable")
+            lbs = np.take_along_axis(lb2, order, axis=1)
+            best2 = np.full(n, np.inf)
+            bestf = order[:, 0].copy()
+            for r in range(F):
+                active = np.nonzero(lbs[:, r] < best2)[0]
+                if not len(active):
+                    break
+                fr = order[active, r]
+                for f in np.unique(fr):
+                    idx = active[fr == f]
+                    d2 = self._fast_face_distance2(int(f), Pc[idx], best2[idx], eps)
+                    better = d2 < best2[idx]
+                    best2[idx[better]] = d2[better]
+                    bestf[idx[better]] = f
+            lost = np.nonzero(~np.isfinite(best2))[0]
+            if len(lost):
+                self.stats["fast_fallback_points"] += len(lost)
+                d, fl = self.distance(Pc[lost])
+                best2[lost], bestf[lost] = d * d, fl
+            dist[s : s + n] = np.sqrt(best2)
+            face[s : s + n] = bestf
+        return dist, face
+
+    def _fast_face_distance2(self, f: int, P: np.ndarray, cap2: np.ndarray, eps: float) -> np.ndarray:
+        """(n, 3) points -> (n,) squared distances to actual points of face ``f`` (upper
+        bounds of the face distance), inf where the face was skipped or gave nothing
+        below ``cap2``.  See :meth:`fast_distance`."""
+        fd = self._faces[f]
+        n = len(P)
+        grid = fd.fast_grid(eps)
+        if grid is None:
+            self.stats["fast_exact_faces"] += n
+            return self._face_distance2(f, P, cap2)
+        self.stats["fast_pairs"] += n
+        out = np.full(n, np.inf)
+        uv, d2i = grid.project(P, cap2=cap2 + 4.0 * eps * eps)
+        go = np.nonzero(np.sqrt(d2i) - 2.0 * eps < np.sqrt(cap2))[0]
+        if not len(go):
+            return out
+        surf = fd.surf
+        Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv[go]]).reshape(-1, 3)
+        d2 = np.sum((P[go] - Q) ** 2, axis=1)
+        try:
+            inside, und = fd.classify_fast(uv[go])
+        except Exception:
+            inside, und = np.zeros(len(go), dtype=bool), np.ones(len(go), dtype=bool)
+        sure = inside & ~und
+        out[go[sure]] = d2[sure]
+        rest = [go[~inside & ~und]]
+        k = np.nonzero(und)[0]
+        if len(k):
+            try:
+                ins = fd.classify_exact(uv[go[k]])
+            except Exception:
+                ins = np.zeros(len(k), dtype=bool)
+            out[go[k[ins]]] = d2[k[ins]]
+            rest.append(go[k[~ins]])
+        rest = np.concatenate(rest)
+        ids = fd.edge_ids
+        if len(rest) and len(ids):
+            lb = _box_distance2(P[rest], self.edge_boxes[ids])  # (m, E)
+            for row, i in enumerate(rest.tolist()):
+                lim = min(out[i], cap2[i])
+                cand = np.nonzero(lb[row] < lim)[0]
+                if not len(cand):
+                    continue
+                p = gp_Pnt(float(P[i, 0]), float(P[i, 1]), float(P[i, 2]))
+                for j in cand[np.argsort(lb[row, cand], kind="stable")].tolist():
+                    if lb[row, j] >= min(out[i], cap2[i]):
+                        break
+                    self.stats["fast_edge_pairs"] += 1
+                    try:
+                        e2 = self._edges[ids[j]].distance2(p)
+                    except Exception:
+                        continue
+                    if e2 < out[i]:
+                        out[i] = e2
+        return out
 
     def distance_reference(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Naive reference for tests: ``BRepExtrema_DistShapeShape`` from each point (a
