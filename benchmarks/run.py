@@ -47,6 +47,8 @@ CSV_FIELDS = [
     "file", "tol_rel", "tol", "method", "status", "error", "deflection", "time_s", "peak_rss_mb",
     "base_rss_mb", "triangles", "problems", "watertight", "m2b", "b2m", "dev_over_tol", "within_tol",
     "m2b_exact", "m2b_worst_ref", "verify_s", "tune_steps", "tune_s", "faces",
+    "verify_points", "verify_exact", "verify_fast", "verify_status", "tight_median", "tight_worst", "tight_n_patches",
+    "tight_s",
 ]
 
 
@@ -115,7 +117,8 @@ def job_verify(path: str, mesh: str, tol: float) -> dict:
     # cross-check of the worst mesh point with the oracle's slow reference path
     ref, _ = fs.distance_reference(d.mesh_to_brep_worst_point[None, :])
     return {"m2b": d.mesh_to_brep_max, "b2m": d.brep_to_mesh_max, "m2b_exact": d.mesh_to_brep_max_exact,
-            "m2b_worst_ref": float(ref[0]), "verify_s": dt, "watertight": watertight(T)}
+            "m2b_worst_ref": float(ref[0]), "verify_s": dt, "watertight": watertight(T),
+            "verify_points": d.n_mesh_points, "verify_exact": d.measured_exactly, "verify_fast": d.fast_measured}
 
 
 def watertight(T) -> bool:
@@ -243,6 +246,14 @@ def main(argv=None) -> int:
                     help="with --no-tuned: take the brepmesh_tuned rows (and sweeps) of the same (file, tol_rel) "
                     "from an earlier --json file (valid while BRepMesh and the verifier are unchanged)")
     ap.add_argument("--from-json", type=Path, help="no runs: print the table and redraw the PNG from a --json file")
+    ap.add_argument("--verify-timeout", type=float, help="seconds per verification job (default: --timeout)")
+    ap.add_argument("--tune-timeout", type=float, help="seconds per tuned-BRepMesh search (default: --timeout)")
+    ap.add_argument("--budget", type=float, default=0.0,
+                    help="wall-time budget in seconds: no case starts after it (recorded as not_run)")
+    ap.add_argument("--order", choices=("given", "size"), default="given",
+                    help="case order: as given, or by file size (small first)")
+    ap.add_argument("--tightness", action="store_true",
+                    help="also the bound-tightness report (ratess's step / largest uniform step within tol)")
     args = ap.parse_args(argv)
     if args.from_json:
         data = json.loads(args.from_json.read_text(encoding="utf-8"))
@@ -257,6 +268,8 @@ def main(argv=None) -> int:
 
     work = Path(tempfile.mkdtemp(prefix="ratess-bench-"))
     pool = ThreadPoolExecutor(max_workers=max(1, args.workers))
+    vt = args.verify_timeout or args.timeout
+    tt = args.tune_timeout or args.timeout
     # ---- phase 0: per-file preparation (diagonal, exact properties)
     preps = dict(zip(files, pool.map(lambda f: run_job("prep", f, timeout=args.timeout), files)))
     rows, history = [], {}
@@ -272,84 +285,64 @@ def main(argv=None) -> int:
             continue
         for tr in args.tols:
             cases.append((f, tr, tr * pr["diag"]))
-    # ---- phase 1: timed meshing, one job at a time
-    results = {}
+    if args.order == "size":  # the small files first: within a budget, as many cases as fit
+        cases.sort(key=lambda c: (c[0].stat().st_size, -c[1]))
+    tols = {(f, tr): tol for f, tr, tol in cases}
+
+    def out_files():
+        _write_outputs(args, rows, history, preps, cases)
+
+    # ---- one case at a time: timed meshing (alone), then its verification and tuning
+    # (on --workers processes), so a case is complete (or recorded as timed out) before
+    # the next one starts, and the wall-time budget stops cleanly between cases
     for i, (f, tr, tol) in enumerate(cases):
+        if args.budget and time.monotonic() - t_start > args.budget:
+            for m in ("ratess", "brepmesh", "brepmesh_tuned"):
+                rows.append({"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": "not_run",
+                             "error": f"wall-time budget of {args.budget:.0f} s used up before this case",
+                             "faces": preps[f].get("faces")})
+            log(f"{label(f)} {tr:g}: not run (budget)")
+            continue
+        results = {}
         for m in ("ratess", "brepmesh"):
             out = work / f"{i}_{m}.stl"
             r = run_job(m, f, tol, out, timeout=args.timeout)
             r["mesh"] = str(out)
             r["deflection"] = tol if m == "brepmesh" else None
-            results[(f, tr, m)] = r
+            results[m] = r
             log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
                 f"{r.get('triangles', '')} tris {r.get('error', '')}")
-    # ---- phase 2: verification and tuning (parallel)
-    def verify(key):
-        r = results[key]
-        if r["status"] != "ok":
-            return key, None
-        return key, run_job("verify", key[0], r["mesh"], _tol_of(key), timeout=args.timeout)
-
-    tols = {(f, tr): tol for f, tr, tol in cases}
-
-    def _tol_of(key):
-        return tols[(key[0], key[1])]
-
-    futs = [pool.submit(verify, k) for k in list(results)]
-    tune_futs = {}
-    if not args.no_tuned:
-        for f, tr, tol in cases:
-            tune_futs[(f, tr)] = pool.submit(run_job, "tune", f, tol, timeout=args.timeout)
-    for fu in futs:
-        key, v = fu.result()
-        if v is not None:
-            results[key]["verify"] = v
-            log(f"{label(key[0])} {key[1]:g} {key[2]} verified: {v.get('status')} "
+        vfuts = {m: pool.submit(run_job, "verify", f, results[m]["mesh"], tol, timeout=vt)
+                 for m in ("ratess", "brepmesh") if results[m]["status"] == "ok"}
+        tfut = None if args.no_tuned else pool.submit(run_job, "tune", f, tol, timeout=tt)
+        for m, fu in vfuts.items():
+            v = fu.result()
+            results[m]["verify"] = v
+            log(f"{label(f)} {tr:g} {m} verified: {v.get('status')} "
                 f"m2b={v.get('m2b', float('nan')):.4g} b2m={v.get('b2m', float('nan')):.4g} ({v.get('verify_s', 0):.1f}s)")
-    # ---- phase 3: tuned BRepMesh timed at its deflection (after every search is done)
-    tuned = {k: fu.result() for k, fu in tune_futs.items()}
-    for i, (f, tr, tol) in enumerate(cases):
-        if (f, tr) not in tuned:
-            continue
-        t = tuned[(f, tr)]
-        history[f"{label(f)}@{tr:g}"] = t.get("history", [])
-        r = {"status": t["status"], "error": t.get("error"), "tune": t}
-        if t["status"] == "ok":
-            timed = run_job("brepmesh", f, t["deflection"], work / f"{i}_tuned.stl", timeout=args.timeout)
-            r.update({k: timed.get(k) for k in ("time_s", "peak_rss_mb", "base_rss_mb")})
-            if timed["status"] != "ok":
-                r["status"], r["error"] = timed["status"], timed.get("error")
-        results[(f, tr, "brepmesh_tuned")] = r
-        log(f"{label(f)} {tr:g} tuned: {t['status']} defl={t.get('deflection', float('nan')):.4g} "
-            f"tris={t.get('triangles')} within={t.get('within_tol')} ({t.get('tune_s', 0):.1f}s search)")
+        if tfut is not None:
+            t = tfut.result()
+            history[f"{label(f)}@{tr:g}"] = t.get("history", [])
+            r = {"status": t["status"], "error": t.get("error"), "tune": t}
+            if t["status"] == "ok":
+                timed = run_job("brepmesh", f, t["deflection"], work / f"{i}_tuned.stl", timeout=args.timeout)
+                r.update({k: timed.get(k) for k in ("time_s", "peak_rss_mb", "base_rss_mb")})
+                if timed["status"] != "ok":
+                    r["status"], r["error"] = timed["status"], timed.get("error")
+            results["brepmesh_tuned"] = r
+            log(f"{label(f)} {tr:g} tuned: {t['status']} defl={t.get('deflection', float('nan')):.4g} "
+                f"tris={t.get('triangles')} within={t.get('within_tol')} ({t.get('tune_s', 0):.1f}s search) "
+                f"{t.get('error') or ''}")
+        if args.tightness:
+            results["tightness"] = run_job("tightness", f, tol, timeout=args.timeout)
+            log(f"{label(f)} {tr:g} tightness: {results['tightness'].get('status')} "
+                f"median {results['tightness'].get('median', float('nan')):.3g} "
+                f"worst {results['tightness'].get('worst', float('nan')):.3g}")
+        rows.extend(_case_rows(f, tr, tol, results, preps))
+        for p in work.glob(f"{i}_*.stl"):
+            p.unlink()
+        out_files()  # after every case: an interrupted run keeps what it measured
     pool.shutdown()
-
-    # ---- rows
-    for f, tr, tol in cases:
-        for m in ("ratess", "brepmesh", "brepmesh_tuned"):
-            r = results.get((f, tr, m))
-            if r is None:
-                continue
-            row = {"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": r["status"],
-                   "error": r.get("error") or "", "faces": preps[f].get("faces")}
-            for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection", "problems"):
-                if r.get(k) is not None:
-                    row[k] = r[k]
-            v = r.get("verify") if m != "brepmesh_tuned" else r.get("tune")
-            if m == "brepmesh_tuned" and v is not None and v.get("status") == "ok":
-                row.update({k: v[k] for k in ("deflection", "triangles", "tune_steps", "tune_s", "watertight")})
-            if v is not None and v.get("status") == "ok":
-                row.update({"m2b": v["m2b"], "b2m": v["b2m"], "m2b_exact": v["m2b_exact"],
-                            "m2b_worst_ref": v.get("m2b_worst_ref")})
-                if "watertight" in v:
-                    row["watertight"] = v["watertight"]
-                row["dev_over_tol"] = max(v["m2b"], v["b2m"]) / tol
-                row["within_tol"] = max(v["m2b"], v["b2m"]) <= tol
-                if "verify_s" in v:
-                    row["verify_s"] = v["verify_s"]
-            elif v is not None and r["status"] == "ok":
-                row["error"] = f"verification {v.get('status')}: {v.get('error', '')}"
-            rows.append(row)
 
     if args.merge_tuned:
         old = json.loads(args.merge_tuned.read_text(encoding="utf-8"))
@@ -361,14 +354,7 @@ def main(argv=None) -> int:
             f, tr = k.rsplit("@", 1)
             if (f, float(tr)) in have:
                 history[k] = h
-    args.csv.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.csv, "w", newline="", encoding="utf-8") as fh:
-        w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: _fmt(row.get(k)) for k in CSV_FIELDS})
-    args.json.write_text(json.dumps({"rows": rows, "tuning_history": history, "prep": {label(f): p for f, p in preps.items()}},
-                                    indent=1, default=str) + "\n", encoding="utf-8")
+    out_files()
     print(table(rows))
     try:
         plot(rows, history, args.png)
@@ -376,6 +362,57 @@ def main(argv=None) -> int:
         log("matplotlib is not installed: no PNG (pip install matplotlib)")
     log(f"done; CSV {args.csv}, JSON {args.json}, PNG {args.png}")
     return 0
+
+
+def _case_rows(f: Path, tr: float, tol: float, results: dict, preps: dict) -> list[dict]:
+    """CSV rows of one case from its job results."""
+    rows = []
+    for m in ("ratess", "brepmesh", "brepmesh_tuned", "tightness"):
+        r = results.get(m)
+        if r is None:
+            continue
+        row = {"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": r["status"],
+               "error": r.get("error") or "", "faces": preps[f].get("faces")}
+        if m == "tightness":
+            for k in ("median", "worst", "n_patches", "tight_s"):
+                if r.get(k) is not None:
+                    row["tight_" + k if not k.startswith("tight") else k] = r[k]
+            rows.append(row)
+            continue
+        for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection", "problems"):
+            if r.get(k) is not None:
+                row[k] = r[k]
+        v = r.get("verify") if m != "brepmesh_tuned" else r.get("tune")
+        if m == "brepmesh_tuned" and v is not None and v.get("status") == "ok":
+            row.update({k: v[k] for k in ("deflection", "triangles", "tune_steps", "tune_s", "watertight")})
+        if v is not None and v.get("status") == "ok":
+            row.update({"m2b": v["m2b"], "b2m": v["b2m"], "m2b_exact": v["m2b_exact"],
+                        "m2b_worst_ref": v.get("m2b_worst_ref")})
+            for k in ("watertight", "verify_s", "verify_points", "verify_exact", "verify_fast"):
+                if k in v:
+                    row[k] = v[k]
+            row["dev_over_tol"] = max(v["m2b"], v["b2m"]) / tol
+            row["within_tol"] = max(v["m2b"], v["b2m"]) <= tol
+        elif v is not None and r["status"] == "ok":
+            row["error"] = f"verification {v.get('status')}: {v.get('error', '')}"
+            row["verify_status"] = v.get("status")
+        rows.append(row)
+    return rows
+
+
+def _write_outputs(args, rows, history, preps, cases) -> None:
+    args.csv.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.csv.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="", encoding="utf-8") as fh:
+        w = csv.DictWriter(fh, fieldnames=CSV_FIELDS, extrasaction="ignore")
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: _fmt(row.get(k)) for k in CSV_FIELDS})
+    os.replace(tmp, args.csv)
+    tmp = args.json.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps({"rows": rows, "tuning_history": history, "prep": {label(f): p for f, p in preps.items()},
+                               "argv": sys.argv[1:]}, indent=1, default=str) + "\n", encoding="utf-8")
+    os.replace(tmp, args.json)
 
 
 def _fmt(x):
@@ -388,6 +425,8 @@ def table(rows: list[dict]) -> str:
     """Markdown table of the ratios ratess / BRepMesh per (file, tol) and their medians."""
     by = {}
     for r in rows:
+        if r["method"] == "tightness":
+            continue
         by.setdefault((r["file"], r["tol_rel"]), {})[r["method"]] = r
     head = ("| model | tol_rel | ratess tris | ratess s | ratess dev/tol | BRepMesh@tol tris | s | dev/tol "
             "| tuned tris | tuned s | tuned dev/tol | time ratess/BRepMesh@tol | time ratess/tuned "
@@ -404,6 +443,8 @@ def table(rows: list[dict]) -> str:
         if r.get("status") != "ok":
             return r.get("status", "")
         x = r.get(k)
+        if x is None and k == "dev_over_tol" and r.get("verify_status"):
+            return "verify " + r["verify_status"]  # e.g. the verification timed out
         return "" if x is None else f.format(x)
 
     for (f, tr), ms in by.items():
