@@ -695,3 +695,184 @@ def test_deviation_to_dict_is_json(box):
     assert d["max"] == dev.max()
     assert len(d["mesh_to_brep_worst_point"]) == 3
     assert set(d["per_face_max"]) == {str(f) for f in range(fs.n_faces)}
+
+
+# --------------------------------------------------------------------------- fast path
+
+from scipy.spatial import cKDTree  # noqa: E402
+
+from ratess import bezier  # noqa: E402
+from ratess.occ.distance import BezierPatches, HermiteGrid  # noqa: E402
+
+_coef = st.floats(-2.0, 2.0, allow_nan=False, allow_infinity=False)
+
+
+def _bicubic(C):
+    """A polynomial surface x_k(u, v) = sum C[k, i, j] u^i v^j (C (3, 4, 4)) and its
+    partials, the naive way."""
+
+    def f(u, v):
+        pu = np.stack([u**i for i in range(4)], axis=-1)
+        pv = np.stack([v**j for j in range(4)], axis=-1)
+        dpu = np.stack([i * u ** max(i - 1, 0) for i in range(4)], axis=-1)
+        dpv = np.stack([j * v ** max(j - 1, 0) for j in range(4)], axis=-1)
+        X = np.einsum("kij,ni,nj->nk", C, pu, pv)
+        Xu = np.einsum("kij,ni,nj->nk", C, dpu, pv)
+        Xv = np.einsum("kij,ni,nj->nk", C, pu, dpv)
+        Xuv = np.einsum("kij,ni,nj->nk", C, dpu, dpv)
+        return X, Xu, Xv, Xuv
+
+    return f
+
+
+@settings(max_examples=30)
+@given(
+    C=st.lists(_coef, min_size=48, max_size=48),
+    cuts=st.lists(st.floats(0.05, 0.95), min_size=0, max_size=4),
+    q=st.lists(st.tuples(st.floats(0.0, 1.0), st.floats(0.0, 1.0)), min_size=1, max_size=20),
+)
+def test_hermite_grid_is_exact_on_bicubic_polynomials(C, cuts, q):
+    """Cell nets from corner points, tangents and twists reproduce a bicubic polynomial
+    exactly (values and first partials), on any non-uniform grid."""
+    C = np.array(C).reshape(3, 4, 4)
+    f = _bicubic(C)
+    uu = np.unique(np.concatenate([[0.0, 1.0], np.round(cuts, 6)]))
+    vv = np.unique(np.concatenate([[0.0, 1.0], 1.0 - np.round(cuts, 6)]))
+    U, W = np.meshgrid(uu, vv, indexing="ij")
+    X, Xu, Xv, Xuv = (a.reshape(len(uu), len(vv), 3) for a in f(U.ravel(), W.ravel()))
+    g = HermiteGrid(uu, vv, X, Xu, Xv, Xuv)
+    q = np.array(q)
+    Y, Yu, Yv = g.evaluate(q)
+    Z, Zu, Zv, _ = f(q[:, 0], q[:, 1])
+    assert np.allclose(Y, Z, atol=1e-9) and np.allclose(Yu, Zu, atol=1e-8) and np.allclose(Yv, Zv, atol=1e-8)
+
+
+@settings(max_examples=30)
+@given(
+    data=st.data(),
+    deg=st.tuples(st.integers(1, 4), st.integers(1, 4)),
+    spans=st.tuples(st.integers(1, 3), st.integers(1, 3)),
+)
+def test_bezier_patches_match_the_bezier_module(data, deg, spans):
+    """BezierPatches.evaluate (gathered nets, one patch per point) against
+    ratess.bezier.surface_derivs patch by patch (the naive reference)."""
+    (n, m), (a, b) = deg, spans
+    k = a * b * (n + 1) * (m + 1)
+    xyz = np.array(data.draw(st.lists(_coef, min_size=3 * k, max_size=3 * k))).reshape(a, b, n + 1, m + 1, 3)
+    w = np.array(data.draw(st.lists(st.floats(0.3, 3.0), min_size=k, max_size=k))).reshape(a, b, n + 1, m + 1, 1)
+    nets = np.concatenate([xyz * w, w], axis=-1)
+    uk = np.cumsum([0.0] + [1.0 + i for i in range(a)])
+    vk = np.cumsum([0.0] + [0.5 + 0.25 * j for j in range(b)])
+    bp = BezierPatches(nets, uk, vk)
+    q = np.array(data.draw(st.lists(st.tuples(st.floats(0, 1), st.floats(0, 1)), min_size=1, max_size=10)))
+    uv = np.stack([uk[0] + q[:, 0] * (uk[-1] - uk[0]), vk[0] + q[:, 1] * (vk[-1] - vk[0])], axis=1)
+    X, Xu, Xv = bp.evaluate(uv)
+    for t, (u, v) in enumerate(uv):
+        i = min(int(np.searchsorted(uk, u, side="right") - 1), a - 1)
+        j = min(int(np.searchsorted(vk, v, side="right") - 1), b - 1)
+        hu, hv = uk[i + 1] - uk[i], vk[j + 1] - vk[j]
+        D = bezier.surface_derivs(nets[i, j], np.array([(u - uk[i]) / hu]), np.array([(v - vk[j]) / hv]))
+        assert np.allclose(X[t], D[0, 0], atol=1e-9)
+        assert np.allclose(Xu[t], D[1, 0] / hu, atol=1e-7)
+        assert np.allclose(Xv[t], D[2, 0] / hv, atol=1e-7)
+
+
+def test_gauss_newton_finds_the_foot_like_brute_force():
+    """Projection onto a curved bicubic patch against the minimum over a dense grid
+    (the naive reference): never below it by more than the grid can resolve, and at
+    most a hair above."""
+    rng = np.random.default_rng(7)
+    C = np.zeros((3, 4, 4))
+    C[0, 1, 0] = C[1, 0, 1] = 10.0  # x = 10 u, y = 10 v
+    C[2, 2, 0], C[2, 0, 2], C[2, 1, 1], C[2, 3, 0] = 3.0, -2.0, 1.0, 1.5
+    f = _bicubic(C)
+    uu = np.linspace(0, 1, 5)
+    U, W = np.meshgrid(uu, uu, indexing="ij")
+    X, Xu, Xv, Xuv = (a.reshape(5, 5, 3) for a in f(U.ravel(), W.ravel()))
+    g = HermiteGrid(uu, uu, X, Xu, Xv, Xuv)
+    s = np.linspace(0, 1, 801)
+    A, B = np.meshgrid(s, s, indexing="ij")
+    dense, _, _, _ = f(A.ravel(), B.ravel())
+    tree = cKDTree(dense)
+    base, _, _, _ = f(rng.uniform(0.1, 0.9, 300), rng.uniform(0.1, 0.9, 300))
+    P = base + rng.normal(scale=0.3, size=base.shape)
+    uv, d2 = g.project(P)
+    brute, _ = tree.query(P)
+    d = np.sqrt(d2)
+    Y, _, _ = g.evaluate(uv)
+    assert np.allclose(np.linalg.norm(Y - P, axis=1), d, atol=1e-12)
+    assert np.all(d <= brute + 1e-9)
+    assert np.all(d >= brute - 0.02)  # grid spacing 0.0125 u -> at most ~0.01 in 3D
+
+
+@pytest.mark.parametrize(
+    "name, oracle", [("sphere", sphere_distance), ("cylinder", cylinder_distance), ("box", box_distance)]
+)
+def test_fast_distance_is_a_tight_upper_bound(name, oracle, request):
+    """Points near and far from the surface: the fast value is never below the analytic
+    distance (it is the distance to an actual face point) and at most 1e-6 above it."""
+    shape, fs = request.getfixturevalue(name)
+    rng = np.random.default_rng(3)
+    tri = occ_triangulation(shape, 0.05)
+    P = np.concatenate([tri.vertices + rng.normal(scale=0.05, size=tri.vertices.shape),
+                        rng.uniform(-12, 12, size=(300, 3))])
+    d, _ = fs.fast_distance(P, eps=1e-5)
+    ref = oracle(P)
+    assert np.all(d >= ref - 1e-9)
+    near = ref < 1.0  # far points may keep a looser bound; near ones must be tight
+    assert np.max(d[near] - ref[near]) < 1e-6
+    assert np.median(d - ref) < 1e-9
+
+
+def test_fast_distance_on_the_freeform_sample_matches_occ(samples_dir):
+    """The strongly rational B-spline faces of samples/freeform.step (Bézier patches
+    path): fast values against the OCC path, never more than 1e-9 below a value OCC can
+    confirm on the face (both are distances to face points) and within 1e-6 above."""
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    ext = extract(load(str(samples_dir / "freeform.step")))
+    fs = FaceSet(ext.original_faces)
+    tri = occ_triangulation(fs.faces, 0.5)
+    rng = np.random.default_rng(5)
+    P = tri.vertices[rng.choice(len(tri.vertices), 400, replace=False)]
+    P = P + rng.normal(scale=0.2, size=P.shape)
+    d, _ = fs.fast_distance(P, eps=1e-4)
+    e, _ = fs.distance(P)
+    assert any(type(fs._faces[f].fast_grid(1e-4)).__name__ == "BezierPatches" for f in range(fs.n_faces))
+    assert np.max(d - e) < 1e-6
+    # where the fast value is lower, it is a real distance to the face (OCC missed that foot)
+    lower = np.nonzero(d < e - 1e-9)[0]
+    for i in lower[:5]:
+        r, _ = fs.distance_reference(P[i : i + 1])
+        assert d[i] >= r[0] - 1e-7
+
+
+@pytest.mark.parametrize("case", ["shrunk", "moved", "other"])
+def test_traps_caught_by_the_fast_path_alone(case, sphere, box):
+    """The traps with exact queries only for the top-ranked points (exact_all=0)."""
+    if case == "shrunk":
+        shape, fs = sphere
+        tri = occ_triangulation(shape, 0.02)
+        dev = measure(fs, 0.98 * tri.vertices, tri.triangles, tol=0.05, exact_all=0, top_k=50)
+        assert dev.fast_measured > 0
+        assert dev.mesh_to_brep_max > 0.02 * R_SPHERE * 0.99 and not dev.within(0.05)
+    elif case == "moved":
+        _, fs = box
+        V, T, _ = box_grid_mesh(6)
+        half = np.array(BOX) / 2
+        i = int(np.argmin(np.linalg.norm(V - np.array([0.0, half[1], 0.0]), axis=1)))
+        V2 = V.copy()
+        V2[i, 1] += 0.03
+        dev = measure(fs, V2, T, tol=0.01, exact_all=0, top_k=10)
+        assert dev.fast_measured > 0
+        assert dev.mesh_to_brep_max == pytest.approx(0.03, abs=1e-9)
+        assert np.allclose(dev.mesh_to_brep_worst_point, V2[i])
+        assert dev.faces_over(0.01) == [face_of_box_side(fs, 1, 1.0)]
+    else:
+        shape, _ = sphere
+        _, fb = box
+        tri = occ_triangulation(shape, 0.05)
+        dev = measure(fb, tri.vertices, tri.triangles, tol=0.05, exact_all=0, top_k=50)
+        assert dev.fast_measured > 0
+        assert dev.mesh_to_brep_max > 4.0 and dev.brep_to_mesh_max > 4.0

@@ -386,6 +386,21 @@ def _cubic_basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return B, D
 
 
+def _block_boxes(pts: np.ndarray, blocks: int = 16) -> np.ndarray:
+    """(nu, nv, k, 3) control points of a grid of cells -> (B, 2, 3) boxes of blocks of
+    cells (at most ``blocks`` x ``blocks`` blocks), each containing its cells' points."""
+    nu, nv = pts.shape[:2]
+    iu = np.linspace(0, nu, min(nu, blocks) + 1).astype(np.int64)
+    iv = np.linspace(0, nv, min(nv, blocks) + 1).astype(np.int64)
+    lo_c = pts.min(axis=2)  # (nu, nv, 3)
+    hi_c = pts.max(axis=2)
+    out = []
+    for a, b in zip(iu[:-1], iu[1:]):
+        for c, d in zip(iv[:-1], iv[1:]):
+            out.append([lo_c[a:b, c:d].reshape(-1, 3).min(axis=0), hi_c[a:b, c:d].reshape(-1, 3).max(axis=0)])
+    return np.array(out)
+
+
 class HermiteGrid:
     """C1 bicubic Hermite interpolant of a surface over a (non-uniform) uv grid, for
     vectorized local projection.  Pure numpy: the surface is only seen through its
@@ -425,6 +440,8 @@ class HermiteGrid:
                 nets[:, :, ja, jb] = p + sa * du + sb * dv + sa * sb * dt
         self.nets = nets.reshape(-1, 4, 4, 3)
         self._nv1 = nv - 1
+        #: boxes of blocks of cells: the interpolant lies in them (convex hull property)
+        self.boxes = _block_boxes(nets.reshape(nu - 1, nv - 1, 16, 3))
         self.nodes = P.reshape(-1, 3)
         UU, VV = np.meshgrid(self.uu, self.vv, indexing="ij")
         self.node_uv = np.stack([UU.ravel(), VV.ravel()], axis=1)
@@ -498,6 +515,10 @@ class BezierPatches:
         self._nv = nets.shape[1]
         self.n, self.m = nets.shape[2] - 1, nets.shape[3] - 1
         self.nets = nets.reshape(-1, self.n + 1, self.m + 1, 4)
+        #: boxes of blocks of patches: with positive weights each patch lies in the
+        #: convex hull of its projected control points
+        proj = nets[..., :3] / nets[..., 3:4]
+        self.boxes = _block_boxes(proj.reshape(nets.shape[0], nets.shape[1], -1, 3))
         self.lo = np.array([self.uk[0], self.vk[0]])
         self.hi = np.array([self.uk[-1], self.vk[-1]])
         gu = (np.arange(max(4, -(-48 // (len(self.uk) - 1)))) + 0.5) / max(4, -(-48 // (len(self.uk) - 1)))
@@ -1224,7 +1245,11 @@ class FaceSet:
         whose grid cannot be built use the exact path (:meth:`_face_distance2`); points
         left without any value (every foot outside, no edge) get :meth:`distance`.
 
+        Before projecting, a point farther (minus ``2 eps``) from every block box of the
+        face's evaluator (:func:`_block_boxes`) than its best so far skips the face.
+
         Counted in ``stats``: ``fast_pairs`` (point, face) pairs projected,
+        ``fast_box_skips`` pairs skipped by the block boxes,
         ``fast_edge_pairs`` (point, edge) exact edge queries, ``fast_exact_faces`` pairs
         on faces without a grid, ``fast_fallback_points``."""
         P = _as_points(points)
@@ -1234,7 +1259,7 @@ class FaceSet:
             raise InvalidInputError(f"eps must be a positive number; got {eps!r}") from exc
         if not (math.isfinite(eps) and eps > 0):
             raise InvalidInputError(f"eps must be positive and finite; got {eps!r}")
-        for k in ("fast_pairs", "fast_edge_pairs", "fast_exact_faces", "fast_fallback_points"):
+        for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_exact_faces", "fast_fallback_points"):
             self.stats.setdefault(k, 0)
         N = len(P)
         dist = np.empty(N)
@@ -1278,17 +1303,30 @@ class FaceSet:
         if grid is None:
             self.stats["fast_exact_faces"] += n
             return self._face_distance2(f, P, cap2)
-        self.stats["fast_pairs"] += n
         out = np.full(n, np.inf)
-        uv, d2i = grid.project(P, cap2=cap2 + 4.0 * eps * eps)
-        go = np.nonzero(np.sqrt(d2i) - 2.0 * eps < np.sqrt(cap2))[0]
+        # the boxes of the interpolant's blocks: a point farther from all of them than
+        # its best so far (plus 2 eps for the interpolation error) skips the face
+        sub = np.arange(n)
+        fin = np.nonzero(np.isfinite(cap2))[0]
+        if len(fin):
+            lb = np.sqrt(np.min(_box_distance2(P[fin], grid.boxes), axis=1))
+            keep = np.ones(n, dtype=bool)
+            keep[fin[lb - 2.0 * eps >= np.sqrt(cap2[fin])]] = False
+            sub = np.nonzero(keep)[0]
+            self.stats["fast_box_skips"] += int(n - len(sub))
+        if not len(sub):
+            return out
+        self.stats["fast_pairs"] += len(sub)
+        uv, d2i = grid.project(P[sub], cap2=cap2[sub] + 4.0 * eps * eps)
+        go = np.nonzero(np.sqrt(d2i) - 2.0 * eps < np.sqrt(cap2[sub]))[0]
         if not len(go):
             return out
+        uv, go = uv[go], sub[go]
         surf = fd.surf
-        Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv[go]]).reshape(-1, 3)
+        Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
         d2 = np.sum((P[go] - Q) ** 2, axis=1)
         try:
-            inside, und = fd.classify_fast(uv[go])
+            inside, und = fd.classify_fast(uv)
         except Exception:
             inside, und = np.zeros(len(go), dtype=bool), np.ones(len(go), dtype=bool)
         sure = inside & ~und
@@ -1297,7 +1335,7 @@ class FaceSet:
         k = np.nonzero(und)[0]
         if len(k):
             try:
-                ins = fd.classify_exact(uv[go[k]])
+                ins = fd.classify_exact(uv[k])
             except Exception:
                 ins = np.zeros(len(k), dtype=bool)
             out[go[k[ins]]] = d2[k[ins]]
