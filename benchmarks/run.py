@@ -270,39 +270,35 @@ def main(argv=None) -> int:
     pool = ThreadPoolExecutor(max_workers=max(1, args.workers))
     vt = args.verify_timeout or args.timeout
     tt = args.tune_timeout or args.timeout
-    # ---- phase 0: per-file preparation (diagonal, exact properties)
-    preps = dict(zip(files, pool.map(lambda f: run_job("prep", f, timeout=args.timeout), files)))
-    rows, history = [], {}
-    cases = []
-    for f in files:
-        pr = preps[f]
-        if pr["status"] != "ok":
-            log(f"{label(f)}: cannot be read/extracted: {pr.get('error')}")
-            for tr in args.tols:
-                for m in ("ratess", "brepmesh", "brepmesh_tuned"):
-                    rows.append({"file": label(f), "tol_rel": tr, "method": m, "status": "unreadable",
-                                 "error": pr.get("error")})
-            continue
-        for tr in args.tols:
-            cases.append((f, tr, tr * pr["diag"]))
+    # ---- cases (file, tol_rel); each file is prepared (diagonal, exact properties)
+    # when its first case comes up, so a budget spent early skips the rest cheaply
+    rows, history, preps = [], {}, {}
+    cases = [(f, tr) for f in files for tr in args.tols]
     if args.order == "size":  # the small files first: within a budget, as many cases as fit
         cases.sort(key=lambda c: (c[0].stat().st_size, -c[1]))
-    tols = {(f, tr): tol for f, tr, tol in cases}
-
     def out_files():
         _write_outputs(args, rows, history, preps, cases)
 
     # ---- one case at a time: timed meshing (alone), then its verification and tuning
     # (on --workers processes), so a case is complete (or recorded as timed out) before
     # the next one starts, and the wall-time budget stops cleanly between cases
-    for i, (f, tr, tol) in enumerate(cases):
+    for i, (f, tr) in enumerate(cases):
         if args.budget and time.monotonic() - t_start > args.budget:
             for m in ("ratess", "brepmesh", "brepmesh_tuned"):
-                rows.append({"file": label(f), "tol_rel": tr, "tol": tol, "method": m, "status": "not_run",
-                             "error": f"wall-time budget of {args.budget:.0f} s used up before this case",
-                             "faces": preps[f].get("faces")})
+                rows.append({"file": label(f), "tol_rel": tr, "method": m, "status": "not_run",
+                             "error": f"wall-time budget of {args.budget:.0f} s used up before this case"})
             log(f"{label(f)} {tr:g}: not run (budget)")
             continue
+        if f not in preps:
+            preps[f] = run_job("prep", f, timeout=args.timeout)
+        pr = preps[f]
+        if pr["status"] != "ok":
+            log(f"{label(f)}: cannot be read/extracted: {pr.get('error')}")
+            for m in ("ratess", "brepmesh", "brepmesh_tuned"):
+                rows.append({"file": label(f), "tol_rel": tr, "method": m, "status": "unreadable",
+                             "error": pr.get("error")})
+            continue
+        tol = tr * pr["diag"]
         results = {}
         for m in ("ratess", "brepmesh"):
             out = work / f"{i}_{m}.stl"
@@ -346,7 +342,7 @@ def main(argv=None) -> int:
 
     if args.merge_tuned:
         old = json.loads(args.merge_tuned.read_text(encoding="utf-8"))
-        have = {(label(f), tr) for f, tr, _ in cases}
+        have = {(label(f), tr) for f, tr in cases}
         for r in old["rows"]:
             if r["method"] == "brepmesh_tuned" and (r["file"], r["tol_rel"]) in have:
                 rows.append({**r, "error": (r.get("error") or "") + f"(merged from {args.merge_tuned.name})"})
