@@ -295,12 +295,28 @@ class _UVTrim:
         frac = (np.arange(len(seg)) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
         dense = A[seg] + (B[seg] - A[seg]) * frac[:, None]
         self.tree = cKDTree(np.concatenate([dense, B]))
+        self._vseg = np.concatenate([seg, np.arange(len(B))])  # segment of each tree point
         self.class2d = class2d
         self.bounds = (u0, u1, v0, v1)
 
-    def _near(self, uv: np.ndarray) -> np.ndarray:
+    def _near(self, uv: np.ndarray, k: int = 8) -> np.ndarray:
+        """(N, 2) -> (N,) bool: possibly within ``band`` of the polygon.  A segment
+        within ``band`` of a point has a tree point (densified vertex) within
+        ``band + rho / 2``; when the ``k`` nearest tree points include all of those (the
+        k-th is farther), the exact point-segment distances to their segments decide."""
         d, _ = self.tree.query(uv)
-        return d < self.band + 0.5 * self.rho
+        near = d < self.band + 0.5 * self.rho
+        c = np.nonzero(near & (d >= self.band))[0]
+        if len(c) and self.tree.n > k:
+            dk, ik = self.tree.query(uv[c], k=k)
+            full = dk[:, -1] > self.band + 0.5 * self.rho  # every candidate segment seen
+            cc, ik = c[full], ik[full]
+            if len(cc):
+                segs = self._vseg[ik]  # (n, k)
+                P = np.repeat(uv[cc], k, axis=0)
+                ds = _point_segment_distance(P, self.A[segs.ravel()], self.B[segs.ravel()]).reshape(len(cc), k)
+                near[cc] = ds.min(axis=1) < self.band
+        return near
 
     def _occ(self, uv: np.ndarray, strict: bool) -> np.ndarray:
         ok = (TopAbs_IN,) if strict else (TopAbs_IN, TopAbs_ON)
@@ -556,34 +572,47 @@ class BezierPatches:
 
 
 def _gauss_newton(surf, P, iters: int, cap2=None) -> tuple[np.ndarray, np.ndarray]:
-    """Shared by the evaluators (``surf.evaluate``, ``surf.tree``, ``surf.node_uv``,
-    ``surf.lo``, ``surf.hi``): see :meth:`HermiteGrid.project`."""
+    """One evaluator (``surf.evaluate``, ``surf.tree``, ``surf.node_uv``, ``surf.lo``,
+    ``surf.hi``, optional ``surf.periods``): see :meth:`HermiteGrid.project`."""
     P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
     N = len(P)
     if N == 0:
         return np.zeros((0, 2)), np.zeros(0)
     _, k = surf.tree.query(P)
-    uv = surf.node_uv[np.asarray(k).reshape(-1)].copy()
-    lo, hi = surf.lo, surf.hi
-    scale = np.maximum(hi - lo, 1e-300)
-    # a direction whose box is a whole period wraps around instead of stopping at the
-    # seam (the foot of a point near the seam may be on the other side)
+    uv0 = surf.node_uv[np.asarray(k).reshape(-1)]
     per = getattr(surf, "periods", (None, None))
     wrap = np.array([p is not None for p in per])
     T = np.array([p if p is not None else 1.0 for p in per])
+    return _gauss_newton_pairs(
+        lambda uv, idx: surf.evaluate(uv), P, uv0, np.broadcast_to(surf.lo, (N, 2)), np.broadcast_to(surf.hi, (N, 2)),
+        np.broadcast_to(wrap, (N, 2)), np.broadcast_to(T, (N, 2)), iters, cap2)
 
-    def _box(x):
-        y = np.clip(x, lo, hi)
-        if wrap.any():
-            y[:, wrap] = lo[wrap] + np.mod(x[:, wrap] - lo[wrap], T[wrap])
+
+def _gauss_newton_pairs(evaluate, P, uv0, lo, hi, wrap, T, iters: int, cap2=None):
+    """Damped Gauss-Newton for N (point, surface) pairs at once.
+
+    ``evaluate(uv (n, 2), idx (n,)) -> (X, X_u, X_v)`` evaluates pair ``idx[i]``'s
+    surface at ``uv[i]``; ``P`` (N, 3) the points, ``uv0`` (N, 2) the seeds, ``lo``,
+    ``hi`` (N, 2) each pair's uv box, ``wrap`` (N, 2) bool: that direction is a whole
+    period ``T`` (N, 2) and wraps instead of stopping at the seam (the foot of a point
+    near the seam may be on the other side).  Returns ``(uv (N, 2), d2 (N,))``."""
+    N = len(P)
+    scale = np.maximum(hi - lo, 1e-300)
+
+    def _box(x, idx):
+        y = np.clip(x, lo[idx], hi[idx])
+        w = wrap[idx]
+        if w.any():
+            y[w] = (lo[idx] + np.mod(x - lo[idx], T[idx]))[w]
         return y
 
-    X, Xu, Xv = surf.evaluate(uv)
+    uv = np.array(uv0, dtype=np.float64)
+    act = np.arange(N)
+    X, Xu, Xv = evaluate(uv, act)
     r = X - P
     f = np.sum(r * r, axis=1)
     step = np.zeros((N, 2))
     fresh = np.ones(N, dtype=bool)  # the step must be recomputed from the derivatives
-    act = np.arange(N)
     for it in range(iters):
         if cap2 is not None and it == 3 and len(act):
             act = act[f[act] <= 4.0 * cap2[act]]
@@ -603,9 +632,9 @@ def _gauss_newton(surf, P, iters: int, cap2=None) -> tuple[np.ndarray, np.ndarra
             s = np.stack([-(c * gu - b * gv) / det, -(a * gv - b * gu) / det], axis=1)
             # active set: a coordinate on its bound with the step pointing out stays
             # there, the other one takes its own 1D Gauss-Newton step
-            cur = uv[nf]
-            out_u = (((cur[:, 0] <= lo[0]) & (s[:, 0] < 0)) | ((cur[:, 0] >= hi[0]) & (s[:, 0] > 0))) & ~wrap[0]
-            out_v = (((cur[:, 1] <= lo[1]) & (s[:, 1] < 0)) | ((cur[:, 1] >= hi[1]) & (s[:, 1] > 0))) & ~wrap[1]
+            cur, l0, h0, wr = uv[nf], lo[nf], hi[nf], wrap[nf]
+            out_u = (((cur[:, 0] <= l0[:, 0]) & (s[:, 0] < 0)) | ((cur[:, 0] >= h0[:, 0]) & (s[:, 0] > 0))) & ~wr[:, 0]
+            out_v = (((cur[:, 1] <= l0[:, 1]) & (s[:, 1] < 0)) | ((cur[:, 1] >= h0[:, 1]) & (s[:, 1] > 0))) & ~wr[:, 1]
             s[out_u, 0] = 0.0
             s[out_u, 1] = -gv[out_u] / c[out_u]
             s[out_v, 1] = 0.0
@@ -613,13 +642,13 @@ def _gauss_newton(surf, P, iters: int, cap2=None) -> tuple[np.ndarray, np.ndarra
             s[out_u & out_v] = 0.0
             s[~np.isfinite(s)] = 0.0
             step[nf] = s
-        trial = _box(uv[act] + step[act])
-        tX, tXu, tXv = surf.evaluate(trial)
+        trial = _box(uv[act] + step[act], act)
+        tX, tXu, tXv = evaluate(trial, act)
         tr = tX - P[act]
         tf = np.einsum("ij,ij->i", tr, tr)
         ok = tf < f[act]
         g = act[ok]
-        moved = np.max(np.abs(step[g]) / scale, axis=1)
+        moved = np.max(np.abs(step[g]) / scale[g], axis=1)
         uv[g], X[g], Xu[g], Xv[g], f[g], r[g] = trial[ok], tX[ok], tXu[ok], tXv[ok], tf[ok], tr[ok]
         fresh[g] = True
         bad = act[~ok]
@@ -627,11 +656,98 @@ def _gauss_newton(surf, P, iters: int, cap2=None) -> tuple[np.ndarray, np.ndarra
         fresh[bad] = False
         # done: converged (the accepted move, or the halved step, below 1e-11 of the box;
         # distances are stationary there, so the remaining error is second order)
-        live = (np.max(np.abs(_box(uv[bad] + step[bad]) - uv[bad]) / scale, axis=1) > 1e-11) & (
-            np.max(np.abs(step[bad]) / scale, axis=1) > 1e-11
+        live = (np.max(np.abs(_box(uv[bad] + step[bad], bad) - uv[bad]) / scale[bad], axis=1) > 1e-11) & (
+            np.max(np.abs(step[bad]) / scale[bad], axis=1) > 1e-11
         )
         act = np.concatenate([g[moved > 1e-11], bad[live]])
     return uv, f
+
+
+class _EvaluatorBank:
+    """The evaluators (:class:`BezierPatches`, :class:`HermiteGrid`) of many faces
+    stacked by degree, so one vectorized Gauss-Newton serves (point, face) pairs of
+    different faces at once (many small faces otherwise cost a numpy call sequence
+    each).  ``grids``: ``{face: evaluator}``.  Pure numpy."""
+
+    def __init__(self, grids: dict):
+        self.faces = {}
+        groups: dict = {}
+        for f, g in grids.items():
+            if isinstance(g, BezierPatches):
+                nets, uk, vk = g.nets, g.uk, g.vk
+            else:  # HermiteGrid: polynomial bicubic cells, weight 1
+                nets = np.concatenate([g.nets, np.ones(g.nets.shape[:3] + (1,))], axis=3)
+                uk, vk = g.uu, g.vv
+            key = nets.shape[1:3]
+            groups.setdefault(key, []).append((f, nets, uk, vk, g))
+        self.groups = []
+        for key, items in groups.items():
+            nets = np.concatenate([it[1] for it in items])
+            ku, kv, ru, rv = [], [], [], []
+            off = su = sv = 0
+            for gi, (f, n_, uk, vk, g) in enumerate(items):
+                self.faces[f] = (len(self.groups), off, su, len(uk) - 1, sv, len(vk) - 1, len(vk) - 1, g)
+                ku.append(2.0 * f + (uk - uk[0]) / (uk[-1] - uk[0]))
+                kv.append(2.0 * f + (vk - vk[0]) / (vk[-1] - vk[0]))
+                ru.append(uk)
+                rv.append(vk)
+                off += len(n_)
+                su += len(uk)
+                sv += len(vk)
+            self.groups.append((key[0] - 1, key[1] - 1, nets, np.concatenate(ku), np.concatenate(kv),
+                                np.concatenate(ru), np.concatenate(rv)))
+
+    def project(self, P, faces, cap2, iters: int = 20):
+        """``P`` (N, 3), ``faces`` (N,) a face with an evaluator for each point, ``cap2``
+        (N,) -> ``(uv (N, 2), d2 (N,))`` as :meth:`HermiteGrid.project`, all pairs at once."""
+        N = len(P)
+        uv0 = np.zeros((N, 2))
+        lo, hi = np.zeros((N, 2)), np.zeros((N, 2))
+        wrap = np.zeros((N, 2), dtype=bool)
+        T = np.ones((N, 2))
+        meta = np.zeros((N, 6), dtype=np.int64)  # group, net offset, u start, u spans, v start, v spans
+        for f in np.unique(faces):
+            sel = np.nonzero(faces == f)[0]
+            gi, off, su, nu, sv, nv, _, g = self.faces[int(f)]
+            _, k = g.tree.query(P[sel])
+            uv0[sel] = g.node_uv[np.asarray(k).reshape(-1)]
+            lo[sel], hi[sel] = g.lo, g.hi
+            per = getattr(g, "periods", (None, None))
+            for a in (0, 1):
+                if per[a] is not None:
+                    wrap[sel, a] = True
+                    T[sel, a] = per[a]
+            meta[sel] = (gi, off, su, nu, sv, nv)
+        fl = np.asarray(faces, dtype=np.float64)
+
+        def evaluate(uv, idx):
+            X, Xu, Xv = np.empty((len(idx), 3)), np.empty((len(idx), 3)), np.empty((len(idx), 3))
+            m = meta[idx]
+            for gi in np.unique(m[:, 0]):
+                s = np.nonzero(m[:, 0] == gi)[0]
+                n, mm, nets, ku, kv, ru, rv = self.groups[int(gi)]
+                ii, ms = idx[s], m[s]
+                u = np.clip(uv[s, 0], lo[ii, 0], hi[ii, 0])
+                v = np.clip(uv[s, 1], lo[ii, 1], hi[ii, 1])
+                tu = 2.0 * fl[ii] + (u - lo[ii, 0]) / (hi[ii, 0] - lo[ii, 0])
+                tv = 2.0 * fl[ii] + (v - lo[ii, 1]) / (hi[ii, 1] - lo[ii, 1])
+                iu = np.clip(np.searchsorted(ku, tu, side="right") - 1, ms[:, 2], ms[:, 2] + ms[:, 3] - 1)
+                iv = np.clip(np.searchsorted(kv, tv, side="right") - 1, ms[:, 4], ms[:, 4] + ms[:, 5] - 1)
+                hu, hv = ru[iu + 1] - ru[iu], rv[iv + 1] - rv[iv]
+                Bs, Ds = _bernstein_d(n, (u - ru[iu]) / hu)
+                Bt, Dt = _bernstein_d(mm, (v - rv[iv]) / hv)
+                Q = nets[ms[:, 1] + (iu - ms[:, 2]) * ms[:, 5] + (iv - ms[:, 4])]
+                A = np.einsum("ni,nijk->njk", Bs, Q)
+                Ad = np.einsum("ni,nijk->njk", Ds, Q)
+                H = np.einsum("nj,njk->nk", Bt, A)
+                Hu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
+                Hv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
+                w = H[:, 3:4]
+                x = H[:, :3] / w
+                X[s], Xu[s], Xv[s] = x, (Hu[:, :3] - x * Hu[:, 3:4]) / w, (Hv[:, :3] - x * Hv[:, 3:4]) / w
+            return X, Xu, Xv
+
+        return _gauss_newton_pairs(evaluate, P, uv0, lo, hi, wrap, T, iters, cap2)
 
 
 class _ArcLength:
@@ -1278,12 +1394,10 @@ class FaceSet:
                 if not len(active):
                     break
                 fr = order[active, r]
-                for f in np.unique(fr):
-                    idx = active[fr == f]
-                    d2 = self._fast_face_distance2(int(f), Pc[idx], best2[idx], eps)
-                    better = d2 < best2[idx]
-                    best2[idx[better]] = d2[better]
-                    bestf[idx[better]] = f
+                d2 = self._fast_pairs(Pc[active], fr, best2[active], eps)
+                better = d2 < best2[active]
+                best2[active[better]] = d2[better]
+                bestf[active[better]] = fr[better]
             lost = np.nonzero(~np.isfinite(best2))[0]
             if len(lost):
                 self.stats["fast_fallback_points"] += len(lost)
@@ -1293,35 +1407,64 @@ class FaceSet:
             face[s : s + n] = bestf
         return dist, face
 
-    def _fast_face_distance2(self, f: int, P: np.ndarray, cap2: np.ndarray, eps: float) -> np.ndarray:
-        """(n, 3) points -> (n,) squared distances to actual points of face ``f`` (upper
-        bounds of the face distance), inf where the face was skipped or gave nothing
-        below ``cap2``.  See :meth:`fast_distance`."""
+    def _bank_for(self, eps: float, faces) -> "_EvaluatorBank":
+        """The evaluator bank at ``eps`` covering ``faces`` (rebuilt when a face is new)."""
+        bank, have, beps = getattr(self, "_bank", (None, set(), None))
+        need = {int(f) for f in faces}
+        if bank is None or beps != eps or not need <= have:
+            have = (have | need) if beps == eps else need
+            grids = {f: self._faces[f].fast_grid(eps) for f in sorted(have)}
+            bank = _EvaluatorBank({f: g for f, g in grids.items() if g is not None})
+            self._bank = (bank, have, eps)
+        return bank
+
+    def _fast_pairs(self, P: np.ndarray, faces: np.ndarray, cap2: np.ndarray, eps: float) -> np.ndarray:
+        """(n, 3) points, (n,) a face each, (n,) best so far -> (n,) squared distances to
+        actual points of those faces (upper bounds of the face distances), inf where a
+        face was skipped or gave nothing below ``cap2``.  See :meth:`fast_distance`."""
+        n = len(P)
+        out = np.full(n, np.inf)
+        keep = np.ones(n, dtype=bool)
+        for f in np.unique(faces):
+            sel = np.nonzero(faces == f)[0]
+            grid = self._faces[int(f)].fast_grid(eps)
+            if grid is None:
+                self.stats["fast_exact_faces"] += len(sel)
+                out[sel] = self._face_distance2(int(f), P[sel], cap2[sel])
+                keep[sel] = False
+                continue
+            # the boxes of the evaluator's blocks: a point farther from all of them than
+            # its best so far (plus 2 eps for the interpolation error) skips the face
+            fin = sel[np.isfinite(cap2[sel])]
+            if len(fin):
+                lb = np.sqrt(np.min(_box_distance2(P[fin], grid.boxes), axis=1))
+                skip = fin[lb - 2.0 * eps >= np.sqrt(cap2[fin])]
+                keep[skip] = False
+                self.stats["fast_box_skips"] += len(skip)
+        k = np.nonzero(keep)[0]
+        if not len(k):
+            return out
+        self.stats["fast_pairs"] += len(k)
+        bank = self._bank_for(eps, np.unique(faces[k]))
+        uv, d2i = bank.project(P[k], faces[k], cap2[k] + 4.0 * eps * eps)
+        fk = faces[k]
+        for f in np.unique(fk):
+            s = np.nonzero(fk == f)[0]
+            out[k[s]] = self._finish(int(f), P[k[s]], uv[s], d2i[s], cap2[k[s]], eps)
+        return out
+
+    def _finish(self, f: int, P: np.ndarray, uv: np.ndarray, d2i: np.ndarray, cap2: np.ndarray, eps: float) -> np.ndarray:
+        """The projected feet ``uv`` (n, 2) of points ``P`` on face ``f`` (``d2i`` their
+        squared distance to the evaluator) -> (n,) squared distances to actual face
+        points: the foot on OCC's surface when IN/ON the trim, else the exact edge
+        distances; inf where skipped."""
         fd = self._faces[f]
         n = len(P)
-        grid = fd.fast_grid(eps)
-        if grid is None:
-            self.stats["fast_exact_faces"] += n
-            return self._face_distance2(f, P, cap2)
         out = np.full(n, np.inf)
-        # the boxes of the interpolant's blocks: a point farther from all of them than
-        # its best so far (plus 2 eps for the interpolation error) skips the face
-        sub = np.arange(n)
-        fin = np.nonzero(np.isfinite(cap2))[0]
-        if len(fin):
-            lb = np.sqrt(np.min(_box_distance2(P[fin], grid.boxes), axis=1))
-            keep = np.ones(n, dtype=bool)
-            keep[fin[lb - 2.0 * eps >= np.sqrt(cap2[fin])]] = False
-            sub = np.nonzero(keep)[0]
-            self.stats["fast_box_skips"] += int(n - len(sub))
-        if not len(sub):
-            return out
-        self.stats["fast_pairs"] += len(sub)
-        uv, d2i = grid.project(P[sub], cap2=cap2[sub] + 4.0 * eps * eps)
-        go = np.nonzero(np.sqrt(d2i) - 2.0 * eps < np.sqrt(cap2[sub]))[0]
+        go = np.nonzero(np.sqrt(d2i) - 2.0 * eps < np.sqrt(cap2))[0]
         if not len(go):
             return out
-        uv, go = uv[go], sub[go]
+        uv = uv[go]
         surf = fd.surf
         Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
         d2 = np.sum((P[go] - Q) ** 2, axis=1)
