@@ -151,7 +151,15 @@ def job_tune(path: str, tol: float) -> dict:
     }
 
 
-JOBS = {"prep": job_prep, "ratess": job_ratess, "brepmesh": job_brepmesh, "verify": job_verify, "tune": job_tune}
+def job_tightness(path: str, tol: float) -> dict:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from tightness import model_tightness
+
+    return model_tightness(path, tol, max_patches=60)
+
+
+JOBS = {"prep": job_prep, "ratess": job_ratess, "brepmesh": job_brepmesh, "verify": job_verify, "tune": job_tune,
+        "tightness": job_tightness}
 
 
 def child_main(argv: list[str]) -> int:
