@@ -124,6 +124,11 @@ def run(args: argparse.Namespace) -> int:
         f"  B-rep -> mesh: max {dev.brep_to_mesh_max:.4g}, p99 {dev.brep_to_mesh_p99:.4g}, "
         f"at {_fmt_point(dev.brep_to_mesh_worst_point)} on face {_face_label(dev.brep_to_mesh_worst_face, ext, doc)}",
     ]
+    lines.append(
+        f"  points: {dev.n_mesh_points} on the mesh ({dev.measured_exactly} exact OCC queries, "
+        f"{dev.fast_measured} fast upper bounds, {dev.screened} screened estimates), "
+        f"{dev.n_brep_points} on the B-rep"
+    )
     if not passed:
         over = dev.faces_over(tol)
         lines.append(f"  {len(over)} faces over tol, worst first: {', '.join(str(f) for f in over[:10])}"

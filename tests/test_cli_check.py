@@ -88,6 +88,9 @@ def test_ratess_mesh_passes_with_report(tmp_path, samples_dir, sphere_mesh, caps
     assert report["vertices"] == len(V)  # the STL's corners merged back to the shared vertices
     d = report["deviation"]
     assert 0 < d["mesh_to_brep_max"] <= tol and 0 < d["brep_to_mesh_max"] <= tol
+    # how the mesh points were measured is in the text and the report
+    assert f"points: {d['n_mesh_points']} on the mesh ({d['measured_exactly']} exact OCC queries" in err
+    assert d["measured_exactly"] + d["fast_measured"] + d["screened"] == d["n_mesh_points"]
 
 
 def test_tol_rel_matches_the_mesh_command(tmp_path, samples_dir, sphere_mesh, capsys):
