@@ -14,8 +14,29 @@ sampled once.  The distance to the face union is 1-Lipschitz, so the deviation a
 on the mesh is at most the sampled maximum plus ``mesh_sampling_gap`` (the largest
 distance from a mesh point to its triangle's nearest sample), which is reported too.
 
-When there are at most ``exact_budget`` sample points, every one gets an exact OCC query
-(``FaceSet.distance``).  Otherwise the points are screened first (:func:`_screen`):
+Fast path (the default, ``fast=True``, when the face set has ``fast_distance``)
+----------------------------------------------------------------------------------
+Every point first gets ``F``, :meth:`ratess.occ.distance.FaceSet.fast_distance`: a
+vectorized Gauss-Newton projection onto per-face evaluators (the face's B-spline as
+rational Bézier patches in its own parameters, else a bicubic Hermite interpolant of
+OCC samples), the foot evaluated on OCC's surface and classified against the trim (or
+the face's edges measured exactly).  ``F`` is the distance to an actual point of a face,
+so it is a rigorous UPPER bound of the exact distance whatever the evaluator's error or
+a missed minimum.  Points are then given exact OCC queries in decreasing ``F`` (``top_k``
+first, then growing batches) until the next ``F`` is at most the exact maximum so far
+plus ``eta = 1e-3 scale`` (the interpolation accuracy asked of the evaluators), at most
+``exact_budget``; a measured point keeps the smaller of its two values (both are
+distances to face points; ``fast_below_exact`` counts where OCC's was the larger by more
+than 1e-6 of the diagonal, i.e. OCC missed a nearer foot).  Every unmeasured point is
+then certified within ``eta`` of the exact maximum (``F`` bounds it), so
+``mesh_to_brep_max`` (the largest value, fast or exact) is an upper bound and
+``mesh_to_brep_max_exact`` says it is within ``eta`` of an exact measurement.  Meshes
+with at most ``exact_all`` sample points get an exact query for every point as well.
+``fast=False`` gives the path below unchanged.
+
+Without the fast path: when there are at most ``exact_budget`` sample points, every one
+gets an exact OCC query (``FaceSet.distance``).  Otherwise the points are screened first
+(:func:`_screen`):
 
 * ``U``, a rigorous upper bound: the distance to the nearest point known to lie on the
   faces (the B-rep samples of the other direction, and the nodes of the reference mesh
