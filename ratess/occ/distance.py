@@ -1351,9 +1351,11 @@ class FaceSet:
         On each face the point is projected onto the face's interpolant (vectorized
         Gauss-Newton, :meth:`HermiteGrid.project`); the foot's uv is evaluated on the
         OCC surface and classified against the trim (numpy polygon test, OCC's
-        ``IntTools_FClass2d`` near the boundary).  A foot IN (or ON) the face gives the
-        distance to that surface point; otherwise the face's edges are measured exactly
-        (``Extrema_ExtPC``, culled by their boxes).  Every value is thus the distance to
+        ``IntTools_FClass2d`` near the boundary).  A foot clearly inside the trim gives
+        the distance to that surface point; for the others the face's edges are measured
+        exactly (``Extrema_ExtPC``, culled by their boxes), and a foot near the boundary
+        that would beat the edges by more than ``resolution`` is classified by OCC and
+        kept when IN or ON.  Every value is thus the distance to
         an actual point of a face: an UPPER BOUND of the true distance, whatever the
         interpolation error or a missed minimum (either only makes it larger).  A face
         is skipped when the interpolant's local minimum is farther than the best so far
@@ -1366,7 +1368,8 @@ class FaceSet:
 
         Counted in ``stats``: ``fast_pairs`` (point, face) pairs projected,
         ``fast_box_skips`` pairs skipped by the block boxes,
-        ``fast_edge_pairs`` (point, edge) exact edge queries, ``fast_exact_faces`` pairs
+        ``fast_edge_pairs`` (point, edge) exact edge queries, ``fast_classified`` feet
+        near a boundary classified by OCC, ``fast_exact_faces`` pairs
         on faces without a grid, ``fast_fallback_points``."""
         P = _as_points(points)
         try:
@@ -1375,7 +1378,8 @@ class FaceSet:
             raise InvalidInputError(f"eps must be a positive number; got {eps!r}") from exc
         if not (math.isfinite(eps) and eps > 0):
             raise InvalidInputError(f"eps must be positive and finite; got {eps!r}")
-        for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_exact_faces", "fast_fallback_points"):
+        for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_classified", "fast_exact_faces",
+                  "fast_fallback_points"):
             self.stats.setdefault(k, 0)
         N = len(P)
         dist = np.empty(N)
@@ -1474,36 +1478,48 @@ class FaceSet:
             inside, und = np.zeros(len(go), dtype=bool), np.ones(len(go), dtype=bool)
         sure = inside & ~und
         out[go[sure]] = d2[sure]
-        rest = [go[~inside & ~und]]
+        # feet outside, and feet near the boundary: the edges first (exact, cheap); a
+        # near foot is classified by OCC (expensive) only when it would beat them by
+        # more than the resolution
+        self._edges_into(fd, P, go[~sure], out, cap2)
         k = np.nonzero(und)[0]
         if len(k):
+            gk = go[k]
+            lim = np.sqrt(np.minimum(out[gk], cap2[gk]))
+            k = k[np.sqrt(d2[k]) < lim - self.resolution]
+        if len(k):
+            self.stats["fast_classified"] += len(k)
             try:
                 ins = fd.classify_exact(uv[k])
             except Exception:
                 ins = np.zeros(len(k), dtype=bool)
-            out[go[k[ins]]] = d2[k[ins]]
-            rest.append(go[k[~ins]])
-        rest = np.concatenate(rest)
-        ids = fd.edge_ids
-        if len(rest) and len(ids):
-            lb = _box_distance2(P[rest], self.edge_boxes[ids])  # (m, E)
-            for row, i in enumerate(rest.tolist()):
-                lim = min(out[i], cap2[i])
-                cand = np.nonzero(lb[row] < lim)[0]
-                if not len(cand):
-                    continue
-                p = gp_Pnt(float(P[i, 0]), float(P[i, 1]), float(P[i, 2]))
-                for j in cand[np.argsort(lb[row, cand], kind="stable")].tolist():
-                    if lb[row, j] >= min(out[i], cap2[i]):
-                        break
-                    self.stats["fast_edge_pairs"] += 1
-                    try:
-                        e2 = self._edges[ids[j]].distance2(p)
-                    except Exception:
-                        continue
-                    if e2 < out[i]:
-                        out[i] = e2
+            gk = go[k[ins]]
+            out[gk] = np.minimum(out[gk], d2[k[ins]])
         return out
+
+    def _edges_into(self, fd, P: np.ndarray, rows: np.ndarray, out: np.ndarray, cap2: np.ndarray) -> None:
+        """``out[rows]`` lowered to the exact squared distance to the edges of face
+        ``fd`` where that is below ``min(out, cap2)`` (edges culled by their boxes,
+        nearest box first)."""
+        ids = fd.edge_ids
+        if not len(rows) or not len(ids):
+            return
+        lb = _box_distance2(P[rows], self.edge_boxes[ids])  # (m, E)
+        for row, i in enumerate(rows.tolist()):
+            cand = np.nonzero(lb[row] < min(out[i], cap2[i]))[0]
+            if not len(cand):
+                continue
+            p = gp_Pnt(float(P[i, 0]), float(P[i, 1]), float(P[i, 2]))
+            for j in cand[np.argsort(lb[row, cand], kind="stable")].tolist():
+                if lb[row, j] >= min(out[i], cap2[i]):
+                    break
+                self.stats["fast_edge_pairs"] += 1
+                try:
+                    e2 = self._edges[ids[j]].distance2(p)
+                except Exception:
+                    continue
+                if e2 < out[i]:
+                    out[i] = e2
 
     def distance_reference(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Naive reference for tests: ``BRepExtrema_DistShapeShape`` from each point (a
