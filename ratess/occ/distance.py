@@ -130,11 +130,16 @@ def _box_of(shape, gap_rel: float = 1e-9) -> np.ndarray | None:
 
 
 def _box_distance2(P: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """(N, 3) points, (B, 2, 3) boxes -> (N, B) squared distance point-to-box."""
-    lo, hi = boxes[None, :, 0, :], boxes[None, :, 1, :]
-    p = P[:, None, :]
-    gap = np.maximum(np.maximum(lo - p, p - hi), 0.0)
-    return np.sum(gap * gap, axis=2)
+    """(N, 3) points, (B, 2, 3) boxes -> (N, B) squared distance point-to-box (one
+    coordinate at a time: (N, B) temporaries only)."""
+    out = np.zeros((len(P), len(boxes)))
+    for a in range(3):
+        p = P[:, a : a + 1]
+        g = np.maximum(boxes[None, :, 0, a] - p, p - boxes[None, :, 1, a])
+        np.maximum(g, 0.0, out=g)
+        g *= g
+        out += g
+    return out
 
 
 @dataclass
@@ -914,8 +919,14 @@ class _Face:
         return bp
 
     def _build_grid(self, eps: float, nmax: int):
-        lu, lv = self.arclength()
-        n0 = 2 if self.surf.GetType() == GeomAbs_Plane else 9
+        plane = self.surf.GetType() == GeomAbs_Plane
+        if plane:  # linear in (u, v): no arc-length map needed
+            u0, u1, v0, v1 = self.uv
+            lu = _ArcLength(np.array([u0, u1]), np.array([1.0]))
+            lv = _ArcLength(np.array([v0, v1]), np.array([1.0]))
+        else:
+            lu, lv = self.arclength()
+        n0 = 2 if plane else 9
         nu = nv = n0
         while True:
             uu = np.unique(lu.at(np.linspace(0.0, 1.0, nu)))
@@ -1398,6 +1409,8 @@ class FaceSet:
                 if not len(active):
                     break
                 fr = order[active, r]
+                if r == 0:  # the evaluator bank covers the first ranks' faces at once
+                    self._bank_for(eps, np.unique(order[:, : min(F, 8)]))
                 d2 = self._fast_pairs(Pc[active], fr, best2[active], eps)
                 better = d2 < best2[active]
                 best2[active[better]] = d2[better]
