@@ -1366,7 +1366,7 @@ class FaceSet:
         the distance to that surface point; for the others the face's edges are measured
         exactly (``Extrema_ExtPC``, culled by their boxes), and a foot near the boundary
         that would beat the edges by more than ``resolution`` is classified by OCC and
-        kept when IN or ON.  Every value is thus the distance to
+        kept when strictly IN.  Every value is thus the distance to
         an actual point of a face: an UPPER BOUND of the true distance, whatever the
         interpolation error or a missed minimum (either only makes it larger).  A face
         is skipped when the interpolant's local minimum is farther than the best so far
@@ -1503,7 +1503,10 @@ class FaceSet:
         if len(k):
             self.stats["fast_classified"] += len(k)
             try:
-                ins = fd.classify_exact(uv[k])
+                # strictly IN: a foot merely ON the boundary (within the face's
+                # tolerance, which can be far larger than the mesh tolerance) is not
+                # taken as a face point; the exact edge distances stand for it
+                ins = fd.classify_exact(uv[k], strict=True)
             except Exception:
                 ins = np.zeros(len(k), dtype=bool)
             gk = go[k[ins]]
