@@ -1483,7 +1483,11 @@ class FaceSet:
             return out
         uv = uv[go]
         surf = fd.surf
-        Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
+        try:
+            Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
+        except Exception:  # OCC refused a parameter: this face takes the exact path
+            self.stats["fast_exact_faces"] += n
+            return self._face_distance2(f, P, cap2)
         d2 = np.sum((P[go] - Q) ** 2, axis=1)
         try:
             inside, und = fd.classify_fast(uv)
