@@ -54,6 +54,8 @@ __all__ = [
     "curve_elevate",
     "surface_split",
     "surface_restrict",
+    "surface_restrict_many",
+    "curve_restrict_many",
     "surface_elevate",
     "bernstein_to_power",
     "power_to_bernstein",
@@ -364,6 +366,75 @@ def _blossom_restrict(c: np.ndarray, a: float, b: float) -> np.ndarray:
             nxt.append((1.0 - b) * src[:-1] + b * src[1:])
         levels = nxt
     return np.concatenate(levels, axis=0)
+
+
+def _blossom_restrict_many(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Unchecked restriction of ``K`` Bézier polynomials along axis 1.
+
+    ``c``: ``(K, n+1, ...)`` (or ``(1, n+1, ...)``, broadcast against ``a``); ``a, b``:
+    ``(K,)``.  Returns ``(K, n+1, ...)``: row ``k`` is :func:`_blossom_restrict` of
+    ``c[k]`` to ``[a[k], b[k]]``, computed by the same de Casteljau table with the same
+    floating-point operations in the same order (bit-identical results)."""
+    n = c.shape[1] - 1
+    K = a.shape[0]
+    shape = (K,) + (1,) * (c.ndim - 1)
+    a = a.reshape(shape)
+    b = b.reshape(shape)
+    a1, b1 = 1.0 - a, 1.0 - b
+    levels = [np.broadcast_to(c, (K,) + c.shape[1:])]
+    for step in range(n):
+        nxt = [a1 * levels[0][:, :-1] + a * levels[0][:, 1:]]
+        for j in range(1, step + 2):
+            src = levels[j - 1]
+            nxt.append(b1 * src[:, :-1] + b * src[:, 1:])
+        levels = nxt
+    return np.concatenate(levels, axis=1)
+
+
+def _as_param_array(x, K: int | None, what: str, extrapolate: bool) -> np.ndarray:
+    arr = _as_float_array(x, what)
+    if arr.ndim != 1 or (K is not None and arr.shape[0] != K):
+        raise InvalidInputError(f"{what} must be a 1-D array{'' if K is None else f' of length {K}'}; got shape {arr.shape}")
+    if not extrapolate and (np.any(arr < 0.0) or np.any(arr > 1.0)):
+        raise InvalidInputError(f"{what} must lie in [0, 1] (or pass extrapolate=True)")
+    return arr
+
+
+def curve_restrict_many(P, a, b, *, extrapolate: bool = False) -> np.ndarray:
+    """:func:`curve_restrict` for many intervals at once.
+
+    ``P``: ``(n+1, d+1)``; ``a, b``: ``(K,)``.  Returns ``(K, n+1, d+1)``, row ``k`` equal
+    (bit for bit) to ``curve_restrict(P, a[k], b[k])``.  ``extrapolate`` as there."""
+    P = as_curve(P)
+    a = _as_param_array(a, None, "restriction starts a", extrapolate)
+    b = _as_param_array(b, a.shape[0], "restriction ends b", extrapolate)
+    return _blossom_restrict_many(P[None], a, b)
+
+
+def _surface_restrict_many(S: np.ndarray, u0, u1, v0, v1) -> np.ndarray:
+    """Unchecked :func:`surface_restrict_many`; ``S`` ``(n+1, m+1, d+1)`` or ``(K, ...)``."""
+    if S.ndim == 3:
+        S = S[None]
+    Q = _blossom_restrict_many(S, u0, u1)  # (K, n+1, m+1, d+1), along u
+    Q = _blossom_restrict_many(np.swapaxes(Q, 1, 2), v0, v1)  # along v
+    return np.ascontiguousarray(np.swapaxes(Q, 1, 2))
+
+
+def surface_restrict_many(S, u0, u1, v0, v1, *, extrapolate: bool = False) -> np.ndarray:
+    """:func:`surface_restrict` of one patch to ``K`` boxes at once.
+
+    ``S``: ``(n+1, m+1, d+1)``; ``u0, u1, v0, v1``: ``(K,)``.  Returns ``(K, n+1, m+1,
+    d+1)``; box ``k`` is ``[u0[k], u1[k]] x [v0[k], v1[k]]``, bit-identical to
+    ``surface_restrict(S, u0[k], u1[k], v0[k], v1[k])``.  Restriction is linear in the
+    net (one matrix per box and direction), so this is a batched tensor product; no
+    Python loop runs per box.  ``extrapolate`` as in :func:`surface_restrict`."""
+    S = as_surface(S)
+    u0 = _as_param_array(u0, None, "u0", extrapolate)
+    K = u0.shape[0]
+    u1 = _as_param_array(u1, K, "u1", extrapolate)
+    v0 = _as_param_array(v0, K, "v0", extrapolate)
+    v1 = _as_param_array(v1, K, "v1", extrapolate)
+    return _surface_restrict_many(S, u0, u1, v0, v1)
 
 
 def curve_split(P, s) -> tuple[np.ndarray, np.ndarray]:

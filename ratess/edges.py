@@ -22,12 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import curve_eval, curve_restrict
+from .bezier import _blossom_restrict_many, curve_eval
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
     "EdgeSamples",
     "bernstein_roots",
+    "bernstein_roots_many",
     "chord_bulge",
     "evaluate",
     "merge_params",
@@ -165,10 +166,72 @@ def _split_half(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return left, right
 
 
+def bernstein_roots_many(C: np.ndarray, *, max_depth: int = 60, xtol: float = 1e-14) -> list[np.ndarray]:
+    """:func:`bernstein_roots` of every row of ``C (R, n+1)`` at once: the same
+    subdivision, run level by level on the whole frontier of intervals of all rows (no
+    Python loop per interval).  Returns ``R`` sorted arrays of roots."""
+    C = np.asarray(C, dtype=np.float64)
+    R, n1 = C.shape
+    n = n1 - 1
+    found_row: list[np.ndarray] = []
+    found_x: list[np.ndarray] = []
+    scale = np.abs(C).max(axis=1) if n1 else np.zeros(R)
+    live = scale > 0.0
+    cc = C[live] / scale[live, None]
+    row = np.nonzero(live)[0]
+    a = np.zeros(len(row))
+    b = np.ones(len(row))
+    depth = 0
+    while len(row):
+        keep = ~(np.all(cc > 0, axis=1) | np.all(cc < 0, axis=1))
+        cc, row, a, b = cc[keep], row[keep], a[keep], b[keep]
+        if not len(row):
+            break
+        if n == 1:
+            c0, c1 = cc[:, 0], cc[:, 1]
+            ok = c0 != c1  # equal ends that are not of one strict sign: the zero polynomial
+            s = c0[ok] / (c0[ok] - c1[ok])
+            inr = (s >= 0.0) & (s <= 1.0)
+            found_row.append(row[ok][inr])
+            found_x.append((a[ok] + s * (b[ok] - a[ok]))[inr])
+            break
+        leaf = ((b - a) < xtol) | (depth >= max_depth)
+        if leaf.any():
+            found_row.append(row[leaf])
+            found_x.append(0.5 * (a[leaf] + b[leaf]))
+            go = ~leaf
+            cc, row, a, b = cc[go], row[go], a[go], b[go]
+        left = np.empty_like(cc)
+        right = np.empty_like(cc)
+        work = cc
+        left[:, 0] = work[:, 0]
+        right[:, n] = work[:, n]
+        for r in range(1, n + 1):
+            work = 0.5 * (work[:, :-1] + work[:, 1:])
+            left[:, r] = work[:, 0]
+            right[:, n - r] = work[:, -1]
+        mid = 0.5 * (a + b)
+        cc = np.concatenate([left, right])
+        row = np.concatenate([row, row])
+        a, b = np.concatenate([a, mid]), np.concatenate([mid, b])
+        depth += 1
+    out = [np.zeros(0) for _ in range(R)]
+    if found_row:
+        fr = np.concatenate(found_row)
+        fx = np.concatenate(found_x)
+        order = np.lexsort((fx, fr))
+        fr, fx = fr[order], fx[order]
+        for r_ in np.unique(fr):
+            x = fx[fr == r_]
+            out[r_] = x[np.concatenate([[True], np.diff(x) > 1e-12])]
+    return out
+
+
 def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndarray) -> np.ndarray:
     """Edge parameters where a pcurve crosses the lines ``u = u_lines[i]`` or
-    ``v = v_lines[j]`` (the interior knot lines of its face).  Returns ``(R,)``."""
-    out = []
+    ``v = v_lines[j]`` (the interior knot lines of its face).  Returns ``(R,)``.
+    All (piece, line) polynomials of one degree are solved in one batch."""
+    rows: dict[int, list] = {}  # degree -> [(coefficients (n+1,), t0, t1)]
     for p in pcurve.pieces:
         net = p.net  # (n+1, 3): (w u, w v, w)
         w = net[:, 2]
@@ -177,9 +240,18 @@ def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndar
             if lines.size == 0:
                 continue
             lo, hi = uv[:, axis].min(), uv[:, axis].max()
-            for k in lines[(lines > lo) & (lines < hi)]:
-                s = bernstein_roots(net[:, axis] - k * w)
-                out.append(from_local(s, p.t0, p.t1))
+            ks = lines[(lines > lo) & (lines < hi)]
+            if ks.size:
+                c = net[None, :, axis] - ks[:, None] * w[None, :]
+                rows.setdefault(net.shape[0], []).append((c, p.t0, p.t1))
+    out = []
+    for group in rows.values():
+        C = np.concatenate([g[0] for g in group])
+        t0 = np.concatenate([np.full(len(g[0]), g[1]) for g in group])
+        t1 = np.concatenate([np.full(len(g[0]), g[2]) for g in group])
+        for r, s in enumerate(bernstein_roots_many(C)):
+            if len(s):
+                out.append(from_local(s, t0[r], t1[r]))
     return np.concatenate(out) if out else np.zeros(0)
 
 
@@ -204,23 +276,25 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.n
         idx = np.nonzero(k == j)[0]
         a = np.clip(to_local(t[idx], p.t0, p.t1), 0.0, 1.0)
         b = np.clip(to_local(t[idx + 1], p.t0, p.t1), 0.0, 1.0)
-        for i, aa, bb in zip(idx, a, b):
-            if p.net.shape[0] <= 2:
-                ends = curve_eval(p.net, np.array([aa, bb]))
-                pts = ends
-            else:
-                sub = curve_restrict(p.net, float(aa), float(bb))
-                pts = sub[:, :2] / sub[:, 2:3]
-                h[i] = _max_distance_to_segment(pts, pts[0], pts[-1])
-            box[i] = (pts[:, 0].min(), pts[:, 0].max(), pts[:, 1].min(), pts[:, 1].max())
+        if p.net.shape[0] <= 2:
+            ends = curve_eval(p.net, np.concatenate([a, b]))
+            pts = np.stack([ends[: len(idx)], ends[len(idx):]], axis=1)  # (I, 2, 2)
+        else:
+            # every interval's restricted net at once (one batched blossom table)
+            sub = _blossom_restrict_many(p.net[None], a, b)  # (I, n+1, 3)
+            pts = sub[..., :2] / sub[..., 2:3]
+            h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
+        box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     return h, box
 
 
-def _max_distance_to_segment(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def _max_distances_to_segments(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``max_j dist(pts[i, j], segment [a_i, b_i])``: ``pts (I, J, 2)``, ``a, b (I, 2)`` -> ``(I,)``
+    (a degenerate segment is its point)."""
     ab = b - a
-    L2 = float(ab @ ab)
-    if L2 == 0.0:
-        return float(np.sqrt(((pts - a) ** 2).sum(axis=1)).max())
-    s = np.clip(((pts - a) @ ab) / L2, 0.0, 1.0)
-    foot = a + s[:, None] * ab
-    return float(np.sqrt(((pts - foot) ** 2).sum(axis=1)).max())
+    L2 = (ab * ab).sum(axis=1)
+    rel = pts - a[:, None, :]
+    s = np.clip((rel * ab[:, None, :]).sum(axis=2) / np.where(L2 > 0.0, L2, 1.0)[:, None], 0.0, 1.0)
+    s = np.where(L2[:, None] > 0.0, s, 0.0)
+    foot = a[:, None, :] + s[..., None] * ab[:, None, :]
+    return np.sqrt(((pts - foot) ** 2).sum(axis=2)).max(axis=1)

@@ -32,7 +32,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain
-from .bezier import surface_derivs, surface_eval, surface_restrict, surface_split
+from .bezier import _decasteljau_split, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -45,8 +45,8 @@ from .edges import (
 )
 from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
-from .steps.gradients import surface_gradient_bound
-from .steps.surfaces import surface_bounds, surface_step
+from .steps.gradients import surface_gradient_bounds_many
+from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -302,24 +302,67 @@ class _FacePlan:
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
-def _predicted_cells(net: np.ndarray, eps: float, method: str) -> float:
-    """Grid cells Theorem 4 predicts for a patch: a fast estimate for the subdivision
-    decision only (the steps actually used come from :func:`surface_step`).  Uses the
-    translated bounds and the paper's ratio rule, or the one-sided closed forms."""
+def _by_shape(nets: list):
+    """Group nets of equal shape for batched bounds: yields ``(indices (G,), stack (G, ...))``."""
+    groups: dict = {}
+    for i, n in enumerate(nets):
+        groups.setdefault(n.shape, []).append(i)
+    for idx in groups.values():
+        yield np.array(idx, dtype=np.int64), np.stack([nets[i] for i in idx])
+
+
+def _bounds_many(nets: list, eps: float, method: str):
+    """``(D (K, 3), scale (K,))`` of :func:`surface_bounds` for every net of the list (in
+    patch parameters), batched over nets of one shape."""
+    K = len(nets)
+    D = np.zeros((K, 3))
+    sc = np.zeros(K)
+    if method in BEST_CANDIDATES:
+        for idx, stack in _by_shape(nets):
+            b = surface_bounds_many(stack, eps, method)
+            D[idx] = b["D"]
+            sc[idx] = b["scale"]
+        return D, sc
+    for i, n in enumerate(nets):
+        b = surface_bounds(n, eps, method)
+        D[i] = (b.D_uu, b.D_uv, b.D_vv)
+        sc[i] = b.scale
+    return D, sc
+
+
+def _predicted_cells(nets: list, eps: float, method: str) -> np.ndarray:
+    """Grid cells Theorem 4 predicts for each patch of ``nets``: a fast estimate for the
+    subdivision decision only (the steps actually used come from :func:`surface_step`).
+    Uses the translated bounds and the paper's ratio rule, or the one-sided closed forms.
+    Returns ``(K,)`` float (integer values)."""
     m = "new-t" if method in ("best", "new-tw", "new-t") else method
-    b = surface_bounds(net, eps, m)
-    Duu, Duv, Dvv, sc = b.D_uu, b.D_uv, b.D_vv, b.scale
-    if Duu <= 0 and Dvv <= 0:
-        du = dv = 1.0 if Duv <= 0 else math.sqrt(sc / (2.0 * Duv))
-    elif Duu <= 0:
-        du, dv = 1.0, (math.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv
-    elif Dvv <= 0:
-        du, dv = (math.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, 1.0
-    else:
-        den = Duu * Dvv + Duv * math.sqrt(Duu * Dvv)
-        du = math.sqrt(sc * Dvv / (2.0 * den))
-        dv = math.sqrt(sc * Duu / (2.0 * den))
-    return math.ceil(1.0 / min(max(du, 1e-12), 1.0)) * math.ceil(1.0 / min(max(dv, 1e-12), 1.0))
+    D, sc = _bounds_many(nets, eps, m)
+    Duu, Duv, Dvv = D[:, 0], D[:, 1], D[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu_, nv_ = Duu <= 0, Dvv <= 0
+        both = np.where(Duv <= 0, 1.0, np.sqrt(sc / (2.0 * Duv)))
+        den = Duu * Dvv + Duv * np.sqrt(Duu * Dvv)
+        du = np.where(nu_ & nv_, both, np.where(nu_, 1.0, np.where(
+            nv_, (np.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, np.sqrt(sc * Dvv / (2.0 * den)))))
+        dv = np.where(nu_ & nv_, both, np.where(nv_, 1.0, np.where(
+            nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
+    du = np.minimum(np.maximum(du, 1e-12), 1.0)
+    dv = np.minimum(np.maximum(dv, 1e-12), 1.0)
+    return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+
+
+def _split_many(nets: list, axis: int) -> tuple[list, list]:
+    """De Casteljau halves (at 1/2, along ``axis``) of every net, batched by shape."""
+    lo: list = [None] * len(nets)
+    hi: list = [None] * len(nets)
+    for idx, stack in _by_shape(nets):
+        moved = np.moveaxis(stack, axis + 1, 0)  # the split axis first, the rest ride along
+        a, b = _decasteljau_split(moved, 0.5)
+        a = np.ascontiguousarray(np.moveaxis(a, 0, axis + 1))
+        b = np.ascontiguousarray(np.moveaxis(b, 0, axis + 1))
+        for j, i in enumerate(idx):
+            lo[i], hi[i] = a[j], b[j]
+    return lo, hi
 
 
 def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 8) -> list:
@@ -329,44 +372,44 @@ def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 
     decision cheap).  The halves of a split form a full rectangle grid only if every
     patch of a column/row is split alike, which the face's cell lookup needs, so the
     splits are made on whole rows and columns of the face's patch grid: a column is split
-    when the sum over its patches says so."""
+    when the sum over its patches says so.  The bounds of all patches (and halves) are
+    computed in batches (:func:`ratess.steps.surfaces.surface_bounds_many`)."""
     from dataclasses import replace as _rep
 
-    def split(p, axis):
-        if axis == 0:
-            a, b = surface_split(p.net, 0.5, 0)
-            m = 0.5 * (p.u_range[0] + p.u_range[1])
-            return (_rep(p, net=a, u_range=(p.u_range[0], m)), _rep(p, net=b, u_range=(m, p.u_range[1])))
-        a, b = surface_split(p.net, 0.5, 1)
-        m = 0.5 * (p.v_range[0] + p.v_range[1])
-        return (_rep(p, net=a, v_range=(p.v_range[0], m)), _rep(p, net=b, v_range=(m, p.v_range[1])))
-
     cur = list(patches)
-    cost = {id(p): _predicted_cells(p.net, eps, method) for p in cur}
+    cost = _predicted_cells([p.net for p in cur], eps, method)
     for _ in range(max_depth):
         changed = False
         for axis in (0, 1):
             key = (lambda p: p.u_range) if axis == 0 else (lambda p: p.v_range)
             groups: dict = {}
-            for p in cur:
-                groups.setdefault(key(p), []).append(p)
-            new = []
+            for i, p in enumerate(cur):
+                groups.setdefault(key(p), []).append(i)
+            lo_nets, hi_nets = _split_many([p.net for p in cur], axis)
+            c_lo = _predicted_cells(lo_nets, eps, method)
+            c_hi = _predicted_cells(hi_nets, eps, method)
+            new, new_cost = [], []
             for rng, group in groups.items():
-                before = sum(cost[id(p)] for p in group)
-                halves = [split(p, axis) for p in group]
-                after_c = {}
-                for h in halves:
-                    for q in h:
-                        after_c[id(q)] = _predicted_cells(q.net, eps, method)
-                after = sum(after_c.values())
+                before = float(cost[group].sum())
+                after = float(c_lo[group].sum() + c_hi[group].sum())
                 if after <= 0.9 * before and before > 2:
-                    for h in halves:
-                        new.extend(h)
-                    cost.update(after_c)
+                    for i in group:
+                        p = cur[i]
+                        if axis == 0:
+                            m = 0.5 * (p.u_range[0] + p.u_range[1])
+                            new.append(_rep(p, net=lo_nets[i], u_range=(p.u_range[0], m)))
+                            new.append(_rep(p, net=hi_nets[i], u_range=(m, p.u_range[1])))
+                        else:
+                            m = 0.5 * (p.v_range[0] + p.v_range[1])
+                            new.append(_rep(p, net=lo_nets[i], v_range=(p.v_range[0], m)))
+                            new.append(_rep(p, net=hi_nets[i], v_range=(m, p.v_range[1])))
+                        new_cost.extend([c_lo[i], c_hi[i]])
                     changed = True
                 else:
-                    new.extend(group)
+                    new.extend(cur[i] for i in group)
+                    new_cost.extend(cost[group])
             cur = new
+            cost = np.array(new_cost, dtype=np.float64)
         if not changed:
             break
     return cur
@@ -412,27 +455,50 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
     D_bnd = np.empty((P, 3))
     s_bnd = np.empty(P)
     grad = np.empty((P, 2))
+    lu_all = np.array([p.u_range[1] - p.u_range[0] for p in patches])
+    lv_all = np.array([p.v_range[1] - p.v_range[0] for p in patches])
+    nets = [p.net for p in patches]
+    methods: list = [None] * P
+    du_p = np.empty(P)
+    dv_p = np.empty(P)
+    if method in BEST_CANDIDATES or method == "best":
+        for idx, stack in _by_shape(nets):
+            sdu, sdv, sm, sD, ssc = surface_steps_many(stack, eps_grid, method)
+            du_p[idx], dv_p[idx] = sdu, sdv
+            D_bnd[idx] = sD
+            s_bnd[idx] = ssc
+            for j, i in enumerate(idx):
+                methods[i] = sm[j]
+    else:
+        for i, p in enumerate(patches):
+            st = surface_step(p.net, eps_grid, method)
+            du_p[i], dv_p[i] = st.du, st.dv
+            D_bnd[i] = st.bounds.D
+            s_bnd[i] = st.bounds.scale
+            methods[i] = st.method
+    for m in set(methods):
+        sel = [i for i in range(P) if methods[i] == m]
+        Dm, sm_ = _bounds_many([nets[i] for i in sel], eps_int, m)
+        D_int[sel] = Dm
+        s_int[sel] = sm_
+    # the bounds in face parameters (SurfaceBounds.in_face_params, vectorized)
+    su = 1.0 / np.abs(lu_all)
+    sv = 1.0 / np.abs(lv_all)
+    for D_ in (D_int, D_bnd):  # the same products, in the same order, as in_face_params
+        D_[:, 0] = D_[:, 0] * su * su
+        D_[:, 1] = D_[:, 1] * su * sv
+        D_[:, 2] = D_[:, 2] * sv * sv
     for i, p in enumerate(patches):
         iu = int(np.searchsorted(uk, p.u_range[0]))
         iv = int(np.searchsorted(vk, p.v_range[0]))
         cell_patch[iu, iv] = i
         cell_has[iu, iv] = True
-        lu = p.u_range[1] - p.u_range[0]
-        lv = p.v_range[1] - p.v_range[0]
-        st = surface_step(p.net, eps_grid, method)
-        report.steps.append((st.du, st.dv))
-        report.methods.append(st.method)
-        nu, nv = st.cells
-        du[i] = lu / nu  # the grid step actually used: the cell count rounds up
-        dv[i] = lv / nv
-        b_int = surface_bounds(p.net, eps_int, st.method).in_face_params(p.u_range, p.v_range)
-        D_int[i] = (b_int.D_uu, b_int.D_uv, b_int.D_vv)
-        s_int[i] = b_int.scale
-        b_bnd = st.bounds.in_face_params(p.u_range, p.v_range)
-        D_bnd[i] = (b_bnd.D_uu, b_bnd.D_uv, b_bnd.D_vv)
-        s_bnd[i] = b_bnd.scale
-        gu, gv = surface_gradient_bound(_enlarged(p.net, _CELL_MARGIN))
-        grad[i] = (gu / lu, gv / lv)
+        report.steps.append((float(du_p[i]), float(dv_p[i])))
+        report.methods.append(methods[i])
+        nu, nv = math.ceil(1.0 / du_p[i]), math.ceil(1.0 / dv_p[i])
+        du[i] = lu_all[i] / nu  # the grid step actually used: the cell count rounds up
+        dv[i] = lv_all[i] / nv
+    grad[:] = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
     return _FacePlan(
         face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
         du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
@@ -504,13 +570,20 @@ def _extend_patches(face: Face):
     return out, None
 
 
-def _enlarged(net: np.ndarray, margin: float) -> np.ndarray:
-    """The patch's net over [-margin, 1+margin]^2 (polynomial extrapolation by
-    blossoming), or the net itself when an extrapolated weight would not be positive."""
-    Q = surface_restrict(net, -margin, 1.0 + margin, -margin, 1.0 + margin, extrapolate=True)
-    if np.all(Q[..., -1] > 0) and np.all(np.isfinite(Q)):
-        return Q
-    return net
+def _gradient_bounds_enlarged(nets: list, margin: float) -> np.ndarray:
+    """``(G_u, G_v)`` of each net over ``[-margin, 1+margin]^2`` (polynomial extrapolation
+    by blossoming), or over the net itself where an extrapolated weight would not be
+    positive; batched by shape.  Returns ``(K, 2)`` in patch parameters."""
+    out = np.empty((len(nets), 2))
+    for idx, stack in _by_shape(nets):
+        G = len(idx)
+        lo = np.full(G, -margin)
+        hi = np.full(G, 1.0 + margin)
+        Q = _surface_restrict_many(stack, lo, hi, lo, hi)
+        good = np.all(Q[..., -1] > 0, axis=(1, 2)) & np.all(np.isfinite(Q), axis=(1, 2, 3))
+        Q[~good] = stack[~good]
+        out[idx] = surface_gradient_bounds_many(Q)
+    return out
 
 
 def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
@@ -593,34 +666,44 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
-    for i in redo:
-        p = plan.patches[patch[i]]
-        g = _local_gradient(p, box[i])
-        if g is not None:
-            sl[i] = min(sl[i], 2.0 * h[i] * float(np.hypot(*g)))
+    if len(redo):
+        g = _local_gradients(plan, patch[redo], box[redo])
+        ok = np.isfinite(g[:, 0])
+        r_ok = redo[ok]
+        sl[r_ok] = np.minimum(sl[r_ok], 2.0 * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
     return sl, inside
 
 
-def _local_gradient(p, box) -> tuple[float, float] | None:
-    """Gradient bounds ``(G_u, G_v)`` in face parameters of patch ``p`` over the (u, v)
-    box ``(umin, umax, vmin, vmax)`` (widened to a minimum size), or None if the
-    restricted net is unusable."""
-    lu = p.u_range[1] - p.u_range[0]
-    lv = p.v_range[1] - p.v_range[0]
-    a, b = to_local(np.array([box[0], box[1]]), *p.u_range)
-    c, d = to_local(np.array([box[2], box[3]]), *p.v_range)
-    w = 1e-6
-    if b - a < w:
-        a, b = a - w, b + w
-    if d - c < w:
-        c, d = c - w, d + w
+def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Gradient bounds ``(G_u, G_v)`` in face parameters of patch ``patch[i]`` over the
+    (u, v) box ``box[i] = (umin, umax, vmin, vmax)`` (widened to a minimum size), one
+    batch per patch.  ``patch (K,)``, ``box (K, 4)`` -> ``(K, 2)``, NaN where the
+    restricted net is unusable (a non-positive extrapolated weight)."""
+    out = np.full((len(patch), 2), np.nan)
     lo, hi = -_CELL_MARGIN, 1.0 + _CELL_MARGIN
-    a, b, c, d = (float(np.clip(x, lo, hi)) for x in (a, b, c, d))
-    net = surface_restrict(p.net, a, b, c, d, extrapolate=True)
-    if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
-        return None
-    gu, gv = surface_gradient_bound(net)
-    return gu / ((b - a) * lu), gv / ((d - c) * lv)
+    w = 1e-6
+    for pi in np.unique(patch):
+        sel = np.nonzero(patch == pi)[0]
+        p = plan.patches[pi]
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        a = to_local(box[sel, 0], *p.u_range)
+        b = to_local(box[sel, 1], *p.u_range)
+        c = to_local(box[sel, 2], *p.v_range)
+        d = to_local(box[sel, 3], *p.v_range)
+        nu = b - a < w
+        a, b = np.where(nu, a - w, a), np.where(nu, b + w, b)
+        nv = d - c < w
+        c, d = np.where(nv, c - w, c), np.where(nv, d + w, d)
+        a, b, c, d = (np.clip(x, lo, hi) for x in (a, b, c, d))
+        nets = _surface_restrict_many(p.net, a, b, c, d)
+        good = np.all(nets[..., -1] > 0, axis=(1, 2)) & np.all(np.isfinite(nets), axis=(1, 2, 3))
+        if good.any():
+            g = surface_gradient_bounds_many(nets[good])
+            gs = sel[good]
+            out[gs, 0] = g[:, 0] / ((b[good] - a[good]) * lu)
+            out[gs, 1] = g[:, 1] / ((d[good] - c[good]) * lv)
+    return out
 
 
 # ----------------------------------------------------------------------------- faces
@@ -698,10 +781,15 @@ class _Tessellator:
         delta = self.face_mismatch(plan)
         eps_bnd = max(avail - plan.eps_sliver - 1.25 * delta, 0.25 * avail)
         plan.report.eps_boundary = eps_bnd
-        for i, p in enumerate(plan.patches):
-            b = surface_bounds(p.net, eps_bnd, plan.report.methods[i]).in_face_params(p.u_range, p.v_range)
-            plan.D_bnd[i] = (b.D_uu, b.D_uv, b.D_vv)
-            plan.s_bnd[i] = b.scale
+        methods = plan.report.methods
+        for m in set(methods):
+            sel = [i for i in range(len(plan.patches)) if methods[i] == m]
+            D, sc = _bounds_many([plan.patches[i].net for i in sel], eps_bnd, m)
+            lu = np.array([abs(plan.patches[i].u_range[1] - plan.patches[i].u_range[0]) for i in sel])
+            lv = np.array([abs(plan.patches[i].v_range[1] - plan.patches[i].v_range[0]) for i in sel])
+            su, sv = 1.0 / lu, 1.0 / lv
+            plan.D_bnd[sel] = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
+            plan.s_bnd[sel] = sc
 
     def split_edge(self, e: int, k: np.ndarray) -> None:
         """Insert the midpoints of intervals ``k`` of edge ``e``."""

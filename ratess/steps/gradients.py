@@ -18,8 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..bezier import as_curve, as_surface
+from ..errors import InvalidInputError
 
-__all__ = ["curve_speed_bound", "surface_gradient_bound"]
+__all__ = ["curve_speed_bound", "surface_gradient_bound", "surface_gradient_bounds_many"]
 
 
 def _centre_and_radius(points: np.ndarray) -> tuple[np.ndarray, float]:
@@ -70,3 +71,31 @@ def surface_gradient_bound(S) -> tuple[float, float]:
         dw = np.abs(np.diff(w, axis=axis))
         out.append(float(deg * (dR + rho * dw).max() / w_min))
     return out[0], out[1]
+
+
+def surface_gradient_bounds_many(S) -> np.ndarray:
+    """:func:`surface_gradient_bound` of ``K`` patches of one degree at once.
+
+    ``S``: ``(K, n+1, m+1, d+1)`` homogeneous nets (positive weights).  Returns ``(K, 2)``
+    = ``(G_u, G_v)`` per patch, the same bound (and the same arithmetic) as the scalar
+    function, vectorized over the patches."""
+    S = np.asarray(S, dtype=np.float64)
+    if S.ndim != 4 or S.shape[-1] < 2:
+        raise InvalidInputError(f"S must have shape (K, n+1, m+1, d+1); got {S.shape}")
+    if not np.all(np.isfinite(S)) or not np.all(S[..., -1] > 0):
+        raise InvalidInputError("S must be finite with positive weights")
+    K, n1, m1, d1 = S.shape
+    w = S[..., -1]
+    pts = (S[..., :-1] / w[..., None]).reshape(K, -1, d1 - 1)
+    c = 0.5 * (pts.min(axis=1) + pts.max(axis=1))  # (K, d)
+    rho = np.sqrt(((pts - c[:, None, :]) ** 2).sum(axis=2)).max(axis=1)  # (K,)
+    Rt = S[..., :-1] - c[:, None, None, :] * w[..., None]
+    w_min = w.reshape(K, -1).min(axis=1)
+    out = np.zeros((K, 2))
+    for j, (axis, deg) in enumerate(((1, n1 - 1), (2, m1 - 1))):
+        if deg == 0:
+            continue
+        dR = np.linalg.norm(np.diff(Rt, axis=axis), axis=-1)
+        dw = np.abs(np.diff(w, axis=axis))
+        out[:, j] = deg * (dR + rho[:, None, None] * dw).reshape(K, -1).max(axis=1) / w_min
+    return out

@@ -52,7 +52,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..bezier import as_surface, surface_second_nets
+from ..bezier import _hodograph, as_surface, surface_second_nets
 from ..errors import InvalidInputError
 from .curves import cheng_eps_h
 
@@ -65,7 +65,9 @@ __all__ = [
     "SurfaceStep",
     "step_from_bounds",
     "surface_bounds",
+    "surface_bounds_many",
     "surface_step",
+    "surface_steps_many",
     "weight_point_net",
 ]
 
@@ -460,3 +462,144 @@ def surface_step(S, eps, method: str = "best") -> SurfaceStep:
         if best is None or st.grid_triangles < best.grid_triangles:
             best = st
     return best
+
+
+# ----------------------------------------------------------------------------------------
+# many patches at once
+# ----------------------------------------------------------------------------------------
+
+def surface_bounds_many(S, eps, method: str) -> dict:
+    """:func:`surface_bounds` of ``K`` patches of one degree at once (the ``new``
+    methods), with the same arithmetic, vectorized over the patches.
+
+    ``S``: ``(K, n+1, m+1, d+1)``; ``eps``: float > 0 or ``(K,)``; ``method``: one of
+    ``BEST_CANDIDATES``.  Returns a dict of arrays: ``D (K, 3)``, ``scale (K,)``,
+    ``r (K,)``, ``w_min (K,)``, ``k (K,)``, ``flat (K,)`` bool, ``center (K, d)``.
+    Every row equals the corresponding fields of ``surface_bounds(S[i], eps, method)``.
+    """
+    S = np.asarray(S, dtype=np.float64)
+    if S.ndim != 4 or S.shape[-1] < 2:
+        raise InvalidInputError(f"S must have shape (K, n+1, m+1, d+1); got {S.shape}")
+    if not np.all(np.isfinite(S)) or not np.all(S[..., -1] > 0):
+        raise InvalidInputError("S must be finite with positive weights")
+    method = _as_method(method, BEST_CANDIDATES)
+    K = S.shape[0]
+    d = S.shape[-1] - 1
+    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
+    if not np.all(np.isfinite(eps)) or np.any(eps <= 0):
+        raise InvalidInputError("eps must be finite and > 0")
+    w = S[..., -1]
+    w_min = w.reshape(K, -1).min(axis=1)
+    P = S[..., :-1] / w[..., None]
+    if method in ("new-t", "new-tw"):
+        pts = P.reshape(K, -1, d)
+        center = 0.5 * (pts.min(axis=1) + pts.max(axis=1))
+        S = S.copy()
+        S[..., :-1] = S[..., :-1] - w[..., None] * center[:, None, None, :]
+        P = P - center[:, None, None, :]
+    else:
+        center = np.zeros((K, d))
+    r = np.linalg.norm(P, axis=-1).reshape(K, -1).max(axis=1)
+    flat = ~(eps < 2.0 * r)
+    k = np.where(eps < r, r - eps, 0.0)
+    scale = 8.0 * eps * w_min
+    nets = (
+        _hodograph(S, 2, axis=1),
+        _hodograph(_hodograph(S, 1, axis=1), 1, axis=2),
+        _hodograph(S, 2, axis=2),
+    )
+    D = np.zeros((K, 3))
+    for j, H in enumerate(nets):
+        if H.size == 0:
+            continue
+        if method in ("new-w", "new-tw"):
+            H = _weight_points_1d(_weight_points_1d(H, 1), 2)
+        vals = np.linalg.norm(H[..., :-1], axis=-1) + k[:, None, None] * np.abs(H[..., -1])
+        D[:, j] = vals.reshape(K, -1).max(axis=1)
+    D[flat] = 0.0
+    return {"D": D, "scale": scale, "r": r, "w_min": w_min, "k": k, "flat": flat, "center": center}
+
+
+# a float evaluation of the left side of (31) (five products, two sums of non-negative
+# terms) is within 8 units of rounding of the exact value: passing with this margin
+# implies the exact rational check of step_from_bounds passes (it would not move a step)
+_LHS_SAFE = 1.0 + 16.0 * np.finfo(np.float64).eps
+
+
+def _rule_steps_many(D: np.ndarray, scale: np.ndarray):
+    """:func:`_rule_steps` vectorized: ``D (K, 3)``, ``scale (K,)`` -> ``du, dv (K,)``."""
+    Duu, Duv, Dvv = D[:, 0], D[:, 1], D[:, 2]
+    du = np.ones(len(scale))
+    dv = np.ones(len(scale))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_uu, z_vv, z_uv = Duu == 0.0, Dvv == 0.0, Duv == 0.0
+        both = z_uu & z_vv & ~z_uv
+        sq = np.sqrt(scale / (2.0 * Duv))
+        du = np.where(both, np.minimum(sq, 1.0), du)
+        dv = np.where(both, np.minimum(sq, 1.0), dv)
+
+        def solve_other(Daa, Dab, Dbb, a):
+            rest = scale - Daa * a * a
+            return rest / (np.sqrt((Dab * a) ** 2 + Dbb * rest) + Dab * a)
+
+        only_u = z_uu & ~z_vv
+        dv = np.where(only_u, np.minimum(solve_other(0.0, Duv, Dvv, 1.0), 1.0), dv)
+        only_v = z_vv & ~z_uu
+        du = np.where(only_v, np.minimum(solve_other(0.0, Duv, Duu, 1.0), 1.0), du)
+        gen = ~z_uu & ~z_vv
+        g = np.sqrt(Duu) * np.sqrt(Dvv)
+        den = 2.0 * (Duu * Dvv + Duv * g)
+        ru = np.sqrt(scale * Dvv / den)
+        rv = np.sqrt(scale * Duu / den)
+        fine = (ru <= 1.0) & (rv <= 1.0)
+        capu = ru > 1.0
+        gu = np.where(fine, ru, np.where(capu, 1.0, np.minimum(solve_other(Dvv, Duv, Duu, 1.0), 1.0)))
+        gv = np.where(fine, rv, np.where(capu, np.minimum(solve_other(Duu, Duv, Dvv, 1.0), 1.0), 1.0))
+        du = np.where(gen, gu, du)
+        dv = np.where(gen, gv, dv)
+    return du, dv
+
+
+def surface_steps_many(S, eps, method: str = "best"):
+    """:func:`surface_step` of ``K`` patches of one degree at once.
+
+    ``S``: ``(K, n+1, m+1, d+1)``; ``eps``: float > 0; ``method``: ``"best"`` or one of
+    ``BEST_CANDIDATES``.  Returns ``(du (K,), dv (K,), methods (K,) list of str, D (K, 3),
+    scale (K,))``: per patch the steps, the winning method and its bounds, equal to
+    ``surface_step(S[i], eps, method)`` (steps, method, ``bounds.D``, ``bounds.scale``).
+    The steps are checked against (31) in floating point with a margin that implies the
+    exact check; the rare patch that does not pass it goes through :func:`surface_step`
+    itself (exact rational arithmetic).
+    """
+    S = np.asarray(S, dtype=np.float64)
+    cands = BEST_CANDIDATES if method == "best" else (_as_method(method, BEST_CANDIDATES),)
+    K = S.shape[0]
+    best = None
+    all_safe = np.ones(K, dtype=bool)
+    for m in cands:
+        b = surface_bounds_many(S, eps, m)
+        D, sc = b["D"], b["scale"]
+        du, dv = _rule_steps_many(D, sc)
+        lhs = D[:, 0] * du * du + 2.0 * D[:, 1] * du * dv + D[:, 2] * dv * dv
+        safe = (lhs * _LHS_SAFE <= sc) & (du > 0) & (dv > 0)
+        all_safe &= safe
+        tri = 2.0 * np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+        cur = {"du": du, "dv": dv, "D": D, "scale": sc, "tri": tri, "method": np.full(K, m, dtype=object)}
+        if best is None:
+            best = cur
+        else:
+            win = cur["tri"] < best["tri"]  # ties go to the earlier candidate
+            for key in best:
+                w_ = win[:, None] if best[key].ndim == 2 else win
+                best[key] = np.where(w_, cur[key], best[key])
+    du, dv, D, sc = best["du"].copy(), best["dv"].copy(), best["D"].copy(), best["scale"].copy()
+    methods = [str(m) for m in best["method"]]
+    # exact fallback wherever the margin check of any candidate was not conclusive (the
+    # choice among candidates depends on every candidate's exact steps)
+    for i in np.nonzero(~all_safe)[0]:
+        st = surface_step(S[i], float(eps), method)
+        du[i], dv[i] = st.du, st.dv
+        D[i] = st.bounds.D
+        sc[i] = st.bounds.scale
+        methods[i] = st.method
+    return du, dv, methods, D, sc
