@@ -520,6 +520,34 @@ def surface_bounds_many(S, eps, method: str) -> dict:
     return {"D": D, "scale": scale, "r": r, "w_min": w_min, "k": k, "flat": flat, "center": center}
 
 
+def _round_into_31(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndarray):
+    """The ulp-stepping of :func:`step_from_bounds`, vectorized: the solved steps move down
+    one ulp at a time until (31) holds exactly.  The float left side decides where it is
+    conclusive (margin :data:`_LHS_SAFE`), exact rational arithmetic where it is not.
+    Returns ``(du, dv, ok)``; ``ok`` False where 256 steps did not suffice or a step is
+    not positive (the caller falls back to the scalar path)."""
+    du, dv = du.copy(), dv.copy()
+    move_u = (du < 1.0) | (dv == 1.0)
+    move_v = (dv < 1.0) | (du == 1.0)
+    todo = np.arange(len(du))
+    for _ in range(256):
+        if not len(todo):
+            break
+        Dt, st, u, v = D[todo], scale[todo], du[todo], dv[todo]
+        lhs = Dt[:, 0] * u * u + 2.0 * Dt[:, 1] * u * v + Dt[:, 2] * v * v
+        good = lhs * _LHS_SAFE <= st
+        unsure = np.nonzero(~good & (lhs <= st * _LHS_SAFE))[0]
+        for j in unsure:
+            good[j] = _lhs31_exact(Dt[j, 0], Dt[j, 1], Dt[j, 2], u[j], v[j]) <= Fraction(st[j])
+        todo = todo[~good]
+        mu, mv = todo[move_u[todo]], todo[move_v[todo]]
+        du[mu] = np.nextafter(du[mu], 0.0)
+        dv[mv] = np.nextafter(dv[mv], 0.0)
+    ok = (du > 0.0) & (dv > 0.0)
+    ok[todo] = False
+    return du, dv, ok
+
+
 # a float evaluation of the left side of (31) (five products, two sums of non-negative
 # terms) is within 8 units of rounding of the exact value: passing with this margin
 # implies the exact rational check of step_from_bounds passes (it would not move a step)
@@ -567,9 +595,9 @@ def surface_steps_many(S, eps, method: str = "best"):
     ``BEST_CANDIDATES``.  Returns ``(du (K,), dv (K,), methods (K,) list of str, D (K, 3),
     scale (K,))``: per patch the steps, the winning method and its bounds, equal to
     ``surface_step(S[i], eps, method)`` (steps, method, ``bounds.D``, ``bounds.scale``).
-    The steps are checked against (31) in floating point with a margin that implies the
-    exact check; the rare patch that does not pass it goes through :func:`surface_step`
-    itself (exact rational arithmetic).
+    The steps are rounded into (31) as :func:`step_from_bounds` does (exact arithmetic
+    where floating point is not conclusive); a patch where that fails goes through
+    :func:`surface_step` itself.
     """
     S = np.asarray(S, dtype=np.float64)
     cands = BEST_CANDIDATES if method == "best" else (_as_method(method, BEST_CANDIDATES),)
@@ -580,8 +608,7 @@ def surface_steps_many(S, eps, method: str = "best"):
         b = surface_bounds_many(S, eps, m)
         D, sc = b["D"], b["scale"]
         du, dv = _rule_steps_many(D, sc)
-        lhs = D[:, 0] * du * du + 2.0 * D[:, 1] * du * dv + D[:, 2] * dv * dv
-        safe = (lhs * _LHS_SAFE <= sc) & (du > 0) & (dv > 0)
+        du, dv, safe = _round_into_31(D, sc, du, dv)
         all_safe &= safe
         tri = 2.0 * np.ceil(1.0 / du) * np.ceil(1.0 / dv)
         cur = {"du": du, "dv": dv, "D": D, "scale": sc, "tri": tri, "method": np.full(K, m, dtype=object)}
@@ -594,8 +621,8 @@ def surface_steps_many(S, eps, method: str = "best"):
                 best[key] = np.where(w_, cur[key], best[key])
     du, dv, D, sc = best["du"].copy(), best["dv"].copy(), best["D"].copy(), best["scale"].copy()
     methods = [str(m) for m in best["method"]]
-    # exact fallback wherever the margin check of any candidate was not conclusive (the
-    # choice among candidates depends on every candidate's exact steps)
+    # the scalar path wherever any candidate's rounding failed (the choice among the
+    # candidates depends on every candidate's steps)
     for i in np.nonzero(~all_safe)[0]:
         st = surface_step(S[i], float(eps), method)
         du[i], dv[i] = st.du, st.dv
