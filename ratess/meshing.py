@@ -61,7 +61,12 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # boundary, which also carry the sliver and the mismatch, are about the grid's size);
 # "sliver": the allowance of the pcurve/chord sliver term.  The boundary triangles get
 # what is left once the measured mismatch is taken off (see _Tessellator.set_boundary_eps).
-DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1}
+# Two mesher options ride along in the same dict (they are not tolerances):
+# "lattice": the a-priori grid steps are multiplied by this factor (the grid only seeds
+# the triangulation; refinement splits what the certificate rejects); "restricted":
+# triangles the patch-wide bounds reject are certified with the bounds of the patch
+# restricted to the triangle's parameter box (docs/guarantee.md, section 7).
+DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -496,6 +501,8 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
         report.steps.append((float(du_p[i]), float(dv_p[i])))
         report.methods.append(methods[i])
         nu, nv = math.ceil(1.0 / du_p[i]), math.ceil(1.0 / dv_p[i])
+        f = float(shares.get("lattice", 1.0))
+        nu, nv = max(1, math.ceil(nu / f - 1e-9)), max(1, math.ceil(nv / f - 1e-9))
         du[i] = lu_all[i] / nu  # the grid step actually used: the cell count rounds up
         dv[i] = lv_all[i] / nv
     grad[:] = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
@@ -594,6 +601,94 @@ def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
         du_face=z, dv_face=z, D_int=np.zeros((0, 3)), s_int=z, D_bnd=np.zeros((0, 3)), s_bnd=z,
         grad=np.zeros((0, 2)), eps_sliver=0.0, ok=False,
     )
+
+
+def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray,
+                      methods: tuple = ("new-t",), iterations: int = 4) -> np.ndarray:
+    """Certificate ratio of each triangle from the bounds of its patch restricted to the
+    triangle's parameter box (docs/guarantee.md, section 7).
+
+    ``patch (T,)`` the patch holding each triangle, ``tri_uv (T, 3, 2)`` in face
+    parameters, ``eps (T,)`` the triangle's tolerance.  The box ``[u0, u1] x [v0, v1]``
+    (the triangle's extent) is a sub-rectangle of the patch's cell (or sticks out of it by
+    the knot-line rounding allowance only), the restricted net is the same rational
+    polynomial over the box (blossoming; batched per patch), and its Theorem-4 bounds,
+    rescaled to face parameters, certify every point of the triangle exactly as the
+    patch's do.  The smallest ratio over ``methods`` is returned (each is a proof; the
+    translated bound alone gave the same meshes as adding the weight-point one on the
+    samples), with ``iterations`` golden-section steps (any ``a`` is valid; 4 gave the
+    same meshes as 16); +inf where the box is degenerate or an extrapolated weight is not
+    positive.  ``(T,)``."""
+    out = np.full(len(patch), np.inf)
+    if not len(patch):
+        return out
+    rng = _patch_ranges(plan)  # (P, 4): u0, u1, v0, v1 of each patch
+    shapes: dict = {}
+    for pi in np.unique(patch):
+        shapes.setdefault(plan.patches[pi].net.shape, []).append(pi)
+    for group in shapes.values():
+        sel = np.nonzero(np.isin(patch, group))[0]
+        pr = rng[patch[sel]]
+        lu = pr[:, 1] - pr[:, 0]
+        lv = pr[:, 3] - pr[:, 2]
+        t = tri_uv[sel]
+        u0 = (t[:, :, 0].min(axis=1) - pr[:, 0]) / lu
+        u1 = (t[:, :, 0].max(axis=1) - pr[:, 0]) / lu
+        v0 = (t[:, :, 1].min(axis=1) - pr[:, 2]) / lv
+        v1 = (t[:, :, 1].max(axis=1) - pr[:, 2]) / lv
+        wide = (u1 > u0) & (v1 > v0)
+        if not wide.any():
+            continue
+        sel, t, u0, u1, v0, v1, lu, lv = (x[wide] for x in (sel, t, u0, u1, v0, v1, lu, lv))
+        stack = _patch_stack(plan, group[0])  # (P', n+1, m+1, 4) of every patch of the shape
+        nets = _surface_restrict_many(stack[_patch_slot(plan)[patch[sel]]], u0, u1, v0, v1)
+        good = np.all(nets[..., -1] > 0, axis=(1, 2)) & np.all(np.isfinite(nets), axis=(1, 2, 3))
+        if not good.all():
+            sel, t, nets, u0, u1, v0, v1, lu, lv = (x[good] for x in (sel, t, nets, u0, u1, v0, v1, lu, lv))
+            if not len(sel):
+                continue
+        su = 1.0 / ((u1 - u0) * np.abs(lu))
+        sv = 1.0 / ((v1 - v0) * np.abs(lv))
+        fac = np.stack([su * su, su * sv, sv * sv], axis=1)
+        best = np.full(len(sel), np.inf)
+        for m in methods:
+            b = surface_bounds_many(nets, eps[sel], m)
+            best = np.minimum(best, triangle_ratio(b["D"] * fac, b["scale"], t, iterations=iterations))
+        out[sel] = best
+    return out
+
+
+def _patch_ranges(plan: _FacePlan) -> np.ndarray:
+    """``(P, 4)``: (u0, u1, v0, v1) of every patch of the plan (cached on the plan)."""
+    c = plan.__dict__.get("_ranges")
+    if c is None:
+        c = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
+        plan.__dict__["_ranges"] = c
+    return c
+
+
+def _patch_slot(plan: _FacePlan) -> np.ndarray:
+    """``(P,)``: the row of each patch in the stack of the patches of its net shape."""
+    _patch_stacks(plan)
+    return plan.__dict__["_slots"]
+
+
+def _patch_stack(plan: _FacePlan, pi: int) -> np.ndarray:
+    return _patch_stacks(plan)[plan.patches[pi].net.shape]
+
+
+def _patch_stacks(plan: _FacePlan) -> dict:
+    """The plan's nets stacked per shape (cached): ``{shape: (G, n+1, m+1, 4)}``."""
+    c = plan.__dict__.get("_stacks")
+    if c is None:
+        c = {}
+        slots = np.zeros(len(plan.patches), dtype=np.int64)
+        for idx, stack in _by_shape([p.net for p in plan.patches]):
+            c[stack.shape[1:]] = stack
+            slots[idx] = np.arange(len(idx))
+        plan.__dict__["_stacks"] = c
+        plan.__dict__["_slots"] = slots
+    return c
 
 
 # ------------------------------------------------------------------------------ edges
@@ -715,6 +810,7 @@ class _Tessellator:
         self.tol = tol
         self.method = method
         self.plans = [_plan_face(f, tol, method, shares) for f in model.faces]
+        self.restricted = bool(shares.get("restricted", False))
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -956,6 +1052,13 @@ class _Tessellator:
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
+            if self.restricted:
+                # a-posteriori: the bounds of the patch restricted to each failing
+                # triangle's parameter box (docs/guarantee.md, section 7)
+                redo = np.nonzero(has & (r > 1.0))[0]
+                if len(redo):
+                    eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
+                    r[redo] = np.minimum(r[redo], _restricted_ratio(plan, patch[redo], tri_uv[redo], eps))
             return np.where(has, r, np.inf)
 
         def metric_fn(c_s):
@@ -1085,6 +1188,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
+    lat = shares["lattice"]
+    if isinstance(lat, bool) or not isinstance(lat, (int, float)) or not (math.isfinite(lat) and lat >= 1.0):
+        raise InvalidInputError(f"shares['lattice'] must be a number >= 1, got {lat!r}")
     tess = _Tessellator(model, float(tol), method, shares)
     results = tess.run()
 

@@ -523,21 +523,25 @@ def surface_bounds_many(S, eps, method: str) -> dict:
 def _round_into_31(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndarray):
     """The ulp-stepping of :func:`step_from_bounds`, vectorized: the solved steps move down
     one ulp at a time until (31) holds exactly.  The float left side decides where it is
-    conclusive (margin :data:`_LHS_SAFE`), exact rational arithmetic where it is not.
-    Returns ``(du, dv, ok)``; ``ok`` False where 256 steps did not suffice or a step is
-    not positive (the caller falls back to the scalar path)."""
+    conclusive (margin :data:`_LHS_SAFE`); where it is not (the rule solves (31) with
+    equality, so that is the common case) the steps keep moving down for up to
+    :data:`_FLOAT_ULPS` ulps until the float test is conclusive, and only then is exact
+    rational arithmetic used.  The steps may therefore end up to that many ulps below
+    :func:`step_from_bounds`'s (both satisfy (31) exactly).  Returns ``(du, dv, ok)``;
+    ``ok`` False where 256 steps did not suffice or a step is not positive (the caller
+    falls back to the scalar path)."""
     du, dv = du.copy(), dv.copy()
     move_u = (du < 1.0) | (dv == 1.0)
     move_v = (dv < 1.0) | (du == 1.0)
     todo = np.arange(len(du))
-    for _ in range(256):
+    for it in range(256):
         if not len(todo):
             break
         Dt, st, u, v = D[todo], scale[todo], du[todo], dv[todo]
         lhs = Dt[:, 0] * u * u + 2.0 * Dt[:, 1] * u * v + Dt[:, 2] * v * v
         good = lhs * _LHS_SAFE <= st
         unsure = np.nonzero(~good & (lhs <= st * _LHS_SAFE))[0]
-        for j in unsure:
+        for j in (unsure if it >= _FLOAT_ULPS else ()):
             good[j] = _lhs31_exact(Dt[j, 0], Dt[j, 1], Dt[j, 2], u[j], v[j]) <= Fraction(st[j])
         todo = todo[~good]
         mu, mv = todo[move_u[todo]], todo[move_v[todo]]
@@ -552,6 +556,8 @@ def _round_into_31(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndar
 # terms) is within 8 units of rounding of the exact value: passing with this margin
 # implies the exact rational check of step_from_bounds passes (it would not move a step)
 _LHS_SAFE = 1.0 + 16.0 * np.finfo(np.float64).eps
+# ulps the steps may move down on the float test alone before exact arithmetic decides
+_FLOAT_ULPS = 24
 
 
 def _rule_steps_many(D: np.ndarray, scale: np.ndarray):
