@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import _blossom_restrict_many, curve_eval
+from .bezier import _bernstein, _blossom_restrict_many, curve_eval
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
@@ -60,10 +60,13 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     d = curve.pieces[0].net.shape[1] - 1
     out = np.empty((t.shape[0], d))
     k = piece_index(curve, t)
+    # the pieces' nets were validated when the curve was built: evaluate them unchecked
+    # (the same Bernstein products as curve_eval)
     for j in np.unique(k):
         sel = k == j
         p = curve.pieces[j]
-        out[sel] = curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
+        H = _bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
+        out[sel] = H[:, :-1] / H[:, -1:]
     return out
 
 
@@ -271,17 +274,33 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.n
         return h, box
     mids = 0.5 * (t[:-1] + t[1:])
     k = piece_index(pcurve, mids)
-    for j in np.unique(k):
-        p = pcurve.pieces[j]
-        idx = np.nonzero(k == j)[0]
-        a = np.clip(to_local(t[idx], p.t0, p.t1), 0.0, 1.0)
-        b = np.clip(to_local(t[idx + 1], p.t0, p.t1), 0.0, 1.0)
-        if p.net.shape[0] <= 2:
-            ends = curve_eval(p.net, np.concatenate([a, b]))
-            pts = np.stack([ends[: len(idx)], ends[len(idx):]], axis=1)  # (I, 2, 2)
+    pieces = pcurve.pieces
+    t0 = np.array([p.t0 for p in pieces])[k]
+    t1 = np.array([p.t1 for p in pieces])[k]
+    a_all = np.clip(to_local(t[:-1], t0, t1), 0.0, 1.0)
+    b_all = np.clip(to_local(t[1:], t0, t1), 0.0, 1.0)
+    deg = np.array([p.net.shape[0] for p in pieces])[k]
+    for n1 in np.unique(deg):
+        idx = np.nonzero(deg == n1)[0]
+        a, b = a_all[idx], b_all[idx]
+        if n1 <= 2:
+            pts = np.empty((len(idx), 2, 2))
+            for j in np.unique(k[idx]):
+                s_ = k[idx] == j
+                ends = curve_eval(pieces[j].net, np.concatenate([a[s_], b[s_]]))
+                m_ = int(s_.sum())
+                pts[s_] = np.stack([ends[:m_], ends[m_:]], axis=1)  # (I, 2, 2)
         else:
-            # every interval's restricted net at once (one batched blossom table)
-            sub = _blossom_restrict_many(p.net[None], a, b)  # (I, n+1, 3)
+            # every interval's restricted net at once (one batched blossom table over
+            # the intervals of all pieces of this degree)
+            nets = np.stack([pieces[j].net for j in range(len(pieces))]) if len(
+                {p.net.shape for p in pieces}) == 1 else None
+            if nets is not None:
+                sub = _blossom_restrict_many(nets[k[idx]], a, b)  # (I, n+1, 3)
+            else:
+                sub = np.concatenate([_blossom_restrict_many(pieces[j].net[None], a[k[idx] == j], b[k[idx] == j])
+                                      for j in np.unique(k[idx])])
+                idx = np.concatenate([idx[k[idx] == j] for j in np.unique(k[idx])])
             pts = sub[..., :2] / sub[..., 2:3]
             h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
         box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
