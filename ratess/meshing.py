@@ -299,6 +299,7 @@ class _FacePlan:
     grad: np.ndarray  # (P, 2) gradient bounds in face parameters
     eps_sliver: float
     ok: bool = True
+    flat: bool = False  # the whole face is certified at a small share of its allowance
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
@@ -603,6 +604,40 @@ def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
     )
 
 
+# A face whose every cell (both halves) is certified at this share of its allowance is
+# "flat" (planes, and patches within that share of a plane): its triangles need almost
+# nothing of the budget, so the pcurve/chord sliver gets _FLAT_SLIVER_SHARE instead of
+# the default share (fewer samples on curved edges of planes).  Not tolerances: shares.
+_FLAT_EPS_SHARE = 0.05
+_FLAT_SLIVER_SHARE = 0.8
+
+
+def _is_flat(plan: _FacePlan, eps: float) -> bool:
+    """Whether both triangles of every cell of the face's patches are certified at ``eps``
+    by the patch-wide bounds (then so is every triangle the mesher makes inside a cell,
+    which is checked anyway)."""
+    nets = [p.net for p in plan.patches]
+    if not nets:
+        return False
+    rng = _patch_ranges(plan)
+    D = np.zeros((len(nets), 3))
+    sc = np.zeros(len(nets))
+    methods = plan.report.methods
+    for m in set(methods):
+        sel = [i for i in range(len(nets)) if methods[i] == m]
+        D[sel], sc[sel] = _bounds_many([nets[i] for i in sel], eps, m)
+    su = 1.0 / np.abs(rng[:, 1] - rng[:, 0])
+    sv = 1.0 / np.abs(rng[:, 3] - rng[:, 2])
+    Df = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
+    u0, u1, v0, v1 = rng.T
+    t1 = np.stack([np.stack([u0, v0], 1), np.stack([u1, v0], 1), np.stack([u1, v1], 1)], axis=1)
+    t2 = np.stack([np.stack([u0, v0], 1), np.stack([u1, v1], 1), np.stack([u0, v1], 1)], axis=1)
+    t3 = np.stack([np.stack([u0, v0], 1), np.stack([u1, v0], 1), np.stack([u0, v1], 1)], axis=1)
+    t4 = np.stack([np.stack([u1, v0], 1), np.stack([u1, v1], 1), np.stack([u0, v1], 1)], axis=1)
+    r = triangle_ratio(np.concatenate([Df] * 4), np.concatenate([sc] * 4), np.concatenate([t1, t2, t3, t4]))
+    return bool(np.all(r <= 1.0))
+
+
 def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray,
                       methods: tuple = ("new-t",), iterations: int = 4) -> np.ndarray:
     """Certificate ratio of each triangle from the bounds of its patch restricted to the
@@ -810,6 +845,16 @@ class _Tessellator:
         self.tol = tol
         self.method = method
         self.plans = [_plan_face(f, tol, method, shares) for f in model.faces]
+        flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
+        for plan in self.plans:
+            if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
+                edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
+                avail = plan.report.eps_interior
+                # the mismatch must leave room: judged by the model's own edge tolerances
+                # (the bound is recomputed from the measured mismatch in any case)
+                if edge_tol <= 0.05 * avail and _is_flat(plan, _FLAT_EPS_SHARE * avail):
+                    plan.flat = True
+                    plan.eps_sliver = flat_share * avail
         self.restricted = bool(shares.get("restricted", False))
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
@@ -872,10 +917,12 @@ class _Tessellator:
     def set_boundary_eps(self, plan: _FacePlan) -> None:
         """Give the boundary triangles what the face's allowance leaves once the sliver
         allowance and the measured vertex mismatch (with a 25% margin for samples added
-        later) are taken off, but never less than a quarter of it."""
+        later) are taken off, but never less than a quarter of it (a flat face: never less
+        than :data:`_FLAT_EPS_SHARE` of it, which certifies all of its cells)."""
         avail = plan.report.eps_interior
         delta = self.face_mismatch(plan)
-        eps_bnd = max(avail - plan.eps_sliver - 1.25 * delta, 0.25 * avail)
+        floor = _FLAT_EPS_SHARE if plan.flat else 0.25
+        eps_bnd = max(avail - plan.eps_sliver - 1.25 * delta, floor * avail)
         plan.report.eps_boundary = eps_bnd
         methods = plan.report.methods
         for m in set(methods):
