@@ -114,3 +114,20 @@ def test_restricted_certificate_against_occ():
         L = (wl @ V) / wl.sum(axis=1, keepdims=True)
         worst = max(worst, float((np.linalg.norm(S - L, axis=1) / eps[t]).max()))
     assert worst <= 1.0 + 1e-7, worst
+
+
+def test_flat_faces_are_planes_and_keep_the_bound(samples_dir):
+    """The flat-face budget (a larger sliver share) goes to the planes of the bracket and
+    to no curved face, and the certified bound of every face stays within tol."""
+    import ratess
+    from ratess.meshing import DEFAULT_SHARES, _Tessellator
+
+    conv = ratess.convert(samples_dir / "bracket.step", tol_rel=1e-3)
+    model, tol = conv.model, conv.result.tol
+    tess = _Tessellator(model, tol, "best", dict(DEFAULT_SHARES))
+    flat = {p.face.surface_type for p in tess.plans if p.flat}
+    curved = {p.face.surface_type for p in tess.plans if not p.flat}
+    assert flat == {"plane"}
+    assert "plane" not in curved and curved
+    assert conv.result.certified and conv.result.bound <= tol * (1 + 1e-12)
+    assert all(f.bound <= tol * (1 + 1e-12) for f in conv.result.faces if f.triangles)
