@@ -137,7 +137,8 @@ KNOWN_FAILURES = {
     "cross near a corner); edge refinement cannot separate them",
     "asitus/repatch-hpdc.stp": "face 71: boundary crosses itself in (u, v); face 123: pcurves leave the "
     "surface's parameter range by more than 25% of a patch (the file's tolerances are understated)",
-    "occt/bug32596_abc_0_13.step": "face 65: boundary crosses itself in (u, v)",
+    # occt/bug32596_abc_0_13.step (face 65, boundary crossing itself) meshes certified
+    # since the coarser seed lattice and the flat-face budget (branch perf): no longer here
     "asitus/nist_ctc_04_colored.stp": "at a cone apex shared by two faces, a generator's pcurve oscillates "
     "in u; one zero-area fold leaves one mesh edge used four times (closed, but not manifold)",
 }
