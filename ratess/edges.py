@@ -287,9 +287,9 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.n
             pts = np.empty((len(idx), 2, 2))
             for j in np.unique(k[idx]):
                 s_ = k[idx] == j
-                ends = curve_eval(pieces[j].net, np.concatenate([a[s_], b[s_]]))
+                ev = curve_eval(pieces[j].net, np.concatenate([a[s_], b[s_]]))
                 m_ = int(s_.sum())
-                pts[s_] = np.stack([ends[:m_], ends[m_:]], axis=1)  # (I, 2, 2)
+                pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
         else:
             # every interval's restricted net at once (one batched blossom table over
             # the intervals of all pieces of this degree)
