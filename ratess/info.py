@@ -7,9 +7,17 @@ OCP (the CLI reads the file through :mod:`ratess.occ`).
 The prediction
 --------------
 Per face, the mesher's own plan (:func:`ratess.meshing.plan`: the same sub-patches and
-grid steps ``(du, dv)`` that :func:`ratess.meshing.tessellate` uses) gives the grid; the
-mesher then puts grid points inside the trimmed domain, samples the boundary, and
-triangulates (CDT).  For a triangulation of a domain with ``h`` holes, ``I`` interior
+a-priori grid steps ``(du, dv)`` that :func:`ratess.meshing.tessellate` starts from)
+gives the grid; the mesher then puts grid points inside the trimmed domain, samples the
+boundary, and triangulates (CDT).
+
+What is predicted is the **a-priori count**: the plan at ``lattice = 1``, i.e. the
+Theorem-4 steps alone, every triangle certified by the whole-patch bound.  The mesher
+itself seeds a coarser lattice (``DEFAULT_SHARES["lattice"]``) and lets the a-posteriori
+certificates (bounds restricted to each triangle's box) decide where to split, so the
+mesh it produces is smaller than the a-priori count by an amount no a-priori bound can
+know (measured: 0.55-0.80 of it on the samples; ``docs/cli.md``).  The prediction is
+therefore an upper estimate of the mesh, exact in its own terms.  For a triangulation of a domain with ``h`` holes, ``I`` interior
 and ``B`` boundary vertices, Euler's formula gives exactly ``T = 2 I + B - 2 + 2 h``.
 The prediction estimates the two counts:
 
@@ -25,11 +33,12 @@ The prediction estimates the two counts:
   samples no wider than the grid), plus the knot-line crossings; segments on degenerate
   edges (poles) are counted but their triangles, which collapse, are not.
 
-Not predicted: the points the certificate refinement adds, and the mesher's extra
-boundary splits for the pcurve sliver.  ``docs/cli.md`` gives the measured ratio
+Not modelled: the points the certificate refinement adds or saves, and the mesher's
+extra boundary splits for the pcurve sliver.  ``docs/cli.md`` gives the measured ratio
 predicted/actual on the samples and corpus files; ``tests/test_cli_info.py`` asserts it.
 
-Output sizes: binary STL is exactly ``84 + 50 T`` bytes; the other formats depend on the
+Output sizes: binary STL is exactly ``84 + 50 T`` bytes for ``T`` triangles (so the
+predicted STL size is exact for the predicted ``T``); the other formats depend on the
 vertex count (estimated as ``T / 2 + 2`` per closed body, Euler for genus 0) and on
 number formatting, so they are estimates, marked as such.
 """
@@ -164,7 +173,9 @@ class ModelInfo:
             lines.append(f"tolerance   {t['tol']:.6g} {self.unit} = {t['tol_rel']:.6g} x diagonal "
                          f"{t['diagonal']:.6g}; method {self.method}")
         p = d["prediction"]
-        lines.append(f"predicted   {p['triangles']} triangles over {p['sub_patches']} sub-patches")
+        lines.append(f"predicted   {p['triangles']} triangles over {p['sub_patches']} sub-patches "
+                     f"(a-priori count, an upper estimate: the mesher's a-posteriori certificates "
+                     f"need fewer, 0.55-0.8 of it on the samples)")
         if p["faces_without_prediction"]:
             lines.append(f"            ({len(p['faces_without_prediction'])} faces cannot be planned: "
                          f"{p['faces_without_prediction'][:10]}{' ...' if len(p['faces_without_prediction']) > 10 else ''})")
@@ -363,7 +374,9 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
         abs_tol = resolve_tolerance(model, tol, tol_rel)
         tolerance = {"tol": abs_tol, "tol_rel": None if tol_rel is None else float(tol_rel),
                      "diagonal": None if tol_rel is None else diag}
-        _predict(model, faces, plan(model, abs_tol, method=method), _GRID_GAP, _edge_initial_params)
+        # the a-priori count: the Theorem-4 steps alone (see the module docstring)
+        _predict(model, faces, plan(model, abs_tol, method=method, shares={"lattice": 1.0}), _GRID_GAP,
+                 _edge_initial_params)
     return ModelInfo(source=model.source, unit=model.unit, bodies=bodies, faces=faces,
                      bbox_min=None if lo is None else lo.tolist(),
                      bbox_max=None if hi is None else hi.tolist(), diagonal=diag, tolerance=tolerance,

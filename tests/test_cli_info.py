@@ -111,10 +111,12 @@ def test_info_bad_input_one_line_exit_2(corpus_dir, capsys, name):
 
 # --------------------------------------------------------------------------- the prediction, measured
 
-# docs/cli.md, "ratess info": on the six samples the predicted/actual total lies in
-# 0.84..1.01 at tol_rel 1e-2 and 2e-3 (refinement adds points the prediction does not
-# count); asserted here with a margin.
-TOTAL_RATIO = (0.78, 1.10)
+# docs/cli.md, "ratess info": the prediction is the a-priori count (Theorem-4 steps, no
+# a-posteriori savings); on the six samples at tol_rel 1e-2 and 2e-3 it is 1.25..1.82 x the
+# mesh the mesher makes, and 1.0..2.65 x per face; asserted here with a margin: an upper
+# estimate that stays within about 2x.
+TOTAL_RATIO = (1.1, 2.0)
+FACE_RATIO = (0.9, 3.0)
 
 
 def _ratios(path, rel):
@@ -136,8 +138,7 @@ def _ratios(path, rel):
 def test_prediction_total_within_documented_bounds(samples_dir, name):
     total, per_face, t_info, t_mesh = _ratios(samples_dir / f"{name}.step", 1e-2)
     assert TOTAL_RATIO[0] <= total <= TOTAL_RATIO[1], f"{name}: predicted/actual {total:.3f}"
-    # per face (docs: 0.55..1.2 on the samples); every face within a wider band
-    assert np.all((per_face >= 0.45) & (per_face <= 1.3)), per_face
+    assert np.all((per_face >= FACE_RATIO[0]) & (per_face <= FACE_RATIO[1])), per_face
     assert t_info < t_mesh  # the plan is a part of the meshing work
 
 
