@@ -67,8 +67,10 @@ def resolve_tolerance(model: Model, tol: float | None, tol_rel: float | None) ->
     if tol is not None:
         return value
     diag = model_diagonal(model)
-    if diag <= 0:
-        raise InvalidInputError("tol_rel needs a model with a non-empty bounding box")
+    if not (diag > 0 and math.isfinite(diag)):
+        where = model.source or "the model"
+        raise InvalidInputError(f"{where}: tol_rel needs a model with a non-empty, finite bounding box "
+                                f"(its diagonal is {diag!r})")
     return value * diag
 
 
@@ -102,6 +104,8 @@ def convert(
     ext = extract(doc)
     model = ext.model
     where = model.source or "input"
+    if not model.faces:
+        raise ConversionError(f"{where}: no faces to mesh")
     if model.faces and not any(f.patches for f in model.faces):
         why = next((p for f in model.faces for p in f.problems), "no surface geometry")
         raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "

@@ -25,6 +25,7 @@ the global ``xstep.cascade.unit`` when the document has no unit of its own).
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import sys
@@ -35,6 +36,7 @@ from pathlib import Path
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
 from OCP.Message import Message
+from OCP.Standard import Standard_Failure
 from OCP.Quantity import Quantity_Color, Quantity_ColorRGBA, Quantity_TOC_RGB
 from OCP.STEPCAFControl import STEPCAFControl_Reader
 from OCP.STEPControl import STEPControl_Controller
@@ -45,14 +47,17 @@ from OCP.TDocStd import TDocStd_Document
 from OCP.TopAbs import (
     TopAbs_COMPOUND,
     TopAbs_COMPSOLID,
+    TopAbs_EDGE,
     TopAbs_FACE,
     TopAbs_SHELL,
     TopAbs_SOLID,
+    TopAbs_VERTEX,
 )
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS_Compound, TopoDS_Shape
-from OCP.BRep import BRep_Builder
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
+from OCP.BRep import BRep_Builder, BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Surface
 from OCP.XCAFDoc import (
     XCAFDoc_ColorCurv,
     XCAFDoc_ColorGen,
@@ -227,6 +232,27 @@ def _check_step_file(path: Path) -> bool:
     return bom
 
 
+#: The largest entity number OCCT's STEP parser handles: it reads ``#N`` into a 32-bit
+#: int, so ``#2147483648`` crashes the process and larger ones wrap around (silently
+#: colliding with small ids).
+MAX_ENTITY_ID = 2**31 - 1
+_STRING_OR_COMMENT_RE = re.compile(rb"'(?:[^']|'')*'|/\*.*?\*/", re.DOTALL)
+_LONG_ID_RE = re.compile(rb"#\s*(\d{10,})")
+
+
+def _check_entity_ids(path: Path, data: bytes) -> None:
+    """Raise :class:`ReadError` if an entity number (``#N``, outside strings and comments)
+    exceeds :data:`MAX_ENTITY_ID`."""
+    if _LONG_ID_RE.search(data) is None:  # the common case: no scan without strings
+        return
+    for m in _LONG_ID_RE.finditer(_STRING_OR_COMMENT_RE.sub(b"''", data)):
+        num = m.group(1).lstrip(b"0").decode()
+        if len(num) > 10 or int(num or "0") > MAX_ENTITY_ID:  # no int() of 5000 digits
+            shown = num if len(num) <= 24 else num[:12] + "..." + num[-4:]
+            raise ReadError(f"{path}: entity number #{shown} exceeds the largest the STEP reader "
+                            f"supports (#{MAX_ENTITY_ID})")
+
+
 def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Document:
     """Read a STEP file with the XCAF reader: located parts with product names and
     colours, face-level names/colours keyed by :func:`face_key`, lengths in ``unit``.
@@ -245,9 +271,14 @@ def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Documen
     except TypeError as exc:
         raise InvalidInputError(f"not a path: {type(path).__name__}") from exc
     has_bom = _check_step_file(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ReadError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    _check_entity_ids(path, data)
     if codepage is None:
         try:
-            path.read_bytes().decode("utf-8")
+            data.decode("utf-8")
             codepage = "UTF8"
         except UnicodeDecodeError:
             codepage = "CP1252"
@@ -258,17 +289,23 @@ def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Documen
         if has_bom:  # OCCT's parser chokes on a byte-order mark: read a copy without it
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="ratess-"))
             read_path = Path(tmp) / path.name
-            read_path.write_bytes(path.read_bytes()[3:])
+            read_path.write_bytes(data[3:])
         stack.enter_context(_static_cval("read.step.codepage", codepage))
         doc = _transfer(path, read_path, unit_m)
     parts, face_names, face_colors = _walk_xcaf(doc)
+    empty = [p for p in parts if not _has_face(p.shape)]
+    parts = [p for p in parts if _has_face(p.shape)]  # a shell or solid without faces: no surface to mesh
     if not parts:
-        if _has_any_shape(doc):
+        if empty or _has_any_shape(doc):
             raise ReadError(
                 f"{path}: the file has shapes but no faces (wireframe only?); "
                 "nothing to mesh"
             )
         raise ReadError(f"{path}: no shapes in the STEP file")
+    for k, part in enumerate(parts):
+        why = geometry_problem(part.shape)
+        if why is not None:
+            raise ReadError(f"{path}: unusable geometry in body {k}: {why}")
     return Document(
         parts=parts,
         unit=unit,
@@ -316,6 +353,67 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
     except Exception as exc:  # Standard_Failure and friends
         raise ReadError(f"{path}: OpenCASCADE failed reading it: {exc}") from exc
     return doc
+
+
+#: Coordinates beyond this magnitude (in the output unit) are taken as damage, not geometry:
+#: 1e12 mm is a million kilometres, and OCCT's algorithms (NurbsConvert among them) were
+#: seen to spin for minutes on points near 1e308 or NaN.
+MAX_COORDINATE = 1e12
+
+
+def _has_face(shape: TopoDS_Shape) -> bool:
+    return TopExp_Explorer(shape, TopAbs_FACE).More()
+
+
+def _bad_point(p) -> bool:
+    xyz = (p.X(), p.Y(), p.Z())
+    return not all(abs(c) <= MAX_COORDINATE for c in xyz)  # False for NaN too
+
+
+def geometry_problem(shape: TopoDS_Shape) -> str | None:
+    """Why ``shape`` cannot be meshed as geometry, or None: a vertex, an edge curve
+    (ends and middle) or a face surface (corners and centre of its parameter range) at
+    a non-finite point or beyond :data:`MAX_COORDINATE`, a non-finite or unbounded
+    parameter range, a non-finite tolerance.  A cheap screen run before any OCCT
+    algorithm sees the shape: those hang or crash on such input."""
+    try:
+        exp = TopExp_Explorer(shape, TopAbs_VERTEX)
+        while exp.More():
+            v = TopoDS.Vertex(exp.Current())
+            if _bad_point(BRep_Tool.Pnt_s(v)) or not math.isfinite(BRep_Tool.Tolerance_s(v)):
+                return "a vertex has a non-finite or absurd position or tolerance"
+            exp.Next()
+        exp = TopExp_Explorer(shape, TopAbs_EDGE)
+        while exp.More():
+            e = TopoDS.Edge(exp.Current())
+            exp.Next()
+            if not math.isfinite(BRep_Tool.Tolerance_s(e)):
+                return "an edge has a non-finite tolerance"
+            if BRep_Tool.Degenerated_s(e) or not BRep_Tool.IsGeometric_s(e):
+                continue
+            c = BRepAdaptor_Curve(e)
+            t0, t1 = c.FirstParameter(), c.LastParameter()
+            if not (abs(t0) < 1e100 and abs(t1) < 1e100):
+                return f"an edge has an unbounded or non-finite parameter range [{t0!r}, {t1!r}]"
+            if any(_bad_point(c.Value(t)) for t in (t0, 0.5 * (t0 + t1), t1)):
+                return "an edge curve reaches a non-finite or absurd point"
+        exp = TopExp_Explorer(shape, TopAbs_FACE)
+        while exp.More():
+            f = TopoDS.Face(exp.Current())
+            exp.Next()
+            if not math.isfinite(BRep_Tool.Tolerance_s(f)):
+                return "a face has a non-finite tolerance"
+            s = BRepAdaptor_Surface(f, True)
+            u0, u1 = s.FirstUParameter(), s.LastUParameter()
+            v0, v1 = s.FirstVParameter(), s.LastVParameter()
+            if not all(abs(x) < 1e100 for x in (u0, u1, v0, v1)):
+                return "a face has an unbounded or non-finite parameter range (no boundary?)"
+            um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+            if any(_bad_point(s.Value(u, v)) for u, v in ((u0, v0), (u1, v0), (u0, v1), (u1, v1), (um, vm))):
+                return "a face surface reaches a non-finite or absurd point"
+    except Standard_Failure as exc:  # while evaluating damaged geometry
+        return f"OpenCASCADE failed evaluating it ({type(exc).__name__}: {exc})"
+    return None
 
 
 def _has_any_shape(doc: TDocStd_Document) -> bool:

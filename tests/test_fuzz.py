@@ -1,0 +1,185 @@
+"""Inputs that cannot break it: mutated STEP files through the real command line.
+
+Every mutation (tests/fuzzing.py: truncation, flipped and deleted bytes, dropped or
+duplicated lines and entities, absurd numbers, NaN/INF, huge integers and ids, missing
+and cyclic references, changed entity types, broken sections, empty and binary files, a
+valid file renamed .txt, a directory named x.step) is run through ``ratess mesh`` in a
+subprocess with a timeout.  Each must end with exit 0 and a mesh trimesh loads, or exit 2
+with exactly one ``ratess: error: <file>: ...`` line and nothing left in the output
+folder — never a traceback, a signal, or a hang.
+
+Two parts: ~70 individual CLI runs (parametrized; xdist spreads them over the cores),
+and the full set (several hundred) through the batch mode ``ratess mesh DIR -o OUTDIR
+--jobs 2``, which runs only when the CLI has ``--jobs``.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import fuzzing  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+CORPUS = ROOT.parent / "shared" / "corpus"
+RATESS = str(Path(sys.executable).parent / "ratess")
+TIMEOUT = 60.0
+
+#: Mutations that kill the process inside OpenCASCADE (a signal, not an exception): they
+#: can only become exit 2 once the conversion runs in an isolated worker (branch batch).
+#: Kept out of the individual runs until then; the batch part runs them.
+NEEDS_ISOLATION: set[str] = set()
+
+#: The individual runs: every kind on the smallest sample, plus every kind on one other
+#: small source (rotating through them), plus the special inputs.
+_INDIVIDUAL_SOURCES = ("sphere", "torus", "vase", "bug24283_spheres", "bug25169_box-openshell",
+                       "bug28414_bug_toroidal_surface", "freeform", "bug28366_fuselage")
+
+
+def _individual_set() -> list[fuzzing.Mutation]:
+    srcs = {p.stem: p for p in fuzzing.sources(SAMPLES, CORPUS)}
+    out = []
+    others = [s for s in _INDIVIDUAL_SOURCES[1:] if s in srcs]
+    for k, kind in enumerate(fuzzing.KINDS):
+        out += fuzzing.mutations(srcs["sphere"], (0,), (kind,), tag="sphere")
+        other = others[k % len(others)]
+        out += fuzzing.mutations(srcs[other], (1,), (kind,), tag=other)
+    out += fuzzing.special_inputs(SAMPLES / "sphere.step", seeds=(0, 1, 2))
+    return [m for m in out if m.name not in NEEDS_ISOLATION]
+
+
+INDIVIDUAL = _individual_set()
+
+
+def _run(mut: fuzzing.Mutation, tmp_path: Path):
+    inp = fuzzing.write_mutation(mut, tmp_path / "in")
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    out = outdir / "out.stl"
+    rc, err, _ = fuzzing.run_one(RATESS, inp, out, TIMEOUT)
+    return inp, out, rc, err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mut", INDIVIDUAL, ids=[m.name for m in INDIVIDUAL])
+def test_mutation_through_cli(mut, tmp_path):
+    (tmp_path / "in").mkdir()
+    inp, out, rc, err = _run(mut, tmp_path)
+    bad = fuzzing.violations(inp, out, rc, err)
+    assert not bad, f"{mut.name} ({mut.kind}): {bad}; exit {rc}; stderr:\n{err[-2000:]}"
+
+
+def test_generator_is_deterministic_and_covers_every_kind():
+    a = fuzzing.full_set(SAMPLES, CORPUS)
+    b = fuzzing.full_set(SAMPLES, CORPUS)
+    assert [(m.name, m.data) for m in a] == [(m.name, m.data) for m in b]
+    kinds = {m.kind for m in a}
+    assert set(fuzzing.KINDS) | {"empty", "binary", "renamed_txt", "directory"} <= kinds
+    assert len(a) >= 300
+    src = (SAMPLES / "sphere.step").read_bytes()
+    for kind in fuzzing.KINDS:  # each kind changes the bytes of a real file
+        m = fuzzing.mutate(src, kind, 0)
+        assert m is not None and m != src, kind
+
+
+def test_step_parser_round_trips_the_samples():
+    for p in fuzzing.sources(SAMPLES, None):
+        sf = fuzzing.parse_step(p.read_bytes())
+        assert sf is not None and len(sf.statements) > 10
+        assert sf.head.rstrip().endswith(";") and sf.tail.startswith("ENDSEC")
+        again = fuzzing.parse_step(sf.render())
+        assert again.statements == sf.statements
+
+
+def test_output_equal_to_input_is_refused(tmp_path):
+    inp = tmp_path / "part.stl"  # a STEP file whose name is the output's
+    data = (SAMPLES / "sphere.step").read_bytes()
+    inp.write_bytes(data)
+    p = subprocess.run([RATESS, "mesh", str(inp), "-o", str(inp), "--tol-rel", "1e-2"],
+                       capture_output=True, text=True, timeout=TIMEOUT)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ratess: error:") and "Traceback" not in p.stderr
+    assert inp.read_bytes() == data
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["part.stl"]
+
+
+@pytest.mark.parametrize("kind", ["truncate_keep_trailer", "missing_refs", "binary"])
+def test_failed_run_does_not_clobber_an_existing_output(tmp_path, kind):
+    src = (SAMPLES / "sphere.step").read_bytes()
+    data = fuzzing.mutate(src, kind, 3) if kind != "binary" else fuzzing.SOURCELESS["binary"](
+        b"", __import__("random").Random(5), None)
+    inp = tmp_path / "bad.step"
+    inp.write_bytes(b"ISO-10303-21;\nDATA;\n#1=NOTHING();\nENDSEC;\nEND-ISO-10303-21;\n"
+                    if data is None else data)
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    out = outdir / "mesh.stl"
+    out.write_bytes(b"sentinel: must survive a failed run\n")
+    rc, err, _ = fuzzing.run_one(RATESS, inp, out, TIMEOUT)
+    if rc == 0:
+        pytest.skip(f"mutation {kind} happened to be readable: {err.strip()[:200]}")
+    assert rc == 2, err
+    assert len(err.strip().splitlines()) == 1 and err.startswith("ratess: error:"), err
+    assert out.read_bytes() == b"sentinel: must survive a failed run\n"
+    assert [p.name for p in outdir.iterdir()] == ["mesh.stl"]
+
+
+def _has_batch_mode() -> bool:
+    p = subprocess.run([RATESS, "mesh", "--help"], capture_output=True, text=True, timeout=TIMEOUT)
+    return "--jobs" in p.stdout
+
+
+#: the batch part: every kind for the sources below fuzzing.TINY_BYTES with two seeds and
+#: one seed for the others, plus the special inputs (the count is asserted below).
+BATCH_TIMEOUT = 60
+
+
+@pytest.mark.slow
+def test_full_set_through_batch_mode(tmp_path):
+    if not _has_batch_mode():
+        pytest.skip("`ratess mesh --help` has no --jobs: batch mode not merged yet")
+    muts = [m for m in fuzzing.full_set(SAMPLES, CORPUS, tiny_seeds=(0, 1), other_seeds=())]
+    assert len(muts) >= 300
+    indir = tmp_path / "in"
+    indir.mkdir()
+    for m in muts:
+        fuzzing.write_mutation(m, indir)
+    outdir = tmp_path / "out"
+    outdir.mkdir()
+    summary = tmp_path / "s.json"
+    cmd = [RATESS, "mesh", str(indir), "-o", str(outdir), "--jobs", "2", "--timeout", str(BATCH_TIMEOUT),
+           "--summary", str(summary), "--tol-rel", "1e-2"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=60 * 30)
+    assert "Traceback" not in p.stderr, p.stderr[-3000:]
+    assert p.returncode in (0, 2), p.stderr[-3000:]
+    s = json.loads(summary.read_text())
+    assert s["exit_code"] == p.returncode
+    files = s["files"]
+    step_inputs = {str(x) for x in indir.iterdir() if x.is_file() and x.suffix in (".step", ".stp")}
+    seen = {str(Path(f["input"])) for f in files}
+    assert step_inputs <= seen, sorted(step_inputs - seen)[:10]
+    bad = []
+    for f in files:
+        msg = f.get("message") or ""
+        if f["exit_code"] not in (0, 2):
+            bad.append((f["input"], f"exit code {f['exit_code']}", msg[:200]))
+        if "\n" in msg.strip() or "Traceback" in msg:
+            bad.append((f["input"], "message is not one line", msg[:200]))
+        if f["exit_code"] == 2:
+            if f.get("output") and Path(f["output"]).exists():
+                bad.append((f["input"], "output written despite the error", f["output"]))
+        elif f["exit_code"] == 0:
+            import trimesh
+
+            out = Path(f["output"])
+            if not out.is_file() or len(trimesh.load(out, force="mesh").faces) == 0:
+                bad.append((f["input"], "exit 0 without a loadable mesh", str(out)))
+    left = [x.name for x in outdir.rglob("*") if x.name.endswith(".tmp")]
+    assert not left, left[:10]
+    assert not bad, bad[:20]
