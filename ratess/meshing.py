@@ -1105,6 +1105,18 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     for ids, nrm in normals_acc.values():
         np.add.at(normals, ids, nrm)
     ln = np.linalg.norm(normals, axis=1, keepdims=True)
+    zero = ~(ln[:, 0] > 0)
+    if zero.any() and face_tris:
+        # at a surface singularity (a pole, a collapsed edge) the surface normal vanishes:
+        # there the vertex normal is the area-weighted normal of its triangles (outward
+        # winding already applied); normals are shading data, outside the guarantee
+        tri = np.concatenate(list(face_tris.values()))
+        tri = tri[zero[tri].any(axis=1)]  # (S, 3) triangles with a corner to fix
+        a = allp[tri]
+        fn = np.cross(a[:, 1] - a[:, 0], a[:, 2] - a[:, 0])  # (S, 3) area-weighted
+        corner = zero[tri]  # (S, 3) which corners receive it
+        np.add.at(normals, tri[corner], np.repeat(fn, 3, axis=0)[corner.ravel()])
+        ln = np.linalg.norm(normals, axis=1, keepdims=True)
     normals = np.where(ln > 0, normals / np.where(ln > 0, ln, 1.0), 0.0)
 
     bodies = []

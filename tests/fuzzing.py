@@ -609,7 +609,7 @@ def hunt(folder: Path, ratess: str, samples: Path, corpus: Path, *, jobs: int = 
     """Write the full set into ``folder`` and run every mutation through the single-file
     CLI, ``jobs`` at a time; print one line per run and return the findings."""
     import json
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     folder = Path(folder)
     (folder / "in").mkdir(parents=True, exist_ok=True)
@@ -628,7 +628,9 @@ def hunt(folder: Path, ratess: str, samples: Path, corpus: Path, *, jobs: int = 
         kinds[str(inp)] = mut.kind
     rows = []
     with ProcessPoolExecutor(jobs) as pool:
-        for inp, rc, err, sec, bad in pool.map(_hunt_one, work):
+        futures = [pool.submit(_hunt_one, w) for w in work]
+        for fut in as_completed(futures):
+            inp, rc, err, sec, bad = fut.result()
             last = err.strip().splitlines()[-1] if err.strip() else ""
             rows.append({"input": inp, "kind": kinds[inp], "rc": rc, "seconds": round(sec, 2),
                          "violations": bad, "stderr": err[-3000:]})

@@ -57,7 +57,7 @@ from OCP.TopExp import TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 from OCP.BRep import BRep_Builder, BRep_Tool
-from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Surface
+from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
 from OCP.XCAFDoc import (
     XCAFDoc_ColorCurv,
     XCAFDoc_ColorGen,
@@ -240,17 +240,49 @@ _STRING_OR_COMMENT_RE = re.compile(rb"'(?:[^']|'')*'|/\*.*?\*/", re.DOTALL)
 _LONG_ID_RE = re.compile(rb"#\s*(\d{10,})")
 
 
+_INSTANCE_RE = re.compile(rb"#(\d+)\s*=([^;]*);")
+_REF_RE = re.compile(rb"#(\d+)")
+
+
 def _check_entity_ids(path: Path, data: bytes) -> None:
     """Raise :class:`ReadError` if an entity number (``#N``, outside strings and comments)
-    exceeds :data:`MAX_ENTITY_ID`."""
-    if _LONG_ID_RE.search(data) is None:  # the common case: no scan without strings
-        return
-    for m in _LONG_ID_RE.finditer(_STRING_OR_COMMENT_RE.sub(b"''", data)):
+    exceeds :data:`MAX_ENTITY_ID`, or if the references form a cycle (an entity that
+    contains itself, directly or through others: OCCT's parser and transfer recurse on
+    references and crash the process on a cycle; no file of the corpus has one)."""
+    text = _STRING_OR_COMMENT_RE.sub(b"''", data)
+    for m in _LONG_ID_RE.finditer(text):
         num = m.group(1).lstrip(b"0").decode()
         if len(num) > 10 or int(num or "0") > MAX_ENTITY_ID:  # no int() of 5000 digits
             shown = num if len(num) <= 24 else num[:12] + "..." + num[-4:]
             raise ReadError(f"{path}: entity number #{shown} exceeds the largest the STEP reader "
                             f"supports (#{MAX_ENTITY_ID})")
+    refs: dict[int, list[int]] = {}
+    for m in _INSTANCE_RE.finditer(text):
+        refs[int(m.group(1))] = [int(r) for r in _REF_RE.findall(m.group(2))]
+    state: dict[int, int] = {}  # 1: on the current path, 2: done
+    for root in refs:
+        if root in state:
+            continue
+        state[root] = 1
+        path_ids = [root]
+        stack = [iter(refs[root])]
+        while stack:
+            for child in stack[-1]:
+                if child not in refs:
+                    continue
+                st = state.get(child)
+                if st == 1:
+                    cyc = path_ids[path_ids.index(child):] + [child]
+                    shown = " -> ".join(f"#{i}" for i in cyc[:8]) + (" -> ..." if len(cyc) > 8 else "")
+                    raise ReadError(f"{path}: the entity references form a cycle ({shown})")
+                if st is None:
+                    state[child] = 1
+                    path_ids.append(child)
+                    stack.append(iter(refs[child]))
+                    break
+            else:
+                state[path_ids.pop()] = 2
+                stack.pop()
 
 
 def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Document:
@@ -344,6 +376,7 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
             status = reader.ReadFile(str(read_path))
             if status != IFSelect_RetDone:
                 raise ReadError(f"{path}: the STEP reader failed ({status.name})")
+            _check_geometry_entities(reader, path)
             if reader.NbRootsForTransfer() == 0:
                 raise ReadError(f"{path}: no shapes in the STEP file")
             if not reader.Transfer(doc):
@@ -359,6 +392,32 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
 #: 1e12 mm is a million kilometres, and OCCT's algorithms (NurbsConvert among them) were
 #: seen to spin for minutes on points near 1e308 or NaN.
 MAX_COORDINATE = 1e12
+
+
+#: The smallest radius of a circle, ellipse, cylinder, sphere or torus tube accepted: OCCT's
+#: confusion distance (``Precision::Confusion()``, 1e-7 in the output unit).  Below it the
+#: surface is degenerate; NurbsConvert was seen to spin forever on a torus of minor
+#: radius 0 or 1e-308.
+MIN_RADIUS = 1e-7
+
+
+def _analytic_radius(adaptor) -> float | None:
+    """The smallest radius that must be positive of an analytic curve or surface adaptor
+    (the tube of a torus, both radii of an ellipse); None for other types.  A cone's
+    reference radius may be 0 (the apex), so cones are not checked."""
+    kind = adaptor.GetType().name
+    if kind == "GeomAbs_Cylinder":
+        return adaptor.Cylinder().Radius()
+    if kind == "GeomAbs_Sphere":
+        return adaptor.Sphere().Radius()
+    if kind == "GeomAbs_Torus":
+        return adaptor.Torus().MinorRadius()
+    if kind == "GeomAbs_Circle":
+        return adaptor.Circle().Radius()
+    if kind == "GeomAbs_Ellipse":
+        e = adaptor.Ellipse()
+        return min(e.MajorRadius(), e.MinorRadius())
+    return None
 
 
 def _has_face(shape: TopoDS_Shape) -> bool:
@@ -395,6 +454,9 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             t0, t1 = c.FirstParameter(), c.LastParameter()
             if not (abs(t0) < 1e100 and abs(t1) < 1e100):
                 return f"an edge has an unbounded or non-finite parameter range [{t0!r}, {t1!r}]"
+            radius = _analytic_radius(c)
+            if radius is not None and not radius >= MIN_RADIUS:
+                return f"a {c.GetType().name[8:].lower()} edge has a degenerate radius {radius!r}"
             if any(_bad_point(c.Value(t)) for t in (t0, 0.5 * (t0 + t1), t1)):
                 return "an edge curve reaches a non-finite or absurd point"
         exp = TopExp_Explorer(shape, TopAbs_FACE)
@@ -408,12 +470,61 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             v0, v1 = s.FirstVParameter(), s.LastVParameter()
             if not all(abs(x) < 1e100 for x in (u0, u1, v0, v1)):
                 return "a face has an unbounded or non-finite parameter range (no boundary?)"
+            radius = _analytic_radius(s)
+            if radius is not None and not radius >= MIN_RADIUS:
+                return f"a {s.GetType().name[8:].lower()} face has a degenerate radius {radius!r}"
             um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
             if any(_bad_point(s.Value(u, v)) for u, v in ((u0, v0), (u1, v0), (u0, v1), (u1, v1), (um, vm))):
                 return "a face surface reaches a non-finite or absurd point"
+            ee = TopExp_Explorer(f, TopAbs_EDGE)
+            while ee.More():
+                e = TopoDS.Edge(ee.Current())
+                ee.Next()
+                if not BRep_Tool.IsGeometric_s(e) and not BRep_Tool.Degenerated_s(e):
+                    continue
+                try:
+                    pc = BRepAdaptor_Curve2d(e, f)
+                except Standard_Failure:  # no pcurve: the extraction reports that itself
+                    continue
+                t0, t1 = pc.FirstParameter(), pc.LastParameter()
+                if not (abs(t0) < 1e100 and abs(t1) < 1e100):
+                    return "an edge's curve on a face has an unbounded or non-finite parameter range"
+                for t in (t0, 0.5 * (t0 + t1), t1):
+                    p = pc.Value(t)
+                    if not (abs(p.X()) < 1e100 and abs(p.Y()) < 1e100):
+                        return "an edge's curve on a face reaches a non-finite or absurd (u, v)"
     except Standard_Failure as exc:  # while evaluating damaged geometry
         return f"OpenCASCADE failed evaluating it ({type(exc).__name__}: {exc})"
     return None
+
+
+#: Failures OCCT's STEP parser records on an entity while leaving the field it could not
+#: read uninitialised (a NaN or INF where a real belongs leaves arbitrary memory, seen as a
+#: torus radius of 4.7e-310 on which NurbsConvert then spun forever).
+_UNREAD_FIELD_RE = re.compile(r"not an? (Real|Integer)|Count of Parameters is not")
+
+
+def _check_geometry_entities(reader: STEPCAFControl_Reader, path: Path) -> None:
+    """Raise :class:`ReadError` if a geometry entity (``StepGeom_*``) of the file has a
+    number the parser could not read, or the wrong count of parameters: its value would
+    be arbitrary.  Other failures (names that are not strings, unresolved references in
+    product structure...) are left to OCCT, which tolerates them."""
+    checks = reader.Reader().WS().ModelCheckList()
+    checks.Start()
+    while checks.More():
+        chk = checks.Value()
+        ent = chk.Entity()
+        if ent is not None and chk.HasFailed():
+            kind = ent.DynamicType().Name()
+            if kind.startswith("StepGeom_"):
+                for i in range(1, chk.NbFails() + 1):
+                    raw = chk.CFail(i, False)
+                    if _UNREAD_FIELD_RE.search(str(raw)):
+                        text = str(chk.CFail(i, True)).strip()
+                        hint = " (NaN, INF or a damaged number?)" if "not a" in str(raw) else ""
+                        raise ReadError(f"{path}: entity {checks.Number()} (in file order), a {kind[9:]}, "
+                                        f"cannot be read: {text}{hint}")
+        checks.Next()
 
 
 def _has_any_shape(doc: TDocStd_Document) -> bool:
