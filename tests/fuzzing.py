@@ -66,35 +66,22 @@ _DATA_RE = re.compile(r"\bDATA\s*(\([^;]*\))?\s*;")
 _ENDSEC_RE = re.compile(r"\bENDSEC\s*;")
 
 
+_SPLIT_RE = re.compile(r"'(?:[^']|'')*'|/\*.*?\*/|;", re.DOTALL)
+
+
 def _split_statements(text: str) -> tuple[list[str], int]:
     """Statements of ``text`` split on ``;`` outside quoted strings (``''`` escapes a
-    quote); stops at the first ``ENDSEC``; returns them and the offset of the rest."""
-    out, cur, i, n = [], [], 0, len(text)
-    start = 0
-    while i < n:
-        c = text[i]
-        if c == "'":
-            j = i + 1
-            while j < n:
-                if text[j] == "'":
-                    if j + 1 < n and text[j + 1] == "'":
-                        j += 2
-                        continue
-                    break
-                j += 1
-            i = j + 1
+    quote) and comments; stops at the first ``ENDSEC``; returns them and the offset of
+    the rest."""
+    out, start = [], 0
+    for m in _SPLIT_RE.finditer(text):
+        if m.group() != ";":
             continue
-        if c == "/" and text.startswith("/*", i):
-            j = text.find("*/", i + 2)
-            i = n if j < 0 else j + 2
-            continue
-        if c == ";":
-            stmt = text[start:i].strip()
-            if stmt.startswith("ENDSEC"):
-                return out, start
-            out.append(stmt)
-            start = i + 1
-        i += 1
+        stmt = text[start:m.start()].strip()
+        if stmt.startswith("ENDSEC"):
+            return out, start
+        out.append(stmt)
+        start = m.end()
     return out, start
 
 
@@ -117,23 +104,15 @@ _TYPE_RE = re.compile(r"^([A-Z_][A-Z0-9_]*)\s*\(")
 
 
 def _outside_strings(s: str, pattern: re.Pattern) -> list[re.Match]:
-    """Matches of ``pattern`` in ``s`` that do not lie inside a quoted string."""
-    spans, i, n = [], 0, len(s)
-    while i < n:
-        if s[i] != "'":
-            i += 1
-            continue
-        j = i + 1
-        while j < n:
-            if s[j] == "'":
-                if j + 1 < n and s[j + 1] == "'":
-                    j += 2
-                    continue
-                break
-            j += 1
-        spans.append((i, j + 1))
-        i = j + 1
-    return [m for m in pattern.finditer(s) if not any(a <= m.start() < b for a, b in spans)]
+    """Matches of ``pattern`` in ``s`` that do not lie inside a quoted string (one scan:
+    strings are matched first and skipped)."""
+    combined = _COMBINED.get(pattern.pattern)
+    if combined is None:
+        combined = _COMBINED[pattern.pattern] = re.compile(r"'(?:[^']|'')*'|(?P<tok>" + pattern.pattern + ")")
+    return [m for m in combined.finditer(s) if m.group("tok") is not None]
+
+
+_COMBINED: dict[str, re.Pattern] = {}
 
 
 def _entities(sf: StepFile) -> list[int]:
@@ -153,8 +132,8 @@ def _replace_tokens(sf: StepFile, rng: random.Random, pattern: re.Pattern, value
         s = sf.statements[k]
         eq = s.index("=")
         for m in _outside_strings(s, pattern):
-            if m.start() > eq:
-                sites.append((k, m.start(), m.end()))
+            if m.start("tok") > eq:
+                sites.append((k, m.start("tok"), m.end("tok")))
     if not sites:
         return False
     chosen = sorted(rng.sample(sites, min(count, len(sites))), key=lambda t: (t[0], -t[1]))
@@ -466,12 +445,15 @@ _NEEDS_PARSE = {"drop_entities", "duplicate_entities", "absurd_reals", "nonfinit
                 "missing_refs", "self_refs", "huge_ids", "wrong_type", "drop_params", "header_only"}
 
 
-def mutate(data: bytes, kind: str, seed: int) -> bytes | None:
+def mutate(data: bytes, kind: str, seed: int, parsed: StepFile | None = None) -> bytes | None:
     """The bytes of mutation ``kind`` of ``data`` with ``seed``; None when the kind does
-    not apply (say, no entity to drop)."""
+    not apply (say, no entity to drop).  ``parsed``: ``parse_step(data)`` if already
+    known (it is not modified)."""
     fn = KINDS.get(kind) or SOURCELESS[kind]
     rng = random.Random(f"{kind}:{seed}")
-    sf = parse_step(data)
+    sf = parse_step(data) if parsed is None else parsed
+    if sf is not None:
+        sf = StepFile(sf.head, list(sf.statements), sf.tail)
     if sf is None and kind in _NEEDS_PARSE:
         return None
     out = fn(data, rng, sf)
@@ -485,10 +467,11 @@ def mutations(source: Path, seeds, kinds=None, *, tag: str | None = None) -> lis
     of :data:`KINDS`) and each seed in ``seeds``; names are ``<tag>.<kind>.<seed>``."""
     data = Path(source).read_bytes()
     tag = tag or Path(source).stem
+    parsed = parse_step(data)
     out = []
     for kind in kinds or KINDS:
         for seed in seeds:
-            b = mutate(data, kind, seed)
+            b = mutate(data, kind, seed, parsed)
             if b is not None:
                 out.append(Mutation(name=f"{tag}.{kind}.{seed}", kind=kind, data=b))
     return out
@@ -524,14 +507,20 @@ def sources(samples: Path, corpus: Path | None) -> list[Path]:
     return sorted(files, key=lambda p: (p.stat().st_size, p.name))
 
 
-def full_set(samples: Path, corpus: Path | None, *, tiny_seeds=(0, 1), other_seeds=(0,)) -> list[Mutation]:
+def full_set(samples: Path, corpus: Path | None, *, tiny_seeds=(0, 1), other_seeds=(0,),
+             originals: bool = True) -> list[Mutation]:
     """Every kind of :data:`KINDS` for every source (``tiny_seeds`` for sources below
-    :data:`TINY_BYTES`, ``other_seeds`` otherwise) plus :func:`special_inputs`.  Names
-    are unique (``<source stem>.<kind>.<seed>``)."""
+    :data:`TINY_BYTES`, ``other_seeds`` otherwise; a source with no seeds is left out),
+    with the unmutated source (kind ``original``) unless ``originals`` is False, plus
+    :func:`special_inputs`.  Names are unique (``<source stem>.<kind>.<seed>``)."""
     out: list[Mutation] = []
     srcs = sources(samples, corpus)
     for src in srcs:
         seeds = tiny_seeds if src.stat().st_size < TINY_BYTES else other_seeds
+        if not seeds:
+            continue
+        if originals:  # the unmutated file: a reference run (and a guard against screens that reject good files)
+            out.append(Mutation(name=f"{src.stem}.original.0", kind="original", data=src.read_bytes()))
         out += mutations(src, seeds, tag=src.stem)
     out += special_inputs(srcs[0], seeds=(0, 1, 2))
     names = [m.name for m in out]
@@ -626,6 +615,7 @@ def hunt(folder: Path, ratess: str, samples: Path, corpus: Path, *, jobs: int = 
         od.mkdir(parents=True, exist_ok=True)
         work.append((ratess, str(inp), str(od / "out.stl"), timeout))
         kinds[str(inp)] = mut.kind
+    random.Random(0).shuffle(work)  # an interrupted hunt has still seen every source and kind
     rows = []
     with ProcessPoolExecutor(jobs) as pool:
         futures = [pool.submit(_hunt_one, w) for w in work]

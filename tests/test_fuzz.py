@@ -43,12 +43,13 @@ _INDIVIDUAL_SOURCES = ("sphere", "torus", "vase", "bug24283_spheres", "bug25169_
 
 def _individual_set() -> list[fuzzing.Mutation]:
     srcs = {p.stem: p for p in fuzzing.sources(SAMPLES, CORPUS)}
-    out = []
     others = [s for s in _INDIVIDUAL_SOURCES[1:] if s in srcs]
+    out = []
     for k, kind in enumerate(fuzzing.KINDS):
         out += fuzzing.mutations(srcs["sphere"], (0,), (kind,), tag="sphere")
-        other = others[k % len(others)]
-        out += fuzzing.mutations(srcs[other], (1,), (kind,), tag=other)
+        for j, seed in ((k, 1), (k + 3, 0)):
+            other = others[j % len(others)]
+            out += fuzzing.mutations(srcs[other], (seed,), (kind,), tag=other)
     out += fuzzing.special_inputs(SAMPLES / "sphere.step", seeds=(0, 1, 2))
     return [m for m in out if m.name not in NEEDS_ISOLATION]
 
@@ -109,25 +110,59 @@ def test_output_equal_to_input_is_refused(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["part.stl"]
 
 
-@pytest.mark.parametrize("kind", ["truncate_keep_trailer", "missing_refs", "binary"])
+def test_output_hard_linked_to_the_input_is_refused(tmp_path):
+    inp = tmp_path / "part.step"
+    data = (SAMPLES / "sphere.step").read_bytes()
+    inp.write_bytes(data)
+    out = tmp_path / "mesh.stl"
+    out.hardlink_to(inp)
+    p = subprocess.run([RATESS, "mesh", str(inp), "-o", str(out), "--tol-rel", "1e-2"],
+                       capture_output=True, text=True, timeout=TIMEOUT)
+    assert p.returncode == 2 and p.stderr.startswith("ratess: error:"), p.stderr
+    assert inp.read_bytes() == data and out.read_bytes() == data
+
+
+def _bad_inputs():
+    """Inputs that must fail, each at a different stage: the header check, the id screen,
+    the parser's check list, the geometry screen after the transfer."""
+    sphere = (SAMPLES / "sphere.step").read_bytes()
+    return {
+        "truncated": sphere[: len(sphere) // 2],
+        "cycle": sphere.replace(b"#18 = FACE_BOUND('',#19,.T.);", b"#18 = FACE_BOUND('',#18,.T.);"),
+        "nan": sphere.replace(b"#12 = CARTESIAN_POINT('',(0.,0.,0.));", b"#12 = CARTESIAN_POINT('',(0.,NaN,0.));"),
+        "zero_radius": sphere.replace(b"#22 = SPHERICAL_SURFACE('',#23,25.);", b"#22 = SPHERICAL_SURFACE('',#23,0.);"),
+        "binary": bytes(range(256)) * 8,
+    }
+
+
+@pytest.mark.parametrize("kind", sorted(_bad_inputs()))
 def test_failed_run_does_not_clobber_an_existing_output(tmp_path, kind):
-    src = (SAMPLES / "sphere.step").read_bytes()
-    data = fuzzing.mutate(src, kind, 3) if kind != "binary" else fuzzing.SOURCELESS["binary"](
-        b"", __import__("random").Random(5), None)
+    data = _bad_inputs()[kind]
+    assert data != (SAMPLES / "sphere.step").read_bytes()  # the replacement took place
     inp = tmp_path / "bad.step"
-    inp.write_bytes(b"ISO-10303-21;\nDATA;\n#1=NOTHING();\nENDSEC;\nEND-ISO-10303-21;\n"
-                    if data is None else data)
+    inp.write_bytes(data)
     outdir = tmp_path / "out"
     outdir.mkdir()
     out = outdir / "mesh.stl"
     out.write_bytes(b"sentinel: must survive a failed run\n")
     rc, err, _ = fuzzing.run_one(RATESS, inp, out, TIMEOUT)
-    if rc == 0:
-        pytest.skip(f"mutation {kind} happened to be readable: {err.strip()[:200]}")
     assert rc == 2, err
-    assert len(err.strip().splitlines()) == 1 and err.startswith("ratess: error:"), err
+    assert len(err.strip().splitlines()) == 1 and err.startswith(f"ratess: error: {inp}:"), err
     assert out.read_bytes() == b"sentinel: must survive a failed run\n"
     assert [p.name for p in outdir.iterdir()] == ["mesh.stl"]
+
+
+@pytest.mark.occ
+def test_vertex_normals_at_a_pole_are_not_zero():
+    """bug28366's fuselage nose is a collapsed edge where the surface normal vanishes:
+    the vertex normals there came out zero and writing any format failed."""
+    import numpy as np
+
+    from ratess.api import convert
+
+    conv = convert(CORPUS / "occt" / "bug28366_fuselage.stp", tol_rel=1e-2, allow_partial=True)
+    for b in conv.result.bodies:
+        assert np.all(np.linalg.norm(b.normals, axis=1) > 0.5)
 
 
 def _has_batch_mode() -> bool:
@@ -161,8 +196,8 @@ def test_full_set_through_batch_mode(tmp_path):
     s = json.loads(summary.read_text())
     assert s["exit_code"] == p.returncode
     files = s["files"]
-    step_inputs = {str(x) for x in indir.iterdir() if x.is_file() and x.suffix in (".step", ".stp")}
-    seen = {str(Path(f["input"])) for f in files}
+    step_inputs = {str(x.resolve()) for x in indir.iterdir() if x.is_file() and x.suffix in (".step", ".stp")}
+    seen = {str(Path(f["input"]).resolve()) for f in files}
     assert step_inputs <= seen, sorted(step_inputs - seen)[:10]
     bad = []
     for f in files:
