@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import random
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -588,23 +589,77 @@ def run_one(ratess: str, inp: Path, out: Path, timeout: float, extra=("--tol-rel
         return None, err, time.perf_counter() - t0
 
 
-def _hunt_one(args):
-    ratess, inp, out, timeout = args
-    rc, err, sec = run_one(ratess, Path(inp), Path(out), timeout)
-    return inp, rc, err, sec, violations(Path(inp), Path(out), rc, err)
+def _forked_runs(work, jobs: int, timeout: float):
+    """Run ``ratess_cli.main.main(argv)`` for each ``(key, argv)`` of ``work`` in a child
+    forked from this process after the conversion stack is imported (no interpreter
+    start per run), ``jobs`` at a time; yields ``(key, exit code or None on timeout,
+    stderr, seconds)``.  A child killed by a signal gives ``-signal``, as subprocess
+    does; an exception escaping ``main`` prints its traceback, as the interpreter would."""
+    import os
+    import signal
+    import tempfile
+    import time
+    import traceback
+
+    import ratess.api  # noqa: F401 - preload everything the children need
+    import ratess.export  # noqa: F401
+    import ratess.occ.read  # noqa: F401
+    import ratess.occ.topology  # noqa: F401
+    import ratess_cli.mesh  # noqa: F401
+    from ratess_cli.main import main
+
+    pending = list(work)
+    running: dict[int, tuple] = {}
+    while pending or running:
+        while pending and len(running) < jobs:
+            key, argv = pending.pop(0)
+            err = tempfile.TemporaryFile()
+            pid = os.fork()
+            if pid == 0:  # the child: behave like the ratess command
+                code = 1
+                try:
+                    os.dup2(err.fileno(), 2)
+                    devnull = os.open(os.devnull, os.O_WRONLY)
+                    os.dup2(devnull, 1)
+                    code = main(argv)
+                except SystemExit as exc:
+                    code = exc.code if isinstance(exc.code, int) else 1
+                except BaseException:  # noqa: BLE001 - what the interpreter would print
+                    traceback.print_exc()
+                finally:
+                    sys.stderr.flush()
+                    os._exit(code)
+            running[pid] = (key, time.perf_counter(), err)
+        time.sleep(0.02)
+        for pid, (key, t0, err) in list(running.items()):
+            done, status = os.waitpid(pid, os.WNOHANG)
+            timed_out = not done and time.perf_counter() - t0 > timeout
+            if timed_out:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            elif not done:
+                continue
+            del running[pid]
+            err.seek(0)
+            text = err.read().decode("utf-8", "replace")
+            err.close()
+            rc = None if timed_out else (os.waitstatus_to_exitcode(status))
+            yield key, rc, text, time.perf_counter() - t0
 
 
-def hunt(folder: Path, ratess: str, samples: Path, corpus: Path, *, jobs: int = 2, timeout: float = 120.0):
-    """Write the full set into ``folder`` and run every mutation through the single-file
-    CLI, ``jobs`` at a time; print one line per run and return the findings."""
+def hunt(folder: Path, samples: Path, corpus: Path, *, jobs: int = 2, timeout: float = 120.0,
+         names: set[str] | None = None):
+    """Write the full set (or the mutations called ``names``) into ``folder`` and run each
+    through the command's ``main()`` in forked children (see :func:`_forked_runs`),
+    ``jobs`` at a time; print one line per run; write ``hunt.json``; return the rows."""
     import json
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     folder = Path(folder)
     (folder / "in").mkdir(parents=True, exist_ok=True)
-    work = []
-    kinds = {}
+    work, kinds = [], {}
     for mut in full_set(samples, corpus):
+        if names is not None and mut.name not in names:
+            continue
         inp = folder / "in" / f"{mut.name}{mut.suffix}"
         if not inp.exists():
             write_mutation(mut, folder / "in")
@@ -613,26 +668,23 @@ def hunt(folder: Path, ratess: str, samples: Path, corpus: Path, *, jobs: int = 
             for p in od.iterdir():
                 p.unlink()
         od.mkdir(parents=True, exist_ok=True)
-        work.append((ratess, str(inp), str(od / "out.stl"), timeout))
+        work.append((str(inp), ["mesh", str(inp), "-o", str(od / "out.stl"), "--tol-rel", "1e-2"]))
         kinds[str(inp)] = mut.kind
     random.Random(0).shuffle(work)  # an interrupted hunt has still seen every source and kind
     rows = []
-    with ProcessPoolExecutor(jobs) as pool:
-        futures = [pool.submit(_hunt_one, w) for w in work]
-        for fut in as_completed(futures):
-            inp, rc, err, sec, bad = fut.result()
-            last = err.strip().splitlines()[-1] if err.strip() else ""
-            rows.append({"input": inp, "kind": kinds[inp], "rc": rc, "seconds": round(sec, 2),
-                         "violations": bad, "stderr": err[-3000:]})
-            print(f"{'BAD ' if bad else 'ok  '}{rc!s:>4} {sec:6.1f}s {Path(inp).name}: {'; '.join(bad) or last[:150]}",
-                  flush=True)
-    (folder / "hunt.json").write_text(json.dumps(rows, indent=1))
+    for inp, rc, err, sec in _forked_runs(work, jobs, timeout):
+        out = folder / "out" / Path(inp).name[: -len(Path(inp).suffix)] / "out.stl"
+        bad = violations(Path(inp), out, rc, err)
+        last = err.strip().splitlines()[-1] if err.strip() else ""
+        rows.append({"input": inp, "kind": kinds[inp], "rc": rc, "seconds": round(sec, 2),
+                     "violations": bad, "stderr": err[-3000:]})
+        print(f"{'BAD ' if bad else 'ok  '}{rc!s:>4} {sec:6.1f}s {Path(inp).name}: {'; '.join(bad) or last[:150]}",
+              flush=True)
+        (folder / "hunt.json").write_text(json.dumps(rows, indent=1))
     return rows
 
 
 if __name__ == "__main__":  # a local hunt: python tests/fuzzing.py FOLDER [JOBS]
-    import sys
-
     root = Path(__file__).resolve().parent.parent
-    hunt(Path(sys.argv[1]), str(root / ".venv" / "bin" / "ratess"), root / "samples",
-         root.parent / "shared" / "corpus", jobs=int(sys.argv[2]) if len(sys.argv) > 2 else 2)
+    hunt(Path(sys.argv[1]), root / "samples", root.parent / "shared" / "corpus",
+         jobs=int(sys.argv[2]) if len(sys.argv) > 2 else 2)

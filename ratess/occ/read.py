@@ -241,12 +241,22 @@ _LONG_ID_RE = re.compile(rb"#\s*(\d{10,})")
 
 
 _INSTANCE_RE = re.compile(rb"#(\d+)\s*=([^;]*);")
+#: A real literal that may exceed :data:`MAX_LITERAL`: an exponent of three digits or more,
+#: or more than 100 digits before the point (checked with float() afterwards).
+_BIG_REAL_RE = re.compile(rb"(?<![#\w.])[-+]?(?:\d+\.\d*[eE]\+?0*[1-9]\d{2,}|\d{101,}\.\d*(?:[eE][-+]?\d+)?)")
+#: The largest magnitude of a number accepted in a STEP file (in the file's own unit).
+#: OCCT's transfer was seen to spin forever on points at 1e308; no corpus file has a
+#: number beyond 1e6.
+MAX_LITERAL = 1e100
 _REF_RE = re.compile(rb"#(\d+)")
 
 
 def _check_entity_ids(path: Path, data: bytes) -> None:
     """Raise :class:`ReadError` if an entity number (``#N``, outside strings and comments)
-    exceeds :data:`MAX_ENTITY_ID`, or if the references form a cycle (an entity that
+    exceeds :data:`MAX_ENTITY_ID`, a number exceeds :data:`MAX_LITERAL` in magnitude, an
+    entity number is defined twice with different contents (OCCT then resolves
+    references to either, of the wrong type, and crashes), or if the references form a
+    cycle (an entity that
     contains itself, directly or through others: OCCT's parser and transfer recurse on
     references and crash the process on a cycle; no file of the corpus has one)."""
     text = _STRING_OR_COMMENT_RE.sub(b"''", data)
@@ -257,8 +267,20 @@ def _check_entity_ids(path: Path, data: bytes) -> None:
             raise ReadError(f"{path}: entity number #{shown} exceeds the largest the STEP reader "
                             f"supports (#{MAX_ENTITY_ID})")
     refs: dict[int, list[int]] = {}
+    bodies: dict[int, bytes] = {}
     for m in _INSTANCE_RE.finditer(text):
-        refs[int(m.group(1))] = [int(r) for r in _REF_RE.findall(m.group(2))]
+        ident, body = int(m.group(1)), m.group(2)
+        if ident in bodies and b"".join(bodies[ident].split()) != b"".join(body.split()):
+            # identical repeats are harmless (corpus bug25013 has one)
+            raise ReadError(f"{path}: entity #{ident} is defined twice, differently")
+        bodies[ident] = body
+        refs[ident] = [int(r) for r in _REF_RE.findall(body)]
+    for m in _BIG_REAL_RE.finditer(text):
+        if not abs(float(m.group())) <= MAX_LITERAL:
+            shown = m.group().decode()
+            shown = shown if len(shown) <= 30 else shown[:24] + "..."
+            raise ReadError(f"{path}: the number {shown} is beyond {MAX_LITERAL:g} in magnitude: damaged data, "
+                            "not geometry")
     state: dict[int, int] = {}  # 1: on the current path, 2: done
     for root in refs:
         if root in state:
