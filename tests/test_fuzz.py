@@ -32,8 +32,16 @@ TIMEOUT = 60.0
 
 #: Mutations that kill the process inside OpenCASCADE (a signal, not an exception): they
 #: can only become exit 2 once the conversion runs in an isolated worker (branch batch).
-#: Kept out of the individual runs until then; the batch part runs them.
-NEEDS_ISOLATION: set[str] = set()
+#: Kept out of the individual runs until then; the batch part runs them.  All 13 of the
+#: full set (python tests/fuzzing.py DIR, 618 runs) die in ``STEPCAFControl_Reader.Transfer``
+#: on a reference to a missing entity or one of the wrong type, which the transfer
+#: dereferences: bolt-colored-faces.truncate_keep_trailer.0, bracket.drop_entities.0,
+#: bug24283_spheres.{drop_entities.1, drop_lines.0, header_only.1},
+#: bug25169_box-openshell.{drop_entities.1, missing_refs.1},
+#: bug28414_bug_toroidal_surface.drop_params.1 (a unit entity cut short),
+#: freeform.{drop_lines.0, missing_refs.0}, torus.missing_refs.0, vase.drop_entities.{0,1}.
+#: Only the last is in the individual set.
+NEEDS_ISOLATION: set[str] = {"torus.missing_refs.0"}
 
 #: The individual runs: every kind on the smallest sample, plus every kind on one other
 #: small source (rotating through them), plus the special inputs.

@@ -21,6 +21,20 @@ The STEP file's own length unit is honoured: the XCAF document's length unit is 
 the requested output unit *before* the transfer, and OCCT's STEP reader scales every
 coordinate from the file's unit into it (``STEPCAFControl_Reader`` only falls back to
 the global ``xstep.cascade.unit`` when the document has no unit of its own).
+
+Damaged files
+-------------
+OCCT's reader and algorithms do not fail cleanly on every damaged file: some crash the
+process or never return (found by tests/test_fuzz.py).  So before OCCT sees the file,
+its text is screened (:func:`_check_entity_ids`: entity numbers beyond 2^31-1, numbers
+beyond 1e100, an id defined twice differently, reference cycles); after parsing, a
+geometry entity with a number the parser could not read (NaN, INF) is refused
+(:func:`_check_geometry_entities`); after the transfer, :func:`geometry_problem` refuses
+non-finite or absurd points, parameter ranges and degenerate radii.  Each raises
+:class:`ReadError` naming the file.  Not covered: a reference to a missing entity or
+of the wrong type that the transfer dereferences (a segfault inside OCCT; corpus
+bug32314 shows such references are often harmless, so they are not refused) — only a
+separate process can contain that.
 """
 from __future__ import annotations
 
