@@ -486,6 +486,8 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
                 return "an edge has a non-finite tolerance"
             if BRep_Tool.Degenerated_s(e) or not BRep_Tool.IsGeometric_s(e):
                 continue
+            if BRep_Tool.Curve_s(e, 0.0, 0.0) is None:
+                continue  # an edge with pcurves only: checked with its faces below
             c = BRepAdaptor_Curve(e)
             t0, t1 = c.FirstParameter(), c.LastParameter()
             if not (abs(t0) < 1e100 and abs(t1) < 1e100):
@@ -501,6 +503,8 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             exp.Next()
             if not math.isfinite(BRep_Tool.Tolerance_s(f)):
                 return "a face has a non-finite tolerance"
+            if BRep_Tool.Surface_s(f) is None:
+                continue  # no surface (corpus nist_ftc_08): the extraction reports it; evaluating would crash
             s = BRepAdaptor_Surface(f, True)
             u0, u1 = s.FirstUParameter(), s.LastUParameter()
             v0, v1 = s.FirstVParameter(), s.LastVParameter()
@@ -518,10 +522,9 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
                 ee.Next()
                 if not BRep_Tool.IsGeometric_s(e) and not BRep_Tool.Degenerated_s(e):
                     continue
-                try:
-                    pc = BRepAdaptor_Curve2d(e, f)
-                except Standard_Failure:  # no pcurve: the extraction reports that itself
-                    continue
+                if BRep_Tool.CurveOnSurface_s(e, f, 0.0, 0.0) is None:
+                    continue  # no pcurve: the extraction reports that itself
+                pc = BRepAdaptor_Curve2d(e, f)
                 t0, t1 = pc.FirstParameter(), pc.LastParameter()
                 if not (abs(t0) < 1e100 and abs(t1) < 1e100):
                     return "an edge's curve on a face has an unbounded or non-finite parameter range"
