@@ -21,10 +21,25 @@ The STEP file's own length unit is honoured: the XCAF document's length unit is 
 the requested output unit *before* the transfer, and OCCT's STEP reader scales every
 coordinate from the file's unit into it (``STEPCAFControl_Reader`` only falls back to
 the global ``xstep.cascade.unit`` when the document has no unit of its own).
+
+Damaged files
+-------------
+OCCT's reader and algorithms do not fail cleanly on every damaged file: some crash the
+process or never return (found by tests/test_fuzz.py).  So before OCCT sees the file,
+its text is screened (:func:`_check_entity_ids`: entity numbers beyond 2^31-1, numbers
+beyond 1e100, an id defined twice differently, reference cycles); after parsing, a
+geometry entity with a number the parser could not read (NaN, INF) is refused
+(:func:`_check_geometry_entities`); after the transfer, :func:`geometry_problem` refuses
+non-finite or absurd points, parameter ranges and degenerate radii.  Each raises
+:class:`ReadError` naming the file.  Not covered: a reference to a missing entity or
+of the wrong type that the transfer dereferences (a segfault inside OCCT; corpus
+bug32314 shows such references are often harmless, so they are not refused) — only a
+separate process can contain that.
 """
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import re
 import sys
@@ -35,6 +50,7 @@ from pathlib import Path
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
 from OCP.Message import Message
+from OCP.Standard import Standard_Failure
 from OCP.Quantity import Quantity_Color, Quantity_ColorRGBA, Quantity_TOC_RGB
 from OCP.STEPCAFControl import STEPCAFControl_Reader
 from OCP.STEPControl import STEPControl_Controller
@@ -45,14 +61,17 @@ from OCP.TDocStd import TDocStd_Document
 from OCP.TopAbs import (
     TopAbs_COMPOUND,
     TopAbs_COMPSOLID,
+    TopAbs_EDGE,
     TopAbs_FACE,
     TopAbs_SHELL,
     TopAbs_SOLID,
+    TopAbs_VERTEX,
 )
 from OCP.TopExp import TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS_Compound, TopoDS_Shape
-from OCP.BRep import BRep_Builder
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
+from OCP.BRep import BRep_Builder, BRep_Tool
+from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
 from OCP.XCAFDoc import (
     XCAFDoc_ColorCurv,
     XCAFDoc_ColorGen,
@@ -227,6 +246,81 @@ def _check_step_file(path: Path) -> bool:
     return bom
 
 
+#: The largest entity number OCCT's STEP parser handles: it reads ``#N`` into a 32-bit
+#: int, so ``#2147483648`` crashes the process and larger ones wrap around (silently
+#: colliding with small ids).
+MAX_ENTITY_ID = 2**31 - 1
+_STRING_OR_COMMENT_RE = re.compile(rb"'(?:[^']|'')*'|/\*.*?\*/", re.DOTALL)
+_LONG_ID_RE = re.compile(rb"#\s*(\d{10,})")
+
+
+_INSTANCE_RE = re.compile(rb"#(\d+)\s*=([^;]*);")
+#: A real literal that may exceed :data:`MAX_LITERAL`: an exponent of three digits or more,
+#: or more than 100 digits before the point (checked with float() afterwards).
+_BIG_REAL_RE = re.compile(rb"(?<![#\w.])[-+]?(?:\d+\.\d*[eE]\+?0*[1-9]\d{2,}|\d{101,}\.\d*(?:[eE][-+]?\d+)?)")
+#: The largest magnitude of a number accepted in a STEP file (in the file's own unit).
+#: OCCT's transfer was seen to spin forever on points at 1e308; no corpus file has a
+#: number beyond 1e6.
+MAX_LITERAL = 1e100
+_REF_RE = re.compile(rb"#(\d+)")
+
+
+def _check_entity_ids(path: Path, data: bytes) -> None:
+    """Raise :class:`ReadError` if an entity number (``#N``, outside strings and comments)
+    exceeds :data:`MAX_ENTITY_ID`, a number exceeds :data:`MAX_LITERAL` in magnitude, an
+    entity number is defined twice with different contents (OCCT then resolves
+    references to either, of the wrong type, and crashes), or if the references form a
+    cycle (an entity that
+    contains itself, directly or through others: OCCT's parser and transfer recurse on
+    references and crash the process on a cycle; no file of the corpus has one)."""
+    text = _STRING_OR_COMMENT_RE.sub(b"''", data)
+    for m in _LONG_ID_RE.finditer(text):
+        num = m.group(1).lstrip(b"0").decode()
+        if len(num) > 10 or int(num or "0") > MAX_ENTITY_ID:  # no int() of 5000 digits
+            shown = num if len(num) <= 24 else num[:12] + "..." + num[-4:]
+            raise ReadError(f"{path}: entity number #{shown} exceeds the largest the STEP reader "
+                            f"supports (#{MAX_ENTITY_ID})")
+    refs: dict[int, list[int]] = {}
+    bodies: dict[int, bytes] = {}
+    for m in _INSTANCE_RE.finditer(text):
+        ident, body = int(m.group(1)), m.group(2)
+        if ident in bodies and b"".join(bodies[ident].split()) != b"".join(body.split()):
+            # identical repeats are harmless (corpus bug25013 has one)
+            raise ReadError(f"{path}: entity #{ident} is defined twice, differently")
+        bodies[ident] = body
+        refs[ident] = [int(r) for r in _REF_RE.findall(body)]
+    for m in _BIG_REAL_RE.finditer(text):
+        if not abs(float(m.group())) <= MAX_LITERAL:
+            shown = m.group().decode()
+            shown = shown if len(shown) <= 30 else shown[:24] + "..."
+            raise ReadError(f"{path}: the number {shown} is beyond {MAX_LITERAL:g} in magnitude: damaged data, "
+                            "not geometry")
+    state: dict[int, int] = {}  # 1: on the current path, 2: done
+    for root in refs:
+        if root in state:
+            continue
+        state[root] = 1
+        path_ids = [root]
+        stack = [iter(refs[root])]
+        while stack:
+            for child in stack[-1]:
+                if child not in refs:
+                    continue
+                st = state.get(child)
+                if st == 1:
+                    cyc = path_ids[path_ids.index(child):] + [child]
+                    shown = " -> ".join(f"#{i}" for i in cyc[:8]) + (" -> ..." if len(cyc) > 8 else "")
+                    raise ReadError(f"{path}: the entity references form a cycle ({shown})")
+                if st is None:
+                    state[child] = 1
+                    path_ids.append(child)
+                    stack.append(iter(refs[child]))
+                    break
+            else:
+                state[path_ids.pop()] = 2
+                stack.pop()
+
+
 def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Document:
     """Read a STEP file with the XCAF reader: located parts with product names and
     colours, face-level names/colours keyed by :func:`face_key`, lengths in ``unit``.
@@ -245,9 +339,14 @@ def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Documen
     except TypeError as exc:
         raise InvalidInputError(f"not a path: {type(path).__name__}") from exc
     has_bom = _check_step_file(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ReadError(f"{path}: cannot read ({exc.strerror or exc})") from exc
+    _check_entity_ids(path, data)
     if codepage is None:
         try:
-            path.read_bytes().decode("utf-8")
+            data.decode("utf-8")
             codepage = "UTF8"
         except UnicodeDecodeError:
             codepage = "CP1252"
@@ -258,17 +357,23 @@ def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Documen
         if has_bom:  # OCCT's parser chokes on a byte-order mark: read a copy without it
             tmp = stack.enter_context(tempfile.TemporaryDirectory(prefix="ratess-"))
             read_path = Path(tmp) / path.name
-            read_path.write_bytes(path.read_bytes()[3:])
+            read_path.write_bytes(data[3:])
         stack.enter_context(_static_cval("read.step.codepage", codepage))
         doc = _transfer(path, read_path, unit_m)
     parts, face_names, face_colors = _walk_xcaf(doc)
+    empty = [p for p in parts if not _has_face(p.shape)]
+    parts = [p for p in parts if _has_face(p.shape)]  # a shell or solid without faces: no surface to mesh
     if not parts:
-        if _has_any_shape(doc):
+        if empty or _has_any_shape(doc):
             raise ReadError(
                 f"{path}: the file has shapes but no faces (wireframe only?); "
                 "nothing to mesh"
             )
         raise ReadError(f"{path}: no shapes in the STEP file")
+    for k, part in enumerate(parts):
+        why = geometry_problem(part.shape)
+        if why is not None:
+            raise ReadError(f"{path}: unusable geometry in body {k}: {why}")
     return Document(
         parts=parts,
         unit=unit,
@@ -307,6 +412,7 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
             status = reader.ReadFile(str(read_path))
             if status != IFSelect_RetDone:
                 raise ReadError(f"{path}: the STEP reader failed ({status.name})")
+            _check_geometry_entities(reader, path)
             if reader.NbRootsForTransfer() == 0:
                 raise ReadError(f"{path}: no shapes in the STEP file")
             if not reader.Transfer(doc):
@@ -316,6 +422,148 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
     except Exception as exc:  # Standard_Failure and friends
         raise ReadError(f"{path}: OpenCASCADE failed reading it: {exc}") from exc
     return doc
+
+
+#: Coordinates beyond this magnitude (in the output unit) are taken as damage, not geometry:
+#: 1e12 mm is a million kilometres, and OCCT's algorithms (NurbsConvert among them) were
+#: seen to spin for minutes on points near 1e308 or NaN.
+MAX_COORDINATE = 1e12
+
+
+#: The smallest radius of a circle, ellipse, cylinder, sphere or torus tube accepted: OCCT's
+#: confusion distance (``Precision::Confusion()``, 1e-7 in the output unit).  Below it the
+#: surface is degenerate; NurbsConvert was seen to spin forever on a torus of minor
+#: radius 0 or 1e-308.
+MIN_RADIUS = 1e-7
+
+
+def _analytic_radius(adaptor) -> float | None:
+    """The smallest radius that must be positive of an analytic curve or surface adaptor
+    (the tube of a torus, both radii of an ellipse); None for other types.  A cone's
+    reference radius may be 0 (the apex), so cones are not checked."""
+    kind = adaptor.GetType().name
+    if kind == "GeomAbs_Cylinder":
+        return adaptor.Cylinder().Radius()
+    if kind == "GeomAbs_Sphere":
+        return adaptor.Sphere().Radius()
+    if kind == "GeomAbs_Torus":
+        return adaptor.Torus().MinorRadius()
+    if kind == "GeomAbs_Circle":
+        return adaptor.Circle().Radius()
+    if kind == "GeomAbs_Ellipse":
+        e = adaptor.Ellipse()
+        return min(e.MajorRadius(), e.MinorRadius())
+    return None
+
+
+def _has_face(shape: TopoDS_Shape) -> bool:
+    return TopExp_Explorer(shape, TopAbs_FACE).More()
+
+
+def _bad_point(p) -> bool:
+    xyz = (p.X(), p.Y(), p.Z())
+    return not all(abs(c) <= MAX_COORDINATE for c in xyz)  # False for NaN too
+
+
+def geometry_problem(shape: TopoDS_Shape) -> str | None:
+    """Why ``shape`` cannot be meshed as geometry, or None: a vertex, an edge curve
+    (ends and middle) or a face surface (corners and centre of its parameter range) at
+    a non-finite point or beyond :data:`MAX_COORDINATE`, a non-finite or unbounded
+    parameter range, a non-finite tolerance.  A cheap screen run before any OCCT
+    algorithm sees the shape: those hang or crash on such input."""
+    try:
+        exp = TopExp_Explorer(shape, TopAbs_VERTEX)
+        while exp.More():
+            v = TopoDS.Vertex(exp.Current())
+            if _bad_point(BRep_Tool.Pnt_s(v)) or not math.isfinite(BRep_Tool.Tolerance_s(v)):
+                return "a vertex has a non-finite or absurd position or tolerance"
+            exp.Next()
+        exp = TopExp_Explorer(shape, TopAbs_EDGE)
+        while exp.More():
+            e = TopoDS.Edge(exp.Current())
+            exp.Next()
+            if not math.isfinite(BRep_Tool.Tolerance_s(e)):
+                return "an edge has a non-finite tolerance"
+            if BRep_Tool.Degenerated_s(e) or not BRep_Tool.IsGeometric_s(e):
+                continue
+            if BRep_Tool.Curve_s(e, 0.0, 0.0) is None:
+                continue  # an edge with pcurves only: checked with its faces below
+            c = BRepAdaptor_Curve(e)
+            t0, t1 = c.FirstParameter(), c.LastParameter()
+            if not (abs(t0) < 1e100 and abs(t1) < 1e100):
+                return f"an edge has an unbounded or non-finite parameter range [{t0!r}, {t1!r}]"
+            radius = _analytic_radius(c)
+            if radius is not None and not radius >= MIN_RADIUS:
+                return f"a {c.GetType().name[8:].lower()} edge has a degenerate radius {radius!r}"
+            if any(_bad_point(c.Value(t)) for t in (t0, 0.5 * (t0 + t1), t1)):
+                return "an edge curve reaches a non-finite or absurd point"
+        exp = TopExp_Explorer(shape, TopAbs_FACE)
+        while exp.More():
+            f = TopoDS.Face(exp.Current())
+            exp.Next()
+            if not math.isfinite(BRep_Tool.Tolerance_s(f)):
+                return "a face has a non-finite tolerance"
+            if BRep_Tool.Surface_s(f) is None:
+                continue  # no surface (corpus nist_ftc_08): the extraction reports it; evaluating would crash
+            s = BRepAdaptor_Surface(f, True)
+            u0, u1 = s.FirstUParameter(), s.LastUParameter()
+            v0, v1 = s.FirstVParameter(), s.LastVParameter()
+            if not all(abs(x) < 1e100 for x in (u0, u1, v0, v1)):
+                return "a face has an unbounded or non-finite parameter range (no boundary?)"
+            radius = _analytic_radius(s)
+            if radius is not None and not radius >= MIN_RADIUS:
+                return f"a {s.GetType().name[8:].lower()} face has a degenerate radius {radius!r}"
+            um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
+            if any(_bad_point(s.Value(u, v)) for u, v in ((u0, v0), (u1, v0), (u0, v1), (u1, v1), (um, vm))):
+                return "a face surface reaches a non-finite or absurd point"
+            ee = TopExp_Explorer(f, TopAbs_EDGE)
+            while ee.More():
+                e = TopoDS.Edge(ee.Current())
+                ee.Next()
+                if not BRep_Tool.IsGeometric_s(e) and not BRep_Tool.Degenerated_s(e):
+                    continue
+                if BRep_Tool.CurveOnSurface_s(e, f, 0.0, 0.0) is None:
+                    continue  # no pcurve: the extraction reports that itself
+                pc = BRepAdaptor_Curve2d(e, f)
+                t0, t1 = pc.FirstParameter(), pc.LastParameter()
+                if not (abs(t0) < 1e100 and abs(t1) < 1e100):
+                    return "an edge's curve on a face has an unbounded or non-finite parameter range"
+                for t in (t0, 0.5 * (t0 + t1), t1):
+                    p = pc.Value(t)
+                    if not (abs(p.X()) < 1e100 and abs(p.Y()) < 1e100):
+                        return "an edge's curve on a face reaches a non-finite or absurd (u, v)"
+    except Standard_Failure as exc:  # while evaluating damaged geometry
+        return f"OpenCASCADE failed evaluating it ({type(exc).__name__}: {exc})"
+    return None
+
+
+#: Failures OCCT's STEP parser records on an entity while leaving the field it could not
+#: read uninitialised (a NaN or INF where a real belongs leaves arbitrary memory, seen as a
+#: torus radius of 4.7e-310 on which NurbsConvert then spun forever).
+_UNREAD_FIELD_RE = re.compile(r"not an? (Real|Integer)|Count of Parameters is not")
+
+
+def _check_geometry_entities(reader: STEPCAFControl_Reader, path: Path) -> None:
+    """Raise :class:`ReadError` if a geometry entity (``StepGeom_*``) of the file has a
+    number the parser could not read, or the wrong count of parameters: its value would
+    be arbitrary.  Other failures (names that are not strings, unresolved references in
+    product structure...) are left to OCCT, which tolerates them."""
+    checks = reader.Reader().WS().ModelCheckList()
+    checks.Start()
+    while checks.More():
+        chk = checks.Value()
+        ent = chk.Entity()
+        if ent is not None and chk.HasFailed():
+            kind = ent.DynamicType().Name()
+            if kind.startswith("StepGeom_"):
+                for i in range(1, chk.NbFails() + 1):
+                    raw = chk.CFail(i, False)
+                    if _UNREAD_FIELD_RE.search(str(raw)):
+                        text = str(chk.CFail(i, True)).strip()
+                        hint = " (NaN, INF or a damaged number?)" if "not a" in str(raw) else ""
+                        raise ReadError(f"{path}: entity {checks.Number()} (in file order), a {kind[9:]}, "
+                                        f"cannot be read: {text}{hint}")
+        checks.Next()
 
 
 def _has_any_shape(doc: TDocStd_Document) -> bool:
