@@ -202,6 +202,10 @@ def run_batch(args, opts) -> int:
         raise InvalidInputError("--no-isolation takes a single input file")
     outp = Path(args.output)
     if not outp.exists() and outp.suffix.lower().lstrip(".") in FORMATS:
+        folders = [i for i in args.input if Path(i).is_dir()]
+        if len(args.input) == 1 and folders:
+            raise InvalidInputError(f"{folders[0]}: is a folder: with a folder as input, -o names a folder, "
+                                    f"not a mesh file ({outp})")
         raise InvalidInputError(f"with several inputs or a folder, -o names a folder, not a mesh file: {outp}")
     summary = Path(args.summary).resolve() if args.summary else None
     if summary is not None and not summary.parent.is_dir():

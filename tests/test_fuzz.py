@@ -40,8 +40,10 @@ TIMEOUT = 60.0
 #: bug25169_box-openshell.{drop_entities.1, missing_refs.1},
 #: bug28414_bug_toroidal_surface.drop_params.1 (a unit entity cut short),
 #: freeform.{drop_lines.0, missing_refs.0}, torus.missing_refs.0, vase.drop_entities.{0,1}.
-#: Only the last is in the individual set.
-NEEDS_ISOLATION: set[str] = {"torus.missing_refs.0"}
+#: Only torus.missing_refs.0 is in the individual set.  Every CLI conversion runs in an
+#: isolated worker process (ratess/batch.py), so these end as one line "crashed (signal
+#: 11)" with exit 2 like any other bad input, and nothing needs to be left out here.
+NEEDS_ISOLATION: set[str] = set()
 
 #: The individual runs: every kind on the smallest sample, plus every kind on one other
 #: small source (rotating through them), plus the special inputs.
