@@ -1324,11 +1324,26 @@ class FaceSet:
         ``points`` (N, 3) -> ``(dist (N,), face_index (N,) int64)``: the distance and the
         index of a nearest face.  Faces are visited per point in increasing box distance
         until the next box is farther than the best distance found (exact culling)."""
-        P = _as_points(points)
+        def visit(Pc, active, fr, best2, r, order):
+            d2 = np.full(len(active), np.inf)
+            for f in np.unique(fr):
+                sel = fr == f
+                d2[sel] = self._face_distance2(int(f), Pc[active[sel]], best2[active[sel]])
+            return d2
+
+        return self._nearest_faces(_as_points(points), chunk, visit)
+
+    def _nearest_faces(self, P: np.ndarray, chunk: int, visit, finish=None) -> tuple[np.ndarray, np.ndarray]:
+        """The box-ordered search both distance paths share: ``P (N, 3)`` -> ``(dist (N,),
+        face (N,) int64)``.  Per chunk of points, faces are visited in increasing box
+        distance (rank ``r``) until the next box is farther than the best distance found;
+        ``visit(Pc, active (a,), faces (a,), best2 (n,), r, order (n, F)) -> d2 (a,)``
+        measures the active points of the chunk ``Pc`` against their rank-``r`` face
+        (``order``: each point's faces by box distance), and
+        ``finish(Pc, best2, bestf)`` may amend the chunk's result in place."""
         N = len(P)
         dist = np.empty(N)
         face = np.zeros(N, dtype=np.int64)
-        F = self.n_faces
         for s in range(0, N, chunk):
             Pc = P[s : s + chunk]
             n = len(Pc)
@@ -1337,17 +1352,17 @@ class FaceSet:
             lbs = np.take_along_axis(lb2, order, axis=1)
             best2 = np.full(n, np.inf)
             bestf = order[:, 0].copy()
-            for r in range(F):
+            for r in range(self.n_faces):
                 active = np.nonzero(lbs[:, r] < best2)[0]
                 if not len(active):
                     break
                 fr = order[active, r]
-                for f in np.unique(fr):
-                    idx = active[fr == f]
-                    d2 = self._face_distance2(int(f), Pc[idx], best2[idx])
-                    better = d2 < best2[idx]
-                    best2[idx[better]] = d2[better]
-                    bestf[idx[better]] = f
+                d2 = visit(Pc, active, fr, best2, r, order)
+                better = d2 < best2[active]
+                best2[active[better]] = d2[better]
+                bestf[active[better]] = fr[better]
+            if finish is not None:
+                finish(Pc, best2, bestf)
             dist[s : s + n] = np.sqrt(best2)
             face[s : s + n] = bestf
         return dist, face
@@ -1392,37 +1407,20 @@ class FaceSet:
         for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_classified", "fast_exact_faces",
                   "fast_fallback_points"):
             self.stats.setdefault(k, 0)
-        N = len(P)
-        dist = np.empty(N)
-        face = np.zeros(N, dtype=np.int64)
-        F = self.n_faces
-        for s in range(0, N, chunk):
-            Pc = P[s : s + chunk]
-            n = len(Pc)
-            lb2 = _box_distance2(Pc, self.boxes)
-            order = np.argsort(lb2, axis=1, kind="stable")
-            lbs = np.take_along_axis(lb2, order, axis=1)
-            best2 = np.full(n, np.inf)
-            bestf = order[:, 0].copy()
-            for r in range(F):
-                active = np.nonzero(lbs[:, r] < best2)[0]
-                if not len(active):
-                    break
-                fr = order[active, r]
-                if r == 0:  # the evaluator bank covers the first ranks' faces at once
-                    self._bank_for(eps, np.unique(order[:, : min(F, 8)]))
-                d2 = self._fast_pairs(Pc[active], fr, best2[active], eps)
-                better = d2 < best2[active]
-                best2[active[better]] = d2[better]
-                bestf[active[better]] = fr[better]
+
+        def visit(Pc, active, fr, best2, r, order):
+            if r == 0:  # the evaluator bank covers the first ranks' faces at once
+                self._bank_for(eps, np.unique(order[:, : min(self.n_faces, 8)]))
+            return self._fast_pairs(Pc[active], fr, best2[active], eps)
+
+        def finish(Pc, best2, bestf):
             lost = np.nonzero(~np.isfinite(best2))[0]
             if len(lost):
                 self.stats["fast_fallback_points"] += len(lost)
                 d, fl = self.distance(Pc[lost])
                 best2[lost], bestf[lost] = d * d, fl
-            dist[s : s + n] = np.sqrt(best2)
-            face[s : s + n] = bestf
-        return dist, face
+
+        return self._nearest_faces(P, chunk, visit, finish)
 
     def _bank_for(self, eps: float, faces) -> "_EvaluatorBank":
         """The evaluator bank at ``eps`` covering ``faces`` (rebuilt when a face is new)."""
