@@ -504,6 +504,21 @@ class HermiteGrid:
         return _gauss_newton(self, P, iters, cap2)
 
 
+def _point_and_partials(Q, Bs, Ds, Bt, Dt, hu, hv):
+    """One rational Bézier patch per point: homogeneous nets ``Q (N, n+1, m+1, 4)``, the
+    Bernstein values and derivatives at each point's local parameters ``Bs, Ds (N, n+1)``,
+    ``Bt, Dt (N, m+1)``, the patches' parameter lengths ``hu, hv (N,)`` -> ``(X, X_u,
+    X_v)``, each (N, 3): the point and its partial derivatives in the face parameters."""
+    A = np.einsum("ni,nijk->njk", Bs, Q)
+    Ad = np.einsum("ni,nijk->njk", Ds, Q)
+    H = np.einsum("nj,njk->nk", Bt, A)
+    Hu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
+    Hv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
+    w = H[:, 3:4]
+    X = H[:, :3] / w
+    return X, (Hu[:, :3] - X * Hu[:, 3:4]) / w, (Hv[:, :3] - X * Hv[:, 3:4]) / w
+
+
 def _bernstein_d(n: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(N,) in [0, 1] -> Bernstein values and derivatives of degree ``n``, (N, n+1) each."""
     from ..bezier import _bernstein
@@ -562,14 +577,7 @@ class BezierPatches:
         Bs, Ds = _bernstein_d(self.n, (u - self.uk[i]) / hu)
         Bt, Dt = _bernstein_d(self.m, (v - self.vk[j]) / hv)
         Q = self.nets[i * self._nv + j]  # (N, n+1, m+1, 4)
-        A = np.einsum("ni,nijk->njk", Bs, Q)
-        Ad = np.einsum("ni,nijk->njk", Ds, Q)
-        H = np.einsum("nj,njk->nk", Bt, A)
-        Hu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
-        Hv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
-        w = H[:, 3:4]
-        X = H[:, :3] / w
-        return X, (Hu[:, :3] - X * Hu[:, 3:4]) / w, (Hv[:, :3] - X * Hv[:, 3:4]) / w
+        return _point_and_partials(Q, Bs, Ds, Bt, Dt, hu, hv)
 
     def project(self, P, *, iters: int = 20, cap2=None) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`HermiteGrid.project`, on the patches."""
@@ -742,14 +750,7 @@ class _EvaluatorBank:
                 Bs, Ds = _bernstein_d(n, (u - ru[iu]) / hu)
                 Bt, Dt = _bernstein_d(mm, (v - rv[iv]) / hv)
                 Q = nets[ms[:, 1] + (iu - ms[:, 2]) * ms[:, 5] + (iv - ms[:, 4])]
-                A = np.einsum("ni,nijk->njk", Bs, Q)
-                Ad = np.einsum("ni,nijk->njk", Ds, Q)
-                H = np.einsum("nj,njk->nk", Bt, A)
-                Hu = np.einsum("nj,njk->nk", Bt, Ad) / hu[:, None]
-                Hv = np.einsum("nj,njk->nk", Dt, A) / hv[:, None]
-                w = H[:, 3:4]
-                x = H[:, :3] / w
-                X[s], Xu[s], Xv[s] = x, (Hu[:, :3] - x * Hu[:, 3:4]) / w, (Hv[:, :3] - x * Hv[:, 3:4]) / w
+                X[s], Xu[s], Xv[s] = _point_and_partials(Q, Bs, Ds, Bt, Dt, hu, hv)
             return X, Xu, Xv
 
         return _gauss_newton_pairs(evaluate, P, uv0, lo, hi, wrap, T, iters, cap2)
