@@ -1398,13 +1398,10 @@ class FaceSet:
         ``fast_edge_pairs`` (point, edge) exact edge queries, ``fast_classified`` feet
         near a boundary classified by OCC, ``fast_exact_faces`` pairs
         on faces without a grid, ``fast_fallback_points``."""
+        from ..verify import _check_positive
+
         P = _as_points(points)
-        try:
-            eps = float(eps)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"eps must be a positive number; got {eps!r}") from exc
-        if not (math.isfinite(eps) and eps > 0):
-            raise InvalidInputError(f"eps must be positive and finite; got {eps!r}")
+        eps = _check_positive(eps, "eps", allow_none=False)
         for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_classified", "fast_exact_faces",
                   "fast_fallback_points"):
             self.stats.setdefault(k, 0)
