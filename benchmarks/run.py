@@ -73,7 +73,9 @@ def job_prep(path: str) -> dict:
 
 def job_ratess(path: str, tol: float, out: str) -> dict:
     import ratess
-    import ratess.occ.read  # noqa: F401  (the OCC layer loaded before the baseline, as for BRepMesh)
+    import ratess.api  # noqa: F401  (every module the job uses is imported before t0, as for
+    import ratess.meshing  # noqa: F401  BRepMesh: runs 1-6 imported ratess.api/meshing, hence
+    import ratess.occ.read  # noqa: F401  scipy.spatial/sparse, inside the timed window, 0.3-0.7 s)
     import ratess.occ.topology  # noqa: F401
     from ratess.export import write_mesh
 
