@@ -73,6 +73,23 @@ OCC answer (a missed extremum); it is replaced by that rigorous bound and counte
 Each point's final value is its exact distance when measured, else its screened value;
 max and p99 are taken over those values (so p99 is an upper estimate of the exact p99).
 
+Early stop (``stop_above``)
+---------------------------
+A search that only needs pass/fail for a failing mesh (say the tuned BRepMesh of the
+benchmark) passes ``stop_above = tol``.  The B-rep -> mesh distances (below) are then
+computed first: they are exact (points of the faces against the mesh triangles), so a
+maximum above ``stop_above`` stops the measurement at once.  Otherwise a probe: the
+mesh sample points of the triangles nearest to the 256 B-rep samples farthest from the
+mesh (where a mesh strays, its farthest points usually are), ranked by their fast bound
+(or by their distance to the nearest B-rep sample without the fast path); the 64 highest
+above ``stop_above`` get exact OCC queries.  Then the usual measurement, checking after
+every batch of exact queries.  A stop needs an exact OCC distance above ``stop_above``
+that survives the self-check below (it is then the value the full measurement would
+keep for that point, so the early maximum is at most the full one).  The result has
+``stopped_early`` set: its maxima are lower bounds over what was measured, and
+``within(t)`` is False for ``t`` below them and undecided (an error) above.  A mesh
+that passes gets the full measurement (the probe's few extra queries aside).
+
 B-rep -> mesh
 -------------
 ``FaceSet.sample`` points (every face, inside its trim, including its edges) measured to
@@ -486,7 +503,12 @@ class Deviation:
     ``fast_below_exact`` (points measured both ways where the fast bound, a distance to
     an actual face point, was below OCC's exact answer: OCC missed a nearer foot);
     ``fast_excess_max`` (largest ``fast - exact`` over the points measured both ways:
-    how loose the fast bound was; None when nothing was measured both ways)."""
+    how loose the fast bound was; None when nothing was measured both ways);
+    ``stopped_early`` (``measure(..., stop_above=s)`` stopped once one point's
+    deviation above ``s`` was confirmed: both maxima, ``per_face_max`` and the counts
+    then cover only what was measured, the maxima are LOWER bounds (0 for a direction
+    not measured), the p99 values are NaN; :meth:`within` decides only below
+    :meth:`max`); ``stop_above`` (the threshold asked, None without one)."""
 
     mesh_to_brep_max: float
     mesh_to_brep_p99: float
@@ -510,14 +532,25 @@ class Deviation:
     fast_measured: int = 0
     fast_below_exact: int = 0
     fast_excess_max: float | None = None
+    stopped_early: bool = False
+    stop_above: float | None = None
 
     def max(self) -> float:
-        """The larger of the two one-sided maxima (the sampled Hausdorff distance)."""
+        """The larger of the two one-sided maxima (the sampled Hausdorff distance); a
+        LOWER bound of it when ``stopped_early``."""
         return max(self.mesh_to_brep_max, self.brep_to_mesh_max)
 
     def within(self, tol: float) -> bool:
-        """True when both one-sided maxima are at most ``tol``."""
+        """True when both one-sided maxima are at most ``tol``.  After an early stop
+        (``stopped_early``: a deviation above ``stop_above`` was confirmed, the rest not
+        measured) only ``tol`` below the confirmed value is decided (False); a larger
+        ``tol`` raises :class:`InvalidInputError`."""
         tol = _check_positive(tol, "tol", allow_none=False)
+        if self.stopped_early and tol >= self.max():
+            raise InvalidInputError(
+                f"the measurement stopped early at a deviation of {self.max():.6g} (a lower bound); "
+                f"within({tol:.6g}) is undecided"
+            )
         return self.max() <= tol
 
     def faces_over(self, tol: float) -> list[int]:
@@ -538,6 +571,7 @@ class Deviation:
                 v = v.item()
             out[k] = v
         out["max"] = self.max()
+        out["max_is_lower_bound"] = bool(self.stopped_early)
         return out
 
 
@@ -653,6 +687,7 @@ def measure(
     face_ids=None,
     fast: bool = True,
     exact_all: int = 20_000,
+    stop_above: float | None = None,
 ) -> Deviation:
     """Measure the two-sided deviation of a mesh from B-rep faces (see the module
     docstring for the method).
@@ -670,7 +705,9 @@ def measure(
     face set's own 0-based order); ``fast``: use the face set's ``fast_distance``
     (when it has one) as described in the module docstring; ``exact_all``: with the
     fast path, meshes with at most this many sample points get an exact query for every
-    point too (the smaller of the two values is kept)."""
+    point too (the smaller of the two values is kept); ``stop_above``: stop as soon as
+    one point's deviation above it is confirmed (see "Early stop" in the module
+    docstring; the result then has ``stopped_early`` set)."""
     V, T = _check_mesh(vertices, triangles)
     tol = _check_positive(tol, "tol")
     spacing = _check_positive(spacing, "spacing")
@@ -683,6 +720,7 @@ def measure(
     calibration = _check_count(calibration, "calibration", 1)
     probe_count = _check_count(probe_count, "probe_count", 1)
     exact_all = _check_count(exact_all, "exact_all", 0)
+    stop_above = _check_positive(stop_above, "stop_above")
     fs = as_face_set(faces)
     n_faces = int(fs.n_faces)
     if face_ids is None:
@@ -716,20 +754,28 @@ def measure(
         raise InvalidInputError("the faces yielded no sample points")
 
     # ---- mesh -> B-rep
-    Pm, _, gap = mesh_sample_points(V, T, scale, max_subdiv)
+    Pm, owner, gap = mesh_sample_points(V, T, scale, max_subdiv)
     M = len(Pm)
+    use_fast = bool(fast) and hasattr(fs, "fast_distance")
+    slack = 1e-6 * max(diag, 1e-300)
+    eta = 1e-3 * scale  # the fast path's interpolation accuracy asked, and its loop's slack
+    b2m = None
+    if stop_above is not None:
+        b2m = TriangleIndex(V, T).query(S)
+        early = _early_stop(fs, Pm, owner, S, sface, b2m, stop_above, use_fast, eta, slack, labels,
+                            spacing_gap=gap)
+        if early is not None:
+            return early
     value = np.empty(M)
     mface = np.zeros(M, dtype=np.int64)
     exact = np.zeros(M, dtype=bool)
     margin = None
     bound = None
-    use_fast = bool(fast) and hasattr(fs, "fast_distance")
     n_fast_below, fast_excess = 0, None
-    slack = 1e-6 * max(diag, 1e-300)
+    stopped = False
     if use_fast:
         # fast upper bounds for every point, then exact queries in decreasing bound
         # until the next bound is at most the exact maximum (module docstring)
-        eta = 1e-3 * scale  # the interpolation accuracy asked, and the loop's slack
         Fv, Ff = fs.fast_distance(Pm, eps=eta)
         value[:], mface[:] = Fv, Ff
         if M <= min(exact_all, exact_budget):
@@ -755,12 +801,23 @@ def measure(
             excess.append(float(np.max(Fv[sel] - d)))
             best = max(best, float(value[sel].max()))
             done += len(sel)
+            if stop_above is not None and best > stop_above:
+                early = _stop_if_confirmed(Pm, exact, value, mface, S, sface, b2m, stop_above, slack, labels, gap, fs)
+                if early is not None:
+                    return early
         fast_excess = max(excess) if excess else None
         bound = float(value.max())
         best_exact = best
     elif M <= exact_budget:
-        value[:], mface[:] = fs.distance(Pm)
-        exact[:] = True
+        step = M if stop_above is None else batch
+        for s0 in range(0, M, step):
+            sel = np.arange(s0, min(M, s0 + step))
+            value[sel], mface[sel] = fs.distance(Pm[sel])
+            exact[sel] = True
+            if stop_above is not None and float(value[sel].max()) > stop_above:
+                early = _stop_if_confirmed(Pm, exact, value, mface, S, sface, b2m, stop_above, slack, labels, gap, fs)
+                if early is not None:
+                    return early
     else:
         # probe: an evenly spread subset measured exactly sizes the reference mesh
         probe = np.unique(np.linspace(0, M - 1, min(M, max(1, min(probe_count, exact_budget // 4)))).astype(np.int64))
@@ -785,6 +842,10 @@ def measure(
             value[sel], mface[sel], exact[sel] = d, f, True
             best = max(best, float(d.max()))
             done += len(sel)
+            if stop_above is not None and best > stop_above:
+                early = _stop_if_confirmed(Pm, exact, value, mface, S, sface, b2m, stop_above, slack, labels, gap, fs)
+                if early is not None:
+                    return early
         bound = float(np.max(np.where(exact, value, U)))
     # self-check of the oracle: a B-rep sample is a point of the faces, so no exact
     # distance may exceed the distance to the nearest sample (beyond a relative slack
@@ -811,7 +872,7 @@ def measure(
         bound = m_max
 
     # ---- B-rep -> mesh
-    dS, _, _ = TriangleIndex(V, T).query(S)
+    dS, _, _ = TriangleIndex(V, T).query(S) if b2m is None else b2m
     j = int(np.argmax(dS))
     b_max, b_p99 = float(dS[j]), float(np.quantile(dS, 0.99))
 
@@ -841,4 +902,108 @@ def measure(
         fast_measured=int(M - exact.sum()) if use_fast else 0,
         fast_below_exact=n_fast_below,
         fast_excess_max=fast_excess,
+        stop_above=stop_above,
+    )
+
+
+# --------------------------------------------------------------------------- early stop
+
+
+def _early_stop(fs, Pm, owner, S, sface, b2m, stop_above, use_fast, eta, slack, labels, *, spacing_gap,
+                probe_triangles: int = 256, probe_exact: int = 64):
+    """The probe of an early stop (module docstring, "Early stop"): a Deviation with
+    ``stopped_early`` when the B-rep -> mesh maximum, or one of the probed mesh points,
+    is confirmed above ``stop_above``; else None.
+
+    ``Pm`` (M, 3) mesh sample points, ``owner`` (M,) their triangles, ``S`` (K, 3) /
+    ``sface`` (K,) the B-rep samples, ``b2m`` the :meth:`TriangleIndex.query` of ``S``
+    (``dist (K,), triangle (K,), closest (K, 3)``)."""
+    dS, tri, _ = b2m
+    exact = np.zeros(len(Pm), dtype=bool)
+    value = np.zeros(len(Pm))
+    mface = np.zeros(len(Pm), dtype=np.int64)
+    if float(dS.max()) > stop_above:  # exact distances from points of the faces
+        return _stopped_deviation(Pm, exact, value, mface, S, sface, b2m, stop_above, labels, spacing_gap, fs)
+    # the mesh triangles nearest to the B-rep samples farthest from the mesh: where the
+    # mesh strays, its farthest points are usually there
+    top = np.argsort(-dS, kind="stable")[:probe_triangles]
+    cand = np.nonzero(np.isin(owner, np.unique(tri[top])))[0]
+    if not len(cand):
+        return None
+    if use_fast:
+        F, Ff = fs.fast_distance(Pm[cand], eps=eta)
+    else:  # distance to the nearest B-rep sample: an upper bound too
+        F, iF = cKDTree(S).query(Pm[cand])
+        Ff = sface[iF]
+    order = np.argsort(-F, kind="stable")
+    order = order[F[order] > stop_above][:probe_exact]
+    if not len(order):
+        return None
+    sel = cand[order]
+    d, f = fs.distance(Pm[sel])
+    lower = d < F[order]
+    value[sel] = np.where(lower, d, F[order])
+    mface[sel] = np.where(lower, f, Ff[order])
+    exact[sel] = True
+    return _stop_if_confirmed(Pm, exact, value, mface, S, sface, b2m, stop_above, slack, labels, spacing_gap, fs)
+
+
+def _stop_if_confirmed(Pm, exact, value, mface, S, sface, b2m, stop_above, slack, labels, gap, fs):
+    """A Deviation with ``stopped_early`` when an exactly measured point (``exact``
+    (M,) bool) keeps a value above ``stop_above`` after the oracle's self-check (its
+    value is at most its distance to the nearest B-rep sample plus ``slack``, as in
+    :func:`measure`); else None."""
+    idx = np.nonzero(exact)[0]
+    dn, inn = cKDTree(S).query(Pm[idx])
+    v = value[idx]
+    wrong = v > dn + slack
+    v = np.where(wrong, dn + slack, v)
+    if not len(v) or float(v.max()) <= stop_above:
+        return None
+    value = value.copy()
+    mface = mface.copy()
+    value[idx] = v
+    mface[idx[wrong]] = sface[inn[wrong]]
+    return _stopped_deviation(Pm, exact, value, mface, S, sface, b2m, stop_above, labels, gap, fs,
+                              n_wrong=int(wrong.sum()))
+
+
+def _stopped_deviation(Pm, exact, value, mface, S, sface, b2m, stop_above, labels, gap, fs, n_wrong: int = 0):
+    """The Deviation of an early stop: mesh -> B-rep over the exactly measured points
+    only (``exact`` (M,) bool, their self-checked ``value`` and ``mface``), B-rep -> mesh
+    from ``b2m`` (``dist (K,), ...``, exact over every B-rep sample)."""
+    dS = b2m[0]
+    n_faces = len(labels)
+    idx = np.nonzero(exact)[0]
+    nan3 = np.full(3, np.nan)
+    if len(idx):
+        i = idx[int(np.argmax(value[idx]))]
+        m_max, m_point, m_face = float(value[i]), Pm[i].copy(), int(labels[mface[i]])
+    else:
+        m_max, m_point, m_face = 0.0, nan3, None
+    j = int(np.argmax(dS))
+    per = np.zeros(n_faces)
+    np.maximum.at(per, sface, dS)
+    np.maximum.at(per, mface[idx], value[idx])
+    return Deviation(
+        mesh_to_brep_max=m_max,
+        mesh_to_brep_p99=math.nan,
+        mesh_to_brep_worst_point=m_point,
+        mesh_to_brep_worst_face=m_face,
+        brep_to_mesh_max=float(dS[j]),
+        brep_to_mesh_p99=math.nan,
+        brep_to_mesh_worst_point=S[j].copy(),
+        brep_to_mesh_worst_face=int(labels[sface[j]]),
+        per_face_max={int(labels[f]): float(per[f]) for f in range(n_faces)},
+        measured_exactly=int(len(idx)),
+        screened=0,
+        mesh_to_brep_max_exact=bool(len(idx)),
+        mesh_to_brep_bound=math.nan,
+        mesh_sampling_gap=gap,
+        n_mesh_points=len(Pm),
+        n_brep_points=len(S),
+        oracle_inconsistencies=n_wrong,
+        occ_fallbacks=dict(getattr(fs, "stats", {})),
+        stopped_early=True,
+        stop_above=stop_above,
     )
