@@ -773,6 +773,81 @@ class _ArcLength:
         return np.interp(frac, self._cum, self._knots)
 
 
+class _Elementary:
+    """An elementary surface in OCC's parametrization (``ElSLib``), pure numpy once
+    built: ``kind`` one of "plane", "cylinder", "cone", "sphere", "torus"; ``O``, ``X``,
+    ``Y``, ``Z`` (3,) the located frame (``gp_Ax3``: location, X, Y and main
+    directions); ``a``, ``b`` the radius / reference radius / major radius and the cone's
+    semi-angle / torus' minor radius.
+
+    :meth:`foot` gives each point's orthogonal foot in closed form (the nearest point of
+    the untrimmed surface; for a cone, on the generatrix line in the point's half-plane
+    through the axis), as uv and as the surface point at that uv: an actual point of the
+    surface whatever the case, so its distance is an upper bound of the distance to the
+    surface."""
+
+    def __init__(self, kind, ax, a=0.0, b=0.0):
+        self.kind = kind
+        self.O, self.X, self.Y, self.Z = (
+            np.array([v.X(), v.Y(), v.Z()]) for v in (ax.Location(), ax.XDirection(), ax.YDirection(), ax.Direction())
+        )
+        self.a, self.b = float(a), float(b)
+
+    @classmethod
+    def of(cls, surf):
+        """From a ``BRepAdaptor_Surface``; None for other surface types."""
+        t = surf.GetType()
+        if t == GeomAbs_Plane:
+            return cls("plane", surf.Plane().Position())
+        if t == GeomAbs_Cylinder:
+            c = surf.Cylinder()
+            return cls("cylinder", c.Position(), c.Radius())
+        if t == GeomAbs_Cone:
+            c = surf.Cone()
+            return cls("cone", c.Position(), c.RefRadius(), c.SemiAngle())
+        if t == GeomAbs_Sphere:
+            c = surf.Sphere()
+            return cls("sphere", c.Position(), c.Radius())
+        if t == GeomAbs_Torus:
+            c = surf.Torus()
+            return cls("torus", c.Position(), c.MajorRadius(), c.MinorRadius())
+        return None
+
+    def point(self, uv: np.ndarray) -> np.ndarray:
+        """(N, 2) -> (N, 3) surface points."""
+        u, v = uv[:, 0:1], uv[:, 1:2]
+        if self.kind == "plane":
+            return self.O + u * self.X + v * self.Y
+        radial = np.cos(u) * self.X + np.sin(u) * self.Y
+        if self.kind == "cylinder":
+            return self.O + self.a * radial + v * self.Z
+        if self.kind == "cone":
+            return self.O + (self.a + v * math.sin(self.b)) * radial + v * math.cos(self.b) * self.Z
+        if self.kind == "sphere":
+            return self.O + self.a * np.cos(v) * radial + self.a * np.sin(v) * self.Z
+        return self.O + (self.a + self.b * np.cos(v)) * radial + self.b * np.sin(v) * self.Z  # torus
+
+    def foot(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) -> ``(uv (N, 2), Q (N, 3))``: the closed-form feet (class docstring)."""
+        q = P - self.O
+        x, y, h = q @ self.X, q @ self.Y, q @ self.Z
+        if self.kind == "plane":
+            uv = np.stack([x, y], axis=1)
+        else:
+            u = np.arctan2(y, x)
+            rho = np.hypot(x, y)
+            if self.kind == "cylinder":
+                v = h
+            elif self.kind == "cone":
+                v = (rho - self.a) * math.sin(self.b) + h * math.cos(self.b)
+            elif self.kind == "sphere":
+                v = np.arctan2(h, rho)
+            else:
+                v = np.arctan2(h, rho - self.a)
+            uv = np.stack([u, v], axis=1)
+        return uv, self.point(uv)
+
+
 class _Face:
     """Cached per-face machinery, built lazily."""
 
@@ -796,6 +871,7 @@ class _Face:
         #: closed-form Extrema (planes, quadrics, tori); others get a seeded local
         #: projection besides the sampled-grid Extrema
         self.analytic = self.surf.GetType() in _ANALYTIC
+        self._plane = None  # closed_form(), cached (False: none)
         self._class2d = None
         self._trim = None
         self._trim_failed = False
@@ -1041,6 +1117,27 @@ class _Face:
     def value(self, u: float, v: float) -> tuple[float, float, float]:
         q = self.surf.Value(u, v)
         return (q.X(), q.Y(), q.Z())
+
+    def closed_form(self):
+        """The face's surface as an :class:`_Elementary` (plane, cylinder, cone, sphere,
+        torus in OCC's own parametrization, checked against ``BRepAdaptor_Surface.Value``
+        at five uv points of the face's box), or None (other surfaces, or a mismatch)."""
+        if self._plane is None:
+            el = False
+            try:
+                el = _Elementary.of(self.surf)
+                if el is not None:
+                    u0, u1, v0, v1 = self.uv
+                    uv = np.array([(u0, v0), (u1, v0), (u0, v1), (u1, v1), (0.5 * (u0 + u1), 0.5 * (v0 + v1))])
+                    ref = np.array([self.value(float(a), float(b)) for a, b in uv])
+                    mine = el.point(uv)
+                    size = max(1.0, float(np.abs(ref).max()))
+                    if not float(np.max(np.linalg.norm(ref - mine, axis=1))) <= 1e-9 * size:
+                        el = False
+            except Exception:
+                el = False
+            self._plane = el if el is not None else False
+        return self._plane or None
 
 
 class FaceSet:
@@ -1334,39 +1431,99 @@ class FaceSet:
 
         return self._nearest_faces(_as_points(points), chunk, visit)
 
-    def _nearest_faces(self, P: np.ndarray, chunk: int, visit, finish=None) -> tuple[np.ndarray, np.ndarray]:
+    def _nearest_faces(self, P: np.ndarray, chunk: int, visit, finish=None, *, near: int = 128,
+                       local: int = 256) -> tuple[np.ndarray, np.ndarray]:
         """The box-ordered search both distance paths share: ``P (N, 3)`` -> ``(dist (N,),
         face (N,) int64)``.  Per chunk of points, faces are visited in increasing box
         distance (rank ``r``) until the next box is farther than the best distance found;
-        ``visit(Pc, active (a,), faces (a,), best2 (n,), r, order (n, F)) -> d2 (a,)``
+        ``visit(Pc, active (a,), faces (a,), best2 (n,), r, order (n, K)) -> d2 (a,)``
         measures the active points of the chunk ``Pc`` against their rank-``r`` face
-        (``order``: each point's faces by box distance), and
-        ``finish(Pc, best2, bestf)`` may amend the chunk's result in place."""
+        (``order``: each point's candidate faces by box distance), and
+        ``finish(Pc, best2, bestf)`` may amend the chunk's result in place.
+
+        With more than ``near`` faces, the points are taken in the leaf order of a k-d
+        tree (so a chunk is a union of spatially compact groups of ``local`` points),
+        and each group's candidates are the ``near`` faces whose boxes are nearest to the
+        group's own box.  The distance ``t`` from the group's box to the nearest other
+        face box is a lower bound of each group point's box distance to every
+        non-candidate face, so the candidates with a box distance below ``t``, in
+        increasing order, are exactly the start of the point's full ranking: they are
+        visited first; only a point whose best distance is still above ``t`` then ranks
+        every face not yet visited (an (m, F) box-distance matrix for those points
+        only).  The faces visited, and their order, are those of the full ranking."""
         N = len(P)
+        F = self.n_faces
         dist = np.empty(N)
         face = np.zeros(N, dtype=np.int64)
+        if F <= near or N <= local:
+            for s in range(0, N, chunk):
+                Pc = P[s : s + chunk]
+                n = len(Pc)
+                best2, bestf = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
+                cols = np.broadcast_to(np.arange(F), (n, F))
+                self._rank_loop(Pc, np.arange(n), _box_distance2(Pc, self.boxes), cols, best2, bestf, visit)
+                if finish is not None:
+                    finish(Pc, best2, bestf)
+                dist[s : s + n], face[s : s + n] = np.sqrt(best2), bestf
+            return dist, face
+        perm = np.asarray(cKDTree(P, leafsize=16).indices, dtype=np.int64)
         for s in range(0, N, chunk):
-            Pc = P[s : s + chunk]
+            rows = perm[s : s + chunk]
+            Pc = P[rows]
             n = len(Pc)
-            lb2 = _box_distance2(Pc, self.boxes)
-            order = np.argsort(lb2, axis=1, kind="stable")
-            lbs = np.take_along_axis(lb2, order, axis=1)
-            best2 = np.full(n, np.inf)
-            bestf = order[:, 0].copy()
-            for r in range(self.n_faces):
-                active = np.nonzero(lbs[:, r] < best2)[0]
-                if not len(active):
-                    break
-                fr = order[active, r]
-                d2 = visit(Pc, active, fr, best2, r, order)
-                better = d2 < best2[active]
-                best2[active[better]] = d2[better]
-                bestf[active[better]] = fr[better]
+            cand = np.empty((n, near), dtype=np.int64)
+            thr2 = np.empty(n)
+            for g0 in range(0, n, local):
+                Q = Pc[g0 : g0 + local]
+                lo, hi = Q.min(axis=0), Q.max(axis=0)
+                g = np.maximum(np.maximum(self.boxes[:, 0] - hi, lo - self.boxes[:, 1]), 0.0)
+                cb2 = np.sum(g * g, axis=1)  # (F,) group box to face boxes
+                part = np.argpartition(cb2, near)
+                cand[g0 : g0 + local] = part[:near]
+                thr2[g0 : g0 + local] = cb2[part[near]]
+            bx = self.boxes[cand]  # (n, K, 2, 3)
+            g = np.maximum(np.maximum(bx[:, :, 0] - Pc[:, None], Pc[:, None] - bx[:, :, 1]), 0.0)
+            lb2 = np.sum(g * g, axis=2)  # (n, K)
+            del bx, g
+            seen = lb2 < thr2[:, None]  # the start of each point's full ranking
+            lb2[~seen] = np.inf
+            best2, bestf = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
+            self._rank_loop(Pc, np.arange(n), lb2, cand, best2, bestf, visit)
+            more = np.nonzero(best2 > thr2)[0]
+            if len(more):
+                lbf = _box_distance2(Pc[more], self.boxes)  # (m, F)
+                r_, c_ = np.nonzero(seen[more])
+                lbf[r_, cand[more][r_, c_]] = np.inf  # visited already
+                cols = np.broadcast_to(np.arange(F), (len(more), F))
+                self._rank_loop(Pc, more, lbf, cols, best2, bestf, visit, first=False)
             if finish is not None:
                 finish(Pc, best2, bestf)
-            dist[s : s + n] = np.sqrt(best2)
-            face[s : s + n] = bestf
+            dist[rows], face[rows] = np.sqrt(best2), bestf
         return dist, face
+
+    @staticmethod
+    def _rank_loop(Pc, sub, lb2, cols, best2, bestf, visit, first: bool = True) -> None:
+        """Visit, for the points ``Pc[sub]`` (m,), the faces ``cols`` (m, K) in increasing
+        squared box distance ``lb2`` (m, K) while it is below their best; ``best2``,
+        ``bestf`` (n,) updated in place (``first``: ``bestf`` starts at each point's
+        first face)."""
+        loc = np.argsort(lb2, axis=1, kind="stable")
+        lbs = np.take_along_axis(lb2, loc, axis=1)
+        order = np.take_along_axis(np.asarray(cols), loc, axis=1)
+        Psub = Pc[sub]
+        b2 = best2[sub]
+        bf = order[:, 0].copy() if first else bestf[sub]
+        for r in range(lbs.shape[1]):
+            active = np.nonzero(lbs[:, r] < b2)[0]
+            if not len(active):
+                break
+            fr = order[active, r]
+            d2 = visit(Psub, active, fr, b2, r, order)
+            better = d2 < b2[active]
+            b2[active[better]] = d2[better]
+            bf[active[better]] = fr[better]
+        best2[sub] = b2
+        bestf[sub] = bf
 
     def fast_distance(self, points, *, eps: float, chunk: int = 4096) -> tuple[np.ndarray, np.ndarray]:
         """Fast upper bounds of the distance from each point to the union of the faces.
@@ -1403,12 +1560,15 @@ class FaceSet:
         P = _as_points(points)
         eps = _check_positive(eps, "eps", allow_none=False)
         for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_classified", "fast_exact_faces",
-                  "fast_fallback_points"):
+                  "fast_fallback_points", "fast_closed_form_pairs"):
             self.stats.setdefault(k, 0)
 
         def visit(Pc, active, fr, best2, r, order):
             if r == 0:  # the evaluator bank covers the first ranks' faces at once
-                self._bank_for(eps, np.unique(order[:, : min(self.n_faces, 8)]))
+                first = np.unique(order[:, : min(order.shape[1], 8)])
+                first = first[[self._faces[int(f)].closed_form() is None for f in first]]
+                if len(first):
+                    self._bank_for(eps, first)
             return self._fast_pairs(Pc[active], fr, best2[active], eps)
 
         def finish(Pc, best2, bestf):
@@ -1440,7 +1600,17 @@ class FaceSet:
         keep = np.ones(n, dtype=bool)
         for f in np.unique(faces):
             sel = np.nonzero(faces == f)[0]
-            grid = self._faces[int(f)].fast_grid(eps)
+            fd = self._faces[int(f)]
+            el = fd.closed_form()
+            if el is not None:
+                # an elementary surface: the foot in closed form, no evaluator
+                uv, Q = el.foot(P[sel])
+                d2 = np.sum((P[sel] - Q) ** 2, axis=1)
+                self.stats["fast_closed_form_pairs"] += len(sel)
+                out[sel] = self._finish(int(f), P[sel], uv, d2, cap2[sel], 0.0, Q=Q)
+                keep[sel] = False
+                continue
+            grid = fd.fast_grid(eps)
             if grid is None:
                 self.stats["fast_exact_faces"] += len(sel)
                 out[sel] = self._face_distance2(int(f), P[sel], cap2[sel])
@@ -1458,7 +1628,7 @@ class FaceSet:
         if not len(k):
             return out
         self.stats["fast_pairs"] += len(k)
-        bank = self._bank_for(eps, np.unique(faces[k]))
+        bank = self._bank_for(eps, np.unique(faces[k]))  # (closed forms never get here)
         uv, d2i = bank.project(P[k], faces[k], cap2[k] + 4.0 * eps * eps)
         fk = faces[k]
         for f in np.unique(fk):
@@ -1466,11 +1636,13 @@ class FaceSet:
             out[k[s]] = self._finish(int(f), P[k[s]], uv[s], d2i[s], cap2[k[s]], eps)
         return out
 
-    def _finish(self, f: int, P: np.ndarray, uv: np.ndarray, d2i: np.ndarray, cap2: np.ndarray, eps: float) -> np.ndarray:
+    def _finish(self, f: int, P: np.ndarray, uv: np.ndarray, d2i: np.ndarray, cap2: np.ndarray, eps: float,
+                Q: np.ndarray | None = None) -> np.ndarray:
         """The projected feet ``uv`` (n, 2) of points ``P`` on face ``f`` (``d2i`` their
         squared distance to the evaluator) -> (n,) squared distances to actual face
         points: the foot on OCC's surface when IN/ON the trim, else the exact edge
-        distances; inf where skipped."""
+        distances; inf where skipped.  ``Q`` (n, 3): the feet's surface points when
+        known (a plane's orthogonal feet), else evaluated by OCC."""
         fd = self._faces[f]
         n = len(P)
         out = np.full(n, np.inf)
@@ -1479,11 +1651,14 @@ class FaceSet:
             return out
         uv = uv[go]
         surf = fd.surf
-        try:
-            Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
-        except Exception:  # OCC refused a parameter: this face takes the exact path
-            self.stats["fast_exact_faces"] += n
-            return self._face_distance2(f, P, cap2)
+        if Q is not None:
+            Q = Q[go]
+        else:
+            try:
+                Q = np.array([_xyz(surf.Value(float(a), float(b))) for a, b in uv]).reshape(-1, 3)
+            except Exception:  # OCC refused a parameter: this face takes the exact path
+                self.stats["fast_exact_faces"] += n
+                return self._face_distance2(f, P, cap2)
         d2 = np.sum((P[go] - Q) ** 2, axis=1)
         try:
             inside, und = fd.classify_fast(uv)
