@@ -139,17 +139,24 @@ def job_tune(path: str, tol: float) -> dict:
     from ratess.occ.topology import extract
     from ratess.verify import measure
 
+    from ratess.occ.distance import FaceSet
+
     ext = extract(load(path))
-    faces = ext.original_faces
     hist = []
     t0 = time.perf_counter()
-    d, V, T, dev = brepmesh_tuned(ext.original_shape, tol, lambda v, t: measure(faces, v, t, tol=tol), history=hist)
+    # one face set for every step (its per-face caches are reused); a failing mesh only
+    # needs its verdict: the measurement stops at the first deviation above tol
+    # confirmed by an exact query (passing meshes are measured in full)
+    fs = FaceSet(ext.original_faces)
+    d, V, T, dev = brepmesh_tuned(ext.original_shape, tol, lambda v, t: measure(fs, v, t, tol=tol, stop_above=tol),
+                                  history=hist)
     return {
         "deflection": d, "triangles": int(len(T)), "m2b": dev.mesh_to_brep_max, "b2m": dev.brep_to_mesh_max,
         "m2b_exact": dev.mesh_to_brep_max_exact, "within_tol": bool(dev.within(tol)), "watertight": watertight(T),
         "tune_steps": len(hist), "tune_s": time.perf_counter() - t0,
         "history": [{"deflection": h.deflection, "triangles": h.triangles, "m2b": h.deviation.mesh_to_brep_max,
-                     "b2m": h.deviation.brep_to_mesh_max, "ok": h.ok} for h in hist],
+                     "b2m": h.deviation.brep_to_mesh_max, "ok": h.ok,
+                     "stopped_early": bool(getattr(h.deviation, "stopped_early", False))} for h in hist],
     }
 
 

@@ -284,6 +284,10 @@ def brepmesh_tuned(
     triangles (ties: the larger deflection), or of the last (smallest-deflection) mesh
     tried when none passed (check ``deviation.within(tol)``).  Each step is appended to
     ``history`` (a list of :class:`Tuning`) when given.
+
+    Only the verdict of a failing mesh is used, so ``verify`` may stop early on one
+    (``measure(..., stop_above=tol)``: its deviation is then a lower bound, above
+    ``tol``); a passing mesh must be measured in full, its deviation is reported.
     """
     tol = _check_positive(tol, "tol")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:

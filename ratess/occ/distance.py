@@ -77,7 +77,7 @@ from OCP.BRepTools import BRepTools
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as _ShapeMap
 from OCP.Extrema import Extrema_ExtAlgo_Grad, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
 from OCP.GCPnts import GCPnts_AbscissaPoint
-from OCP.GeomAbs import GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Plane, GeomAbs_Sphere, GeomAbs_Torus
+from OCP.GeomAbs import GeomAbs_Circle, GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Line, GeomAbs_Plane, GeomAbs_Sphere, GeomAbs_Torus
 from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Vec
 from OCP.GProp import GProp_GProps
 from OCP.IntTools import IntTools_FClass2d
@@ -166,7 +166,7 @@ class _Edge:
     """Cached Extrema machinery of one edge: its curve adaptor, an initialized
     ``Extrema_ExtPC``, its end points and its box."""
 
-    __slots__ = ("edge", "curve", "ext", "ends", "degenerate", "t0", "t1", "ok", "box")
+    __slots__ = ("edge", "curve", "ext", "ends", "degenerate", "t0", "t1", "ok", "box", "closed")
 
     def __init__(self, edge):
         self.edge = edge
@@ -189,6 +189,14 @@ class _Edge:
         if not ends:
             ends = [gp_Pnt(*q) for q in _edge_vertex_points(edge)]
         self.ends = ends
+        #: a line segment ("line", A, B) or a circular arc ("circle", O, X, Y, N, R,
+        #: t0, t1) for :meth:`distance2_closed`, else None
+        self.closed = None
+        if self.ok and self.curve is not None and len(ends) == 2:
+            try:
+                self.closed = self._closed_form()
+            except Exception:
+                self.closed = None
         box = _box_of(edge) if not self.degenerate else None
         if box is None:
             pts = np.array([(q.X(), q.Y(), q.Z()) for q in ends]).reshape(-1, 3)
@@ -197,6 +205,52 @@ class _Edge:
             else:  # unknown extent: never cull
                 box = np.array([[-np.inf] * 3, [np.inf] * 3])
         self.box = box
+
+    def _closed_form(self):
+        t = self.curve.GetType()
+        A, B = (np.array([q.X(), q.Y(), q.Z()]) for q in self.ends)
+        if t == GeomAbs_Line:
+            return ("line", A, B)
+        if t == GeomAbs_Circle and self.t1 > self.t0 and self.t1 - self.t0 <= 2 * math.pi * (1 + 1e-12):
+            c = self.curve.Circle()
+            ax = c.Position()
+            O, X, Y, N = (np.array([v.X(), v.Y(), v.Z()]) for v in (ax.Location(), ax.XDirection(),
+                                                                   ax.YDirection(), ax.Direction()))
+            R = float(c.Radius())
+            # OCC's parametrization, checked at the ends and the middle
+            tm = 0.5 * (self.t0 + self.t1)
+            qm = self.curve.Value(tm)
+            for tt, ref in ((self.t0, A), (self.t1, B), (tm, np.array([qm.X(), qm.Y(), qm.Z()]))):
+                mine = O + R * (math.cos(tt) * X + math.sin(tt) * Y)
+                if not np.linalg.norm(mine - ref) <= 1e-9 * max(1.0, float(np.abs(ref).max())):
+                    return None
+            return ("circle", O, X, Y, N, R, self.t0, self.t1)
+        return None
+
+    def distance2_closed(self, P: np.ndarray) -> np.ndarray:
+        """(n, 3) -> (n,) squared distances to a line segment or circular arc edge
+        (``closed``) in closed form: the orthogonal foot when it lies on the segment /
+        within the arc, and the two end points."""
+        c = self.closed
+        A, B = (np.array([q.X(), q.Y(), q.Z()]) for q in self.ends)
+        out = np.minimum(np.sum((P - A) ** 2, axis=1), np.sum((P - B) ** 2, axis=1))
+        if c[0] == "line":
+            D = c[2] - c[1]
+            dd = float(D @ D)
+            if dd > 0:
+                t = np.clip(((P - c[1]) @ D) / dd, 0.0, 1.0)
+                out = np.minimum(out, np.sum((P - (c[1] + t[:, None] * D)) ** 2, axis=1))
+            return out
+        _, O, X, Y, N, R, t0, t1 = c
+        q = P - O
+        x, y, z = q @ X, q @ Y, q @ N
+        rho = np.hypot(x, y)
+        th = t0 + np.mod(np.arctan2(y, x) - t0, 2 * math.pi)
+        on = (th <= t1) & (rho > 0)
+        ang = np.where(on, th, t0)
+        F = O + R * (np.cos(ang)[:, None] * X + np.sin(ang)[:, None] * Y)
+        foot = np.sum((P - F) ** 2, axis=1)
+        return np.where(on, np.minimum(out, foot), out)
 
     def distance2(self, p: gp_Pnt) -> float:
         """Squared distance from ``p`` to the edge; raises on OCC failure."""
@@ -884,7 +938,12 @@ class _Face:
             u0, u1, v0, v1 = self.uv
             m = 33
             us, vs = np.linspace(u0, u1, m), np.linspace(v0, v1, m)
-            G = np.array([[self.value(u, v) for v in vs] for u in us])  # (m, m, 3)
+            el = self.closed_form()
+            if el is not None:  # the same points in closed form (checked against OCC)
+                UU, VV = np.meshgrid(us, vs, indexing="ij")
+                G = el.point(np.stack([UU.ravel(), VV.ravel()], axis=1)).reshape(m, m, 3)
+            else:
+                G = np.array([[self.value(u, v) for v in vs] for u in us])  # (m, m, 3)
             su = np.max(np.linalg.norm(np.diff(G, axis=0), axis=2), axis=1)  # (m-1,)
             sv = np.max(np.linalg.norm(np.diff(G, axis=1), axis=2), axis=0)
             flat = G.reshape(-1, 3)
@@ -1560,7 +1619,7 @@ class FaceSet:
         P = _as_points(points)
         eps = _check_positive(eps, "eps", allow_none=False)
         for k in ("fast_pairs", "fast_box_skips", "fast_edge_pairs", "fast_classified", "fast_exact_faces",
-                  "fast_fallback_points", "fast_closed_form_pairs"):
+                  "fast_fallback_points", "fast_closed_form_pairs", "fast_edge_closed_form"):
             self.stats.setdefault(k, 0)
 
         def visit(Pc, active, fr, best2, r, order):
@@ -1696,6 +1755,18 @@ class FaceSet:
         if not len(rows) or not len(ids):
             return
         lb = _box_distance2(P[rows], self.edge_boxes[ids])  # (m, E)
+        # lines and circles in closed form, all rows at once (the nearest box first)
+        closed = [j for j in range(len(ids)) if self._edges[ids[j]].closed is not None]
+        if closed:
+            closed.sort(key=lambda j: float(np.min(lb[:, j])))
+            for j in closed:
+                r = np.nonzero(lb[:, j] < np.minimum(out[rows], cap2[rows]))[0]
+                if not len(r):
+                    continue
+                self.stats["fast_edge_closed_form"] += len(r)
+                e2 = self._edges[ids[j]].distance2_closed(P[rows[r]])
+                out[rows[r]] = np.minimum(out[rows[r]], e2)
+            lb[:, closed] = np.inf  # done
         for row, i in enumerate(rows.tolist()):
             cand = np.nonzero(lb[row] < min(out[i], cap2[i]))[0]
             if not len(cand):
@@ -1747,7 +1818,9 @@ class FaceSet:
         For each face: a cell-centred uv grid over ``BRepTools.UVBounds`` with as many
         cells along u (v) as the 3D length of the face's uv box along u (v) divided by
         the spacing (at most ``max_per_face`` cells), classified strictly IN the trim,
-        evaluated on the surface (``BRepAdaptor_Surface``); plus points along every edge
+        evaluated on the surface (``BRepAdaptor_Surface``, or for planes, cylinders,
+        cones, spheres and tori the same parametrization in closed form,
+        :meth:`_Face.closed_form`); plus points along every edge
         of the face at about the same spacing, evaluated as ``surface(pcurve(t))`` (so
         every sample lies on the face's own surface).  A face whose grid yields fewer
         than ``min_per_face`` interior points has its grid refined (up to 4 times);
@@ -1828,7 +1901,11 @@ class FaceSet:
             except Exception:
                 continue
         UV = np.concatenate([inner_uv, np.array(edge_uv, dtype=np.float64).reshape(-1, 2)])
-        P = np.array([fd.value(float(a), float(b)) for a, b in UV], dtype=np.float64).reshape(-1, 3)
+        el = fd.closed_form()
+        if el is not None:  # OCC's parametrization in closed form (checked at build)
+            P = el.point(UV)
+        else:
+            P = np.array([fd.value(float(a), float(b)) for a, b in UV], dtype=np.float64).reshape(-1, 3)
         return P, UV
 
     # ------------------------------------------------------------------ triangulation
