@@ -24,7 +24,9 @@ point).  :meth:`FaceSet.distance` computes exactly that:
 * ``Extrema_ExtPS`` on the face's surface over the face's uv bounds gives the critical
   points (analytic solvers for planes, cylinders, cones, spheres, tori; a sampled grid
   plus Newton for other surfaces); each foot is classified against the trim (see
-  below) and only feet IN or ON the face are kept;
+  below) and only feet strictly IN the face are kept (a foot OCC classifies ON, within
+  the face's tolerance of the boundary, may lie outside the face, where the distance is
+  to the boundary: the exact edge distances stand for it, never below the truth);
 * ``Extrema_ExtPC`` on every (non-degenerate) edge of the face, plus the edge end points;
 * the face distance is the minimum of the two.
 
@@ -1452,7 +1454,12 @@ class FaceSet:
                 k = k[gapd > res]
             if len(k):
                 try:
-                    ins = fd.classify_exact(uv_a[k])
+                    # strictly IN, as in the fast path: a foot OCC calls ON (within
+                    # the face's tolerance of the boundary, which can far exceed the
+                    # mesh tolerance) may lie outside the face, where the true distance
+                    # is to the boundary; the exact edge distances (an upper bound
+                    # then, never below the truth) stand for it
+                    ins = fd.classify_exact(uv_a[k], strict=True)
                     np.minimum.at(out, owner_a[k[ins]], d2_a[k[ins]])
                 except Exception:
                     failed[owner_a[k]] = True
