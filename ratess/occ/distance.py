@@ -310,6 +310,11 @@ class _UVTrim:
             exp.Next()
             c2 = BRepAdaptor_Curve2d(edge, face)
             t0, t1 = c2.FirstParameter(), c2.LastParameter()
+            if c2.GetType() == GeomAbs_Line:  # a segment: its two ends are exact
+                pts = np.array([_p2(c2.Value(float(t0))), _p2(c2.Value(float(t1)))])
+                polys.append(pts)
+                ends.append(pts[[0, -1]])
+                continue
             n = 16
             while True:
                 t = np.linspace(t0, t1, n + 1)
@@ -1539,6 +1544,7 @@ class FaceSet:
             n = len(Pc)
             cand = np.empty((n, near), dtype=np.int64)
             thr2 = np.empty(n)
+            lb2 = np.empty((n, near))
             for g0 in range(0, n, local):
                 Q = Pc[g0 : g0 + local]
                 lo, hi = Q.min(axis=0), Q.max(axis=0)
@@ -1547,10 +1553,7 @@ class FaceSet:
                 part = np.argpartition(cb2, near)
                 cand[g0 : g0 + local] = part[:near]
                 thr2[g0 : g0 + local] = cb2[part[near]]
-            bx = self.boxes[cand]  # (n, K, 2, 3)
-            g = np.maximum(np.maximum(bx[:, :, 0] - Pc[:, None], Pc[:, None] - bx[:, :, 1]), 0.0)
-            lb2 = np.sum(g * g, axis=2)  # (n, K)
-            del bx, g
+                lb2[g0 : g0 + local] = _box_distance2(Q, self.boxes[part[:near]])  # (m, K)
             seen = lb2 < thr2[:, None]  # the start of each point's full ranking
             lb2[~seen] = np.inf
             best2, bestf = np.full(n, np.inf), np.zeros(n, dtype=np.int64)
