@@ -19,8 +19,9 @@ Fast path (the default, ``fast=True``, when the face set has ``fast_distance``)
 Every point first gets ``F``, :meth:`ratess.occ.distance.FaceSet.fast_distance`: a
 vectorized Gauss-Newton projection onto per-face evaluators (the face's B-spline as
 rational Bézier patches in its own parameters, else a bicubic Hermite interpolant of
-OCC samples), the foot evaluated on OCC's surface and classified against the trim (or
-the face's edges measured exactly).  ``F`` is the distance to an actual point of a face,
+OCC samples; planes, cylinders, cones, spheres and tori get their foot in closed form),
+the foot evaluated on OCC's surface and classified against the trim (or the face's
+edges measured exactly: lines and circular arcs in closed form, other curves by OCC).  ``F`` is the distance to an actual point of a face,
 so it is a rigorous UPPER bound of the exact distance whatever the evaluator's error or
 a missed minimum.  Points are then given exact OCC queries in decreasing ``F`` (``top_k``
 first, then growing batches) until the next ``F`` is at most the exact maximum so far

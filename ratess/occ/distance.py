@@ -1602,11 +1602,14 @@ class FaceSet:
 
         Faces are visited per point in increasing box distance, as in :meth:`distance`.
         On each face the point is projected onto the face's interpolant (vectorized
-        Gauss-Newton, :meth:`HermiteGrid.project`); the foot's uv is evaluated on the
-        OCC surface and classified against the trim (numpy polygon test, OCC's
+        Gauss-Newton, :meth:`HermiteGrid.project`), or in closed form on planes,
+        cylinders, cones, spheres and tori (:class:`_Elementary`, OCC's parametrization
+        checked against ``BRepAdaptor_Surface.Value`` when built); the foot's uv is
+        evaluated on the surface and classified against the trim (numpy polygon test, OCC's
         ``IntTools_FClass2d`` near the boundary).  A foot clearly inside the trim gives
         the distance to that surface point; for the others the face's edges are measured
-        exactly (``Extrema_ExtPC``, culled by their boxes), and a foot near the boundary
+        exactly (lines and circular arcs in closed form, :meth:`_Edge.distance2_closed`;
+        others by ``Extrema_ExtPC``; culled by their boxes), and a foot near the boundary
         that would beat the edges by more than ``resolution`` is classified by OCC and
         kept when strictly IN.  Every value is thus the distance to
         an actual point of a face: an UPPER BOUND of the true distance, whatever the
