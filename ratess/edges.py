@@ -234,28 +234,38 @@ def knot_crossings(pcurve: PiecewiseCurve, u_lines: np.ndarray, v_lines: np.ndar
     """Edge parameters where a pcurve crosses the lines ``u = u_lines[i]`` or
     ``v = v_lines[j]`` (the interior knot lines of its face).  Returns ``(R,)``.
     All (piece, line) polynomials of one degree are solved in one batch."""
-    rows: dict[int, list] = {}  # degree -> [(coefficients (n+1,), t0, t1)]
-    for p in pcurve.pieces:
-        net = p.net  # (n+1, 3): (w u, w v, w)
-        w = net[:, 2]
-        uv = net[:, :2] / w[:, None]
-        for axis, lines in ((0, u_lines), (1, v_lines)):
-            if lines.size == 0:
-                continue
-            lo, hi = uv[:, axis].min(), uv[:, axis].max()
-            ks = lines[(lines > lo) & (lines < hi)]
-            if ks.size:
-                c = net[None, :, axis] - ks[:, None] * w[None, :]
-                rows.setdefault(net.shape[0], []).append((c, p.t0, p.t1))
-    out = []
+    return knot_crossings_many([(pcurve, u_lines, v_lines)])[0]
+
+
+def knot_crossings_many(queries) -> list[np.ndarray]:
+    """:func:`knot_crossings` of every ``(pcurve, u_lines, v_lines)`` of ``queries`` at
+    once: the (piece, line) polynomials of all queries are solved in one
+    :func:`bernstein_roots_many` batch per degree (each row's roots depend on that row
+    only, so the values are those of one call per query).  Returns one ``(R_i,)`` array
+    per query, in the order of the roots of each (piece, line) row."""
+    rows: dict[int, list] = {}  # degree -> [(coefficients (L, n+1), t0, t1, query)]
+    for q, (pcurve, u_lines, v_lines) in enumerate(queries):
+        for p in pcurve.pieces:
+            net = p.net  # (n+1, 3): (w u, w v, w)
+            w = net[:, 2]
+            uv = net[:, :2] / w[:, None]
+            for axis, lines in ((0, u_lines), (1, v_lines)):
+                if lines.size == 0:
+                    continue
+                lo, hi = uv[:, axis].min(), uv[:, axis].max()
+                ks = lines[(lines > lo) & (lines < hi)]
+                if ks.size:
+                    c = net[None, :, axis] - ks[:, None] * w[None, :]
+                    rows.setdefault(net.shape[0], []).append((c, p.t0, p.t1, q))
+    out: list[list] = [[] for _ in queries]
     for group in rows.values():
         C = np.concatenate([g[0] for g in group])
-        t0 = np.concatenate([np.full(len(g[0]), g[1]) for g in group])
-        t1 = np.concatenate([np.full(len(g[0]), g[2]) for g in group])
+        owner = [(g[1], g[2], g[3]) for g in group for _ in range(len(g[0]))]
         for r, s in enumerate(bernstein_roots_many(C)):
             if len(s):
-                out.append(from_local(s, t0[r], t1[r]))
-    return np.concatenate(out) if out else np.zeros(0)
+                t0, t1, q = owner[r]
+                out[q].append(from_local(s, t0, t1))
+    return [np.concatenate(o) if o else np.zeros(0) for o in out]
 
 
 def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

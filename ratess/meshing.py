@@ -40,6 +40,7 @@ from .edges import (
     chord_bulge,
     evaluate,
     knot_crossings,
+    knot_crossings_many,
     merge_params,
     subdivide,
     uniform_params,
@@ -765,13 +766,17 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
     return t
 
 
-def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
+def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | None = None,
+                memo: list | None = None) -> np.ndarray:
     """Refine ``t`` so that the face's needs along the pcurve hold: pcurve breaks, knot
-    crossings, spacing no coarser than the grid step, and the sliver allowance."""
+    crossings, spacing no coarser than the grid step, and the sliver allowance.
+    ``crossings``: the pcurve's knot crossings when already computed (for all uses at
+    once, :func:`ratess.edges.knot_crossings_many`).  ``memo``: a list that receives
+    ``(t, sliver, inside)`` of the returned ``t`` when the last round computed them."""
     t0, t1 = t[0], t[-1]
-    inner_u = plan.u_knots[1:-1]
-    inner_v = plan.v_knots[1:-1]
-    extra = [pcurve.breaks, knot_crossings(pcurve, inner_u, inner_v)]
+    if crossings is None:
+        crossings = knot_crossings(pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1])
+    extra = [pcurve.breaks, crossings]
     t = merge_params([t] + extra, t0, t1)
     for _ in range(6):
         uv = evaluate(pcurve, t)
@@ -785,6 +790,8 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
+            if memo is not None:
+                memo[:] = [t, sl, inside]
             break
         t = subdivide(t, counts)
     return t
@@ -905,9 +912,24 @@ class _Tessellator:
         self.repair_level: dict[int, int] = {}
         self.projected: set[tuple[int, int, int]] = set()
         self.moved_uv: dict[tuple[int, int, int], np.ndarray] = {}
+        # results kept for a later call on the same samples (checked by value: an edge's
+        # parameters change when it is split or refined for another face)
+        self._sliver_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, sliver, inside), ends None
+        self._mismatch_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, uv, value)
+        self._points_memo: dict[int, EdgeSamples] = {}
+        self._uv_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, pcurve(t)); read-only arrays
+        self._orient_memo: dict[int, list] = {}  # id(loop) -> _orientations(loop)
 
     # -- edges
     def sample_edges(self) -> None:
+        # the knot crossings of every use depend on its pcurve and face only: one batch
+        keys = [(f, li, ui) for e in range(len(self.model.edges)) for f, li, ui in self.uses_of_edge.get(e, [])
+                if self.plans[f].ok]
+        queries = []
+        for f, li, ui in keys:
+            plan = self.plans[f]
+            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
+        crossings = dict(zip(keys, knot_crossings_many(queries)))
         for e in range(len(self.model.edges)):
             uses = self.uses_of_edge.get(e, [])
             eps = min(
@@ -920,7 +942,10 @@ class _Tessellator:
                 if not plan.ok:
                     continue
                 use = plan.face.loops[li].uses[ui]
-                t = _use_params(plan, use.pcurve, t)
+                memo: list = []
+                t = _use_params(plan, use.pcurve, t, crossings[(f, li, ui)], memo)
+                if memo:
+                    self._sliver_memo[(f, li, ui)] = tuple(memo)
             self.edge_t[e] = t
 
     def face_mismatch(self, plan: _FacePlan) -> float:
@@ -929,10 +954,29 @@ class _Tessellator:
         worst = 0.0
         for li, loop in enumerate(plan.face.loops):
             for ui, use in enumerate(loop.uses):
-                c = self.edge_points(use.edge).points
+                key = (plan.face.index, li, ui)
+                t = self.edge_t[use.edge]
                 uv = self.use_uv(plan, li, ui)
-                worst = max(worst, float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max()))
+                hit = self._mismatch_memo.get(key)
+                if hit is not None and np.array_equal(hit[0], t) and np.array_equal(hit[1], uv):
+                    value = hit[2]
+                else:
+                    c = self.edge_points(use.edge).points
+                    value = float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max())
+                    self._mismatch_memo[key] = (t, uv, value)
+                worst = max(worst, value)
         return worst
+
+    def use_sliver(self, plan: _FacePlan, li: int, ui: int, ends: np.ndarray | None):
+        """:func:`_sliver` of use ``ui`` of loop ``li`` on the edge's current samples
+        (reusing what edge sampling computed on the same samples, when ``ends`` is None)."""
+        use = plan.face.loops[li].uses[ui]
+        t = self.edge_t[use.edge]
+        if ends is None:
+            hit = self._sliver_memo.get((plan.face.index, li, ui))
+            if hit is not None and np.array_equal(hit[0], t):
+                return hit[1], hit[2]
+        return _sliver(plan, use.pcurve, t, ends=ends)
 
     def use_uv(self, plan: _FacePlan, li: int, ui: int, *, current: bool = True) -> np.ndarray:
         """``(K, 2)`` (u, v) of the samples of use ``ui`` of loop ``li``, in edge-parameter
@@ -943,8 +987,15 @@ class _Tessellator:
         t = self.edge_t[use.edge]
         if current and key in self.moved_uv and len(self.moved_uv[key]) == len(t):
             return self.moved_uv[key]
-        uv = evaluate(use.pcurve, t)
+        hit = self._uv_memo.get(key)
+        if hit is not None and hit[0] is t:
+            uv = hit[1]
+        else:
+            uv = evaluate(use.pcurve, t)
+            uv.flags.writeable = False
+            self._uv_memo[key] = (t, uv)
         if key in self.projected:
+            uv = uv.copy()
             c = self.edge_points(use.edge).points
             # samples on interior knot lines (knot crossings) stay on them: the knot-line
             # constraints pass through them
@@ -1036,8 +1087,17 @@ class _Tessellator:
         self.edge_t[e] = merge_params([t, mids], t[0], t[-1])
 
     def edge_points(self, e: int) -> EdgeSamples:
-        edge = self.model.edges[e]
         t = self.edge_t[e]
+        hit = self._points_memo.get(e)
+        if hit is not None and hit.t is t:
+            return hit
+        hit = self._edge_points(e, t)
+        hit.points.flags.writeable = False
+        self._points_memo[e] = hit
+        return hit
+
+    def _edge_points(self, e: int, t: np.ndarray) -> EdgeSamples:
+        edge = self.model.edges[e]
         if edge.curve is None:
             pts = np.repeat(self.model.vertices[edge.vertices[0]].point[None, :], len(t), axis=0)
         else:
@@ -1086,7 +1146,14 @@ class _Tessellator:
     def _orientations(self, loop) -> list[bool]:
         """The direction to walk each use of a loop.  The B-rep's own orientation flags
         are taken unless they break the chain of (u, v) end points (seen on degenerate
-        edges), in which case the direction that continues the chain wins."""
+        edges), in which case the direction that continues the chain wins (computed once
+        per loop)."""
+        hit = self._orient_memo.get(id(loop))
+        if hit is None:
+            hit = self._orient_memo[id(loop)] = self._orientations_of(loop)
+        return hit
+
+    def _orientations_of(self, loop) -> list[bool]:
         ends = []
         for use in loop.uses:
             t0, t1 = self.model.edges[use.edge].t_range
@@ -1566,7 +1633,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
             for ui, use in enumerate(loop.uses):
                 ends = tess.moved_uv.get((f, li, ui))
                 stale = ends is not None and len(ends) != len(tess.edge_t[use.edge])
-                sl, inside = _sliver(plan, use.pcurve, tess.edge_t[use.edge], ends=None if stale else ends)
+                sl, inside = tess.use_sliver(plan, li, ui, None if stale else ends)
                 if len(sl):
                     sliver = max(sliver, float(sl.max()))
                 if stale or not inside.all():
