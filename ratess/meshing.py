@@ -326,26 +326,28 @@ def _by_shape(nets: list):
         yield np.array(idx, dtype=np.int64), np.stack([nets[i] for i in idx])
 
 
-def _bounds_many(nets: list, eps: float, method: str):
+def _bounds_many(nets: list, eps, method: str):
     """``(D (K, 3), scale (K,))`` of :func:`surface_bounds` for every net of the list (in
-    patch parameters), batched over nets of one shape."""
+    patch parameters), batched over nets of one shape.  ``eps``: float or ``(K,)`` (one
+    per net: nets of several faces in one batch)."""
     K = len(nets)
     D = np.zeros((K, 3))
     sc = np.zeros(K)
+    eps_k = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
     if method in BEST_CANDIDATES:
         for idx, stack in _by_shape(nets):
-            b = surface_bounds_many(stack, eps, method)
+            b = surface_bounds_many(stack, eps_k[idx], method)
             D[idx] = b["D"]
             sc[idx] = b["scale"]
         return D, sc
     for i, n in enumerate(nets):
-        b = surface_bounds(n, eps, method)
+        b = surface_bounds(n, float(eps_k[i]), method)
         D[i] = (b.D_uu, b.D_uv, b.D_vv)
         sc[i] = b.scale
     return D, sc
 
 
-def _predicted_cells(nets: list, eps: float, method: str) -> np.ndarray:
+def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
     """Grid cells Theorem 4 predicts for each patch of ``nets``: a fast estimate for the
     subdivision decision only (the steps actually used come from :func:`surface_step`).
     Uses the translated bounds and the paper's ratio rule, or the one-sided closed forms.
@@ -389,113 +391,158 @@ def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 
     splits are made on whole rows and columns of the face's patch grid: a column is split
     when the sum over its patches says so.  The bounds of all patches (and halves) are
     computed in batches (:func:`ratess.steps.surfaces.surface_bounds_many`)."""
+    return _subdivide_patches_many([patches], [eps], method, max_depth)[0]
+
+
+def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8) -> list:
+    """:func:`_subdivide_patches` of several faces at once (``faces``: one list of patches
+    per face, ``eps``: one tolerance per face): the faces run the same rounds in
+    lockstep, and each round splits and bounds the patches of every face still
+    subdividing in one batch.  The decisions are taken per face, from per-patch values
+    that do not depend on the batch, so each face gets what a call of its own gives."""
     from dataclasses import replace as _rep
 
-    cur = list(patches)
-    cost = _predicted_cells([p.net for p in cur], eps, method)
+    cur = [list(p) for p in faces]
+    allp = [p for ps in cur for p in ps]
+    eps_all = np.concatenate([np.full(len(ps), e, dtype=np.float64) for ps, e in zip(cur, eps)] + [np.zeros(0)])
+    c_all = _predicted_cells([p.net for p in allp], eps_all, method)
+    cost = []
+    pos = 0
+    for ps in cur:
+        cost.append(c_all[pos:pos + len(ps)])
+        pos += len(ps)
+    active = [i for i, ps in enumerate(cur) if ps]
     for _ in range(max_depth):
-        changed = False
+        changed = {i: False for i in active}
         for axis in (0, 1):
+            if not active:
+                break
             key = (lambda p: p.u_range) if axis == 0 else (lambda p: p.v_range)
-            groups: dict = {}
-            for i, p in enumerate(cur):
-                groups.setdefault(key(p), []).append(i)
-            lo_nets, hi_nets = _split_many([p.net for p in cur], axis)
-            c_lo = _predicted_cells(lo_nets, eps, method)
-            c_hi = _predicted_cells(hi_nets, eps, method)
-            new, new_cost = [], []
-            for rng, group in groups.items():
-                before = float(cost[group].sum())
-                after = float(c_lo[group].sum() + c_hi[group].sum())
-                if after <= 0.9 * before and before > 2:
-                    for i in group:
-                        p = cur[i]
-                        if axis == 0:
-                            m = 0.5 * (p.u_range[0] + p.u_range[1])
-                            new.append(_rep(p, net=lo_nets[i], u_range=(p.u_range[0], m)))
-                            new.append(_rep(p, net=hi_nets[i], u_range=(m, p.u_range[1])))
-                        else:
-                            m = 0.5 * (p.v_range[0] + p.v_range[1])
-                            new.append(_rep(p, net=lo_nets[i], v_range=(p.v_range[0], m)))
-                            new.append(_rep(p, net=hi_nets[i], v_range=(m, p.v_range[1])))
-                        new_cost.extend([c_lo[i], c_hi[i]])
-                    changed = True
-                else:
-                    new.extend(cur[i] for i in group)
-                    new_cost.extend(cost[group])
-            cur = new
-            cost = np.array(new_cost, dtype=np.float64)
-        if not changed:
+            nets = [p.net for i in active for p in cur[i]]
+            e_rows = np.concatenate([np.full(len(cur[i]), eps[i], dtype=np.float64) for i in active])
+            lo_all, hi_all = _split_many(nets, axis)
+            c_lo_all = _predicted_cells(lo_all, e_rows, method)
+            c_hi_all = _predicted_cells(hi_all, e_rows, method)
+            pos = 0
+            for fi in active:
+                ps = cur[fi]
+                n_ = len(ps)
+                lo_nets, hi_nets = lo_all[pos:pos + n_], hi_all[pos:pos + n_]
+                c_lo, c_hi = c_lo_all[pos:pos + n_], c_hi_all[pos:pos + n_]
+                pos += n_
+                groups: dict = {}
+                for i, p in enumerate(ps):
+                    groups.setdefault(key(p), []).append(i)
+                new, new_cost = [], []
+                for rng, group in groups.items():
+                    before = float(cost[fi][group].sum())
+                    after = float(c_lo[group].sum() + c_hi[group].sum())
+                    if after <= 0.9 * before and before > 2:
+                        for i in group:
+                            p = ps[i]
+                            if axis == 0:
+                                m = 0.5 * (p.u_range[0] + p.u_range[1])
+                                new.append(_rep(p, net=lo_nets[i], u_range=(p.u_range[0], m)))
+                                new.append(_rep(p, net=hi_nets[i], u_range=(m, p.u_range[1])))
+                            else:
+                                m = 0.5 * (p.v_range[0] + p.v_range[1])
+                                new.append(_rep(p, net=lo_nets[i], v_range=(p.v_range[0], m)))
+                                new.append(_rep(p, net=hi_nets[i], v_range=(m, p.v_range[1])))
+                            new_cost.extend([c_lo[i], c_hi[i]])
+                        changed[fi] = True
+                    else:
+                        new.extend(ps[i] for i in group)
+                        new_cost.extend(cost[fi][group])
+                cur[fi] = new
+                cost[fi] = np.array(new_cost, dtype=np.float64)
+        active = [i for i in active if changed[i]]
+        if not active:
             break
     return cur
 
 
 def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: bool = True) -> _FacePlan:
-    report = FaceReport(
-        index=face.index, surface_type=face.surface_type, name=face.name,
-        patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
-    )
-    avail = tol - face.conversion_error
-    if not face.patches or not face.loops:
-        report.problems.extend(face.problems)
-        if not face.problems:
-            report.problems.append("face has no surface patches or no boundary loops")
-        return _empty_plan(face, report)
-    # extraction notes (a reparameterized curve, a pcurve off its edge...) do not stop
-    # the face: the mismatch they describe is measured at every sample and counted
-    report.notes.extend(face.problems)
-    if avail <= 0:
-        report.problems.append(
-            f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
-        return _empty_plan(face, report)
-    eps_int = avail
-    eps_grid = shares["grid"] * avail
-    report.eps_interior = eps_int
-    report.eps_boundary = eps_grid
-    patches, msg = _extend_patches(face)
-    if msg:
-        report.problems.append(msg)
-        return _empty_plan(face, report)
+    return _plan_faces([face], tol, method, shares, subdivide)[0]
+
+
+def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True) -> list[_FacePlan]:
+    """The plan of every face of ``faces``: sub-patches, grid steps and bounds.  The
+    per-patch work (subdivision, steps, bounds, gradient bounds) runs in batches over
+    the patches of all faces (each row of a batch depends on its own patch and
+    tolerance only, so every plan is the one a face planned alone gets)."""
+    plans: list = [None] * len(faces)
+    todo = []  # (face position, report, patches, eps_int, eps_grid)
+    for fi, face in enumerate(faces):
+        report = FaceReport(
+            index=face.index, surface_type=face.surface_type, name=face.name,
+            patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
+        )
+        avail = tol - face.conversion_error
+        if not face.patches or not face.loops:
+            report.problems.extend(face.problems)
+            if not face.problems:
+                report.problems.append("face has no surface patches or no boundary loops")
+            plans[fi] = _empty_plan(face, report)
+            continue
+        # extraction notes (a reparameterized curve, a pcurve off its edge...) do not stop
+        # the face: the mismatch they describe is measured at every sample and counted
+        report.notes.extend(face.problems)
+        if avail <= 0:
+            report.problems.append(
+                f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
+            plans[fi] = _empty_plan(face, report)
+            continue
+        eps_int = avail
+        eps_grid = shares["grid"] * avail
+        report.eps_interior = eps_int
+        report.eps_boundary = eps_grid
+        patches, msg = _extend_patches(face)
+        if msg:
+            report.problems.append(msg)
+            plans[fi] = _empty_plan(face, report)
+            continue
+        todo.append((fi, report, patches, eps_int, eps_grid))
+    if not todo:
+        return plans
     if subdivide:
-        patches = _subdivide_patches(patches, eps_grid, method)
-    uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
-    vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
-    cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
-    cell_has = np.zeros_like(cell_patch, dtype=bool)
-    P = len(patches)
-    du = np.empty(P)
-    dv = np.empty(P)
-    D_int = np.empty((P, 3))
-    s_int = np.empty(P)
-    D_bnd = np.empty((P, 3))
-    s_bnd = np.empty(P)
-    grad = np.empty((P, 2))
-    lu_all = np.array([p.u_range[1] - p.u_range[0] for p in patches])
-    lv_all = np.array([p.v_range[1] - p.v_range[0] for p in patches])
-    nets = [p.net for p in patches]
-    methods: list = [None] * P
-    du_p = np.empty(P)
-    dv_p = np.empty(P)
+        subs = _subdivide_patches_many([t[2] for t in todo], [t[4] for t in todo], method)
+        todo = [(fi, rep, ps, ei, eg) for (fi, rep, _, ei, eg), ps in zip(todo, subs)]
+    # every patch of every face, in face order
+    allp = [p for t in todo for p in t[2]]
+    start = np.cumsum([0] + [len(t[2]) for t in todo])
+    e_grid = np.concatenate([np.full(len(t[2]), t[4], dtype=np.float64) for t in todo])
+    e_int = np.concatenate([np.full(len(t[2]), t[3], dtype=np.float64) for t in todo])
+    N = len(allp)
+    nets = [p.net for p in allp]
+    D_int = np.empty((N, 3))
+    s_int = np.empty(N)
+    D_bnd = np.empty((N, 3))
+    s_bnd = np.empty(N)
+    methods: list = [None] * N
+    du_p = np.empty(N)
+    dv_p = np.empty(N)
     if method in BEST_CANDIDATES or method == "best":
         for idx, stack in _by_shape(nets):
-            sdu, sdv, sm, sD, ssc = surface_steps_many(stack, eps_grid, method)
+            sdu, sdv, sm, sD, ssc = surface_steps_many(stack, e_grid[idx], method)
             du_p[idx], dv_p[idx] = sdu, sdv
             D_bnd[idx] = sD
             s_bnd[idx] = ssc
             for j, i in enumerate(idx):
                 methods[i] = sm[j]
     else:
-        for i, p in enumerate(patches):
-            st = surface_step(p.net, eps_grid, method)
+        for i, p in enumerate(allp):
+            st = surface_step(p.net, float(e_grid[i]), method)
             du_p[i], dv_p[i] = st.du, st.dv
             D_bnd[i] = st.bounds.D
             s_bnd[i] = st.bounds.scale
             methods[i] = st.method
     for m in set(methods):
-        sel = [i for i in range(P) if methods[i] == m]
-        Dm, sm_ = _bounds_many([nets[i] for i in sel], eps_int, m)
+        sel = [i for i in range(N) if methods[i] == m]
+        Dm, sm_ = _bounds_many([nets[i] for i in sel], e_int[sel], m)
         D_int[sel] = Dm
         s_int[sel] = sm_
+    lu_all = np.array([p.u_range[1] - p.u_range[0] for p in allp])
+    lv_all = np.array([p.v_range[1] - p.v_range[0] for p in allp])
     # the bounds in face parameters (SurfaceBounds.in_face_params, vectorized)
     su = 1.0 / np.abs(lu_all)
     sv = 1.0 / np.abs(lv_all)
@@ -503,24 +550,37 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
         D_[:, 0] = D_[:, 0] * su * su
         D_[:, 1] = D_[:, 1] * su * sv
         D_[:, 2] = D_[:, 2] * sv * sv
-    for i, p in enumerate(patches):
-        iu = int(np.searchsorted(uk, p.u_range[0]))
-        iv = int(np.searchsorted(vk, p.v_range[0]))
-        cell_patch[iu, iv] = i
-        cell_has[iu, iv] = True
-        report.steps.append((float(du_p[i]), float(dv_p[i])))
-        report.methods.append(methods[i])
-        nu, nv = math.ceil(1.0 / du_p[i]), math.ceil(1.0 / dv_p[i])
-        f = float(shares.get("lattice", 1.0))
-        nu, nv = max(1, math.ceil(nu / f - 1e-9)), max(1, math.ceil(nv / f - 1e-9))
-        du[i] = lu_all[i] / nu  # the grid step actually used: the cell count rounds up
-        dv[i] = lv_all[i] / nv
-    grad[:] = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
-    return _FacePlan(
-        face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
-        du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
-        eps_sliver=shares["sliver"] * avail,
-    )
+    grad_all = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
+    f_lat = float(shares.get("lattice", 1.0))
+    for k, (fi, report, patches, eps_int, eps_grid) in enumerate(todo):
+        face = faces[fi]
+        a, b = int(start[k]), int(start[k + 1])
+        P = b - a
+        uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
+        vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
+        cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
+        cell_has = np.zeros_like(cell_patch, dtype=bool)
+        du = np.empty(P)
+        dv = np.empty(P)
+        for i, p in enumerate(patches):
+            g = a + i
+            iu = int(np.searchsorted(uk, p.u_range[0]))
+            iv = int(np.searchsorted(vk, p.v_range[0]))
+            cell_patch[iu, iv] = i
+            cell_has[iu, iv] = True
+            report.steps.append((float(du_p[g]), float(dv_p[g])))
+            report.methods.append(methods[g])
+            nu, nv = math.ceil(1.0 / du_p[g]), math.ceil(1.0 / dv_p[g])
+            nu, nv = max(1, math.ceil(nu / f_lat - 1e-9)), max(1, math.ceil(nv / f_lat - 1e-9))
+            du[i] = lu_all[g] / nu  # the grid step actually used: the cell count rounds up
+            dv[i] = lv_all[g] / nv
+        plans[fi] = _FacePlan(
+            face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch,
+            cell_has=cell_has, du_face=du, dv_face=dv, D_int=D_int[a:b].copy(), s_int=s_int[a:b].copy(),
+            D_bnd=D_bnd[a:b].copy(), s_bnd=s_bnd[a:b].copy(), grad=grad_all[a:b].copy(),
+            eps_sliver=shares["sliver"] * (tol - face.conversion_error),
+        )
+    return plans
 
 
 def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> list[_FacePlan]:
@@ -533,7 +593,7 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
-    return [_plan_face(f, float(tol), method, shares) for f in model.faces]
+    return _plan_faces(list(model.faces), float(tol), method, shares)
 
 
 # How far (as a fraction of the patch size) an outermost patch may be extended, by
@@ -887,7 +947,7 @@ class _Tessellator:
         self.model = model
         self.tol = tol
         self.method = method
-        self.plans = [_plan_face(f, tol, method, shares) for f in model.faces]
+        self.plans = _plan_faces(list(model.faces), tol, method, shares)
         flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
         for plan in self.plans:
             if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):

@@ -597,7 +597,7 @@ def _rule_steps_many(D: np.ndarray, scale: np.ndarray):
 def surface_steps_many(S, eps, method: str = "best"):
     """:func:`surface_step` of ``K`` patches of one degree at once.
 
-    ``S``: ``(K, n+1, m+1, d+1)``; ``eps``: float > 0; ``method``: ``"best"`` or one of
+    ``S``: ``(K, n+1, m+1, d+1)``; ``eps``: float > 0 or ``(K,)``; ``method``: ``"best"`` or one of
     ``BEST_CANDIDATES``.  Returns ``(du (K,), dv (K,), methods (K,) list of str, D (K, 3),
     scale (K,))``: per patch the steps, the winning method and its bounds, equal to
     ``surface_step(S[i], eps, method)`` (steps, method, ``bounds.D``, ``bounds.scale``).
@@ -629,8 +629,9 @@ def surface_steps_many(S, eps, method: str = "best"):
     methods = [str(m) for m in best["method"]]
     # the scalar path wherever any candidate's rounding failed (the choice among the
     # candidates depends on every candidate's steps)
+    eps_k = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
     for i in np.nonzero(~all_safe)[0]:
-        st = surface_step(S[i], float(eps), method)
+        st = surface_step(S[i], float(eps_k[i]), method)
         du[i], dv[i] = st.du, st.dv
         D[i] = st.bounds.D
         sc[i] = st.bounds.scale
