@@ -641,11 +641,42 @@ def surface_second_nets(S) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return _second_nets(as_surface(S))
 
 
+def _eval_pairs_cached(S: np.ndarray, u: np.ndarray, v: np.ndarray, cache: dict) -> np.ndarray:
+    """:func:`_eval_pairs` with the Bernstein matrices of each degree computed once per
+    ``cache`` (the same matrices, so the same values)."""
+    if S.shape[0] == 0 or S.shape[1] == 0:
+        return np.zeros((u.shape[0], S.shape[2]))
+    nu, nv = S.shape[0] - 1, S.shape[1] - 1
+    Bu = cache.get(("u", nu))
+    if Bu is None:
+        Bu = cache[("u", nu)] = _bernstein(nu, u)
+    Bv = cache.get(("v", nv))
+    if Bv is None:
+        Bv = cache[("v", nv)] = _bernstein(nv, v)
+    tmp = np.einsum("ni,ijk->njk", Bu, S)
+    return np.einsum("njk,nj->nk", tmp, Bv)
+
+
 def _surface_derivs_h(S: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     Hu = _hodograph(S, 1, axis=0)
     Hv = _hodograph(S, 1, axis=1)
     Huu, Huv, Hvv = _second_nets(S)
-    return np.stack([_eval_pairs(H, u, v) for H in (S, Hu, Hv, Huu, Huv, Hvv)])
+    cache: dict = {}
+    return np.stack([_eval_pairs_cached(H, u, v, cache) for H in (S, Hu, Hv, Huu, Huv, Hvv)])
+
+
+def _surface_first_derivs(S: np.ndarray, u: np.ndarray, v: np.ndarray):
+    """Unchecked projected ``(s, s_u, s_v)``, each ``(N, d)``: the first three rows of
+    :func:`surface_derivs` with the same operations (the second partials skipped)."""
+    cache: dict = {}
+    H0 = _eval_pairs_cached(S, u, v, cache)
+    H1 = _eval_pairs_cached(_hodograph(S, 1, axis=0), u, v, cache)
+    H2 = _eval_pairs_cached(_hodograph(S, 1, axis=1), u, v, cache)
+    w0 = H0[:, -1:]
+    s = H0[:, :-1] / w0
+    su = (H1[:, :-1] - s * H1[:, -1:]) / w0
+    sv = (H2[:, :-1] - s * H2[:, -1:]) / w0
+    return s, su, sv
 
 
 def surface_derivs_h(S, u, v) -> np.ndarray:

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .bezier import _decasteljau_split, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
+from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -1012,6 +1012,7 @@ class _Tessellator:
         """Largest |C_e(t_k) - S(uv_k)| over the face's boundary samples, ``uv_k`` the
         sample's (u, v) as meshed (the pcurve's, or a repaired one)."""
         worst = 0.0
+        miss = []  # (key, t, uv, points) of the uses to measure, in one surface evaluation
         for li, loop in enumerate(plan.face.loops):
             for ui, use in enumerate(loop.uses):
                 key = (plan.face.index, li, ui)
@@ -1019,11 +1020,16 @@ class _Tessellator:
                 uv = self.use_uv(plan, li, ui)
                 hit = self._mismatch_memo.get(key)
                 if hit is not None and np.array_equal(hit[0], t) and np.array_equal(hit[1], uv):
-                    value = hit[2]
+                    worst = max(worst, hit[2])
                 else:
-                    c = self.edge_points(use.edge).points
-                    value = float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max())
-                    self._mismatch_memo[key] = (t, uv, value)
+                    miss.append((key, t, uv, self.edge_points(use.edge).points))
+        if miss:
+            S = self.surface_points(plan, np.concatenate([m[2] for m in miss]))
+            pos = 0
+            for key, t, uv, c in miss:
+                value = float(np.linalg.norm(c - S[pos:pos + len(uv)], axis=1).max())
+                pos += len(uv)
+                self._mismatch_memo[key] = (t, uv, value)
                 worst = max(worst, value)
         return worst
 
@@ -1650,9 +1656,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         plan.report.triangles = int(len(tri))
         plan.report.certified = bool(ref.certified)
         # vertex normals from the exact surface at every face point
-        def cross_uv(net, s_, t_):
-            d = surface_derivs(net, s_, t_)
-            return np.cross(d[1], d[2])
+        def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
+            _, su_, sv_ = _surface_first_derivs(net, s_, t_)
+            return np.cross(su_, sv_)
 
         nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
