@@ -602,6 +602,21 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
 _MAX_EXTENSION = 1.0
 
 
+_HULL_BASIS: dict = {}
+
+
+def _hull_samples_basis(n: int) -> np.ndarray:
+    """``(65, n+1)`` Bernstein matrix of degree ``n`` at 65 equally spaced parameters (the
+    samples :func:`_extend_patches` takes of each pcurve piece), computed once per degree."""
+    B = _HULL_BASIS.get(n)
+    if B is None:
+        from .bezier import _bernstein
+
+        B = _HULL_BASIS[n] = _bernstein(n, np.linspace(0.0, 1.0, 65))
+        B.flags.writeable = False
+    return B
+
+
 def _extend_patches(face: Face):
     """The face's patches, with the outermost rows/columns extended (blossoming) so that
     their cells contain the convex hulls of all pcurve pieces.  Returns ``(patches,
@@ -609,10 +624,14 @@ def _extend_patches(face: Face):
     :data:`_MAX_EXTENSION` or an extended weight would not be positive."""
     from dataclasses import replace as dc_replace
 
-    from .bezier import curve_eval
-
-    s = np.linspace(0.0, 1.0, 65)
-    pts = [curve_eval(p.net, s) for loop in face.loops for use in loop.uses for p in use.pcurve.pieces]
+    # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
+    # with one Bernstein matrix per degree
+    pts = []
+    for loop in face.loops:
+        for use in loop.uses:
+            for p in use.pcurve.pieces:
+                H = _hull_samples_basis(p.net.shape[0] - 1) @ p.net
+                pts.append(H[:, :-1] / H[:, -1:])
     if not pts:
         return list(face.patches), None
     allp = np.concatenate(pts)
@@ -698,16 +717,27 @@ def _is_flat(plan: _FacePlan, eps: float) -> bool:
     """Whether both triangles of every cell of the face's patches are certified at ``eps``
     by the patch-wide bounds (then so is every triangle the mesher makes inside a cell,
     which is checked anyway)."""
-    nets = [p.net for p in plan.patches]
-    if not nets:
-        return False
-    rng = _patch_ranges(plan)
-    D = np.zeros((len(nets), 3))
-    sc = np.zeros(len(nets))
-    methods = plan.report.methods
+    return _are_flat([plan], [eps])[0]
+
+
+def _are_flat(plans: list, eps: list) -> list[bool]:
+    """:func:`_is_flat` of every plan (``eps``: one per plan), the bounds and triangle
+    ratios of all their patches in one batch (per-patch values, as for one plan)."""
+    out = [False] * len(plans)
+    use = [k for k, p in enumerate(plans) if p.patches]
+    if not use:
+        return out
+    nets = [p.net for k in use for p in plans[k].patches]
+    counts = [len(plans[k].patches) for k in use]
+    rng = np.concatenate([_patch_ranges(plans[k]) for k in use])
+    e_rows = np.concatenate([np.full(c, eps[k], dtype=np.float64) for k, c in zip(use, counts)])
+    methods = [m for k in use for m in plans[k].report.methods]
+    K = len(nets)
+    D = np.zeros((K, 3))
+    sc = np.zeros(K)
     for m in set(methods):
-        sel = [i for i in range(len(nets)) if methods[i] == m]
-        D[sel], sc[sel] = _bounds_many([nets[i] for i in sel], eps, m)
+        sel = [i for i in range(K) if methods[i] == m]
+        D[sel], sc[sel] = _bounds_many([nets[i] for i in sel], e_rows[sel], m)
     su = 1.0 / np.abs(rng[:, 1] - rng[:, 0])
     sv = 1.0 / np.abs(rng[:, 3] - rng[:, 2])
     Df = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
@@ -717,7 +747,11 @@ def _is_flat(plan: _FacePlan, eps: float) -> bool:
     t3 = np.stack([np.stack([u0, v0], 1), np.stack([u1, v0], 1), np.stack([u0, v1], 1)], axis=1)
     t4 = np.stack([np.stack([u1, v0], 1), np.stack([u1, v1], 1), np.stack([u0, v1], 1)], axis=1)
     r = triangle_ratio(np.concatenate([Df] * 4), np.concatenate([sc] * 4), np.concatenate([t1, t2, t3, t4]))
-    return bool(np.all(r <= 1.0))
+    ok = (r <= 1.0).reshape(4, K).all(axis=0)
+    start = np.cumsum([0] + counts)
+    for j, k in enumerate(use):
+        out[k] = bool(ok[start[j]:start[j + 1]].all())
+    return out
 
 
 def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray,
@@ -949,15 +983,20 @@ class _Tessellator:
         self.method = method
         self.plans = _plan_faces(list(model.faces), tol, method, shares)
         flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
+        cand = []
         for plan in self.plans:
             if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
                 edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
                 avail = plan.report.eps_interior
                 # the mismatch must leave room: judged by the model's own edge tolerances
                 # (the bound is recomputed from the measured mismatch in any case)
-                if edge_tol <= 0.05 * avail and _is_flat(plan, _FLAT_EPS_SHARE * avail):
-                    plan.flat = True
-                    plan.eps_sliver = flat_share * avail
+                if edge_tol <= 0.05 * avail:
+                    cand.append(plan)
+        flags = _are_flat(cand, [_FLAT_EPS_SHARE * p.report.eps_interior for p in cand])
+        for plan, flat in zip(cand, flags):
+            if flat:
+                plan.flat = True
+                plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
