@@ -875,12 +875,12 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | 
     for _ in range(6):
         uv = evaluate(pcurve, t)
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
-        patch, has = plan.cells(mid)
-        patch = np.where(has, patch, 0)
+        cell = _cell_index(plan, mid)
+        patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
         duv = np.abs(np.diff(uv, axis=0))
         need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
         counts = np.ceil(need - 1e-9).astype(np.int64)
-        sl, inside = _sliver(plan, pcurve, t, mid)
+        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
@@ -891,22 +891,30 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | 
     return t
 
 
+def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
+    :meth:`_FacePlan.cells`)."""
+    iu = np.clip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = np.clip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    return iu, iv
+
+
 def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
-            ends: np.ndarray | None = None):
+            ends: np.ndarray | None = None, cell: tuple | None = None):
     """Sliver term of each boundary interval (docs/guarantee.md, section 4):
     ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
     the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
     lies inside that patch's cell (the bound needs it).  ``ends (K, 2)``: the samples'
     (u, v) where a repair moved them off the pcurve (section 7); an interval with a
     moved end may also use ``G_u w_u + G_v w_v`` over its hull's box ``w_u x w_v``.
+    ``cell``: :func:`_cell_index` of ``mid`` when already computed.
     Returns ``(K-1,)`` float and ``(K-1,)`` bool."""
     if mid is None:
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
-    patch, has = plan.cells(mid)
-    patch = np.where(has, patch, 0)
+    iu, iv = _cell_index(plan, mid) if cell is None else cell
+    has = plan.cell_has[iu, iv]
+    patch = np.where(has, plan.cell_patch[iu, iv], 0)
     h, box = chord_bulge(pcurve, t, ends)
-    iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
     dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
     su = _CELL_MARGIN * du_cell
