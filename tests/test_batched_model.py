@@ -1,0 +1,116 @@
+"""The model-wide batches of the mesher (all faces planned at once, the knot crossings of
+all edge uses at once, the flat-face test over all faces) must give every face exactly
+what it gets alone, bit for bit; and the unchecked evaluation shortcuts must equal the
+checked functions they stand in for."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.api import resolve_tolerance
+from ratess.bezier import _eval_pairs, _hodograph, _second_nets, _surface_derivs_h, _surface_first_derivs, surface_derivs
+from ratess.edges import knot_crossings, knot_crossings_many
+from ratess.meshing import (
+    DEFAULT_SHARES,
+    _are_flat,
+    _extend_patches,
+    _is_flat,
+    _plan_face,
+    _plan_faces,
+    _subdivide_patches,
+    _subdivide_patches_many,
+)
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+
+
+@pytest.fixture(scope="module", params=["bracket.step", "freeform.step", "vase.step"])
+def model(request):
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    return extract(load(str(SAMPLES / request.param))).model
+
+
+def _same_plan(a, b):
+    assert a.ok == b.ok
+    assert len(a.patches) == len(b.patches)
+    for p, q in zip(a.patches, b.patches):
+        assert np.array_equal(p.net, q.net) and p.u_range == q.u_range and p.v_range == q.v_range
+    for name in ("u_knots", "v_knots", "cell_patch", "cell_has", "du_face", "dv_face",
+                 "D_int", "s_int", "D_bnd", "s_bnd", "grad"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.eps_sliver == b.eps_sliver
+    assert a.report.steps == b.report.steps and a.report.methods == b.report.methods
+    assert a.report.problems == b.report.problems
+
+
+@pytest.mark.parametrize("tol_rel", [1e-2, 1e-3])
+def test_plan_faces_equals_each_face_alone(model, tol_rel):
+    tol = resolve_tolerance(model, None, tol_rel)
+    shares = dict(DEFAULT_SHARES)
+    batch = _plan_faces(list(model.faces), tol, "best", shares)
+    assert len(batch) == len(model.faces)
+    for face, plan in zip(model.faces, batch):
+        _same_plan(plan, _plan_face(face, tol, "best", shares))
+    # flat-face test: all at once == one by one
+    ok = [p for p in batch if p.ok]
+    eps = [0.05 * p.report.eps_interior for p in ok]
+    assert _are_flat(ok, eps) == [_is_flat(p, e) for p, e in zip(ok, eps)]
+
+
+def test_subdivide_many_equals_each_face_alone(model):
+    tol = resolve_tolerance(model, None, 1e-3)
+    faces = [f for f in model.faces if f.patches and f.loops]
+    patches = [_extend_patches(f)[0] for f in faces]
+    eps = [0.85 * (tol - f.conversion_error) * (1 + 0.1 * (i % 3)) for i, f in enumerate(faces)]  # differing eps
+    many = _subdivide_patches_many(patches, eps, "best")
+    for ps, e, got in zip(patches, eps, many):
+        alone = _subdivide_patches(ps, e, "best")
+        assert len(alone) == len(got)
+        for p, q in zip(alone, got):
+            assert np.array_equal(p.net, q.net) and p.u_range == q.u_range and p.v_range == q.v_range
+
+
+def test_knot_crossings_many_equals_each_use_alone(model):
+    tol = resolve_tolerance(model, None, 1e-3)
+    plans = [p for p in _plan_faces(list(model.faces), tol, "best", dict(DEFAULT_SHARES)) if p.ok]
+    queries = [(use.pcurve, p.u_knots[1:-1], p.v_knots[1:-1]) for p in plans for lp in p.face.loops for use in lp.uses]
+    # knot lines that the pcurves certainly cross, besides the faces' own
+    queries += [(pc, np.linspace(u.min(), u.max(), 7)[1:-1], np.linspace(v.min(), v.max(), 5)[1:-1])
+                for pc, u, v in ((q[0], *np.concatenate([pp.net[:, :2] / pp.net[:, 2:] for pp in q[0].pieces]).T)
+                                 for q in queries[:20])]
+    many = knot_crossings_many(queries)
+    assert len(many) == len(queries)
+    found = 0
+    for (pc, u, v), got in zip(queries, many):
+        alone = knot_crossings(pc, u, v)
+        assert np.array_equal(np.sort(alone), np.sort(got))
+        found += len(got)
+    assert found > 0
+
+
+def _net(seed, n, m):
+    rng = np.random.default_rng(seed)
+    S = rng.normal(size=(n + 1, m + 1, 4))
+    S[..., -1] = rng.uniform(0.2, 3.0, size=(n + 1, m + 1))
+    S[..., :3] *= S[..., -1:]
+    return S
+
+
+@given(st.integers(0, 10**6), st.integers(0, 4), st.integers(0, 4), st.integers(1, 40))
+def test_surface_first_derivs_equal_surface_derivs(seed, n, m, N):
+    S = _net(seed, n, m)
+    rng = np.random.default_rng(seed + 1)
+    u, v = rng.uniform(-0.1, 1.1, size=(2, N))
+    d = surface_derivs(S, u, v)
+    s, su, sv = _surface_first_derivs(S, u, v)
+    assert np.array_equal(s, d[0]) and np.array_equal(su, d[1]) and np.array_equal(sv, d[2])
+    # the shared Bernstein matrices change nothing in the homogeneous derivatives
+    Hu, Hv = _hodograph(S, 1, axis=0), _hodograph(S, 1, axis=1)
+    ref = np.stack([_eval_pairs(H, u, v) for H in (S, Hu, Hv, *_second_nets(S))])
+    assert np.array_equal(_surface_derivs_h(S, u, v), ref)
