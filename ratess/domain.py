@@ -56,6 +56,7 @@ __all__ = [
     "Refinement",
     "distance_to_segments",
     "grid_points",
+    "grid_points_many",
     "inside_domain",
     "point_segment_distance",
     "refine",
@@ -327,6 +328,59 @@ def grid_points(u_lines, v_lines, points, boundary_segments, min_gap, *, scale=N
         d = distance_to_segments(uv, points, boundary_segments, scale=scale, max_distance=gap)
         uv = uv[d >= gap]
     return uv
+
+
+def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarray]:
+    """:func:`grid_points` of several grids against one boundary: ``grids`` a list of
+    ``(u_lines, v_lines, scale)``.  Returns one ``(N_i, 2)`` array per grid, equal to
+    ``grid_points(u_lines, v_lines, points, boundary_segments, min_gap, scale=scale)``.
+
+    The inside test runs once over the candidates of all grids (each point's
+    classification depends on that point alone), and each grid's distance test only
+    looks at the segments whose bounding box comes within ``min_gap`` (in that grid's
+    metric, with a margin) of the box of its remaining points: every segment nearer
+    than ``min_gap`` to one of them is among those, so the nearest distance is the same
+    exact value wherever it is below ``min_gap`` and above it either way."""
+    gap = _as_nonneg(min_gap, "min_gap")
+    pts = _as_points(points, "points")
+    segs = _as_segments(boundary_segments, len(pts), "boundary_segments")
+    cand = []
+    scales = []
+    for u_lines, v_lines, scale in grids:
+        lines = []
+        for name, x in (("u_lines", u_lines), ("v_lines", v_lines)):
+            a = np.asarray(x, dtype=np.float64)
+            if a.ndim != 1:
+                raise InvalidInputError(f"{name} must be 1-D, got shape {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise InvalidInputError(f"{name} contains non-finite values")
+            lines.append(np.unique(a + 0.0))
+        uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
+        cand.append(np.stack([uu.ravel(), vv.ravel()], axis=1))
+        scales.append(_as_scale(scale))
+    if not cand:
+        return []
+    allc = np.concatenate(cand)
+    keep_all = inside_domain(allc, pts, segs, on_boundary=False)
+    out = []
+    pos = 0
+    a_pts, b_pts = pts[segs[:, 0]], pts[segs[:, 1]]
+    s_lo = np.minimum(a_pts, b_pts)
+    s_hi = np.maximum(a_pts, b_pts)
+    for uv, sc in zip(cand, scales):
+        keep = keep_all[pos:pos + len(uv)]
+        pos += len(uv)
+        uv = uv[keep]
+        if gap > 0 and len(uv):
+            # segments possibly within gap of the points' box (|du| <= gap / su, |dv| <= gap / sv)
+            reach = 2.0 * gap / sc + 1e-12 * (np.abs(uv).max(axis=0) + 1.0)
+            lo, hi = uv.min(axis=0) - reach, uv.max(axis=0) + reach
+            near = np.all((s_hi >= lo) & (s_lo <= hi), axis=1)
+            if near.any():
+                d = distance_to_segments(uv, pts, segs[near], scale=sc, max_distance=gap)
+                uv = uv[d >= gap]
+        out.append(uv)
+    return out
 
 
 # -------------------------------------------------------------------------- triangulate

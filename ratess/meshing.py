@@ -1370,15 +1370,14 @@ class _Tessellator:
             self._record_uv(plan, buv)
             self.set_boundary_eps(plan)
         # grid points, per patch, away from the boundary
-        interior = []
+        grids = []
         for i, p in enumerate(plan.patches):
             nu = max(int(round((p.u_range[1] - p.u_range[0]) / plan.du_face[i])), 1)  # exact: du_face = lu/nu
             nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
             ul = uniform_params(p.u_range[0], p.u_range[1], nu)
             vl = uniform_params(p.v_range[0], p.v_range[1], nv)
-            g = domain.grid_points(ul, vl, buv, bsegs, _GRID_GAP,
-                                   scale=(1.0 / plan.du_face[i], 1.0 / plan.dv_face[i]))
-            interior.append(g)
+            grids.append((ul, vl, (1.0 / plan.du_face[i], 1.0 / plan.dv_face[i])))
+        interior = domain.grid_points_many(grids, buv, bsegs, _GRID_GAP)
         # crossings of interior knot lines: both constraint lines pass through them, so
         # they must be vertices even when close to the boundary
         iu_k, iv_k = plan.u_knots[1:-1], plan.v_knots[1:-1]

@@ -114,3 +114,29 @@ def test_surface_first_derivs_equal_surface_derivs(seed, n, m, N):
     Hu, Hv = _hodograph(S, 1, axis=0), _hodograph(S, 1, axis=1)
     ref = np.stack([_eval_pairs(H, u, v) for H in (S, Hu, Hv, *_second_nets(S))])
     assert np.array_equal(_surface_derivs_h(S, u, v), ref)
+
+
+@given(st.integers(0, 10**6), st.integers(1, 6), st.sampled_from([0.0, 0.05, 0.3, 1.0]))
+def test_grid_points_many_equals_grid_points(seed, G, gap):
+    from ratess import domain as D
+
+    rng = np.random.default_rng(seed)
+    # a wobbly closed loop around the unit disc and a hole
+    th = np.linspace(0, 2 * np.pi, 60, endpoint=False)
+    r = 1.0 + 0.2 * np.sin(3 * th + rng.uniform(0, 6))
+    outer = np.c_[r * np.cos(th), r * np.sin(th)]
+    hole = 0.3 * np.c_[np.cos(-th[::6]), np.sin(-th[::6])] + rng.uniform(-0.1, 0.1, 2)
+    pts = np.vstack([outer, hole])
+    n0, n1 = len(outer), len(hole)
+    segs = np.vstack([np.c_[np.arange(n0), (np.arange(n0) + 1) % n0],
+                      n0 + np.c_[np.arange(n1), (np.arange(n1) + 1) % n1]])
+    grids = []
+    for _ in range(G):  # sub-rectangles with their own lines and metric, as patches have
+        u0, v0 = rng.uniform(-1.3, 0.8, 2)
+        lu, lv = rng.uniform(0.1, 1.0, 2)
+        grids.append((np.linspace(u0, u0 + lu, rng.integers(2, 15)), np.linspace(v0, v0 + lv, rng.integers(2, 15)),
+                      tuple(rng.uniform(1.0, 40.0, 2))))
+    many = D.grid_points_many(grids, pts, segs, gap)
+    assert len(many) == G
+    for (ul, vl, sc), got in zip(grids, many):
+        assert np.array_equal(got, D.grid_points(ul, vl, pts, segs, gap, scale=sc))
