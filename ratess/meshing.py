@@ -1149,9 +1149,15 @@ class _Tessellator:
         patch, has = plan.cells(uv)
         patch = np.where(has, patch, 0)
         out = np.empty((len(uv), 3))
-        for pi in np.unique(patch):
-            sel = patch == pi
-            p = plan.patches[pi]
+        # the points of each patch, in their original order (a stable sort), by slices
+        order = np.argsort(patch, kind="stable")
+        ps = patch[order]
+        cut = np.flatnonzero(np.diff(ps)) + 1
+        for lo, hi in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(ps)]])):
+            if hi <= lo:
+                continue
+            sel = order[lo:hi]
+            p = plan.patches[ps[lo]]
             s_ = to_local(uv[sel, 0], *p.u_range)
             t_ = to_local(uv[sel, 1], *p.v_range)
             if clip:
