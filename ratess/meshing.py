@@ -33,13 +33,14 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .bezier import _decasteljau_split, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
+from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
     chord_bulge,
     evaluate,
     knot_crossings,
+    knot_crossings_many,
     merge_params,
     subdivide,
     uniform_params,
@@ -325,26 +326,28 @@ def _by_shape(nets: list):
         yield np.array(idx, dtype=np.int64), np.stack([nets[i] for i in idx])
 
 
-def _bounds_many(nets: list, eps: float, method: str):
+def _bounds_many(nets: list, eps, method: str):
     """``(D (K, 3), scale (K,))`` of :func:`surface_bounds` for every net of the list (in
-    patch parameters), batched over nets of one shape."""
+    patch parameters), batched over nets of one shape.  ``eps``: float or ``(K,)`` (one
+    per net: nets of several faces in one batch)."""
     K = len(nets)
     D = np.zeros((K, 3))
     sc = np.zeros(K)
+    eps_k = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
     if method in BEST_CANDIDATES:
         for idx, stack in _by_shape(nets):
-            b = surface_bounds_many(stack, eps, method)
+            b = surface_bounds_many(stack, eps_k[idx], method)
             D[idx] = b["D"]
             sc[idx] = b["scale"]
         return D, sc
     for i, n in enumerate(nets):
-        b = surface_bounds(n, eps, method)
+        b = surface_bounds(n, float(eps_k[i]), method)
         D[i] = (b.D_uu, b.D_uv, b.D_vv)
         sc[i] = b.scale
     return D, sc
 
 
-def _predicted_cells(nets: list, eps: float, method: str) -> np.ndarray:
+def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
     """Grid cells Theorem 4 predicts for each patch of ``nets``: a fast estimate for the
     subdivision decision only (the steps actually used come from :func:`surface_step`).
     Uses the translated bounds and the paper's ratio rule, or the one-sided closed forms.
@@ -388,113 +391,158 @@ def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 
     splits are made on whole rows and columns of the face's patch grid: a column is split
     when the sum over its patches says so.  The bounds of all patches (and halves) are
     computed in batches (:func:`ratess.steps.surfaces.surface_bounds_many`)."""
+    return _subdivide_patches_many([patches], [eps], method, max_depth)[0]
+
+
+def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8) -> list:
+    """:func:`_subdivide_patches` of several faces at once (``faces``: one list of patches
+    per face, ``eps``: one tolerance per face): the faces run the same rounds in
+    lockstep, and each round splits and bounds the patches of every face still
+    subdividing in one batch.  The decisions are taken per face, from per-patch values
+    that do not depend on the batch, so each face gets what a call of its own gives."""
     from dataclasses import replace as _rep
 
-    cur = list(patches)
-    cost = _predicted_cells([p.net for p in cur], eps, method)
+    cur = [list(p) for p in faces]
+    allp = [p for ps in cur for p in ps]
+    eps_all = np.concatenate([np.full(len(ps), e, dtype=np.float64) for ps, e in zip(cur, eps)] + [np.zeros(0)])
+    c_all = _predicted_cells([p.net for p in allp], eps_all, method)
+    cost = []
+    pos = 0
+    for ps in cur:
+        cost.append(c_all[pos:pos + len(ps)])
+        pos += len(ps)
+    active = [i for i, ps in enumerate(cur) if ps]
     for _ in range(max_depth):
-        changed = False
+        changed = {i: False for i in active}
         for axis in (0, 1):
+            if not active:
+                break
             key = (lambda p: p.u_range) if axis == 0 else (lambda p: p.v_range)
-            groups: dict = {}
-            for i, p in enumerate(cur):
-                groups.setdefault(key(p), []).append(i)
-            lo_nets, hi_nets = _split_many([p.net for p in cur], axis)
-            c_lo = _predicted_cells(lo_nets, eps, method)
-            c_hi = _predicted_cells(hi_nets, eps, method)
-            new, new_cost = [], []
-            for rng, group in groups.items():
-                before = float(cost[group].sum())
-                after = float(c_lo[group].sum() + c_hi[group].sum())
-                if after <= 0.9 * before and before > 2:
-                    for i in group:
-                        p = cur[i]
-                        if axis == 0:
-                            m = 0.5 * (p.u_range[0] + p.u_range[1])
-                            new.append(_rep(p, net=lo_nets[i], u_range=(p.u_range[0], m)))
-                            new.append(_rep(p, net=hi_nets[i], u_range=(m, p.u_range[1])))
-                        else:
-                            m = 0.5 * (p.v_range[0] + p.v_range[1])
-                            new.append(_rep(p, net=lo_nets[i], v_range=(p.v_range[0], m)))
-                            new.append(_rep(p, net=hi_nets[i], v_range=(m, p.v_range[1])))
-                        new_cost.extend([c_lo[i], c_hi[i]])
-                    changed = True
-                else:
-                    new.extend(cur[i] for i in group)
-                    new_cost.extend(cost[group])
-            cur = new
-            cost = np.array(new_cost, dtype=np.float64)
-        if not changed:
+            nets = [p.net for i in active for p in cur[i]]
+            e_rows = np.concatenate([np.full(len(cur[i]), eps[i], dtype=np.float64) for i in active])
+            lo_all, hi_all = _split_many(nets, axis)
+            c_lo_all = _predicted_cells(lo_all, e_rows, method)
+            c_hi_all = _predicted_cells(hi_all, e_rows, method)
+            pos = 0
+            for fi in active:
+                ps = cur[fi]
+                n_ = len(ps)
+                lo_nets, hi_nets = lo_all[pos:pos + n_], hi_all[pos:pos + n_]
+                c_lo, c_hi = c_lo_all[pos:pos + n_], c_hi_all[pos:pos + n_]
+                pos += n_
+                groups: dict = {}
+                for i, p in enumerate(ps):
+                    groups.setdefault(key(p), []).append(i)
+                new, new_cost = [], []
+                for rng, group in groups.items():
+                    before = float(cost[fi][group].sum())
+                    after = float(c_lo[group].sum() + c_hi[group].sum())
+                    if after <= 0.9 * before and before > 2:
+                        for i in group:
+                            p = ps[i]
+                            if axis == 0:
+                                m = 0.5 * (p.u_range[0] + p.u_range[1])
+                                new.append(_rep(p, net=lo_nets[i], u_range=(p.u_range[0], m)))
+                                new.append(_rep(p, net=hi_nets[i], u_range=(m, p.u_range[1])))
+                            else:
+                                m = 0.5 * (p.v_range[0] + p.v_range[1])
+                                new.append(_rep(p, net=lo_nets[i], v_range=(p.v_range[0], m)))
+                                new.append(_rep(p, net=hi_nets[i], v_range=(m, p.v_range[1])))
+                            new_cost.extend([c_lo[i], c_hi[i]])
+                        changed[fi] = True
+                    else:
+                        new.extend(ps[i] for i in group)
+                        new_cost.extend(cost[fi][group])
+                cur[fi] = new
+                cost[fi] = np.array(new_cost, dtype=np.float64)
+        active = [i for i in active if changed[i]]
+        if not active:
             break
     return cur
 
 
 def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: bool = True) -> _FacePlan:
-    report = FaceReport(
-        index=face.index, surface_type=face.surface_type, name=face.name,
-        patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
-    )
-    avail = tol - face.conversion_error
-    if not face.patches or not face.loops:
-        report.problems.extend(face.problems)
-        if not face.problems:
-            report.problems.append("face has no surface patches or no boundary loops")
-        return _empty_plan(face, report)
-    # extraction notes (a reparameterized curve, a pcurve off its edge...) do not stop
-    # the face: the mismatch they describe is measured at every sample and counted
-    report.notes.extend(face.problems)
-    if avail <= 0:
-        report.problems.append(
-            f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
-        return _empty_plan(face, report)
-    eps_int = avail
-    eps_grid = shares["grid"] * avail
-    report.eps_interior = eps_int
-    report.eps_boundary = eps_grid
-    patches, msg = _extend_patches(face)
-    if msg:
-        report.problems.append(msg)
-        return _empty_plan(face, report)
+    return _plan_faces([face], tol, method, shares, subdivide)[0]
+
+
+def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True) -> list[_FacePlan]:
+    """The plan of every face of ``faces``: sub-patches, grid steps and bounds.  The
+    per-patch work (subdivision, steps, bounds, gradient bounds) runs in batches over
+    the patches of all faces (each row of a batch depends on its own patch and
+    tolerance only, so every plan is the one a face planned alone gets)."""
+    plans: list = [None] * len(faces)
+    todo = []  # (face position, report, patches, eps_int, eps_grid)
+    for fi, face in enumerate(faces):
+        report = FaceReport(
+            index=face.index, surface_type=face.surface_type, name=face.name,
+            patches=len(face.patches), steps=[], methods=[], conversion_error=face.conversion_error,
+        )
+        avail = tol - face.conversion_error
+        if not face.patches or not face.loops:
+            report.problems.extend(face.problems)
+            if not face.problems:
+                report.problems.append("face has no surface patches or no boundary loops")
+            plans[fi] = _empty_plan(face, report)
+            continue
+        # extraction notes (a reparameterized curve, a pcurve off its edge...) do not stop
+        # the face: the mismatch they describe is measured at every sample and counted
+        report.notes.extend(face.problems)
+        if avail <= 0:
+            report.problems.append(
+                f"conversion error {face.conversion_error:.3g} exceeds the tolerance {tol:.3g}")
+            plans[fi] = _empty_plan(face, report)
+            continue
+        eps_int = avail
+        eps_grid = shares["grid"] * avail
+        report.eps_interior = eps_int
+        report.eps_boundary = eps_grid
+        patches, msg = _extend_patches(face)
+        if msg:
+            report.problems.append(msg)
+            plans[fi] = _empty_plan(face, report)
+            continue
+        todo.append((fi, report, patches, eps_int, eps_grid))
+    if not todo:
+        return plans
     if subdivide:
-        patches = _subdivide_patches(patches, eps_grid, method)
-    uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
-    vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
-    cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
-    cell_has = np.zeros_like(cell_patch, dtype=bool)
-    P = len(patches)
-    du = np.empty(P)
-    dv = np.empty(P)
-    D_int = np.empty((P, 3))
-    s_int = np.empty(P)
-    D_bnd = np.empty((P, 3))
-    s_bnd = np.empty(P)
-    grad = np.empty((P, 2))
-    lu_all = np.array([p.u_range[1] - p.u_range[0] for p in patches])
-    lv_all = np.array([p.v_range[1] - p.v_range[0] for p in patches])
-    nets = [p.net for p in patches]
-    methods: list = [None] * P
-    du_p = np.empty(P)
-    dv_p = np.empty(P)
+        subs = _subdivide_patches_many([t[2] for t in todo], [t[4] for t in todo], method)
+        todo = [(fi, rep, ps, ei, eg) for (fi, rep, _, ei, eg), ps in zip(todo, subs)]
+    # every patch of every face, in face order
+    allp = [p for t in todo for p in t[2]]
+    start = np.cumsum([0] + [len(t[2]) for t in todo])
+    e_grid = np.concatenate([np.full(len(t[2]), t[4], dtype=np.float64) for t in todo])
+    e_int = np.concatenate([np.full(len(t[2]), t[3], dtype=np.float64) for t in todo])
+    N = len(allp)
+    nets = [p.net for p in allp]
+    D_int = np.empty((N, 3))
+    s_int = np.empty(N)
+    D_bnd = np.empty((N, 3))
+    s_bnd = np.empty(N)
+    methods: list = [None] * N
+    du_p = np.empty(N)
+    dv_p = np.empty(N)
     if method in BEST_CANDIDATES or method == "best":
         for idx, stack in _by_shape(nets):
-            sdu, sdv, sm, sD, ssc = surface_steps_many(stack, eps_grid, method)
+            sdu, sdv, sm, sD, ssc = surface_steps_many(stack, e_grid[idx], method)
             du_p[idx], dv_p[idx] = sdu, sdv
             D_bnd[idx] = sD
             s_bnd[idx] = ssc
             for j, i in enumerate(idx):
                 methods[i] = sm[j]
     else:
-        for i, p in enumerate(patches):
-            st = surface_step(p.net, eps_grid, method)
+        for i, p in enumerate(allp):
+            st = surface_step(p.net, float(e_grid[i]), method)
             du_p[i], dv_p[i] = st.du, st.dv
             D_bnd[i] = st.bounds.D
             s_bnd[i] = st.bounds.scale
             methods[i] = st.method
     for m in set(methods):
-        sel = [i for i in range(P) if methods[i] == m]
-        Dm, sm_ = _bounds_many([nets[i] for i in sel], eps_int, m)
+        sel = [i for i in range(N) if methods[i] == m]
+        Dm, sm_ = _bounds_many([nets[i] for i in sel], e_int[sel], m)
         D_int[sel] = Dm
         s_int[sel] = sm_
+    lu_all = np.array([p.u_range[1] - p.u_range[0] for p in allp])
+    lv_all = np.array([p.v_range[1] - p.v_range[0] for p in allp])
     # the bounds in face parameters (SurfaceBounds.in_face_params, vectorized)
     su = 1.0 / np.abs(lu_all)
     sv = 1.0 / np.abs(lv_all)
@@ -502,24 +550,37 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
         D_[:, 0] = D_[:, 0] * su * su
         D_[:, 1] = D_[:, 1] * su * sv
         D_[:, 2] = D_[:, 2] * sv * sv
-    for i, p in enumerate(patches):
-        iu = int(np.searchsorted(uk, p.u_range[0]))
-        iv = int(np.searchsorted(vk, p.v_range[0]))
-        cell_patch[iu, iv] = i
-        cell_has[iu, iv] = True
-        report.steps.append((float(du_p[i]), float(dv_p[i])))
-        report.methods.append(methods[i])
-        nu, nv = math.ceil(1.0 / du_p[i]), math.ceil(1.0 / dv_p[i])
-        f = float(shares.get("lattice", 1.0))
-        nu, nv = max(1, math.ceil(nu / f - 1e-9)), max(1, math.ceil(nv / f - 1e-9))
-        du[i] = lu_all[i] / nu  # the grid step actually used: the cell count rounds up
-        dv[i] = lv_all[i] / nv
-    grad[:] = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
-    return _FacePlan(
-        face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch, cell_has=cell_has,
-        du_face=du, dv_face=dv, D_int=D_int, s_int=s_int, D_bnd=D_bnd, s_bnd=s_bnd, grad=grad,
-        eps_sliver=shares["sliver"] * avail,
-    )
+    grad_all = _gradient_bounds_enlarged(nets, _CELL_MARGIN) / np.stack([lu_all, lv_all], axis=1)
+    f_lat = float(shares.get("lattice", 1.0))
+    for k, (fi, report, patches, eps_int, eps_grid) in enumerate(todo):
+        face = faces[fi]
+        a, b = int(start[k]), int(start[k + 1])
+        P = b - a
+        uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
+        vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
+        cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
+        cell_has = np.zeros_like(cell_patch, dtype=bool)
+        du = np.empty(P)
+        dv = np.empty(P)
+        for i, p in enumerate(patches):
+            g = a + i
+            iu = int(np.searchsorted(uk, p.u_range[0]))
+            iv = int(np.searchsorted(vk, p.v_range[0]))
+            cell_patch[iu, iv] = i
+            cell_has[iu, iv] = True
+            report.steps.append((float(du_p[g]), float(dv_p[g])))
+            report.methods.append(methods[g])
+            nu, nv = math.ceil(1.0 / du_p[g]), math.ceil(1.0 / dv_p[g])
+            nu, nv = max(1, math.ceil(nu / f_lat - 1e-9)), max(1, math.ceil(nv / f_lat - 1e-9))
+            du[i] = lu_all[g] / nu  # the grid step actually used: the cell count rounds up
+            dv[i] = lv_all[g] / nv
+        plans[fi] = _FacePlan(
+            face=face, report=report, patches=patches, u_knots=uk, v_knots=vk, cell_patch=cell_patch,
+            cell_has=cell_has, du_face=du, dv_face=dv, D_int=D_int[a:b].copy(), s_int=s_int[a:b].copy(),
+            D_bnd=D_bnd[a:b].copy(), s_bnd=s_bnd[a:b].copy(), grad=grad_all[a:b].copy(),
+            eps_sliver=shares["sliver"] * (tol - face.conversion_error),
+        )
+    return plans
 
 
 def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> list[_FacePlan]:
@@ -532,13 +593,28 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
-    return [_plan_face(f, float(tol), method, shares) for f in model.faces]
+    return _plan_faces(list(model.faces), float(tol), method, shares)
 
 
 # How far (as a fraction of the patch size) an outermost patch may be extended, by
 # polynomial extrapolation of its net, to cover pcurves that run slightly outside the
 # surface's parameter range (they do, within the model's edge tolerances).
 _MAX_EXTENSION = 1.0
+
+
+_HULL_BASIS: dict = {}
+
+
+def _hull_samples_basis(n: int) -> np.ndarray:
+    """``(65, n+1)`` Bernstein matrix of degree ``n`` at 65 equally spaced parameters (the
+    samples :func:`_extend_patches` takes of each pcurve piece), computed once per degree."""
+    B = _HULL_BASIS.get(n)
+    if B is None:
+        from .bezier import _bernstein
+
+        B = _HULL_BASIS[n] = _bernstein(n, np.linspace(0.0, 1.0, 65))
+        B.flags.writeable = False
+    return B
 
 
 def _extend_patches(face: Face):
@@ -548,10 +624,14 @@ def _extend_patches(face: Face):
     :data:`_MAX_EXTENSION` or an extended weight would not be positive."""
     from dataclasses import replace as dc_replace
 
-    from .bezier import curve_eval
-
-    s = np.linspace(0.0, 1.0, 65)
-    pts = [curve_eval(p.net, s) for loop in face.loops for use in loop.uses for p in use.pcurve.pieces]
+    # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
+    # with one Bernstein matrix per degree
+    pts = []
+    for loop in face.loops:
+        for use in loop.uses:
+            for p in use.pcurve.pieces:
+                H = _hull_samples_basis(p.net.shape[0] - 1) @ p.net
+                pts.append(H[:, :-1] / H[:, -1:])
     if not pts:
         return list(face.patches), None
     allp = np.concatenate(pts)
@@ -637,16 +717,27 @@ def _is_flat(plan: _FacePlan, eps: float) -> bool:
     """Whether both triangles of every cell of the face's patches are certified at ``eps``
     by the patch-wide bounds (then so is every triangle the mesher makes inside a cell,
     which is checked anyway)."""
-    nets = [p.net for p in plan.patches]
-    if not nets:
-        return False
-    rng = _patch_ranges(plan)
-    D = np.zeros((len(nets), 3))
-    sc = np.zeros(len(nets))
-    methods = plan.report.methods
+    return _are_flat([plan], [eps])[0]
+
+
+def _are_flat(plans: list, eps: list) -> list[bool]:
+    """:func:`_is_flat` of every plan (``eps``: one per plan), the bounds and triangle
+    ratios of all their patches in one batch (per-patch values, as for one plan)."""
+    out = [False] * len(plans)
+    use = [k for k, p in enumerate(plans) if p.patches]
+    if not use:
+        return out
+    nets = [p.net for k in use for p in plans[k].patches]
+    counts = [len(plans[k].patches) for k in use]
+    rng = np.concatenate([_patch_ranges(plans[k]) for k in use])
+    e_rows = np.concatenate([np.full(c, eps[k], dtype=np.float64) for k, c in zip(use, counts)])
+    methods = [m for k in use for m in plans[k].report.methods]
+    K = len(nets)
+    D = np.zeros((K, 3))
+    sc = np.zeros(K)
     for m in set(methods):
-        sel = [i for i in range(len(nets)) if methods[i] == m]
-        D[sel], sc[sel] = _bounds_many([nets[i] for i in sel], eps, m)
+        sel = [i for i in range(K) if methods[i] == m]
+        D[sel], sc[sel] = _bounds_many([nets[i] for i in sel], e_rows[sel], m)
     su = 1.0 / np.abs(rng[:, 1] - rng[:, 0])
     sv = 1.0 / np.abs(rng[:, 3] - rng[:, 2])
     Df = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
@@ -656,7 +747,11 @@ def _is_flat(plan: _FacePlan, eps: float) -> bool:
     t3 = np.stack([np.stack([u0, v0], 1), np.stack([u1, v0], 1), np.stack([u0, v1], 1)], axis=1)
     t4 = np.stack([np.stack([u1, v0], 1), np.stack([u1, v1], 1), np.stack([u0, v1], 1)], axis=1)
     r = triangle_ratio(np.concatenate([Df] * 4), np.concatenate([sc] * 4), np.concatenate([t1, t2, t3, t4]))
-    return bool(np.all(r <= 1.0))
+    ok = (r <= 1.0).reshape(4, K).all(axis=0)
+    start = np.cumsum([0] + counts)
+    for j, k in enumerate(use):
+        out[k] = bool(ok[start[j]:start[j + 1]].all())
+    return out
 
 
 def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray,
@@ -765,47 +860,61 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
     return t
 
 
-def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
+def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | None = None,
+                memo: list | None = None) -> np.ndarray:
     """Refine ``t`` so that the face's needs along the pcurve hold: pcurve breaks, knot
-    crossings, spacing no coarser than the grid step, and the sliver allowance."""
+    crossings, spacing no coarser than the grid step, and the sliver allowance.
+    ``crossings``: the pcurve's knot crossings when already computed (for all uses at
+    once, :func:`ratess.edges.knot_crossings_many`).  ``memo``: a list that receives
+    ``(t, sliver, inside)`` of the returned ``t`` when the last round computed them."""
     t0, t1 = t[0], t[-1]
-    inner_u = plan.u_knots[1:-1]
-    inner_v = plan.v_knots[1:-1]
-    extra = [pcurve.breaks, knot_crossings(pcurve, inner_u, inner_v)]
+    if crossings is None:
+        crossings = knot_crossings(pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1])
+    extra = [pcurve.breaks, crossings]
     t = merge_params([t] + extra, t0, t1)
     for _ in range(6):
         uv = evaluate(pcurve, t)
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
-        patch, has = plan.cells(mid)
-        patch = np.where(has, patch, 0)
+        cell = _cell_index(plan, mid)
+        patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
         duv = np.abs(np.diff(uv, axis=0))
         need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
         counts = np.ceil(need - 1e-9).astype(np.int64)
-        sl, inside = _sliver(plan, pcurve, t, mid)
+        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
+            if memo is not None:
+                memo[:] = [t, sl, inside]
             break
         t = subdivide(t, counts)
     return t
 
 
+def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
+    :meth:`_FacePlan.cells`)."""
+    iu = np.clip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = np.clip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    return iu, iv
+
+
 def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
-            ends: np.ndarray | None = None):
+            ends: np.ndarray | None = None, cell: tuple | None = None):
     """Sliver term of each boundary interval (docs/guarantee.md, section 4):
     ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
     the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
     lies inside that patch's cell (the bound needs it).  ``ends (K, 2)``: the samples'
     (u, v) where a repair moved them off the pcurve (section 7); an interval with a
     moved end may also use ``G_u w_u + G_v w_v`` over its hull's box ``w_u x w_v``.
+    ``cell``: :func:`_cell_index` of ``mid`` when already computed.
     Returns ``(K-1,)`` float and ``(K-1,)`` bool."""
     if mid is None:
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
-    patch, has = plan.cells(mid)
-    patch = np.where(has, patch, 0)
+    iu, iv = _cell_index(plan, mid) if cell is None else cell
+    has = plan.cell_has[iu, iv]
+    patch = np.where(has, plan.cell_patch[iu, iv], 0)
     h, box = chord_bulge(pcurve, t, ends)
-    iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
     dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
     su = _CELL_MARGIN * du_cell
@@ -880,17 +989,22 @@ class _Tessellator:
         self.model = model
         self.tol = tol
         self.method = method
-        self.plans = [_plan_face(f, tol, method, shares) for f in model.faces]
+        self.plans = _plan_faces(list(model.faces), tol, method, shares)
         flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
+        cand = []
         for plan in self.plans:
             if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
                 edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
                 avail = plan.report.eps_interior
                 # the mismatch must leave room: judged by the model's own edge tolerances
                 # (the bound is recomputed from the measured mismatch in any case)
-                if edge_tol <= 0.05 * avail and _is_flat(plan, _FLAT_EPS_SHARE * avail):
-                    plan.flat = True
-                    plan.eps_sliver = flat_share * avail
+                if edge_tol <= 0.05 * avail:
+                    cand.append(plan)
+        flags = _are_flat(cand, [_FLAT_EPS_SHARE * p.report.eps_interior for p in cand])
+        for plan, flat in zip(cand, flags):
+            if flat:
+                plan.flat = True
+                plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
@@ -905,9 +1019,24 @@ class _Tessellator:
         self.repair_level: dict[int, int] = {}
         self.projected: set[tuple[int, int, int]] = set()
         self.moved_uv: dict[tuple[int, int, int], np.ndarray] = {}
+        # results kept for a later call on the same samples (checked by value: an edge's
+        # parameters change when it is split or refined for another face)
+        self._sliver_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, sliver, inside), ends None
+        self._mismatch_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, uv, value)
+        self._points_memo: dict[int, EdgeSamples] = {}
+        self._uv_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, pcurve(t)); read-only arrays
+        self._orient_memo: dict[int, list] = {}  # id(loop) -> _orientations(loop)
 
     # -- edges
     def sample_edges(self) -> None:
+        # the knot crossings of every use depend on its pcurve and face only: one batch
+        keys = [(f, li, ui) for e in range(len(self.model.edges)) for f, li, ui in self.uses_of_edge.get(e, [])
+                if self.plans[f].ok]
+        queries = []
+        for f, li, ui in keys:
+            plan = self.plans[f]
+            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
+        crossings = dict(zip(keys, knot_crossings_many(queries)))
         for e in range(len(self.model.edges)):
             uses = self.uses_of_edge.get(e, [])
             eps = min(
@@ -920,19 +1049,47 @@ class _Tessellator:
                 if not plan.ok:
                     continue
                 use = plan.face.loops[li].uses[ui]
-                t = _use_params(plan, use.pcurve, t)
+                memo: list = []
+                t = _use_params(plan, use.pcurve, t, crossings[(f, li, ui)], memo)
+                if memo:
+                    self._sliver_memo[(f, li, ui)] = tuple(memo)
             self.edge_t[e] = t
 
     def face_mismatch(self, plan: _FacePlan) -> float:
         """Largest |C_e(t_k) - S(uv_k)| over the face's boundary samples, ``uv_k`` the
         sample's (u, v) as meshed (the pcurve's, or a repaired one)."""
         worst = 0.0
+        miss = []  # (key, t, uv, points) of the uses to measure, in one surface evaluation
         for li, loop in enumerate(plan.face.loops):
             for ui, use in enumerate(loop.uses):
-                c = self.edge_points(use.edge).points
+                key = (plan.face.index, li, ui)
+                t = self.edge_t[use.edge]
                 uv = self.use_uv(plan, li, ui)
-                worst = max(worst, float(np.linalg.norm(c - self.surface_points(plan, uv), axis=1).max()))
+                hit = self._mismatch_memo.get(key)
+                if hit is not None and np.array_equal(hit[0], t) and np.array_equal(hit[1], uv):
+                    worst = max(worst, hit[2])
+                else:
+                    miss.append((key, t, uv, self.edge_points(use.edge).points))
+        if miss:
+            S = self.surface_points(plan, np.concatenate([m[2] for m in miss]))
+            pos = 0
+            for key, t, uv, c in miss:
+                value = float(np.linalg.norm(c - S[pos:pos + len(uv)], axis=1).max())
+                pos += len(uv)
+                self._mismatch_memo[key] = (t, uv, value)
+                worst = max(worst, value)
         return worst
+
+    def use_sliver(self, plan: _FacePlan, li: int, ui: int, ends: np.ndarray | None):
+        """:func:`_sliver` of use ``ui`` of loop ``li`` on the edge's current samples
+        (reusing what edge sampling computed on the same samples, when ``ends`` is None)."""
+        use = plan.face.loops[li].uses[ui]
+        t = self.edge_t[use.edge]
+        if ends is None:
+            hit = self._sliver_memo.get((plan.face.index, li, ui))
+            if hit is not None and np.array_equal(hit[0], t):
+                return hit[1], hit[2]
+        return _sliver(plan, use.pcurve, t, ends=ends)
 
     def use_uv(self, plan: _FacePlan, li: int, ui: int, *, current: bool = True) -> np.ndarray:
         """``(K, 2)`` (u, v) of the samples of use ``ui`` of loop ``li``, in edge-parameter
@@ -943,8 +1100,15 @@ class _Tessellator:
         t = self.edge_t[use.edge]
         if current and key in self.moved_uv and len(self.moved_uv[key]) == len(t):
             return self.moved_uv[key]
-        uv = evaluate(use.pcurve, t)
+        hit = self._uv_memo.get(key)
+        if hit is not None and hit[0] is t:
+            uv = hit[1]
+        else:
+            uv = evaluate(use.pcurve, t)
+            uv.flags.writeable = False
+            self._uv_memo[key] = (t, uv)
         if key in self.projected:
+            uv = uv.copy()
             c = self.edge_points(use.edge).points
             # samples on interior knot lines (knot crossings) stay on them: the knot-line
             # constraints pass through them
@@ -985,9 +1149,15 @@ class _Tessellator:
         patch, has = plan.cells(uv)
         patch = np.where(has, patch, 0)
         out = np.empty((len(uv), 3))
-        for pi in np.unique(patch):
-            sel = patch == pi
-            p = plan.patches[pi]
+        # the points of each patch, in their original order (a stable sort), by slices
+        order = np.argsort(patch, kind="stable")
+        ps = patch[order]
+        cut = np.flatnonzero(np.diff(ps)) + 1
+        for lo, hi in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(ps)]])):
+            if hi <= lo:
+                continue
+            sel = order[lo:hi]
+            p = plan.patches[ps[lo]]
             s_ = to_local(uv[sel, 0], *p.u_range)
             t_ = to_local(uv[sel, 1], *p.v_range)
             if clip:
@@ -1036,8 +1206,17 @@ class _Tessellator:
         self.edge_t[e] = merge_params([t, mids], t[0], t[-1])
 
     def edge_points(self, e: int) -> EdgeSamples:
-        edge = self.model.edges[e]
         t = self.edge_t[e]
+        hit = self._points_memo.get(e)
+        if hit is not None and hit.t is t:
+            return hit
+        hit = self._edge_points(e, t)
+        hit.points.flags.writeable = False
+        self._points_memo[e] = hit
+        return hit
+
+    def _edge_points(self, e: int, t: np.ndarray) -> EdgeSamples:
+        edge = self.model.edges[e]
         if edge.curve is None:
             pts = np.repeat(self.model.vertices[edge.vertices[0]].point[None, :], len(t), axis=0)
         else:
@@ -1086,7 +1265,14 @@ class _Tessellator:
     def _orientations(self, loop) -> list[bool]:
         """The direction to walk each use of a loop.  The B-rep's own orientation flags
         are taken unless they break the chain of (u, v) end points (seen on degenerate
-        edges), in which case the direction that continues the chain wins."""
+        edges), in which case the direction that continues the chain wins (computed once
+        per loop)."""
+        hit = self._orient_memo.get(id(loop))
+        if hit is None:
+            hit = self._orient_memo[id(loop)] = self._orientations_of(loop)
+        return hit
+
+    def _orientations_of(self, loop) -> list[bool]:
         ends = []
         for use in loop.uses:
             t0, t1 = self.model.edges[use.edge].t_range
@@ -1190,15 +1376,14 @@ class _Tessellator:
             self._record_uv(plan, buv)
             self.set_boundary_eps(plan)
         # grid points, per patch, away from the boundary
-        interior = []
+        grids = []
         for i, p in enumerate(plan.patches):
             nu = max(int(round((p.u_range[1] - p.u_range[0]) / plan.du_face[i])), 1)  # exact: du_face = lu/nu
             nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
             ul = uniform_params(p.u_range[0], p.u_range[1], nu)
             vl = uniform_params(p.v_range[0], p.v_range[1], nv)
-            g = domain.grid_points(ul, vl, buv, bsegs, _GRID_GAP,
-                                   scale=(1.0 / plan.du_face[i], 1.0 / plan.dv_face[i]))
-            interior.append(g)
+            grids.append((ul, vl, (1.0 / plan.du_face[i], 1.0 / plan.dv_face[i])))
+        interior = domain.grid_points_many(grids, buv, bsegs, _GRID_GAP)
         # crossings of interior knot lines: both constraint lines pass through them, so
         # they must be vertices even when close to the boundary
         iu_k, iv_k = plan.u_knots[1:-1], plan.v_knots[1:-1]
@@ -1523,9 +1708,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         plan.report.triangles = int(len(tri))
         plan.report.certified = bool(ref.certified)
         # vertex normals from the exact surface at every face point
-        def cross_uv(net, s_, t_):
-            d = surface_derivs(net, s_, t_)
-            return np.cross(d[1], d[2])
+        def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
+            _, su_, sv_ = _surface_first_derivs(net, s_, t_)
+            return np.cross(su_, sv_)
 
         nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
@@ -1566,7 +1751,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
             for ui, use in enumerate(loop.uses):
                 ends = tess.moved_uv.get((f, li, ui))
                 stale = ends is not None and len(ends) != len(tess.edge_t[use.edge])
-                sl, inside = _sliver(plan, use.pcurve, tess.edge_t[use.edge], ends=None if stale else ends)
+                sl, inside = tess.use_sliver(plan, li, ui, None if stale else ends)
                 if len(sl):
                     sliver = max(sliver, float(sl.max()))
                 if stale or not inside.all():
