@@ -259,9 +259,10 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results.json")
     ap.add_argument("--png", type=Path, default=ROOT / "docs" / "benchmarks.png")
     ap.add_argument("--no-tuned", action="store_true", help="skip the tuned BRepMesh")
-    ap.add_argument("--merge-tuned", type=Path,
+    ap.add_argument("--merge-tuned", type=Path, nargs="+",
                     help="with --no-tuned: take the brepmesh_tuned rows (and sweeps) of the same (file, tol_rel) "
-                    "from an earlier --json file (valid while BRepMesh and the verifier are unchanged)")
+                    "from earlier --json files (valid while BRepMesh and the verifier's values are unchanged); "
+                    "of several files, the last one that has a row for a case wins")
     ap.add_argument("--from-json", type=Path, help="no runs: print the table and redraw the PNG from a --json file")
     ap.add_argument("--verify-timeout", type=float, help="seconds per verification job (default: --timeout)")
     ap.add_argument("--tune-timeout", type=float, help="seconds per tuned-BRepMesh search (default: --timeout)")
@@ -358,15 +359,18 @@ def main(argv=None) -> int:
     pool.shutdown()
 
     if args.merge_tuned:
-        old = json.loads(args.merge_tuned.read_text(encoding="utf-8"))
         have = {(label(f), tr) for f, tr in cases}
-        for r in old["rows"]:
-            if r["method"] == "brepmesh_tuned" and (r["file"], r["tol_rel"]) in have:
-                rows.append({**r, "error": (r.get("error") or "") + f"(merged from {args.merge_tuned.name})"})
-        for k, h in old.get("tuning_history", {}).items():
-            f, tr = k.rsplit("@", 1)
-            if (f, float(tr)) in have:
-                history[k] = h
+        merged: dict = {}
+        for src in args.merge_tuned:
+            old = json.loads(src.read_text(encoding="utf-8"))
+            for r in old["rows"]:
+                key = (r["file"], r["tol_rel"])
+                if r["method"] == "brepmesh_tuned" and key in have:
+                    merged[key] = {**r, "error": (r.get("error") or "") + f"(merged from {src.name})"}
+                    hk = f"{key[0]}@{key[1]:g}"
+                    if hk in old.get("tuning_history", {}):
+                        history[hk] = old["tuning_history"][hk]
+        rows.extend(merged.values())
     out_files()
     print(table(rows))
     try:
