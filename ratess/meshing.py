@@ -48,6 +48,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
+from .steps.extrusion import extrusion_curve, extrusion_curve_bound, extrusion_ratio
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -747,6 +748,70 @@ def _patch_stacks(plan: _FacePlan) -> dict:
     return c
 
 
+def _plan_extrusions(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
+    """Find the face's extrusion patches (``ratess.steps.extrusion``: cylinders, linear
+    extrusions) and give them seed steps from the extrusion certificate: one cell along
+    the ruling, and along the extruded curve the fewest uniform cells each of which that
+    certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
+    Stores ``{patch: (axis, A (n+1, 4), eta)}`` as ``plan._extr``."""
+    ext = {}
+    for i, p in enumerate(plan.patches):
+        e = extrusion_curve(p.net)
+        if e is None:
+            continue
+        axis, A, eta = e
+        if 2.0 * eta >= eps_grid:
+            continue
+        n = 1
+        while n <= max_cells:
+            k = np.arange(n)
+            Ar = _decasteljau_restrict(A, k / n, (k + 1) / n)
+            if float(extrusion_curve_bound(Ar).max()) / 8.0 + 2.0 * eta <= eps_grid:
+                break
+            n = max(n + 1, int(math.ceil(n * 1.25)))
+        if n > max_cells:
+            continue
+        ext[i] = e
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        if axis == 1:  # curve along u, ruling along v
+            plan.du_face[i] = max(plan.du_face[i], lu / n)
+            plan.dv_face[i] = lv
+        else:
+            plan.dv_face[i] = max(plan.dv_face[i], lv / n)
+            plan.du_face[i] = lu
+    plan.__dict__["_extr"] = ext
+
+
+def _decasteljau_restrict(A: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The homogeneous curve ``A (n+1, 4)`` restricted to each ``[a_k, b_k]`` -> ``(K, n+1, 4)``."""
+    from .bezier import _blossom_restrict_many
+
+    return _blossom_restrict_many(A[None], np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+
+
+def _extrusion_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Extrusion certificate ratio (``ratess.steps.extrusion``) of each triangle
+    ``tri_uv (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``;
+    +inf for triangles on patches that are not extrusions.  ``(T,)``."""
+    out = np.full(len(patch), np.inf)
+    ext = plan.__dict__.get("_extr") or {}
+    for pi in np.unique(patch):
+        e = ext.get(int(pi))
+        if e is None:
+            continue
+        axis, A, eta = e
+        sel = np.nonzero(patch == pi)[0]
+        p = plan.patches[pi]
+        lo, hi = (p.u_range if axis == 1 else p.v_range)
+        x = tri_uv[sel, :, 0 if axis == 1 else 1]
+        a = (x.min(axis=1) - lo) / (hi - lo)
+        b = (x.max(axis=1) - lo) / (hi - lo)
+        Ar = _decasteljau_restrict(A, a, b)
+        out[sel] = extrusion_ratio(Ar, np.full(len(sel), eta), eps[sel])
+    return out
+
+
 # ------------------------------------------------------------------------------ edges
 
 
@@ -892,6 +957,10 @@ class _Tessellator:
                     plan.flat = True
                     plan.eps_sliver = flat_share * avail
         self.restricted = bool(shares.get("restricted", False))
+        if shares.get("extrusion", True):
+            for plan in self.plans:
+                if plan.ok:
+                    _plan_extrusions(plan, float(shares["grid"]) * plan.report.eps_interior)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -1250,6 +1319,11 @@ class _Tessellator:
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
+            if plan.__dict__.get("_extr"):
+                redo = np.nonzero(has & (r > 1.0))[0]
+                if len(redo):
+                    eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
+                    r[redo] = np.minimum(r[redo], _extrusion_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
             if self.restricted:
                 # a-posteriori: the bounds of the patch restricted to each failing
                 # triangle's parameter box (docs/guarantee.md, section 7)
