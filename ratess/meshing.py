@@ -820,10 +820,32 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
     t0, t1 = edge.t_range
     parts = []
     if edge.curve is not None:
-        for p in edge.curve.pieces:
+        # the curve bound only seeds the sampling (docs/guarantee.md, section 8): each
+        # piece gets its uniform count, and a piece break is dropped where the interval
+        # it closes and the next one together need at most one segment
+        need, pts, is_break = [], [], []
+        for j, p in enumerate(edge.curve.pieces):
             st = curve_step(p.net, eps, method)
             count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
-            parts.append(uniform_params(p.t0, p.t1, count))
+            tp = uniform_params(p.t0, p.t1, count)
+            dens = (1.0 / st.step) / max(p.t1 - p.t0, 1e-300)
+            if j == 0:
+                pts.append(tp[:1])
+                is_break.append(np.array([True]))
+                need.append(np.zeros(1))
+            pts.append(tp[1:])
+            is_break.append(np.arange(1, len(tp)) == len(tp) - 1)
+            need.append(np.diff(tp) * dens)  # need of the interval ending at each point
+        tt, br, nd = np.concatenate(pts), np.concatenate(is_break), np.concatenate(need)
+        keep = np.ones(len(tt), dtype=bool)
+        acc = 0.0
+        for i in range(1, len(tt) - 1):
+            acc += nd[i]
+            if br[i] and acc + nd[i + 1] <= 1.0:
+                keep[i] = False
+            else:
+                acc = 0.0
+        parts.append(tt[keep])
     t = merge_params(parts, t0, t1)
     if model.vertices and edge.vertices[0] == edge.vertices[1] and len(t) < 4:
         t = uniform_params(t0, t1, 3)  # a closed edge needs at least three segments
@@ -836,7 +858,10 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
     t0, t1 = t[0], t[-1]
     inner_u = plan.u_knots[1:-1]
     inner_v = plan.v_knots[1:-1]
-    extra = [pcurve.breaks, knot_crossings(pcurve, inner_u, inner_v)]
+    # pcurve breaks where the pcurve is continuous are not forced: an interval may
+    # span them (_bulge); a break where it jumps stays a sample
+    # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
+    extra = [_jump_breaks(pcurve), _breaks_on_knots(plan, pcurve), knot_crossings(pcurve, inner_u, inner_v)]
     t = merge_params([t] + extra, t0, t1)
     for _ in range(6):
         uv = evaluate(pcurve, t)
@@ -868,7 +893,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
     patch, has = plan.cells(mid)
     patch = np.where(has, patch, 0)
-    h, box = chord_bulge(pcurve, t, ends)
+    h, box = _bulge(pcurve, t, ends)
     iu = np.clip(np.searchsorted(plan.u_knots, mid[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
     iv = np.clip(np.searchsorted(plan.v_knots, mid[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
@@ -901,6 +926,94 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
             sl[r_ok] = np.where(mv, np.minimum(sl[r_ok], wbox), sl[r_ok])
     return sl, inside
+
+
+def _jump_breaks(pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve where its pieces do not meet (end point of one
+    and start of the next more than a relative 1e-9 of the curve's extent apart; a
+    rounding-level gap is closed by the chord as the samples close it), ``(J,)``."""
+    pcs = pcurve.pieces
+    if len(pcs) < 2:
+        return np.zeros(0)
+    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    ext = float(np.ptp(allp, axis=0).max())
+    gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
+    br = np.array([p.t0 for p in pcs[1:]])
+    return br[~(gap <= 1e-9 * max(ext, 1e-300))]
+
+
+def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve whose point lies on an interior knot line of the
+    face (within the knot-line rounding allowance, 1e-9 of the knot range), ``(J,)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
+    if not len(br):
+        return br
+    uv = evaluate(pcurve, br)
+    on = np.zeros(len(br), dtype=bool)
+    for axis, kn in ((0, plan.u_knots), (1, plan.v_knots)):
+        inner = kn[1:-1]
+        if inner.size:
+            d = np.abs(uv[:, axis, None] - inner[None, :]).min(axis=1)
+            on |= d <= 1e-9 * (kn[-1] - kn[0])
+    return br[on]
+
+
+def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ratess.edges.chord_bulge` for intervals that may span pcurve breaks
+    (docs/guarantee.md, section 7, "Intervals across pcurve breaks").  Each interval
+    ``[t_k, t_k+1]`` is cut at the breaks inside it; with ``h_j`` and the box of piece
+    ``j`` (``chord_bulge`` on the cut parameters) and ``d_j`` the larger distance of the
+    cut's two end points ``gamma(s_j), gamma(s_j+1)`` to the chord ``[gamma(t_k),
+    gamma(t_k+1)]``, every control point of every cut is within ``h_j + d_j`` of that
+    chord, so ``h_k = max_j (h_j + d_j)`` bounds the distance of the hull of all of them
+    (which holds the arc) to the chord, and the union of the boxes is a box of that hull.
+    An interval without a break inside gets ``chord_bulge``'s values unchanged.
+    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``.  Returns ``h (K-1,)``,
+    ``box (K-1, 4)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)
+    inner = br[(br > t[0]) & (br < t[-1])]
+    if len(inner) and len(_jump_breaks(pcurve)):
+        jumps = _jump_breaks(pcurve)
+        kj = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, len(t) - 2)
+        if np.any((jumps > t[kj]) & (jumps < t[kj + 1])):
+            raise ConversionError("a boundary interval spans a jump of its pcurve")
+    k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
+    inner = inner[(inner > t[k]) & (inner < t[k + 1])]
+    if not len(inner):
+        return chord_bulge(pcurve, t, ends)
+    tb = np.unique(np.concatenate([t, inner]))
+    hs, bs = chord_bulge(pcurve, tb)
+    owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
+    owner = np.clip(owner, 0, len(t) - 2)
+    n_cut = np.bincount(owner, minlength=len(t) - 1)
+    pt = evaluate(pcurve, t)
+    pb = evaluate(pcurve, tb)
+    a, b = pt[owner], pt[owner + 1]
+    from .edges import _max_distances_to_segments
+
+    dA = _max_distances_to_segments(pb[:-1, None, :], a, b)
+    dB = _max_distances_to_segments(pb[1:, None, :], a, b)
+    hsub = np.where(n_cut[owner] > 1, hs + np.maximum(dA, dB), hs)
+    h = np.zeros(len(t) - 1)
+    np.maximum.at(h, owner, hsub)
+    box = np.empty((len(t) - 1, 4))
+    box[:, [0, 2]] = np.inf
+    box[:, [1, 3]] = -np.inf
+    np.minimum.at(box[:, 0], owner, bs[:, 0])
+    np.maximum.at(box[:, 1], owner, bs[:, 1])
+    np.minimum.at(box[:, 2], owner, bs[:, 2])
+    np.maximum.at(box[:, 3], owner, bs[:, 3])
+    if ends is not None:  # as in chord_bulge: the moved ends join the hull
+        ends = np.asarray(ends, dtype=np.float64)
+        disp = np.sqrt(((ends - pt) ** 2).sum(axis=1))
+        h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
+        box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
+        box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
+    return h, box
 
 
 def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.ndarray:
