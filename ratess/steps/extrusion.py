@@ -16,7 +16,13 @@ is an extrusion of the rational curve ``A`` (row 0 of the net) along ``h`` when 
 ``E = D - h`` (the ``v h`` terms cancel: ``v`` is linear).  Taylor at ``u_x = sum l_i u_i``
 with ``M = sup |A''|`` over ``[u_min, u_max]`` bounds the first bracket by
 ``(M / 2) sum l_i (u_i - u_x)^2 <= M (u_max - u_min)^2 / 8`` (a variance of values in an
-interval of that width), the second by ``2 eta`` (``v`` in [0, 1]).  ``M`` is bounded on
+interval of that width), the second by ``2 eta`` (``v`` in [0, 1]).  Rows whose weights
+differ by rounding (``w_i1 = w_i0 (1 + delta_i)``, ``|delta_i| <= delta``): the patch
+``S'`` with row 1's weights replaced by row 0's is an exact ruled patch as above, every
+rational basis function changes by a factor within ``1 +- 2 delta / (1 - delta)``, so
+``|S - S'| <= zeta = 2 delta / (1 - delta) rho`` (``rho`` the largest distance of a
+control point to the centre of their box) and ``|S(x) - M_T(x)| <= |S' - M'_T| + 2 zeta``
+(``M_T - M'_T = sum l_i (S - S')(p_i)``); ``eta`` then carries ``zeta`` too.  ``M`` is bounded on
 the curve restricted (blossoming) to ``[u_min, u_max]``, reparameterized to [0, 1], so
 that ``(u_max - u_min) = 1`` there: with ``Q = A - c w`` (translated by the centre ``c``
 of the control points' box), ``rho = max |P_i - c|``, ``w_min = min w_i > 0``,
@@ -44,20 +50,30 @@ def extrusion_curve(net: np.ndarray):
     """``(axis, A (n+1, 4), eta)`` if the homogeneous net ``(n+1, m+1, 4)`` is an
     extrusion along ``v`` (``axis = 1``: ``m = 1``) or along ``u`` (``axis = 0``), else
     None.  ``A``: the homogeneous net of the extruded curve (parameter the other axis);
-    ``eta``: the largest deviation of the row differences from their mean."""
+    ``eta``: the largest deviation of the row differences from their mean, plus the
+    weight-rounding term ``zeta``."""
     for axis in (1, 0):
         H = net if axis == 1 else np.swapaxes(net, 0, 1)
         if H.shape[1] != 2 or H.shape[0] < 2:
             continue
         w0, w1 = H[:, 0, 3], H[:, 1, 3]
-        if not (np.all(w0 > 0) and np.array_equal(w0, w1)):
+        if not (np.all(w0 > 0) and np.all(w1 > 0)):
             continue
-        d = H[:, 1, :3] / w1[:, None] - H[:, 0, :3] / w0[:, None]
+        # rows whose weights differ by rounding: S' (row 1 with row 0's weights) differs
+        # from S by zeta <= 2 delta / (1 - delta) rho (module docstring)
+        delta = float(np.abs(w1 / w0 - 1.0).max())
+        if delta > _MAX_SPREAD:
+            continue
+        P = H[:, :, :3] / H[:, :, 3:]
+        d = P[:, 1] - P[:, 0]
         h = d.mean(axis=0)
         eta = float(np.linalg.norm(d - h, axis=1).max())
-        ext = float(np.ptp(H[:, :, :3] / H[:, :, 3:], axis=(0, 1)).max())
+        c = 0.5 * (P.min(axis=(0, 1)) + P.max(axis=(0, 1)))
+        rho = float(np.linalg.norm(P - c, axis=2).max())
+        zeta = 2.0 * delta / (1.0 - delta) * rho
+        ext = float(np.ptp(P, axis=(0, 1)).max())
         if eta <= _MAX_SPREAD * max(ext, 1e-300):
-            return axis, np.ascontiguousarray(H[:, 0, :]), eta
+            return axis, np.ascontiguousarray(H[:, 0, :]), eta + zeta
     return None
 
 
