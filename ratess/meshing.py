@@ -48,7 +48,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
-from .steps.extrusion import extrusion_curve, extrusion_curve_bound, extrusion_ratio
+from .steps.extrusion import ruled_axis, ruled_ratio
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -68,7 +68,13 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # the triangulation; refinement splits what the certificate rejects); "restricted":
 # triangles the patch-wide bounds reject are certified with the bounds of the patch
 # restricted to the triangle's parameter box (docs/guarantee.md, section 7).
-DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True}
+# "ruled": triangles of ruled patches (cylinders, cones, extrusions) may also be
+# certified with the linear interpolant (ratess.steps.extrusion), and those patches are
+# seeded from that certificate; "ruled_sliver": the sliver share of a face all of whose
+# patches are ruled (its boundary triangles are certified close to the truth, so the
+# curved pcurves of cones can take more of the budget).
+DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
+                  "ruled": True, "ruled_sliver": 0.35}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -748,67 +754,88 @@ def _patch_stacks(plan: _FacePlan) -> dict:
     return c
 
 
-def _plan_extrusions(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
-    """Find the face's extrusion patches (``ratess.steps.extrusion``: cylinders, linear
-    extrusions) and give them seed steps from the extrusion certificate: one cell along
-    the ruling, and along the extruded curve the fewest uniform cells each of which that
+def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
+    """Find the face's ruled patches (``ratess.steps.extrusion``: cylinders, cones,
+    extrusions) and give them seed steps from the ruled certificate: one cell along the
+    ruling and, across it, the fewest uniform cells whose two diagonal triangles that
     certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
-    Stores ``{patch: (axis, A (n+1, 4), eta)}`` as ``plan._extr``."""
-    ext = {}
+    Stores ``{patch: (axis, zeta)}`` as ``plan._ruled``."""
+    found = {}
     for i, p in enumerate(plan.patches):
-        e = extrusion_curve(p.net)
-        if e is None:
+        r = ruled_axis(p.net)
+        if r is None:
             continue
-        axis, A, eta = e
-        if 2.0 * eta >= eps_grid:
+        axis, zeta = r
+        if 2.0 * zeta >= eps_grid:
             continue
         n = 1
         while n <= max_cells:
-            k = np.arange(n)
-            Ar = _decasteljau_restrict(A, k / n, (k + 1) / n)
-            if float(extrusion_curve_bound(Ar).max()) / 8.0 + 2.0 * eta <= eps_grid:
+            k = np.arange(n, dtype=np.float64)
+            lo, hi = k / n, (k + 1) / n
+            z0, z1 = np.zeros(n), np.ones(n)
+            nets = _surface_restrict_many(p.net, lo, hi, z0, z1) if axis == 1 else \
+                _surface_restrict_many(p.net, z0, z1, lo, hi)
+            ratio = _ruled_ratio_local(nets, axis, np.full(n, eps_grid), zeta)
+            if float(ratio.max()) <= 1.0:
                 break
             n = max(n + 1, int(math.ceil(n * 1.25)))
         if n > max_cells:
             continue
-        ext[i] = e
+        found[i] = (axis, zeta)
         lu = p.u_range[1] - p.u_range[0]
         lv = p.v_range[1] - p.v_range[0]
-        if axis == 1:  # curve along u, ruling along v
+        if axis == 1:  # ruling along v
             plan.du_face[i] = max(plan.du_face[i], lu / n)
             plan.dv_face[i] = lv
         else:
             plan.dv_face[i] = max(plan.dv_face[i], lv / n)
             plan.du_face[i] = lu
-    plan.__dict__["_extr"] = ext
+    plan.__dict__["_ruled"] = found
 
 
-def _decasteljau_restrict(A: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The homogeneous curve ``A (n+1, 4)`` restricted to each ``[a_k, b_k]`` -> ``(K, n+1, 4)``."""
-    from .bezier import _blossom_restrict_many
-
-    return _blossom_restrict_many(A[None], np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+_CELL_DIAGONALS = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+                            [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
 
 
-def _extrusion_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
-    """Extrusion certificate ratio (``ratess.steps.extrusion``) of each triangle
-    ``tri_uv (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``;
-    +inf for triangles on patches that are not extrusions.  ``(T,)``."""
+def _ruled_ratio_local(nets: np.ndarray, axis: int, eps: np.ndarray, zeta: float) -> np.ndarray:
+    """Largest ruled-certificate ratio over the four half-cell triangles of each
+    restricted net ``(K, n+1, m+1, 4)`` (either diagonal may be chosen), ``(K,)``."""
+    H = nets if axis == 1 else np.swapaxes(nets, 1, 2)
+    K = H.shape[0]
+    r = [ruled_ratio(H, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in _CELL_DIAGONALS]
+    return np.minimum(np.maximum(r[0], r[1]), np.maximum(r[2], r[3]))
+
+
+def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Ruled certificate ratio (``ratess.steps.extrusion``) of each triangle ``tri_uv
+    (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``, from the patch
+    restricted to the triangle's parameter box; +inf on patches that are not ruled and
+    for degenerate boxes.  ``(T,)``."""
     out = np.full(len(patch), np.inf)
-    ext = plan.__dict__.get("_extr") or {}
+    found = plan.__dict__.get("_ruled") or {}
     for pi in np.unique(patch):
-        e = ext.get(int(pi))
-        if e is None:
+        rr = found.get(int(pi))
+        if rr is None:
             continue
-        axis, A, eta = e
+        axis, zeta = rr
         sel = np.nonzero(patch == pi)[0]
         p = plan.patches[pi]
-        lo, hi = (p.u_range if axis == 1 else p.v_range)
-        x = tri_uv[sel, :, 0 if axis == 1 else 1]
-        a = (x.min(axis=1) - lo) / (hi - lo)
-        b = (x.max(axis=1) - lo) / (hi - lo)
-        Ar = _decasteljau_restrict(A, a, b)
-        out[sel] = extrusion_ratio(Ar, np.full(len(sel), eta), eps[sel])
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        t = tri_uv[sel]
+        u = (t[:, :, 0] - p.u_range[0]) / lu
+        v = (t[:, :, 1] - p.v_range[0]) / lv
+        u0, u1, v0, v1 = u.min(1), u.max(1), v.min(1), v.max(1)
+        wide = (u1 > u0) & (v1 > v0)
+        if not wide.any():
+            continue
+        sel, u, v, u0, u1, v0, v1 = (x[wide] for x in (sel, u, v, u0, u1, v0, v1))
+        nets = _surface_restrict_many(p.net, u0, u1, v0, v1)
+        loc = np.stack([(u - u0[:, None]) / (u1 - u0)[:, None], (v - v0[:, None]) / (v1 - v0)[:, None]], axis=2)
+        if axis == 1:
+            out[sel] = ruled_ratio(nets, loc, eps[sel], zeta)
+        else:
+            out[sel] = ruled_ratio(np.swapaxes(nets, 1, 2), loc[:, :, ::-1].copy(), eps[sel], zeta)
     return out
 
 
@@ -1070,10 +1097,13 @@ class _Tessellator:
                     plan.flat = True
                     plan.eps_sliver = flat_share * avail
         self.restricted = bool(shares.get("restricted", False))
-        if shares.get("extrusion", True):
+        if shares.get("ruled", True):
             for plan in self.plans:
                 if plan.ok:
-                    _plan_extrusions(plan, float(shares["grid"]) * plan.report.eps_interior)
+                    _plan_ruled(plan, float(shares["grid"]) * plan.report.eps_interior)
+                    rs = shares.get("ruled_sliver")
+                    if rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches):
+                        plan.eps_sliver = max(plan.eps_sliver, float(rs) * plan.report.eps_interior)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -1432,11 +1462,11 @@ class _Tessellator:
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
-            if plan.__dict__.get("_extr"):
+            if plan.__dict__.get("_ruled"):
                 redo = np.nonzero(has & (r > 1.0))[0]
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
-                    r[redo] = np.minimum(r[redo], _extrusion_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
+                    r[redo] = np.minimum(r[redo], _ruled_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
             if self.restricted:
                 # a-posteriori: the bounds of the patch restricted to each failing
                 # triangle's parameter box (docs/guarantee.md, section 7)
