@@ -899,6 +899,14 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
         need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
         counts = np.ceil(need - 1e-9).astype(np.int64)
         sl, inside = _sliver(plan, pcurve, t, mid)
+        if not inside.all():
+            # a hull outside one cell: cut first at the pcurve breaks inside the interval
+            br = pcurve.breaks[1:-1]
+            k = np.clip(np.searchsorted(t, br, side="right") - 1, 0, len(t) - 2)
+            add = br[(br > t[k]) & (br < t[k + 1]) & ~inside[k]]
+            if len(add):
+                t = merge_params([t, add], t0, t1)
+                continue
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
@@ -953,6 +961,19 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
             sl[r_ok] = np.where(mv, np.minimum(sl[r_ok], wbox), sl[r_ok])
     return sl, inside
+
+
+def _curved_pcurves(plan: _FacePlan) -> bool:
+    """Whether a pcurve of the face is curved (a control point of a piece off the chord
+    of that piece by more than 1e-9 of the face's knot range): only then does the sliver
+    term need samples."""
+    scale = 1e-9 * max(plan.u_knots[-1] - plan.u_knots[0], plan.v_knots[-1] - plan.v_knots[0])
+    for loop in plan.face.loops:
+        for use in loop.uses:
+            h, _ = chord_bulge(use.pcurve, np.asarray(use.pcurve.breaks, dtype=np.float64))
+            if len(h) and float(h.max()) > scale:
+                return True
+    return False
 
 
 def _jump_breaks(pcurve) -> np.ndarray:
@@ -1102,7 +1123,7 @@ class _Tessellator:
                 if plan.ok:
                     _plan_ruled(plan, float(shares["grid"]) * plan.report.eps_interior)
                     rs = shares.get("ruled_sliver")
-                    if rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches):
+                    if rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches) and _curved_pcurves(plan):
                         plan.eps_sliver = max(plan.eps_sliver, float(rs) * plan.report.eps_interior)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
