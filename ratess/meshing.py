@@ -888,7 +888,9 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
     # pcurve breaks where the pcurve is continuous are not forced: an interval may
     # span them (_bulge); a break where it jumps stays a sample
     # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
-    extra = [_jump_breaks(pcurve), _breaks_on_knots(plan, pcurve), knot_crossings(pcurve, inner_u, inner_v)]
+    # (and creases, continuity 0, stay samples: the chord across a corner is poor)
+    extra = [_jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve),
+             knot_crossings(pcurve, inner_u, inner_v)]
     t = merge_params([t] + extra, t0, t1)
     for _ in range(6):
         uv = evaluate(pcurve, t)
@@ -940,7 +942,13 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
         & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
     )
-    sl = 2.0 * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    # the factor: 1 on a pcurve's own chord (section 7, "Sliver factor"), 2 where a
+    # repair moved an end (the path then runs via the old chord)
+    fac = np.ones(len(h))
+    if ends is not None:
+        disp0 = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
+        fac = np.where(disp0[:-1] | disp0[1:], 2.0, 1.0)
+    sl = fac * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
@@ -955,7 +963,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         g = _local_gradients(plan, patch[redo], box[redo])
         ok = np.isfinite(g[:, 0])
         r_ok = redo[ok]
-        sl[r_ok] = np.minimum(sl[r_ok], 2.0 * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
+        sl[r_ok] = np.minimum(sl[r_ok], fac[r_ok] * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
         if ends is not None:
             mv = moved[r_ok]
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
@@ -974,6 +982,15 @@ def _curved_pcurves(plan: _FacePlan) -> bool:
             if len(h) and float(h.max()) > scale:
                 return True
     return False
+
+
+def _crease_breaks(pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve declared C0 (``continuity == 0``), ``(J,)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
+    c = np.asarray(pcurve.continuity, dtype=np.int64)
+    if len(c) != len(br):
+        return br  # continuity unknown: keep every break
+    return br[c <= 0]
 
 
 def _jump_breaks(pcurve) -> np.ndarray:

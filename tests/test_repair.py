@@ -171,6 +171,9 @@ def test_manifold_mesh_is_left_alone():
 # --------------------------------------------------------------- the mesher, end to end
 
 
+_NO_RULED = {"ruled": False, "sliver": 0.05}
+
+
 def hooked_plane_model(hook: float):
     """The unit square of the plane z = 0 whose bottom edge's pcurve starts with a hook
     of size ``hook`` around the corner (0, 0), crossing the left edge's pcurve, while
@@ -190,7 +193,10 @@ def hooked_plane_model(hook: float):
 def test_hooked_pcurve_is_untangled_and_certified():
     model = hooked_plane_model(3e-3)
     tol = 0.05
-    res = tessellate(model, tol)
+    # (the square is a ruled patch, and the sliver term is h G since session 3: with the
+    # default shares the hook fits one split chord and no crossing arises; half the
+    # default sliver share and no ruled share give the sampling that crosses)
+    res = tessellate(model, tol, shares=_NO_RULED)
     assert not res.problems, res.problems
     assert res.faces[0].certified and res.bound <= tol
     # the samples were moved off the hook (projected onto the straight 3D edge): the
@@ -217,5 +223,5 @@ def test_hooked_pcurve_without_the_repair_crosses(monkeypatch):
 
     monkeypatch.setattr(M, "_PROJECT_AFTER", 10**6)
     monkeypatch.setattr(M, "_UNTANGLE_AFTER", 10**6)
-    res = tessellate(hooked_plane_model(3e-3), 0.05)
+    res = tessellate(hooked_plane_model(3e-3), 0.05, shares=_NO_RULED)
     assert any("crosses itself" in p for p in res.problems)
