@@ -880,18 +880,27 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
 
 
 def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
-    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve breaks, knot
-    crossings, spacing no coarser than the grid step, and the sliver allowance."""
+    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve jumps, creases
+    and breaks on knot lines, knot crossings, spacing no coarser than the grid step, and
+    the sliver allowance.  Other pcurve breaks are not forced (an interval may span them:
+    :func:`_bulge`) unless a hull still leaves its cell after the splits, in which case
+    the pass is redone with every break a sample (the sampling before session 3)."""
     t0, t1 = t[0], t[-1]
     inner_u = plan.u_knots[1:-1]
     inner_v = plan.v_knots[1:-1]
-    # pcurve breaks where the pcurve is continuous are not forced: an interval may
-    # span them (_bulge); a break where it jumps stays a sample
+    kc = knot_crossings(pcurve, inner_u, inner_v)
     # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
-    # (and creases, continuity 0, stay samples: the chord across a corner is poor)
-    extra = [_jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve),
-             knot_crossings(pcurve, inner_u, inner_v)]
-    t = merge_params([t] + extra, t0, t1)
+    lean = merge_params([t, _jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve), kc], t0, t1)
+    out, ok = _use_params_pass(plan, pcurve, lean)
+    if not ok:
+        out, _ = _use_params_pass(plan, pcurve, merge_params([t, pcurve.breaks, kc], t0, t1))
+    return out
+
+
+def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Up to 6 rounds of splits for the grid spacing and the sliver allowance; returns
+    the parameters and whether every interval's hull lies in its cell at the end."""
+    inside = np.zeros(0, dtype=bool)
     for _ in range(6):
         uv = evaluate(pcurve, t)
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
@@ -901,20 +910,13 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray) -> np.ndarray:
         need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
         counts = np.ceil(need - 1e-9).astype(np.int64)
         sl, inside = _sliver(plan, pcurve, t, mid)
-        if not inside.all():
-            # a hull outside one cell: cut first at the pcurve breaks inside the interval
-            br = pcurve.breaks[1:-1]
-            k = np.clip(np.searchsorted(t, br, side="right") - 1, 0, len(t) - 2)
-            add = br[(br > t[k]) & (br < t[k + 1]) & ~inside[k]]
-            if len(add):
-                t = merge_params([t, add], t0, t1)
-                continue
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
-            break
+            return t, True
         t = subdivide(t, counts)
-    return t
+    _, inside = _sliver(plan, pcurve, t)
+    return t, bool(inside.all())
 
 
 def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
@@ -1140,7 +1142,12 @@ class _Tessellator:
                 if plan.ok:
                     _plan_ruled(plan, float(shares["grid"]) * plan.report.eps_interior)
                     rs = shares.get("ruled_sliver")
-                    if rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches) and _curved_pcurves(plan):
+                    edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses),
+                                   default=0.0)
+                    # only where the mismatch leaves room (judged by the model's edge
+                    # tolerances, as for flat faces) and a pcurve is curved
+                    if (rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches)
+                            and edge_tol <= 0.05 * plan.report.eps_interior and _curved_pcurves(plan)):
                         plan.eps_sliver = max(plan.eps_sliver, float(rs) * plan.report.eps_interior)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
