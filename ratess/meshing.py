@@ -49,6 +49,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
+from .steps.extrusion import ruled_axis, ruled_ratio
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -68,7 +69,13 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # the triangulation; refinement splits what the certificate rejects); "restricted":
 # triangles the patch-wide bounds reject are certified with the bounds of the patch
 # restricted to the triangle's parameter box (docs/guarantee.md, section 7).
-DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True}
+# "ruled": triangles of ruled patches (cylinders, cones, extrusions) may also be
+# certified with the linear interpolant (ratess.steps.extrusion), and those patches are
+# seeded from that certificate; "ruled_sliver": the sliver share of a face all of whose
+# patches are ruled (its boundary triangles are certified close to the truth, so the
+# curved pcurves of cones can take more of the budget).
+DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
+                  "ruled": True, "ruled_sliver": 0.35}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -842,6 +849,91 @@ def _patch_stacks(plan: _FacePlan) -> dict:
     return c
 
 
+def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
+    """Find the face's ruled patches (``ratess.steps.extrusion``: cylinders, cones,
+    extrusions) and give them seed steps from the ruled certificate: one cell along the
+    ruling and, across it, the fewest uniform cells whose two diagonal triangles that
+    certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
+    Stores ``{patch: (axis, zeta)}`` as ``plan._ruled``."""
+    found = {}
+    for i, p in enumerate(plan.patches):
+        r = ruled_axis(p.net)
+        if r is None:
+            continue
+        axis, zeta = r
+        if 2.0 * zeta >= eps_grid:
+            continue
+        n = 1
+        while n <= max_cells:
+            k = np.arange(n, dtype=np.float64)
+            lo, hi = k / n, (k + 1) / n
+            z0, z1 = np.zeros(n), np.ones(n)
+            nets = _surface_restrict_many(p.net, lo, hi, z0, z1) if axis == 1 else \
+                _surface_restrict_many(p.net, z0, z1, lo, hi)
+            ratio = _ruled_ratio_local(nets, axis, np.full(n, eps_grid), zeta)
+            if float(ratio.max()) <= 1.0:
+                break
+            n = max(n + 1, int(math.ceil(n * 1.25)))
+        if n > max_cells:
+            continue
+        found[i] = (axis, zeta)
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        if axis == 1:  # ruling along v
+            plan.du_face[i] = max(plan.du_face[i], lu / n)
+            plan.dv_face[i] = lv
+        else:
+            plan.dv_face[i] = max(plan.dv_face[i], lv / n)
+            plan.du_face[i] = lu
+    plan.__dict__["_ruled"] = found
+
+
+_CELL_DIAGONALS = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+                            [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]])
+
+
+def _ruled_ratio_local(nets: np.ndarray, axis: int, eps: np.ndarray, zeta: float) -> np.ndarray:
+    """Largest ruled-certificate ratio over the four half-cell triangles of each
+    restricted net ``(K, n+1, m+1, 4)`` (either diagonal may be chosen), ``(K,)``."""
+    H = nets if axis == 1 else np.swapaxes(nets, 1, 2)
+    K = H.shape[0]
+    r = [ruled_ratio(H, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in _CELL_DIAGONALS]
+    return np.minimum(np.maximum(r[0], r[1]), np.maximum(r[2], r[3]))
+
+
+def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Ruled certificate ratio (``ratess.steps.extrusion``) of each triangle ``tri_uv
+    (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``, from the patch
+    restricted to the triangle's parameter box; +inf on patches that are not ruled and
+    for degenerate boxes.  ``(T,)``."""
+    out = np.full(len(patch), np.inf)
+    found = plan.__dict__.get("_ruled") or {}
+    for pi in np.unique(patch):
+        rr = found.get(int(pi))
+        if rr is None:
+            continue
+        axis, zeta = rr
+        sel = np.nonzero(patch == pi)[0]
+        p = plan.patches[pi]
+        lu = p.u_range[1] - p.u_range[0]
+        lv = p.v_range[1] - p.v_range[0]
+        t = tri_uv[sel]
+        u = (t[:, :, 0] - p.u_range[0]) / lu
+        v = (t[:, :, 1] - p.v_range[0]) / lv
+        u0, u1, v0, v1 = u.min(1), u.max(1), v.min(1), v.max(1)
+        wide = (u1 > u0) & (v1 > v0)
+        if not wide.any():
+            continue
+        sel, u, v, u0, u1, v0, v1 = (x[wide] for x in (sel, u, v, u0, u1, v0, v1))
+        nets = _surface_restrict_many(p.net, u0, u1, v0, v1)
+        loc = np.stack([(u - u0[:, None]) / (u1 - u0)[:, None], (v - v0[:, None]) / (v1 - v0)[:, None]], axis=2)
+        if axis == 1:
+            out[sel] = ruled_ratio(nets, loc, eps[sel], zeta)
+        else:
+            out[sel] = ruled_ratio(np.swapaxes(nets, 1, 2), loc[:, :, ::-1].copy(), eps[sel], zeta)
+    return out
+
+
 # ------------------------------------------------------------------------------ edges
 
 
@@ -850,10 +942,32 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
     t0, t1 = edge.t_range
     parts = []
     if edge.curve is not None:
-        for p in edge.curve.pieces:
+        # the curve bound only seeds the sampling (docs/guarantee.md, section 8): each
+        # piece gets its uniform count, and a piece break is dropped where the interval
+        # it closes and the next one together need at most one segment
+        need, pts, is_break = [], [], []
+        for j, p in enumerate(edge.curve.pieces):
             st = curve_step(p.net, eps, method)
             count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
-            parts.append(uniform_params(p.t0, p.t1, count))
+            tp = uniform_params(p.t0, p.t1, count)
+            dens = (1.0 / st.step) / max(p.t1 - p.t0, 1e-300)
+            if j == 0:
+                pts.append(tp[:1])
+                is_break.append(np.array([True]))
+                need.append(np.zeros(1))
+            pts.append(tp[1:])
+            is_break.append(np.arange(1, len(tp)) == len(tp) - 1)
+            need.append(np.diff(tp) * dens)  # need of the interval ending at each point
+        tt, br, nd = np.concatenate(pts), np.concatenate(is_break), np.concatenate(need)
+        keep = np.ones(len(tt), dtype=bool)
+        acc = 0.0
+        for i in range(1, len(tt) - 1):
+            acc += nd[i]
+            if br[i] and acc + nd[i + 1] <= 1.0:
+                keep[i] = False
+            else:
+                acc = 0.0
+        parts.append(tt[keep])
     t = merge_params(parts, t0, t1)
     if model.vertices and edge.vertices[0] == edge.vertices[1] and len(t) < 4:
         t = uniform_params(t0, t1, 3)  # a closed edge needs at least three segments
@@ -862,16 +976,33 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
 
 def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | None = None,
                 memo: list | None = None) -> np.ndarray:
-    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve breaks, knot
-    crossings, spacing no coarser than the grid step, and the sliver allowance.
+    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve jumps, creases
+    and breaks on knot lines, knot crossings, spacing no coarser than the grid step, and
+    the sliver allowance.  Other pcurve breaks are not forced (an interval may span them:
+    :func:`_bulge`) unless a hull still leaves its cell after the splits, in which case
+    the pass is redone with every break a sample (the sampling before session 3).
     ``crossings``: the pcurve's knot crossings when already computed (for all uses at
     once, :func:`ratess.edges.knot_crossings_many`).  ``memo``: a list that receives
     ``(t, sliver, inside)`` of the returned ``t`` when the last round computed them."""
     t0, t1 = t[0], t[-1]
     if crossings is None:
         crossings = knot_crossings(pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1])
-    extra = [pcurve.breaks, crossings]
-    t = merge_params([t] + extra, t0, t1)
+    # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
+    lean = merge_params([t, _jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve), crossings],
+                        t0, t1)
+    out, ok = _use_params_pass(plan, pcurve, lean, memo)
+    if not ok:
+        if memo is not None:
+            memo[:] = []
+        out, _ = _use_params_pass(plan, pcurve, merge_params([t, pcurve.breaks, crossings], t0, t1), memo)
+    return out
+
+
+def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None = None) -> tuple[np.ndarray, bool]:
+    """Up to 6 rounds of splits for the grid spacing and the sliver allowance; returns
+    the parameters and whether every interval's hull lies in its cell at the end.
+    ``memo``: as in :func:`_use_params`."""
+    inside = np.zeros(0, dtype=bool)
     for _ in range(6):
         uv = evaluate(pcurve, t)
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
@@ -886,9 +1017,10 @@ def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | 
         if np.all(counts <= 1):
             if memo is not None:
                 memo[:] = [t, sl, inside]
-            break
+            return t, True
         t = subdivide(t, counts)
-    return t
+    _, inside = _sliver(plan, pcurve, t)
+    return t, bool(inside.all())
 
 
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -914,7 +1046,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     iu, iv = _cell_index(plan, mid) if cell is None else cell
     has = plan.cell_has[iu, iv]
     patch = np.where(has, plan.cell_patch[iu, iv], 0)
-    h, box = chord_bulge(pcurve, t, ends)
+    h, box = _bulge(pcurve, t, ends)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
     dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
     su = _CELL_MARGIN * du_cell
@@ -924,7 +1056,13 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
         & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
     )
-    sl = 2.0 * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    # the factor: 1 on a pcurve's own chord (section 7, "Sliver factor"), 2 where a
+    # repair moved an end (the path then runs via the old chord)
+    fac = np.ones(len(h))
+    if ends is not None:
+        disp0 = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
+        fac = np.where(disp0[:-1] | disp0[1:], 2.0, 1.0)
+    sl = fac * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
@@ -939,12 +1077,122 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         g = _local_gradients(plan, patch[redo], box[redo])
         ok = np.isfinite(g[:, 0])
         r_ok = redo[ok]
-        sl[r_ok] = np.minimum(sl[r_ok], 2.0 * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
+        sl[r_ok] = np.minimum(sl[r_ok], fac[r_ok] * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
         if ends is not None:
             mv = moved[r_ok]
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
             sl[r_ok] = np.where(mv, np.minimum(sl[r_ok], wbox), sl[r_ok])
     return sl, inside
+
+
+def _curved_pcurves(plan: _FacePlan) -> bool:
+    """Whether a pcurve of the face is curved (a control point of a piece off the chord
+    of that piece by more than 1e-9 of the face's knot range): only then does the sliver
+    term need samples."""
+    scale = 1e-9 * max(plan.u_knots[-1] - plan.u_knots[0], plan.v_knots[-1] - plan.v_knots[0])
+    for loop in plan.face.loops:
+        for use in loop.uses:
+            h, _ = chord_bulge(use.pcurve, np.asarray(use.pcurve.breaks, dtype=np.float64))
+            if len(h) and float(h.max()) > scale:
+                return True
+    return False
+
+
+def _crease_breaks(pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve declared C0 (``continuity == 0``), ``(J,)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
+    c = np.asarray(pcurve.continuity, dtype=np.int64)
+    if len(c) != len(br):
+        return br  # continuity unknown: keep every break
+    return br[c <= 0]
+
+
+def _jump_breaks(pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve where its pieces do not meet (end point of one
+    and start of the next more than a relative 1e-9 of the curve's extent apart; a
+    rounding-level gap is closed by the chord as the samples close it), ``(J,)``."""
+    pcs = pcurve.pieces
+    if len(pcs) < 2:
+        return np.zeros(0)
+    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    ext = float(np.ptp(allp, axis=0).max())
+    gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
+    br = np.array([p.t0 for p in pcs[1:]])
+    return br[~(gap <= 1e-9 * max(ext, 1e-300))]
+
+
+def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
+    """The interior breaks of a pcurve whose point lies on an interior knot line of the
+    face (within the knot-line rounding allowance, 1e-9 of the knot range), ``(J,)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
+    if not len(br):
+        return br
+    uv = evaluate(pcurve, br)
+    on = np.zeros(len(br), dtype=bool)
+    for axis, kn in ((0, plan.u_knots), (1, plan.v_knots)):
+        inner = kn[1:-1]
+        if inner.size:
+            d = np.abs(uv[:, axis, None] - inner[None, :]).min(axis=1)
+            on |= d <= 1e-9 * (kn[-1] - kn[0])
+    return br[on]
+
+
+def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`ratess.edges.chord_bulge` for intervals that may span pcurve breaks
+    (docs/guarantee.md, section 7, "Intervals across pcurve breaks").  Each interval
+    ``[t_k, t_k+1]`` is cut at the breaks inside it; with ``h_j`` and the box of piece
+    ``j`` (``chord_bulge`` on the cut parameters) and ``d_j`` the larger distance of the
+    cut's two end points ``gamma(s_j), gamma(s_j+1)`` to the chord ``[gamma(t_k),
+    gamma(t_k+1)]``, every control point of every cut is within ``h_j + d_j`` of that
+    chord, so ``h_k = max_j (h_j + d_j)`` bounds the distance of the hull of all of them
+    (which holds the arc) to the chord, and the union of the boxes is a box of that hull.
+    An interval without a break inside gets ``chord_bulge``'s values unchanged.
+    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``.  Returns ``h (K-1,)``,
+    ``box (K-1, 4)``."""
+    br = np.asarray(pcurve.breaks, dtype=np.float64)
+    inner = br[(br > t[0]) & (br < t[-1])]
+    if len(inner) and len(_jump_breaks(pcurve)):
+        jumps = _jump_breaks(pcurve)
+        kj = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, len(t) - 2)
+        if np.any((jumps > t[kj]) & (jumps < t[kj + 1])):
+            raise ConversionError("a boundary interval spans a jump of its pcurve")
+    k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
+    inner = inner[(inner > t[k]) & (inner < t[k + 1])]
+    if not len(inner):
+        return chord_bulge(pcurve, t, ends)
+    tb = np.unique(np.concatenate([t, inner]))
+    hs, bs = chord_bulge(pcurve, tb)
+    owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
+    owner = np.clip(owner, 0, len(t) - 2)
+    n_cut = np.bincount(owner, minlength=len(t) - 1)
+    pt = evaluate(pcurve, t)
+    pb = evaluate(pcurve, tb)
+    a, b = pt[owner], pt[owner + 1]
+    from .edges import _max_distances_to_segments
+
+    dA = _max_distances_to_segments(pb[:-1, None, :], a, b)
+    dB = _max_distances_to_segments(pb[1:, None, :], a, b)
+    hsub = np.where(n_cut[owner] > 1, hs + np.maximum(dA, dB), hs)
+    h = np.zeros(len(t) - 1)
+    np.maximum.at(h, owner, hsub)
+    box = np.empty((len(t) - 1, 4))
+    box[:, [0, 2]] = np.inf
+    box[:, [1, 3]] = -np.inf
+    np.minimum.at(box[:, 0], owner, bs[:, 0])
+    np.maximum.at(box[:, 1], owner, bs[:, 1])
+    np.minimum.at(box[:, 2], owner, bs[:, 2])
+    np.maximum.at(box[:, 3], owner, bs[:, 3])
+    if ends is not None:  # as in chord_bulge: the moved ends join the hull
+        ends = np.asarray(ends, dtype=np.float64)
+        disp = np.sqrt(((ends - pt) ** 2).sum(axis=1))
+        h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
+        box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
+        box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
+        box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
+    return h, box
 
 
 def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.ndarray:
@@ -1006,6 +1254,18 @@ class _Tessellator:
                 plan.flat = True
                 plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
+        if shares.get("ruled", True):
+            for plan in self.plans:
+                if plan.ok:
+                    _plan_ruled(plan, float(shares["grid"]) * plan.report.eps_interior)
+                    rs = shares.get("ruled_sliver")
+                    edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses),
+                                   default=0.0)
+                    # only where the mismatch leaves room (judged by the model's edge
+                    # tolerances, as for flat faces) and a pcurve is curved
+                    if (rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches)
+                            and edge_tol <= 0.05 * plan.report.eps_interior and _curved_pcurves(plan)):
+                        plan.eps_sliver = max(plan.eps_sliver, float(rs) * plan.report.eps_interior)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -1435,6 +1695,11 @@ class _Tessellator:
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
+            if plan.__dict__.get("_ruled"):
+                redo = np.nonzero(has & (r > 1.0))[0]
+                if len(redo):
+                    eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
+                    r[redo] = np.minimum(r[redo], _ruled_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
             if self.restricted:
                 # a-posteriori: the bounds of the patch restricted to each failing
                 # triangle's parameter box (docs/guarantee.md, section 7)
