@@ -600,7 +600,30 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
-    return _plan_faces(list(model.faces), float(tol), method, shares)
+    plans = _plan_faces(list(model.faces), float(tol), method, shares)
+    _apply_ruled(plans, model, shares)
+    return plans
+
+
+def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
+    """With ``shares["ruled"]`` (default on): the ruled patches' seed steps
+    (:func:`_plan_ruled`) and, on faces all of whose patches are ruled, the larger sliver
+    share ``shares["ruled_sliver"]`` where the model's edge tolerances leave room and a
+    pcurve is curved (docs/guarantee.md, section 7).  Used by :func:`tessellate` and
+    :func:`plan` alike."""
+    if not shares.get("ruled", True):
+        return
+    rs = shares.get("ruled_sliver")
+    for pl in plans:
+        if not pl.ok:
+            continue
+        _plan_ruled(pl, float(shares["grid"]) * pl.report.eps_interior)
+        edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
+        # only where the mismatch leaves room (judged by the model's edge tolerances, as
+        # for flat faces) and a pcurve is curved
+        if (rs is not None and len(pl.__dict__["_ruled"]) == len(pl.patches)
+                and edge_tol <= 0.05 * pl.report.eps_interior and _curved_pcurves(pl)):
+            pl.eps_sliver = max(pl.eps_sliver, float(rs) * pl.report.eps_interior)
 
 
 # How far (as a fraction of the patch size) an outermost patch may be extended, by
@@ -1254,18 +1277,7 @@ class _Tessellator:
                 plan.flat = True
                 plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
-        if shares.get("ruled", True):
-            for plan in self.plans:
-                if plan.ok:
-                    _plan_ruled(plan, float(shares["grid"]) * plan.report.eps_interior)
-                    rs = shares.get("ruled_sliver")
-                    edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses),
-                                   default=0.0)
-                    # only where the mismatch leaves room (judged by the model's edge
-                    # tolerances, as for flat faces) and a pcurve is curved
-                    if (rs is not None and len(plan.__dict__["_ruled"]) == len(plan.patches)
-                            and edge_tol <= 0.05 * plan.report.eps_interior and _curved_pcurves(plan)):
-                        plan.eps_sliver = max(plan.eps_sliver, float(rs) * plan.report.eps_interior)
+        _apply_ruled(self.plans, model, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):

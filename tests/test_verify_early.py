@@ -84,11 +84,13 @@ def test_ratess_mesh_with_a_vertex_moved_stops_early(holed, holed_ratess):
     assert early.mesh_to_brep_max == full.mesh_to_brep_max
     assert early.brep_to_mesh_max == full.brep_to_mesh_max
     assert early.to_dict()["max_is_lower_bound"] is False
-    # a vertex on the cylinder wall pushed 3 tol along its normal
+    # a vertex of the hole's wall (the ruled certificate may leave vertices on its rims
+    # only) pushed 3 tol towards the axis, into the hole: 3 tol from the wall and, on a
+    # rim, from the rim circle
     r = np.hypot(V[:, 0], V[:, 1])
-    i = int(np.nonzero((np.abs(r - 4.0) < 1e-6) & (np.abs(V[:, 2]) < 3.0))[0][0])
+    i = int(np.nonzero(np.abs(r - 4.0) < 1e-6)[0][0])
     V2 = V.copy()
-    V2[i] += 3 * tol * N[i] / np.linalg.norm(N[i])
+    V2[i, :2] -= 3 * tol * V[i, :2] / r[i]
     full, early = _compare(fs, V2, T, tol)
     _check_failing(full, early, tol)
     assert full.mesh_to_brep_max == pytest.approx(3 * tol, rel=0.05)
