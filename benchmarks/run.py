@@ -77,12 +77,15 @@ def job_ratess(path: str, tol: float, out: str) -> dict:
     import ratess.meshing  # noqa: F401  BRepMesh: runs 1-6 imported ratess.api/meshing, hence
     import ratess.occ.read  # noqa: F401  scipy.spatial/sparse, inside the timed window, 0.3-0.7 s)
     import ratess.occ.topology  # noqa: F401
-    from ratess.export import write_mesh
+    from ratess.export import collapse_float32_collisions, write_mesh
 
     base = _rss_mb()
     t0 = time.perf_counter()
     conv = ratess.convert(path, tol, allow_partial=True)
     V, T, N, _ = conv.result.combined()
+    # as `ratess mesh` writes a float32 format (runs 1-7 skipped this step, so their
+    # `watertight` column counted vertices a hair apart that float32 merges)
+    V, T, _ = collapse_float32_collisions(V, T)
     write_mesh(out, V, T)
     dt = time.perf_counter() - t0
     return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(T)), "problems": len(conv.result.problems),
