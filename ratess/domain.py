@@ -312,6 +312,18 @@ def grid_points(u_lines, v_lines, points, boundary_segments, min_gap, *, scale=N
     every boundary segment.
     """
     gap = _as_nonneg(min_gap, "min_gap")
+    uv = _grid_candidates(u_lines, v_lines)
+    keep = inside_domain(uv, points, boundary_segments, on_boundary=False)
+    uv = uv[keep]
+    if gap > 0 and len(uv):
+        d = distance_to_segments(uv, points, boundary_segments, scale=scale, max_distance=gap)
+        uv = uv[d >= gap]
+    return uv
+
+
+def _grid_candidates(u_lines, v_lines) -> np.ndarray:
+    """``(N, 2)`` the points ``(u_i, v_j)`` of the grid (u-major order), the lines
+    validated (1-D, finite) and deduplicated."""
     lines = []
     for name, x in (("u_lines", u_lines), ("v_lines", v_lines)):
         a = np.asarray(x, dtype=np.float64)
@@ -321,13 +333,7 @@ def grid_points(u_lines, v_lines, points, boundary_segments, min_gap, *, scale=N
             raise InvalidInputError(f"{name} contains non-finite values")
         lines.append(np.unique(a + 0.0))
     uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
-    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
-    keep = inside_domain(uv, points, boundary_segments, on_boundary=False)
-    uv = uv[keep]
-    if gap > 0 and len(uv):
-        d = distance_to_segments(uv, points, boundary_segments, scale=scale, max_distance=gap)
-        uv = uv[d >= gap]
-    return uv
+    return np.stack([uu.ravel(), vv.ravel()], axis=1)
 
 
 def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarray]:
@@ -347,16 +353,7 @@ def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarr
     cand = []
     scales = []
     for u_lines, v_lines, scale in grids:
-        lines = []
-        for name, x in (("u_lines", u_lines), ("v_lines", v_lines)):
-            a = np.asarray(x, dtype=np.float64)
-            if a.ndim != 1:
-                raise InvalidInputError(f"{name} must be 1-D, got shape {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise InvalidInputError(f"{name} contains non-finite values")
-            lines.append(np.unique(a + 0.0))
-        uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
-        cand.append(np.stack([uu.ravel(), vv.ravel()], axis=1))
+        cand.append(_grid_candidates(u_lines, v_lines))
         scales.append(_as_scale(scale))
     if not cand:
         return []

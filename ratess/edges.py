@@ -322,13 +322,23 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
             h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
         box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     if ends is not None:
-        ends = np.asarray(ends, dtype=np.float64)
-        disp = np.sqrt(((ends - evaluate(pcurve, t)) ** 2).sum(axis=1))
-        h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
-        box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
-        box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
-        box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
-        box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
+        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+    return h, box
+
+
+def join_moved_ends(h: np.ndarray, box: np.ndarray, ends, on_curve: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Add moved sample ends to interval hulls: ``h (K-1,)`` bulges and ``box (K-1, 4)``
+    hull boxes of the intervals between ``K`` samples whose pcurve points are
+    ``on_curve (K, 2)`` and whose meshed (u, v) are ``ends (K, 2)``.  Each interval's
+    bulge grows to the displacement of its ends, its box to hold them."""
+    ends = np.asarray(ends, dtype=np.float64)
+    disp = np.sqrt(((ends - on_curve) ** 2).sum(axis=1))
+    h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
+    box = box.copy()
+    box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
+    box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
+    box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
+    box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
     return h, box
 
 

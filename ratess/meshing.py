@@ -39,6 +39,7 @@ from .edges import (
     EdgeSamples,
     chord_bulge,
     evaluate,
+    join_moved_ends,
     knot_crossings,
     knot_crossings_many,
     merge_params,
@@ -1208,13 +1209,7 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.nd
     np.minimum.at(box[:, 2], owner, bs[:, 2])
     np.maximum.at(box[:, 3], owner, bs[:, 3])
     if ends is not None:  # as in chord_bulge: the moved ends join the hull
-        ends = np.asarray(ends, dtype=np.float64)
-        disp = np.sqrt(((ends - pt) ** 2).sum(axis=1))
-        h = np.maximum(h, np.maximum(disp[:-1], disp[1:]))
-        box[:, 0] = np.minimum(box[:, 0], np.minimum(ends[:-1, 0], ends[1:, 0]))
-        box[:, 1] = np.maximum(box[:, 1], np.maximum(ends[:-1, 0], ends[1:, 0]))
-        box[:, 2] = np.minimum(box[:, 2], np.minimum(ends[:-1, 1], ends[1:, 1]))
-        box[:, 3] = np.maximum(box[:, 3], np.maximum(ends[:-1, 1], ends[1:, 1]))
+        h, box = join_moved_ends(h, box, ends, pt)
     return h, box
 
 
