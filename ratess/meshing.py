@@ -317,6 +317,7 @@ class _FacePlan:
     eps_sliver: float
     ok: bool = True
     flat: bool = False  # the whole face is certified at a small share of its allowance
+    ruled: dict = field(default_factory=dict)  # patch -> (axis, zeta) of its ruled certificate (_plan_ruled)
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
@@ -622,7 +623,7 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
         edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
         # for flat faces) and a pcurve is curved
-        if (rs is not None and len(pl.__dict__["_ruled"]) == len(pl.patches)
+        if (rs is not None and len(pl.ruled) == len(pl.patches)
                 and edge_tol <= 0.05 * pl.report.eps_interior and _curved_pcurves(pl)):
             pl.eps_sliver = max(pl.eps_sliver, float(rs) * pl.report.eps_interior)
 
@@ -878,7 +879,7 @@ def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None
     extrusions) and give them seed steps from the ruled certificate: one cell along the
     ruling and, across it, the fewest uniform cells whose two diagonal triangles that
     certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
-    Stores ``{patch: (axis, zeta)}`` as ``plan._ruled``."""
+    Stores ``{patch: (axis, zeta)}`` as ``plan.ruled``."""
     found = {}
     for i, p in enumerate(plan.patches):
         r = ruled_axis(p.net)
@@ -909,7 +910,7 @@ def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None
         else:
             plan.dv_face[i] = max(plan.dv_face[i], lv / n)
             plan.du_face[i] = lu
-    plan.__dict__["_ruled"] = found
+    plan.ruled = found
 
 
 _CELL_DIAGONALS = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
@@ -931,7 +932,7 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
     restricted to the triangle's parameter box; +inf on patches that are not ruled and
     for degenerate boxes.  ``(T,)``."""
     out = np.full(len(patch), np.inf)
-    found = plan.__dict__.get("_ruled") or {}
+    found = plan.ruled
     for pi in np.unique(patch):
         rr = found.get(int(pi))
         if rr is None:
@@ -1702,7 +1703,7 @@ class _Tessellator:
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             r = triangle_ratio(D, s, tri_uv)
-            if plan.__dict__.get("_ruled"):
+            if plan.ruled:
                 redo = np.nonzero(has & (r > 1.0))[0]
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)

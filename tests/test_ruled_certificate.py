@@ -43,7 +43,7 @@ def _ruled_patch(seed: int, n: int, kind: str, u_range=(2.0, 5.0), v_range=(-1.0
 
 
 def _plan(p: Patch):
-    return SimpleNamespace(patches=[p], _ruled={0: ruled_axis(p.net)})
+    return SimpleNamespace(patches=[p], ruled={0: ruled_axis(p.net)})
 
 
 def _triangles(rng, p: Patch, T: int, size: float) -> np.ndarray:
