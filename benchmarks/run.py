@@ -85,7 +85,7 @@ def job_ratess(path: str, tol: float, out: str) -> dict:
     V, T, N, _ = conv.result.combined()
     # as `ratess mesh` writes a float32 format (runs 1-7 skipped this step, so their
     # `watertight` column counted vertices a hair apart that float32 merges)
-    V, T, _ = collapse_float32_collisions(V, T)
+    V, T, _ = collapse_float32_collisions(V, T, groups=conv.result.vertex_body())
     write_mesh(out, V, T)
     dt = time.perf_counter() - t0
     return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(T)), "problems": len(conv.result.problems),

@@ -44,7 +44,7 @@ def main(argv=None) -> int:
                     print(f"| {f} | {tr:g} | error: {str(exc)[:60]} | | | |")
                     continue
                 V, T, _, _ = conv.result.combined()
-                V2, T2, n = collapse_float32_collisions(V, T)
+                V2, T2, n = collapse_float32_collisions(V, T, groups=conv.result.vertex_body())
                 write_mesh(out, V2, T2)
                 Vr, Tr = load_mesh(out)
                 print(f"| {f} | {tr:g} | {len(conv.result.bodies)} | {watertight(T)} | {n} | {watertight(Tr)} |",

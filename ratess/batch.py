@@ -335,7 +335,8 @@ def _convert_file(job: Job, opts: Options, progress) -> FileResult:
     if fmt == "glb" or (fmt == "stl" and not opts.ascii):
         # float32 formats: identify vertices a reader would merge, before it does
         kept_before = len(triangles)
-        vertices, triangles, merged, kept = collapse_float32_collisions(vertices, triangles, with_kept=True)
+        vertices, triangles, merged, kept = collapse_float32_collisions(vertices, triangles, groups=res.vertex_body(),
+                                                                      with_kept=True)
         if merged:
             tface = tface[kept]
             if colors is not None:

@@ -774,7 +774,7 @@ def _fsync_folder(folder: Path) -> None:
         os.close(fd)
 
 
-def collapse_float32_collisions(vertices, triangles, *, with_kept: bool = False) -> tuple:
+def collapse_float32_collisions(vertices, triangles, *, groups=None, with_kept: bool = False) -> tuple:
     """Make the vertex set injective in float32 before writing a float32 format.
 
     Binary STL and GLB store float32 coordinates, and readers rebuild connectivity by
@@ -784,18 +784,30 @@ def collapse_float32_collisions(vertices, triangles, *, with_kept: bool = False)
     triangles between them.  Here they are identified first — by id, so the triangles are
     consistent with what a reader rebuilds: the triangles that collapse are dropped, and
     coincident opposite pairs are removed as in the mesher.  The geometric change is
-    below float32 resolution.  ``vertices (V, 3)``, ``triangles (F, 3)``; returns the
-    (unchanged) vertices, the new triangles and the number of vertices identified, and
-    with ``with_kept`` also ``kept (F2,)``: the index of each new triangle among the old
-    ones (to carry per-triangle data such as colours along).
+    below float32 resolution.  ``vertices (V, 3)``, ``triangles (F, 3)``; ``groups (V,)``
+    optional integer labels (the body of each vertex, :meth:`MeshResult.vertex_body`):
+    vertices are identified only within one group, so where two bodies touch their
+    coincident faces both stay (identifying across bodies would turn the two faces into
+    opposite pairs and delete both).  Returns the (unchanged) vertices, the new triangles
+    and the number of vertices identified, and with ``with_kept`` also ``kept (F2,)``:
+    the index of each new triangle among the old ones (to carry per-triangle data such as
+    colours along).
     """
     from .meshing import _remove_fins
 
     V = np.asarray(vertices, dtype=np.float64)
     T = np.asarray(triangles, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise ValueError(f"vertices must have shape (V, 3), got {V.shape}")
     if len(V) == 0:
         return (V, T, 0, np.arange(len(T))) if with_kept else (V, T, 0)
-    _, first, inv = np.unique(V.astype(np.float32), axis=0, return_index=True, return_inverse=True)
+    key = V.astype(np.float32).astype(np.float64)  # exact: float32 -> float64
+    if groups is not None:
+        g = np.asarray(groups)
+        if g.shape != (len(V),) or not np.issubdtype(g.dtype, np.integer):
+            raise ValueError(f"groups must be ({len(V)},) integers, got {g.shape} {g.dtype}")
+        key = np.column_stack([g.astype(np.float64), key])  # labels < 2**53: exact
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
     rep = first[inv.ravel()]
     n = int(np.count_nonzero(rep != np.arange(len(V))))
     if n == 0:

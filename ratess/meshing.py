@@ -212,6 +212,16 @@ class MeshResult:
             return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         return np.concatenate(vs), np.concatenate(ts), np.concatenate(ns), np.concatenate(fs)
 
+    def vertex_body(self) -> np.ndarray:
+        """``(V,)`` int64: the body index (into :attr:`bodies`) of each vertex of :meth:`combined`.
+
+        Vertices never cross bodies; steps that identify vertices afterwards (such as
+        :func:`ratess.export.collapse_float32_collisions`) must stay within one body, or
+        two touching bodies would be sewn together where they touch.
+        """
+        counts = [len(b.vertices) for b in self.bodies]
+        return np.repeat(np.arange(len(counts), dtype=np.int64), counts)
+
     def to_trimesh(self):
         import trimesh
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+import numpy as np
 import trimesh
 
 from ratess_cli.main import main
@@ -150,3 +151,27 @@ def test_codepage_gives_cyrillic_names(tmp_path, corpus_dir, capsys):
     groups = [ln[2:] for ln in out.read_text(encoding="utf-8").splitlines() if ln.startswith("g ")]
     assert len(groups) == 17
     assert all(g.startswith("Дет") for g in groups), groups[:5]
+
+
+def test_touching_bodies_keep_both_faces_in_binary_stl(tmp_path, capsys):
+    # Two boxes sharing a face (as in an assembly: occt/as1_motor, where 194 triangles
+    # went missing).  Their coincident vertices must not be identified across bodies
+    # before writing float32, or the two touching faces become an opposite pair and
+    # both are deleted as a fin.
+    bd = pytest.importorskip("build123d")
+    step = tmp_path / "two.step"
+    bd.export_step(bd.Compound([bd.Box(2, 2, 2), bd.Pos(2, 0, 0) * bd.Box(2, 2, 2)]), str(step))
+    for fmt in ("stl", "glb"):
+        out = tmp_path / f"two.{fmt}"
+        code, _, err = run(["mesh", step, "-o", out, "--tol", "0.01"], capsys)
+        assert code == 0, err
+        if fmt == "stl":
+            tm = trimesh.load(out, process=False)
+            assert len(tm.faces) == 24, err
+            # the touching faces are both there, facing opposite ways
+            on_plane = tm.faces[np.all(np.abs(tm.vertices[tm.faces][:, :, 0] - 1.0) < 1e-6, axis=1)]
+            n = trimesh.triangles.normals(tm.vertices[on_plane])[0]
+            assert len(on_plane) == 4 and sorted(np.round(n[:, 0]).tolist()) == [-1, -1, 1, 1]
+        else:
+            scene = trimesh.load(out, process=False)
+            assert sum(len(g.faces) for g in scene.geometry.values()) == 24, err

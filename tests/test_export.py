@@ -751,3 +751,31 @@ def test_bad_colours_are_refused(tmp_path):
             with pytest.raises(InvalidInputError, match=what):
                 write_mesh(tmp_path / f"m.{fmt}", v, t, **kw)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_float32_collapse_stays_within_groups():
+    # two tetrahedra glued face to face, one per body: every vertex of the shared face
+    # exists twice, exactly equal
+    from ratess.export import collapse_float32_collisions
+
+    a = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1.0]])
+    b = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, -1.0]])
+    ta = np.array([[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]])
+    tb = np.array([[0, 1, 2], [0, 3, 1], [1, 3, 2], [0, 2, 3]]) + 4
+    V, T = np.vstack([a, b]), np.vstack([ta, tb])
+    groups = np.repeat([0, 1], 4)
+    _, T2, n, kept = collapse_float32_collisions(V, T, groups=groups, with_kept=True)
+    assert n == 0 and np.array_equal(T2, T) and np.array_equal(kept, np.arange(8))
+    # without groups the shared face is an opposite pair and is removed: what happened to
+    # touching bodies before the groups were passed
+    _, T3, n3 = collapse_float32_collisions(V, T)
+    assert n3 == 3 and len(T3) == 6
+    # within one group a near-duplicate (below float32 resolution) is still identified
+    V4 = V.copy()
+    V4[3, 2] = 1.0 + 1e-12
+    V4 = np.vstack([V4, [[0, 0, 1.0]]])
+    T4 = np.vstack([T, [[8, 1, 2]]])
+    _, T5, n5 = collapse_float32_collisions(V4, T4, groups=np.append(groups, 0))
+    assert n5 == 1
+    with pytest.raises(ValueError):
+        collapse_float32_collisions(V, T, groups=np.zeros(3, dtype=int))

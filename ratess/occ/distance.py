@@ -32,8 +32,10 @@ point).  :meth:`FaceSet.distance` computes exactly that:
 
 A point inside a closed solid is therefore at its true distance from the boundary
 surface, never 0.  Faces are culled per point by their bounding boxes (``Bnd_Box`` from
-the exact geometry, not from a triangulation; a box distance is a lower bound of the
-face distance): faces are visited in increasing box distance and a point stops once its
+the exact geometry, not from a triangulation, united with the face's edge boxes and, on
+spheres and tori, the interior extremes in closed form, see ``FaceSet._compute_boxes``:
+OCC's box alone was measured to miss part of a torus face; a box distance is a lower
+bound of the face distance): faces are visited in increasing box distance and a point stops once its
 next box is farther than the best exact distance found.  Edges are culled the same way
 by their own boxes.
 
@@ -79,7 +81,17 @@ from OCP.BRepTools import BRepTools
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as _ShapeMap
 from OCP.Extrema import Extrema_ExtAlgo_Grad, Extrema_ExtFlag_MIN, Extrema_ExtPC, Extrema_ExtPS
 from OCP.GCPnts import GCPnts_AbscissaPoint
-from OCP.GeomAbs import GeomAbs_Circle, GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Line, GeomAbs_Plane, GeomAbs_Sphere, GeomAbs_Torus
+from OCP.GeomAbs import (
+    GeomAbs_BezierSurface,
+    GeomAbs_BSplineSurface,
+    GeomAbs_Circle,
+    GeomAbs_Cone,
+    GeomAbs_Cylinder,
+    GeomAbs_Line,
+    GeomAbs_Plane,
+    GeomAbs_Sphere,
+    GeomAbs_Torus,
+)
 from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Vec
 from OCP.GProp import GProp_GProps
 from OCP.IntTools import IntTools_FClass2d
@@ -111,12 +123,16 @@ def _as_points(points, what: str = "points") -> np.ndarray:
     return check(points, what)
 
 
-def _box_of(shape, gap_rel: float = 1e-9) -> np.ndarray | None:
+def _box_of(shape, gap_rel: float = 1e-9, optimal: bool = False) -> np.ndarray | None:
     """(2, 3) exact-geometry box of a face or edge (not from a triangulation), enlarged
-    by a relative ``gap_rel``; None if OCC fails or the box is void."""
+    by a relative ``gap_rel``; None if OCC fails or the box is void.  ``optimal``: OCC's
+    ``AddOptimal`` (numerical extremes over the geometry) instead of ``Add``."""
     box = Bnd_Box()
     try:
-        BRepBndLib.Add_s(shape, box, False)
+        if optimal:
+            BRepBndLib.AddOptimal_s(shape, box, False, True)
+        else:
+            BRepBndLib.Add_s(shape, box, False)
     except Exception:
         return None
     if box.IsVoid():
@@ -129,6 +145,38 @@ def _box_of(shape, gap_rel: float = 1e-9) -> np.ndarray | None:
     out[0] -= g
     out[1] += g
     return out
+
+
+def _pole_box(surf, uv_bounds) -> np.ndarray | None:
+    """(2, 3) box of the poles of a B-spline or Bezier surface (``BRepAdaptor_Surface``,
+    located) restricted to the uv box ``(u0, u1, v0, v1)`` (clipped to the surface's own
+    domain): it contains the surface over that box by the convex hull property when every
+    weight is positive.  None for other surfaces, non-positive weights or OCC failure."""
+    t = surf.GetType()
+    try:
+        if t == GeomAbs_BSplineSurface:
+            s = surf.BSpline().Copy()
+        elif t == GeomAbs_BezierSurface:
+            s = surf.Bezier().Copy()
+        else:
+            return None
+        U0, U1, V0, V1 = s.Bounds()
+        u0, u1, v0, v1 = uv_bounds
+        if not s.IsUPeriodic():
+            u0, u1 = max(u0, U0), min(u1, U1)
+        if not s.IsVPeriodic():
+            v0, v1 = max(v0, V0), min(v1, V1)
+        if u1 > u0 and v1 > v0:
+            s.Segment(u0, u1, v0, v1)
+        nu, nv = s.NbUPoles(), s.NbVPoles()
+        P = np.array([[(q.X(), q.Y(), q.Z()) for q in (s.Pole(i, j) for j in range(1, nv + 1))]
+                      for i in range(1, nu + 1)]).reshape(-1, 3)
+        W = np.array([s.Weight(i, j) for i in range(1, nu + 1) for j in range(1, nv + 1)])
+    except Exception:
+        return None
+    if not (np.all(W > 0) and np.all(np.isfinite(P))):
+        return None
+    return np.stack([P.min(axis=0), P.max(axis=0)])
 
 
 def _box_distance2(P: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -888,6 +936,53 @@ class _Elementary:
             return self.O + self.a * np.cos(v) * radial + self.a * np.sin(v) * self.Z
         return self.O + (self.a + self.b * np.cos(v)) * radial + self.b * np.sin(v) * self.Z  # torus
 
+    def interior_extent(self, uv_bounds) -> np.ndarray:
+        """``(K, 3)`` surface points over the uv box ``(u0, u1, v0, v1)`` that include,
+        for each coordinate axis ``e``, every interior critical point of ``e . S(u, v)``
+        (K may be 0).  With the face's edges this bounds the face: the extremes of a
+        coordinate over a face are on its boundary or at such a critical point.
+
+        Planes, cylinders and cones have none that matter (a coordinate is linear along
+        the straight rulings, so an extreme is also reached on the boundary).  For a
+        sphere or torus ``e . S = e.O + (a + b cos v) A cos(u - alpha) + b (e.Z) sin v``
+        with ``A cos(u - alpha) = (e.X) cos u + (e.Y) sin u``: the critical points have
+        ``u = alpha`` or ``alpha + pi`` and ``tan v = (e.Z) / (+-A)``, or ``cos v = 0``
+        / ``a + b cos v = 0`` (where the u-derivative vanishes for every u).  Every
+        candidate combination whose (u, v), shifted by periods, lies in the box is
+        returned: extra points are points of the surface over the box, so a box
+        containing them stays a box of a superset of the face."""
+        if self.kind not in ("sphere", "torus"):
+            return np.zeros((0, 3))
+        u0, u1, v0, v1 = (float(x) for x in uv_bounds)
+        a, b = (0.0, self.a) if self.kind == "sphere" else (self.a, self.b)
+        us, vs = [0.5 * (u0 + u1)], [math.pi / 2, -math.pi / 2]
+        if b > 0 and abs(a) <= b:
+            c = math.acos(-a / b)
+            vs += [c, -c]
+        for e in np.eye(3):
+            p, q, z = float(e @ self.X), float(e @ self.Y), float(e @ self.Z)
+            al = math.atan2(q, p)
+            A = math.hypot(p, q)
+            us += [al, al + math.pi]
+            for v in (math.atan2(z, A), math.atan2(z, -A)):  # tan v = z / (+-A), all branches
+                vs += [v, v + math.pi, v - math.pi]
+        two_pi = 2.0 * math.pi
+        slack = 1e-12 * max(1.0, abs(u0), abs(u1), abs(v0), abs(v1))
+
+        def inside(x, lo, hi, periodic):
+            if periodic:
+                x = lo + math.fmod(x - lo, two_pi)
+                if x < lo - slack:
+                    x += two_pi
+            return x if lo - slack <= x <= hi + slack else None
+
+        uu = [x for x in (inside(u, u0, u1, True) for u in us) if x is not None]
+        vv = [x for x in (inside(v, v0, v1, self.kind == "torus") for v in vs) if x is not None]
+        if not uu or not vv:
+            return np.zeros((0, 3))
+        UU, VV = np.meshgrid(uu, vv, indexing="ij")
+        return self.point(np.stack([UU.ravel(), VV.ravel()], axis=1))
+
     def foot(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) -> ``(uv (N, 2), Q (N, 3))``: the closed-form feet (class docstring)."""
         q = P - self.O
@@ -1282,15 +1377,47 @@ class FaceSet:
 
     def _compute_boxes(self) -> np.ndarray:
         """(F, 2, 3) boxes [lo, hi] of each face from the exact geometry (not from a
-        triangulation), enlarged by the face tolerance; infinite when unknown."""
+        triangulation), enlarged by the face tolerance; infinite when unknown.
+
+        The culling is only sound if each box contains its face, and OCC's
+        ``BRepBndLib::Add`` box alone does not always: on a torus face of
+        asitus/0081 (R 147, r 10, a corner of 0.26 x 1.09 rad) it misses the face's
+        own corner vertex by 0.21 mm, and the verifier (and ``BRepExtrema_DistShapeShape``,
+        which prunes with the same boxes) then reported mesh points 0.0016 from that
+        face as 0.108 away.  So each box is the union of OCC's box, the boxes of the
+        face's edges (OCC's curve boxes), and for spheres and tori the interior
+        critical points of each coordinate (:meth:`_Elementary.interior_extent`):
+        a coordinate's extremes over a face are on its boundary or at such points
+        (planes, cylinders, cones and other ruled faces reach them on the boundary).
+        B-spline and Bezier faces add the box of the poles of the surface segment over
+        the face's uv bounds (the convex hull; OCC's own box was measured to miss
+        surface points on the boundary of B-spline faces of cornetta by 0.005).  Other
+        surfaces (revolution, extrusion, offset, ...) add OCC's ``AddOptimal`` box
+        (numerical, not proven: extrusions are ruled, so their edges bound them)."""
         out = np.empty((self.n_faces, 2, 3))
         for i, fd in enumerate(self._faces):
             box = _box_of(fd.face)
             if box is None:  # unbounded or failed: never cull this face
                 box = np.array([[-np.inf] * 3, [np.inf] * 3])
-            out[i] = box
-            out[i, 0] -= fd.tolerance
-            out[i, 1] += fd.tolerance
+            parts = [box]
+            parts += [self._edges[k].box for k in fd.edge_ids]
+            t = fd.surf.GetType()
+            el = fd.closed_form()
+            if el is not None:
+                pts = el.interior_extent(fd.uv)
+                if len(pts):
+                    parts.append(np.stack([pts.min(axis=0), pts.max(axis=0)]))
+            elif t in (GeomAbs_Sphere, GeomAbs_Torus):  # no verified closed form: never cull
+                parts.append(np.array([[-np.inf] * 3, [np.inf] * 3]))
+            elif t in (GeomAbs_BSplineSurface, GeomAbs_BezierSurface):
+                pb = _pole_box(fd.surf, fd.uv)
+                parts.append(pb if pb is not None else np.array([[-np.inf] * 3, [np.inf] * 3]))
+            elif t not in _ANALYTIC:
+                opt = _box_of(fd.face, optimal=True)
+                parts.append(opt if opt is not None else np.array([[-np.inf] * 3, [np.inf] * 3]))
+            P = np.stack(parts)
+            out[i, 0] = P[:, 0].min(axis=0) - fd.tolerance
+            out[i, 1] = P[:, 1].max(axis=0) + fd.tolerance
         return out
 
     def bounding_box(self) -> np.ndarray:
