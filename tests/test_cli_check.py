@@ -195,3 +195,13 @@ def test_bad_input_exits_2(tmp_path, samples_dir, sphere_mesh, capsys, case):
     if named is not None:
         assert named.name in lines[0]
     assert "Traceback" not in err
+
+
+def test_check_against_faces_without_surfaces_is_one_line(tmp_path, corpus_dir, capsys):
+    # occt/nist_ftc_08's 273 faces carry no surface geometry; OCC segfaulted when the
+    # verifier evaluated them
+    mesh = tmp_path / "t.stl"
+    write_mesh(mesh, np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0.0]]), np.array([[0, 1, 2]]))
+    code, out, err = run(["check", corpus_dir / "occt" / "nist_ftc_08_asme1_ap242-2.stp", mesh, "--tol", "1"], capsys)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and "no surface geometry" in err

@@ -1319,6 +1319,10 @@ class FaceSet:
             if not isinstance(f, TopoDS_Shape) or f.IsNull() or f.ShapeType() != TopAbs_FACE:
                 raise InvalidInputError(f"not a TopoDS_Face: {f!r}")
         self.faces = [TopoDS.Face(f) for f in faces]
+        bare = [i for i, f in enumerate(self.faces) if BRep_Tool.Surface_s(f) is None]
+        if bare:  # OCC would crash evaluating them (occt/nist_ftc_08: every face)
+            raise InvalidInputError(f"{len(bare)} of {len(self.faces)} faces have no surface geometry "
+                                    f"(face {bare[0]} first): nothing to measure against")
         self.stats = {"pairs": 0, "dss_fallback": 0, "bound_fallback": 0}
         self._faces = [_Face(f, i) for i, f in enumerate(self.faces)]
         # edges, shared between faces
