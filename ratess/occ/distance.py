@@ -1929,7 +1929,13 @@ class FaceSet:
 
     def distance_reference(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Naive reference for tests: ``BRepExtrema_DistShapeShape`` from each point (a
-        vertex) to every face, no culling, no caching.  (N, 3) -> (dist (N,), face (N,))."""
+        vertex) to every face, no culling, no caching.  (N, 3) -> (dist (N,), face (N,)).
+
+        Not an oracle everywhere: near the corner of torus face 58 of asitus/0081 it
+        returns 0.108 (a point on an edge) for points whose foot lies inside the face at
+        0.0016 (``BRepExtrema_ExtPF`` on the face finds it; tests/test_distance_boxes.py)
+        — it has the same blind spot as that face's ``Bnd_Box``.  Where it errs it errs
+        high (its values are distances to actual face points)."""
         P = _as_points(points)
         dist = np.empty(len(P))
         face = np.zeros(len(P), dtype=np.int64)
