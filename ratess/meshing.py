@@ -46,6 +46,8 @@ from .edges import (
     subdivide,
     uniform_params,
 )
+from .bezier import _blossom_restrict_many
+from .conics import conic_bulge, conic_chord_distance
 from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
@@ -75,8 +77,12 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # seeded from that certificate; "ruled_sliver": the sliver share of a face all of whose
 # patches are ruled (its boundary triangles are certified close to the truth, so the
 # curved pcurves of cones can take more of the budget).
+# "edge_spacing": edge samples are made no coarser than the grid step divided by this
+# (0: no such requirement; the boundary triangles ask for the splits they need, session 4);
+# "ruled_whole": faces all of whose patches are ruled are not subdivided (off: measured
+# mixed, docs/benchmarks.md "Lever 3, session 4").
 DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
-                  "ruled": True, "ruled_sliver": 0.35}
+                  "ruled": True, "ruled_sliver": 0.35, "edge_spacing": 0.0, "ruled_whole": False}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -480,6 +486,17 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
     return cur
 
 
+def _all_ruled(patches: list, eps_grid: float) -> bool:
+    """Whether every patch of a face is ruled in the sense of :func:`_plan_ruled`
+    (degree one along one parameter with equal row weights, within rounding small
+    against ``eps_grid``)."""
+    for p in patches:
+        r = ruled_axis(p.net)
+        if r is None or 2.0 * r[1] >= eps_grid:
+            return False
+    return bool(patches)
+
+
 def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: bool = True) -> _FacePlan:
     return _plan_faces([face], tol, method, shares, subdivide)[0]
 
@@ -524,8 +541,17 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
     if not todo:
         return plans
     if subdivide:
-        subs = _subdivide_patches_many([t[2] for t in todo], [t[4] for t in todo], method)
-        todo = [(fi, rep, ps, ei, eg) for (fi, rep, _, ei, eg), ps in zip(todo, subs)]
+        # a face all of whose patches are ruled (cylinders, cones, extrusions) keeps its
+        # patches whole when the ruled certificate is on: its triangles are certified by
+        # that certificate on their own boxes, and every cut would be a knot line forcing
+        # samples on the face's curved edges (docs/guarantee.md, section 7)
+        whole = [bool(shares.get("ruled", True)) and bool(shares.get("ruled_whole", False))
+                 and _all_ruled(t[2], t[4]) for t in todo]
+        cut = [k for k, w in enumerate(whole) if not w]
+        subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method)
+        for k, ps in zip(cut, subs):
+            fi, rep, _, ei, eg = todo[k]
+            todo[k] = (fi, rep, ps, ei, eg)
     # every patch of every face, in face order
     allp = [p for t in todo for p in t[2]]
     start = np.cumsum([0] + [len(t[2]) for t in todo])
@@ -972,7 +998,28 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
 # ------------------------------------------------------------------------------ edges
 
 
-def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.ndarray:
+def _conic_count(net: np.ndarray, eps: float, cap: int) -> int:
+    """The fewest uniform pieces (at most ``cap``) into which the rational quadratic
+    ``net (3, d+1)`` splits with every piece's arc within ``eps`` of its chord
+    (:func:`ratess.conics.conic_chord_distance`); ``cap`` when none fewer does."""
+    h1 = float(conic_chord_distance(net[None])[0])
+    if not math.isfinite(h1):
+        return cap
+    n = max(1, min(cap, int(math.floor(math.sqrt(h1 / eps)))))
+    while n < cap:
+        k = np.arange(n, dtype=np.float64)
+        sub = _blossom_restrict_many(net[None], k / n, (k + 1) / n)
+        if float(conic_chord_distance(sub).max()) <= eps:
+            return n
+        n = max(n + 1, int(math.ceil(n * 1.1)))
+    return cap
+
+
+def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: bool = True) -> np.ndarray:
+    """The seed samples of edge ``e`` (docs/guarantee.md, section 8: the guarantee does not
+    need them): per piece of the 3D curve, the uniform count its a-priori curve bound
+    (``method``) gives at ``eps``, or, for a quadratic (conic) piece with ``conic``, the
+    fewest uniform pieces whose exact chord distance is at most ``eps``."""
     edge = model.edges[e]
     t0, t1 = edge.t_range
     parts = []
@@ -984,6 +1031,8 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
         for j, p in enumerate(edge.curve.pieces):
             st = curve_step(p.net, eps, method)
             count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
+            if conic and p.net.shape[0] == 3 and count > 1:
+                count = _conic_count(p.net, eps, count)
             tp = uniform_params(p.t0, p.t1, count)
             dens = (1.0 / st.step) / max(p.t1 - p.t0, 1e-300)
             if j == 0:
@@ -1009,31 +1058,61 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str) -> np.nd
     return t
 
 
-def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, crossings: np.ndarray | None = None,
-                memo: list | None = None) -> np.ndarray:
-    """Refine ``t`` so that the face's needs along the pcurve hold: pcurve jumps, creases
-    and breaks on knot lines, knot crossings, spacing no coarser than the grid step, and
-    the sliver allowance.  Other pcurve breaks are not forced (an interval may span them:
-    :func:`_bulge`) unless a hull still leaves its cell after the splits, in which case
-    the pass is redone with every break a sample (the sampling before session 3).
-    ``crossings``: the pcurve's knot crossings when already computed (for all uses at
-    once, :func:`ratess.edges.knot_crossings_many`).  ``memo``: a list that receives
-    ``(t, sliver, inside)`` of the returned ``t`` when the last round computed them."""
-    t0, t1 = t[0], t[-1]
+def _use_must(plan: _FacePlan, pcurve, crossings: np.ndarray | None = None) -> np.ndarray:
+    """The edge parameters a face's use of an edge must have as samples: pcurve jumps,
+    creases and breaks on knot lines, and the knot crossings (``crossings`` when already
+    computed, :func:`ratess.edges.knot_crossings_many`).  ``(J,)``, unsorted."""
     if crossings is None:
         crossings = knot_crossings(pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1])
     # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
-    lean = merge_params([t, _jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve), crossings],
-                        t0, t1)
-    out, ok = _use_params_pass(plan, pcurve, lean, memo)
+    return np.concatenate([_jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve),
+                           np.asarray(crossings, dtype=np.float64)])
+
+
+def _fill_gaps(seed: np.ndarray, must: np.ndarray) -> np.ndarray:
+    """Samples holding every parameter of ``must`` and, between two consecutive ones,
+    as many segments as the seed ``seed (K,)`` (increasing, with both ends of the
+    edge) puts there — ``ceil`` of the seed's segment count over the gap, counted with
+    the seed's local density, placed at equal steps of that count.  Without ``must``
+    inside the range the seed comes back unchanged; the seed only says how dense the
+    sampling should start (docs/guarantee.md, section 8), so mandatory samples replace
+    seed samples instead of being added between them.  Returns ``(K',)``."""
+    t0, t1 = float(seed[0]), float(seed[-1])
+    m = merge_params([must], t0, t1)
+    if len(m) == 2:
+        return seed
+    idx = np.arange(len(seed), dtype=np.float64)
+    F = np.interp(m, seed, idx)  # (M,) seed segments counted up to each mandatory sample
+    dF = np.diff(F)
+    counts = np.maximum(np.ceil(dF - 1e-6), 1).astype(np.int64)
+    parts = [m[:1]]
+    for a, b, fa, df, c in zip(m[:-1], m[1:], F[:-1], dF, counts):
+        if c > 1:
+            parts.append(np.interp(fa + df * np.arange(1, c) / c, idx, seed))
+        parts.append(np.array([b]))
+    return merge_params(parts, t0, t1)
+
+
+def _use_params(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None = None,
+                spacing: float = 1.0) -> np.ndarray:
+    """Refine ``t`` (which already holds the use's mandatory samples, :func:`_use_must`)
+    so that the face's needs along the pcurve hold: spacing no coarser than
+    ``1/spacing`` times the grid step (``spacing = 0``: none), and the sliver allowance.
+    Pcurve breaks are not forced (an interval may span them: :func:`_bulge`) unless a
+    hull still leaves its cell after the splits, in which case the pass is redone with
+    every break a sample (the sampling before session 3).  ``memo``: a list that
+    receives ``(t, sliver, inside)`` of the returned ``t`` when the last round computed
+    them."""
+    out, ok = _use_params_pass(plan, pcurve, t, memo, spacing)
     if not ok:
         if memo is not None:
             memo[:] = []
-        out, _ = _use_params_pass(plan, pcurve, merge_params([t, pcurve.breaks, crossings], t0, t1), memo)
+        out, _ = _use_params_pass(plan, pcurve, merge_params([t, pcurve.breaks], t[0], t[-1]), memo, spacing)
     return out
 
 
-def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None = None) -> tuple[np.ndarray, bool]:
+def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None = None,
+                     spacing: float = 1.0) -> tuple[np.ndarray, bool]:
     """Up to 6 rounds of splits for the grid spacing and the sliver allowance; returns
     the parameters and whether every interval's hull lies in its cell at the end.
     ``memo``: as in :func:`_use_params`."""
@@ -1044,8 +1123,11 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
         cell = _cell_index(plan, mid)
         patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
         duv = np.abs(np.diff(uv, axis=0))
-        need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch])
-        counts = np.ceil(need - 1e-9).astype(np.int64)
+        if spacing > 0:
+            need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch]) / spacing
+            counts = np.ceil(need - 1e-9).astype(np.int64)
+        else:
+            counts = np.ones(len(duv), dtype=np.int64)
         sl, inside = _sliver(plan, pcurve, t, mid, cell=cell)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
@@ -1174,7 +1256,7 @@ def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
     return br[on]
 
 
-def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """:func:`ratess.edges.chord_bulge` for intervals that may span pcurve breaks
     (docs/guarantee.md, section 7, "Intervals across pcurve breaks").  Each interval
     ``[t_k, t_k+1]`` is cut at the breaks inside it; with ``h_j`` and the box of piece
@@ -1183,7 +1265,11 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.nd
     gamma(t_k+1)]``, every control point of every cut is within ``h_j + d_j`` of that
     chord, so ``h_k = max_j (h_j + d_j)`` bounds the distance of the hull of all of them
     (which holds the arc) to the chord, and the union of the boxes is a box of that hull.
-    An interval without a break inside gets ``chord_bulge``'s values unchanged.
+    An interval without a break inside gets ``chord_bulge``'s values.  With ``conic``
+    (default), the bulge of a (cut) interval on a rational quadratic piece is the smaller
+    of the control hull's and the arc's exact distance to its chord
+    (:func:`ratess.conics.conic_bulge`; the set ``H`` is then the convex hull of the arc,
+    inside the control hull, so the box stays a box of it).
     ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``.  Returns ``h (K-1,)``,
     ``box (K-1, 4)``."""
     br = np.asarray(pcurve.breaks, dtype=np.float64)
@@ -1196,9 +1282,16 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.nd
     k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
     inner = inner[(inner > t[k]) & (inner < t[k + 1])]
     if not len(inner):
-        return chord_bulge(pcurve, t, ends)
+        h, box = chord_bulge(pcurve, t)
+        if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
+            h = np.minimum(h, conic_bulge(pcurve, t))
+        if ends is not None:
+            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+        return h, box
     tb = np.unique(np.concatenate([t, inner]))
     hs, bs = chord_bulge(pcurve, tb)
+    if conic:
+        hs = np.minimum(hs, conic_bulge(pcurve, tb))
     owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
     owner = np.clip(owner, 0, len(t) - 2)
     n_cut = np.bincount(owner, minlength=len(t) - 1)
@@ -1283,6 +1376,7 @@ class _Tessellator:
                 plan.flat = True
                 plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
+        self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         _apply_ruled(self.plans, model, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
@@ -1322,13 +1416,15 @@ class _Tessellator:
                 default=self.tol,
             )
             t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw")
-            for f, li, ui in uses:
+            live = [(f, li, ui) for f, li, ui in uses if self.plans[f].ok]
+            must = [_use_must(self.plans[f], self.plans[f].face.loops[li].uses[ui].pcurve, crossings[(f, li, ui)])
+                    for f, li, ui in live]
+            t = _fill_gaps(t, np.concatenate(must)) if must else t
+            for f, li, ui in live:
                 plan = self.plans[f]
-                if not plan.ok:
-                    continue
                 use = plan.face.loops[li].uses[ui]
                 memo: list = []
-                t = _use_params(plan, use.pcurve, t, crossings[(f, li, ui)], memo)
+                t = _use_params(plan, use.pcurve, t, memo, self.edge_spacing)
                 if memo:
                     self._sliver_memo[(f, li, ui)] = tuple(memo)
             self.edge_t[e] = t
