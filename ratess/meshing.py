@@ -77,12 +77,16 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # seeded from that certificate; "ruled_sliver": the sliver share of a face all of whose
 # patches are ruled (its boundary triangles are certified close to the truth, so the
 # curved pcurves of cones can take more of the budget).
-# "edge_spacing": edge samples are made no coarser than the grid step divided by this
-# (0: no such requirement; the boundary triangles ask for the splits they need, session 4);
+# "edge_spacing": samples of edges whose faces are all flat or ruled are made no coarser
+# than the grid step divided by this (0: no such requirement; the boundary triangles ask
+# for the splits they need, session 4; other edges always keep the requirement);
 # "ruled_whole": faces all of whose patches are ruled are not subdivided (off: measured
 # mixed, docs/benchmarks.md "Lever 3, session 4").
+# "conic_seed": conic pieces of 3D curves are seeded by their exact chord distance;
+# "fill_gaps": the faces' mandatory edge samples replace seed samples (_fill_gaps).
 DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
-                  "ruled": True, "ruled_sliver": 0.35, "edge_spacing": 0.0, "ruled_whole": False}
+                  "ruled": True, "ruled_sliver": 0.35, "edge_spacing": 0.0, "ruled_whole": False,
+                  "conic_seed": True, "fill_gaps": True}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -1377,6 +1381,8 @@ class _Tessellator:
                 plan.eps_sliver = flat_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
+        self.conic_seed = bool(shares.get("conic_seed", True))
+        self.fill_gaps = bool(shares.get("fill_gaps", True))
         _apply_ruled(self.plans, model, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
@@ -1415,16 +1421,27 @@ class _Tessellator:
                 (self.plans[f].report.eps_boundary for f, _, _ in uses if self.plans[f].ok),
                 default=self.tol,
             )
-            t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw")
             live = [(f, li, ui) for f, li, ui in uses if self.plans[f].ok]
+            # the seed (conic pieces: their exact chord distance), with the faces'
+            # mandatory samples in place of seed samples (session 4)
+            t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw", conic=self.conic_seed)
             must = [_use_must(self.plans[f], self.plans[f].face.loops[li].uses[ui].pcurve, crossings[(f, li, ui)])
                     for f, li, ui in live]
-            t = _fill_gaps(t, np.concatenate(must)) if must else t
+            if must:
+                must_t = np.concatenate(must)
+                t = _fill_gaps(t, must_t) if self.fill_gaps else merge_params([t, must_t], t[0], t[-1])
+            # an edge whose faces are all flat or ruled drops the grid-spacing requirement
+            # (edge_spacing, default 0: their boundary triangles ask for the splits they
+            # need); one next to a doubly curved face keeps it, whose boundary density
+            # suits the grid triangles along it (docs/benchmarks.md, "Lever 3, session 4")
+            lean = bool(live) and all(self.plans[f].flat or len(self.plans[f].ruled) == len(self.plans[f].patches)
+                                      for f, _, _ in live)
+            spacing = self.edge_spacing if lean else 1.0
             for f, li, ui in live:
                 plan = self.plans[f]
                 use = plan.face.loops[li].uses[ui]
                 memo: list = []
-                t = _use_params(plan, use.pcurve, t, memo, self.edge_spacing)
+                t = _use_params(plan, use.pcurve, t, memo, spacing)
                 if memo:
                     self._sliver_memo[(f, li, ui)] = tuple(memo)
             self.edge_t[e] = t
