@@ -1404,6 +1404,7 @@ class _Tessellator:
         self._points_memo: dict[int, EdgeSamples] = {}
         self._uv_memo: dict[tuple[int, int, int], tuple] = {}  # use -> (t, pcurve(t)); read-only arrays
         self._orient_memo: dict[int, list] = {}  # id(loop) -> _orientations(loop)
+        self._fallen_back: set[int] = set()  # faces whose edges got the grid spacing back
 
     # -- edges
     def sample_edges(self) -> None:
@@ -1445,6 +1446,27 @@ class _Tessellator:
                 if memo:
                     self._sliver_memo[(f, li, ui)] = tuple(memo)
             self.edge_t[e] = t
+
+    def _spacing_fallback(self, f: int) -> set[int]:
+        """Once per face whose edges were sampled without the grid-spacing requirement
+        (``edge_spacing < 1``): when its meshing fails (a triangulation error, or a
+        refinement that stops uncertified without asking for boundary splits), refine the
+        samples of its edges to the grid spacing (as in session 3) and return the faces
+        to redo (every face using a changed edge, and ``f``); empty when there is nothing
+        to fall back to."""
+        if self.edge_spacing >= 1.0 or f in self._fallen_back:
+            return set()
+        self._fallen_back.add(f)
+        plan = self.plans[f]
+        redo = set()
+        for loop in plan.face.loops:
+            for use in loop.uses:
+                t = self.edge_t[use.edge]
+                t2 = _use_params(plan, use.pcurve, t, None, 1.0)
+                if len(t2) != len(t):
+                    self.edge_t[use.edge] = t2
+                    redo.update(g for g, _, _ in self.uses_of_edge.get(use.edge, []) if self.plans[g].ok)
+        return redo | {f} if redo else set()
 
     def face_mismatch(self, plan: _FacePlan) -> float:
         """Largest |C_e(t_k) - S(uv_k)| over the face's boundary samples, ``uv_k`` the
@@ -1908,6 +1930,7 @@ class _Tessellator:
                 break
             last = rnd == _MAX_OUTER_ROUNDS
             split_req: dict[int, set] = {}
+            again: set[int] = set()  # faces to redo after a spacing fallback
             for i, f in enumerate(sorted(pending)):
                 plan = self.plans[f]
                 if rnd == 0 and self.progress is not None:
@@ -1915,6 +1938,12 @@ class _Tessellator:
                 try:
                     ref, buv, bkeys, splits = self.mesh_face(plan)
                 except RatessError as exc:
+                    redo = None if last else self._spacing_fallback(f)
+                    if redo:
+                        log.info("face %d: %s; its edges get the grid spacing", f, exc)
+                        again.update(redo)
+                        results.pop(f, None)
+                        continue
                     plan.report.problems.append(f"triangulation failed: {exc}")
                     plan.ok = False
                     results.pop(f, None)
@@ -1933,6 +1962,11 @@ class _Tessellator:
                     crossing.pop(f, None)
                     results[f] = (ref, buv, bkeys)
                     plan.report.refinement_rounds += ref.rounds
+                    if not ref.certified and not splits and not last:
+                        redo = self._spacing_fallback(f)
+                        if redo:
+                            again.update(redo)
+                            continue
                 if splits and not last:
                     asking.add(f)
                     for e, k in splits:
@@ -1941,7 +1975,7 @@ class _Tessellator:
                     asking.add(f)
                 else:
                     asking.discard(f)
-            pending = set()
+            pending = set(again)
             for e, ks in split_req.items():
                 self.split_edge(e, np.array(sorted(ks)))
                 pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
