@@ -166,3 +166,24 @@ def test_mesh_within_tol_after_sparser_edges(samples_dir, name, tol_rel):
     dev = measure(conv.extraction.original_faces, V, T, tol=conv.result.tol).to_dict()
     assert dev["mesh_to_brep_max"] <= conv.result.tol
     assert dev["brep_to_mesh_max"] <= conv.result.tol
+
+
+@pytest.mark.slow
+def test_sparse_edge_fallback_keeps_occ22459_certified(corpus_dir):
+    """OCC22459-TEST2 at 1e-3: without the grid-spacing requirement its ruled B-spline
+    faces failed to triangulate (a refinement point on a long boundary chord); the
+    fallback gives them the grid spacing back, and every face is certified and measured
+    within tol."""
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+    from ratess.verify import measure
+
+    ext = extract(load(str(corpus_dir / "occt" / "OCC22459-TEST2.stp")))
+    tol = resolve_tolerance(ext.model, None, 1e-3)
+    res = tessellate(ext.model, tol)
+    assert not res.problems and res.certified
+    V, T, N, TF = res.combined()
+    dev = measure(ext.original_faces, V, T, tol=tol).to_dict()
+    assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
