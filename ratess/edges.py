@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import _bernstein, _blossom_restrict_many, curve_eval
+from .bezier import _bernstein, _blossom_restrict_many
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
@@ -46,22 +46,35 @@ class EdgeSamples:
     points: np.ndarray
 
 
+# np.clip's ufunc: the same kernel without np.clip's Python-level argument handling (it
+# dominated the small calls here; the values are the same bit for bit)
+_uclip = getattr(getattr(np, "_core", None), "umath", None)
+_uclip = getattr(_uclip, "clip", np.clip)
+
+
 def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     """Index of the piece holding each parameter.  ``t (K,)`` -> ``(K,)`` int, clipped to
     the first/last piece outside the range."""
+    if len(curve.pieces) == 1:
+        return np.zeros(np.shape(t), dtype=np.intp)
     breaks = curve.breaks
     k = np.searchsorted(breaks, t, side="right") - 1
-    return np.clip(k, 0, len(curve.pieces) - 1)
+    return _uclip(k, 0, len(curve.pieces) - 1)
 
 
 def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    d = curve.pieces[0].net.shape[1] - 1
-    out = np.empty((t.shape[0], d))
-    k = piece_index(curve, t)
+    pieces = curve.pieces
     # the pieces' nets were validated when the curve was built: evaluate them unchecked
     # (the same Bernstein products as curve_eval)
+    if len(pieces) == 1:  # (the same products as the loop below, without its selections)
+        p = pieces[0]
+        H = _bernstein(p.net.shape[0] - 1, to_local(t, p.t0, p.t1)) @ p.net
+        return H[:, :-1] / H[:, -1:]
+    d = pieces[0].net.shape[1] - 1
+    out = np.empty((t.shape[0], d))
+    k = piece_index(curve, t)
     for j in np.unique(k):
         sel = k == j
         p = curve.pieces[j]
@@ -84,7 +97,7 @@ def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
     parameter found twice — a knot crossing seen from two faces, a pcurve break — must
     give one sample, not two samples a rounding error apart)."""
     allt = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in arrays] + [np.array([t0, t1])])
-    allt = np.clip(allt, t0, t1)
+    allt = _uclip(allt, t0, t1)
     allt.sort()
     gap = 1e-9 * max(abs(t1 - t0), 1e-300)
     keep = np.concatenate([[True], np.diff(allt) > gap])
@@ -294,8 +307,8 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     pieces = pcurve.pieces
     t0 = np.array([p.t0 for p in pieces])[k]
     t1 = np.array([p.t1 for p in pieces])[k]
-    a_all = np.clip(to_local(t[:-1], t0, t1), 0.0, 1.0)
-    b_all = np.clip(to_local(t[1:], t0, t1), 0.0, 1.0)
+    a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
+    b_all = _uclip(to_local(t[1:], t0, t1), 0.0, 1.0)
     deg = np.array([p.net.shape[0] for p in pieces])[k]
     for n1 in np.unique(deg):
         idx = np.nonzero(deg == n1)[0]
@@ -304,7 +317,9 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
             pts = np.empty((len(idx), 2, 2))
             for j in np.unique(k[idx]):
                 s_ = k[idx] == j
-                ev = curve_eval(pieces[j].net, np.concatenate([a[s_], b[s_]]))
+                net = pieces[j].net  # validated at construction: curve_eval's products, unchecked
+                H = _bernstein(net.shape[0] - 1, np.concatenate([a[s_], b[s_]])) @ net
+                ev = H[:, :-1] / H[:, -1:]
                 m_ = int(s_.sum())
                 pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
         else:
@@ -348,7 +363,7 @@ def _max_distances_to_segments(pts: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     ab = b - a
     L2 = (ab * ab).sum(axis=1)
     rel = pts - a[:, None, :]
-    s = np.clip((rel * ab[:, None, :]).sum(axis=2) / np.where(L2 > 0.0, L2, 1.0)[:, None], 0.0, 1.0)
+    s = _uclip((rel * ab[:, None, :]).sum(axis=2) / np.where(L2 > 0.0, L2, 1.0)[:, None], 0.0, 1.0)
     s = np.where(L2[:, None] > 0.0, s, 0.0)
     foot = a[:, None, :] + s[..., None] * ab[:, None, :]
     return np.sqrt(((pts - foot) ** 2).sum(axis=2)).max(axis=1)

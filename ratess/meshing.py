@@ -50,7 +50,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
-from .steps.extrusion import ruled_axis, ruled_ratio
+from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -931,8 +931,7 @@ def _ruled_ratio_local(nets: np.ndarray, axis: int, eps: np.ndarray, zeta: float
     """Largest ruled-certificate ratio over the four half-cell triangles of each
     restricted net ``(K, n+1, m+1, 4)`` (either diagonal may be chosen), ``(K,)``."""
     H = nets if axis == 1 else np.swapaxes(nets, 1, 2)
-    K = H.shape[0]
-    r = [ruled_ratio(H, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in _CELL_DIAGONALS]
+    r = ruled_ratio_sets(H, _CELL_DIAGONALS[:, None], eps, zeta)  # (4, K), the bounds once
     return np.minimum(np.maximum(r[0], r[1]), np.maximum(r[2], r[3]))
 
 

@@ -163,3 +163,41 @@ def test_jumps_are_found_and_refused():
     t = np.array([pc.pieces[0].t0, pc.pieces[-1].t1])
     with pytest.raises(ConversionError, match="jump"):
         _bulge(pc, t)
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 4),
+       kind=st.sampled_from(["extrusion", "cone", "general", "rounded"]))
+def test_ruled_ratio_sets_equals_ruled_ratio_per_set(seed, n, kind):
+    """The batched form (bounds once, all triangle sets in one triangle_ratio call) gives
+    the per-set certificate (bounds, then triangle_ratio of that set alone) bit for bit,
+    with broadcast and per-net triangle sets, and with rows whose eps leaves no room
+    (+inf)."""
+    from ratess.bezier import surface_restrict
+    from ratess.steps.extrusion import ruled_bounds, ruled_ratio, ruled_ratio_sets
+    from ratess.steps.triangles import triangle_ratio
+
+    def naive(nets, tri, eps, zeta):
+        D = ruled_bounds(nets)
+        room = eps - 2.0 * zeta
+        out = np.full(len(nets), np.inf)
+        ok = np.isfinite(D).all(axis=1) & (room > 0)
+        out[ok] = triangle_ratio(D[ok], 8.0 * room[ok], tri[ok], iterations=4)
+        return out
+
+    p = _ruled_patch(seed, n, kind)
+    zeta = ruled_axis(p.net)[1]
+    rng = np.random.default_rng(seed)
+    K = 7
+    lo = np.sort(rng.uniform(0.0, 1.0, size=(K, 2)), axis=1)
+    nets = np.stack([surface_restrict(p.net, a, max(b, a + 1e-3), 0.0, 1.0) for a, b in lo])
+    eps = rng.uniform(0.01, 1.0, size=K)
+    eps[0] = zeta  # no room: +inf
+    per_net = rng.uniform(0.0, 1.0, size=(3, K, 3, 2))
+    shared = rng.uniform(0.0, 1.0, size=(4, 1, 3, 2))
+    for sets in (per_net, shared):
+        got = ruled_ratio_sets(nets, sets, eps, zeta)
+        want = np.stack([naive(nets, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in sets])
+        assert got.shape == want.shape == (len(sets), K)
+        assert np.isinf(got[:, 0]).all() and np.isfinite(got[:, 1:]).all()
+        assert np.array_equal(got, want)
+        assert np.array_equal(ruled_ratio(nets, np.broadcast_to(sets[0], (K, 3, 2)).copy(), eps, zeta), want[0])

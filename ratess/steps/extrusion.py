@@ -46,7 +46,7 @@ import numpy as np
 
 from .triangles import triangle_ratio
 
-__all__ = ["ruled_axis", "ruled_bounds", "ruled_ratio", "curve_derivative_bounds"]
+__all__ = ["ruled_axis", "ruled_bounds", "ruled_ratio", "ruled_ratio_sets", "curve_derivative_bounds"]
 
 # largest relative difference of the two rows' weights treated as rounding (its effect is
 # carried in the certificate as 2 zeta; not a tolerance)
@@ -124,11 +124,25 @@ def ruled_ratio(nets: np.ndarray, tri_local: np.ndarray, eps: np.ndarray, zeta) 
     (ruling along the second axis), at ``eps (K,)``, with the weight-rounding term
     ``zeta`` (scalar or ``(K,)``).  ``(K,)``; +inf where ``eps <= 2 zeta`` or the bounds
     are unusable."""
+    return ruled_ratio_sets(nets, tri_local[None], eps, zeta)[0]
+
+
+def ruled_ratio_sets(nets: np.ndarray, tri_sets: np.ndarray, eps: np.ndarray, zeta) -> np.ndarray:
+    """:func:`ruled_ratio` of ``J`` triangles per net at once, the bounds of each net taken
+    once: ``tri_sets (J, K, 3, 2)`` (or ``(J, 1, 3, 2)``, broadcast over the nets), the
+    other arguments as there.  ``(J, K)``: row ``j`` equals ``ruled_ratio(nets,
+    tri_sets[j], eps, zeta)`` bit for bit (the same element-wise operations)."""
+    K = nets.shape[0]
+    J = tri_sets.shape[0]
     D = ruled_bounds(nets)
     room = np.asarray(eps, dtype=np.float64) - 2.0 * np.asarray(zeta, dtype=np.float64)
-    room = np.broadcast_to(room, (nets.shape[0],))
-    out = np.full(nets.shape[0], np.inf)
+    room = np.broadcast_to(room, (K,))
+    out = np.full((J, K), np.inf)
     ok = np.all(np.isfinite(D), axis=1) & (room > 0)
     if ok.any():
-        out[ok] = triangle_ratio(D[ok], 8.0 * room[ok], tri_local[ok], iterations=4)
+        n_ok = int(np.count_nonzero(ok))
+        tri = np.broadcast_to(tri_sets, (J, K, 3, 2))[:, ok].reshape(J * n_ok, 3, 2)
+        Dk = np.broadcast_to(D[ok], (J, n_ok, 3)).reshape(J * n_ok, 3)
+        sk = np.broadcast_to(8.0 * room[ok], (J, n_ok)).reshape(J * n_ok)
+        out[:, ok] = triangle_ratio(Dk, sk, tri, iterations=4).reshape(J, n_ok)
     return out
