@@ -64,6 +64,11 @@ __all__ = [
 ]
 
 
+# np.clip's ufunc: the same kernel (and values, bit for bit) without np.clip's Python-level
+# argument handling, which dominates np.clip on small arrays (hot loops call it often)
+_uclip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", np.clip)
+
+
 # ----------------------------------------------------------------------------------------
 # validation helpers
 # ----------------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import _bernstein, _blossom_restrict_many
+from .bezier import _bernstein, _blossom_restrict_many, _uclip
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
@@ -44,12 +44,6 @@ class EdgeSamples:
 
     t: np.ndarray
     points: np.ndarray
-
-
-# np.clip's ufunc: the same kernel without np.clip's Python-level argument handling (it
-# dominated the small calls here; the values are the same bit for bit)
-_uclip = getattr(getattr(np, "_core", None), "umath", None)
-_uclip = getattr(_uclip, "clip", np.clip)
 
 
 def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:

@@ -302,24 +302,41 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
 
 
 def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
-    """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d)."""
-    breaks = pc.breaks
-    k = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pc.pieces) - 1)
-    out = np.empty((len(t), pc.pieces[0].net.shape[1] - 1))
-    for j in np.unique(k):
-        p = pc.pieces[j]
+    """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d).
+
+    Nets that are all finite with positive weights are evaluated unchecked (the products
+    of ``bezier.curve_eval``, which would accept them unchanged); otherwise through
+    ``curve_eval``, which raises on them as before."""
+    pieces = pc.pieces
+    valid = all(np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in pieces)
+    if len(pieces) == 1:
+        k = np.zeros(len(t), dtype=np.intp)
+    else:
+        k = np.searchsorted(pc.breaks, t, side="right") - 1
+        k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
+    out = np.empty((len(t), pieces[0].net.shape[1] - 1))
+    for j in (np.unique(k) if len(pieces) > 1 else (0,)):
+        p = pieces[j]
         sel = k == j
-        out[sel] = bezier.curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
+        if valid:
+            H = bezier._bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
+            out[sel] = H[:, :-1] / H[:, -1:]
+        else:
+            out[sel] = bezier.curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
     return out
+
+
+_CHECK_S = np.linspace(0.0, 1.0, 5)  # the local sample parameters of _check_curve per piece
 
 
 def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int, tol: float):
     """Max distance between OCC's evaluation of ``curve`` and the pieces at sample t."""
-    t = np.concatenate(
-        [from_local(np.linspace(0.0, 1.0, 5), p.t0, p.t1) for p in pc.pieces]
-        + [np.linspace(first, last, 7)]
-    )
-    t = np.clip(t, first, last)
+    t0 = np.array([p.t0 for p in pc.pieces])
+    t1 = np.array([p.t1 for p in pc.pieces])
+    # from_local(linspace(0, 1, 5), t0, t1) of every piece, in one product
+    t = np.concatenate([(t0[:, None] + _CHECK_S[None, :] * (t1 - t0)[:, None]).ravel(),
+                        np.linspace(first, last, 7)])
+    t = bezier._uclip(t, first, last)  # np.clip
     ours = _eval_pieces(pc, t)
     if dim == 3:
         occ = np.array([_xyz(curve.Value(float(x))) for x in t])
