@@ -69,9 +69,22 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     d = pieces[0].net.shape[1] - 1
     out = np.empty((t.shape[0], d))
     k = piece_index(curve, t)
+    n1 = {p.net.shape[0] for p in pieces}
+    if len(n1) == 1 and t.shape[0]:
+        # one degree: every point's Bernstein row in one call (the recursion is
+        # element-wise, so the rows equal those of per-piece calls bit for bit), then each
+        # piece's product on its rows as before
+        t0 = np.array([p.t0 for p in pieces])[k]
+        t1 = np.array([p.t1 for p in pieces])[k]
+        B = _bernstein(n1.pop() - 1, (t - t0) / (t1 - t0))  # to_local of each point
+        for j in np.unique(k):
+            sel = k == j
+            H = B[sel] @ pieces[j].net
+            out[sel] = H[:, :-1] / H[:, -1:]
+        return out
     for j in np.unique(k):
         sel = k == j
-        p = curve.pieces[j]
+        p = pieces[j]
         H = _bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
         out[sel] = H[:, :-1] / H[:, -1:]
     return out
@@ -309,10 +322,14 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
         a, b = a_all[idx], b_all[idx]
         if n1 <= 2:
             pts = np.empty((len(idx), 2, 2))
-            for j in np.unique(k[idx]):
-                s_ = k[idx] == j
-                net = pieces[j].net  # validated at construction: curve_eval's products, unchecked
-                H = _bernstein(net.shape[0] - 1, np.concatenate([a[s_], b[s_]])) @ net
+            # the Bernstein rows of all intervals of this degree at once (element-wise:
+            # the same rows as per-piece calls), then curve_eval's products per piece,
+            # unchecked (the nets were validated at construction)
+            Ba, Bb = _bernstein(n1 - 1, a), _bernstein(n1 - 1, b)
+            kk = k[idx]
+            for j in np.unique(kk):
+                s_ = kk == j
+                H = np.concatenate([Ba[s_], Bb[s_]]) @ pieces[j].net
                 ev = H[:, :-1] / H[:, -1:]
                 m_ = int(s_.sum())
                 pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)

@@ -315,10 +315,21 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
         k = np.searchsorted(pc.breaks, t, side="right") - 1
         k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
     out = np.empty((len(t), pieces[0].net.shape[1] - 1))
+    n1 = {p.net.shape[0] for p in pieces}
+    B = None
+    if valid and len(n1) == 1:
+        # every point's Bernstein row in one call (element-wise recursion: the rows of
+        # per-piece calls, bit for bit)
+        t0 = np.array([p.t0 for p in pieces])[k]
+        t1 = np.array([p.t1 for p in pieces])[k]
+        B = bezier._bernstein(n1.pop() - 1, (t - t0) / (t1 - t0))
     for j in (np.unique(k) if len(pieces) > 1 else (0,)):
         p = pieces[j]
         sel = k == j
-        if valid:
+        if B is not None:
+            H = B[sel] @ p.net
+            out[sel] = H[:, :-1] / H[:, -1:]
+        elif valid:
             H = bezier._bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
             out[sel] = H[:, :-1] / H[:, -1:]
         else:

@@ -1,0 +1,82 @@
+"""The fast paths of ``ratess.edges`` (one Bernstein call per degree, single-piece curves,
+np.clip's ufunc) against the plain per-piece computations they replace: equal bit for bit,
+since the meshes must not change."""
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.bezier import _uclip, curve_eval
+from ratess.brep import BezierCurvePiece, PiecewiseCurve, to_local
+from ratess.edges import chord_bulge, evaluate, piece_index
+
+
+def _curve(seed: int, pieces: int, degrees, d: int = 2) -> PiecewiseCurve:
+    rng = np.random.default_rng(seed)
+    br = np.concatenate([[0.0], np.cumsum(rng.uniform(0.1, 2.0, size=pieces))]) - 0.7
+    out = []
+    for k in range(pieces):
+        n = degrees[k % len(degrees)]
+        w = rng.uniform(0.3, 3.0, size=(n + 1, 1))
+        P = rng.normal(size=(n + 1, d)) * 5.0
+        out.append(BezierCurvePiece(float(br[k]), float(br[k + 1]), np.concatenate([P * w, w], axis=1)))
+    return PiecewiseCurve(out, [0] * (pieces - 1))
+
+
+def _naive_evaluate(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    k = np.clip(np.searchsorted(curve.breaks, t, side="right") - 1, 0, len(curve.pieces) - 1)
+    out = np.empty((len(t), curve.pieces[0].net.shape[1] - 1))
+    for j in np.unique(k):
+        p = curve.pieces[j]
+        out[k == j] = curve_eval(p.net, to_local(t[k == j], p.t0, p.t1))
+    return out
+
+
+def _naive_low_degree_box(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """chord_bulge's box for pieces of degree <= 1 (the interval's end points)."""
+    mids = 0.5 * (t[:-1] + t[1:])
+    k = np.clip(np.searchsorted(curve.breaks, mids, side="right") - 1, 0, len(curve.pieces) - 1)
+    box = np.empty((len(t) - 1, 4))
+    for i in range(len(t) - 1):
+        p = curve.pieces[k[i]]
+        ab = np.clip(to_local(t[i:i + 2], p.t0, p.t1), 0.0, 1.0)
+        e = curve_eval(p.net, ab)
+        box[i] = [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()]
+    return box
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(1, 6),
+       degrees=st.sampled_from([(1,), (2,), (3,), (1, 3), (2, 1, 4)]))
+def test_evaluate_equals_per_piece_curve_eval(seed, pieces, degrees):
+    c = _curve(seed, pieces, degrees)
+    rng = np.random.default_rng(seed + 1)
+    t0, t1 = c.t_range
+    t = np.concatenate([rng.uniform(t0 - 0.5, t1 + 0.5, size=40), c.breaks, [t0, t1]])
+    rng.shuffle(t)
+    assert np.array_equal(evaluate(c, t), _naive_evaluate(c, t))
+    assert np.array_equal(evaluate(c, t[:1]), _naive_evaluate(c, t[:1]))
+    assert evaluate(c, np.zeros(0)).shape == (0, 2)
+    k = np.clip(np.searchsorted(c.breaks, t, side="right") - 1, 0, pieces - 1)
+    assert np.array_equal(piece_index(c, t), k)
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(1, 5))
+def test_chord_bulge_low_degree_equals_per_piece(seed, pieces):
+    c = _curve(seed, pieces, (1,))
+    rng = np.random.default_rng(seed + 2)
+    t0, t1 = c.t_range
+    t = np.unique(np.concatenate([rng.uniform(t0, t1, size=12), c.breaks]))
+    h, box = chord_bulge(c, t)
+    assert np.array_equal(h, np.zeros(len(t) - 1))
+    assert np.array_equal(box, _naive_low_degree_box(c, t))
+
+
+def test_uclip_is_np_clip():
+    x = np.array([-0.0, 0.0, np.nan, -1.0, 2.0, 0.5, 1.0, -np.inf, np.inf, 1e-320])
+    for lo, hi in ((0.0, 1.0), (-0.5, 0.25)):
+        a, b = np.clip(x, lo, hi), _uclip(x, lo, hi)
+        assert np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b))
+    k = np.array([-3, 0, 2, 9])
+    assert np.array_equal(np.clip(k, 0, 4), _uclip(k, 0, 4))
