@@ -626,10 +626,9 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
     if not shares.get("ruled", True):
         return
     rs = shares.get("ruled_sliver")
-    for pl in plans:
-        if not pl.ok:
-            continue
-        _plan_ruled(pl, float(shares["grid"]) * pl.report.eps_interior)
+    ok = [pl for pl in plans if pl.ok]
+    _plan_ruled_many(ok, [float(shares["grid"]) * pl.report.eps_interior for pl in ok])
+    for pl in ok:
         edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
         # for flat faces) and a pcurve is curved
@@ -889,38 +888,71 @@ def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None
     extrusions) and give them seed steps from the ruled certificate: one cell along the
     ruling and, across it, the fewest uniform cells whose two diagonal triangles that
     certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
-    Stores ``{patch: (axis, zeta)}`` as ``plan.ruled``."""
-    found = {}
-    for i, p in enumerate(plan.patches):
-        r = ruled_axis(p.net)
-        if r is None:
-            continue
-        axis, zeta = r
-        if 2.0 * zeta >= eps_grid:
-            continue
-        n = 1
-        while n <= max_cells:
-            k = np.arange(n, dtype=np.float64)
-            lo, hi = k / n, (k + 1) / n
-            z0, z1 = np.zeros(n), np.ones(n)
-            nets = _surface_restrict_many(p.net, lo, hi, z0, z1) if axis == 1 else \
-                _surface_restrict_many(p.net, z0, z1, lo, hi)
-            ratio = _ruled_ratio_local(nets, axis, np.full(n, eps_grid), zeta)
-            if float(ratio.max()) <= 1.0:
-                break
+    Stores ``{patch: (axis, zeta)}`` as ``plan.ruled``.  (:func:`_plan_ruled_many` for
+    one plan.)"""
+    _plan_ruled_many([plan], [eps_grid], max_cells)
+
+
+def _plan_ruled_many(plans: list, eps_grids: list, max_cells: int = 4096) -> None:
+    """:func:`_plan_ruled` of every plan (``eps_grids``: one per plan), all ruled patches
+    searched together: in each round every patch still searching tries its next cell
+    count ``n`` (1, 2, 3, 4, 5, 7, 9, 12, ...: ``max(n + 1, ceil(1.25 n))``, up to
+    ``max_cells``), the restrictions of the patches of one net shape and the ruled
+    certificates of all of them in one batch each.  Every row is computed by the same
+    element-wise operations as patch by patch (bit-identical steps)."""
+    todo = []  # [plan, patch index, axis, zeta, eps_grid, n]
+    for plan, eps_grid in zip(plans, eps_grids):
+        plan.ruled = {}
+        for i, p in enumerate(plan.patches):
+            r = ruled_axis(p.net)
+            if r is None:
+                continue
+            axis, zeta = r
+            if 2.0 * zeta >= eps_grid:
+                continue
+            todo.append([plan, i, axis, zeta, float(eps_grid), 1])
+    while todo:
+        # the restricted nets of every searching patch: (n, n+1, m+1, 4) each, per shape
+        groups: dict = {}
+        for j, (plan, i, axis, zeta, eps_grid, n) in enumerate(todo):
+            groups.setdefault((plan.patches[i].net.shape, axis), []).append(j)
+        ratio_max = np.empty(len(todo))
+        for (shape, axis), js in groups.items():
+            ns = np.array([todo[j][5] for j in js])
+            k = np.concatenate([np.arange(n, dtype=np.float64) for n in ns])
+            nn = np.repeat(ns.astype(np.float64), ns)
+            lo, hi = k / nn, (k + 1) / nn
+            z0, z1 = np.zeros(len(k)), np.ones(len(k))
+            stack = np.stack([todo[j][0].patches[todo[j][1]].net for j in js])[np.repeat(np.arange(len(js)), ns)]
+            nets = _surface_restrict_many(stack, lo, hi, z0, z1) if axis == 1 else \
+                _surface_restrict_many(stack, z0, z1, lo, hi)
+            eps = np.repeat([todo[j][4] for j in js], ns)
+            zeta = np.repeat([todo[j][3] for j in js], ns)
+            ratio = _ruled_ratio_local(nets, axis, eps, zeta)
+            start = np.concatenate([[0], np.cumsum(ns)])
+            ratio_max[js] = np.maximum.reduceat(ratio, start[:-1])
+        nxt = []
+        for j, item in enumerate(todo):
+            plan, i, axis, zeta, eps_grid, n = item
+            if ratio_max[j] <= 1.0:
+                p = plan.patches[i]
+                plan.ruled[i] = (axis, zeta)
+                lu = p.u_range[1] - p.u_range[0]
+                lv = p.v_range[1] - p.v_range[0]
+                if axis == 1:  # ruling along v
+                    plan.du_face[i] = max(plan.du_face[i], lu / n)
+                    plan.dv_face[i] = lv
+                else:
+                    plan.dv_face[i] = max(plan.dv_face[i], lv / n)
+                    plan.du_face[i] = lu
+                continue
             n = max(n + 1, int(math.ceil(n * 1.25)))
-        if n > max_cells:
-            continue
-        found[i] = (axis, zeta)
-        lu = p.u_range[1] - p.u_range[0]
-        lv = p.v_range[1] - p.v_range[0]
-        if axis == 1:  # ruling along v
-            plan.du_face[i] = max(plan.du_face[i], lu / n)
-            plan.dv_face[i] = lv
-        else:
-            plan.dv_face[i] = max(plan.dv_face[i], lv / n)
-            plan.du_face[i] = lu
-    plan.ruled = found
+            if n <= max_cells:
+                item[5] = n
+                nxt.append(item)
+        todo = nxt
+    for plan in plans:
+        plan.ruled = dict(sorted(plan.ruled.items()))  # patch order, as found patch by patch
 
 
 _CELL_DIAGONALS = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],

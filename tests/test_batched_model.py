@@ -140,3 +140,55 @@ def test_grid_points_many_equals_grid_points(seed, G, gap):
     assert len(many) == G
     for (ul, vl, sc), got in zip(grids, many):
         assert np.array_equal(got, D.grid_points(ul, vl, pts, segs, gap, scale=sc))
+
+
+def _plan_ruled_patch_by_patch(plan, eps_grid, max_cells=4096):
+    """The ruled seed-step search one patch at a time (the form _plan_ruled_many batches)."""
+    import math
+
+    from ratess.bezier import _surface_restrict_many
+    from ratess.meshing import _ruled_ratio_local
+    from ratess.steps.extrusion import ruled_axis
+
+    found = {}
+    for i, p in enumerate(plan.patches):
+        r = ruled_axis(p.net)
+        if r is None or 2.0 * r[1] >= eps_grid:
+            continue
+        axis, zeta = r
+        n = 1
+        while n <= max_cells:
+            k = np.arange(n, dtype=np.float64)
+            lo, hi, z0, z1 = k / n, (k + 1) / n, np.zeros(n), np.ones(n)
+            nets = _surface_restrict_many(p.net, lo, hi, z0, z1) if axis == 1 else \
+                _surface_restrict_many(p.net, z0, z1, lo, hi)
+            if float(_ruled_ratio_local(nets, axis, np.full(n, eps_grid), zeta).max()) <= 1.0:
+                break
+            n = max(n + 1, int(math.ceil(n * 1.25)))
+        if n > max_cells:
+            continue
+        found[i] = (axis, zeta)
+        lu, lv = p.u_range[1] - p.u_range[0], p.v_range[1] - p.v_range[0]
+        if axis == 1:
+            plan.du_face[i], plan.dv_face[i] = max(plan.du_face[i], lu / n), lv
+        else:
+            plan.dv_face[i], plan.du_face[i] = max(plan.dv_face[i], lv / n), lu
+    plan.ruled = found
+
+
+@pytest.mark.parametrize("tol_rel", [1e-2, 1e-3])
+def test_ruled_search_of_all_faces_equals_patch_by_patch(model, tol_rel):
+    from ratess.meshing import _plan_ruled_many
+
+    tol = resolve_tolerance(model, None, tol_rel)
+    shares = dict(DEFAULT_SHARES)
+    batch = [p for p in _plan_faces(list(model.faces), tol, "best", shares) if p.ok]
+    alone = [p for p in _plan_faces(list(model.faces), tol, "best", shares) if p.ok]
+    eps = [shares["grid"] * p.report.eps_interior for p in batch]
+    _plan_ruled_many(batch, eps, max_cells=64)  # small cap: some patches run out of cells
+    for p, e in zip(alone, eps):
+        _plan_ruled_patch_by_patch(p, e, max_cells=64)
+    assert any(p.ruled for p in alone)
+    for a, b in zip(batch, alone):
+        assert a.ruled == b.ruled and list(a.ruled) == list(b.ruled)
+        assert np.array_equal(a.du_face, b.du_face) and np.array_equal(a.dv_face, b.dv_face)
