@@ -971,9 +971,12 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
     """Ruled certificate ratio (``ratess.steps.extrusion``) of each triangle ``tri_uv
     (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``, from the patch
     restricted to the triangle's parameter box; +inf on patches that are not ruled and
-    for degenerate boxes.  ``(T,)``."""
+    for degenerate boxes.  ``(T,)``.  The patches of one net shape and ruling axis are
+    restricted and certified in one batch (row by row the same operations as patch by
+    patch)."""
     out = np.full(len(patch), np.inf)
     found = plan.ruled
+    groups: dict = {}
     for pi in np.unique(patch):
         rr = found.get(int(pi))
         if rr is None:
@@ -991,8 +994,14 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
         if not wide.any():
             continue
         sel, u, v, u0, u1, v0, v1 = (x[wide] for x in (sel, u, v, u0, u1, v0, v1))
-        nets = _surface_restrict_many(p.net, u0, u1, v0, v1)
         loc = np.stack([(u - u0[:, None]) / (u1 - u0)[:, None], (v - v0[:, None]) / (v1 - v0)[:, None]], axis=2)
+        groups.setdefault((p.net.shape, axis), []).append((p.net, zeta, sel, loc, u0, u1, v0, v1))
+    for (_, axis), items in groups.items():
+        counts = [len(it[2]) for it in items]
+        stack = np.stack([it[0] for it in items])[np.repeat(np.arange(len(items)), counts)]
+        sel, loc, u0, u1, v0, v1 = (np.concatenate([it[j] for it in items]) for j in range(2, 8))
+        zeta = np.repeat([it[1] for it in items], counts)
+        nets = _surface_restrict_many(stack, u0, u1, v0, v1)
         if axis == 1:
             out[sel] = ruled_ratio(nets, loc, eps[sel], zeta)
         else:

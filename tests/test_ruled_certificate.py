@@ -201,3 +201,27 @@ def test_ruled_ratio_sets_equals_ruled_ratio_per_set(seed, n, kind):
         assert np.isinf(got[:, 0]).all() and np.isfinite(got[:, 1:]).all()
         assert np.array_equal(got, want)
         assert np.array_equal(ruled_ratio(nets, np.broadcast_to(sets[0], (K, 3, 2)).copy(), eps, zeta), want[0])
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
+def test_ruled_ratio_tri_batched_over_patches_equals_patch_alone(seed, n):
+    """Patches of one shape and axis are certified in one batch: each triangle's ratio
+    equals the one its patch gives alone, bit for bit (mixed axes and a non-ruled patch
+    included)."""
+    rng = np.random.default_rng(seed)
+    kinds = ["extrusion", "cone", "general", "rounded"]
+    patches = [_ruled_patch(seed + j, n, kinds[j % 4], u_range=(float(j), j + 1.0), axis=(0 if j == 3 else 1))
+               for j in range(5)]
+    plan = SimpleNamespace(patches=patches, ruled={j: ruled_axis(p.net) for j, p in enumerate(patches) if j != 2})
+    tris = [_triangles(rng, p, 6, 0.3) for p in patches]
+    patch = np.repeat(np.arange(5), 6)
+    order = rng.permutation(len(patch))
+    tri = np.concatenate(tris)[order]
+    patch = patch[order]
+    eps = rng.uniform(0.05, 2.0, size=len(patch))
+    got = _ruled_ratio_tri(plan, patch, tri, eps)
+    assert np.isinf(got[patch == 2]).all()
+    for j in (0, 1, 3, 4):
+        m = patch == j
+        alone = _ruled_ratio_tri(_plan(patches[j]), np.zeros(int(m.sum()), dtype=np.int64), tri[m], eps[m])
+        assert np.array_equal(got[m], alone)
