@@ -309,9 +309,14 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     box = np.zeros((max(K - 1, 0), 4))
     if K < 2:
         return h, box
+    pieces = pcurve.pieces
+    if len(pieces) == 1:
+        h, box = _chord_bulge_one(pieces[0], t, h, box)
+        if ends is not None:
+            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+        return h, box
     mids = 0.5 * (t[:-1] + t[1:])
     k = piece_index(pcurve, mids)
-    pieces = pcurve.pieces
     t0 = np.array([p.t0 for p in pieces])[k]
     t1 = np.array([p.t1 for p in pieces])[k]
     a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
@@ -349,6 +354,26 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
         box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     if ends is not None:
         h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+    return h, box
+
+
+def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
+    """:func:`chord_bulge` of a one-piece pcurve (no piece lookup): the same operations
+    on the same values as the general path (``h``, ``box``: its zero arrays, filled)."""
+    a = _uclip(to_local(t[:-1], piece.t0, piece.t1), 0.0, 1.0)
+    b = _uclip(to_local(t[1:], piece.t0, piece.t1), 0.0, 1.0)
+    net = piece.net
+    n1 = net.shape[0]
+    if n1 <= 2:
+        m_ = len(a)
+        H = np.concatenate([_bernstein(n1 - 1, a), _bernstein(n1 - 1, b)]) @ net
+        ev = H[:, :-1] / H[:, -1:]
+        pts = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+    else:
+        sub = _blossom_restrict_many(net[None], a, b)  # (I, n+1, 3)
+        pts = sub[..., :2] / sub[..., 2:3]
+        h = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
+    box[:] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     return h, box
 
 

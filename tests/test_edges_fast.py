@@ -80,3 +80,23 @@ def test_uclip_is_np_clip():
         assert np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b))
     k = np.array([-3, 0, 2, 9])
     assert np.array_equal(np.clip(k, 0, 4), _uclip(k, 0, 4))
+
+
+@given(seed=st.integers(0, 10_000), degree=st.integers(1, 4))
+def test_chord_bulge_one_piece_equals_general_path(seed, degree):
+    """The one-piece shortcut of chord_bulge gives what the general (piece lookup) path
+    gives on the same piece, bit for bit, with and without moved ends."""
+    c2 = _curve(seed, 2, (degree,))
+    c1 = PiecewiseCurve([c2.pieces[0]], [])
+    p = c2.pieces[0]
+    rng = np.random.default_rng(seed + 3)
+    t = np.unique(np.concatenate([rng.uniform(p.t0, p.t1, size=9), [p.t0, p.t1]]))
+    h1, b1 = chord_bulge(c1, t)
+    h2, b2 = chord_bulge(c2, t)
+    assert np.array_equal(h1, h2) and np.array_equal(b1, b2)
+    t = t[t < p.t1]  # (evaluate takes the next piece at the break; _curve's pieces need not meet)
+    ends = evaluate(c1, t) + rng.normal(size=(len(t), 2)) * 1e-3
+    h1, b1 = chord_bulge(c1, t, ends)
+    h2, b2 = chord_bulge(c2, t, ends)
+    assert np.array_equal(h1, h2) and np.array_equal(b1, b2)
+    assert chord_bulge(c1, t[:1])[0].shape == (0,)
