@@ -208,15 +208,19 @@ def _as_int(k, what: str, minimum: int = 0) -> int:
 def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
     """Unchecked :func:`bernstein_matrix`: ``(T,) -> (T, n+1)`` by the triangular recursion
     ``B_i^k = (1-t) B_i^{k-1} + t B_{i-1}^{k-1}`` (convex combinations on [0, 1])."""
-    B = np.zeros((t.shape[0], n + 1))
-    B[:, 0] = 1.0
+    # column by column (contiguous 1-D arrays; the strided column updates of a (T, n+1)
+    # table were the cost for long t), the same operations on every element as the table
+    # form: new[0] = s old[0], new[i] = s old[i] + t old[i-1], new[k] = 0 + t old[k-1]
+    # (the table's zero-initialized column plus t old[k-1]; keeps the sign of zero)
     s = 1.0 - t
+    cols = [np.ones(t.shape[0])]
     for k in range(1, n + 1):
-        # new[i] = (1-t) old[i] + t old[i-1], vectorised over i
-        old = B[:, :k].copy()
-        B[:, :k] = s[:, None] * old
-        B[:, 1 : k + 1] += t[:, None] * old
-    return B
+        new = [s * cols[0]]
+        for i in range(1, k):
+            new.append(s * cols[i] + t * cols[i - 1])
+        new.append(0.0 + t * cols[k - 1])
+        cols = new
+    return np.stack(cols, axis=1)
 
 
 def bernstein_matrix(n: int, t) -> np.ndarray:

@@ -1002,3 +1002,28 @@ def test_bernstein_algebra_rejects(bad):
 def test_bernstein_multiply_rejects_non_broadcasting_tails():
     with pytest.raises(InvalidInputError, match="broadcast"):
         bz.bernstein_multiply(np.ones((2, 3)), np.ones((2, 4)))
+
+
+def _bernstein_table(n, t):
+    """The triangular recursion on a (T, n+1) table (the form bezier._bernstein replaced)."""
+    B = np.zeros((t.shape[0], n + 1))
+    B[:, 0] = 1.0
+    s = 1.0 - t
+    for k in range(1, n + 1):
+        old = B[:, :k].copy()
+        B[:, :k] = s[:, None] * old
+        B[:, 1 : k + 1] += t[:, None] * old
+    return B
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 5, 9])
+def test_bernstein_columns_equal_the_table_recursion_bit_for_bit(n):
+    from ratess.bezier import _bernstein
+
+    rng = np.random.default_rng(n)
+    t = np.concatenate([[-0.0, 0.0, 1.0, 0.5, 1e-300, -1e-300], rng.uniform(-0.3, 1.3, size=200)])
+    got = _bernstein(n, t)
+    want = _bernstein_table(n, t)
+    assert got.shape == want.shape == (len(t), n + 1) and got.flags.c_contiguous
+    assert got.tobytes() == want.tobytes()
+    assert _bernstein(n, np.zeros(0)).shape == (0, n + 1)
