@@ -143,7 +143,7 @@ def _compound(shapes) -> TopoDS_Compound:
 
 
 def _xyz(p) -> tuple[float, float, float]:
-    return (p.X(), p.Y(), p.Z())
+    return p.Coord()  # (X(), Y(), Z()) in one call
 
 
 def _shape_size(shape: TopoDS_Shape) -> float:
@@ -177,8 +177,8 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
         net = np.empty((n, 4))
         for i in range(1, n + 1):
             w = arc.Weight(i)
-            net[i - 1, :3] = np.multiply(_xyz(arc.Pole(i)), w)
-            net[i - 1, 3] = w
+            x, y, z = arc.Pole(i).Coord()
+            net[i - 1] = (x * w, y * w, z * w, w)  # (double products, as np.multiply's)
         nets.append(net)
     return nets
 
@@ -191,8 +191,8 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
         net = np.empty((n, 3))
         for i in range(1, n + 1):
             w = arc.Weight(i)
-            p = arc.Pole(i)
-            net[i - 1] = (p.X() * w, p.Y() * w, w)
+            x, y = arc.Pole(i).Coord()
+            net[i - 1] = (x * w, y * w, w)
         nets.append(net)
     return nets
 
@@ -204,9 +204,12 @@ def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
     deg = bs.Degree()
     knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
     mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
+    inner = np.asarray(breaks[1:-1], dtype=np.float64)
+    if not len(inner):
+        return []
+    nearest = np.argmin(np.abs(knots[None, :] - inner[:, None]), axis=1)  # (first minimum, as per break)
     out = []
-    for b in breaks[1:-1]:
-        k = int(np.argmin(np.abs(knots - b)))
+    for b, k in zip(inner, nearest.tolist()):
         out.append(deg - mults[k] if abs(knots[k] - b) <= ptol else deg)
     return out
 
@@ -323,6 +326,18 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
         t0 = np.array([p.t0 for p in pieces])[k]
         t1 = np.array([p.t1 for p in pieces])[k]
         B = bezier._bernstein(n1.pop() - 1, (t - t0) / (t1 - t0))
+    if B is not None and len(pieces) > 1:
+        # rows grouped by piece (stable: each piece's rows in their order, as B[k == j]
+        # gives them), each group's product from a fresh copy as before, one projection
+        order = np.argsort(k, kind="stable")
+        ks = k[order]
+        cut = np.flatnonzero(ks[1:] != ks[:-1]) + 1
+        starts = [0] + cut.tolist()
+        ends = cut.tolist() + [len(ks)]
+        Bs = B[order]
+        H = np.concatenate([Bs[a:b].copy() @ pieces[int(ks[a])].net for a, b in zip(starts, ends)])
+        out[order] = H[:, :-1] / H[:, -1:]
+        return out
     for j in (np.unique(k) if len(pieces) > 1 else (0,)):
         p = pieces[j]
         sel = k == j
@@ -352,7 +367,7 @@ def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int,
     if dim == 3:
         occ = np.array([_xyz(curve.Value(float(x))) for x in t])
     else:
-        occ = np.array([(lambda p: (p.X(), p.Y()))(curve.Value(float(x))) for x in t])
+        occ = np.array([curve.Value(float(x)).Coord() for x in t])
     return float(np.max(np.linalg.norm(ours - occ, axis=1)))
 
 
