@@ -67,20 +67,32 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
         H = _bernstein(p.net.shape[0] - 1, to_local(t, p.t0, p.t1)) @ p.net
         return H[:, :-1] / H[:, -1:]
     d = pieces[0].net.shape[1] - 1
-    out = np.empty((t.shape[0], d))
-    k = piece_index(curve, t)
-    n1 = {p.net.shape[0] for p in pieces}
-    if len(n1) == 1 and t.shape[0]:
+    nT = t.shape[0]
+    out = np.empty((nT, d))
+    t0s = [p.t0 for p in pieces]
+    breaks = np.array(t0s + [pieces[-1].t1])  # curve.breaks
+    k = _uclip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)  # piece_index
+    n1 = pieces[0].net.shape[0]
+    if nT and all(p.net.shape[0] == n1 for p in pieces):
         # one degree: every point's Bernstein row in one call (the recursion is
         # element-wise, so the rows equal those of per-piece calls bit for bit), then each
-        # piece's product on its rows as before
-        t0 = np.array([p.t0 for p in pieces])[k]
+        # piece's product on its rows: grouped by a stable sort (each piece's rows in the
+        # order B[k == j] gives them), each group from a fresh copy as before (a product's
+        # rounding depends on its row count, so the groups must stay the same), one
+        # projection
         t1 = np.array([p.t1 for p in pieces])[k]
-        B = _bernstein(n1.pop() - 1, (t - t0) / (t1 - t0))  # to_local of each point
-        for j in np.unique(k):
-            sel = k == j
-            H = B[sel] @ pieces[j].net
-            out[sel] = H[:, :-1] / H[:, -1:]
+        B = _bernstein(n1 - 1, (t - breaks[:-1][k]) / (t1 - breaks[:-1][k]))  # to_local
+        order = np.argsort(k, kind="stable")
+        ks = k[order].tolist()
+        Bs = B[order]
+        parts = []
+        a = 0
+        for b in range(1, nT + 1):
+            if b == nT or ks[b] != ks[a]:
+                parts.append(Bs[a:b].copy() @ pieces[ks[a]].net)
+                a = b
+        H = np.concatenate(parts)
+        out[order] = H[:, :-1] / H[:, -1:]
         return out
     for j in np.unique(k):
         sel = k == j
