@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
+from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -331,8 +331,8 @@ class _FacePlan:
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
-        iu = np.clip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
-        iv = np.clip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
+        iu = _uclip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
+        iv = _uclip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
@@ -666,15 +666,19 @@ def _extend_patches(face: Face):
     from dataclasses import replace as dc_replace
 
     # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
-    # with one Bernstein matrix per degree
-    pts = []
+    # with one Bernstein matrix per degree, all nets of a shape in one stacked product
+    # (numpy multiplies each stacked net exactly as alone: the same values)
+    by_shape: dict = {}
     for loop in face.loops:
         for use in loop.uses:
             for p in use.pcurve.pieces:
-                H = _hull_samples_basis(p.net.shape[0] - 1) @ p.net
-                pts.append(H[:, :-1] / H[:, -1:])
-    if not pts:
+                by_shape.setdefault(p.net.shape, []).append(p.net)
+    if not by_shape:
         return list(face.patches), None
+    pts = []
+    for (n1, d1), nets in by_shape.items():
+        H = np.matmul(_hull_samples_basis(n1 - 1), np.stack(nets))  # (P, 65, d+1)
+        pts.append((H[..., :-1] / H[..., -1:]).reshape(-1, d1 - 1))
     allp = np.concatenate(pts)
     lo = allp.min(axis=0)
     hi = allp.max(axis=0)
@@ -1101,8 +1105,8 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
     :meth:`_FacePlan.cells`)."""
-    iu = np.clip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = np.clip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    iu = _uclip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = _uclip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     return iu, iv
 
 

@@ -192,3 +192,19 @@ def test_ruled_search_of_all_faces_equals_patch_by_patch(model, tol_rel):
     for a, b in zip(batch, alone):
         assert a.ruled == b.ruled and list(a.ruled) == list(b.ruled)
         assert np.array_equal(a.du_face, b.du_face) and np.array_equal(a.dv_face, b.dv_face)
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 9), P=st.integers(1, 40))
+def test_stacked_hull_samples_equal_each_net_alone(seed, n, P):
+    """_extend_patches multiplies the hull-sample basis with all pcurve nets of a shape in
+    one stacked product: each equals the product with that net alone, bit for bit."""
+    from ratess.meshing import _hull_samples_basis
+
+    rng = np.random.default_rng(seed)
+    nets = np.concatenate([rng.normal(size=(P, n + 1, 2)) * rng.uniform(0.01, 100.0),
+                           rng.uniform(0.2, 3.0, size=(P, n + 1, 1))], axis=2)
+    B = _hull_samples_basis(n)
+    stacked = np.matmul(B, nets)
+    for i in range(P):
+        assert np.array_equal(stacked[i], B @ nets[i])
+

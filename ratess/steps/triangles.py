@@ -47,7 +47,7 @@ def _as_finite(x, what: str) -> np.ndarray:
         arr = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"{what} must be a real array: {exc}") from None
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InvalidInputError(f"{what} must be finite")
     return arr
 
@@ -65,7 +65,7 @@ def _as_D(D, T: int) -> np.ndarray:
         D = np.broadcast_to(D, (T, 3))
     elif D.shape != (T, 3):
         raise InvalidInputError(f"D must have shape (3,) or (T, 3) = ({T}, 3); got {D.shape}")
-    if np.any(D < 0.0):
+    if (D < 0.0).any():
         raise InvalidInputError("D (D_uu, D_uv, D_vv) must be >= 0")
     return D
 
@@ -76,7 +76,7 @@ def _as_scale(scale, T: int) -> np.ndarray:
         s = np.broadcast_to(s, (T,))
     elif s.shape != (T,):
         raise InvalidInputError(f"scale must be a scalar or have shape ({T},); got {s.shape}")
-    if np.any(s <= 0.0):
+    if (s <= 0.0).any():
         raise InvalidInputError("scale (8 eps w_min) must be > 0")
     return s
 
@@ -154,11 +154,11 @@ def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
 
     # D_uv = 0: the form is already diagonal, there is no a to choose
     diag = ~degen & (Duv == 0.0)
-    if np.any(diag):
+    if diag.any():
         out[diag] = _diam2(Duu[diag], Dvv[diag], [x[diag] for x in U], [x[diag] for x in W], cross2[diag])
 
     gen = ~degen & (Duv > 0.0)
-    if not np.any(gen):
+    if not gen.any():
         return out
     Duu, Duv, Dvv, cross2 = Duu[gen], Duv[gen], Dvv[gen], cross2[gen]
     U = [x[gen] for x in U]
@@ -180,7 +180,7 @@ def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
         settled |= ok & (dk <= q[k] * _ONE_PLUS)
         V = np.minimum(V, dk)
     todo = ~settled
-    if np.any(todo) and iterations > 0:
+    if iterations > 0 and todo.any():
         Du, Dm, Dv, Vt, c2 = Duu[todo], Duv[todo], Dvv[todo], V[todo], cross2[todo]
         Ut = [x[todo] for x in U]
         Wt = [x[todo] for x in W]
@@ -210,7 +210,7 @@ def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
         hi = np.maximum(hi, lo)
         # (only an absurd rounding could break finiteness; such triangles keep V)
         good = (lo > 0.0) & (hi < np.inf)
-        if not np.all(good):
+        if not good.all():
             Du, Dm, Dv, Vt, c2, lo, hi = (x[good] for x in (Du, Dm, Dv, Vt, c2, lo, hi))
             Ut = [x[good] for x in Ut]
             Wt = [x[good] for x in Wt]
@@ -259,7 +259,7 @@ def triangle_ratio(D, scale, tri_uv, *, iterations: int = 16) -> np.ndarray:
     h = np.abs(edges).max(axis=(1, 2))
     live = h > 0.0
     out = np.zeros(T)
-    if not np.any(live):
+    if not live.any():
         return out
     e = edges[live] / h[live, None, None]
     du, dv = e[..., 0], e[..., 1]
