@@ -173,13 +173,12 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom_BezierCurve = conv.Arc(k)
-        n = arc.NbPoles()
-        net = np.empty((n, 4))
-        for i in range(1, n + 1):
+        rows = []
+        for i in range(1, arc.NbPoles() + 1):
             w = arc.Weight(i)
             x, y, z = arc.Pole(i).Coord()
-            net[i - 1] = (x * w, y * w, z * w, w)  # (double products, as np.multiply's)
-        nets.append(net)
+            rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
     return nets
 
 
@@ -187,13 +186,12 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom2d_BezierCurve = conv.Arc(k)
-        n = arc.NbPoles()
-        net = np.empty((n, 3))
-        for i in range(1, n + 1):
+        rows = []
+        for i in range(1, arc.NbPoles() + 1):
             w = arc.Weight(i)
             x, y = arc.Pole(i).Coord()
-            net[i - 1] = (x * w, y * w, w)
-        nets.append(net)
+            rows.append((x * w, y * w, w))
+        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
     return nets
 
 
