@@ -328,15 +328,23 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
             h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
         return h, box
     mids = 0.5 * (t[:-1] + t[1:])
-    k = piece_index(pcurve, mids)
-    t0 = np.array([p.t0 for p in pieces])[k]
+    breaks = np.array([p.t0 for p in pieces] + [pieces[-1].t1])  # curve.breaks
+    k = _uclip(np.searchsorted(breaks, mids, side="right") - 1, 0, len(pieces) - 1)  # piece_index
+    t0 = breaks[:-1][k]
     t1 = np.array([p.t1 for p in pieces])[k]
     a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
     b_all = _uclip(to_local(t[1:], t0, t1), 0.0, 1.0)
-    deg = np.array([p.net.shape[0] for p in pieces])[k]
-    for n1 in np.unique(deg):
-        idx = np.nonzero(deg == n1)[0]
-        a, b = a_all[idx], b_all[idx]
+    shape = pieces[0].net.shape
+    one_shape = all(p.net.shape == shape for p in pieces)
+    if one_shape:  # one degree: every interval at once (the same values as selected)
+        groups = [(shape[0], np.arange(K - 1), a_all, b_all)]
+    else:
+        deg = np.array([p.net.shape[0] for p in pieces])[k]
+        groups = []
+        for n1 in np.unique(deg):
+            idx = np.nonzero(deg == n1)[0]
+            groups.append((n1, idx, a_all[idx], b_all[idx]))
+    for n1, idx, a, b in groups:
         if n1 <= 2:
             pts = np.empty((len(idx), 2, 2))
             # the Bernstein rows of all intervals of this degree at once (element-wise:
@@ -353,8 +361,7 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
         else:
             # every interval's restricted net at once (one batched blossom table over
             # the intervals of all pieces of this degree)
-            nets = np.stack([pieces[j].net for j in range(len(pieces))]) if len(
-                {p.net.shape for p in pieces}) == 1 else None
+            nets = np.stack([p.net for p in pieces]) if one_shape else None
             if nets is not None:
                 sub = _blossom_restrict_many(nets[k[idx]], a, b)  # (I, n+1, 3)
             else:

@@ -1193,9 +1193,17 @@ def _jump_breaks(pcurve) -> np.ndarray:
     pcs = pcurve.pieces
     if len(pcs) < 2:
         return np.zeros(0)
-    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
-    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
-    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    shape = pcs[0].net.shape
+    if all(p.net.shape == shape for p in pcs):
+        # all nets at once: the same quotients as piece by piece
+        N = np.stack([p.net for p in pcs])
+        ends = N[:-1, -1, :-1] / N[:-1, -1, -1:]
+        starts = N[1:, 0, :-1] / N[1:, 0, -1:]
+        allp = (N[:, :, :-1] / N[:, :, -1:]).reshape(-1, shape[1] - 1)
+    else:
+        ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+        starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+        allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
     ext = float(np.ptp(allp, axis=0).max())
     gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
     br = np.array([p.t0 for p in pcs[1:]])

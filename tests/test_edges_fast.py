@@ -35,15 +35,22 @@ def _naive_evaluate(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 
 def _naive_low_degree_box(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
-    """chord_bulge's box for pieces of degree <= 1 (the interval's end points)."""
+    """chord_bulge's box for pieces of degree <= 1 (the interval's end points), in the
+    form it replaced: per piece, one curve_eval of the starts and ends of its intervals
+    (the same row groups, so the same products)."""
     mids = 0.5 * (t[:-1] + t[1:])
     k = np.clip(np.searchsorted(curve.breaks, mids, side="right") - 1, 0, len(curve.pieces) - 1)
+    t0 = np.array([p.t0 for p in curve.pieces])[k]
+    t1 = np.array([p.t1 for p in curve.pieces])[k]
+    a = np.clip(to_local(t[:-1], t0, t1), 0.0, 1.0)
+    b = np.clip(to_local(t[1:], t0, t1), 0.0, 1.0)
     box = np.empty((len(t) - 1, 4))
-    for i in range(len(t) - 1):
-        p = curve.pieces[k[i]]
-        ab = np.clip(to_local(t[i:i + 2], p.t0, p.t1), 0.0, 1.0)
-        e = curve_eval(p.net, ab)
-        box[i] = [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()]
+    for j in np.unique(k):
+        s_ = k == j
+        m = int(s_.sum())
+        e = curve_eval(curve.pieces[j].net, np.concatenate([a[s_], b[s_]]))
+        pts = np.stack([e[:m], e[m:]], axis=1)
+        box[s_] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     return box
 
 
@@ -100,3 +107,34 @@ def test_chord_bulge_one_piece_equals_general_path(seed, degree):
     h2, b2 = chord_bulge(c2, t, ends)
     assert np.array_equal(h1, h2) and np.array_equal(b1, b2)
     assert chord_bulge(c1, t[:1])[0].shape == (0,)
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(2, 6), degrees=st.sampled_from([(2,), (3,), (2, 3), (1, 4)]))
+def test_chord_bulge_many_pieces_equals_interval_by_interval(seed, pieces, degrees):
+    """chord_bulge on a many-piece pcurve (batched over intervals and pieces) equals the
+    hull of each interval's own restricted net, computed one interval at a time."""
+    from ratess.bezier import _blossom_restrict_many
+    from ratess.edges import _max_distances_to_segments
+
+    c = _curve(seed, pieces, degrees)
+    rng = np.random.default_rng(seed + 4)
+    t0, t1 = c.t_range
+    t = np.unique(np.concatenate([rng.uniform(t0, t1, size=15), c.breaks]))
+    h, box = chord_bulge(c, t)
+    mids = 0.5 * (t[:-1] + t[1:])
+    k = np.clip(np.searchsorted(c.breaks, mids, side="right") - 1, 0, pieces - 1)
+    for i in range(len(t) - 1):
+        p = c.pieces[k[i]]
+        a, b = np.clip(to_local(t[i:i + 2], p.t0, p.t1), 0.0, 1.0)
+        if p.net.shape[0] <= 2:
+            # (a matrix product's rounding may depend on its row count: close, not equal)
+            e = curve_eval(p.net, np.array([a, b]))
+            assert h[i] == 0.0
+            assert np.allclose(box[i], [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()],
+                               rtol=1e-14, atol=1e-14)
+        else:
+            # the restriction is element-wise: exactly the interval's own net
+            sub = _blossom_restrict_many(p.net[None], np.array([a]), np.array([b]))
+            e = sub[0, :, :2] / sub[0, :, 2:3]
+            assert h[i] == _max_distances_to_segments(e[None], e[None, 0], e[None, -1])[0]
+            assert np.array_equal(box[i], [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()])

@@ -225,3 +225,32 @@ def test_ruled_ratio_tri_batched_over_patches_equals_patch_alone(seed, n):
         m = patch == j
         alone = _ruled_ratio_tri(_plan(patches[j]), np.zeros(int(m.sum()), dtype=np.int64), tri[m], eps[m])
         assert np.array_equal(got[m], alone)
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(2, 8), n=st.integers(1, 4), jumps=st.integers(0, 3))
+def test_jump_breaks_stacked_equals_piece_by_piece(seed, pieces, n, jumps):
+    """_jump_breaks on equal-shape nets (one stacked quotient) equals the piece-by-piece
+    form it replaced, bit for bit (pieces share end points except at the shifted breaks,
+    where a gap opens)."""
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(pieces * n + 1, 2)) * 5.0
+    jump_at = set(rng.choice(np.arange(1, pieces), size=min(jumps, pieces - 1), replace=False).tolist())
+    offset = np.zeros(2)
+    out = []
+    for k in range(pieces):
+        if k in jump_at:
+            offset = offset + 1.0 + rng.uniform(size=2)  # a gap at break k
+        Q = P[k * n:(k + 1) * n + 1] + offset
+        w = rng.uniform(0.5, 2.0, size=(n + 1, 1))
+        out.append((float(k), float(k + 1), Q, w))
+    curve = PiecewiseCurve([BezierCurvePiece(a, b, np.concatenate([Q * w, w], axis=1)) for a, b, Q, w in out],
+                           [0] * (pieces - 1))
+    pcs = curve.pieces
+    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    ext = float(np.ptp(allp, axis=0).max())
+    gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
+    want = np.array([p.t0 for p in pcs[1:]])[~(gap <= 1e-9 * max(ext, 1e-300))]
+    assert len(want) == len(jump_at)
+    assert np.array_equal(_jump_breaks(curve), want)
