@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .bezier import _bernstein, _blossom_restrict_many, curve_eval
+from .bezier import _bernstein, _blossom_restrict_many, _uclip
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
@@ -49,22 +49,54 @@ class EdgeSamples:
 def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     """Index of the piece holding each parameter.  ``t (K,)`` -> ``(K,)`` int, clipped to
     the first/last piece outside the range."""
+    if len(curve.pieces) == 1:
+        return np.zeros(np.shape(t), dtype=np.intp)
     breaks = curve.breaks
     k = np.searchsorted(breaks, t, side="right") - 1
-    return np.clip(k, 0, len(curve.pieces) - 1)
+    return _uclip(k, 0, len(curve.pieces) - 1)
 
 
 def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
     t = np.atleast_1d(np.asarray(t, dtype=np.float64))
-    d = curve.pieces[0].net.shape[1] - 1
-    out = np.empty((t.shape[0], d))
-    k = piece_index(curve, t)
+    pieces = curve.pieces
     # the pieces' nets were validated when the curve was built: evaluate them unchecked
     # (the same Bernstein products as curve_eval)
+    if len(pieces) == 1:  # (the same products as the loop below, without its selections)
+        p = pieces[0]
+        H = _bernstein(p.net.shape[0] - 1, to_local(t, p.t0, p.t1)) @ p.net
+        return H[:, :-1] / H[:, -1:]
+    d = pieces[0].net.shape[1] - 1
+    nT = t.shape[0]
+    out = np.empty((nT, d))
+    t0s = [p.t0 for p in pieces]
+    breaks = np.array(t0s + [pieces[-1].t1])  # curve.breaks
+    k = _uclip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)  # piece_index
+    n1 = pieces[0].net.shape[0]
+    if nT and all(p.net.shape[0] == n1 for p in pieces):
+        # one degree: every point's Bernstein row in one call (the recursion is
+        # element-wise, so the rows equal those of per-piece calls bit for bit), then each
+        # piece's product on its rows: grouped by a stable sort (each piece's rows in the
+        # order B[k == j] gives them), each group from a fresh copy as before (a product's
+        # rounding depends on its row count, so the groups must stay the same), one
+        # projection
+        t1 = np.array([p.t1 for p in pieces])[k]
+        B = _bernstein(n1 - 1, (t - breaks[:-1][k]) / (t1 - breaks[:-1][k]))  # to_local
+        order = np.argsort(k, kind="stable")
+        ks = k[order].tolist()
+        Bs = B[order]
+        parts = []
+        a = 0
+        for b in range(1, nT + 1):
+            if b == nT or ks[b] != ks[a]:
+                parts.append(Bs[a:b].copy() @ pieces[ks[a]].net)
+                a = b
+        H = np.concatenate(parts)
+        out[order] = H[:, :-1] / H[:, -1:]
+        return out
     for j in np.unique(k):
         sel = k == j
-        p = curve.pieces[j]
+        p = pieces[j]
         H = _bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
         out[sel] = H[:, :-1] / H[:, -1:]
     return out
@@ -84,7 +116,7 @@ def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
     parameter found twice — a knot crossing seen from two faces, a pcurve break — must
     give one sample, not two samples a rounding error apart)."""
     allt = np.concatenate([np.asarray(a, dtype=np.float64).ravel() for a in arrays] + [np.array([t0, t1])])
-    allt = np.clip(allt, t0, t1)
+    allt = _uclip(allt, t0, t1)
     allt.sort()
     gap = 1e-9 * max(abs(t1 - t0), 1e-300)
     keep = np.concatenate([[True], np.diff(allt) > gap])
@@ -289,29 +321,47 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     box = np.zeros((max(K - 1, 0), 4))
     if K < 2:
         return h, box
-    mids = 0.5 * (t[:-1] + t[1:])
-    k = piece_index(pcurve, mids)
     pieces = pcurve.pieces
-    t0 = np.array([p.t0 for p in pieces])[k]
+    if len(pieces) == 1:
+        h, box = _chord_bulge_one(pieces[0], t, h, box)
+        if ends is not None:
+            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+        return h, box
+    mids = 0.5 * (t[:-1] + t[1:])
+    breaks = np.array([p.t0 for p in pieces] + [pieces[-1].t1])  # curve.breaks
+    k = _uclip(np.searchsorted(breaks, mids, side="right") - 1, 0, len(pieces) - 1)  # piece_index
+    t0 = breaks[:-1][k]
     t1 = np.array([p.t1 for p in pieces])[k]
-    a_all = np.clip(to_local(t[:-1], t0, t1), 0.0, 1.0)
-    b_all = np.clip(to_local(t[1:], t0, t1), 0.0, 1.0)
-    deg = np.array([p.net.shape[0] for p in pieces])[k]
-    for n1 in np.unique(deg):
-        idx = np.nonzero(deg == n1)[0]
-        a, b = a_all[idx], b_all[idx]
+    a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
+    b_all = _uclip(to_local(t[1:], t0, t1), 0.0, 1.0)
+    shape = pieces[0].net.shape
+    one_shape = all(p.net.shape == shape for p in pieces)
+    if one_shape:  # one degree: every interval at once (the same values as selected)
+        groups = [(shape[0], np.arange(K - 1), a_all, b_all)]
+    else:
+        deg = np.array([p.net.shape[0] for p in pieces])[k]
+        groups = []
+        for n1 in np.unique(deg):
+            idx = np.nonzero(deg == n1)[0]
+            groups.append((n1, idx, a_all[idx], b_all[idx]))
+    for n1, idx, a, b in groups:
         if n1 <= 2:
             pts = np.empty((len(idx), 2, 2))
-            for j in np.unique(k[idx]):
-                s_ = k[idx] == j
-                ev = curve_eval(pieces[j].net, np.concatenate([a[s_], b[s_]]))
+            # the Bernstein rows of all intervals of this degree at once (element-wise:
+            # the same rows as per-piece calls), then curve_eval's products per piece,
+            # unchecked (the nets were validated at construction)
+            Ba, Bb = _bernstein(n1 - 1, a), _bernstein(n1 - 1, b)
+            kk = k[idx]
+            for j in np.unique(kk):
+                s_ = kk == j
+                H = np.concatenate([Ba[s_], Bb[s_]]) @ pieces[j].net
+                ev = H[:, :-1] / H[:, -1:]
                 m_ = int(s_.sum())
                 pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
         else:
             # every interval's restricted net at once (one batched blossom table over
             # the intervals of all pieces of this degree)
-            nets = np.stack([pieces[j].net for j in range(len(pieces))]) if len(
-                {p.net.shape for p in pieces}) == 1 else None
+            nets = np.stack([p.net for p in pieces]) if one_shape else None
             if nets is not None:
                 sub = _blossom_restrict_many(nets[k[idx]], a, b)  # (I, n+1, 3)
             else:
@@ -323,6 +373,26 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
         box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     if ends is not None:
         h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+    return h, box
+
+
+def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
+    """:func:`chord_bulge` of a one-piece pcurve (no piece lookup): the same operations
+    on the same values as the general path (``h``, ``box``: its zero arrays, filled)."""
+    a = _uclip(to_local(t[:-1], piece.t0, piece.t1), 0.0, 1.0)
+    b = _uclip(to_local(t[1:], piece.t0, piece.t1), 0.0, 1.0)
+    net = piece.net
+    n1 = net.shape[0]
+    if n1 <= 2:
+        m_ = len(a)
+        H = np.concatenate([_bernstein(n1 - 1, a), _bernstein(n1 - 1, b)]) @ net
+        ev = H[:, :-1] / H[:, -1:]
+        pts = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+    else:
+        sub = _blossom_restrict_many(net[None], a, b)  # (I, n+1, 3)
+        pts = sub[..., :2] / sub[..., 2:3]
+        h = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
+    box[:] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
     return h, box
 
 
@@ -348,7 +418,7 @@ def _max_distances_to_segments(pts: np.ndarray, a: np.ndarray, b: np.ndarray) ->
     ab = b - a
     L2 = (ab * ab).sum(axis=1)
     rel = pts - a[:, None, :]
-    s = np.clip((rel * ab[:, None, :]).sum(axis=2) / np.where(L2 > 0.0, L2, 1.0)[:, None], 0.0, 1.0)
+    s = _uclip((rel * ab[:, None, :]).sum(axis=2) / np.where(L2 > 0.0, L2, 1.0)[:, None], 0.0, 1.0)
     s = np.where(L2[:, None] > 0.0, s, 0.0)
     foot = a[:, None, :] + s[..., None] * ab[:, None, :]
     return np.sqrt(((pts - foot) ** 2).sum(axis=2)).max(axis=1)

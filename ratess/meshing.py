@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, surface_derivs, surface_eval, surface_restrict
+from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
@@ -52,7 +52,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
-from .steps.extrusion import ruled_axis, ruled_ratio
+from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -341,8 +341,8 @@ class _FacePlan:
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
-        iu = np.clip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
-        iv = np.clip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
+        iu = _uclip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
+        iv = _uclip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
@@ -656,10 +656,9 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
     if not shares.get("ruled", True):
         return
     rs = shares.get("ruled_sliver")
-    for pl in plans:
-        if not pl.ok:
-            continue
-        _plan_ruled(pl, float(shares["grid"]) * pl.report.eps_interior)
+    ok = [pl for pl in plans if pl.ok]
+    _plan_ruled_many(ok, [float(shares["grid"]) * pl.report.eps_interior for pl in ok])
+    for pl in ok:
         edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
         # for flat faces) and a pcurve is curved
@@ -697,15 +696,19 @@ def _extend_patches(face: Face):
     from dataclasses import replace as dc_replace
 
     # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
-    # with one Bernstein matrix per degree
-    pts = []
+    # with one Bernstein matrix per degree, all nets of a shape in one stacked product
+    # (numpy multiplies each stacked net exactly as alone: the same values)
+    by_shape: dict = {}
     for loop in face.loops:
         for use in loop.uses:
             for p in use.pcurve.pieces:
-                H = _hull_samples_basis(p.net.shape[0] - 1) @ p.net
-                pts.append(H[:, :-1] / H[:, -1:])
-    if not pts:
+                by_shape.setdefault(p.net.shape, []).append(p.net)
+    if not by_shape:
         return list(face.patches), None
+    pts = []
+    for (n1, d1), nets in by_shape.items():
+        H = np.matmul(_hull_samples_basis(n1 - 1), np.stack(nets))  # (P, 65, d+1)
+        pts.append((H[..., :-1] / H[..., -1:]).reshape(-1, d1 - 1))
     allp = np.concatenate(pts)
     lo = allp.min(axis=0)
     hi = allp.max(axis=0)
@@ -919,38 +922,71 @@ def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None
     extrusions) and give them seed steps from the ruled certificate: one cell along the
     ruling and, across it, the fewest uniform cells whose two diagonal triangles that
     certificate accepts at ``eps_grid`` (when that is coarser than the plan's step).
-    Stores ``{patch: (axis, zeta)}`` as ``plan.ruled``."""
-    found = {}
-    for i, p in enumerate(plan.patches):
-        r = ruled_axis(p.net)
-        if r is None:
-            continue
-        axis, zeta = r
-        if 2.0 * zeta >= eps_grid:
-            continue
-        n = 1
-        while n <= max_cells:
-            k = np.arange(n, dtype=np.float64)
-            lo, hi = k / n, (k + 1) / n
-            z0, z1 = np.zeros(n), np.ones(n)
-            nets = _surface_restrict_many(p.net, lo, hi, z0, z1) if axis == 1 else \
-                _surface_restrict_many(p.net, z0, z1, lo, hi)
-            ratio = _ruled_ratio_local(nets, axis, np.full(n, eps_grid), zeta)
-            if float(ratio.max()) <= 1.0:
-                break
+    Stores ``{patch: (axis, zeta)}`` as ``plan.ruled``.  (:func:`_plan_ruled_many` for
+    one plan.)"""
+    _plan_ruled_many([plan], [eps_grid], max_cells)
+
+
+def _plan_ruled_many(plans: list, eps_grids: list, max_cells: int = 4096) -> None:
+    """:func:`_plan_ruled` of every plan (``eps_grids``: one per plan), all ruled patches
+    searched together: in each round every patch still searching tries its next cell
+    count ``n`` (1, 2, 3, 4, 5, 7, 9, 12, ...: ``max(n + 1, ceil(1.25 n))``, up to
+    ``max_cells``), the restrictions of the patches of one net shape and the ruled
+    certificates of all of them in one batch each.  Every row is computed by the same
+    element-wise operations as patch by patch (bit-identical steps)."""
+    todo = []  # [plan, patch index, axis, zeta, eps_grid, n]
+    for plan, eps_grid in zip(plans, eps_grids):
+        plan.ruled = {}
+        for i, p in enumerate(plan.patches):
+            r = ruled_axis(p.net)
+            if r is None:
+                continue
+            axis, zeta = r
+            if 2.0 * zeta >= eps_grid:
+                continue
+            todo.append([plan, i, axis, zeta, float(eps_grid), 1])
+    while todo:
+        # the restricted nets of every searching patch: (n, n+1, m+1, 4) each, per shape
+        groups: dict = {}
+        for j, (plan, i, axis, zeta, eps_grid, n) in enumerate(todo):
+            groups.setdefault((plan.patches[i].net.shape, axis), []).append(j)
+        ratio_max = np.empty(len(todo))
+        for (shape, axis), js in groups.items():
+            ns = np.array([todo[j][5] for j in js])
+            k = np.concatenate([np.arange(n, dtype=np.float64) for n in ns])
+            nn = np.repeat(ns.astype(np.float64), ns)
+            lo, hi = k / nn, (k + 1) / nn
+            z0, z1 = np.zeros(len(k)), np.ones(len(k))
+            stack = np.stack([todo[j][0].patches[todo[j][1]].net for j in js])[np.repeat(np.arange(len(js)), ns)]
+            nets = _surface_restrict_many(stack, lo, hi, z0, z1) if axis == 1 else \
+                _surface_restrict_many(stack, z0, z1, lo, hi)
+            eps = np.repeat([todo[j][4] for j in js], ns)
+            zeta = np.repeat([todo[j][3] for j in js], ns)
+            ratio = _ruled_ratio_local(nets, axis, eps, zeta)
+            start = np.concatenate([[0], np.cumsum(ns)])
+            ratio_max[js] = np.maximum.reduceat(ratio, start[:-1])
+        nxt = []
+        for j, item in enumerate(todo):
+            plan, i, axis, zeta, eps_grid, n = item
+            if ratio_max[j] <= 1.0:
+                p = plan.patches[i]
+                plan.ruled[i] = (axis, zeta)
+                lu = p.u_range[1] - p.u_range[0]
+                lv = p.v_range[1] - p.v_range[0]
+                if axis == 1:  # ruling along v
+                    plan.du_face[i] = max(plan.du_face[i], lu / n)
+                    plan.dv_face[i] = lv
+                else:
+                    plan.dv_face[i] = max(plan.dv_face[i], lv / n)
+                    plan.du_face[i] = lu
+                continue
             n = max(n + 1, int(math.ceil(n * 1.25)))
-        if n > max_cells:
-            continue
-        found[i] = (axis, zeta)
-        lu = p.u_range[1] - p.u_range[0]
-        lv = p.v_range[1] - p.v_range[0]
-        if axis == 1:  # ruling along v
-            plan.du_face[i] = max(plan.du_face[i], lu / n)
-            plan.dv_face[i] = lv
-        else:
-            plan.dv_face[i] = max(plan.dv_face[i], lv / n)
-            plan.du_face[i] = lu
-    plan.ruled = found
+            if n <= max_cells:
+                item[5] = n
+                nxt.append(item)
+        todo = nxt
+    for plan in plans:
+        plan.ruled = dict(sorted(plan.ruled.items()))  # patch order, as found patch by patch
 
 
 _CELL_DIAGONALS = np.array([[[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], [[0.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
@@ -961,8 +997,7 @@ def _ruled_ratio_local(nets: np.ndarray, axis: int, eps: np.ndarray, zeta: float
     """Largest ruled-certificate ratio over the four half-cell triangles of each
     restricted net ``(K, n+1, m+1, 4)`` (either diagonal may be chosen), ``(K,)``."""
     H = nets if axis == 1 else np.swapaxes(nets, 1, 2)
-    K = H.shape[0]
-    r = [ruled_ratio(H, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in _CELL_DIAGONALS]
+    r = ruled_ratio_sets(H, _CELL_DIAGONALS[:, None], eps, zeta)  # (4, K), the bounds once
     return np.minimum(np.maximum(r[0], r[1]), np.maximum(r[2], r[3]))
 
 
@@ -970,9 +1005,12 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
     """Ruled certificate ratio (``ratess.steps.extrusion``) of each triangle ``tri_uv
     (T, 3, 2)`` (face parameters) of patch ``patch (T,)`` at ``eps (T,)``, from the patch
     restricted to the triangle's parameter box; +inf on patches that are not ruled and
-    for degenerate boxes.  ``(T,)``."""
+    for degenerate boxes.  ``(T,)``.  The patches of one net shape and ruling axis are
+    restricted and certified in one batch (row by row the same operations as patch by
+    patch)."""
     out = np.full(len(patch), np.inf)
     found = plan.ruled
+    groups: dict = {}
     for pi in np.unique(patch):
         rr = found.get(int(pi))
         if rr is None:
@@ -990,8 +1028,14 @@ def _ruled_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps
         if not wide.any():
             continue
         sel, u, v, u0, u1, v0, v1 = (x[wide] for x in (sel, u, v, u0, u1, v0, v1))
-        nets = _surface_restrict_many(p.net, u0, u1, v0, v1)
         loc = np.stack([(u - u0[:, None]) / (u1 - u0)[:, None], (v - v0[:, None]) / (v1 - v0)[:, None]], axis=2)
+        groups.setdefault((p.net.shape, axis), []).append((p.net, zeta, sel, loc, u0, u1, v0, v1))
+    for (_, axis), items in groups.items():
+        counts = [len(it[2]) for it in items]
+        stack = np.stack([it[0] for it in items])[np.repeat(np.arange(len(items)), counts)]
+        sel, loc, u0, u1, v0, v1 = (np.concatenate([it[j] for it in items]) for j in range(2, 8))
+        zeta = np.repeat([it[1] for it in items], counts)
+        nets = _surface_restrict_many(stack, u0, u1, v0, v1)
         if axis == 1:
             out[sel] = ruled_ratio(nets, loc, eps[sel], zeta)
         else:
@@ -1147,8 +1191,8 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
     :meth:`_FacePlan.cells`)."""
-    iu = np.clip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = np.clip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    iu = _uclip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = _uclip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     return iu, iv
 
 
@@ -1235,9 +1279,17 @@ def _jump_breaks(pcurve) -> np.ndarray:
     pcs = pcurve.pieces
     if len(pcs) < 2:
         return np.zeros(0)
-    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
-    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
-    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    shape = pcs[0].net.shape
+    if all(p.net.shape == shape for p in pcs):
+        # all nets at once: the same quotients as piece by piece
+        N = np.stack([p.net for p in pcs])
+        ends = N[:-1, -1, :-1] / N[:-1, -1, -1:]
+        starts = N[1:, 0, :-1] / N[1:, 0, -1:]
+        allp = (N[:, :, :-1] / N[:, :, -1:]).reshape(-1, shape[1] - 1)
+    else:
+        ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+        starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+        allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
     ext = float(np.ptp(allp, axis=0).max())
     gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
     br = np.array([p.t0 for p in pcs[1:]])

@@ -163,3 +163,94 @@ def test_jumps_are_found_and_refused():
     t = np.array([pc.pieces[0].t0, pc.pieces[-1].t1])
     with pytest.raises(ConversionError, match="jump"):
         _bulge(pc, t)
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 4),
+       kind=st.sampled_from(["extrusion", "cone", "general", "rounded"]))
+def test_ruled_ratio_sets_equals_ruled_ratio_per_set(seed, n, kind):
+    """The batched form (bounds once, all triangle sets in one triangle_ratio call) gives
+    the per-set certificate (bounds, then triangle_ratio of that set alone) bit for bit,
+    with broadcast and per-net triangle sets, and with rows whose eps leaves no room
+    (+inf)."""
+    from ratess.bezier import surface_restrict
+    from ratess.steps.extrusion import ruled_bounds, ruled_ratio, ruled_ratio_sets
+    from ratess.steps.triangles import triangle_ratio
+
+    def naive(nets, tri, eps, zeta):
+        D = ruled_bounds(nets)
+        room = eps - 2.0 * zeta
+        out = np.full(len(nets), np.inf)
+        ok = np.isfinite(D).all(axis=1) & (room > 0)
+        out[ok] = triangle_ratio(D[ok], 8.0 * room[ok], tri[ok], iterations=4)
+        return out
+
+    p = _ruled_patch(seed, n, kind)
+    zeta = ruled_axis(p.net)[1]
+    rng = np.random.default_rng(seed)
+    K = 7
+    lo = np.sort(rng.uniform(0.0, 1.0, size=(K, 2)), axis=1)
+    nets = np.stack([surface_restrict(p.net, a, max(b, a + 1e-3), 0.0, 1.0) for a, b in lo])
+    eps = rng.uniform(0.01, 1.0, size=K)
+    eps[0] = zeta  # no room: +inf
+    per_net = rng.uniform(0.0, 1.0, size=(3, K, 3, 2))
+    shared = rng.uniform(0.0, 1.0, size=(4, 1, 3, 2))
+    for sets in (per_net, shared):
+        got = ruled_ratio_sets(nets, sets, eps, zeta)
+        want = np.stack([naive(nets, np.broadcast_to(t, (K, 3, 2)).copy(), eps, zeta) for t in sets])
+        assert got.shape == want.shape == (len(sets), K)
+        assert np.isinf(got[:, 0]).all() and np.isfinite(got[:, 1:]).all()
+        assert np.array_equal(got, want)
+        assert np.array_equal(ruled_ratio(nets, np.broadcast_to(sets[0], (K, 3, 2)).copy(), eps, zeta), want[0])
+
+
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 3))
+def test_ruled_ratio_tri_batched_over_patches_equals_patch_alone(seed, n):
+    """Patches of one shape and axis are certified in one batch: each triangle's ratio
+    equals the one its patch gives alone, bit for bit (mixed axes and a non-ruled patch
+    included)."""
+    rng = np.random.default_rng(seed)
+    kinds = ["extrusion", "cone", "general", "rounded"]
+    patches = [_ruled_patch(seed + j, n, kinds[j % 4], u_range=(float(j), j + 1.0), axis=(0 if j == 3 else 1))
+               for j in range(5)]
+    plan = SimpleNamespace(patches=patches, ruled={j: ruled_axis(p.net) for j, p in enumerate(patches) if j != 2})
+    tris = [_triangles(rng, p, 6, 0.3) for p in patches]
+    patch = np.repeat(np.arange(5), 6)
+    order = rng.permutation(len(patch))
+    tri = np.concatenate(tris)[order]
+    patch = patch[order]
+    eps = rng.uniform(0.05, 2.0, size=len(patch))
+    got = _ruled_ratio_tri(plan, patch, tri, eps)
+    assert np.isinf(got[patch == 2]).all()
+    for j in (0, 1, 3, 4):
+        m = patch == j
+        alone = _ruled_ratio_tri(_plan(patches[j]), np.zeros(int(m.sum()), dtype=np.int64), tri[m], eps[m])
+        assert np.array_equal(got[m], alone)
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(2, 8), n=st.integers(1, 4), jumps=st.integers(0, 3))
+def test_jump_breaks_stacked_equals_piece_by_piece(seed, pieces, n, jumps):
+    """_jump_breaks on equal-shape nets (one stacked quotient) equals the piece-by-piece
+    form it replaced, bit for bit (pieces share end points except at the shifted breaks,
+    where a gap opens)."""
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(pieces * n + 1, 2)) * 5.0
+    jump_at = set(rng.choice(np.arange(1, pieces), size=min(jumps, pieces - 1), replace=False).tolist())
+    offset = np.zeros(2)
+    out = []
+    for k in range(pieces):
+        if k in jump_at:
+            offset = offset + 1.0 + rng.uniform(size=2)  # a gap at break k
+        Q = P[k * n:(k + 1) * n + 1] + offset
+        w = rng.uniform(0.5, 2.0, size=(n + 1, 1))
+        out.append((float(k), float(k + 1), Q, w))
+    curve = PiecewiseCurve([BezierCurvePiece(a, b, np.concatenate([Q * w, w], axis=1)) for a, b, Q, w in out],
+                           [0] * (pieces - 1))
+    pcs = curve.pieces
+    ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
+    starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
+    allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
+    ext = float(np.ptp(allp, axis=0).max())
+    gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
+    want = np.array([p.t0 for p in pcs[1:]])[~(gap <= 1e-9 * max(ext, 1e-300))]
+    assert len(want) == len(jump_at)
+    assert np.array_equal(_jump_breaks(curve), want)

@@ -143,7 +143,7 @@ def _compound(shapes) -> TopoDS_Compound:
 
 
 def _xyz(p) -> tuple[float, float, float]:
-    return (p.X(), p.Y(), p.Z())
+    return p.Coord()  # (X(), Y(), Z()) in one call
 
 
 def _shape_size(shape: TopoDS_Shape) -> float:
@@ -173,13 +173,12 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom_BezierCurve = conv.Arc(k)
-        n = arc.NbPoles()
-        net = np.empty((n, 4))
-        for i in range(1, n + 1):
+        rows = []
+        for i in range(1, arc.NbPoles() + 1):
             w = arc.Weight(i)
-            net[i - 1, :3] = np.multiply(_xyz(arc.Pole(i)), w)
-            net[i - 1, 3] = w
-        nets.append(net)
+            x, y, z = arc.Pole(i).Coord()
+            rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
     return nets
 
 
@@ -187,13 +186,12 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom2d_BezierCurve = conv.Arc(k)
-        n = arc.NbPoles()
-        net = np.empty((n, 3))
-        for i in range(1, n + 1):
+        rows = []
+        for i in range(1, arc.NbPoles() + 1):
             w = arc.Weight(i)
-            p = arc.Pole(i)
-            net[i - 1] = (p.X() * w, p.Y() * w, w)
-        nets.append(net)
+            x, y = arc.Pole(i).Coord()
+            rows.append((x * w, y * w, w))
+        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
     return nets
 
 
@@ -204,9 +202,12 @@ def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
     deg = bs.Degree()
     knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
     mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
+    inner = np.asarray(breaks[1:-1], dtype=np.float64)
+    if not len(inner):
+        return []
+    nearest = np.argmin(np.abs(knots[None, :] - inner[:, None]), axis=1)  # (first minimum, as per break)
     out = []
-    for b in breaks[1:-1]:
-        k = int(np.argmin(np.abs(knots - b)))
+    for b, k in zip(inner, nearest.tolist()):
         out.append(deg - mults[k] if abs(knots[k] - b) <= ptol else deg)
     return out
 
@@ -302,29 +303,69 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
 
 
 def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
-    """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d)."""
-    breaks = pc.breaks
-    k = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pc.pieces) - 1)
-    out = np.empty((len(t), pc.pieces[0].net.shape[1] - 1))
-    for j in np.unique(k):
-        p = pc.pieces[j]
+    """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d).
+
+    Nets that are all finite with positive weights are evaluated unchecked (the products
+    of ``bezier.curve_eval``, which would accept them unchanged); otherwise through
+    ``curve_eval``, which raises on them as before."""
+    pieces = pc.pieces
+    valid = all(np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in pieces)
+    if len(pieces) == 1:
+        k = np.zeros(len(t), dtype=np.intp)
+    else:
+        k = np.searchsorted(pc.breaks, t, side="right") - 1
+        k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
+    out = np.empty((len(t), pieces[0].net.shape[1] - 1))
+    n1 = {p.net.shape[0] for p in pieces}
+    B = None
+    if valid and len(n1) == 1:
+        # every point's Bernstein row in one call (element-wise recursion: the rows of
+        # per-piece calls, bit for bit)
+        t0 = np.array([p.t0 for p in pieces])[k]
+        t1 = np.array([p.t1 for p in pieces])[k]
+        B = bezier._bernstein(n1.pop() - 1, (t - t0) / (t1 - t0))
+    if B is not None and len(pieces) > 1:
+        # rows grouped by piece (stable: each piece's rows in their order, as B[k == j]
+        # gives them), each group's product from a fresh copy as before, one projection
+        order = np.argsort(k, kind="stable")
+        ks = k[order]
+        cut = np.flatnonzero(ks[1:] != ks[:-1]) + 1
+        starts = [0] + cut.tolist()
+        ends = cut.tolist() + [len(ks)]
+        Bs = B[order]
+        H = np.concatenate([Bs[a:b].copy() @ pieces[int(ks[a])].net for a, b in zip(starts, ends)])
+        out[order] = H[:, :-1] / H[:, -1:]
+        return out
+    for j in (np.unique(k) if len(pieces) > 1 else (0,)):
+        p = pieces[j]
         sel = k == j
-        out[sel] = bezier.curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
+        if B is not None:
+            H = B[sel] @ p.net
+            out[sel] = H[:, :-1] / H[:, -1:]
+        elif valid:
+            H = bezier._bernstein(p.net.shape[0] - 1, to_local(t[sel], p.t0, p.t1)) @ p.net
+            out[sel] = H[:, :-1] / H[:, -1:]
+        else:
+            out[sel] = bezier.curve_eval(p.net, to_local(t[sel], p.t0, p.t1))
     return out
+
+
+_CHECK_S = np.linspace(0.0, 1.0, 5)  # the local sample parameters of _check_curve per piece
 
 
 def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int, tol: float):
     """Max distance between OCC's evaluation of ``curve`` and the pieces at sample t."""
-    t = np.concatenate(
-        [from_local(np.linspace(0.0, 1.0, 5), p.t0, p.t1) for p in pc.pieces]
-        + [np.linspace(first, last, 7)]
-    )
-    t = np.clip(t, first, last)
+    t0 = np.array([p.t0 for p in pc.pieces])
+    t1 = np.array([p.t1 for p in pc.pieces])
+    # from_local(linspace(0, 1, 5), t0, t1) of every piece, in one product
+    t = np.concatenate([(t0[:, None] + _CHECK_S[None, :] * (t1 - t0)[:, None]).ravel(),
+                        np.linspace(first, last, 7)])
+    t = bezier._uclip(t, first, last)  # np.clip
     ours = _eval_pieces(pc, t)
     if dim == 3:
         occ = np.array([_xyz(curve.Value(float(x))) for x in t])
     else:
-        occ = np.array([(lambda p: (p.X(), p.Y()))(curve.Value(float(x))) for x in t])
+        occ = np.array([curve.Value(float(x)).Coord() for x in t])
     return float(np.max(np.linalg.norm(ours - occ, axis=1)))
 
 
