@@ -93,13 +93,15 @@ def job_ratess(path: str, tol: float, out: str) -> dict:
 
 
 def job_brepmesh(path: str, deflection: float, out: str) -> dict:
+    # OCC's own pipeline, as a BRepMesh user runs it: OCC's plain STEP reader (runs 1-10
+    # read with ratess's `load`, whose input screens are ~40% of its time: BRepMesh's
+    # figures were inflated by them), BRepMesh, the STL written
     from ratess.export import write_mesh
-    from ratess.occ.brepmesh import brepmesh_mesh
-    from ratess.occ.read import load
+    from ratess.occ.brepmesh import brepmesh_mesh, read_step_plain
 
     base = _rss_mb()
     t0 = time.perf_counter()
-    m = brepmesh_mesh(load(path), deflection, angular=0.5)
+    m = brepmesh_mesh(read_step_plain(path), deflection, angular=0.5)
     write_mesh(out, m.vertices, m.triangles)
     dt = time.perf_counter() - t0
     return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(m.triangles)),

@@ -264,3 +264,21 @@ def test_tuned_on_the_sphere_is_verified(sample_shapes):
     assert dev.mesh_to_brep_max <= tol and dev.brep_to_mesh_max <= tol
     print(f"\nsphere tol={tol}: tuned deflection {d:.4g}, {len(T)} triangles, "
           f"deviation {dev.max():.4g}; steps {[(round(h.deflection, 4), h.triangles, h.ok) for h in hist]}")
+
+
+def test_plain_occ_read_gives_the_same_shape_as_load(samples_dir, tmp_path):
+    # the benchmark times BRepMesh on OCC's plain reader (without ratess's input screens):
+    # it must mesh the same geometry as ratess's reader does
+    from ratess.errors import InvalidInputError
+    from ratess.occ.brepmesh import brepmesh_mesh, read_step_plain
+    from ratess.occ.read import load
+
+    for name in ("assembly", "bracket"):
+        p = samples_dir / f"{name}.step"
+        a, b = brepmesh_mesh(read_step_plain(p), 0.5), brepmesh_mesh(load(p), 0.5)
+        assert len(a.triangles) == len(b.triangles)
+        np.testing.assert_allclose(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0), atol=1e-9)
+    bad = tmp_path / "bad.step"
+    bad.write_text("not a step file\n")
+    with pytest.raises(InvalidInputError):
+        read_step_plain(bad)

@@ -132,6 +132,28 @@ def _as_shape(shape) -> TopoDS_Shape:
     return obj
 
 
+def read_step_plain(path) -> TopoDS_Shape:
+    """The shape of a STEP file as a plain OCC user reads it (``STEPControl_Reader``:
+    ``ReadFile``, ``TransferRoots``, ``OneShape``, as cadquery's ``importStep`` does), in
+    millimetres, without ratess's input screens (``ratess.occ.read.load`` checks entity
+    numbers, reference cycles, huge numbers and unusable geometry before and after the
+    transfer: about 40% of its time on the corpus).  For timing OCC's own pipeline in the
+    benchmark.  Raises :class:`InvalidInputError` when OCC cannot read the file."""
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_Reader
+
+    Interface_Static.SetCVal_s("xstep.cascade.unit", "MM")
+    reader = STEPControl_Reader()
+    if reader.ReadFile(str(path)) != IFSelect_RetDone:
+        raise InvalidInputError(f"{path}: OCC's STEP reader failed")
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    if shape is None or shape.IsNull():
+        raise InvalidInputError(f"{path}: no shape transferred")
+    return shape
+
+
 def _map(shape: TopoDS_Shape, kind) -> TopTools_IndexedMapOfShape:
     m = TopTools_IndexedMapOfShape()
     TopExp.MapShapes_s(shape, kind, m)
