@@ -497,3 +497,39 @@ def test_non_ascii_path(tmp_path):
     path.write_bytes(GOOD.read_bytes())
     doc = load(path)
     assert faces_of(doc) == 6 and doc.source == str(path)
+
+
+def _naive_cycle(refs):
+    state = {}
+
+    def visit(n):
+        state[n] = 1
+        for c in refs[n]:
+            if c not in refs:
+                continue
+            if state.get(c) == 1 or (c not in state and visit(c)):
+                return True
+        state[n] = 2
+        return False
+
+    return any(n not in state and visit(n) for n in list(refs))
+
+
+def test_reference_cycle_check_matches_a_naive_walk():
+    # the vectorised (Kahn) check against a plain recursive walk, on random entity graphs
+    # with and without cycles, references to undefined entities and repeated references
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from ratess.occ.read import _has_reference_cycle
+
+    @given(st.dictionaries(st.integers(1, 40), st.lists(st.integers(1, 50), max_size=4), max_size=30),
+           st.booleans())
+    def check(refs, acyclic):
+        if acyclic:  # keep only references to larger ids: no cycle possible
+            refs = {k: [c for c in v if c > k] for k, v in refs.items()}
+        assert _has_reference_cycle(refs) == _naive_cycle(refs)
+        if acyclic:
+            assert not _has_reference_cycle(refs)
+
+    check()

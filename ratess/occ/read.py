@@ -47,6 +47,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
 from OCP.Message import Message
@@ -67,7 +69,7 @@ from OCP.TopAbs import (
     TopAbs_SOLID,
     TopAbs_VERTEX,
 )
-from OCP.TopExp import TopExp_Explorer
+from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 from OCP.BRep import BRep_Builder, BRep_Tool
@@ -80,6 +82,7 @@ from OCP.XCAFDoc import (
     XCAFDoc_DocumentTool,
     XCAFDoc_ShapeTool,
 )
+from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as TopTools_IndexedMapOfShape
 from OCP.collections import Sequence_TDF_Label
 
 from ..errors import InvalidInputError, ReadError
@@ -265,6 +268,33 @@ MAX_LITERAL = 1e100
 _REF_RE = re.compile(rb"#(\d+)")
 
 
+def _has_reference_cycle(refs: dict) -> bool:
+    """Whether the entity graph ``refs`` (entity -> referenced entities; references to
+    undefined entities ignored) has a cycle: repeatedly remove the entities all of whose
+    references are removed (Kahn's algorithm, one numpy pass per level of the graph);
+    entities left over lie on or above a cycle."""
+    if not refs:
+        return False
+    ids = np.fromiter(refs.keys(), dtype=np.int64, count=len(refs))
+    order = np.argsort(ids)
+    sid = ids[order]
+    counts = np.fromiter((len(v) for v in refs.values()), dtype=np.int64, count=len(refs))
+    flat = np.fromiter((c for v in refs.values() for c in v), dtype=np.int64, count=int(counts.sum()))
+    src = np.repeat(np.arange(len(ids)), counts)
+    pos = np.minimum(np.searchsorted(sid, flat), len(sid) - 1)
+    known = sid[pos] == flat
+    src, dst = src[known], order[pos[known]]
+    left = np.bincount(src, minlength=len(ids))  # references not yet removed
+    removed = np.zeros(len(ids), dtype=bool)
+    frontier = left == 0
+    while frontier.any():
+        removed |= frontier
+        hit = frontier[dst]
+        left -= np.bincount(src[hit], minlength=len(ids))
+        frontier = (left == 0) & ~removed
+    return not removed.all()
+
+
 def _check_entity_ids(path: Path, data: bytes) -> None:
     """Raise :class:`ReadError` if an entity number (``#N``, outside strings and comments)
     exceeds :data:`MAX_ENTITY_ID`, a number exceeds :data:`MAX_LITERAL` in magnitude, an
@@ -295,6 +325,9 @@ def _check_entity_ids(path: Path, data: bytes) -> None:
             shown = shown if len(shown) <= 30 else shown[:24] + "..."
             raise ReadError(f"{path}: the number {shown} is beyond {MAX_LITERAL:g} in magnitude: damaged data, "
                             "not geometry")
+    if not _has_reference_cycle(refs):
+        return
+    # a cycle exists: find one to name (depth-first walk)
     state: dict[int, int] = {}  # 1: on the current path, 2: done
     for root in refs:
         if root in state:
@@ -465,6 +498,14 @@ def _bad_point(p) -> bool:
     return not all(abs(c) <= MAX_COORDINATE for c in xyz)  # False for NaN too
 
 
+def _unique(shape: TopoDS_Shape, kind, cast) -> list:
+    """The sub-shapes of ``kind`` of ``shape``, each once (``TopExp::MapShapes``: same
+    TShape and location), cast with ``cast``."""
+    m = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, kind, m)
+    return [cast(m.FindKey(i)) for i in range(1, m.Extent() + 1)]
+
+
 def geometry_problem(shape: TopoDS_Shape) -> str | None:
     """Why ``shape`` cannot be meshed as geometry, or None: a vertex, an edge curve
     (ends and middle) or a face surface (corners and centre of its parameter range) at
@@ -472,16 +513,11 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
     parameter range, a non-finite tolerance.  A cheap screen run before any OCCT
     algorithm sees the shape: those hang or crash on such input."""
     try:
-        exp = TopExp_Explorer(shape, TopAbs_VERTEX)
-        while exp.More():
-            v = TopoDS.Vertex(exp.Current())
+        # each vertex and edge once (an explorer visits a vertex once per edge end)
+        for v in _unique(shape, TopAbs_VERTEX, TopoDS.Vertex):
             if _bad_point(BRep_Tool.Pnt_s(v)) or not math.isfinite(BRep_Tool.Tolerance_s(v)):
                 return "a vertex has a non-finite or absurd position or tolerance"
-            exp.Next()
-        exp = TopExp_Explorer(shape, TopAbs_EDGE)
-        while exp.More():
-            e = TopoDS.Edge(exp.Current())
-            exp.Next()
+        for e in _unique(shape, TopAbs_EDGE, TopoDS.Edge):
             if not math.isfinite(BRep_Tool.Tolerance_s(e)):
                 return "an edge has a non-finite tolerance"
             if BRep_Tool.Degenerated_s(e) or not BRep_Tool.IsGeometric_s(e):
