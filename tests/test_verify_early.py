@@ -105,7 +105,9 @@ def test_stray_triangle_seen_only_mesh_to_brep(holed, holed_ratess):
     extra = np.array([[7.0, 7.0, z], [7.0 + 4 * tol, 7.0, z], [7.0, 7.0 + 4 * tol, z]])
     V2 = np.concatenate([V, extra])
     T2 = np.concatenate([T, [[len(V), len(V) + 1, len(V) + 2]]])
-    full, early = _compare(fs, V2, T2, tol)
+    # batches of 256 exact queries, so that stopping can save some (the mesh of this part
+    # has ~1900 sample points since session 4's sparser edges: one default batch of 4096)
+    full, early = _compare(fs, V2, T2, tol, batch=256)
     assert full.brep_to_mesh_max <= tol
     _check_failing(full, early, tol)
     assert early.mesh_to_brep_max == pytest.approx(3 * tol, abs=1e-9)
