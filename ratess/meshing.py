@@ -37,6 +37,7 @@ from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
     EdgeSamples,
+    _max_distances_to_segments,
     chord_bulge,
     evaluate,
     join_moved_ends,
@@ -1330,8 +1331,8 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     ``box (K-1, 4)``."""
     br = np.asarray(pcurve.breaks, dtype=np.float64)
     inner = br[(br > t[0]) & (br < t[-1])]
-    if len(inner) and len(_jump_breaks(pcurve)):
-        jumps = _jump_breaks(pcurve)
+    jumps = _jump_breaks(pcurve) if len(inner) else np.zeros(0)
+    if len(jumps):
         kj = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, len(t) - 2)
         if np.any((jumps > t[kj]) & (jumps < t[kj + 1])):
             raise ConversionError("a boundary interval spans a jump of its pcurve")
@@ -1354,8 +1355,6 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     pt = evaluate(pcurve, t)
     pb = evaluate(pcurve, tb)
     a, b = pt[owner], pt[owner + 1]
-    from .edges import _max_distances_to_segments
-
     dA = _max_distances_to_segments(pb[:-1, None, :], a, b)
     dB = _max_distances_to_segments(pb[1:, None, :], a, b)
     hsub = np.where(n_cut[owner] > 1, hs + np.maximum(dA, dB), hs)
