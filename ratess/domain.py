@@ -40,7 +40,7 @@ graph (exact, no floating-point point-in-polygon test, O(T)); an inconsistent co
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, NamedTuple
 
 import numpy as np
@@ -669,7 +669,10 @@ class Refinement:
     triangle: the caller must split them on the shared edge and call again;
     ``certified``: every ``ratio <= 1``.  ``vertex_map (P,)`` as in
     :class:`DomainMesh`; ``segments (E, 2)`` the final constraint edges and
-    ``segment_origin (E,)`` the input segment each lies on.
+    ``segment_origin (E,)`` the input segment each lies on.  ``boundary_split_ratio
+    (K,)``: for each of ``boundary_splits``, the largest ratio of the failing triangles
+    whose longest edge lies on it (how much too long it is: ratios grow about like the
+    square of a triangle's size).
     """
 
     points: np.ndarray
@@ -681,6 +684,7 @@ class Refinement:
     vertex_map: np.ndarray
     segments: np.ndarray
     segment_origin: np.ndarray
+    boundary_split_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _RatioCache:
@@ -830,7 +834,7 @@ def refine(
         ratio = cache(cur_pts, tri)
         fail = ratio > 1
         if not fail.any():
-            return _finish(dm, tri, ratio, rounds, np.zeros(0, dtype=np.int64), n_in, segs, origin)
+            return _finish(dm, tri, ratio, rounds, np.zeros(0, dtype=np.int64), n_in, segs, origin, np.zeros(0))
 
         tri_edge, edge, edge_tris = _edge_structure(tri, len(cur_pts))
         n_e = len(edge)
@@ -861,7 +865,9 @@ def refine(
         failing = np.flatnonzero(fail)
         first_e = longest[failing]
         blimited = e_bnd[first_e]
-        boundary_splits = np.unique(origin[e_seg[first_e[blimited]]])
+        boundary_splits, inv = np.unique(origin[e_seg[first_e[blimited]]], return_inverse=True)
+        split_ratio = np.zeros(len(boundary_splits))
+        np.maximum.at(split_ratio, inv.ravel(), ratio[failing[blimited]])
         # LEPP walks, vectorized over the failing triangles that are not boundary-limited
         cur = failing[~blimited]
         cur_e = longest[cur]
@@ -880,7 +886,7 @@ def refine(
         ok = np.any(mid != a, axis=1) & np.any(mid != b, axis=1)
         term, mid = term[ok], mid[ok]
         if rounds >= rounds_max or term.size == 0:
-            return _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin)
+            return _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin, split_ratio)
         rounds += 1
         new_idx = len(cur_pts) + np.arange(len(term))
         cur_pts = np.concatenate([cur_pts, mid], axis=0)
@@ -899,7 +905,7 @@ def refine(
             nbs = int(is_bnd_edge.sum())
 
 
-def _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin) -> Refinement:
+def _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin, split_ratio) -> Refinement:
     return Refinement(
         points=dm.points,
         triangles=tri,
@@ -910,6 +916,7 @@ def _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin) -> Refi
         vertex_map=dm.vertex_map[:n_in],
         segments=segs,
         segment_origin=origin,
+        boundary_split_ratio=np.asarray(split_ratio, dtype=np.float64),
     )
 
 

@@ -394,17 +394,22 @@ def _predict(model: Model, faces: list[FaceInfo], plans, gap: float, edge_initia
         fi.problems = list(pl.report.problems) if not pl.ok else fi.problems
         if not pl.ok:
             continue
-        fi.sub_patches = len(pl.patches)
-        fi.steps = [tuple(s) for s in pl.report.steps]
+        # the grid comes from the seed patches, the forced samples from the knot lines
+        # (they differ where the subdivision cut patches: docs/guarantee.md, section 7)
+        sp = pl.seeds
+        fi.sub_patches = len(sp.patches)
+        fi.steps = [tuple(s) for s in sp.report.steps]
         for li, loop in enumerate(pl.face.loops):
             for ui, use in enumerate(loop.uses):
                 uv = _use_polyline(use)
                 a, b = uv[:-1], uv[1:]
-                pa, pb, _, cross = _split_at_knots(a, b, pl.u_knots[1:-1], pl.v_knots[1:-1])
-                patch, has = pl.cells(0.5 * (pa + pb))
+                pa, pb, _, cross = _split_at_knots(a, b, sp.u_knots[1:-1], sp.v_knots[1:-1])
+                if sp is not pl:
+                    _, _, _, cross = _split_at_knots(a, b, pl.u_knots[1:-1], pl.v_knots[1:-1])
+                patch, has = sp.cells(0.5 * (pa + pb))
                 patch = np.where(has, patch, 0)
                 d = np.abs(pb - pa)
-                n = float(np.maximum(d[:, 0] / pl.du_face[patch], d[:, 1] / pl.dv_face[patch]).sum())
+                n = float(np.maximum(d[:, 0] / sp.du_face[patch], d[:, 1] / sp.dv_face[patch]).sum())
                 n = max(n, _sliver_segments(pl, use, uv))
                 uses[(pl.face.index, li, ui)] = (uv, pa, pb, patch, cross)
                 need[use.edge] = max(need.get(use.edge, 0.0), n + cross)
@@ -422,6 +427,7 @@ def _predict(model: Model, faces: list[FaceInfo], plans, gap: float, edge_initia
         if not pl.ok:
             continue
         fi = faces[pl.face.index]
+        sp = pl.seeds
         pa_all, pb_all, B, B_degenerate, L, L_on = [], [], 0, 0, 0.0, 0.0
         for li, loop in enumerate(pl.face.loops):
             for ui, use in enumerate(loop.uses):
@@ -429,19 +435,19 @@ def _predict(model: Model, faces: list[FaceInfo], plans, gap: float, edge_initia
                 pa_all.append(pa)
                 pb_all.append(pb)
                 d = pb - pa
-                lg = np.hypot(d[:, 0] / pl.du_face[patch], d[:, 1] / pl.dv_face[patch])
-                on = _on_grid_lines(pl, pa, pb, patch)
+                lg = np.hypot(d[:, 0] / sp.du_face[patch], d[:, 1] / sp.dv_face[patch])
+                on = _on_grid_lines(sp, pa, pb, patch)
                 L_on += float(lg[on].sum())
                 L += float(lg[~on].sum())
                 B += samples[use.edge]
                 if model.edges[use.edge].degenerate:
                     B_degenerate += samples[use.edge]
         pa, pb = np.concatenate(pa_all), np.concatenate(pb_all)
-        area = _cell_areas(pa, pb, pl.u_knots, pl.v_knots)
+        area = _cell_areas(pa, pb, sp.u_knots, sp.v_knots)
         total = area.sum()
         if total < 0:
             area = -area
-        cells = float(np.where(pl.cell_has, area / (pl.du_face[pl.cell_patch] * pl.dv_face[pl.cell_patch]), 0.0).sum())
+        cells = float(np.where(sp.cell_has, area / (sp.du_face[sp.cell_patch] * sp.dv_face[sp.cell_patch]), 0.0).sum())
         interior = max(cells - gap * L - 0.5 * L_on, 0.0)
         holes = len(pl.face.loops) - 1
         fi.grid_cells = cells

@@ -339,6 +339,15 @@ class _FacePlan:
     ok: bool = True
     flat: bool = False  # the whole face is certified at a small share of its allowance
     ruled: dict = field(default_factory=dict)  # patch -> (axis, zeta) of its ruled certificate (_plan_ruled)
+    # the seed layer (docs/guarantee.md, section 7, "Seed sub-patches"): the plan of the
+    # face's adaptively subdivided patches, for grid steps and tighter patch-wide bounds
+    # only; its cut lines are not knot lines.  None: the patches are their own seeds.
+    seed: "_FacePlan | None" = None
+
+    @property
+    def seeds(self) -> "_FacePlan":
+        """The plan whose patches give the grid steps: :attr:`seed`, or the plan itself."""
+        return self if self.seed is None else self.seed
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
@@ -633,6 +642,40 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
     return plans
 
 
+def _plan_faces_seeded(faces: list, tol: float, method: str, shares: dict) -> list[_FacePlan]:
+    """The plans of :func:`_plan_faces` on the faces' own patches, each with the plan of
+    its adaptively subdivided patches as :attr:`_FacePlan.seed` where the subdivision
+    cut something (``shares["seed_cuts"]``, default on; off: the cut patches are the
+    plan's patches and their cut lines are knot lines, as before session 5)."""
+    if not bool(shares.get("seed_cuts", True)):
+        return _plan_faces(faces, tol, method, shares)
+    own = _plan_faces(faces, tol, method, shares, subdivide=False)
+    cut = _plan_faces(faces, tol, method, shares, subdivide=True)
+    out = []
+    for a, b in zip(own, cut):
+        if not (a.ok and b.ok and len(b.patches) > len(a.patches)):
+            out.append(a)
+        elif bool(shares.get("ruled", True)) and _any_ruled(a.patches, float(shares["grid"]) * a.report.eps_interior):
+            # faces with ruled patches (cylinders, cones, extrusions) keep the cut patches
+            # as their plan, cut lines as knot lines: the ruled certificate's seeds are
+            # per patch, and on whole 120-degree arcs they sample the edges more densely
+            # (docs/benchmarks.md, session 5)
+            out.append(b)
+        else:
+            a.seed = b
+            out.append(a)
+    return out
+
+
+def _any_ruled(patches: list, eps_grid: float) -> bool:
+    """Whether a patch is ruled in the sense of :func:`_plan_ruled`."""
+    for p in patches:
+        r = ruled_axis(p.net)
+        if r is not None and 2.0 * r[1] < eps_grid:
+            return True
+    return False
+
+
 def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None = None) -> list[_FacePlan]:
     """The per-face plans :func:`tessellate` starts from — sub-patches, their grid steps
     and bounds — without meshing (for predictions: :mod:`ratess.info`).  One plan per
@@ -643,7 +686,7 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
     shares = dict(DEFAULT_SHARES, **(shares or {}))
-    plans = _plan_faces(list(model.faces), float(tol), method, shares)
+    plans = _plan_faces_seeded(list(model.faces), float(tol), method, shares)
     _apply_ruled(plans, model, shares)
     return plans
 
@@ -659,6 +702,9 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
     rs = shares.get("ruled_sliver")
     ok = [pl for pl in plans if pl.ok]
     _plan_ruled_many(ok, [float(shares["grid"]) * pl.report.eps_interior for pl in ok])
+    for pl in ok:
+        if pl.ruled:
+            pl.seed = None  # the ruled certificate's seed steps are on the face's own patches
     for pl in ok:
         edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
@@ -787,6 +833,9 @@ def _empty_plan(face: Face, report: FaceReport) -> _FacePlan:
 # the default share (fewer samples on curved edges of planes).  Not tolerances: shares.
 _FLAT_EPS_SHARE = 0.05
 _FLAT_SLIVER_SHARE = 0.8
+# A face whose pcurves are all straight in (u, v) keeps only this share for slivers
+# (rounding; a repair's measured sliver is taken off separately): a share, not a tolerance.
+_STRAIGHT_SLIVER_SHARE = 0.02
 
 
 def _is_flat(plan: _FacePlan, eps: float) -> bool:
@@ -1173,7 +1222,11 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
         patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
         duv = np.abs(np.diff(uv, axis=0))
         if spacing > 0:
-            need = np.maximum(duv[:, 0] / plan.du_face[patch], duv[:, 1] / plan.dv_face[patch]) / spacing
+            sp = plan.seeds
+            if sp is not plan:
+                s_cell = _cell_index(sp, mid)
+                patch = np.where(sp.cell_has[s_cell], sp.cell_patch[s_cell], 0)  # a seed patch
+            need = np.maximum(duv[:, 0] / sp.du_face[patch], duv[:, 1] / sp.dv_face[patch]) / spacing
             counts = np.ceil(need - 1e-9).astype(np.int64)
         else:
             counts = np.ones(len(duv), dtype=np.int64)
@@ -1414,7 +1467,7 @@ class _Tessellator:
         self.model = model
         self.tol = tol
         self.method = method
-        self.plans = _plan_faces(list(model.faces), tol, method, shares)
+        self.plans = _plan_faces_seeded(list(model.faces), tol, method, shares)
         flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
         cand = []
         for plan in self.plans:
@@ -1430,10 +1483,23 @@ class _Tessellator:
             if flat:
                 plan.flat = True
                 plan.eps_sliver = flat_share * plan.report.eps_interior
+        # faces whose pcurves are all straight in (u, v) have no chord/arc sliver at all
+        # (h_k = 0): their sliver share goes to the boundary triangles (docs/guarantee.md,
+        # section 7, "Budget in practice"), where the model's tolerances leave room
+        straight_share = float(shares.get("straight_sliver", _STRAIGHT_SLIVER_SHARE))
+        for plan in self.plans:
+            if plan.ok and not plan.flat and straight_share < plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
+                edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
+                if edge_tol <= 0.05 * plan.report.eps_interior and not _curved_pcurves(plan):
+                    plan.eps_sliver = straight_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         self.conic_seed = bool(shares.get("conic_seed", True))
         self.fill_gaps = bool(shares.get("fill_gaps", True))
+        self.seed_crossings = bool(shares.get("seed_crossings", False))
+        self.respace = bool(shares.get("respace", True))
+        self.edge_must: dict[int, np.ndarray] = {}  # edge -> its uses' mandatory parameters
+        self.edge_spacing_of: dict[int, float] = {}  # edge -> the spacing its sampling used
         _apply_ruled(self.plans, model, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
@@ -1465,7 +1531,7 @@ class _Tessellator:
         queries = []
         for f, li, ui in keys:
             plan = self.plans[f]
-            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
+            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.seeds.u_knots[1:-1] if self.seed_crossings else plan.u_knots[1:-1], plan.seeds.v_knots[1:-1] if self.seed_crossings else plan.v_knots[1:-1]))
         crossings = dict(zip(keys, knot_crossings_many(queries)))
         for e in range(len(self.model.edges)):
             uses = self.uses_of_edge.get(e, [])
@@ -1482,6 +1548,7 @@ class _Tessellator:
             if must:
                 must_t = np.concatenate(must)
                 t = _fill_gaps(t, must_t) if self.fill_gaps else merge_params([t, must_t], t[0], t[-1])
+                self.edge_must[e] = must_t
             # an edge whose faces are all flat or ruled drops the grid-spacing requirement
             # (edge_spacing, default 0: their boundary triangles ask for the splits they
             # need); one next to a doubly curved face keeps it, whose boundary density
@@ -1489,6 +1556,7 @@ class _Tessellator:
             lean = bool(live) and all(self.plans[f].flat or len(self.plans[f].ruled) == len(self.plans[f].patches)
                                       for f, _, _ in live)
             spacing = self.edge_spacing if lean else 1.0
+            self.edge_spacing_of[e] = spacing
             for f, li, ui in live:
                 plan = self.plans[f]
                 use = plan.face.loops[li].uses[ui]
@@ -1653,15 +1721,75 @@ class _Tessellator:
         floor = _FLAT_EPS_SHARE if plan.flat else 0.25
         eps_bnd = max(avail - sliver - 1.25 * delta, floor * avail)
         plan.report.eps_boundary = eps_bnd
-        methods = plan.report.methods
-        for m in set(methods):
-            sel = [i for i in range(len(plan.patches)) if methods[i] == m]
-            D, sc = _bounds_many([plan.patches[i].net for i in sel], eps_bnd, m)
-            lu = np.array([abs(plan.patches[i].u_range[1] - plan.patches[i].u_range[0]) for i in sel])
-            lv = np.array([abs(plan.patches[i].v_range[1] - plan.patches[i].v_range[0]) for i in sel])
-            su, sv = 1.0 / lu, 1.0 / lv
-            plan.D_bnd[sel] = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
-            plan.s_bnd[sel] = sc
+        for pl in (plan, plan.seed) if plan.seed is not None else (plan,):
+            methods = pl.report.methods
+            for m in set(methods):
+                sel = [i for i in range(len(pl.patches)) if methods[i] == m]
+                D, sc = _bounds_many([pl.patches[i].net for i in sel], eps_bnd, m)
+                lu = np.array([abs(pl.patches[i].u_range[1] - pl.patches[i].u_range[0]) for i in sel])
+                lv = np.array([abs(pl.patches[i].v_range[1] - pl.patches[i].v_range[0]) for i in sel])
+                su, sv = 1.0 / lu, 1.0 / lv
+                pl.D_bnd[sel] = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
+                pl.s_bnd[sel] = sc
+
+    def refine_edge(self, e: int, asked: dict) -> None:
+        """The faces ask for intervals ``asked {k: ratio}`` of edge ``e`` to be shorter
+        (``ratio``: how much too long, about quadratically; +inf: unknown).  With
+        ``shares["respace"]`` (default on), each run of intervals between two of the
+        edge's mandatory samples that holds an asked interval is re-sampled with
+        ``max(n + 1, ceil(1.02 n sqrt(r)))`` intervals (``n`` its intervals, ``r`` the
+        largest asked ratio in it) at equal steps of its current sample index (so the
+        seed's density is kept), when that adds no more samples than the midpoint
+        splits would; then every use's needs (sliver, spacing) are applied again
+        (:func:`_use_params`).  Otherwise the asked intervals are halved
+        (:meth:`split_edge`).  Only where samples go changes: every face using the edge
+        is meshed and certified again."""
+        ks = np.array(sorted(asked), dtype=np.int64)
+        if not self.respace:
+            self.split_edge(e, ks)
+            return
+        t = self.edge_t[e]
+        must = self.edge_must.get(e)
+        if must is None:
+            self.split_edge(e, ks)
+            return
+        # run boundaries: the samples equal to mandatory parameters (and both ends)
+        is_must = np.isin(t, must)
+        is_must[0] = is_must[-1] = True
+        bounds = np.flatnonzero(is_must)
+        run_of = np.searchsorted(bounds, np.arange(len(t) - 1), side="right") - 1  # interval -> run
+        halve = []
+        parts = [t[:1]]
+        changed = False
+        for j in range(len(bounds) - 1):
+            a, b = int(bounds[j]), int(bounds[j + 1])
+            n = b - a
+            mine = ks[run_of[ks] == j]
+            seg = t[a:b + 1]
+            if len(mine):
+                r = max(asked[int(k)] for k in mine)
+                n_new = max(n + 1, math.ceil(1.02 * n * math.sqrt(r))) if math.isfinite(r) else math.inf
+                if n_new - n <= len(mine):
+                    seg = np.interp(np.linspace(0.0, float(n), int(n_new) + 1), np.arange(n + 1, dtype=np.float64), seg)
+                    seg[0], seg[-1] = t[a], t[b]
+                    changed = True
+                else:
+                    halve.extend(int(k) for k in mine)
+            parts.append(seg[1:])
+        if halve:
+            mids = 0.5 * (t[np.array(halve)] + t[np.array(halve) + 1])
+        if changed:
+            t2 = np.concatenate(parts)
+            if halve:
+                t2 = merge_params([t2, mids], t[0], t[-1])
+            spacing = self.edge_spacing_of.get(e, 1.0)
+            for f, li, ui in self.uses_of_edge.get(e, []):
+                plan = self.plans[f]
+                if plan.ok:
+                    t2 = _use_params(plan, plan.face.loops[li].uses[ui].pcurve, t2, None, spacing)
+            self.edge_t[e] = t2
+        else:
+            self.edge_t[e] = merge_params([t, mids], t[0], t[-1])
 
     def split_edge(self, e: int, k: np.ndarray) -> None:
         """Insert the midpoints of intervals ``k`` of edge ``e``."""
@@ -1832,21 +1960,22 @@ class _Tessellator:
             if fixed is None:
                 # chords of two nearby pcurves cross: sample those edges more finely first
                 own = bowner[np.unique(crossing.ravel())]
-                return None, buv, bkeys, [(int(e), int(k)) for e, k in own]
+                return None, buv, bkeys, [(int(e), int(k), math.inf) for e, k in own]
             buv = fixed
         if self.repair_level.get(plan.face.index, 0):
             # the repaired (u, v) change the measured mismatch: the boundary triangles
             # get what the allowance leaves with it
             self._record_uv(plan, buv)
             self.set_boundary_eps(plan)
-        # grid points, per patch, away from the boundary
+        # grid points, per seed patch, away from the boundary
+        sp = plan.seeds
         grids = []
-        for i, p in enumerate(plan.patches):
-            nu = max(int(round((p.u_range[1] - p.u_range[0]) / plan.du_face[i])), 1)  # exact: du_face = lu/nu
-            nv = max(int(round((p.v_range[1] - p.v_range[0]) / plan.dv_face[i])), 1)
+        for i, p in enumerate(sp.patches):
+            nu = max(int(round((p.u_range[1] - p.u_range[0]) / sp.du_face[i])), 1)  # exact: du_face = lu/nu
+            nv = max(int(round((p.v_range[1] - p.v_range[0]) / sp.dv_face[i])), 1)
             ul = uniform_params(p.u_range[0], p.u_range[1], nu)
             vl = uniform_params(p.v_range[0], p.v_range[1], nv)
-            grids.append((ul, vl, (1.0 / plan.du_face[i], 1.0 / plan.dv_face[i])))
+            grids.append((ul, vl, (1.0 / sp.du_face[i], 1.0 / sp.dv_face[i])))
         interior = domain.grid_points_many(grids, buv, bsegs, _GRID_GAP)
         # crossings of interior knot lines: both constraint lines pass through them, so
         # they must be vertices even when close to the boundary
@@ -1870,6 +1999,8 @@ class _Tessellator:
 
         inner_u = plan.u_knots[1:-1]
         inner_v = plan.v_knots[1:-1]
+        seed_u = sp.u_knots[1:-1]
+        seed_v = sp.v_knots[1:-1]
         tiny_u = 1e-9 * (plan.u_knots[-1] - plan.u_knots[0])
         tiny_v = 1e-9 * (plan.v_knots[-1] - plan.v_knots[0])
 
@@ -1883,7 +2014,7 @@ class _Tessellator:
         # so that a grid which is strongly anisotropic in (u, v) is (nearly) square there
         # and Delaunay does not fan long slivers across its rows.  Certificates are
         # computed back in face parameters.
-        sc = np.array([1.0 / float(np.median(plan.du_face)), 1.0 / float(np.median(plan.dv_face))])
+        sc = np.array([1.0 / float(np.median(sp.du_face)), 1.0 / float(np.median(sp.dv_face))])
         btree_s = cKDTree(buv * sc)
 
         def ratio_fn(tri_s):
@@ -1898,6 +2029,15 @@ class _Tessellator:
             touches = (d.reshape(-1, 3) == 0.0).any(axis=1)
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
+            if sp is not plan:
+                # inside one seed patch (an exact restriction of the patch, de Casteljau):
+                # its own, tighter patch-wide bounds
+                spatch, shas = sp.cells(c)
+                shas &= has & ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), seed_u, tiny_u)
+                shas &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), seed_v, tiny_v)
+                spatch = np.where(shas, spatch, 0)
+                D = np.where(shas[:, None], np.where(touches[:, None], sp.D_bnd[spatch], sp.D_int[spatch]), D)
+                s = np.where(shas, np.where(touches, sp.s_bnd[spatch], sp.s_int[spatch]), s)
             r = triangle_ratio(D, s, tri_uv)
             if plan.ruled:
                 redo = np.nonzero(has & (r > 1.0))[0]
@@ -1914,16 +2054,16 @@ class _Tessellator:
             return np.where(has, r, np.inf)
 
         def metric_fn(c_s):
-            patch, has = plan.cells(c_s / sc)
+            patch, has = sp.cells(c_s / sc)
             patch = np.where(has, patch, 0)
-            return np.stack([1.0 / (plan.du_face[patch] * sc[0]), 1.0 / (plan.dv_face[patch] * sc[1])], axis=1)
+            return np.stack([1.0 / (sp.du_face[patch] * sc[0]), 1.0 / (sp.dv_face[patch] * sc[1])], axis=1)
 
         ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg)
         ref = dc_replace(ref, points=ref.points / sc)
         splits = []
         if len(ref.boundary_splits):
             own = bowner[ref.boundary_splits]
-            splits = [(int(e), int(k)) for e, k in own]
+            splits = [(int(e), int(k), float(r)) for (e, k), r in zip(own, ref.boundary_split_ratio)]
         return ref, buv, bkeys, splits
 
     def _knot_constraints(self, plan, pts, buv, bsegs):
@@ -2020,15 +2160,16 @@ class _Tessellator:
                             continue
                 if splits and not last:
                     asking.add(f)
-                    for e, k in splits:
-                        split_req.setdefault(e, set()).add(k)
+                    for e, k, r in splits:
+                        req = split_req.setdefault(e, {})
+                        req[k] = max(req.get(k, 0.0), r)
                 elif splits:
                     asking.add(f)
                 else:
                     asking.discard(f)
             pending = set(again)
             for e, ks in split_req.items():
-                self.split_edge(e, np.array(sorted(ks)))
+                self.refine_edge(e, ks)
                 pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
         for f in sorted(set(crossing) | asking | pending):
             plan = self.plans[f]
