@@ -106,6 +106,7 @@ _UNTANGLE_AFTER = 4
 # Grid points closer than this (in grid cells) to the boundary are left out, so that no
 # boundary sample gets a grid point right next to it.
 _GRID_GAP = 0.3
+_SPLIT_GAIN = 0.9
 
 
 # ------------------------------------------------------------------------------ results
@@ -386,7 +387,7 @@ def _bounds_many(nets: list, eps, method: str):
     return D, sc
 
 
-def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
+def _predicted_cells(nets: list, eps, method: str, lattice: float = 1.0) -> np.ndarray:
     """Grid cells Theorem 4 predicts for each patch of ``nets``: a fast estimate for the
     subdivision decision only (the steps actually used come from :func:`surface_step`).
     Uses the translated bounds and the paper's ratio rule, or the one-sided closed forms.
@@ -404,7 +405,9 @@ def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
             nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
     du = np.minimum(np.maximum(du, 1e-12), 1.0)
     dv = np.minimum(np.maximum(dv, 1e-12), 1.0)
-    return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+    if lattice == 1.0:
+        return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+    return np.ceil(np.ceil(1.0 / du) / lattice - 1e-9) * np.ceil(np.ceil(1.0 / dv) / lattice - 1e-9)
 
 
 def _split_many(nets: list, axis: int) -> tuple[list, list]:
@@ -433,7 +436,7 @@ def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 
     return _subdivide_patches_many([patches], [eps], method, max_depth)[0]
 
 
-def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8) -> list:
+def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8, lattice: float = 1.0) -> list:
     """:func:`_subdivide_patches` of several faces at once (``faces``: one list of patches
     per face, ``eps``: one tolerance per face): the faces run the same rounds in
     lockstep, and each round splits and bounds the patches of every face still
@@ -444,7 +447,7 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
     cur = [list(p) for p in faces]
     allp = [p for ps in cur for p in ps]
     eps_all = np.concatenate([np.full(len(ps), e, dtype=np.float64) for ps, e in zip(cur, eps)] + [np.zeros(0)])
-    c_all = _predicted_cells([p.net for p in allp], eps_all, method)
+    c_all = _predicted_cells([p.net for p in allp], eps_all, method, lattice)
     cost = []
     pos = 0
     for ps in cur:
@@ -460,8 +463,8 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
             nets = [p.net for i in active for p in cur[i]]
             e_rows = np.concatenate([np.full(len(cur[i]), eps[i], dtype=np.float64) for i in active])
             lo_all, hi_all = _split_many(nets, axis)
-            c_lo_all = _predicted_cells(lo_all, e_rows, method)
-            c_hi_all = _predicted_cells(hi_all, e_rows, method)
+            c_lo_all = _predicted_cells(lo_all, e_rows, method, lattice)
+            c_hi_all = _predicted_cells(hi_all, e_rows, method, lattice)
             pos = 0
             for fi in active:
                 ps = cur[fi]
@@ -476,7 +479,7 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
                 for rng, group in groups.items():
                     before = float(cost[fi][group].sum())
                     after = float(c_lo[group].sum() + c_hi[group].sum())
-                    if after <= 0.9 * before and before > 2:
+                    if after <= _SPLIT_GAIN * before and before > 2:
                         for i in group:
                             p = ps[i]
                             if axis == 0:
@@ -562,7 +565,8 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         whole = [bool(shares.get("ruled", True)) and bool(shares.get("ruled_whole", False))
                  and _all_ruled(t[2], t[4]) for t in todo]
         cut = [k for k, w in enumerate(whole) if not w]
-        subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method)
+        lat = float(shares.get("lattice", 1.0)) if bool(shares.get("split_lattice", False)) else 1.0
+        subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method, lattice=lat)
         for k, ps in zip(cut, subs):
             fi, rep, _, ei, eg = todo[k]
             todo[k] = (fi, rep, ps, ei, eg)
@@ -708,9 +712,11 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
     for pl in ok:
         edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
-        # for flat faces) and a pcurve is curved
+        # for flat faces) and a pcurve is curved (beyond what the straight-pcurve share
+        # holds, as for the faces of _Tessellator's straight-pcurve budget)
         if (rs is not None and len(pl.ruled) == len(pl.patches)
-                and edge_tol <= 0.05 * pl.report.eps_interior and _curved_pcurves(pl)):
+                and edge_tol <= 0.05 * pl.report.eps_interior and _curved_pcurves(pl)
+                and not _negligible_slivers(pl, _STRAIGHT_SLIVER_SHARE * pl.report.eps_interior)):
             pl.eps_sliver = max(pl.eps_sliver, float(rs) * pl.report.eps_interior)
 
 
@@ -1317,6 +1323,38 @@ def _curved_pcurves(plan: _FacePlan) -> bool:
     return False
 
 
+def _negligible_slivers(plan: _FacePlan, limit: float) -> bool:
+    """Whether no boundary interval of the face can have a sliver term above ``limit``,
+    whatever its samples: for every use, with ``H`` the larger of its pieces' largest
+    bulge (:func:`ratess.edges.chord_bulge` over its breaks) and the largest distance of
+    its break points from the chord of the whole use, ``4 H G <= limit`` (``G`` the
+    face's largest gradient bound).  Any interval's hull lies in the strip of
+    half-width ``2 H`` around that chord's line and so does its own chord, hence within
+    ``4 H`` of it; the sliver term of section 4 is ``h G``.  Straight pcurves (``H`` at
+    rounding level, also far from the origin, where a converted pcurve wiggles by a few
+    ulps) qualify; the edge sampler enforces the face's share in any case."""
+    G = float(np.hypot(plan.grad[:, 0], plan.grad[:, 1]).max(initial=0.0))
+    if not math.isfinite(G):
+        return False
+    for loop in plan.face.loops:
+        for use in loop.uses:
+            br = np.asarray(use.pcurve.breaks, dtype=np.float64)
+            h, _ = chord_bulge(use.pcurve, br)
+            pts = evaluate(use.pcurve, br)
+            a, b = pts[0], pts[-1]
+            d = b - a
+            L2 = float(d @ d)
+            if L2 > 0:
+                lam = np.clip((pts - a) @ d / L2, 0.0, 1.0)
+                off = np.linalg.norm(pts - (a + lam[:, None] * d), axis=1).max()
+            else:
+                off = np.linalg.norm(pts - a, axis=1).max()
+            H = max(float(h.max(initial=0.0)), float(off))
+            if not 4.0 * H * G <= limit:
+                return False
+    return True
+
+
 def _crease_breaks(pcurve) -> np.ndarray:
     """The interior breaks of a pcurve declared C0 (``continuity == 0``), ``(J,)``."""
     br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
@@ -1490,7 +1528,8 @@ class _Tessellator:
         for plan in self.plans:
             if plan.ok and not plan.flat and straight_share < plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
                 edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
-                if edge_tol <= 0.05 * plan.report.eps_interior and not _curved_pcurves(plan):
+                if edge_tol <= 0.05 * plan.report.eps_interior and _negligible_slivers(
+                        plan, straight_share * plan.report.eps_interior):
                     plan.eps_sliver = straight_share * plan.report.eps_interior
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
