@@ -151,6 +151,9 @@ class Face:
     name: str | None = None
     color: tuple[float, float, float] | None = None
     problems: list[str] = field(default_factory=list)
+    # (kind, frame (4, 3): origin, X, Y, Z, R, r) of a torus or sphere face (a sphere as
+    # R = 0), from the original surface; checked against the patches before any use
+    analytic: tuple | None = None
 
 
 @dataclass

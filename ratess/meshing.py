@@ -54,6 +54,7 @@ from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
+from .steps.revolution import expected_net, matches, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -87,7 +88,7 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # "fill_gaps": the faces' mandatory edge samples replace seed samples (_fill_gaps).
 DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
                   "ruled": True, "ruled_sliver": 0.35, "edge_spacing": 0.0, "ruled_whole": False,
-                  "conic_seed": True, "fill_gaps": True}
+                  "conic_seed": True, "fill_gaps": True, "revolution": True}
 
 _MAX_SEGMENTS_PER_PIECE = 20000
 # The gradient bounds of a patch are taken over its cell enlarged by this fraction on
@@ -344,6 +345,8 @@ class _FacePlan:
     # face's adaptively subdivided patches, for grid steps and tighter patch-wide bounds
     # only; its cut lines are not knot lines.  None: the patches are their own seeds.
     seed: "_FacePlan | None" = None
+    # patch -> (R, r, u span, v span, zeta) of its torus/sphere certificate (_plan_revolution)
+    revolution: dict = field(default_factory=dict)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -692,7 +695,19 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     shares = dict(DEFAULT_SHARES, **(shares or {}))
     plans = _plan_faces_seeded(list(model.faces), float(tol), method, shares)
     _apply_ruled(plans, model, shares)
+    _apply_revolution(plans, shares)
     return plans
+
+
+def _apply_revolution(plans: list[_FacePlan], shares: dict) -> None:
+    """With ``shares["revolution"]`` (default on): :func:`_plan_revolution` of every
+    plan.  Used by :func:`tessellate` and :func:`plan` alike."""
+    if not shares.get("revolution", True):
+        return
+    lat = float(shares.get("lattice", 1.0))
+    for pl in plans:
+        if pl.ok:
+            _plan_revolution(pl, float(shares["grid"]) * pl.report.eps_interior, lat)
 
 
 def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
@@ -971,6 +986,94 @@ def _patch_stacks(plan: _FacePlan) -> dict:
         plan.__dict__["_stacks"] = c
         plan.__dict__["_slots"] = slots
     return c
+
+
+def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
+    """The patches of a torus or sphere face whose nets are the exact tensor product of
+    standard-form arcs (``ratess.steps.revolution``; ``zeta``, the bound of the
+    difference, at most 1e-3 of ``eps_grid``) get the certificate of their exact second
+    derivatives, stored as ``plan.revolution``.  When every patch has it, the face's
+    seed steps come from that certificate over each whole cell (the paper's step rule,
+    as for the a-priori bounds, then ``lattice``) and replace the subdivided seeds when
+    coarser."""
+    plan.revolution = {}
+    an = plan.face.analytic
+    if an is None:
+        return
+    _, frame, R, r = an
+    cells = {q.span: q for q in plan.face.patches}  # the converted surface's own cells
+    for i, p in enumerate(plan.patches):
+        q = cells.get(p.span)
+        if q is None:
+            continue
+        us, vs = tuple(map(float, q.u_range)), tuple(map(float, q.v_range))
+        exact = expected_net(frame, R, r, us, vs)
+        if (p.u_range, p.v_range) != (q.u_range, q.v_range):
+            # an extended outer patch (_extend_patches): compare it with the exact surface
+            # continued over the same larger cell (the same rational polynomial, blossomed)
+            lu, lv = us[1] - us[0], vs[1] - vs[0]
+            exact = surface_restrict(exact, (p.u_range[0] - us[0]) / lu, (p.u_range[1] - us[0]) / lu,
+                                     (p.v_range[0] - vs[0]) / lv, (p.v_range[1] - vs[0]) / lv, extrapolate=True)
+            if not (np.all(exact[..., 3] > 0) and np.all(np.isfinite(exact))):
+                continue
+        zeta = matches(p.net, exact)
+        if 2.0 * zeta <= 1e-3 * eps_grid:
+            plan.revolution[i] = (float(R), float(r), us, vs, zeta)
+    if len(plan.revolution) != len(plan.patches) or not plan.patches:
+        return
+    box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
+    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1])
+                        for i in range(len(plan.patches))])
+    lu, lv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
+    Dl = D * np.stack([lu * lu, lu * lv, lv * lv], axis=1)  # in each cell's unit square
+    zmax = max(v[4] for v in plan.revolution.values())
+    sc = np.full(len(box), 8.0 * (eps_grid - 2.0 * zmax))
+    nu, nv = _rule_counts(Dl, sc)
+    nu = np.maximum(1, np.ceil(nu / lattice - 1e-9))
+    nv = np.maximum(1, np.ceil(nv / lattice - 1e-9))
+    du, dv = lu / nu, lv / nv
+    sp = plan.seeds
+    # coarser than the current seeds (by the cell count they give over the face)?
+    mine = float(np.sum(nu * nv))
+    theirs = float(sum(max(1, round((q.u_range[1] - q.u_range[0]) / sp.du_face[k]))
+                       * max(1, round((q.v_range[1] - q.v_range[0]) / sp.dv_face[k])) for k, q in enumerate(sp.patches)))
+    if mine < theirs:
+        plan.seed = None
+        plan.du_face = du
+        plan.dv_face = dv
+
+
+def _rule_counts(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform cell counts ``(nu, nv)`` over the unit square from the paper's step rule
+    for the quadratic form ``D (K, 3)`` at right-hand side ``sc (K,)`` (as
+    :func:`_predicted_cells`)."""
+    Duu, Duv, Dvv = D[:, 0], D[:, 1], D[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu_, nv_ = Duu <= 0, Dvv <= 0
+        both = np.where(Duv <= 0, 1.0, np.sqrt(sc / (2.0 * Duv)))
+        den = Duu * Dvv + Duv * np.sqrt(Duu * Dvv)
+        du = np.where(nu_ & nv_, both, np.where(nu_, 1.0, np.where(
+            nv_, (np.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, np.sqrt(sc * Dvv / (2.0 * den)))))
+        dv = np.where(nu_ & nv_, both, np.where(nv_, 1.0, np.where(
+            nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
+    du = np.minimum(np.maximum(np.nan_to_num(du, nan=1e-12), 1e-12), 1.0)
+    dv = np.minimum(np.maximum(np.nan_to_num(dv, nan=1e-12), 1e-12), 1.0)
+    return np.ceil(1.0 / du - 1e-9), np.ceil(1.0 / dv - 1e-9)
+
+
+def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Torus/sphere certificate ratio (``ratess.steps.revolution``) of each triangle
+    ``tri_uv (T, 3, 2)`` of patch ``patch (T,)`` at ``eps (T,)`` (taken at ``eps - 2
+    zeta``); +inf on other patches.  ``(T,)``."""
+    out = np.full(len(patch), np.inf)
+    for pi in np.unique(patch):
+        rv = plan.revolution.get(int(pi))
+        if rv is None:
+            continue
+        R, r, us, vs, zeta = rv
+        sel = np.nonzero(patch == pi)[0]
+        out[sel] = revolution_ratio(R, r, us, vs, tri_uv[sel], eps[sel] - 2.0 * zeta)
+    return out
 
 
 def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
@@ -1540,6 +1643,7 @@ class _Tessellator:
         self.edge_must: dict[int, np.ndarray] = {}  # edge -> its uses' mandatory parameters
         self.edge_spacing_of: dict[int, float] = {}  # edge -> the spacing its sampling used
         _apply_ruled(self.plans, model, shares)
+        _apply_revolution(self.plans, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -2083,6 +2187,11 @@ class _Tessellator:
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
                     r[redo] = np.minimum(r[redo], _ruled_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
+            if plan.revolution:
+                redo = np.nonzero(has & (r > 1.0))[0]
+                if len(redo):
+                    eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
+                    r[redo] = np.minimum(r[redo], _revolution_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
             if self.restricted:
                 # a-posteriori: the bounds of the patch restricted to each failing
                 # triangle's parameter box (docs/guarantee.md, section 7)

@@ -104,7 +104,8 @@ def test_cut_lines_are_crossed_not_constrained(samples_dir):
     """On the torus sample the subdivision cuts the face's patches; the plan's knot lines
     are the converted surface's own, and the certified triangulation has triangles that
     cross a cut line."""
-    ext, tol, tess = _plans_and_tess(samples_dir / "torus.step", 1e-2)
+    # (the torus certificate, on by default, seeds this face by itself: off here)
+    ext, tol, tess = _plans_and_tess(samples_dir / "torus.step", 1e-2, revolution=False)
     plan = tess.plans[0]
     assert plan.seed is not None and len(plan.seed.patches) > len(plan.patches)
     assert set(plan.u_knots) <= set(plan.seed.u_knots) and set(plan.v_knots) <= set(plan.seed.v_knots)
@@ -142,13 +143,13 @@ def test_seeded_meshes_within_tol_by_measurement(samples_dir, name):
     assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
 
 
-def test_seed_cuts_lower_the_sphere_count(samples_dir):
-    """The lever's effect where it is largest among the samples (docs/benchmarks.md,
-    session 5): fewer triangles on the sphere at 1e-2 than with the cut lines as knot
-    lines."""
+def test_seed_cuts_lower_the_freeform_count(samples_dir):
+    """The lever's effect on a B-spline model (docs/benchmarks.md, session 5): fewer
+    triangles on the freeform sample at 1e-2 than with the cut lines as knot lines (the
+    sphere, where it was largest, is now seeded by its own certificate)."""
     from ratess.meshing import tessellate
 
-    ext, tol, _ = _plans_and_tess(samples_dir / "sphere.step", 1e-2)
+    ext, tol, _ = _plans_and_tess(samples_dir / "freeform.step", 1e-2)
     on = len(tessellate(ext.model, tol).combined()[1])
     off = len(tessellate(ext.model, tol, shares={"seed_cuts": False}).combined()[1])
     assert on < off

@@ -648,6 +648,29 @@ def _surface_type(face) -> str:
         return "other"
 
 
+def _surface_axes(face):
+    """``(kind, frame (4, 3), R, r)`` of a torus or sphere face (origin, X, Y, Z of its
+    position, located; a sphere as ``R = 0``, ``r`` its radius), else None.  The mesher
+    uses it only where a patch's net equals the one these give (docs/guarantee.md,
+    section 7, "Tori and spheres")."""
+    try:
+        surf = BRepAdaptor_Surface(TopoDS.Face(face), True)
+        t = surf.GetType()
+        if t == GeomAbs_SurfaceType.GeomAbs_Torus:
+            g = surf.Torus()
+            kind, R, r = "torus", g.MajorRadius(), g.MinorRadius()
+        elif t == GeomAbs_SurfaceType.GeomAbs_Sphere:
+            g = surf.Sphere()
+            kind, R, r = "sphere", 0.0, g.Radius()
+        else:
+            return None
+        ax = g.Position()
+        frame = np.array([[p.X(), p.Y(), p.Z()] for p in (ax.Location(), ax.XDirection(), ax.YDirection(), ax.Direction())])
+        return kind, frame, float(R), float(r)
+    except Exception:
+        return None
+
+
 def _use_ends(use: EdgeUse) -> tuple[np.ndarray, np.ndarray]:
     """UV start and end of an edge use, in the wire's direction."""
     t0, t1 = use.pcurve.t_range
@@ -797,6 +820,7 @@ def _extract_face(
     face = Face(
         index=index,
         surface_type=_surface_type(orig_face),
+        analytic=_surface_axes(orig_face),
         reversed=conv_face.Orientation() == TopAbs_REVERSED,
         patches=[],
         loops=[],

@@ -1,0 +1,175 @@
+"""A certificate for triangles on torus and sphere patches from their exact second
+derivatives (session 5).  Pure numpy.
+
+OCC converts a torus ``O + (R + r cos v)(cos u X + sin u Y) + r sin v Z`` (a sphere: the
+same with ``R = 0``, ``r`` its radius) into rational biquadratic patches that are, on each
+knot cell ``[u_a, u_b] x [v_a, v_b]`` (knots at angles), the tensor product of two
+circular arcs in standard form (weights ``1, cos(Δ/2), 1``).  In the face parameters the
+angles are then
+
+    θ(u) = θ_m + 2 atan(k x),  x = 2 (u - u_a) / Δ - 1 ∈ [-1, 1],  k = tan(Δ/4),
+
+(``Δ = u_b - u_a``, ``θ_m`` the middle angle; likewise ``φ(v)``), so, with
+``ρ(φ) = R + r cos φ`` the distance from the axis and ``e_r, e_θ`` the radial and
+tangential unit vectors,
+
+    S_uu = ρ (θ'' e_θ - θ'^2 e_r)        |S_uu| = ρ sqrt(θ''^2 + θ'^4)
+    S_uv = θ' φ' ρ_φ e_θ                 |S_uv| = |θ'| |φ'| r |sin φ|
+    S_vv = r (φ'' t_φ + φ'^2 n_φ)        |S_vv| = r sqrt(φ''^2 + φ'^4)
+
+(``t_φ, n_φ`` orthonormal), with ``θ' = (4k/Δ) / (1 + k²x²)`` and
+``|θ''| = (16 k³/Δ²) |x| / (1 + k²x²)²``.  Over a parameter box each factor is bounded
+by its largest value on the box (closed forms below; products and square roots of
+bounds bound the products).  For a parameter triangle ``T`` in the box and the *linear*
+interpolant ``M_T(x) = Σ l_i S(p_i)`` (which maps ``T`` onto ``conv{S(p_i)}``, edges onto
+edges), Taylor's formula at ``x`` with integral remainder gives
+``|S(x) - M_T(x)| <= 1/2 Σ l_i Q(p_i - x)`` with ``Q(du, dv) = M_uu du² + 2 M_uv |du dv| +
+M_vv dv²``, the quadratic form of :mod:`ratess.steps.triangles`: the triangle is
+certified at ``eps`` when ``triangle_ratio((M_uu, M_uv, M_vv), 8 eps, T) <= 1`` (the
+argument of :mod:`ratess.steps.extrusion`, with ``S_vv`` no longer zero).
+
+Nothing here is trusted from the file: :func:`expected_net` builds the net the formula
+above gives for a cell, and the mesher uses the certificate only on patches whose net
+equals it to rounding: :func:`matches` bounds ``zeta = sup |S - S_exact|`` from the two
+nets, and since ``M_T - M_T^exact = Σ l_i (S - S_exact)(p_i)``, ``|S - M_T| <=
+|S_exact - M_T^exact| + 2 zeta``: the certificate is taken at ``eps - 2 zeta``.  See ``docs/guarantee.md``, section 7 ("Tori and spheres").
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .triangles import triangle_ratio
+
+__all__ = ["expected_net", "matches", "angle_bounds", "revolution_bounds", "revolution_ratio"]
+
+# a cell whose arc spans more than this is not a standard OCC arc (OCC uses at most 120
+# degrees per span); the closed forms below hold for any span below pi, this only keeps
+# the check honest
+_MAX_SPAN = 2.0 * math.pi / 3.0 + 1e-9
+
+
+def _arc_h(a: float, b: float) -> np.ndarray:
+    """Homogeneous control points ``(3, 3)`` ``(w cos, w sin, w)`` of the unit-circle arc
+    from angle ``a`` to ``b`` in standard form."""
+    m, h = 0.5 * (a + b), 0.5 * (b - a)
+    c = math.cos(h)
+    return np.array([[math.cos(a), math.sin(a), 1.0], [math.cos(m), math.sin(m), c], [math.cos(b), math.sin(b), 1.0]])
+
+
+def expected_net(frame: np.ndarray, R: float, r: float, u: tuple, v: tuple) -> np.ndarray:
+    """The homogeneous net ``(3, 3, 4)`` of the torus (sphere: ``R = 0``) with
+    ``frame (4, 3)`` = origin, X, Y, Z over the cell ``u x v`` (angles), as the tensor
+    product of the two standard-form arcs (module docstring)."""
+    O, X, Y, Z = (np.asarray(f, dtype=np.float64) for f in frame)
+    A = _arc_h(*u)  # (3, 3): w cos θ, w sin θ, w
+    B = _arc_h(*v)  # (3, 3): w cos φ, w sin φ, w
+    H = np.empty((3, 3, 4))
+    for i in range(3):
+        for j in range(3):
+            rad = R * B[j, 2] + r * B[j, 0]  # (R + r cos φ) w_φ
+            H[i, j, :3] = rad * (A[i, 0] * X + A[i, 1] * Y) + r * B[j, 1] * A[i, 2] * Z + O * A[i, 2] * B[j, 2]
+            H[i, j, 3] = A[i, 2] * B[j, 2]
+    return H
+
+
+def matches(net: np.ndarray, expected: np.ndarray) -> float:
+    """How far the surface of ``net`` can be from that of ``expected``: ``inf`` unless the
+    shapes agree and the weights are positive; else, with the homogeneous coordinates
+    scaled to a common first weight, ``dP + 2 dw / (1 - dw) rho`` (``dP`` the largest
+    distance between corresponding control points, ``dw < 1/2`` the largest relative
+    weight difference, ``rho`` the largest distance of ``net``'s points from their box
+    centre; ``inf`` if ``dw >= 1/2``).  With ``expected``'s weights in place of
+    ``net``'s every rational basis function changes by a factor within
+    ``1 +- 2 dw / (1 - dw)`` (as for the ruled patches, ``ratess.steps.extrusion``), and the
+    points then move by at most ``dP`` (a convex combination)."""
+    net = np.asarray(net, dtype=np.float64)
+    if net.shape != expected.shape or not np.all(np.isfinite(net)) or np.any(net[..., 3] <= 0):
+        return math.inf
+    s = net[0, 0, 3] / expected[0, 0, 3]
+    dw = float(np.abs(net[..., 3] / s / expected[..., 3] - 1.0).max())
+    if not dw < 0.5:
+        return math.inf
+    P = net[..., :3] / net[..., 3:]
+    Pe = expected[..., :3] / expected[..., 3:]
+    dP = float(np.linalg.norm(P - Pe, axis=-1).max())
+    c = 0.5 * (P.min(axis=(0, 1)) + P.max(axis=(0, 1)))
+    rho = float(np.linalg.norm(P - c, axis=-1).max())
+    return dP + 2.0 * dw / (1.0 - dw) * rho
+
+
+def angle_bounds(span: tuple, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest ``θ'`` and ``|θ''|`` over ``[lo, hi]`` (face parameters, inside ``span``)
+    for the standard-form arc over ``span = (u_a, u_b)``.  ``(K,)`` each."""
+    a, b = span
+    D = b - a
+    k = math.tan(D / 4.0)
+    x0 = 2.0 * (np.asarray(lo, dtype=np.float64) - a) / D - 1.0
+    x1 = 2.0 * (np.asarray(hi, dtype=np.float64) - a) / D - 1.0
+    # θ' = c1 / (1 + k² x²): largest at the x of the interval closest to 0
+    xm = np.where((x0 <= 0.0) & (x1 >= 0.0), 0.0, np.minimum(np.abs(x0), np.abs(x1)))
+    d1 = (4.0 * k / D) / (1.0 + k * k * xm * xm)
+    # |θ''| = c2 |x| / (1 + k² x²)²: increasing in |x| up to 1/(k sqrt 3), decreasing after
+    c2 = 16.0 * k ** 3 / (D * D)
+
+    def g(x):
+        return np.abs(x) / (1.0 + k * k * x * x) ** 2
+
+    best = np.maximum(g(x0), g(x1))
+    xc = 1.0 / (k * math.sqrt(3.0)) if k > 0 else math.inf
+    for c in (xc, -xc):
+        inside = (x0 <= c) & (c <= x1)
+        best = np.where(inside, np.maximum(best, g(np.full_like(x0, c))), best)
+    return d1, c2 * best
+
+
+def _cos_sin_ranges(lo: np.ndarray, hi: np.ndarray):
+    """Largest and smallest ``cos`` and largest ``|sin|`` over each angle interval
+    ``[lo, hi]``."""
+    def has(t):  # an angle t + 2 pi n inside [lo, hi]
+        n = np.ceil((lo - t) / (2.0 * math.pi))
+        return t + 2.0 * math.pi * n <= hi
+
+    cmax = np.where(has(0.0), 1.0, np.maximum(np.cos(lo), np.cos(hi)))
+    cmin = np.where(has(math.pi), -1.0, np.minimum(np.cos(lo), np.cos(hi)))
+    smax = np.where(has(0.5 * math.pi) | has(-0.5 * math.pi), 1.0, np.maximum(np.abs(np.sin(lo)), np.abs(np.sin(hi))))
+    return cmax, cmin, smax
+
+
+def _angle(span: tuple, u: np.ndarray) -> np.ndarray:
+    a, b = span
+    D = b - a
+    return 0.5 * (a + b) + 2.0 * np.arctan(math.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
+
+
+def revolution_bounds(R: float, r: float, uspan: tuple, vspan: tuple, box: np.ndarray) -> np.ndarray:
+    """``(K, 3)``: ``(M_uu, M_uv, M_vv)`` bounding ``|S_uu|, |S_uv|, |S_vv|`` over each
+    ``box (K, 4)`` = ``u0, u1, v0, v1`` (face parameters, inside the cell
+    ``uspan x vspan``) of the torus ``(R, r)`` (module docstring)."""
+    box = np.asarray(box, dtype=np.float64)
+    t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1])
+    p1, p2 = angle_bounds(vspan, box[:, 2], box[:, 3])
+    phi0, phi1 = _angle(vspan, box[:, 2]), _angle(vspan, box[:, 3])  # φ is increasing in v
+    cmax, cmin, smax = _cos_sin_ranges(phi0, phi1)
+    rho = np.maximum(np.abs(R + r * cmax), np.abs(R + r * cmin))  # largest |ρ| on the box
+    Muu = rho * np.sqrt(t2 * t2 + t1 ** 4)
+    Muv = t1 * p1 * r * smax
+    Mvv = r * np.sqrt(p2 * p2 + p1 ** 4)
+    return np.stack([Muu, Muv, Mvv], axis=1)
+
+
+def revolution_ratio(R: float, r: float, uspan: tuple, vspan: tuple, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+    """Certificate ratio (<= 1: certified at ``eps (K,)``) of each triangle ``tri_uv
+    (K, 3, 2)`` (face parameters, inside the cell) with the linear interpolant.  ``(K,)``;
+    +inf where ``eps <= 0``."""
+    tri = np.asarray(tri_uv, dtype=np.float64)
+    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (len(tri),))
+    out = np.full(len(tri), np.inf)
+    ok = eps > 0
+    if ok.any():
+        t = tri[ok]
+        box = np.stack([t[:, :, 0].min(1), t[:, :, 0].max(1), t[:, :, 1].min(1), t[:, :, 1].max(1)], axis=1)
+        D = revolution_bounds(R, r, uspan, vspan, box)
+        out[ok] = triangle_ratio(D, 8.0 * eps[ok], t, iterations=4)
+    return out

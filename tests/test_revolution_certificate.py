@@ -1,0 +1,171 @@
+"""The torus/sphere certificate (``ratess.steps.revolution``; docs/guarantee.md, section
+7, "Tori and spheres").  These tests try to break it: the closed-form angle maps against
+the Bézier evaluator, the certificate pushed down to the smallest tolerance it accepts
+and then measured densely on the NURBS net itself, the net check against perturbed nets,
+and whole meshes against OCC's distances."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.bezier import surface_eval, surface_restrict
+from ratess.steps.revolution import _angle, expected_net, matches, revolution_ratio
+
+
+def _frame(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    if np.linalg.det(Q) < 0:
+        Q[:, 2] = -Q[:, 2]
+    return np.stack([rng.normal(size=3) * 100.0, Q[:, 0], Q[:, 1], Q[:, 2]])
+
+
+def _torus_point(frame, R, r, th, ph):
+    O, X, Y, Z = frame
+    rho = R + r * np.cos(ph)
+    return O + rho[:, None] * (np.cos(th)[:, None] * X + np.sin(th)[:, None] * Y) + (r * np.sin(ph))[:, None] * Z
+
+
+@st.composite
+def cells(draw):
+    sphere = draw(st.booleans())
+    r = draw(st.floats(0.5, 30.0))
+    R = 0.0 if sphere else draw(st.floats(r, 80.0))
+    du = draw(st.floats(0.05, 2.0 * math.pi / 3.0))
+    dv = draw(st.floats(0.05, 2.0 * math.pi / 3.0))
+    u0 = draw(st.floats(-4.0, 4.0))
+    v0 = draw(st.floats(-math.pi / 2, math.pi / 2 - dv)) if sphere else draw(st.floats(-4.0, 4.0))
+    return R, r, (u0, u0 + du), (v0, v0 + dv), draw(st.integers(0, 10**6))
+
+
+@given(cells())
+def test_net_is_the_surface_with_the_angle_maps(cell):
+    """The standard-form net, evaluated by the Bézier evaluator, is the torus at
+    ``θ(u), φ(v)`` (the closed-form maps the bounds differentiate)."""
+    R, r, us, vs, seed = cell
+    frame = _frame(seed)
+    H = expected_net(frame, R, r, us, vs)
+    rng = np.random.default_rng(seed)
+    s, t = rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)
+    P = surface_eval(H, s, t)
+    u = us[0] + s * (us[1] - us[0])
+    v = vs[0] + t * (vs[1] - vs[0])
+    Q = _torus_point(frame, R, r, _angle(us, u), _angle(vs, v))
+    np.testing.assert_allclose(P, Q, atol=1e-9 * (R + r + 100.0))
+
+
+def _tri_in(rng, box, T: int, size: float) -> np.ndarray:
+    u0, u1, v0, v1 = box
+    base = rng.uniform(0.0, 1.0 - size, size=(T, 1, 2))
+    loc = base + size * rng.uniform(0.0, 1.0, size=(T, 3, 2))
+    return np.stack([u0 + (u1 - u0) * loc[..., 0], v0 + (v1 - v0) * loc[..., 1]], axis=-1)
+
+
+def _max_linear_deviation(H, box_net, tri, k: int = 20) -> np.ndarray:
+    """Dense max of |S(x) - M_T(x)| (``M_T`` the linear interpolant) over each triangle,
+    ``S`` evaluated from the Bézier net ``H`` over the cell ``box_net``."""
+    u0, u1, v0, v1 = box_net
+    i, j = np.meshgrid(np.arange(k + 1), np.arange(k + 1), indexing="ij")
+    keep = i + j <= k
+    lam = np.stack([1.0 - (i[keep] + j[keep]) / k, i[keep] / k, j[keep] / k], axis=1)
+    lam = np.concatenate([lam, np.random.default_rng(2).dirichlet(np.ones(3), size=48)])
+    out = np.empty(len(tri))
+    for n in range(len(tri)):
+        x = lam @ tri[n]
+        S = surface_eval(H, (x[:, 0] - u0) / (u1 - u0), (x[:, 1] - v0) / (v1 - v0))
+        Vt = surface_eval(H, (tri[n, :, 0] - u0) / (u1 - u0), (tri[n, :, 1] - v0) / (v1 - v0))
+        out[n] = np.linalg.norm(S - lam @ Vt, axis=1).max()
+    return out
+
+
+@given(cells(), st.sampled_from([0.05, 0.3, 1.0]), st.sampled_from([0.0, 0.25]))
+def test_revolution_certificate_holds_densely(cell, size, ext):
+    """Triangles in the cell, or in the cell extended by ``ext`` of its size on every side
+    (the mesher's extended outer patches: the same polynomial continued)."""
+    R, r, us, vs, seed = cell
+    if ext and R == 0.0:
+        vs_ext = (max(vs[0] - ext * (vs[1] - vs[0]), -math.pi / 2), min(vs[1] + ext * (vs[1] - vs[0]), math.pi / 2))
+    else:
+        vs_ext = (vs[0] - ext * (vs[1] - vs[0]), vs[1] + ext * (vs[1] - vs[0]))
+    us_ext = (us[0] - ext * (us[1] - us[0]), us[1] + ext * (us[1] - us[0]))
+    frame = _frame(seed)
+    H = expected_net(frame, R, r, us, vs)
+    lu, lv = us[1] - us[0], vs[1] - vs[0]
+    He = surface_restrict(H, (us_ext[0] - us[0]) / lu, (us_ext[1] - us[0]) / lu,
+                          (vs_ext[0] - vs[0]) / lv, (vs_ext[1] - vs[0]) / lv, extrapolate=True)
+    if not np.all(He[..., 3] > 0):
+        return  # the mesher does not use such an extension either
+    box = (us_ext[0], us_ext[1], vs_ext[0], vs_ext[1])
+    tri = _tri_in(np.random.default_rng(seed + 1), box, 6, size)
+    lo, hi = np.full(6, 1e-12), np.full(6, 1e6)
+    assert np.all(revolution_ratio(R, r, us, vs, tri, hi) <= 1.0)
+    for _ in range(45):
+        mid = np.sqrt(lo * hi)
+        ok = revolution_ratio(R, r, us, vs, tri, mid) <= 1.0
+        hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
+    dev = _max_linear_deviation(He, box, tri)
+    assert np.all(dev <= hi * (1 + 1e-9) + 1e-9 * (R + r + 100.0)), (dev / hi).max()
+
+
+@given(cells(), st.floats(1e-9, 1e-3), st.floats(0.0, 1e-4))
+def test_net_check_bounds_the_difference(cell, dp, dw):
+    """A perturbed net (points moved by up to ``dp`` of the size, weights by ``dw``): the
+    bound ``matches`` returns holds for the sampled distance between the two surfaces."""
+    R, r, us, vs, seed = cell
+    frame = _frame(seed)
+    E = expected_net(frame, R, r, us, vs)
+    rng = np.random.default_rng(seed)
+    P = E[..., :3] / E[..., 3:] + rng.uniform(-1, 1, size=(3, 3, 3)) * dp * (R + r)
+    w = E[..., 3] * (1.0 + rng.uniform(-dw, dw, size=(3, 3)))
+    N = np.concatenate([P * w[..., None], w[..., None]], axis=-1) * 2.5  # and a common factor
+    zeta = matches(N, E)
+    s, t = rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)
+    gap = np.linalg.norm(surface_eval(N, s, t) - surface_eval(E, s, t), axis=1).max()
+    assert gap <= zeta * (1 + 1e-9) + 1e-12 * (R + r + 100.0)
+    assert matches(E[:, :2], E) == math.inf and matches(-E, E) == math.inf
+
+
+def test_bracket_tori_get_the_certificate_and_planes_do_not(samples_dir):
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import DEFAULT_SHARES, _Tessellator
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    ext = extract(load(str(samples_dir / "bracket.step")))
+    tol = resolve_tolerance(ext.model, None, 1e-2)
+    tess = _Tessellator(ext.model, tol, "best", dict(DEFAULT_SHARES))
+    for plan in tess.plans:
+        if plan.face.surface_type == "torus":
+            assert len(plan.revolution) == len(plan.patches)  # extended outer patches included
+            assert all(v[4] < 1e-9 for v in plan.revolution.values())
+        else:
+            assert not plan.revolution
+    off = _Tessellator(ext.model, tol, "best", dict(DEFAULT_SHARES, revolution=False))
+    assert not any(p.revolution for p in off.plans)
+
+
+@pytest.mark.parametrize("path,tol_rel", [("samples/bracket.step", 1e-2), ("samples/bracket.step", 1e-3),
+                                          ("occt/bug28414_bug_toroidal_surface.stp", 1e-2)])
+def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, tol_rel):
+    """Certified, within tol by OCC's distances both ways, and fewer triangles than
+    without the certificate."""
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+    from ratess.verify import measure
+
+    root = samples_dir.parent if path.startswith("samples/") else corpus_dir
+    ext = extract(load(str(root / path)))
+    tol = resolve_tolerance(ext.model, None, tol_rel)
+    res = tessellate(ext.model, tol)
+    assert not res.problems and res.certified and res.bound <= tol * (1 + 1e-12)
+    V, T, N, TF = res.combined()
+    dev = measure(ext.original_faces, V, T, tol=tol).to_dict()
+    assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
+    off = tessellate(ext.model, tol, shares={"revolution": False})
+    assert len(T) < len(off.combined()[1])
