@@ -1000,14 +1000,14 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
     an = plan.face.analytic
     if an is None:
         return
-    _, frame, R, r = an
+    kind, frame, R, r = an
     cells = {q.span: q for q in plan.face.patches}  # the converted surface's own cells
     for i, p in enumerate(plan.patches):
         q = cells.get(p.span)
         if q is None:
             continue
         us, vs = tuple(map(float, q.u_range)), tuple(map(float, q.v_range))
-        exact = expected_net(frame, R, r, us, vs)
+        exact = expected_net(frame, R, r, us, vs, kind)
         if (p.u_range, p.v_range) != (q.u_range, q.v_range):
             # an extended outer patch (_extend_patches): compare it with the exact surface
             # continued over the same larger cell (the same rational polynomial, blossomed)
@@ -1018,11 +1018,11 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
                 continue
         zeta = matches(p.net, exact)
         if 2.0 * zeta <= 1e-3 * eps_grid:
-            plan.revolution[i] = (float(R), float(r), us, vs, zeta)
+            plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind)
     if len(plan.revolution) != len(plan.patches) or not plan.patches:
         return
     box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
-    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1])
+    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1], kind)
                         for i in range(len(plan.patches))])
     lu, lv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
     Dl = D * np.stack([lu * lu, lu * lv, lv * lv], axis=1)  # in each cell's unit square
@@ -1070,9 +1070,9 @@ def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray
         rv = plan.revolution.get(int(pi))
         if rv is None:
             continue
-        R, r, us, vs, zeta = rv
+        R, r, us, vs, zeta, kind = rv
         sel = np.nonzero(patch == pi)[0]
-        out[sel] = revolution_ratio(R, r, us, vs, tri_uv[sel], eps[sel] - 2.0 * zeta)
+        out[sel] = revolution_ratio(R, r, us, vs, tri_uv[sel], eps[sel] - 2.0 * zeta, kind)
     return out
 
 

@@ -30,32 +30,48 @@ def _torus_point(frame, R, r, th, ph):
     return O + rho[:, None] * (np.cos(th)[:, None] * X + np.sin(th)[:, None] * Y) + (r * np.sin(ph))[:, None] * Z
 
 
+def _point(kind, frame, R, r, us, vs, u, v):
+    """OCC's parameterization of the four surfaces, at the angles of the arcs."""
+    th = _angle(us, u)
+    if kind in ("torus", "sphere"):
+        return _torus_point(frame, R, r, th, _angle(vs, v))
+    O, X, Y, Z = frame
+    sa, ca = (math.sin(r), math.cos(r)) if kind == "cone" else (0.0, 1.0)
+    rho = R + v * sa
+    return O + rho[:, None] * (np.cos(th)[:, None] * X + np.sin(th)[:, None] * Y) + (v * ca)[:, None] * Z
+
+
 @st.composite
 def cells(draw):
-    sphere = draw(st.booleans())
-    r = draw(st.floats(0.5, 30.0))
-    R = 0.0 if sphere else draw(st.floats(r, 80.0))
+    kind = draw(st.sampled_from(["torus", "sphere", "cylinder", "cone"]))
     du = draw(st.floats(0.05, 2.0 * math.pi / 3.0))
-    dv = draw(st.floats(0.05, 2.0 * math.pi / 3.0))
     u0 = draw(st.floats(-4.0, 4.0))
-    v0 = draw(st.floats(-math.pi / 2, math.pi / 2 - dv)) if sphere else draw(st.floats(-4.0, 4.0))
-    return R, r, (u0, u0 + du), (v0, v0 + dv), draw(st.integers(0, 10**6))
+    if kind in ("cylinder", "cone"):
+        R = draw(st.floats(0.5, 50.0))
+        r = draw(st.floats(-1.4, 1.4)) if kind == "cone" else 0.0  # the semi-angle
+        v0 = draw(st.floats(-20.0, 20.0))
+        return kind, R, r, (u0, u0 + du), (v0, v0 + draw(st.floats(0.01, 40.0))), draw(st.integers(0, 10**6))
+    r = draw(st.floats(0.5, 30.0))
+    R = 0.0 if kind == "sphere" else draw(st.floats(r, 80.0))
+    dv = draw(st.floats(0.05, 2.0 * math.pi / 3.0))
+    v0 = draw(st.floats(-math.pi / 2, math.pi / 2 - dv)) if kind == "sphere" else draw(st.floats(-4.0, 4.0))
+    return kind, R, r, (u0, u0 + du), (v0, v0 + dv), draw(st.integers(0, 10**6))
 
 
 @given(cells())
 def test_net_is_the_surface_with_the_angle_maps(cell):
     """The standard-form net, evaluated by the Bézier evaluator, is the torus at
     ``θ(u), φ(v)`` (the closed-form maps the bounds differentiate)."""
-    R, r, us, vs, seed = cell
+    kind, R, r, us, vs, seed = cell
     frame = _frame(seed)
-    H = expected_net(frame, R, r, us, vs)
+    H = expected_net(frame, R, r, us, vs, kind)
     rng = np.random.default_rng(seed)
     s, t = rng.uniform(0, 1, 50), rng.uniform(0, 1, 50)
     P = surface_eval(H, s, t)
     u = us[0] + s * (us[1] - us[0])
     v = vs[0] + t * (vs[1] - vs[0])
-    Q = _torus_point(frame, R, r, _angle(us, u), _angle(vs, v))
-    np.testing.assert_allclose(P, Q, atol=1e-9 * (R + r + 100.0))
+    Q = _point(kind, frame, R, r, us, vs, u, v)
+    np.testing.assert_allclose(P, Q, atol=1e-9 * (R + abs(r) + 100.0 + np.abs(vs).max()))
 
 
 def _tri_in(rng, box, T: int, size: float) -> np.ndarray:
@@ -86,14 +102,14 @@ def _max_linear_deviation(H, box_net, tri, k: int = 20) -> np.ndarray:
 def test_revolution_certificate_holds_densely(cell, size, ext):
     """Triangles in the cell, or in the cell extended by ``ext`` of its size on every side
     (the mesher's extended outer patches: the same polynomial continued)."""
-    R, r, us, vs, seed = cell
-    if ext and R == 0.0:
+    kind, R, r, us, vs, seed = cell
+    if ext and kind == "sphere":
         vs_ext = (max(vs[0] - ext * (vs[1] - vs[0]), -math.pi / 2), min(vs[1] + ext * (vs[1] - vs[0]), math.pi / 2))
     else:
         vs_ext = (vs[0] - ext * (vs[1] - vs[0]), vs[1] + ext * (vs[1] - vs[0]))
     us_ext = (us[0] - ext * (us[1] - us[0]), us[1] + ext * (us[1] - us[0]))
     frame = _frame(seed)
-    H = expected_net(frame, R, r, us, vs)
+    H = expected_net(frame, R, r, us, vs, kind)
     lu, lv = us[1] - us[0], vs[1] - vs[0]
     He = surface_restrict(H, (us_ext[0] - us[0]) / lu, (us_ext[1] - us[0]) / lu,
                           (vs_ext[0] - vs[0]) / lv, (vs_ext[1] - vs[0]) / lv, extrapolate=True)
@@ -102,34 +118,35 @@ def test_revolution_certificate_holds_densely(cell, size, ext):
     box = (us_ext[0], us_ext[1], vs_ext[0], vs_ext[1])
     tri = _tri_in(np.random.default_rng(seed + 1), box, 6, size)
     lo, hi = np.full(6, 1e-12), np.full(6, 1e6)
-    assert np.all(revolution_ratio(R, r, us, vs, tri, hi) <= 1.0)
-    for _ in range(45):
+    hi = np.full(6, 1e4 * (R + abs(r) + np.abs(vs).max() + 1.0))
+    assert np.all(revolution_ratio(R, r, us, vs, tri, hi, kind) <= 1.0)
+    for _ in range(60):
         mid = np.sqrt(lo * hi)
-        ok = revolution_ratio(R, r, us, vs, tri, mid) <= 1.0
+        ok = revolution_ratio(R, r, us, vs, tri, mid, kind) <= 1.0
         hi, lo = np.where(ok, mid, hi), np.where(ok, lo, mid)
     dev = _max_linear_deviation(He, box, tri)
-    assert np.all(dev <= hi * (1 + 1e-9) + 1e-9 * (R + r + 100.0)), (dev / hi).max()
+    assert np.all(dev <= hi * (1 + 1e-9) + 1e-9 * (R + abs(r) + 100.0 + np.abs(vs).max())), (dev / hi).max()
 
 
 @given(cells(), st.floats(1e-9, 1e-3), st.floats(0.0, 1e-4))
 def test_net_check_bounds_the_difference(cell, dp, dw):
     """A perturbed net (points moved by up to ``dp`` of the size, weights by ``dw``): the
     bound ``matches`` returns holds for the sampled distance between the two surfaces."""
-    R, r, us, vs, seed = cell
+    kind, R, r, us, vs, seed = cell
     frame = _frame(seed)
-    E = expected_net(frame, R, r, us, vs)
+    E = expected_net(frame, R, r, us, vs, kind)
     rng = np.random.default_rng(seed)
-    P = E[..., :3] / E[..., 3:] + rng.uniform(-1, 1, size=(3, 3, 3)) * dp * (R + r)
-    w = E[..., 3] * (1.0 + rng.uniform(-dw, dw, size=(3, 3)))
+    P = E[..., :3] / E[..., 3:] + rng.uniform(-1, 1, size=E.shape[:2] + (3,)) * dp * (R + abs(r))
+    w = E[..., 3] * (1.0 + rng.uniform(-dw, dw, size=E.shape[:2]))
     N = np.concatenate([P * w[..., None], w[..., None]], axis=-1) * 2.5  # and a common factor
     zeta = matches(N, E)
     s, t = rng.uniform(0, 1, 400), rng.uniform(0, 1, 400)
     gap = np.linalg.norm(surface_eval(N, s, t) - surface_eval(E, s, t), axis=1).max()
-    assert gap <= zeta * (1 + 1e-9) + 1e-12 * (R + r + 100.0)
-    assert matches(E[:, :2], E) == math.inf and matches(-E, E) == math.inf
+    assert gap <= zeta * (1 + 1e-9) + 1e-12 * (R + abs(r) + 100.0 + np.abs(vs).max())
+    assert matches(E[:, :1], E) == math.inf and matches(-E, E) == math.inf
 
 
-def test_bracket_tori_get_the_certificate_and_planes_do_not(samples_dir):
+def test_bracket_tori_and_cylinders_get_the_certificate_and_planes_do_not(samples_dir):
     from ratess.api import resolve_tolerance
     from ratess.meshing import DEFAULT_SHARES, _Tessellator
     from ratess.occ.read import load
@@ -139,8 +156,8 @@ def test_bracket_tori_get_the_certificate_and_planes_do_not(samples_dir):
     tol = resolve_tolerance(ext.model, None, 1e-2)
     tess = _Tessellator(ext.model, tol, "best", dict(DEFAULT_SHARES))
     for plan in tess.plans:
-        if plan.face.surface_type == "torus":
-            assert len(plan.revolution) == len(plan.patches)  # extended outer patches included
+        if plan.face.surface_type in ("torus", "cylinder"):
+            assert len(plan.revolution) == len(plan.patches)  # extended and cut patches included
             assert all(v[4] < 1e-9 for v in plan.revolution.values())
         else:
             assert not plan.revolution
@@ -149,7 +166,8 @@ def test_bracket_tori_get_the_certificate_and_planes_do_not(samples_dir):
 
 
 @pytest.mark.parametrize("path,tol_rel", [("samples/bracket.step", 1e-2), ("samples/bracket.step", 1e-3),
-                                          ("occt/bug28414_bug_toroidal_surface.stp", 1e-2)])
+                                          ("occt/bug28414_bug_toroidal_surface.stp", 1e-2),
+                                          ("occt/bug32745_pmi1.stp", 1e-2)])
 def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, tol_rel):
     """Certified, within tol by OCC's distances both ways, and fewer triangles than
     without the certificate."""

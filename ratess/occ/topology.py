@@ -649,8 +649,9 @@ def _surface_type(face) -> str:
 
 
 def _surface_axes(face):
-    """``(kind, frame (4, 3), R, r)`` of a torus or sphere face (origin, X, Y, Z of its
-    position, located; a sphere as ``R = 0``, ``r`` its radius), else None.  The mesher
+    """``(kind, frame (4, 3), R, r)`` of a torus, sphere, cylinder or cone face (origin,
+    X, Y, Z of its position, located; a sphere as ``R = 0``, ``r`` its radius; a cylinder
+    ``r = 0``; a cone ``R`` its reference radius, ``r`` its semi-angle), else None.  The mesher
     uses it only where a patch's net equals the one these give (docs/guarantee.md,
     section 7, "Tori and spheres")."""
     try:
@@ -662,6 +663,12 @@ def _surface_axes(face):
         elif t == GeomAbs_SurfaceType.GeomAbs_Sphere:
             g = surf.Sphere()
             kind, R, r = "sphere", 0.0, g.Radius()
+        elif t == GeomAbs_SurfaceType.GeomAbs_Cylinder:
+            g = surf.Cylinder()
+            kind, R, r = "cylinder", g.Radius(), 0.0
+        elif t == GeomAbs_SurfaceType.GeomAbs_Cone:
+            g = surf.Cone()
+            kind, R, r = "cone", g.RefRadius(), g.SemiAngle()
         else:
             return None
         ax = g.Position()

@@ -58,12 +58,21 @@ def _arc_h(a: float, b: float) -> np.ndarray:
     return np.array([[math.cos(a), math.sin(a), 1.0], [math.cos(m), math.sin(m), c], [math.cos(b), math.sin(b), 1.0]])
 
 
-def expected_net(frame: np.ndarray, R: float, r: float, u: tuple, v: tuple) -> np.ndarray:
-    """The homogeneous net ``(3, 3, 4)`` of the torus (sphere: ``R = 0``) with
-    ``frame (4, 3)`` = origin, X, Y, Z over the cell ``u x v`` (angles), as the tensor
-    product of the two standard-form arcs (module docstring)."""
+def expected_net(frame: np.ndarray, R: float, r: float, u: tuple, v: tuple, kind: str = "torus") -> np.ndarray:
+    """The homogeneous net of the surface with ``frame (4, 3)`` = origin, X, Y, Z over
+    the cell ``u x v`` (module docstring): ``kind`` "torus" or "sphere" (``R = 0``), the
+    tensor product of two standard-form arcs, ``(3, 3, 4)``; "cylinder" (radius ``R``) or
+    "cone" (reference radius ``R``, semi-angle ``r``), arc times line, ``(3, 2, 4)``."""
     O, X, Y, Z = (np.asarray(f, dtype=np.float64) for f in frame)
     A = _arc_h(*u)  # (3, 3): w cos θ, w sin θ, w
+    if kind in ("cylinder", "cone"):
+        sa, ca = (math.sin(r), math.cos(r)) if kind == "cone" else (0.0, 1.0)
+        H = np.empty((3, 2, 4))
+        for i in range(3):
+            for j, vj in enumerate(v):
+                H[i, j, :3] = (R + vj * sa) * (A[i, 0] * X + A[i, 1] * Y) + (O + vj * ca * Z) * A[i, 2]
+                H[i, j, 3] = A[i, 2]
+        return H
     B = _arc_h(*v)  # (3, 3): w cos φ, w sin φ, w
     H = np.empty((3, 3, 4))
     for i in range(3):
@@ -143,12 +152,19 @@ def _angle(span: tuple, u: np.ndarray) -> np.ndarray:
     return 0.5 * (a + b) + 2.0 * np.arctan(math.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
 
 
-def revolution_bounds(R: float, r: float, uspan: tuple, vspan: tuple, box: np.ndarray) -> np.ndarray:
+def revolution_bounds(R: float, r: float, uspan: tuple, vspan: tuple, box: np.ndarray, kind: str = "torus") -> np.ndarray:
     """``(K, 3)``: ``(M_uu, M_uv, M_vv)`` bounding ``|S_uu|, |S_uv|, |S_vv|`` over each
     ``box (K, 4)`` = ``u0, u1, v0, v1`` (face parameters, inside the cell
-    ``uspan x vspan``) of the torus ``(R, r)`` (module docstring)."""
+    ``uspan x vspan``) of the torus/sphere ``(R, r)`` (module docstring), or of the
+    cylinder/cone ``S = O + (R + v sin a) e_r + v cos a Z`` (``r = a``, 0 for a
+    cylinder): ``|S_uu| = |R + v sin a| sqrt(θ''² + θ'⁴)``, ``|S_uv| = |θ'| |sin a|``,
+    ``S_vv = 0``."""
     box = np.asarray(box, dtype=np.float64)
     t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1])
+    if kind in ("cylinder", "cone"):
+        sa = math.sin(r) if kind == "cone" else 0.0
+        rho = np.maximum(np.abs(R + box[:, 2] * sa), np.abs(R + box[:, 3] * sa))
+        return np.stack([rho * np.sqrt(t2 * t2 + t1 ** 4), t1 * abs(sa), np.zeros(len(box))], axis=1)
     p1, p2 = angle_bounds(vspan, box[:, 2], box[:, 3])
     phi0, phi1 = _angle(vspan, box[:, 2]), _angle(vspan, box[:, 3])  # φ is increasing in v
     cmax, cmin, smax = _cos_sin_ranges(phi0, phi1)
@@ -159,7 +175,8 @@ def revolution_bounds(R: float, r: float, uspan: tuple, vspan: tuple, box: np.nd
     return np.stack([Muu, Muv, Mvv], axis=1)
 
 
-def revolution_ratio(R: float, r: float, uspan: tuple, vspan: tuple, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
+def revolution_ratio(R: float, r: float, uspan: tuple, vspan: tuple, tri_uv: np.ndarray, eps: np.ndarray,
+                     kind: str = "torus") -> np.ndarray:
     """Certificate ratio (<= 1: certified at ``eps (K,)``) of each triangle ``tri_uv
     (K, 3, 2)`` (face parameters, inside the cell) with the linear interpolant.  ``(K,)``;
     +inf where ``eps <= 0``."""
@@ -170,6 +187,6 @@ def revolution_ratio(R: float, r: float, uspan: tuple, vspan: tuple, tri_uv: np.
     if ok.any():
         t = tri[ok]
         box = np.stack([t[:, :, 0].min(1), t[:, :, 0].max(1), t[:, :, 1].min(1), t[:, :, 1].max(1)], axis=1)
-        D = revolution_bounds(R, r, uspan, vspan, box)
+        D = revolution_bounds(R, r, uspan, vspan, box, kind)
         out[ok] = triangle_ratio(D, 8.0 * eps[ok], t, iterations=4)
     return out
