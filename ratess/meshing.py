@@ -1923,8 +1923,8 @@ class _Tessellator:
             mids = 0.5 * (t[np.array(halve)] + t[np.array(halve) + 1])
         if changed:
             t2 = np.concatenate(parts)
-            if halve:
-                t2 = merge_params([t2, mids], t[0], t[-1])
+            # the mandatory samples stay, whatever the run boundaries above found
+            t2 = merge_params([t2, must[(must > t[0]) & (must < t[-1])]] + ([mids] if halve else []), t[0], t[-1])
             spacing = self.edge_spacing_of.get(e, 1.0)
             for f, li, ui in self.uses_of_edge.get(e, []):
                 plan = self.plans[f]

@@ -200,5 +200,8 @@ def test_respaced_and_straight_faces_within_tol(corpus_dir):
     V, T, N, TF = res.combined()
     dev = measure(ext.original_faces, V, T, tol=tol).to_dict()
     assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
-    off = tessellate(ext.model, tol, shares={"respace": False, "straight_sliver": 0.1})
-    assert len(T) < len(off.combined()[1])
+    # the two levers on their own (the cylinders' exact certificate, on by default, makes
+    # them unnecessary on this model)
+    on = tessellate(ext.model, tol, shares={"revolution": False})
+    off = tessellate(ext.model, tol, shares={"respace": False, "straight_sliver": 0.1, "revolution": False})
+    assert on.certified and len(on.combined()[1]) < len(off.combined()[1])
