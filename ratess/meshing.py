@@ -107,7 +107,6 @@ _UNTANGLE_AFTER = 4
 # Grid points closer than this (in grid cells) to the boundary are left out, so that no
 # boundary sample gets a grid point right next to it.
 _GRID_GAP = 0.3
-_SPLIT_GAIN = 0.9
 
 
 # ------------------------------------------------------------------------------ results
@@ -345,7 +344,8 @@ class _FacePlan:
     # face's adaptively subdivided patches, for grid steps and tighter patch-wide bounds
     # only; its cut lines are not knot lines.  None: the patches are their own seeds.
     seed: "_FacePlan | None" = None
-    # patch -> (R, r, u span, v span, zeta) of its torus/sphere certificate (_plan_revolution)
+    # patch -> (R, r, u span, v span, zeta, kind) of its exact-derivative certificate
+    # (tori, spheres, cylinders, cones: _plan_revolution)
     revolution: dict = field(default_factory=dict)
 
     @property
@@ -390,7 +390,7 @@ def _bounds_many(nets: list, eps, method: str):
     return D, sc
 
 
-def _predicted_cells(nets: list, eps, method: str, lattice: float = 1.0) -> np.ndarray:
+def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
     """Grid cells Theorem 4 predicts for each patch of ``nets``: a fast estimate for the
     subdivision decision only (the steps actually used come from :func:`surface_step`).
     Uses the translated bounds and the paper's ratio rule, or the one-sided closed forms.
@@ -408,9 +408,7 @@ def _predicted_cells(nets: list, eps, method: str, lattice: float = 1.0) -> np.n
             nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
     du = np.minimum(np.maximum(du, 1e-12), 1.0)
     dv = np.minimum(np.maximum(dv, 1e-12), 1.0)
-    if lattice == 1.0:
-        return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
-    return np.ceil(np.ceil(1.0 / du) / lattice - 1e-9) * np.ceil(np.ceil(1.0 / dv) / lattice - 1e-9)
+    return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
 
 
 def _split_many(nets: list, axis: int) -> tuple[list, list]:
@@ -439,7 +437,7 @@ def _subdivide_patches(patches: list, eps: float, method: str, max_depth: int = 
     return _subdivide_patches_many([patches], [eps], method, max_depth)[0]
 
 
-def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8, lattice: float = 1.0) -> list:
+def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int = 8) -> list:
     """:func:`_subdivide_patches` of several faces at once (``faces``: one list of patches
     per face, ``eps``: one tolerance per face): the faces run the same rounds in
     lockstep, and each round splits and bounds the patches of every face still
@@ -450,7 +448,7 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
     cur = [list(p) for p in faces]
     allp = [p for ps in cur for p in ps]
     eps_all = np.concatenate([np.full(len(ps), e, dtype=np.float64) for ps, e in zip(cur, eps)] + [np.zeros(0)])
-    c_all = _predicted_cells([p.net for p in allp], eps_all, method, lattice)
+    c_all = _predicted_cells([p.net for p in allp], eps_all, method)
     cost = []
     pos = 0
     for ps in cur:
@@ -466,8 +464,8 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
             nets = [p.net for i in active for p in cur[i]]
             e_rows = np.concatenate([np.full(len(cur[i]), eps[i], dtype=np.float64) for i in active])
             lo_all, hi_all = _split_many(nets, axis)
-            c_lo_all = _predicted_cells(lo_all, e_rows, method, lattice)
-            c_hi_all = _predicted_cells(hi_all, e_rows, method, lattice)
+            c_lo_all = _predicted_cells(lo_all, e_rows, method)
+            c_hi_all = _predicted_cells(hi_all, e_rows, method)
             pos = 0
             for fi in active:
                 ps = cur[fi]
@@ -482,7 +480,7 @@ def _subdivide_patches_many(faces: list, eps: list, method: str, max_depth: int 
                 for rng, group in groups.items():
                     before = float(cost[fi][group].sum())
                     after = float(c_lo[group].sum() + c_hi[group].sum())
-                    if after <= _SPLIT_GAIN * before and before > 2:
+                    if after <= 0.9 * before and before > 2:
                         for i in group:
                             p = ps[i]
                             if axis == 0:
@@ -568,8 +566,7 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         whole = [bool(shares.get("ruled", True)) and bool(shares.get("ruled_whole", False))
                  and _all_ruled(t[2], t[4]) for t in todo]
         cut = [k for k, w in enumerate(whole) if not w]
-        lat = float(shares.get("lattice", 1.0)) if bool(shares.get("split_lattice", False)) else 1.0
-        subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method, lattice=lat)
+        subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method)
         for k, ps in zip(cut, subs):
             fi, rep, _, ei, eg = todo[k]
             todo[k] = (fi, rep, ps, ei, eg)
@@ -989,10 +986,10 @@ def _patch_stacks(plan: _FacePlan) -> dict:
 
 
 def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
-    """The patches of a torus or sphere face whose nets are the exact tensor product of
-    standard-form arcs (``ratess.steps.revolution``; ``zeta``, the bound of the
-    difference, at most 1e-3 of ``eps_grid``) get the certificate of their exact second
-    derivatives, stored as ``plan.revolution``.  When every patch has it, the face's
+    """The patches of a torus, sphere, cylinder or cone face whose nets are the exact
+    tensor product of standard-form arcs (and lines) (``ratess.steps.revolution``;
+    ``zeta``, the bound of the difference, at most 1e-3 of ``eps_grid``) get the
+    certificate of their exact second derivatives, stored as ``plan.revolution``.  When every patch has it, the face's
     seed steps come from that certificate over each whole cell (the paper's step rule,
     as for the a-priori bounds, then ``lattice``) and replace the subdivided seeds when
     coarser."""
@@ -1062,7 +1059,7 @@ def _rule_counts(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
-    """Torus/sphere certificate ratio (``ratess.steps.revolution``) of each triangle
+    """Exact-derivative certificate ratio (``ratess.steps.revolution``) of each triangle
     ``tri_uv (T, 3, 2)`` of patch ``patch (T,)`` at ``eps (T,)`` (taken at ``eps - 2
     zeta``); +inf on other patches.  ``(T,)``."""
     out = np.full(len(patch), np.inf)
@@ -1638,7 +1635,6 @@ class _Tessellator:
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         self.conic_seed = bool(shares.get("conic_seed", True))
         self.fill_gaps = bool(shares.get("fill_gaps", True))
-        self.seed_crossings = bool(shares.get("seed_crossings", False))
         self.respace = bool(shares.get("respace", True))
         self.edge_must: dict[int, np.ndarray] = {}  # edge -> its uses' mandatory parameters
         self.edge_spacing_of: dict[int, float] = {}  # edge -> the spacing its sampling used
@@ -1674,7 +1670,7 @@ class _Tessellator:
         queries = []
         for f, li, ui in keys:
             plan = self.plans[f]
-            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.seeds.u_knots[1:-1] if self.seed_crossings else plan.u_knots[1:-1], plan.seeds.v_knots[1:-1] if self.seed_crossings else plan.v_knots[1:-1]))
+            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
         crossings = dict(zip(keys, knot_crossings_many(queries)))
         for e in range(len(self.model.edges)):
             uses = self.uses_of_edge.get(e, [])
@@ -1902,6 +1898,7 @@ class _Tessellator:
         bounds = np.flatnonzero(is_must)
         run_of = np.searchsorted(bounds, np.arange(len(t) - 1), side="right") - 1  # interval -> run
         halve = []
+        mids = np.zeros(0)
         parts = [t[:1]]
         changed = False
         for j in range(len(bounds) - 1):
@@ -1924,7 +1921,7 @@ class _Tessellator:
         if changed:
             t2 = np.concatenate(parts)
             # the mandatory samples stay, whatever the run boundaries above found
-            t2 = merge_params([t2, must[(must > t[0]) & (must < t[-1])]] + ([mids] if halve else []), t[0], t[-1])
+            t2 = merge_params([t2, must[(must > t[0]) & (must < t[-1])], mids], t[0], t[-1])
             spacing = self.edge_spacing_of.get(e, 1.0)
             for f, li, ui in self.uses_of_edge.get(e, []):
                 plan = self.plans[f]
