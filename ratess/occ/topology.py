@@ -173,11 +173,15 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom_BezierCurve = conv.Arc(k)
-        rows = []
-        for i in range(1, arc.NbPoles() + 1):
-            w = arc.Weight(i)
-            x, y, z = arc.Pole(i).Coord()
-            rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+        pole = arc.Pole
+        if arc.IsRational():
+            rows = []
+            for i in range(1, arc.NbPoles() + 1):
+                w = arc.Weight(i)
+                x, y, z = pole(i).Coord()
+                rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+        else:  # every weight is 1.0: x * 1.0 is x
+            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
     return nets
 
@@ -186,11 +190,15 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom2d_BezierCurve = conv.Arc(k)
-        rows = []
-        for i in range(1, arc.NbPoles() + 1):
-            w = arc.Weight(i)
-            x, y = arc.Pole(i).Coord()
-            rows.append((x * w, y * w, w))
+        pole = arc.Pole
+        if arc.IsRational():
+            rows = []
+            for i in range(1, arc.NbPoles() + 1):
+                w = arc.Weight(i)
+                x, y = pole(i).Coord()
+                rows.append((x * w, y * w, w))
+        else:  # every weight is 1.0: x * 1.0 is x
+            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
     return nets
 
@@ -199,12 +207,13 @@ def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
     """Continuity order (degree - multiplicity in ``bs``) at each interior break; a break
     that is not a knot of ``bs`` (cannot happen for pieces made from its own knots) would
     be a smooth joint and is given the degree."""
-    deg = bs.Degree()
-    knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
-    mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
     inner = np.asarray(breaks[1:-1], dtype=np.float64)
     if not len(inner):
         return []
+    deg = bs.Degree()
+    nk = bs.NbKnots()
+    knots = np.array([bs.Knot(i) for i in range(1, nk + 1)])
+    mults = [bs.Multiplicity(i) for i in range(1, nk + 1)]
     nearest = np.argmin(np.abs(knots[None, :] - inner[:, None]), axis=1)  # (first minimum, as per break)
     out = []
     for b, k in zip(inner, nearest.tolist()):
@@ -302,12 +311,71 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     return PiecewiseCurve([BezierCurvePiece(float(first), float(last), net)], [])
 
 
+def _linspace(first: float, last: float, ramp: np.ndarray) -> np.ndarray:
+    """``np.linspace(first, last, len(ramp))`` bit for bit, without its overhead: the same
+    operations (``ramp * step + first``, the last value set to ``last``) for the common
+    case; ``np.linspace`` itself when the step is zero (its denormal branch).
+    ``ramp``: ``np.arange(num, dtype=float)`` (num >= 2)."""
+    step = (last - first) / (ramp.shape[0] - 1)
+    if step == 0:
+        return np.linspace(first, last, ramp.shape[0])
+    y = ramp * step
+    y += first
+    y[-1] = last
+    return y
+
+
 def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d).
 
     Nets that are all finite with positive weights are evaluated unchecked (the products
     of ``bezier.curve_eval``, which would accept them unchanged); otherwise through
-    ``curve_eval``, which raises on them as before."""
+    ``curve_eval``, which raises on them as before.  (The same floating-point operations
+    as :func:`_eval_pieces_reference`, with less bookkeeping.)"""
+    pieces = pc.pieces
+    if len(pieces) == 1:
+        p = pieces[0]
+        net = p.net
+        if np.isfinite(net).all() and (net[:, -1] > 0.0).all():
+            B = bezier._bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
+            H = B @ net
+            return H[:, :-1] / H[:, -1:]
+        return bezier.curve_eval(net, to_local(t, p.t0, p.t1))
+    n1 = pieces[0].net.shape[0]
+    valid = True
+    for p in pieces:
+        net = p.net
+        if net.shape[0] != n1 or not (np.isfinite(net).all() and (net[:, -1] > 0.0).all()):
+            valid = False
+            break
+    if not valid:
+        return _eval_pieces_reference(pc, t)
+    tt = np.array([(p.t0, p.t1) for p in pieces])
+    k = np.searchsorted(pc.breaks, t, side="right") - 1
+    k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
+    t0 = tt[k, 0]
+    t1 = tt[k, 1]
+    B = bezier._bernstein(n1 - 1, (t - t0) / (t1 - t0))
+    # rows grouped by piece (stable: each piece's rows in their order), each group's
+    # product from a fresh contiguous copy, one projection
+    order = np.argsort(k, kind="stable")
+    ks = k[order]
+    cut = np.flatnonzero(ks[1:] != ks[:-1]) + 1
+    bounds = [0, *cut.tolist(), len(ks)]
+    Bs = B[order]
+    out = np.empty((len(t), pieces[0].net.shape[1] - 1))
+    if len(bounds) == 2:
+        H = Bs @ pieces[int(ks[0])].net
+    else:
+        ksl = ks[bounds[:-1]].tolist()
+        H = np.concatenate([Bs[a:b].copy() @ pieces[j].net for a, b, j in zip(bounds[:-1], bounds[1:], ksl)])
+    out[order] = H[:, :-1] / H[:, -1:]
+    return out
+
+
+def _eval_pieces_reference(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """The previous :func:`_eval_pieces` (kept as the reference it is tested against, and
+    for nets with non-finite or non-positive weights or mixed degrees)."""
     pieces = pc.pieces
     valid = all(np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in pieces)
     if len(pieces) == 1:
@@ -351,21 +419,21 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 
 _CHECK_S = np.linspace(0.0, 1.0, 5)  # the local sample parameters of _check_curve per piece
+_RAMP7 = np.arange(7, dtype=np.float64)  # np.linspace(first, last, 7) through _linspace
+_RAMP17 = np.arange(17, dtype=np.float64)  # use_deviation's 17 parameters
 
 
 def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int, tol: float):
     """Max distance between OCC's evaluation of ``curve`` and the pieces at sample t."""
-    t0 = np.array([p.t0 for p in pc.pieces])
-    t1 = np.array([p.t1 for p in pc.pieces])
+    tt = np.array([(p.t0, p.t1) for p in pc.pieces])
+    t0, t1 = tt[:, 0], tt[:, 1]
     # from_local(linspace(0, 1, 5), t0, t1) of every piece, in one product
     t = np.concatenate([(t0[:, None] + _CHECK_S[None, :] * (t1 - t0)[:, None]).ravel(),
-                        np.linspace(first, last, 7)])
+                        _linspace(first, last, _RAMP7)])
     t = bezier._uclip(t, first, last)  # np.clip
     ours = _eval_pieces(pc, t)
-    if dim == 3:
-        occ = np.array([_xyz(curve.Value(float(x))) for x in t])
-    else:
-        occ = np.array([curve.Value(float(x)).Coord() for x in t])
+    value = curve.Value
+    occ = np.array([value(x).Coord() for x in t.tolist()])  # ((X, Y[, Z]) per parameter)
     return float(np.max(np.linalg.norm(ours - occ, axis=1)))
 
 
@@ -410,23 +478,28 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
 
 def _bezier_surface_net(patch: Geom_BezierSurface) -> np.ndarray:
     nu, nv = patch.NbUPoles(), patch.NbVPoles()
+    pole = patch.Pole
+    if not (patch.IsURational() or patch.IsVRational()):  # every weight is 1.0: x * 1.0 is x
+        rows = [(*pole(i, j).Coord(), 1.0) for i in range(1, nu + 1) for j in range(1, nv + 1)]
+        return np.array(rows, dtype=np.float64).reshape(nu, nv, 4)
     net = np.empty((nu, nv, 4))
     for i in range(1, nu + 1):
         for j in range(1, nv + 1):
             w = patch.Weight(i, j)
-            p = patch.Pole(i, j)
+            p = pole(i, j)
             net[i - 1, j - 1] = (p.X() * w, p.Y() * w, p.Z() * w, w)
     return net
 
 
 def _multiplicities(breaks: np.ndarray, knots, mults, ptol: float) -> list[int]:
     """Multiplicity of each break value among ``knots`` (0 if it is not a knot)."""
-    knots = np.asarray(knots)
-    out = []
-    for b in breaks:
-        k = int(np.argmin(np.abs(knots - b)))
-        out.append(int(mults[k]) if abs(knots[k] - b) <= ptol else 0)
-    return out
+    knots = np.asarray(knots, dtype=np.float64)
+    breaks = np.asarray(breaks, dtype=np.float64)
+    if not len(breaks):
+        return []
+    # per break the first nearest knot (np.argmin per row: the per-break argmin)
+    near = np.argmin(np.abs(knots[None, :] - breaks[:, None]), axis=1).tolist()
+    return [int(mults[k]) if abs(knots[k] - b) <= ptol else 0 for b, k in zip(breaks.tolist(), near)]
 
 
 def _spans_1d(knots: np.ndarray, period: float | None, lo: float, hi: float, ptol: float):
@@ -606,16 +679,42 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
     return patches, u_knots, v_knots, u_cont, v_cont, problems
 
 
+_PATCH_UU, _PATCH_VV = (
+    g.ravel() for g in np.meshgrid(*([np.array([0.0, 0.5, 1.0, 0.25, 0.75])] * 2), indexing="ij")
+)  # (25,) each: the local sample parameters of _check_patches
+
+
 def _check_patches(surface, patches: list[Patch]) -> float:
-    s = np.array([0.0, 0.5, 1.0, 0.25, 0.75])
-    uu, vv = np.meshgrid(s, s, indexing="ij")
-    uu, vv = uu.ravel(), vv.ravel()
+    """Max distance between OCC's surface and the patches at 25 local parameters each.
+
+    A valid net (3-D float64, finite, positive weights: what ``bezier.surface_eval``
+    accepts) is evaluated with the products of ``bezier._eval_pairs`` on the Bernstein
+    rows of the fixed parameters, computed once per degree; any other goes through
+    ``surface_eval`` (which raises on it, as before)."""
+    uu, vv = _PATCH_UU, _PATCH_VV
+    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    value = surface.Value
     worst = 0.0
     for p in patches:
-        ours = bezier.surface_eval(p.net, uu, vv)
-        u = from_local(uu, *p.u_range)
-        v = from_local(vv, *p.v_range)
-        occ = np.array([_xyz(surface.Value(float(a), float(b))) for a, b in zip(u, v)])
+        net = p.net
+        if (
+            isinstance(net, np.ndarray) and net.dtype == np.float64 and net.ndim == 3
+            and net.shape[0] >= 1 and net.shape[1] >= 1 and net.shape[2] >= 2
+            and np.isfinite(net).all() and (net[..., -1] > 0.0).all()
+        ):
+            n, m = net.shape[0] - 1, net.shape[1] - 1
+            if n not in rows:
+                rows[n] = (bezier._bernstein(n, uu), bezier._bernstein(n, vv))
+            if m not in rows:
+                rows[m] = (bezier._bernstein(m, uu), bezier._bernstein(m, vv))
+            tmp = np.einsum("ni,ijk->njk", rows[n][0], net)
+            H = np.einsum("njk,nj->nk", tmp, rows[m][1])
+            ours = H[:, :-1] / H[:, -1:]
+        else:
+            ours = bezier.surface_eval(net, uu, vv)
+        u = from_local(uu, *p.u_range).tolist()
+        v = from_local(vv, *p.v_range).tolist()
+        occ = np.array([value(a, b).Coord() for a, b in zip(u, v)])
         worst = max(worst, float(np.max(np.linalg.norm(ours - occ, axis=1))))
     return worst
 
@@ -681,36 +780,45 @@ def _loop_gap(uses: list[EdgeUse]) -> float:
     )
 
 
-def use_deviation(edge, face, surface, c2d, n: int = 17) -> tuple[float, float]:
+def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = None,
+                  key=None) -> tuple[float, float]:
     """OCC's own ``max |edge(t) - surface(pcurve(t))|`` over ``n`` parameters of an edge
-    use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance."""
+    use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance.
+
+    ``cache`` (a dict) with ``key`` (the edge's identity, say its index in the model's
+    edge map) keeps the 3D points of the edge at the ``n`` parameters for the edge's other
+    uses with the same parameter range (the same OCC evaluations, made once)."""
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
-    if BRep_Tool.Degenerated_s(edge):
-        v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
-        TopExp.Vertices_s(edge, v1, v2)
-        if v1.IsNull():
-            return math.nan, tol
-        pole = BRep_Tool.Pnt_s(v1)
-
-        def ref(t):
-            return pole
-    else:
-        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
-        if c3d is None:
-            return math.nan, tol
-
-        def ref(t):
-            return c3d.Value(t)
+    ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
+    ck = (key, first, last, n) if cache is not None and key is not None else None
+    refs = cache.get(ck) if ck is not None else None
+    if refs is None:
+        if BRep_Tool.Degenerated_s(edge):
+            v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+            TopExp.Vertices_s(edge, v1, v2)
+            if v1.IsNull():
+                return math.nan, tol
+            refs = [BRep_Tool.Pnt_s(v1)] * len(ts)
+        else:
+            c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+            if c3d is None:
+                return math.nan, tol
+            value = c3d.Value
+            refs = [value(t) for t in ts]
+        if ck is not None:
+            cache[ck] = refs
     worst = 0.0
-    for t in np.linspace(first, last, n):
-        uv = c2d.Value(float(t))
-        worst = max(worst, surface.Value(uv.X(), uv.Y()).Distance(ref(float(t))))
+    cval, sval = c2d.Value, surface.Value
+    for t, ref in zip(ts, refs):
+        u, v = cval(t).Coord()
+        worst = max(worst, sval(u, v).Distance(ref))
     return worst, tol
 
 
 def _wire_uses(
-    wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None
+    wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None,
+    cache: dict | None = None,
 ) -> list[EdgeUse]:
     """The edge uses of ``wire`` (of the FORWARD face) in connected order.
 
@@ -747,7 +855,7 @@ def _wire_uses(
             first, last = BRep_Tool.Range_s(e, face)
             pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
             if surface is not None and use_tol_factor is not None:
-                dev, etol = use_deviation(e, face, surface, c2d)
+                dev, etol = use_deviation(e, face, surface, c2d, cache=cache, key=idx)
                 if not dev <= use_tol_factor * etol:
                     probs.append(
                         f"|edge(t) - surface(pcurve(t))| reaches {dev:.3g}, "
@@ -793,6 +901,7 @@ def _extract_face(
     uv_tol: float,
     ptol: float,
     use_tol_factor: float | None = None,
+    cache: dict | None = None,
 ) -> Face:
     face = Face(
         index=index,
@@ -845,7 +954,7 @@ def _extract_face(
         outer = BRepTools.OuterWire_s(fwd)
         for wire in _explore(fwd, TopAbs_WIRE):
             uses = _wire_uses(
-                wire, fwd, edge_map, uv_tol, ptol, face.problems, surface, use_tol_factor
+                wire, fwd, edge_map, uv_tol, ptol, face.problems, surface, use_tol_factor, cache
             )
             face.loops.append(Loop(uses=uses, outer=(not outer.IsNull()) and wire.IsSame(outer)))
         if face.loops and not any(lp.outer for lp in face.loops):
@@ -1023,6 +1132,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     faces: list[Face | None] = [None] * face_map.Extent()
     original_faces: list = [None] * face_map.Extent()
     bodies = []
+    cache: dict = {}  # the 3D points of use_deviation, per edge (shared by its faces)
     # pcurve check tolerance: the UV extent varies per face; use a relative one
     for b, (part, cp) in enumerate(zip(doc.parts, conv_parts)):
         orig = _explore(part.shape, TopAbs_FACE)
@@ -1047,7 +1157,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 uv_size = 1.0
             try:
                 faces[i] = _extract_face(
-                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol, use_tol_factor
+                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol, use_tol_factor,
+                    cache,
                 )
             except Exception as exc:  # never crash on one face
                 faces[i] = Face(
