@@ -816,6 +816,35 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     return worst, tol
 
 
+def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
+    """A copy of ``pc`` sharing no array with it."""
+    if pc is None:
+        return None
+    return PiecewiseCurve(
+        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity)
+    )
+
+
+def _pcurve_pieces(c2d, first: float, last: float, tol: float, ptol: float, cache: dict | None):
+    """``curve_to_pieces(c2d, first, last, 2, tol, ptol)``, converted once per pcurve.
+
+    The located instances of one part share their TShapes, so the pcurve of an edge on a
+    face (its location relative to the face's, hence the same ``Geom2d_Curve``) comes back
+    for every instance.  ``cache`` keeps each conversion (a copy: the caller gets arrays
+    of its own) under the identity of the ``Geom2d_Curve`` it came from, which the cache
+    holds, so the identity stays that curve's; every use gets a fresh copy and its own
+    problems list."""
+    if cache is None:
+        return curve_to_pieces(c2d, first, last, 2, tol, ptol)
+    key = ("pcurve", id(c2d), first, last, tol, ptol)
+    hit = cache.get(key)
+    if hit is None:
+        pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+        cache[key] = (c2d, _copy_pieces(pc), list(probs))
+        return pc, probs
+    return _copy_pieces(hit[1]), list(hit[2])
+
+
 def _wire_uses(
     wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None,
     cache: dict | None = None,
@@ -853,7 +882,7 @@ def _wire_uses(
                 problems.append(f"edge {idx - 1} has no pcurve on the face")
                 continue
             first, last = BRep_Tool.Range_s(e, face)
-            pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+            pc, probs = _pcurve_pieces(c2d, first, last, tol, ptol, cache)
             if surface is not None and use_tol_factor is not None:
                 dev, etol = use_deviation(e, face, surface, c2d, cache=cache, key=idx)
                 if not dev <= use_tol_factor * etol:
