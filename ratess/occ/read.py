@@ -74,6 +74,7 @@ from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape
 from OCP.BRep import BRep_Builder, BRep_Tool
 from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d, BRepAdaptor_Surface
+from OCP.GeomAbs import GeomAbs_CurveType, GeomAbs_SurfaceType
 from OCP.XCAFDoc import (
     XCAFDoc_ColorCurv,
     XCAFDoc_ColorGen,
@@ -318,7 +319,7 @@ def _check_entity_ids(path: Path, data: bytes) -> None:
             # identical repeats are harmless (corpus bug25013 has one)
             raise ReadError(f"{path}: entity #{ident} is defined twice, differently")
         bodies[ident] = body
-        refs[ident] = [int(r) for r in _REF_RE.findall(body)]
+        refs[ident] = list(map(int, _REF_RE.findall(body)))
     for m in _BIG_REAL_RE.finditer(text):
         if not abs(float(m.group())) <= MAX_LITERAL:
             shown = m.group().decode()
@@ -474,19 +475,25 @@ def _analytic_radius(adaptor) -> float | None:
     """The smallest radius that must be positive of an analytic curve or surface adaptor
     (the tube of a torus, both radii of an ellipse); None for other types.  A cone's
     reference radius may be 0 (the apex), so cones are not checked."""
-    kind = adaptor.GetType().name
-    if kind == "GeomAbs_Cylinder":
-        return adaptor.Cylinder().Radius()
-    if kind == "GeomAbs_Sphere":
-        return adaptor.Sphere().Radius()
-    if kind == "GeomAbs_Torus":
-        return adaptor.Torus().MinorRadius()
-    if kind == "GeomAbs_Circle":
-        return adaptor.Circle().Radius()
-    if kind == "GeomAbs_Ellipse":
-        e = adaptor.Ellipse()
-        return min(e.MajorRadius(), e.MinorRadius())
-    return None
+    kind = adaptor.GetType()
+    get = _RADIUS.get((type(kind), kind))  # (pybind11 enums of both types compare by value)
+    return None if get is None else get(adaptor)
+
+
+def _ellipse_radius(adaptor) -> float:
+    e = adaptor.Ellipse()
+    return min(e.MajorRadius(), e.MinorRadius())
+
+
+#: the radius that must be positive, per curve/surface type (see _analytic_radius)
+_RADIUS = {
+    (k := GeomAbs_SurfaceType, k.GeomAbs_Cylinder): lambda a: a.Cylinder().Radius(),
+    (k, k.GeomAbs_Sphere): lambda a: a.Sphere().Radius(),
+    (k, k.GeomAbs_Torus): lambda a: a.Torus().MinorRadius(),
+    (c := GeomAbs_CurveType, c.GeomAbs_Circle): lambda a: a.Circle().Radius(),
+    (c, c.GeomAbs_Ellipse): _ellipse_radius,
+}
+del k, c
 
 
 def _has_face(shape: TopoDS_Shape) -> bool:
@@ -494,8 +501,8 @@ def _has_face(shape: TopoDS_Shape) -> bool:
 
 
 def _bad_point(p) -> bool:
-    xyz = (p.X(), p.Y(), p.Z())
-    return not all(abs(c) <= MAX_COORDINATE for c in xyz)  # False for NaN too
+    x, y, z = p.Coord()
+    return not (abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE and abs(z) <= MAX_COORDINATE)  # NaN too
 
 
 def _unique(shape: TopoDS_Shape, kind, cast) -> list:
@@ -531,7 +538,8 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             radius = _analytic_radius(c)
             if radius is not None and not radius >= MIN_RADIUS:
                 return f"a {c.GetType().name[8:].lower()} edge has a degenerate radius {radius!r}"
-            if any(_bad_point(c.Value(t)) for t in (t0, 0.5 * (t0 + t1), t1)):
+            value = c.Value
+            if _bad_point(value(t0)) or _bad_point(value(0.5 * (t0 + t1))) or _bad_point(value(t1)):
                 return "an edge curve reaches a non-finite or absurd point"
         exp = TopExp_Explorer(shape, TopAbs_FACE)
         while exp.More():
@@ -550,7 +558,9 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             if radius is not None and not radius >= MIN_RADIUS:
                 return f"a {s.GetType().name[8:].lower()} face has a degenerate radius {radius!r}"
             um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
-            if any(_bad_point(s.Value(u, v)) for u, v in ((u0, v0), (u1, v0), (u0, v1), (u1, v1), (um, vm))):
+            value = s.Value
+            if (_bad_point(value(u0, v0)) or _bad_point(value(u1, v0)) or _bad_point(value(u0, v1))
+                    or _bad_point(value(u1, v1)) or _bad_point(value(um, vm))):
                 return "a face surface reaches a non-finite or absurd point"
             ee = TopExp_Explorer(f, TopAbs_EDGE)
             while ee.More():
@@ -564,9 +574,10 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
                 t0, t1 = pc.FirstParameter(), pc.LastParameter()
                 if not (abs(t0) < 1e100 and abs(t1) < 1e100):
                     return "an edge's curve on a face has an unbounded or non-finite parameter range"
+                value = pc.Value
                 for t in (t0, 0.5 * (t0 + t1), t1):
-                    p = pc.Value(t)
-                    if not (abs(p.X()) < 1e100 and abs(p.Y()) < 1e100):
+                    x, y = value(t).Coord()
+                    if not (abs(x) < 1e100 and abs(y) < 1e100):
                         return "an edge's curve on a face reaches a non-finite or absurd (u, v)"
     except Standard_Failure as exc:  # while evaluating damaged geometry
         return f"OpenCASCADE failed evaluating it ({type(exc).__name__}: {exc})"
