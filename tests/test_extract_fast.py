@@ -1,0 +1,367 @@
+"""The faster read/extract paths give bit-identical results to the code they replaced.
+
+Each optimized function of ``ratess.occ.topology`` / ``ratess.occ.read`` is compared with a
+naive reference (the previous code, kept here as a private function, or in the module as
+``_eval_pieces_reference``) on the inputs it receives while extracting real sample files
+(recorded once per session), and on hand-made edge cases.  Equality is exact
+(``np.array_equal`` / ``==`` on floats), not approximate.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+OCP = pytest.importorskip("OCP")
+
+from OCP.BRep import BRep_Tool  # noqa: E402
+from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Surface  # noqa: E402
+from OCP.gp import gp_Pnt  # noqa: E402
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE  # noqa: E402
+from OCP.TopExp import TopExp  # noqa: E402
+from OCP.TopoDS import TopoDS, TopoDS_Vertex  # noqa: E402
+
+from ratess import bezier  # noqa: E402
+from ratess.brep import BezierCurvePiece, PiecewiseCurve, from_local  # noqa: E402
+from ratess.errors import InvalidInputError  # noqa: E402
+from ratess.occ import read as rd  # noqa: E402
+from ratess.occ import topology as topo  # noqa: E402
+
+SAMPLES = Path(__file__).resolve().parent.parent / "samples"
+#: small samples covering planes, cylinders, cones, tori, spheres, B-splines, instances
+FILES = ["bracket.step", "assembly.step", "freeform.step", "vase.step", "torus.step", "sphere.step"]
+
+
+# ----------------------------------------------------------------------------- references
+# (the code before the speed-up, unchanged but for names)
+
+
+def _ref_check_curve(curve, pc, first, last, dim, tol):
+    t0 = np.array([p.t0 for p in pc.pieces])
+    t1 = np.array([p.t1 for p in pc.pieces])
+    t = np.concatenate([(t0[:, None] + topo._CHECK_S[None, :] * (t1 - t0)[:, None]).ravel(),
+                        np.linspace(first, last, 7)])
+    t = bezier._uclip(t, first, last)
+    ours = topo._eval_pieces_reference(pc, t)
+    if dim == 3:
+        occ = np.array([topo._xyz(curve.Value(float(x))) for x in t])
+    else:
+        occ = np.array([curve.Value(float(x)).Coord() for x in t])
+    return float(np.max(np.linalg.norm(ours - occ, axis=1)))
+
+
+def _ref_use_deviation(edge, face, surface, c2d, n=17):
+    tol = BRep_Tool.Tolerance_s(edge)
+    first, last = BRep_Tool.Range_s(edge, face)
+    if BRep_Tool.Degenerated_s(edge):
+        v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+        TopExp.Vertices_s(edge, v1, v2)
+        if v1.IsNull():
+            return math.nan, tol
+        pole = BRep_Tool.Pnt_s(v1)
+
+        def ref(t):
+            return pole
+    else:
+        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+        if c3d is None:
+            return math.nan, tol
+
+        def ref(t):
+            return c3d.Value(t)
+    worst = 0.0
+    for t in np.linspace(first, last, n):
+        uv = c2d.Value(float(t))
+        worst = max(worst, surface.Value(uv.X(), uv.Y()).Distance(ref(float(t))))
+    return worst, tol
+
+
+def _ref_check_patches(surface, patches):
+    s = np.array([0.0, 0.5, 1.0, 0.25, 0.75])
+    uu, vv = np.meshgrid(s, s, indexing="ij")
+    uu, vv = uu.ravel(), vv.ravel()
+    worst = 0.0
+    for p in patches:
+        ours = bezier.surface_eval(p.net, uu, vv)
+        u = from_local(uu, *p.u_range)
+        v = from_local(vv, *p.v_range)
+        occ = np.array([topo._xyz(surface.Value(float(a), float(b))) for a, b in zip(u, v)])
+        worst = max(worst, float(np.max(np.linalg.norm(ours - occ, axis=1))))
+    return worst
+
+
+def _ref_multiplicities(breaks, knots, mults, ptol):
+    knots = np.asarray(knots)
+    out = []
+    for b in breaks:
+        k = int(np.argmin(np.abs(knots - b)))
+        out.append(int(mults[k]) if abs(knots[k] - b) <= ptol else 0)
+    return out
+
+
+def _ref_knot_continuity(bs, breaks, ptol):
+    deg = bs.Degree()
+    knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
+    mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
+    inner = np.asarray(breaks[1:-1], dtype=np.float64)
+    if not len(inner):
+        return []
+    nearest = np.argmin(np.abs(knots[None, :] - inner[:, None]), axis=1)
+    return [deg - mults[k] if abs(knots[k] - b) <= ptol else deg for b, k in zip(inner, nearest.tolist())]
+
+
+def _ref_curve_nets(conv, dim):
+    nets = []
+    for k in range(1, conv.NbArcs() + 1):
+        arc = conv.Arc(k)
+        rows = []
+        for i in range(1, arc.NbPoles() + 1):
+            w = arc.Weight(i)
+            c = arc.Pole(i).Coord()
+            rows.append(tuple(x * w for x in c) + (w,))
+        nets.append(np.array(rows, dtype=np.float64).reshape(-1, dim + 1))
+    return nets
+
+
+def _ref_surface_net(patch):
+    nu, nv = patch.NbUPoles(), patch.NbVPoles()
+    net = np.empty((nu, nv, 4))
+    for i in range(1, nu + 1):
+        for j in range(1, nv + 1):
+            w = patch.Weight(i, j)
+            p = patch.Pole(i, j)
+            net[i - 1, j - 1] = (p.X() * w, p.Y() * w, p.Z() * w, w)
+    return net
+
+
+def _ref_bad_point(p):
+    xyz = (p.X(), p.Y(), p.Z())
+    return not all(abs(c) <= rd.MAX_COORDINATE for c in xyz)
+
+
+def _ref_analytic_radius(adaptor):
+    kind = adaptor.GetType().name
+    if kind == "GeomAbs_Cylinder":
+        return adaptor.Cylinder().Radius()
+    if kind == "GeomAbs_Sphere":
+        return adaptor.Sphere().Radius()
+    if kind == "GeomAbs_Torus":
+        return adaptor.Torus().MinorRadius()
+    if kind == "GeomAbs_Circle":
+        return adaptor.Circle().Radius()
+    if kind == "GeomAbs_Ellipse":
+        e = adaptor.Ellipse()
+        return min(e.MajorRadius(), e.MinorRadius())
+    return None
+
+
+# ----------------------------------------------------------------------------- recording
+
+
+NAMES = ["_check_curve", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
+         "_bezier_nets_2d", "_bezier_nets_3d", "_bezier_surface_net"]
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    """Inputs (and outputs) of the optimized functions while extracting the samples."""
+    rec: dict[str, list] = {n: [] for n in NAMES}
+    docs = []
+    mp = pytest.MonkeyPatch()
+    try:
+        for name in NAMES:
+            f = getattr(topo, name)
+
+            def wrapper(*a, _f=f, _n=name, **k):
+                out = _f(*a, **k)
+                rec[_n].append((a, k, out))
+                return out
+
+            mp.setattr(topo, name, wrapper)
+        for name in FILES:
+            doc = rd.load(SAMPLES / name)
+            docs.append((doc, topo.extract(doc)))
+    finally:
+        mp.undo()
+    for n in NAMES:
+        assert rec[n], f"{n} was never called on the samples"
+    return rec, docs
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+def test_linspace_matches_numpy():
+    rng = np.random.default_rng(5)
+    cases = [(0.0, 1.0), (-3.5, 2.25), (1e-300, 2e-300), (5e-324, 1e-323), (0.0, 5e-324),
+             (-1e12, 1e12), (math.pi, 2 * math.pi), (1.0, 1.0 + 2.0**-52)]
+    cases += [tuple(sorted(rng.normal(scale=10.0 ** rng.integers(-8, 8), size=2))) for _ in range(200)]
+    for num, ramp in ((7, topo._RAMP7), (17, topo._RAMP17)):
+        for a, b in cases:
+            assert np.array_equal(topo._linspace(a, b, ramp), np.linspace(a, b, num)), (a, b, num)
+
+
+def test_eval_pieces_matches_reference_on_sample_curves(recorded):
+    rec, docs = recorded
+    rng = np.random.default_rng(1)
+    n = 0
+    for _, ex in docs:
+        curves = [e.curve for e in ex.model.edges if e.curve is not None]
+        curves += [u.pcurve for f in ex.model.faces for lp in f.loops for u in lp.uses]
+        for pc in curves:
+            a, b = pc.t_range
+            t = np.concatenate([pc.breaks, rng.uniform(a, b, 9), [a - 0.1 * (b - a), b + 0.1 * (b - a)]])
+            assert np.array_equal(topo._eval_pieces(pc, t), topo._eval_pieces_reference(pc, t))
+            n += 1
+    assert n > 100
+
+
+def test_eval_pieces_matches_reference_on_odd_nets():
+    rng = np.random.default_rng(2)
+    raised = 0
+    for _ in range(200):
+        k = int(rng.integers(1, 4))
+        degs = [int(rng.integers(1, 5))] * k if rng.random() < 0.7 else [int(rng.integers(1, 5)) for _ in range(k)]
+        br = np.cumsum(rng.uniform(0.1, 2.0, k + 1))
+        pieces = []
+        for j, d in enumerate(degs):
+            net = rng.normal(size=(d + 1, 3))
+            net[:, -1] = rng.uniform(0.2, 3.0, d + 1)
+            pieces.append(BezierCurvePiece(float(br[j]), float(br[j + 1]), net))
+        pc = PiecewiseCurve(pieces, [])
+        t = rng.uniform(br[0] - 0.2, br[-1] + 0.2, int(rng.integers(1, 30)))
+        assert np.array_equal(topo._eval_pieces(pc, t), topo._eval_pieces_reference(pc, t))
+        # a non-positive weight: both raise alike when a point falls on that piece
+        pieces[int(rng.integers(k))].net[0, -1] = -1.0
+        outs = []
+        for f in (topo._eval_pieces, topo._eval_pieces_reference):
+            try:
+                outs.append(f(pc, t))
+            except InvalidInputError as exc:
+                outs.append(str(exc))
+        assert type(outs[0]) is type(outs[1])
+        assert outs[0] == outs[1] if isinstance(outs[0], str) else np.array_equal(outs[0], outs[1])
+        raised += isinstance(outs[0], str)
+    assert raised > 20
+
+
+def test_check_curve_matches_reference(recorded):
+    rec, _ = recorded
+    for a, k, out in rec["_check_curve"]:
+        assert out == _ref_check_curve(*a, **k)
+
+
+def test_use_deviation_matches_reference(recorded):
+    rec, _ = recorded
+    cache: dict = {}
+    owner = None
+    for a, k, out in rec["use_deviation"]:
+        if k.get("cache") is not owner:  # a new extract() call: edge indices start anew
+            owner, cache = k.get("cache"), {}
+        ref = _ref_use_deviation(*a[:4])
+        assert out == ref or (math.isnan(out[0]) and math.isnan(ref[0]) and out[1] == ref[1])
+        # and with a fresh cache of our own, keyed as extract() keys it
+        again = topo.use_deviation(*a[:4], cache=cache, key=k.get("key"))
+        assert again == ref or (math.isnan(again[0]) and math.isnan(ref[0]))
+    assert any(k.get("cache") for _, k, _ in rec["use_deviation"])  # the cache was used
+
+
+def test_check_patches_matches_reference(recorded):
+    rec, _ = recorded
+    for a, k, out in rec["_check_patches"]:
+        assert out == _ref_check_patches(*a, **k)
+
+
+def test_check_patches_invalid_net_raises_as_before():
+    from OCP.Geom import Geom_Plane
+    from OCP.gp import gp_Ax3
+
+    net = np.zeros((2, 2, 4))
+    net[..., -1] = 1.0
+    net[0, 0, -1] = 0.0
+    patch = topo.Patch(net, (0.0, 1.0), (0.0, 1.0), (0, 0))
+    surf = Geom_Plane(gp_Ax3())
+    with pytest.raises(InvalidInputError) as e1:
+        topo._check_patches(surf, [patch])
+    with pytest.raises(InvalidInputError) as e2:
+        _ref_check_patches(surf, [patch])
+    assert str(e1.value) == str(e2.value)
+
+
+def test_multiplicities_and_continuity_match_reference(recorded):
+    rec, _ = recorded
+    for a, k, out in rec["_multiplicities"]:
+        assert out == _ref_multiplicities(*a, **k)
+    for a, k, out in rec["_knot_continuity"]:
+        assert out == _ref_knot_continuity(*a, **k)
+
+
+def test_nets_match_reference(recorded):
+    rec, _ = recorded
+    for dim, name in ((2, "_bezier_nets_2d"), (3, "_bezier_nets_3d")):
+        for a, k, out in rec[name]:
+            ref = _ref_curve_nets(a[0], dim)
+            assert len(out) == len(ref) and all(np.array_equal(x, y) for x, y in zip(out, ref))
+    for a, k, out in rec["_bezier_surface_net"]:
+        assert np.array_equal(out, _ref_surface_net(a[0]))
+
+
+def test_pcurve_cache_gives_unshared_copies(recorded):
+    """assembly.step has located instances of one part: their pcurves come from the cache,
+    equal to a fresh conversion, and no net array is shared between two uses."""
+    _, docs = recorded
+    doc, ex = docs[FILES.index("assembly.step")]
+    assert len({rd.face_key(p.shape) for p in doc.parts}) < len(doc.parts)
+    uses = [u for f in ex.model.faces for lp in f.loops for u in lp.uses]
+    ids = [id(p.net) for u in uses for p in u.pcurve.pieces]
+    assert len(ids) == len(set(ids))
+    # the same model without the cache (every pcurve converted anew)
+    mp = pytest.MonkeyPatch()
+    try:
+        mp.setattr(topo, "_pcurve_pieces", lambda c2d, f, l, tol, ptol, cache: topo.curve_to_pieces(c2d, f, l, 2, tol, ptol))
+        fresh = topo.extract(doc).model
+    finally:
+        mp.undo()
+    assert len(fresh.faces) == len(ex.model.faces)
+    for fa, fb in zip(ex.model.faces, fresh.faces):
+        assert fa.problems == fb.problems
+        ua = [u for lp in fa.loops for u in lp.uses]
+        ub = [u for lp in fb.loops for u in lp.uses]
+        assert [(u.edge, u.reversed, u.pcurve.continuity) for u in ua] == [(u.edge, u.reversed, u.pcurve.continuity) for u in ub]
+        for x, y in zip(ua, ub):
+            assert [(p.t0, p.t1) for p in x.pcurve.pieces] == [(p.t0, p.t1) for p in y.pcurve.pieces]
+            assert all(np.array_equal(p.net, q.net) for p, q in zip(x.pcurve.pieces, y.pcurve.pieces))
+
+
+def test_bad_point_matches_reference():
+    m = rd.MAX_COORDINATE
+    vals = [0.0, -0.0, 1.0, m, -m, np.nextafter(m, math.inf), -np.nextafter(m, math.inf), math.inf, -math.inf, math.nan]
+    for x in vals:
+        for y in vals[:5] + [math.nan]:
+            for z in (0.0, math.nan, m, math.inf):
+                p = gp_Pnt(x, y, z)
+                assert rd._bad_point(p) == _ref_bad_point(p)
+
+
+def test_analytic_radius_matches_reference(recorded):
+    _, docs = recorded
+    n = 0
+    kinds = set()
+    for doc, _ in docs:
+        for part in doc.parts:
+            for f in rd._unique(part.shape, TopAbs_FACE, TopoDS.Face):
+                a = BRepAdaptor_Surface(f, True)
+                assert rd._analytic_radius(a) == _ref_analytic_radius(a)
+                kinds.add(a.GetType().name)
+                n += 1
+            for e in rd._unique(part.shape, TopAbs_EDGE, TopoDS.Edge):
+                if BRep_Tool.Degenerated_s(e) or BRep_Tool.Curve_s(e, 0.0, 0.0) is None:
+                    continue
+                a = BRepAdaptor_Curve(e)
+                assert rd._analytic_radius(a) == _ref_analytic_radius(a)
+                kinds.add(a.GetType().name)
+                n += 1
+    # both enum types, with members of equal value (circle/cylinder, ellipse/cone...)
+    assert {"GeomAbs_Cylinder", "GeomAbs_Circle", "GeomAbs_Torus", "GeomAbs_Sphere"} <= kinds
