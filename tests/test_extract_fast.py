@@ -365,3 +365,18 @@ def test_analytic_radius_matches_reference(recorded):
                 n += 1
     # both enum types, with members of equal value (circle/cylinder, ellipse/cone...)
     assert {"GeomAbs_Cylinder", "GeomAbs_Circle", "GeomAbs_Torus", "GeomAbs_Sphere"} <= kinds
+
+
+def test_bernstein_and_row_norm_match_numpy():
+    rng = np.random.default_rng(3)
+    for n in range(0, 9):
+        for T in (1, 2, 5, 13, 40):
+            t = rng.uniform(-0.2, 1.2, T)
+            t[0] = -0.0 if T > 1 else t[0]
+            assert np.array_equal(topo._bernstein(n, t), bezier._bernstein(n, t))
+            assert topo._bernstein(n, t).flags.c_contiguous
+    for shape in ((1, 2), (7, 2), (13, 3), (25, 3)):
+        d = rng.normal(scale=10.0 ** rng.integers(-12, 6), size=shape)
+        assert topo._max_row_norm(d) == float(np.max(np.linalg.norm(d, axis=1)))
+    d = np.array([[0.0, np.nan], [1.0, 2.0]])
+    assert math.isnan(topo._max_row_norm(d)) and math.isnan(float(np.max(np.linalg.norm(d, axis=1))))

@@ -296,7 +296,7 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     if last > p1.t1 + ptol:
         p1.net = _reparam_net(p1.net, 0.0, float(to_local(last, p1.t0, p1.t1)))
     p1.t1 = float(last)
-    if np.any(p0.net[:, -1] <= 0) or np.any(p1.net[:, -1] <= 0):
+    if (p0.net[:, -1] <= 0).any() or (p1.net[:, -1] <= 0).any():
         problems.append("the extrapolated end pieces have non-positive weights")
     return PiecewiseCurve(pieces, continuity), problems
 
@@ -309,6 +309,30 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     else:
         net = np.array([[a.X(), a.Y(), 1.0], [b.X(), b.Y(), 1.0]])
     return PiecewiseCurve([BezierCurvePiece(float(first), float(last), net)], [])
+
+
+def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
+    """``bezier._bernstein(n, t)`` bit for bit ``(T,) -> (T, n+1)``: the same recursion on
+    the same 1-D columns, written into one C-contiguous array instead of ``np.stack``."""
+    s = 1.0 - t
+    cols = [np.ones(t.shape[0])]
+    for k in range(1, n + 1):
+        new = [s * cols[0]]
+        for i in range(1, k):
+            new.append(s * cols[i] + t * cols[i - 1])
+        new.append(0.0 + t * cols[k - 1])
+        cols = new
+    out = np.empty((t.shape[0], n + 1))
+    for i, c in enumerate(cols):
+        out[:, i] = c
+    return out
+
+
+def _max_row_norm(d: np.ndarray) -> float:
+    """``float(np.max(np.linalg.norm(d, axis=1)))`` bit for bit for a real ``(N, k)``
+    array (numpy's norm is ``sqrt(add.reduce(x * x, axis))`` there), without its
+    overhead."""
+    return float(np.sqrt(np.add.reduce(d * d, axis=1)).max())
 
 
 def _linspace(first: float, last: float, ramp: np.ndarray) -> np.ndarray:
@@ -337,7 +361,7 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
         p = pieces[0]
         net = p.net
         if np.isfinite(net).all() and (net[:, -1] > 0.0).all():
-            B = bezier._bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
+            B = _bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
             H = B @ net
             return H[:, :-1] / H[:, -1:]
         return bezier.curve_eval(net, to_local(t, p.t0, p.t1))
@@ -355,7 +379,7 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
     t0 = tt[k, 0]
     t1 = tt[k, 1]
-    B = bezier._bernstein(n1 - 1, (t - t0) / (t1 - t0))
+    B = _bernstein(n1 - 1, (t - t0) / (t1 - t0))
     # rows grouped by piece (stable: each piece's rows in their order), each group's
     # product from a fresh contiguous copy, one projection
     order = np.argsort(k, kind="stable")
@@ -434,7 +458,7 @@ def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int,
     ours = _eval_pieces(pc, t)
     value = curve.Value
     occ = np.array([value(x).Coord() for x in t.tolist()])  # ((X, Y[, Z]) per parameter)
-    return float(np.max(np.linalg.norm(ours - occ, axis=1)))
+    return _max_row_norm(ours - occ)
 
 
 def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol: float):
@@ -660,7 +684,7 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
                     0,
                     1,
                 ).copy()
-            if np.any(net[..., 3] <= 0):
+            if (net[..., 3] <= 0).any():
                 problems.append(f"patch {(i, j)} extended beyond the knot range has non-positive weights")
             patches.append(
                 Patch(net, (float(ua), float(ub)), (float(va), float(vb)), (i + n * Nu, j + m * Nv))
@@ -715,7 +739,7 @@ def _check_patches(surface, patches: list[Patch]) -> float:
         u = from_local(uu, *p.u_range).tolist()
         v = from_local(vv, *p.v_range).tolist()
         occ = np.array([value(a, b).Coord() for a, b in zip(u, v)])
-        worst = max(worst, float(np.max(np.linalg.norm(ours - occ, axis=1))))
+        worst = max(worst, _max_row_norm(ours - occ))
     return worst
 
 
