@@ -301,11 +301,21 @@ def test_multiplicities_and_continuity_match_reference(recorded):
 def test_nets_match_reference(recorded):
     rec, _ = recorded
     for dim, name in ((2, "_bezier_nets_2d"), (3, "_bezier_nets_3d")):
+        rational = plain = 0
         for a, k, out in rec[name]:
             ref = _ref_curve_nets(a[0], dim)
             assert len(out) == len(ref) and all(np.array_equal(x, y) for x, y in zip(out, ref))
+            for i in range(1, a[0].NbArcs() + 1):
+                if a[0].Arc(i).IsRational():
+                    rational += 1
+                else:
+                    plain += 1
+        assert rational and plain  # both branches were compared
+    rational = 0
     for a, k, out in rec["_bezier_surface_net"]:
         assert np.array_equal(out, _ref_surface_net(a[0]))
+        rational += a[0].IsURational() or a[0].IsVRational()
+    assert 0 < rational < len(rec["_bezier_surface_net"])
 
 
 def test_pcurve_cache_gives_unshared_copies(recorded):

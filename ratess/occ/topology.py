@@ -175,11 +175,10 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
         arc: Geom_BezierCurve = conv.Arc(k)
         pole = arc.Pole
         if arc.IsRational():
-            rows = []
-            for i in range(1, arc.NbPoles() + 1):
-                w = arc.Weight(i)
-                x, y, z = pole(i).Coord()
-                rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+            idx = range(1, arc.NbPoles() + 1)
+            weight = arc.Weight
+            rows = [(c[0] * w, c[1] * w, c[2] * w, w)  # (double products, as np.multiply's)
+                    for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
         else:  # every weight is 1.0: x * 1.0 is x
             rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
@@ -192,11 +191,9 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
         arc: Geom2d_BezierCurve = conv.Arc(k)
         pole = arc.Pole
         if arc.IsRational():
-            rows = []
-            for i in range(1, arc.NbPoles() + 1):
-                w = arc.Weight(i)
-                x, y = pole(i).Coord()
-                rows.append((x * w, y * w, w))
+            idx = range(1, arc.NbPoles() + 1)
+            weight = arc.Weight
+            rows = [(c[0] * w, c[1] * w, w) for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
         else:  # every weight is 1.0: x * 1.0 is x
             rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
@@ -242,9 +239,10 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     end pieces (the same polynomial extrapolation OCC's evaluator uses), and reported.
     Returns ``(PiecewiseCurve, problems)``."""
     problems: list[str] = []
-    cp = bs.Copy()
+    cp = bs  # copied below before Segment changes it (the converter copies it anyway)
     seg_lo, seg_hi = first, last
-    if cp.IsPeriodic():
+    periodic = cp.IsPeriodic()
+    if periodic:
         period = cp.Period()
         if last - first > period + ptol:
             problems.append(
@@ -266,10 +264,11 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     # Segment keeps the parameterization and every knot inside the range; for a periodic
     # curve it also makes the copy non-periodic over it.
     if (
-        cp.IsPeriodic()
+        periodic
         or abs(cp.FirstParameter() - seg_lo) > ptol
         or abs(cp.LastParameter() - seg_hi) > ptol
     ):
+        cp = bs.Copy()
         cp.Segment(seg_lo, seg_hi, ptol)
     conv = (
         GeomConvert_BSplineCurveToBezierCurve(cp)
@@ -277,11 +276,12 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
         else Geom2dConvert_BSplineCurveToBezierCurve(cp)
     )
     nets = _bezier_nets_3d(conv) if dim == 3 else _bezier_nets_2d(conv)
-    arr = Array1_double(1, conv.NbArcs() + 1)
+    na = conv.NbArcs()
+    arr = Array1_double(1, na + 1)
     conv.Knots(arr)
-    breaks = np.array([arr.Value(i) for i in range(1, conv.NbArcs() + 2)])
+    breaks = [arr.Value(i) for i in range(1, na + 2)]  # (floats, as float(np.float64) gave)
     pieces = [
-        BezierCurvePiece(float(breaks[k]), float(breaks[k + 1]), nets[k])
+        BezierCurvePiece(breaks[k], breaks[k + 1], nets[k])
         for k in range(len(nets))
         if breaks[k + 1] > breaks[k]
     ]
@@ -832,12 +832,11 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
             refs = [value(t) for t in ts]
         if ck is not None:
             cache[ck] = refs
-    worst = 0.0
     cval, sval = c2d.Value, surface.Value
-    for t, ref in zip(ts, refs):
-        u, v = cval(t).Coord()
-        worst = max(worst, sval(u, v).Distance(ref))
-    return worst, tol
+    uvs = [cval(t).Coord() for t in ts]
+    dist = [sval(u, v).Distance(ref) for (u, v), ref in zip(uvs, refs)]
+    # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
+    return max([0.0, *dist]), tol
 
 
 def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
