@@ -313,13 +313,14 @@ def _check_entity_ids(path: Path, data: bytes) -> None:
                             f"supports (#{MAX_ENTITY_ID})")
     refs: dict[int, list[int]] = {}
     bodies: dict[int, bytes] = {}
-    for m in _INSTANCE_RE.finditer(text):
-        ident, body = int(m.group(1)), m.group(2)
+    findall = _REF_RE.findall
+    for num, body in _INSTANCE_RE.findall(text):  # (the matches of finditer, as group tuples)
+        ident = int(num)
         if ident in bodies and b"".join(bodies[ident].split()) != b"".join(body.split()):
             # identical repeats are harmless (corpus bug25013 has one)
             raise ReadError(f"{path}: entity #{ident} is defined twice, differently")
         bodies[ident] = body
-        refs[ident] = list(map(int, _REF_RE.findall(body)))
+        refs[ident] = list(map(int, findall(body)))
     for m in _BIG_REAL_RE.finditer(text):
         if not abs(float(m.group())) <= MAX_LITERAL:
             shown = m.group().decode()
