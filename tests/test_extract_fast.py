@@ -24,6 +24,8 @@ from OCP.TopExp import TopExp  # noqa: E402
 from OCP.TopoDS import TopoDS, TopoDS_Vertex  # noqa: E402
 
 from ratess import bezier  # noqa: E402
+import dataclasses  # noqa: E402
+
 from ratess.brep import BezierCurvePiece, PiecewiseCurve, from_local  # noqa: E402
 from ratess.errors import InvalidInputError  # noqa: E402
 from ratess.occ import read as rd  # noqa: E402
@@ -160,7 +162,7 @@ def _ref_analytic_radius(adaptor):
 # ----------------------------------------------------------------------------- recording
 
 
-NAMES = ["_check_curve", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
+NAMES = ["_check_curve", "_curves_to_pieces", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
          "_bezier_nets_2d", "_bezier_nets_3d", "_bezier_surface_net"]
 
 
@@ -390,3 +392,75 @@ def test_bernstein_and_row_norm_match_numpy():
         assert topo._max_row_norm(d) == float(np.max(np.linalg.norm(d, axis=1)))
     d = np.array([[0.0, np.nan], [1.0, 2.0]])
     assert math.isnan(topo._max_row_norm(d)) and math.isnan(float(np.max(np.linalg.norm(d, axis=1))))
+
+
+def _same(a, b) -> bool:
+    """Exact equality of plain-data models (dataclasses, lists, arrays, floats)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return (isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and a.dtype == b.dtype
+                and np.array_equal(a, b, equal_nan=a.dtype.kind == "f"))
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and all(
+            _same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+    if isinstance(a, (list, tuple)):
+        return type(a) is type(b) and len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a):
+        return math.isnan(b)
+    return type(a) is type(b) and a == b
+
+
+def test_check_curves_matches_check_curve(recorded):
+    """The batched check against the previous per-curve code on every curve of the
+    samples (one-piece curves take the batched path, the others the fallback)."""
+    rec, _ = recorded
+    n_batched = 0
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        items, refs = [], []
+        for (curve, first, last, tol) in jobs:
+            pc, _, _ = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            if pc is not None:
+                items.append((curve, pc, first, last))
+                refs.append(_ref_check_curve(curve, pc, first, last, dim, tol))
+        assert topo._check_curves(items, dim) == refs
+        n_batched += sum(len(it[1].pieces) == 1 for it in items)
+    assert n_batched > 100
+
+
+def test_curves_to_pieces_matches_curve_to_pieces(recorded):
+    rec, _ = recorded
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        assert len(out) == len(jobs)
+        for (curve, first, last, tol), got in zip(jobs, out):
+            assert got is not None  # nothing raised on the samples
+            assert _same(got, topo.curve_to_pieces(curve, first, last, dim, tol, ptol))
+
+
+def test_curves_to_pieces_leaves_failures_to_the_caller():
+    from OCP.Geom import Geom_Circle
+    from OCP.gp import gp_Ax2
+
+    circle = Geom_Circle(gp_Ax2(), 2.0)
+    jobs = [(circle, 0.0, 3.0, 1e-9), (circle, 1.0, 1.0, 1e-9), (circle, 0.5, 2.0, 1e-30)]
+    out = topo._curves_to_pieces(jobs, 3, 1e-9)
+    for (c, f, l, tol), got in zip(jobs, out):
+        assert _same(got, topo.curve_to_pieces(c, f, l, 3, tol, 1e-9))
+    assert out[1] == (None, ["bad parameter range [1.0, 1.0]"])
+    # a conversion that raises (not a curve): None, for the caller to convert and raise
+    out = topo._curves_to_pieces([(object(), 0.0, 1.0, 1e-9), jobs[0]], 3, 1e-9)
+    assert out[0] is None and _same(out[1], topo.curve_to_pieces(*jobs[0][:3], 3, 1e-9, 1e-9))
+
+
+@pytest.mark.parametrize("name", ["assembly.step", "freeform.step", "vase.step"])
+def test_extract_same_without_the_batches(recorded, name):
+    """Every batched conversion refused (all None): extract converts each curve itself,
+    as before; the model is the same, bit for bit."""
+    _, docs = recorded
+    doc, ex = docs[FILES.index(name)]
+    mp = pytest.MonkeyPatch()
+    try:
+        mp.setattr(topo, "_curves_to_pieces", lambda jobs, dim, ptol: [None] * len(jobs))
+        plain = topo.extract(doc).model
+    finally:
+        mp.undo()
+    assert _same(plain, ex.model)
+    assert _same(topo.extract(doc).model, ex.model)

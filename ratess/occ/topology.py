@@ -461,6 +461,48 @@ def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int,
     return _max_row_norm(ours - occ)
 
 
+def _check_curves(items, dim: int) -> list[float]:
+    """``[_check_curve(curve, pc, first, last, dim, 0.0) for curve, pc, first, last in
+    items]``, bit for bit, with one set of array operations per net shape for the
+    one-piece curves with valid nets (their sample parameters are the same 12 local
+    ones): the same element-wise operations, the products as one stacked ``matmul`` of
+    the per-curve ``(12, n+1) @ (n+1, d+1)`` products (numpy calls BLAS once per item,
+    with the per-curve row count), the OCC points as before.  Other curves (several
+    pieces, invalid nets, a zero linspace step) go through :func:`_check_curve`."""
+    out: list = [None] * len(items)
+    groups: dict[tuple, list[int]] = {}
+    for i, (curve, pc, first, last) in enumerate(items):
+        ps = pc.pieces
+        if len(ps) == 1:
+            net = ps[0].net
+            if (last - first) / 6 != 0 and np.isfinite(net).all() and (net[:, -1] > 0.0).all():
+                groups.setdefault(net.shape, []).append(i)
+                continue
+        out[i] = _check_curve(curve, pc, first, last, dim, 0.0)
+    for shape, idx in groups.items():
+        pieces = [items[i][1].pieces[0] for i in idx]
+        ends = np.array([(p.t0, p.t1, items[i][2], items[i][3]) for p, i in zip(pieces, idx)])
+        t0, t1, first, last = (ends[:, j : j + 1] for j in range(4))  # (K, 1) each
+        tp = t0 + _CHECK_S[None, :] * (t1 - t0)  # _check_curve's per-piece parameters
+        tl = _RAMP7[None, :] * ((last - first) / 6)  # _linspace(first, last, _RAMP7)
+        tl += first
+        tl[:, -1:] = last
+        t = bezier._uclip(np.concatenate([tp, tl], axis=1), first, last)  # (K, 12)
+        K, T = t.shape
+        B = _bernstein(shape[0] - 1, ((t - t0) / (t1 - t0)).ravel()).reshape(K, T, shape[0])
+        H = np.matmul(B, np.stack([p.net for p in pieces]))
+        ours = H[..., :-1] / H[..., -1:]
+        occ = []
+        for i, row in zip(idx, t.tolist()):
+            value = items[i][0].Value
+            occ += [value(x).Coord() for x in row]
+        d = ours - np.array(occ).reshape(ours.shape)
+        err = np.sqrt(np.add.reduce(d * d, axis=2)).max(axis=1).tolist()
+        for i, e in zip(idx, err):
+            out[i] = e
+    return out
+
+
 def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol: float):
     """Convert an OCC curve (``Geom_Curve`` if ``dim == 3``, ``Geom2d_Curve`` if 2) on
     ``[first, last]`` to a :class:`PiecewiseCurve` in the same parameter.
@@ -468,9 +510,57 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
     ``tol`` is the largest accepted deviation between OCC's evaluation and the pieces
     (checked at sample parameters); ``ptol`` a parametric tolerance. Returns
     ``(PiecewiseCurve | None, problems)``; never raises for geometric trouble."""
+    pc, problems, base = _pieces_unchecked(curve, first, last, dim, ptol)
+    if pc is None:
+        return None, problems
+    err = _check_curve(curve, pc, first, last, dim, tol)
+    if not err <= tol:
+        problems.append(_check_message(base, err, tol))
+    return pc, problems
+
+
+def _check_message(base, err: float, tol: float) -> str:
+    return (
+        f"{type(base).__name__} conversion changed the parameterization "
+        f"(max deviation {err:.3g} at equal parameters, accepted {tol:.3g})"
+    )
+
+
+def _curves_to_pieces(jobs, dim: int, ptol: float) -> list:
+    """``curve_to_pieces(curve, first, last, dim, tol, ptol)`` of every job ``(curve,
+    first, last, tol)``, the checks batched (:func:`_check_curves`, bit for bit).  An
+    entry is None where a conversion raised (all of them if a check raised): the caller
+    converts those itself, so that they raise where they did."""
+    conv = []
+    for curve, first, last, _ in jobs:
+        try:
+            conv.append(_pieces_unchecked(curve, first, last, dim, ptol))
+        except Exception:
+            conv.append(None)
+    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None]
+    try:
+        errs = _check_curves([(jobs[k][0], conv[k][0], jobs[k][1], jobs[k][2]) for k in todo], dim)
+    except Exception:
+        return [None] * len(jobs)
+    out: list = [None] * len(jobs)
+    for k, c in enumerate(conv):
+        if c is not None and c[0] is None:
+            out[k] = (None, c[1])
+    for k, err in zip(todo, errs):
+        pc, problems, base = conv[k]
+        tol = jobs[k][3]
+        if not err <= tol:
+            problems.append(_check_message(base, err, tol))
+        out[k] = (pc, problems)
+    return out
+
+
+def _pieces_unchecked(curve, first: float, last: float, dim: int, ptol: float):
+    """:func:`curve_to_pieces` without its check: ``(PiecewiseCurve | None, problems,
+    base curve)``."""
     problems: list[str] = []
     if not (math.isfinite(first) and math.isfinite(last)) or last <= first:
-        return None, [f"bad parameter range [{first!r}, {last!r}]"]
+        return None, [f"bad parameter range [{first!r}, {last!r}]"], None
     trimmed = Geom_TrimmedCurve if dim == 3 else Geom2d_TrimmedCurve
     line_t = Geom_Line if dim == 3 else Geom2d_Line
     bs_t = Geom_BSplineCurve if dim == 3 else Geom2d_BSplineCurve
@@ -488,13 +578,7 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
             bs = (GeomConvert if dim == 3 else Geom2dConvert).CurveToBSplineCurve_s(tc)
         pc, probs = _pieces_from_bspline(bs, first, last, dim, ptol)
         problems += probs
-    err = _check_curve(curve, pc, first, last, dim, tol)
-    if not err <= tol:
-        problems.append(
-            f"{type(base).__name__} conversion changed the parameterization "
-            f"(max deviation {err:.3g} at equal parameters, accepted {tol:.3g})"
-        )
-    return pc, problems
+    return pc, problems, base
 
 
 # --------------------------------------------------------------------------- surfaces
@@ -839,6 +923,55 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     return max([0.0, *dist]), tol
 
 
+def _uv_tol(cf, check_rtol: float) -> float:
+    """The pcurve check tolerance of converted face ``cf``: relative to its UV extent."""
+    try:
+        uv = BRepTools.UVBounds_s(TopoDS.Face(cf))
+        uv_size = max(1.0, *(abs(x) for x in uv if math.isfinite(x)))
+    except Exception:
+        uv_size = 1.0
+    return check_rtol * uv_size * 10
+
+
+def _prefill_pcurves(conv_parts, check_rtol: float, ptol: float, cache: dict) -> None:
+    """Convert the pcurves :func:`_wire_uses` will meet, all checks in one batch
+    (:func:`_curves_to_pieces`), into ``cache`` as :func:`_pcurve_pieces` keeps them (the
+    same key: the pcurve's identity, range and tolerance, so an entry is what
+    ``_pcurve_pieces`` would compute).  Faces without a surface or with bad UV bounds
+    (whose loops are never read) are left alone; anything that raises is left to the
+    extraction, to raise there."""
+    jobs, keys, seen = [], [], set()
+    for cp in conv_parts:
+        for cf in _explore(cp, TopAbs_FACE):
+            try:
+                tol = _uv_tol(cf, check_rtol)
+                fwd = TopoDS.Face(cf.Oriented(TopAbs_FORWARD))
+                if BRep_Tool.Surface_s(fwd) is None:
+                    continue
+                uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+                if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
+                    continue
+                for wire in _explore(fwd, TopAbs_WIRE):
+                    for e in _explore(wire, TopAbs_EDGE):
+                        e = TopoDS.Edge(e)
+                        c2d = BRep_Tool.CurveOnSurface_s(e, fwd, 0.0, 0.0)
+                        if c2d is None:
+                            continue
+                        first, last = BRep_Tool.Range_s(e, fwd)
+                        key = ("pcurve", id(c2d), first, last, tol, ptol)
+                        if key in seen:
+                            continue
+                        seen.add(key)
+                        # (the job holds c2d, and so its identity, until the cache does)
+                        jobs.append((c2d, first, last, tol))
+                        keys.append(key)
+            except Exception:
+                continue
+    for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
+        if res is not None and key not in cache:
+            cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
+
+
 def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
     """A copy of ``pc`` sharing no array with it."""
     if pc is None:
@@ -1019,7 +1152,28 @@ def _extract_face(
 # --------------------------------------------------------------------------- edges
 
 
-def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problems, extra_vertices):
+def _edge_jobs(edge_map, tol: float):
+    """The 3D curve conversions :func:`_extract_edge` will make (edges with a 3D curve),
+    as ``(indices, jobs)`` for :func:`_curves_to_pieces`."""
+    idx, jobs = [], []
+    for i in range(1, edge_map.Extent() + 1):
+        try:
+            fwd = TopoDS.Edge(edge_map.FindKey(i).Oriented(TopAbs_FORWARD))
+            if BRep_Tool.Degenerated_s(fwd):
+                continue
+            c3d = BRep_Tool.Curve_s(fwd, 0.0, 0.0)
+            if c3d is None:
+                continue
+            first, last = BRep_Tool.Range_s(fwd)
+        except Exception:
+            continue
+        idx.append(i - 1)
+        jobs.append((c3d, first, last, tol))
+    return idx, jobs
+
+
+def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problems, extra_vertices,
+                  pre: dict | None = None):
     fwd = TopoDS.Edge(edge.Oriented(TopAbs_FORWARD))
     v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
     TopExp.Vertices_s(fwd, v1, v2)
@@ -1042,7 +1196,13 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
                 problems.append(f"edge {index}: had no 3D curve; rebuilt it from a pcurve")
         if c3d is not None:
             try:
-                curve, probs = curve_to_pieces(c3d, first, last, 3, tol, ptol)
+                # the batched conversion of this edge's curve (the same OCC curve, range
+                # and tolerance), else converted here
+                hit = pre.get(index) if pre is not None else None
+                if hit is not None and hit[0] == (first, last):
+                    curve, probs = hit[1]
+                else:
+                    curve, probs = curve_to_pieces(c3d, first, last, 3, tol, ptol)
                 problems += [f"edge {index}: {p}" for p in probs]
             except Exception as exc:
                 problems.append(f"edge {index}: curve conversion failed: {exc}")
@@ -1184,7 +1344,10 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     faces: list[Face | None] = [None] * face_map.Extent()
     original_faces: list = [None] * face_map.Extent()
     bodies = []
-    cache: dict = {}  # the 3D points of use_deviation, per edge (shared by its faces)
+    # the 3D points of use_deviation per edge (shared by its faces), and the converted
+    # pcurves (shared by the instances of a part), filled in one batch first
+    cache: dict = {}
+    _prefill_pcurves(conv_parts, check_rtol, ptol, cache)
     # pcurve check tolerance: the UV extent varies per face; use a relative one
     for b, (part, cp) in enumerate(zip(doc.parts, conv_parts)):
         orig = _explore(part.shape, TopAbs_FACE)
@@ -1203,13 +1366,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 continue
             original_faces[i] = of
             try:
-                uv = BRepTools.UVBounds_s(TopoDS.Face(cf))
-                uv_size = max(1.0, *(abs(x) for x in uv if math.isfinite(x)))
-            except Exception:
-                uv_size = 1.0
-            try:
                 faces[i] = _extract_face(
-                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol, use_tol_factor,
+                    i, cf, of, edge_map, doc, tol, _uv_tol(cf, check_rtol), ptol, use_tol_factor,
                     cache,
                 )
             except Exception as exc:  # never crash on one face
@@ -1243,11 +1401,17 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         )
     edges = []
     edge_problems: dict[int, list[str]] = {}
+    eidx, ejobs = _edge_jobs(edge_map, tol)
+    pre = {
+        i: ((job[1], job[2]), res)
+        for i, job, res in zip(eidx, ejobs, _curves_to_pieces(ejobs, 3, ptol))
+        if res is not None
+    }
     for i in range(1, edge_map.Extent() + 1):
         extra: list = []
         probs: list[str] = []
         try:
-            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra)
+            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra, pre)
         except Exception as exc:
             probs.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
             data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
