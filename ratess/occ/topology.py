@@ -173,11 +173,14 @@ def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndar
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom_BezierCurve = conv.Arc(k)
-        rows = []
-        for i in range(1, arc.NbPoles() + 1):
-            w = arc.Weight(i)
-            x, y, z = arc.Pole(i).Coord()
-            rows.append((x * w, y * w, z * w, w))  # (double products, as np.multiply's)
+        pole = arc.Pole
+        if arc.IsRational():
+            idx = range(1, arc.NbPoles() + 1)
+            weight = arc.Weight
+            rows = [(c[0] * w, c[1] * w, c[2] * w, w)  # (double products, as np.multiply's)
+                    for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
+        else:  # every weight is 1.0: x * 1.0 is x
+            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
     return nets
 
@@ -186,11 +189,13 @@ def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.nd
     nets = []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom2d_BezierCurve = conv.Arc(k)
-        rows = []
-        for i in range(1, arc.NbPoles() + 1):
-            w = arc.Weight(i)
-            x, y = arc.Pole(i).Coord()
-            rows.append((x * w, y * w, w))
+        pole = arc.Pole
+        if arc.IsRational():
+            idx = range(1, arc.NbPoles() + 1)
+            weight = arc.Weight
+            rows = [(c[0] * w, c[1] * w, w) for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
+        else:  # every weight is 1.0: x * 1.0 is x
+            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
         nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
     return nets
 
@@ -199,12 +204,13 @@ def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
     """Continuity order (degree - multiplicity in ``bs``) at each interior break; a break
     that is not a knot of ``bs`` (cannot happen for pieces made from its own knots) would
     be a smooth joint and is given the degree."""
-    deg = bs.Degree()
-    knots = np.array([bs.Knot(i) for i in range(1, bs.NbKnots() + 1)])
-    mults = [bs.Multiplicity(i) for i in range(1, bs.NbKnots() + 1)]
     inner = np.asarray(breaks[1:-1], dtype=np.float64)
     if not len(inner):
         return []
+    deg = bs.Degree()
+    nk = bs.NbKnots()
+    knots = np.array([bs.Knot(i) for i in range(1, nk + 1)])
+    mults = [bs.Multiplicity(i) for i in range(1, nk + 1)]
     nearest = np.argmin(np.abs(knots[None, :] - inner[:, None]), axis=1)  # (first minimum, as per break)
     out = []
     for b, k in zip(inner, nearest.tolist()):
@@ -233,9 +239,10 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     end pieces (the same polynomial extrapolation OCC's evaluator uses), and reported.
     Returns ``(PiecewiseCurve, problems)``."""
     problems: list[str] = []
-    cp = bs.Copy()
+    cp = bs  # copied below before Segment changes it (the converter copies it anyway)
     seg_lo, seg_hi = first, last
-    if cp.IsPeriodic():
+    periodic = cp.IsPeriodic()
+    if periodic:
         period = cp.Period()
         if last - first > period + ptol:
             problems.append(
@@ -257,10 +264,11 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     # Segment keeps the parameterization and every knot inside the range; for a periodic
     # curve it also makes the copy non-periodic over it.
     if (
-        cp.IsPeriodic()
+        periodic
         or abs(cp.FirstParameter() - seg_lo) > ptol
         or abs(cp.LastParameter() - seg_hi) > ptol
     ):
+        cp = bs.Copy()
         cp.Segment(seg_lo, seg_hi, ptol)
     conv = (
         GeomConvert_BSplineCurveToBezierCurve(cp)
@@ -268,11 +276,12 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
         else Geom2dConvert_BSplineCurveToBezierCurve(cp)
     )
     nets = _bezier_nets_3d(conv) if dim == 3 else _bezier_nets_2d(conv)
-    arr = Array1_double(1, conv.NbArcs() + 1)
+    na = conv.NbArcs()
+    arr = Array1_double(1, na + 1)
     conv.Knots(arr)
-    breaks = np.array([arr.Value(i) for i in range(1, conv.NbArcs() + 2)])
+    breaks = [arr.Value(i) for i in range(1, na + 2)]  # (floats, as float(np.float64) gave)
     pieces = [
-        BezierCurvePiece(float(breaks[k]), float(breaks[k + 1]), nets[k])
+        BezierCurvePiece(breaks[k], breaks[k + 1], nets[k])
         for k in range(len(nets))
         if breaks[k + 1] > breaks[k]
     ]
@@ -287,7 +296,7 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     if last > p1.t1 + ptol:
         p1.net = _reparam_net(p1.net, 0.0, float(to_local(last, p1.t0, p1.t1)))
     p1.t1 = float(last)
-    if np.any(p0.net[:, -1] <= 0) or np.any(p1.net[:, -1] <= 0):
+    if (p0.net[:, -1] <= 0).any() or (p1.net[:, -1] <= 0).any():
         problems.append("the extrapolated end pieces have non-positive weights")
     return PiecewiseCurve(pieces, continuity), problems
 
@@ -302,12 +311,95 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     return PiecewiseCurve([BezierCurvePiece(float(first), float(last), net)], [])
 
 
+def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
+    """``bezier._bernstein(n, t)`` bit for bit ``(T,) -> (T, n+1)``: the same recursion on
+    the same 1-D columns, written into one C-contiguous array instead of ``np.stack``."""
+    s = 1.0 - t
+    cols = [np.ones(t.shape[0])]
+    for k in range(1, n + 1):
+        new = [s * cols[0]]
+        for i in range(1, k):
+            new.append(s * cols[i] + t * cols[i - 1])
+        new.append(0.0 + t * cols[k - 1])
+        cols = new
+    out = np.empty((t.shape[0], n + 1))
+    for i, c in enumerate(cols):
+        out[:, i] = c
+    return out
+
+
+def _max_row_norm(d: np.ndarray) -> float:
+    """``float(np.max(np.linalg.norm(d, axis=1)))`` bit for bit for a real ``(N, k)``
+    array (numpy's norm is ``sqrt(add.reduce(x * x, axis))`` there), without its
+    overhead."""
+    return float(np.sqrt(np.add.reduce(d * d, axis=1)).max())
+
+
+def _linspace(first: float, last: float, ramp: np.ndarray) -> np.ndarray:
+    """``np.linspace(first, last, len(ramp))`` bit for bit, without its overhead: the same
+    operations (``ramp * step + first``, the last value set to ``last``) for the common
+    case; ``np.linspace`` itself when the step is zero (its denormal branch).
+    ``ramp``: ``np.arange(num, dtype=float)`` (num >= 2)."""
+    step = (last - first) / (ramp.shape[0] - 1)
+    if step == 0:
+        return np.linspace(first, last, ramp.shape[0])
+    y = ramp * step
+    y += first
+    y[-1] = last
+    return y
+
+
 def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     """Evaluate a piecewise curve at owner parameters ``t`` (T,) -> (T, d).
 
     Nets that are all finite with positive weights are evaluated unchecked (the products
     of ``bezier.curve_eval``, which would accept them unchanged); otherwise through
-    ``curve_eval``, which raises on them as before."""
+    ``curve_eval``, which raises on them as before.  (The same floating-point operations
+    as :func:`_eval_pieces_reference`, with less bookkeeping.)"""
+    pieces = pc.pieces
+    if len(pieces) == 1:
+        p = pieces[0]
+        net = p.net
+        if np.isfinite(net).all() and (net[:, -1] > 0.0).all():
+            B = _bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
+            H = B @ net
+            return H[:, :-1] / H[:, -1:]
+        return bezier.curve_eval(net, to_local(t, p.t0, p.t1))
+    n1 = pieces[0].net.shape[0]
+    valid = True
+    for p in pieces:
+        net = p.net
+        if net.shape[0] != n1 or not (np.isfinite(net).all() and (net[:, -1] > 0.0).all()):
+            valid = False
+            break
+    if not valid:
+        return _eval_pieces_reference(pc, t)
+    tt = np.array([(p.t0, p.t1) for p in pieces])
+    k = np.searchsorted(pc.breaks, t, side="right") - 1
+    k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
+    t0 = tt[k, 0]
+    t1 = tt[k, 1]
+    B = _bernstein(n1 - 1, (t - t0) / (t1 - t0))
+    # rows grouped by piece (stable: each piece's rows in their order), each group's
+    # product from a fresh contiguous copy, one projection
+    order = np.argsort(k, kind="stable")
+    ks = k[order]
+    cut = np.flatnonzero(ks[1:] != ks[:-1]) + 1
+    bounds = [0, *cut.tolist(), len(ks)]
+    Bs = B[order]
+    out = np.empty((len(t), pieces[0].net.shape[1] - 1))
+    if len(bounds) == 2:
+        H = Bs @ pieces[int(ks[0])].net
+    else:
+        ksl = ks[bounds[:-1]].tolist()
+        H = np.concatenate([Bs[a:b].copy() @ pieces[j].net for a, b, j in zip(bounds[:-1], bounds[1:], ksl)])
+    out[order] = H[:, :-1] / H[:, -1:]
+    return out
+
+
+def _eval_pieces_reference(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """The previous :func:`_eval_pieces` (kept as the reference it is tested against, and
+    for nets with non-finite or non-positive weights or mixed degrees)."""
     pieces = pc.pieces
     valid = all(np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in pieces)
     if len(pieces) == 1:
@@ -351,22 +443,64 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 
 _CHECK_S = np.linspace(0.0, 1.0, 5)  # the local sample parameters of _check_curve per piece
+_RAMP7 = np.arange(7, dtype=np.float64)  # np.linspace(first, last, 7) through _linspace
+_RAMP17 = np.arange(17, dtype=np.float64)  # use_deviation's 17 parameters
 
 
 def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int, tol: float):
     """Max distance between OCC's evaluation of ``curve`` and the pieces at sample t."""
-    t0 = np.array([p.t0 for p in pc.pieces])
-    t1 = np.array([p.t1 for p in pc.pieces])
+    tt = np.array([(p.t0, p.t1) for p in pc.pieces])
+    t0, t1 = tt[:, 0], tt[:, 1]
     # from_local(linspace(0, 1, 5), t0, t1) of every piece, in one product
     t = np.concatenate([(t0[:, None] + _CHECK_S[None, :] * (t1 - t0)[:, None]).ravel(),
-                        np.linspace(first, last, 7)])
+                        _linspace(first, last, _RAMP7)])
     t = bezier._uclip(t, first, last)  # np.clip
     ours = _eval_pieces(pc, t)
-    if dim == 3:
-        occ = np.array([_xyz(curve.Value(float(x))) for x in t])
-    else:
-        occ = np.array([curve.Value(float(x)).Coord() for x in t])
-    return float(np.max(np.linalg.norm(ours - occ, axis=1)))
+    value = curve.Value
+    occ = np.array([value(x).Coord() for x in t.tolist()])  # ((X, Y[, Z]) per parameter)
+    return _max_row_norm(ours - occ)
+
+
+def _check_curves(items, dim: int) -> list[float]:
+    """``[_check_curve(curve, pc, first, last, dim, 0.0) for curve, pc, first, last in
+    items]``, bit for bit, with one set of array operations per net shape for the
+    one-piece curves with valid nets (their sample parameters are the same 12 local
+    ones): the same element-wise operations, the products as one stacked ``matmul`` of
+    the per-curve ``(12, n+1) @ (n+1, d+1)`` products (numpy calls BLAS once per item,
+    with the per-curve row count), the OCC points as before.  Other curves (several
+    pieces, invalid nets, a zero linspace step) go through :func:`_check_curve`."""
+    out: list = [None] * len(items)
+    groups: dict[tuple, list[int]] = {}
+    for i, (curve, pc, first, last) in enumerate(items):
+        ps = pc.pieces
+        if len(ps) == 1:
+            net = ps[0].net
+            if (last - first) / 6 != 0 and np.isfinite(net).all() and (net[:, -1] > 0.0).all():
+                groups.setdefault(net.shape, []).append(i)
+                continue
+        out[i] = _check_curve(curve, pc, first, last, dim, 0.0)
+    for shape, idx in groups.items():
+        pieces = [items[i][1].pieces[0] for i in idx]
+        ends = np.array([(p.t0, p.t1, items[i][2], items[i][3]) for p, i in zip(pieces, idx)])
+        t0, t1, first, last = (ends[:, j : j + 1] for j in range(4))  # (K, 1) each
+        tp = t0 + _CHECK_S[None, :] * (t1 - t0)  # _check_curve's per-piece parameters
+        tl = _RAMP7[None, :] * ((last - first) / 6)  # _linspace(first, last, _RAMP7)
+        tl += first
+        tl[:, -1:] = last
+        t = bezier._uclip(np.concatenate([tp, tl], axis=1), first, last)  # (K, 12)
+        K, T = t.shape
+        B = _bernstein(shape[0] - 1, ((t - t0) / (t1 - t0)).ravel()).reshape(K, T, shape[0])
+        H = np.matmul(B, np.stack([p.net for p in pieces]))
+        ours = H[..., :-1] / H[..., -1:]
+        occ = []
+        for i, row in zip(idx, t.tolist()):
+            value = items[i][0].Value
+            occ += [value(x).Coord() for x in row]
+        d = ours - np.array(occ).reshape(ours.shape)
+        err = np.sqrt(np.add.reduce(d * d, axis=2)).max(axis=1).tolist()
+        for i, e in zip(idx, err):
+            out[i] = e
+    return out
 
 
 def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol: float):
@@ -376,9 +510,57 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
     ``tol`` is the largest accepted deviation between OCC's evaluation and the pieces
     (checked at sample parameters); ``ptol`` a parametric tolerance. Returns
     ``(PiecewiseCurve | None, problems)``; never raises for geometric trouble."""
+    pc, problems, base = _pieces_unchecked(curve, first, last, dim, ptol)
+    if pc is None:
+        return None, problems
+    err = _check_curve(curve, pc, first, last, dim, tol)
+    if not err <= tol:
+        problems.append(_check_message(base, err, tol))
+    return pc, problems
+
+
+def _check_message(base, err: float, tol: float) -> str:
+    return (
+        f"{type(base).__name__} conversion changed the parameterization "
+        f"(max deviation {err:.3g} at equal parameters, accepted {tol:.3g})"
+    )
+
+
+def _curves_to_pieces(jobs, dim: int, ptol: float) -> list:
+    """``curve_to_pieces(curve, first, last, dim, tol, ptol)`` of every job ``(curve,
+    first, last, tol)``, the checks batched (:func:`_check_curves`, bit for bit).  An
+    entry is None where a conversion raised (all of them if a check raised): the caller
+    converts those itself, so that they raise where they did."""
+    conv = []
+    for curve, first, last, _ in jobs:
+        try:
+            conv.append(_pieces_unchecked(curve, first, last, dim, ptol))
+        except Exception:
+            conv.append(None)
+    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None]
+    try:
+        errs = _check_curves([(jobs[k][0], conv[k][0], jobs[k][1], jobs[k][2]) for k in todo], dim)
+    except Exception:
+        return [None] * len(jobs)
+    out: list = [None] * len(jobs)
+    for k, c in enumerate(conv):
+        if c is not None and c[0] is None:
+            out[k] = (None, c[1])
+    for k, err in zip(todo, errs):
+        pc, problems, base = conv[k]
+        tol = jobs[k][3]
+        if not err <= tol:
+            problems.append(_check_message(base, err, tol))
+        out[k] = (pc, problems)
+    return out
+
+
+def _pieces_unchecked(curve, first: float, last: float, dim: int, ptol: float):
+    """:func:`curve_to_pieces` without its check: ``(PiecewiseCurve | None, problems,
+    base curve)``."""
     problems: list[str] = []
     if not (math.isfinite(first) and math.isfinite(last)) or last <= first:
-        return None, [f"bad parameter range [{first!r}, {last!r}]"]
+        return None, [f"bad parameter range [{first!r}, {last!r}]"], None
     trimmed = Geom_TrimmedCurve if dim == 3 else Geom2d_TrimmedCurve
     line_t = Geom_Line if dim == 3 else Geom2d_Line
     bs_t = Geom_BSplineCurve if dim == 3 else Geom2d_BSplineCurve
@@ -396,13 +578,7 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
             bs = (GeomConvert if dim == 3 else Geom2dConvert).CurveToBSplineCurve_s(tc)
         pc, probs = _pieces_from_bspline(bs, first, last, dim, ptol)
         problems += probs
-    err = _check_curve(curve, pc, first, last, dim, tol)
-    if not err <= tol:
-        problems.append(
-            f"{type(base).__name__} conversion changed the parameterization "
-            f"(max deviation {err:.3g} at equal parameters, accepted {tol:.3g})"
-        )
-    return pc, problems
+    return pc, problems, base
 
 
 # --------------------------------------------------------------------------- surfaces
@@ -410,23 +586,28 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
 
 def _bezier_surface_net(patch: Geom_BezierSurface) -> np.ndarray:
     nu, nv = patch.NbUPoles(), patch.NbVPoles()
+    pole = patch.Pole
+    if not (patch.IsURational() or patch.IsVRational()):  # every weight is 1.0: x * 1.0 is x
+        rows = [(*pole(i, j).Coord(), 1.0) for i in range(1, nu + 1) for j in range(1, nv + 1)]
+        return np.array(rows, dtype=np.float64).reshape(nu, nv, 4)
     net = np.empty((nu, nv, 4))
     for i in range(1, nu + 1):
         for j in range(1, nv + 1):
             w = patch.Weight(i, j)
-            p = patch.Pole(i, j)
+            p = pole(i, j)
             net[i - 1, j - 1] = (p.X() * w, p.Y() * w, p.Z() * w, w)
     return net
 
 
 def _multiplicities(breaks: np.ndarray, knots, mults, ptol: float) -> list[int]:
     """Multiplicity of each break value among ``knots`` (0 if it is not a knot)."""
-    knots = np.asarray(knots)
-    out = []
-    for b in breaks:
-        k = int(np.argmin(np.abs(knots - b)))
-        out.append(int(mults[k]) if abs(knots[k] - b) <= ptol else 0)
-    return out
+    knots = np.asarray(knots, dtype=np.float64)
+    breaks = np.asarray(breaks, dtype=np.float64)
+    if not len(breaks):
+        return []
+    # per break the first nearest knot (np.argmin per row: the per-break argmin)
+    near = np.argmin(np.abs(knots[None, :] - breaks[:, None]), axis=1).tolist()
+    return [int(mults[k]) if abs(knots[k] - b) <= ptol else 0 for b, k in zip(breaks.tolist(), near)]
 
 
 def _spans_1d(knots: np.ndarray, period: float | None, lo: float, hi: float, ptol: float):
@@ -587,7 +768,7 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
                     0,
                     1,
                 ).copy()
-            if np.any(net[..., 3] <= 0):
+            if (net[..., 3] <= 0).any():
                 problems.append(f"patch {(i, j)} extended beyond the knot range has non-positive weights")
             patches.append(
                 Patch(net, (float(ua), float(ub)), (float(va), float(vb)), (i + n * Nu, j + m * Nv))
@@ -606,17 +787,43 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
     return patches, u_knots, v_knots, u_cont, v_cont, problems
 
 
+_PATCH_UU, _PATCH_VV = (
+    g.ravel() for g in np.meshgrid(*([np.array([0.0, 0.5, 1.0, 0.25, 0.75])] * 2), indexing="ij")
+)  # (25,) each: the local sample parameters of _check_patches
+
+
 def _check_patches(surface, patches: list[Patch]) -> float:
-    s = np.array([0.0, 0.5, 1.0, 0.25, 0.75])
-    uu, vv = np.meshgrid(s, s, indexing="ij")
-    uu, vv = uu.ravel(), vv.ravel()
+    """Max distance between OCC's surface and the patches at 25 local parameters each.
+
+    A valid net (3-D float64, finite, positive weights: what ``bezier.surface_eval``
+    accepts) is evaluated with the products of ``bezier._eval_pairs`` on the Bernstein
+    rows of the fixed parameters, computed once per degree; any other goes through
+    ``surface_eval`` (which raises on it, as before)."""
+    uu, vv = _PATCH_UU, _PATCH_VV
+    rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    value = surface.Value
     worst = 0.0
     for p in patches:
-        ours = bezier.surface_eval(p.net, uu, vv)
-        u = from_local(uu, *p.u_range)
-        v = from_local(vv, *p.v_range)
-        occ = np.array([_xyz(surface.Value(float(a), float(b))) for a, b in zip(u, v)])
-        worst = max(worst, float(np.max(np.linalg.norm(ours - occ, axis=1))))
+        net = p.net
+        if (
+            isinstance(net, np.ndarray) and net.dtype == np.float64 and net.ndim == 3
+            and net.shape[0] >= 1 and net.shape[1] >= 1 and net.shape[2] >= 2
+            and np.isfinite(net).all() and (net[..., -1] > 0.0).all()
+        ):
+            n, m = net.shape[0] - 1, net.shape[1] - 1
+            if n not in rows:
+                rows[n] = (bezier._bernstein(n, uu), bezier._bernstein(n, vv))
+            if m not in rows:
+                rows[m] = (bezier._bernstein(m, uu), bezier._bernstein(m, vv))
+            tmp = np.einsum("ni,ijk->njk", rows[n][0], net)
+            H = np.einsum("njk,nj->nk", tmp, rows[m][1])
+            ours = H[:, :-1] / H[:, -1:]
+        else:
+            ours = bezier.surface_eval(net, uu, vv)
+        u = from_local(uu, *p.u_range).tolist()
+        v = from_local(vv, *p.v_range).tolist()
+        occ = np.array([value(a, b).Coord() for a, b in zip(u, v)])
+        worst = max(worst, _max_row_norm(ours - occ))
     return worst
 
 
@@ -711,36 +918,122 @@ def _loop_gap(uses: list[EdgeUse]) -> float:
     )
 
 
-def use_deviation(edge, face, surface, c2d, n: int = 17) -> tuple[float, float]:
+def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = None,
+                  key=None) -> tuple[float, float]:
     """OCC's own ``max |edge(t) - surface(pcurve(t))|`` over ``n`` parameters of an edge
-    use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance."""
+    use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance.
+
+    ``cache`` (a dict) with ``key`` (the edge's identity, say its index in the model's
+    edge map) keeps the 3D points of the edge at the ``n`` parameters for the edge's other
+    uses with the same parameter range (the same OCC evaluations, made once)."""
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
-    if BRep_Tool.Degenerated_s(edge):
-        v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
-        TopExp.Vertices_s(edge, v1, v2)
-        if v1.IsNull():
-            return math.nan, tol
-        pole = BRep_Tool.Pnt_s(v1)
+    ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
+    ck = (key, first, last, n) if cache is not None and key is not None else None
+    refs = cache.get(ck) if ck is not None else None
+    if refs is None:
+        if BRep_Tool.Degenerated_s(edge):
+            v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+            TopExp.Vertices_s(edge, v1, v2)
+            if v1.IsNull():
+                return math.nan, tol
+            refs = [BRep_Tool.Pnt_s(v1)] * len(ts)
+        else:
+            c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+            if c3d is None:
+                return math.nan, tol
+            value = c3d.Value
+            refs = [value(t) for t in ts]
+        if ck is not None:
+            cache[ck] = refs
+    cval, sval = c2d.Value, surface.Value
+    uvs = [cval(t).Coord() for t in ts]
+    dist = [sval(u, v).Distance(ref) for (u, v), ref in zip(uvs, refs)]
+    # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
+    return max([0.0, *dist]), tol
 
-        def ref(t):
-            return pole
-    else:
-        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
-        if c3d is None:
-            return math.nan, tol
 
-        def ref(t):
-            return c3d.Value(t)
-    worst = 0.0
-    for t in np.linspace(first, last, n):
-        uv = c2d.Value(float(t))
-        worst = max(worst, surface.Value(uv.X(), uv.Y()).Distance(ref(float(t))))
-    return worst, tol
+def _uv_tol(cf, check_rtol: float) -> float:
+    """The pcurve check tolerance of converted face ``cf``: relative to its UV extent."""
+    try:
+        uv = BRepTools.UVBounds_s(TopoDS.Face(cf))
+        uv_size = max(1.0, *(abs(x) for x in uv if math.isfinite(x)))
+    except Exception:
+        uv_size = 1.0
+    return check_rtol * uv_size * 10
+
+
+def _prefill_pcurves(conv_parts, check_rtol: float, ptol: float, cache: dict) -> None:
+    """Convert the pcurves :func:`_wire_uses` will meet, all checks in one batch
+    (:func:`_curves_to_pieces`), into ``cache`` as :func:`_pcurve_pieces` keeps them (the
+    same key: the pcurve's identity, range and tolerance, so an entry is what
+    ``_pcurve_pieces`` would compute).  Faces without a surface or with bad UV bounds
+    (whose loops are never read) are left alone; anything that raises is left to the
+    extraction, to raise there."""
+    jobs, keys, seen = [], [], set()
+    for cp in conv_parts:
+        for cf in _explore(cp, TopAbs_FACE):
+            try:
+                tol = _uv_tol(cf, check_rtol)
+                fwd = TopoDS.Face(cf.Oriented(TopAbs_FORWARD))
+                if BRep_Tool.Surface_s(fwd) is None:
+                    continue
+                uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+                if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
+                    continue
+                for wire in _explore(fwd, TopAbs_WIRE):
+                    for e in _explore(wire, TopAbs_EDGE):
+                        e = TopoDS.Edge(e)
+                        c2d = BRep_Tool.CurveOnSurface_s(e, fwd, 0.0, 0.0)
+                        if c2d is None:
+                            continue
+                        first, last = BRep_Tool.Range_s(e, fwd)
+                        key = ("pcurve", id(c2d), first, last, tol, ptol)
+                        if key in seen:
+                            continue
+                        seen.add(key)
+                        # (the job holds c2d, and so its identity, until the cache does)
+                        jobs.append((c2d, first, last, tol))
+                        keys.append(key)
+            except Exception:
+                continue
+    for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
+        if res is not None and key not in cache:
+            cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
+
+
+def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
+    """A copy of ``pc`` sharing no array with it."""
+    if pc is None:
+        return None
+    return PiecewiseCurve(
+        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity)
+    )
+
+
+def _pcurve_pieces(c2d, first: float, last: float, tol: float, ptol: float, cache: dict | None):
+    """``curve_to_pieces(c2d, first, last, 2, tol, ptol)``, converted once per pcurve.
+
+    The located instances of one part share their TShapes, so the pcurve of an edge on a
+    face (its location relative to the face's, hence the same ``Geom2d_Curve``) comes back
+    for every instance.  ``cache`` keeps each conversion (a copy: the caller gets arrays
+    of its own) under the identity of the ``Geom2d_Curve`` it came from, which the cache
+    holds, so the identity stays that curve's; every use gets a fresh copy and its own
+    problems list."""
+    if cache is None:
+        return curve_to_pieces(c2d, first, last, 2, tol, ptol)
+    key = ("pcurve", id(c2d), first, last, tol, ptol)
+    hit = cache.get(key)
+    if hit is None:
+        pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+        cache[key] = (c2d, _copy_pieces(pc), list(probs))
+        return pc, probs
+    return _copy_pieces(hit[1]), list(hit[2])
 
 
 def _wire_uses(
-    wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None
+    wire, face, edge_map, tol, ptol, problems: list[str], surface=None, use_tol_factor=None,
+    cache: dict | None = None,
 ) -> list[EdgeUse]:
     """The edge uses of ``wire`` (of the FORWARD face) in connected order.
 
@@ -775,9 +1068,9 @@ def _wire_uses(
                 problems.append(f"edge {idx - 1} has no pcurve on the face")
                 continue
             first, last = BRep_Tool.Range_s(e, face)
-            pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
+            pc, probs = _pcurve_pieces(c2d, first, last, tol, ptol, cache)
             if surface is not None and use_tol_factor is not None:
-                dev, etol = use_deviation(e, face, surface, c2d)
+                dev, etol = use_deviation(e, face, surface, c2d, cache=cache, key=idx)
                 if not dev <= use_tol_factor * etol:
                     probs.append(
                         f"|edge(t) - surface(pcurve(t))| reaches {dev:.3g}, "
@@ -823,6 +1116,7 @@ def _extract_face(
     uv_tol: float,
     ptol: float,
     use_tol_factor: float | None = None,
+    cache: dict | None = None,
 ) -> Face:
     face = Face(
         index=index,
@@ -876,7 +1170,7 @@ def _extract_face(
         outer = BRepTools.OuterWire_s(fwd)
         for wire in _explore(fwd, TopAbs_WIRE):
             uses = _wire_uses(
-                wire, fwd, edge_map, uv_tol, ptol, face.problems, surface, use_tol_factor
+                wire, fwd, edge_map, uv_tol, ptol, face.problems, surface, use_tol_factor, cache
             )
             face.loops.append(Loop(uses=uses, outer=(not outer.IsNull()) and wire.IsSame(outer)))
         if face.loops and not any(lp.outer for lp in face.loops):
@@ -889,7 +1183,28 @@ def _extract_face(
 # --------------------------------------------------------------------------- edges
 
 
-def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problems, extra_vertices):
+def _edge_jobs(edge_map, tol: float):
+    """The 3D curve conversions :func:`_extract_edge` will make (edges with a 3D curve),
+    as ``(indices, jobs)`` for :func:`_curves_to_pieces`."""
+    idx, jobs = [], []
+    for i in range(1, edge_map.Extent() + 1):
+        try:
+            fwd = TopoDS.Edge(edge_map.FindKey(i).Oriented(TopAbs_FORWARD))
+            if BRep_Tool.Degenerated_s(fwd):
+                continue
+            c3d = BRep_Tool.Curve_s(fwd, 0.0, 0.0)
+            if c3d is None:
+                continue
+            first, last = BRep_Tool.Range_s(fwd)
+        except Exception:
+            continue
+        idx.append(i - 1)
+        jobs.append((c3d, first, last, tol))
+    return idx, jobs
+
+
+def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problems, extra_vertices,
+                  pre: dict | None = None):
     fwd = TopoDS.Edge(edge.Oriented(TopAbs_FORWARD))
     v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
     TopExp.Vertices_s(fwd, v1, v2)
@@ -912,7 +1227,13 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
                 problems.append(f"edge {index}: had no 3D curve; rebuilt it from a pcurve")
         if c3d is not None:
             try:
-                curve, probs = curve_to_pieces(c3d, first, last, 3, tol, ptol)
+                # the batched conversion of this edge's curve (the same OCC curve, range
+                # and tolerance), else converted here
+                hit = pre.get(index) if pre is not None else None
+                if hit is not None and hit[0] == (first, last):
+                    curve, probs = hit[1]
+                else:
+                    curve, probs = curve_to_pieces(c3d, first, last, 3, tol, ptol)
                 problems += [f"edge {index}: {p}" for p in probs]
             except Exception as exc:
                 problems.append(f"edge {index}: curve conversion failed: {exc}")
@@ -1054,6 +1375,10 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     faces: list[Face | None] = [None] * face_map.Extent()
     original_faces: list = [None] * face_map.Extent()
     bodies = []
+    # the 3D points of use_deviation per edge (shared by its faces), and the converted
+    # pcurves (shared by the instances of a part), filled in one batch first
+    cache: dict = {}
+    _prefill_pcurves(conv_parts, check_rtol, ptol, cache)
     # pcurve check tolerance: the UV extent varies per face; use a relative one
     for b, (part, cp) in enumerate(zip(doc.parts, conv_parts)):
         orig = _explore(part.shape, TopAbs_FACE)
@@ -1072,13 +1397,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 continue
             original_faces[i] = of
             try:
-                uv = BRepTools.UVBounds_s(TopoDS.Face(cf))
-                uv_size = max(1.0, *(abs(x) for x in uv if math.isfinite(x)))
-            except Exception:
-                uv_size = 1.0
-            try:
                 faces[i] = _extract_face(
-                    i, cf, of, edge_map, doc, tol, check_rtol * uv_size * 10, ptol, use_tol_factor
+                    i, cf, of, edge_map, doc, tol, _uv_tol(cf, check_rtol), ptol, use_tol_factor,
+                    cache,
                 )
             except Exception as exc:  # never crash on one face
                 faces[i] = Face(
@@ -1111,11 +1432,17 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         )
     edges = []
     edge_problems: dict[int, list[str]] = {}
+    eidx, ejobs = _edge_jobs(edge_map, tol)
+    pre = {
+        i: ((job[1], job[2]), res)
+        for i, job, res in zip(eidx, ejobs, _curves_to_pieces(ejobs, 3, ptol))
+        if res is not None
+    }
     for i in range(1, edge_map.Extent() + 1):
         extra: list = []
         probs: list[str] = []
         try:
-            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra)
+            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra, pre)
         except Exception as exc:
             probs.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
             data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
