@@ -54,7 +54,7 @@ from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
-from .steps.revolution import expected_net, matches, revolution_bounds, revolution_ratio
+from .steps.revolution import KINDS, expected_net, matches, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
 
 log = logging.getLogger(__name__)
@@ -1061,15 +1061,20 @@ def _rule_counts(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, eps: np.ndarray) -> np.ndarray:
     """Exact-derivative certificate ratio (``ratess.steps.revolution``) of each triangle
     ``tri_uv (T, 3, 2)`` of patch ``patch (T,)`` at ``eps (T,)`` (taken at ``eps - 2
-    zeta``); +inf on other patches.  ``(T,)``."""
+    zeta``); +inf on other patches.  One batch for all patches.  ``(T,)``."""
     out = np.full(len(patch), np.inf)
-    for pi in np.unique(patch):
-        rv = plan.revolution.get(int(pi))
-        if rv is None:
-            continue
-        R, r, us, vs, zeta, kind = rv
-        sel = np.nonzero(patch == pi)[0]
-        out[sel] = revolution_ratio(R, r, us, vs, tri_uv[sel], eps[sel] - 2.0 * zeta, kind)
+    rv = plan.revolution
+    sel = np.flatnonzero(np.fromiter((int(p) in rv for p in patch), dtype=bool, count=len(patch)))
+    if not len(sel):
+        return out
+    rows = [rv[int(p)] for p in patch[sel]]
+    R = np.array([x[0] for x in rows])
+    r = np.array([x[1] for x in rows])
+    us = np.array([x[2] for x in rows])
+    vs = np.array([x[3] for x in rows])
+    zeta = np.array([x[4] for x in rows])
+    code = np.array([KINDS.index(x[5]) for x in rows])
+    out[sel] = revolution_ratio(R, r, (us[:, 0], us[:, 1]), (vs[:, 0], vs[:, 1]), tri_uv[sel], eps[sel] - 2.0 * zeta, code)
     return out
 
 

@@ -108,12 +108,14 @@ def matches(net: np.ndarray, expected: np.ndarray) -> float:
     return dP + 2.0 * dw / (1.0 - dw) * rho
 
 
-def angle_bounds(span: tuple, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Largest ``θ'`` and ``|θ''|`` over ``[lo, hi]`` (face parameters, inside ``span``)
-    for the standard-form arc over ``span = (u_a, u_b)``.  ``(K,)`` each."""
-    a, b = span
+def angle_bounds(span, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Largest ``θ'`` and ``|θ''|`` over ``[lo, hi]`` (face parameters) for the
+    standard-form arc over ``span = (u_a, u_b)`` (scalars, or ``(K,)`` arrays: one span
+    per row).  ``(K,)`` each."""
+    a = np.asarray(span[0], dtype=np.float64)
+    b = np.asarray(span[1], dtype=np.float64)
     D = b - a
-    k = math.tan(D / 4.0)
+    k = np.tan(D / 4.0)
     x0 = 2.0 * (np.asarray(lo, dtype=np.float64) - a) / D - 1.0
     x1 = 2.0 * (np.asarray(hi, dtype=np.float64) - a) / D - 1.0
     # θ' = c1 / (1 + k² x²): largest at the x of the interval closest to 0
@@ -126,10 +128,11 @@ def angle_bounds(span: tuple, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarra
         return np.abs(x) / (1.0 + k * k * x * x) ** 2
 
     best = np.maximum(g(x0), g(x1))
-    xc = 1.0 / (k * math.sqrt(3.0)) if k > 0 else math.inf
+    with np.errstate(divide="ignore"):
+        xc = np.where(k > 0, 1.0 / (k * math.sqrt(3.0)), np.inf)
     for c in (xc, -xc):
         inside = (x0 <= c) & (c <= x1)
-        best = np.where(inside, np.maximum(best, g(np.full_like(x0, c))), best)
+        best = np.where(inside, np.maximum(best, g(np.where(inside, c, 0.0))), best)
     return d1, c2 * best
 
 
@@ -146,47 +149,72 @@ def _cos_sin_ranges(lo: np.ndarray, hi: np.ndarray):
     return cmax, cmin, smax
 
 
-def _angle(span: tuple, u: np.ndarray) -> np.ndarray:
-    a, b = span
+def _angle(span, u: np.ndarray) -> np.ndarray:
+    a = np.asarray(span[0], dtype=np.float64)
+    b = np.asarray(span[1], dtype=np.float64)
     D = b - a
-    return 0.5 * (a + b) + 2.0 * np.arctan(math.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
+    return 0.5 * (a + b) + 2.0 * np.arctan(np.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
 
 
-def revolution_bounds(R: float, r: float, uspan: tuple, vspan: tuple, box: np.ndarray, kind: str = "torus") -> np.ndarray:
+KINDS = ("torus", "sphere", "cylinder", "cone")
+
+
+def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus") -> np.ndarray:
     """``(K, 3)``: ``(M_uu, M_uv, M_vv)`` bounding ``|S_uu|, |S_uv|, |S_vv|`` over each
-    ``box (K, 4)`` = ``u0, u1, v0, v1`` (face parameters, inside the cell
-    ``uspan x vspan``) of the torus/sphere ``(R, r)`` (module docstring), or of the
-    cylinder/cone ``S = O + (R + v sin a) e_r + v cos a Z`` (``r = a``, 0 for a
-    cylinder): ``|S_uu| = |R + v sin a| sqrt(θ''² + θ'⁴)``, ``|S_uv| = |θ'| |sin a|``,
-    ``S_vv = 0``."""
+    ``box (K, 4)`` = ``u0, u1, v0, v1`` (face parameters) of the torus/sphere ``(R, r)``
+    over the cell ``uspan x vspan`` (module docstring), or of the cylinder/cone
+    ``S = O + (R + v sin a) e_r + v cos a Z`` (``r = a``, 0 for a cylinder; ``vspan``
+    unused): ``|S_uu| = |R + v sin a| sqrt(θ''² + θ'⁴)``, ``|S_uv| = |θ'| |sin a|``,
+    ``S_vv = 0``.  ``R, r``, the spans' ends and ``kind`` (a name of :data:`KINDS`, or an
+    array of their indices) are scalars or one per row."""
     box = np.asarray(box, dtype=np.float64)
+    K = len(box)
+    code = np.broadcast_to(np.asarray(KINDS.index(kind) if isinstance(kind, str) else kind), (K,))
+    R = np.broadcast_to(np.asarray(R, dtype=np.float64), (K,))
+    r = np.broadcast_to(np.asarray(r, dtype=np.float64), (K,))
     t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1])
-    if kind in ("cylinder", "cone"):
-        sa = math.sin(r) if kind == "cone" else 0.0
-        rho = np.maximum(np.abs(R + box[:, 2] * sa), np.abs(R + box[:, 3] * sa))
-        return np.stack([rho * np.sqrt(t2 * t2 + t1 ** 4), t1 * abs(sa), np.zeros(len(box))], axis=1)
-    p1, p2 = angle_bounds(vspan, box[:, 2], box[:, 3])
-    phi0, phi1 = _angle(vspan, box[:, 2]), _angle(vspan, box[:, 3])  # φ is increasing in v
-    cmax, cmin, smax = _cos_sin_ranges(phi0, phi1)
-    rho = np.maximum(np.abs(R + r * cmax), np.abs(R + r * cmin))  # largest |ρ| on the box
-    Muu = rho * np.sqrt(t2 * t2 + t1 ** 4)
-    Muv = t1 * p1 * r * smax
-    Mvv = r * np.sqrt(p2 * p2 + p1 ** 4)
-    return np.stack([Muu, Muv, Mvv], axis=1)
+    line = code >= 2
+    out = np.empty((K, 3))
+    if line.any():
+        sa = np.where(code[line] == 3, np.sin(r[line]), 0.0)
+        rho = np.maximum(np.abs(R[line] + box[line, 2] * sa), np.abs(R[line] + box[line, 3] * sa))
+        out[line] = np.stack([rho * np.sqrt(t2[line] ** 2 + t1[line] ** 4), t1[line] * np.abs(sa),
+                              np.zeros(int(line.sum()))], axis=1)
+    surf = ~line
+    if surf.any():
+        va = np.broadcast_to(np.asarray(vspan[0], dtype=np.float64), (K,))[surf]
+        vb = np.broadcast_to(np.asarray(vspan[1], dtype=np.float64), (K,))[surf]
+        bx = box[surf]
+        p1, p2 = angle_bounds((va, vb), bx[:, 2], bx[:, 3])
+        phi0, phi1 = _angle((va, vb), bx[:, 2]), _angle((va, vb), bx[:, 3])  # φ is increasing in v
+        cmax, cmin, smax = _cos_sin_ranges(phi0, phi1)
+        Rs, rs = R[surf], r[surf]
+        rho = np.maximum(np.abs(Rs + rs * cmax), np.abs(Rs + rs * cmin))  # largest |ρ| on the box
+        out[surf] = np.stack([rho * np.sqrt(t2[surf] ** 2 + t1[surf] ** 4), t1[surf] * p1 * rs * smax,
+                              rs * np.sqrt(p2 * p2 + p1 ** 4)], axis=1)
+    return out
 
 
-def revolution_ratio(R: float, r: float, uspan: tuple, vspan: tuple, tri_uv: np.ndarray, eps: np.ndarray,
-                     kind: str = "torus") -> np.ndarray:
+def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, kind="torus") -> np.ndarray:
     """Certificate ratio (<= 1: certified at ``eps (K,)``) of each triangle ``tri_uv
-    (K, 3, 2)`` (face parameters, inside the cell) with the linear interpolant.  ``(K,)``;
+    (K, 3, 2)`` (face parameters, inside the cell) with the linear interpolant; the other
+    arguments as for :func:`revolution_bounds` (scalars or one per triangle).  ``(K,)``;
     +inf where ``eps <= 0``."""
     tri = np.asarray(tri_uv, dtype=np.float64)
-    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (len(tri),))
-    out = np.full(len(tri), np.inf)
+    K = len(tri)
+    eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
+    out = np.full(K, np.inf)
     ok = eps > 0
     if ok.any():
         t = tri[ok]
         box = np.stack([t[:, :, 0].min(1), t[:, :, 0].max(1), t[:, :, 1].min(1), t[:, :, 1].max(1)], axis=1)
-        D = revolution_bounds(R, r, uspan, vspan, box, kind)
+
+        def rows(x):
+            x = np.asarray(x)
+            return x[ok] if x.ndim and len(x) == K else x
+
+        code = KINDS.index(kind) if isinstance(kind, str) else rows(kind)
+        D = revolution_bounds(rows(R), rows(r), (rows(uspan[0]), rows(uspan[1])), (rows(vspan[0]), rows(vspan[1])),
+                              box, code)
         out[ok] = triangle_ratio(D, 8.0 * eps[ok], t, iterations=4)
     return out
