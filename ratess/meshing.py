@@ -347,6 +347,9 @@ class _FacePlan:
     # patch -> (R, r, u span, v span, zeta, kind) of its exact-derivative certificate
     # (tori, spheres, cylinders, cones: _plan_revolution)
     revolution: dict = field(default_factory=dict)
+    # (seed, du_face, dv_face) before _plan_revolution replaced them: restored once when
+    # the face's triangulation fails with the coarser seeds
+    seed_backup: tuple | None = None
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -1035,6 +1038,7 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
     theirs = float(sum(max(1, round((q.u_range[1] - q.u_range[0]) / sp.du_face[k]))
                        * max(1, round((q.v_range[1] - q.v_range[0]) / sp.dv_face[k])) for k, q in enumerate(sp.patches)))
     if mine < theirs:
+        plan.seed_backup = (plan.seed, plan.du_face, plan.dv_face)
         plan.seed = None
         plan.du_face = du
         plan.dv_face = dv
@@ -2279,6 +2283,15 @@ class _Tessellator:
                 try:
                     ref, buv, bkeys, splits = self.mesh_face(plan)
                 except RatessError as exc:
+                    if not last and plan.seed_backup is not None:
+                        # the exact-derivative seeds made a triangulation fail (a seed
+                        # point on a degenerate part of the domain): the face's own seeds
+                        log.info("face %d: %s; back to its subdivision seeds", f, exc)
+                        plan.seed, plan.du_face, plan.dv_face = plan.seed_backup
+                        plan.seed_backup = None
+                        again.add(f)
+                        results.pop(f, None)
+                        continue
                     redo = None if last else self._spacing_fallback(f)
                     if redo:
                         log.info("face %d: %s; its edges get the grid spacing", f, exc)

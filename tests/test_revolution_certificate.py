@@ -187,3 +187,24 @@ def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, t
     assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
     off = tessellate(ext.model, tol, shares={"revolution": False})
     assert len(T) < len(off.combined()[1])
+
+
+@pytest.mark.slow
+def test_failed_triangulation_with_exact_seeds_falls_back(corpus_dir):
+    """bug25013 at 1e-3: with the exact-derivative seeds the cylinder face 0's
+    triangulation failed (a seed point on a degenerate part of its domain) and the face
+    was left unmeshed (reported; benchmark run 12 measured the hole: B-rep -> mesh 450
+    tol).  The face goes back to its own seeds once and is meshed; only the file's own
+    two faces whose edge/surface mismatch exceeds the tolerance stay reported."""
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    ext = extract(load(str(corpus_dir / "occt" / "bug25013_25013faces.stp")))
+    tol = resolve_tolerance(ext.model, None, 1e-3)
+    res = tessellate(ext.model, tol)
+    assert res.faces[0].triangles > 0 and not res.faces[0].problems
+    bad = [f for f in res.faces if f.problems]
+    assert [f.index for f in bad] == [1, 6]
+    assert all("exceeds the tolerance" in f.problems[0] for f in bad)
