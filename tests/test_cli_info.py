@@ -114,10 +114,12 @@ def test_info_bad_input_one_line_exit_2(corpus_dir, capsys, name):
 # docs/cli.md, "ratess info": the prediction is the a-priori count (Theorem-4 steps, no
 # a-posteriori savings); on the six samples at tol_rel 1e-2 and 2e-3 it is 1.25..1.82 x the
 # mesh the mesher makes, and 1.0..2.32 x per face; asserted here with a margin: an upper
-# estimate that stays within about 2x.  (Session 5: the torus is seeded by its own
-# certificate, and its prediction came down to 1.10 x: the lower end is 1.0.)
-TOTAL_RATIO = (1.0, 2.0)
-FACE_RATIO = (0.9, 3.0)
+# estimate that stays within about 2x.  Session 5: the exact second derivatives of tori,
+# spheres, cylinders and cones certify larger triangles than the a-priori count assumes;
+# measured at 1e-2: 1.10 (torus) .. 2.25 (bracket) in total, 1.00..3.50 per face; asserted
+# with a margin as an upper estimate within about 2.5x in total.
+TOTAL_RATIO = (1.0, 2.6)
+FACE_RATIO = (0.9, 4.0)
 
 
 def _ratios(path, rel):
