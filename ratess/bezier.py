@@ -220,7 +220,10 @@ def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
             new.append(s * cols[i] + t * cols[i - 1])
         new.append(0.0 + t * cols[k - 1])
         cols = new
-    return np.stack(cols, axis=1)
+    out = np.empty((t.shape[0], n + 1))  # one C-contiguous array (cheaper than np.stack)
+    for i, c in enumerate(cols):
+        out[:, i] = c
+    return out
 
 
 def bernstein_matrix(n: int, t) -> np.ndarray:

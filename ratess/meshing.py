@@ -400,6 +400,16 @@ def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
     Returns ``(K,)`` float (integer values)."""
     m = "new-t" if method in ("best", "new-tw", "new-t") else method
     D, sc = _bounds_many(nets, eps, m)
+    du, dv = _rule_steps(D, sc)
+    du = np.minimum(np.maximum(du, 1e-12), 1.0)
+    dv = np.minimum(np.maximum(dv, 1e-12), 1.0)
+    return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+
+
+def _rule_steps(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's ratio rule (or the one-sided closed forms) for the quadratic form
+    ``D (K, 3)`` at right-hand side ``sc (K,)``: unclipped steps ``(du, dv)`` over the
+    unit square (NaN where the form gives none)."""
     Duu, Duv, Dvv = D[:, 0], D[:, 1], D[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         nu_, nv_ = Duu <= 0, Dvv <= 0
@@ -409,9 +419,7 @@ def _predicted_cells(nets: list, eps, method: str) -> np.ndarray:
             nv_, (np.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, np.sqrt(sc * Dvv / (2.0 * den)))))
         dv = np.where(nu_ & nv_, both, np.where(nv_, 1.0, np.where(
             nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
-    du = np.minimum(np.maximum(du, 1e-12), 1.0)
-    dv = np.minimum(np.maximum(dv, 1e-12), 1.0)
-    return np.ceil(1.0 / du) * np.ceil(1.0 / dv)
+    return du, dv
 
 
 def _split_many(nets: list, axis: int) -> tuple[list, list]:
@@ -1045,18 +1053,8 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
 
 
 def _rule_counts(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Uniform cell counts ``(nu, nv)`` over the unit square from the paper's step rule
-    for the quadratic form ``D (K, 3)`` at right-hand side ``sc (K,)`` (as
-    :func:`_predicted_cells`)."""
-    Duu, Duv, Dvv = D[:, 0], D[:, 1], D[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nu_, nv_ = Duu <= 0, Dvv <= 0
-        both = np.where(Duv <= 0, 1.0, np.sqrt(sc / (2.0 * Duv)))
-        den = Duu * Dvv + Duv * np.sqrt(Duu * Dvv)
-        du = np.where(nu_ & nv_, both, np.where(nu_, 1.0, np.where(
-            nv_, (np.sqrt(Duv * Duv + Duu * sc) - Duv) / Duu, np.sqrt(sc * Dvv / (2.0 * den)))))
-        dv = np.where(nu_ & nv_, both, np.where(nv_, 1.0, np.where(
-            nu_, (np.sqrt(Duv * Duv + Dvv * sc) - Duv) / Dvv, np.sqrt(sc * Duu / (2.0 * den)))))
+    """Uniform cell counts ``(nu, nv)`` over the unit square from :func:`_rule_steps`."""
+    du, dv = _rule_steps(D, sc)
     du = np.minimum(np.maximum(np.nan_to_num(du, nan=1e-12), 1e-12), 1.0)
     dv = np.minimum(np.maximum(np.nan_to_num(dv, nan=1e-12), 1e-12), 1.0)
     return np.ceil(1.0 / du - 1e-9), np.ceil(1.0 / dv - 1e-9)

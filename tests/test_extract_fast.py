@@ -379,14 +379,29 @@ def test_analytic_radius_matches_reference(recorded):
     assert {"GeomAbs_Cylinder", "GeomAbs_Circle", "GeomAbs_Torus", "GeomAbs_Sphere"} <= kinds
 
 
+def _bernstein_stacked(n: int, t: np.ndarray) -> np.ndarray:
+    """The previous ``bezier._bernstein``: the same recursion, assembled by np.stack."""
+    s = 1.0 - t
+    cols = [np.ones(t.shape[0])]
+    for k in range(1, n + 1):
+        new = [s * cols[0]]
+        for i in range(1, k):
+            new.append(s * cols[i] + t * cols[i - 1])
+        new.append(0.0 + t * cols[k - 1])
+        cols = new
+    return np.stack(cols, axis=1)
+
+
 def test_bernstein_and_row_norm_match_numpy():
     rng = np.random.default_rng(3)
     for n in range(0, 9):
         for T in (1, 2, 5, 13, 40):
             t = rng.uniform(-0.2, 1.2, T)
             t[0] = -0.0 if T > 1 else t[0]
-            assert np.array_equal(topo._bernstein(n, t), bezier._bernstein(n, t))
-            assert topo._bernstein(n, t).flags.c_contiguous
+            got = bezier._bernstein(n, t)
+            ref = _bernstein_stacked(n, t)
+            assert np.array_equal(got, ref) and np.array_equal(np.signbit(got), np.signbit(ref))
+            assert got.flags.c_contiguous
     for shape in ((1, 2), (7, 2), (13, 3), (25, 3)):
         d = rng.normal(scale=10.0 ** rng.integers(-12, 6), size=shape)
         assert topo._max_row_norm(d) == float(np.max(np.linalg.norm(d, axis=1)))

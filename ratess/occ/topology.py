@@ -311,23 +311,6 @@ def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     return PiecewiseCurve([BezierCurvePiece(float(first), float(last), net)], [])
 
 
-def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
-    """``bezier._bernstein(n, t)`` bit for bit ``(T,) -> (T, n+1)``: the same recursion on
-    the same 1-D columns, written into one C-contiguous array instead of ``np.stack``."""
-    s = 1.0 - t
-    cols = [np.ones(t.shape[0])]
-    for k in range(1, n + 1):
-        new = [s * cols[0]]
-        for i in range(1, k):
-            new.append(s * cols[i] + t * cols[i - 1])
-        new.append(0.0 + t * cols[k - 1])
-        cols = new
-    out = np.empty((t.shape[0], n + 1))
-    for i, c in enumerate(cols):
-        out[:, i] = c
-    return out
-
-
 def _max_row_norm(d: np.ndarray) -> float:
     """``float(np.max(np.linalg.norm(d, axis=1)))`` bit for bit for a real ``(N, k)``
     array (numpy's norm is ``sqrt(add.reduce(x * x, axis))`` there), without its
@@ -361,7 +344,7 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
         p = pieces[0]
         net = p.net
         if np.isfinite(net).all() and (net[:, -1] > 0.0).all():
-            B = _bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
+            B = bezier._bernstein(net.shape[0] - 1, (t - p.t0) / (p.t1 - p.t0))
             H = B @ net
             return H[:, :-1] / H[:, -1:]
         return bezier.curve_eval(net, to_local(t, p.t0, p.t1))
@@ -379,7 +362,7 @@ def _eval_pieces(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     k = np.minimum(np.maximum(k, 0), len(pieces) - 1)  # integers: np.clip's values
     t0 = tt[k, 0]
     t1 = tt[k, 1]
-    B = _bernstein(n1 - 1, (t - t0) / (t1 - t0))
+    B = bezier._bernstein(n1 - 1, (t - t0) / (t1 - t0))
     # rows grouped by piece (stable: each piece's rows in their order), each group's
     # product from a fresh contiguous copy, one projection
     order = np.argsort(k, kind="stable")
@@ -489,7 +472,7 @@ def _check_curves(items, dim: int) -> list[float]:
         tl[:, -1:] = last
         t = bezier._uclip(np.concatenate([tp, tl], axis=1), first, last)  # (K, 12)
         K, T = t.shape
-        B = _bernstein(shape[0] - 1, ((t - t0) / (t1 - t0)).ravel()).reshape(K, T, shape[0])
+        B = bezier._bernstein(shape[0] - 1, ((t - t0) / (t1 - t0)).ravel()).reshape(K, T, shape[0])
         H = np.matmul(B, np.stack([p.net for p in pieces]))
         ours = H[..., :-1] / H[..., -1:]
         occ = []
