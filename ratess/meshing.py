@@ -707,6 +707,13 @@ def plan(model: Model, tol: float, *, method: str = "best", shares: dict | None 
     return plans
 
 
+def _edge_tolerance(model: Model, face: Face) -> float:
+    """The largest model tolerance of the face's edges (0.0 without edges): the budget
+    shares that assume a small mismatch (flat, straight-pcurve and ruled faces) are
+    judged by it."""
+    return max((model.edges[u.edge].tolerance for lp in face.loops for u in lp.uses), default=0.0)
+
+
 def _apply_revolution(plans: list[_FacePlan], shares: dict) -> None:
     """With ``shares["revolution"]`` (default on): :func:`_plan_revolution` of every
     plan.  Used by :func:`tessellate` and :func:`plan` alike."""
@@ -733,7 +740,7 @@ def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
         if pl.ruled:
             pl.seed = None  # the ruled certificate's seed steps are on the face's own patches
     for pl in ok:
-        edge_tol = max((model.edges[u.edge].tolerance for lp in pl.face.loops for u in lp.uses), default=0.0)
+        edge_tol = _edge_tolerance(model, pl.face)
         # only where the mismatch leaves room (judged by the model's edge tolerances, as
         # for flat faces) and a pcurve is curved (beyond what the straight-pcurve share
         # holds, as for the faces of _Tessellator's straight-pcurve budget)
@@ -1617,7 +1624,7 @@ class _Tessellator:
         cand = []
         for plan in self.plans:
             if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
-                edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
+                edge_tol = _edge_tolerance(model, plan.face)
                 avail = plan.report.eps_interior
                 # the mismatch must leave room: judged by the model's own edge tolerances
                 # (the bound is recomputed from the measured mismatch in any case)
@@ -1634,7 +1641,7 @@ class _Tessellator:
         straight_share = float(shares.get("straight_sliver", _STRAIGHT_SLIVER_SHARE))
         for plan in self.plans:
             if plan.ok and not plan.flat and straight_share < plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
-                edge_tol = max((model.edges[u.edge].tolerance for lp in plan.face.loops for u in lp.uses), default=0.0)
+                edge_tol = _edge_tolerance(model, plan.face)
                 if edge_tol <= 0.05 * plan.report.eps_interior and _negligible_slivers(
                         plan, straight_share * plan.report.eps_interior):
                     plan.eps_sliver = straight_share * plan.report.eps_interior
