@@ -7,6 +7,7 @@ arguments, shows progress and the summary, and chooses the exit code.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -68,7 +69,8 @@ def register(sub) -> None:
     p.add_argument("--allow-partial", action="store_true",
                    help="write the mesh even when some faces failed (they are listed in the report)")
     p.add_argument("-j", "--jobs", type=int, default=None,
-                   help="worker processes at once (default: the number of CPUs)")
+                   help="worker processes at once (default: the number of CPUs): the files of a "
+                   "batch, or the meshing processes of a single file")
     p.add_argument("--timeout", type=float, default=None, help="fail a file after SECONDS (exit code 3)")
     p.add_argument("--max-memory", type=float, default=None, metavar="MB",
                    help="address-space limit of each worker in MB (RLIMIT_AS; it includes the ~0.8 GB "
@@ -140,6 +142,8 @@ def run_single(args, opts) -> int:
         report = None
     summary = resolve_output(args.summary, inputs=(src, args.output)) if args.summary else None
     job = Job(input=str(Path(src).absolute()), output=str(out), report=str(report) if report else None)
+    if args.jobs is not None:  # one file: its meshing processes
+        opts = dataclasses.replace(opts, workers=args.jobs)
     bar = _face_bar(args)
     try:
         if args.skip_existing and out.exists():

@@ -85,6 +85,7 @@ def convert(
     allow_partial: bool = False,
     codepage: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    workers: int | None = None,
 ) -> Conversion:
     """Read ``source`` (a STEP path, an OCP shape, a cadquery or build123d object) and
     mesh it within ``tol`` (absolute, in ``unit``) or ``tol_rel`` (times the bounding-box
@@ -96,7 +97,9 @@ def convert(
     ``result.problems`` and every face's report).  ``codepage``: how raw non-ASCII bytes
     in a STEP file's names are decoded ("UTF8", "CP1251", ...; default: UTF8 when the file
     is valid UTF-8, else CP1252).  ``progress(faces_done, faces_total)`` is called as
-    faces are meshed (see :func:`ratess.meshing.tessellate`).
+    faces are meshed (see :func:`ratess.meshing.tessellate`).  ``workers``: processes
+    for the meshing (None: every core, on Linux; 1: this process only; the mesh is the
+    same either way).
     """
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
@@ -114,7 +117,7 @@ def convert(
         raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "
                               f"(face 0: {why})")
     abs_tol = resolve_tolerance(model, tol, tol_rel)
-    result = tessellate(model, abs_tol, method=method, progress=progress)
+    result = tessellate(model, abs_tol, method=method, progress=progress, workers=workers)
     if result.problems and not allow_partial:
         first = result.problems[0]
         more = f" (and {len(result.problems) - 1} more)" if len(result.problems) > 1 else ""

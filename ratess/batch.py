@@ -61,7 +61,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from .errors import InvalidInputError, RatessError
@@ -111,6 +111,7 @@ class Options:
     allow_partial: bool = False
     timeout: float | None = None
     max_memory: float | None = None
+    workers: int | None = None  # processes per file for the meshing (None: every core)
 
     def __post_init__(self):
         # the checks every file would fail, made once before any worker starts
@@ -124,6 +125,9 @@ class Options:
                 raise InvalidInputError(f"{name} must be a positive finite number, got {v!r}")
         if self.method not in SURFACE_METHODS:
             raise InvalidInputError(f"unknown method {self.method!r}; choose one of {', '.join(SURFACE_METHODS)}")
+        w = self.workers
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+            raise InvalidInputError(f"workers must be a positive integer, got {w!r}")
         for name in ("timeout", "max_memory"):
             v = getattr(self, name)
             if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
@@ -318,7 +322,7 @@ def _convert_file(job: Job, opts: Options, progress) -> FileResult:
     report_path = resolve_output(job.report, inputs=(job.input, job.output)) if job.report else None
     fmt = detect_format(out, opts.fmt)
     conv = convert(job.input, opts.tol, tol_rel=opts.tol_rel, method=opts.method, unit=opts.unit,
-                   allow_partial=True, codepage=opts.codepage, progress=progress)
+                   allow_partial=True, codepage=opts.codepage, progress=progress, workers=opts.workers)
     res = conv.result
     report = res.to_dict()
     if report_path is not None:
@@ -835,6 +839,11 @@ def run_local(jobs: Sequence[Job], opts: Options, *, n_jobs: int | None = None, 
         else:
             todo.append(i)
     todo.sort(key=lambda i: -_size(jobs[i].input))  # biggest first: a shorter tail with several workers
+    if opts.workers is None:
+        # the cores are shared out between the files converted at once
+        from .parallel import available_workers
+
+        opts = replace(opts, workers=max(1, available_workers() // max(1, min(n_jobs, len(todo)))))
     if todo and launcher == "fork":
         preload(opts.check)
     emit = on_event or (lambda *a: None)
@@ -945,6 +954,8 @@ def run_dask(jobs: Sequence[Job], opts: Options, scheduler: str | object, *, ski
     own = not isinstance(scheduler, Client)
     client = Client(scheduler) if own else scheduler
     futures = {}
+    # a Dask worker runs several tasks at once: one process per file
+    per_file = replace(opts, workers=1) if opts.workers is None else opts
     try:
         for i in sorted(range(len(jobs)), key=lambda i: -_size(jobs[i].input)):  # biggest first
             job = jobs[i]
@@ -952,7 +963,7 @@ def run_dask(jobs: Sequence[Job], opts: Options, scheduler: str | object, *, ski
                 results[i] = _skip(job)
                 emit("done", job, results[i])
                 continue
-            fut = client.submit(_dask_task, asdict(job), asdict(opts), pure=False, key=f"ratess-{i}-{os.getpid()}-{time.time_ns()}")
+            fut = client.submit(_dask_task, asdict(job), asdict(per_file), pure=False, key=f"ratess-{i}-{os.getpid()}-{time.time_ns()}")
             futures[fut] = i
             emit("start", job, None)
         t0 = {f: time.monotonic() for f in futures}

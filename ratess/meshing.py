@@ -33,6 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
+from .parallel import fork_map, resolve_workers
 from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
 from .edges import (
@@ -96,6 +97,11 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 # tangent to a cell side always has control points slightly outside it).
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
+# below these counts the stages run serially: forking (a few ms) would not pay
+# (ratess.parallel; docs/benchmarks.md, "Lever 5 (time), session 6")
+_PARALLEL_MIN_EDGES = 48
+_PARALLEL_MIN_FACES = 16
+_PLAN_CHUNK = 16  # faces planned together (in one worker process)
 _MAX_CROSSING_ROUNDS = 6
 # After this many rounds of a face's boundary crossing itself (edge splits did not
 # separate the chords), the (u, v) of the samples of the edges involved are re-derived
@@ -1609,42 +1615,67 @@ def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.
     return out
 
 
+def _plan_chunk(model: Model, faces: list, tol: float, method: str, shares: dict) -> list[_FacePlan]:
+    """The tessellator's plans of ``faces`` (a chunk of ``model.faces``): their own and
+    seed plans (:func:`_plan_faces_seeded`), the flat and straight-pcurve budget shares,
+    the ruled and exact-derivative seeds.  Each plan depends on its face only (the
+    batches are per patch), so chunks can be planned in worker processes."""
+    plans = _plan_faces_seeded(list(faces), tol, method, shares)
+    flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
+    cand = []
+    for plan in plans:
+        if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
+            edge_tol = _edge_tolerance(model, plan.face)
+            avail = plan.report.eps_interior
+            # the mismatch must leave room: judged by the model's own edge tolerances
+            # (the bound is recomputed from the measured mismatch in any case)
+            if edge_tol <= 0.05 * avail:
+                cand.append(plan)
+    flags = _are_flat(cand, [_FLAT_EPS_SHARE * p.report.eps_interior for p in cand])
+    for plan, flat in zip(cand, flags):
+        if flat:
+            plan.flat = True
+            plan.eps_sliver = flat_share * plan.report.eps_interior
+    # faces whose pcurves are all straight in (u, v) have no chord/arc sliver at all
+    # (h_k = 0): their sliver share goes to the boundary triangles (docs/guarantee.md,
+    # section 7, "Budget in practice"), where the model's tolerances leave room
+    straight_share = float(shares.get("straight_sliver", _STRAIGHT_SLIVER_SHARE))
+    for plan in plans:
+        if plan.ok and not plan.flat and straight_share < plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
+            edge_tol = _edge_tolerance(model, plan.face)
+            if edge_tol <= 0.05 * plan.report.eps_interior and _negligible_slivers(
+                    plan, straight_share * plan.report.eps_interior):
+                plan.eps_sliver = straight_share * plan.report.eps_interior
+    _apply_ruled(plans, model, shares)
+    _apply_revolution(plans, shares)
+    return plans
+
+
 # ----------------------------------------------------------------------------- faces
 
 
 class _Tessellator:
     progress: Callable[[int, int], None] | None = None  # see tessellate()
 
-    def __init__(self, model: Model, tol: float, method: str, shares: dict):
+    def __init__(self, model: Model, tol: float, method: str, shares: dict, workers: int = 1):
         self.model = model
+        self.workers = workers
         self.tol = tol
         self.method = method
-        self.plans = _plan_faces_seeded(list(model.faces), tol, method, shares)
-        flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
-        cand = []
-        for plan in self.plans:
-            if plan.ok and flat_share > plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
-                edge_tol = _edge_tolerance(model, plan.face)
-                avail = plan.report.eps_interior
-                # the mismatch must leave room: judged by the model's own edge tolerances
-                # (the bound is recomputed from the measured mismatch in any case)
-                if edge_tol <= 0.05 * avail:
-                    cand.append(plan)
-        flags = _are_flat(cand, [_FLAT_EPS_SHARE * p.report.eps_interior for p in cand])
-        for plan, flat in zip(cand, flags):
-            if flat:
-                plan.flat = True
-                plan.eps_sliver = flat_share * plan.report.eps_interior
-        # faces whose pcurves are all straight in (u, v) have no chord/arc sliver at all
-        # (h_k = 0): their sliver share goes to the boundary triangles (docs/guarantee.md,
-        # section 7, "Budget in practice"), where the model's tolerances leave room
-        straight_share = float(shares.get("straight_sliver", _STRAIGHT_SLIVER_SHARE))
-        for plan in self.plans:
-            if plan.ok and not plan.flat and straight_share < plan.eps_sliver / max(plan.report.eps_interior, 1e-300):
-                edge_tol = _edge_tolerance(model, plan.face)
-                if edge_tol <= 0.05 * plan.report.eps_interior and _negligible_slivers(
-                        plan, straight_share * plan.report.eps_interior):
-                    plan.eps_sliver = straight_share * plan.report.eps_interior
+        # the plans, chunk by chunk of faces (the same chunks whatever the workers)
+        chunks = [model.faces[i:i + _PLAN_CHUNK] for i in range(0, len(model.faces), _PLAN_CHUNK)]
+        res = fork_map(lambda ch: _plan_chunk(model, ch, tol, method, shares), chunks, workers,
+                       weights=[sum(len(f.patches) for f in ch) + len(ch) for ch in chunks], min_items=2)
+        self.plans = []
+        for raised, val in res:
+            if raised:
+                raise val
+            for plan in val:  # a plan made in a worker refers to a copy of its face
+                face = model.faces[plan.face.index]
+                for pl in (plan, plan.seed, plan.seed_backup[0] if plan.seed_backup else None):
+                    if pl is not None:
+                        pl.face = face
+                self.plans.append(plan)
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         self.conic_seed = bool(shares.get("conic_seed", True))
@@ -1652,8 +1683,6 @@ class _Tessellator:
         self.respace = bool(shares.get("respace", True))
         self.edge_must: dict[int, np.ndarray] = {}  # edge -> its uses' mandatory parameters
         self.edge_spacing_of: dict[int, float] = {}  # edge -> the spacing its sampling used
-        _apply_ruled(self.plans, model, shares)
-        _apply_revolution(self.plans, shares)
         self.uses_of_edge: dict[int, list[tuple[int, int, int]]] = {}
         for f in model.faces:
             for li, loop in enumerate(f.loops):
@@ -1686,38 +1715,55 @@ class _Tessellator:
             plan = self.plans[f]
             queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
         crossings = dict(zip(keys, knot_crossings_many(queries)))
-        for e in range(len(self.model.edges)):
-            uses = self.uses_of_edge.get(e, [])
-            eps = min(
-                (self.plans[f].report.eps_boundary for f, _, _ in uses if self.plans[f].ok),
-                default=self.tol,
-            )
-            live = [(f, li, ui) for f, li, ui in uses if self.plans[f].ok]
-            # the seed (conic pieces: their exact chord distance), with the faces'
-            # mandatory samples in place of seed samples (session 4)
-            t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw", conic=self.conic_seed)
-            must = [_use_must(self.plans[f], self.plans[f].face.loops[li].uses[ui].pcurve, crossings[(f, li, ui)])
-                    for f, li, ui in live]
-            if must:
-                must_t = np.concatenate(must)
-                t = _fill_gaps(t, must_t) if self.fill_gaps else merge_params([t, must_t], t[0], t[-1])
+        edges = range(len(self.model.edges))
+        weights = [1 + len(self.uses_of_edge.get(e, [])) for e in edges]
+        res = fork_map(lambda e: self._sample_edge(e, crossings), edges, self.workers,
+                       weights=weights, min_items=_PARALLEL_MIN_EDGES)
+        for e, (raised, val) in zip(edges, res):
+            if raised:
+                raise val
+            t, must_t, spacing, memos = val
+            if must_t is not None:
                 self.edge_must[e] = must_t
-            # an edge whose faces are all flat or ruled drops the grid-spacing requirement
-            # (edge_spacing, default 0: their boundary triangles ask for the splits they
-            # need); one next to a doubly curved face keeps it, whose boundary density
-            # suits the grid triangles along it (docs/benchmarks.md, "Lever 3, session 4")
-            lean = bool(live) and all(self.plans[f].flat or len(self.plans[f].ruled) == len(self.plans[f].patches)
-                                      for f, _, _ in live)
-            spacing = self.edge_spacing if lean else 1.0
             self.edge_spacing_of[e] = spacing
-            for f, li, ui in live:
-                plan = self.plans[f]
-                use = plan.face.loops[li].uses[ui]
-                memo: list = []
-                t = _use_params(plan, use.pcurve, t, memo, spacing)
-                if memo:
-                    self._sliver_memo[(f, li, ui)] = tuple(memo)
+            self._sliver_memo.update(memos)
             self.edge_t[e] = t
+
+    def _sample_edge(self, e: int, crossings: dict):
+        """The samples of edge ``e`` (its seed, its faces' mandatory parameters, every
+        use's needs) as ``(t, must_t or None, spacing, sliver memos)``; changes nothing
+        (run in a worker process by :meth:`sample_edges`)."""
+        uses = self.uses_of_edge.get(e, [])
+        eps = min(
+            (self.plans[f].report.eps_boundary for f, _, _ in uses if self.plans[f].ok),
+            default=self.tol,
+        )
+        live = [(f, li, ui) for f, li, ui in uses if self.plans[f].ok]
+        # the seed (conic pieces: their exact chord distance), with the faces'
+        # mandatory samples in place of seed samples (session 4)
+        t = _edge_initial_params(self.model, e, max(eps, 1e-300), "new-tw", conic=self.conic_seed)
+        must = [_use_must(self.plans[f], self.plans[f].face.loops[li].uses[ui].pcurve, crossings[(f, li, ui)])
+                for f, li, ui in live]
+        must_t = None
+        if must:
+            must_t = np.concatenate(must)
+            t = _fill_gaps(t, must_t) if self.fill_gaps else merge_params([t, must_t], t[0], t[-1])
+        # an edge whose faces are all flat or ruled drops the grid-spacing requirement
+        # (edge_spacing, default 0: their boundary triangles ask for the splits they
+        # need); one next to a doubly curved face keeps it, whose boundary density
+        # suits the grid triangles along it (docs/benchmarks.md, "Lever 3, session 4")
+        lean = bool(live) and all(self.plans[f].flat or len(self.plans[f].ruled) == len(self.plans[f].patches)
+                                  for f, _, _ in live)
+        spacing = self.edge_spacing if lean else 1.0
+        memos = {}
+        for f, li, ui in live:
+            plan = self.plans[f]
+            use = plan.face.loops[li].uses[ui]
+            memo: list = []
+            t = _use_params(plan, use.pcurve, t, memo, spacing)
+            if memo:
+                memos[(f, li, ui)] = tuple(memo)
+        return t, must_t, spacing, memos
 
     def _spacing_fallback(self, f: int) -> set[int]:
         """Once per face whose edges were sampled without the grid-spacing requirement
@@ -1860,6 +1906,20 @@ class _Tessellator:
         allowance and the measured vertex mismatch (with a 25% margin for samples added
         later) are taken off, but never less than a quarter of it (a flat face: never less
         than :data:`_FLAT_EPS_SHARE` of it, which certifies all of its cells)."""
+        self._apply_boundary_eps(plan, self._boundary_eps(plan))
+
+    @staticmethod
+    def _apply_boundary_eps(plan: _FacePlan, value) -> None:
+        eps_bnd, rows = value
+        plan.report.eps_boundary = eps_bnd
+        for pl, sets in zip((plan, plan.seed) if plan.seed is not None else (plan,), rows):
+            for sel, D, sc in sets:
+                pl.D_bnd[sel] = D
+                pl.s_bnd[sel] = sc
+
+    def _boundary_eps(self, plan: _FacePlan):
+        """What :meth:`set_boundary_eps` sets, as ``(eps_boundary, [[(patches, D_bnd rows,
+        s_bnd rows)] per plan layer])``; changes nothing (run in worker processes)."""
         avail = plan.report.eps_interior
         delta = self.face_mismatch(plan)
         # samples a repair moved off their pcurves carry a sliver term of their own, which
@@ -1873,17 +1933,19 @@ class _Tessellator:
                     sliver = max(sliver, float(sl.max(initial=0.0)))
         floor = _FLAT_EPS_SHARE if plan.flat else 0.25
         eps_bnd = max(avail - sliver - 1.25 * delta, floor * avail)
-        plan.report.eps_boundary = eps_bnd
+        rows = []
         for pl in (plan, plan.seed) if plan.seed is not None else (plan,):
             methods = pl.report.methods
+            sets = []
             for m in set(methods):
                 sel = [i for i in range(len(pl.patches)) if methods[i] == m]
                 D, sc = _bounds_many([pl.patches[i].net for i in sel], eps_bnd, m)
                 lu = np.array([abs(pl.patches[i].u_range[1] - pl.patches[i].u_range[0]) for i in sel])
                 lv = np.array([abs(pl.patches[i].v_range[1] - pl.patches[i].v_range[0]) for i in sel])
                 su, sv = 1.0 / lu, 1.0 / lv
-                pl.D_bnd[sel] = np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1)
-                pl.s_bnd[sel] = sc
+                sets.append((sel, np.stack([D[:, 0] * su * su, D[:, 1] * su * sv, D[:, 2] * sv * sv], axis=1), sc))
+            rows.append(sets)
+        return eps_bnd, rows
 
     def refine_edge(self, e: int, asked: dict) -> None:
         """The faces ask for intervals ``asked {k: ratio}`` of edge ``e`` to be shorter
@@ -2101,6 +2163,50 @@ class _Tessellator:
                 return fixed
         return None
 
+    @staticmethod
+    def _face_weight(plan: _FacePlan) -> float:
+        """The expected cost of meshing a face: its seed grid's cells (plus a constant)."""
+        sp = plan.seeds
+        cells = 0.0
+        for i, p in enumerate(sp.patches):
+            cells += (abs(p.u_range[1] - p.u_range[0]) / sp.du_face[i]) * (abs(p.v_range[1] - p.v_range[0]) / sp.dv_face[i])
+        return 50.0 + min(cells, 1e7)
+
+    def _mesh_faces_ahead(self, order: list[int], progress_base: int | None) -> dict:
+        """:meth:`mesh_face` of the faces of ``order`` that need no boundary repair,
+        computed ahead in worker processes (:func:`ratess.parallel.fork_map`): ``{face:
+        ((raised, value), the edge samples it used)}``; empty when serial.  Meshing a
+        face changes nothing unless a repair runs, so a result computed ahead is the one
+        the serial loop computes, as long as the face's edges still have the samples it
+        was computed with (:meth:`_meshed` checks)."""
+        if self.workers <= 1 or len(order) < _PARALLEL_MIN_FACES:
+            return {}
+        todo = [f for f in order if not self.repair_level.get(f, 0)]
+        tick = None
+        if progress_base is not None and self.progress is not None:
+            count = [progress_base]
+
+            def tick(k):
+                count[0] += k
+                self.progress(min(count[0], len(self.plans)), len(self.plans))
+        res = fork_map(lambda f: self.mesh_face(self.plans[f]), todo, self.workers,
+                       weights=[self._face_weight(self.plans[f]) for f in todo],
+                       min_items=_PARALLEL_MIN_FACES, tick=tick)
+        return {f: (r, {u.edge: self.edge_t[u.edge] for loop in self.plans[f].face.loops for u in loop.uses})
+                for f, r in zip(todo, res)}
+
+    def _meshed(self, plan: _FacePlan, pre: dict):
+        """The face's :meth:`mesh_face`: the one computed ahead, if its edges kept their
+        samples since, else computed now."""
+        hit = pre.get(plan.face.index)
+        if hit is not None:
+            (raised, val), used = hit
+            if all(self.edge_t[e] is t for e, t in used.items()):
+                if raised:
+                    raise val
+                return val
+        return self.mesh_face(plan)
+
     def mesh_face(self, plan: _FacePlan):
         """Triangulate and certify one face.  Returns (triangulation data, boundary
         splits as (edge, interval) pairs)."""
@@ -2268,9 +2374,13 @@ class _Tessellator:
         using them, until no face asks (or the rounds run out).  A face whose boundary
         keeps crossing itself stops asking after :data:`_MAX_CROSSING_ROUNDS` rounds."""
         self.sample_edges()
-        for plan in self.plans:
-            if plan.ok:
-                self.set_boundary_eps(plan)
+        ok = [plan for plan in self.plans if plan.ok]
+        res = fork_map(self._boundary_eps, ok, self.workers, weights=[self._face_weight(p) for p in ok],
+                       min_items=_PARALLEL_MIN_FACES)
+        for plan, (raised, val) in zip(ok, res):
+            if raised:
+                raise val
+            self._apply_boundary_eps(plan, val)
         pending = {p.face.index for p in self.plans if p.ok}
         results: dict[int, tuple] = {}
         crossing: dict[int, int] = {}  # face -> rounds its boundary was found crossing
@@ -2281,12 +2391,15 @@ class _Tessellator:
             last = rnd == _MAX_OUTER_ROUNDS
             split_req: dict[int, set] = {}
             again: set[int] = set()  # faces to redo after a spacing fallback
-            for i, f in enumerate(sorted(pending)):
+            order = sorted(pending)
+            done0 = len(self.plans) - len(pending)  # unmeshable count as done
+            pre = self._mesh_faces_ahead(order, done0 if rnd == 0 else None)
+            for i, f in enumerate(order):
                 plan = self.plans[f]
-                if rnd == 0 and self.progress is not None:
-                    self.progress(len(self.plans) - len(pending) + i, len(self.plans))  # unmeshable count as done
+                if rnd == 0 and self.progress is not None and f not in pre:
+                    self.progress(done0 + i, len(self.plans))
                 try:
-                    ref, buv, bkeys, splits = self.mesh_face(plan)
+                    ref, buv, bkeys, splits = self._meshed(plan, pre)
                 except RatessError as exc:
                     if not last and plan.seed_backup is not None:
                         # the exact-derivative seeds made a triangulation fail (a seed
@@ -2410,14 +2523,16 @@ def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: i
 
 
 def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None,
-               progress: Callable[[int, int], None] | None = None) -> MeshResult:
+               progress: Callable[[int, int], None] | None = None, workers: int | None = None) -> MeshResult:
     """Certified meshes of every body of ``model`` within the absolute tolerance ``tol``.
 
     ``method``: the surface step method (one of :data:`SURFACE_METHODS`; "best" takes,
     per patch, the proven bound that predicts the fewest triangles).  ``shares``: the
     split of the allowance, see :data:`DEFAULT_SHARES`.  ``progress``: called as
     ``progress(faces_done, faces_total)`` as faces are meshed (first pass), and with
-    ``faces_done == faces_total`` at the end.
+    ``faces_done == faces_total`` at the end.  ``workers``: processes for edge sampling
+    and face meshing (:mod:`ratess.parallel`; None: every core this process may use, on
+    Linux; 1: all in this process).  The mesh does not depend on it.
     """
     t_start = time.perf_counter()
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
@@ -2428,7 +2543,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     lat = shares["lattice"]
     if isinstance(lat, bool) or not isinstance(lat, (int, float)) or not (math.isfinite(lat) and lat >= 1.0):
         raise InvalidInputError(f"shares['lattice'] must be a number >= 1, got {lat!r}")
-    tess = _Tessellator(model, float(tol), method, shares)
+    n_workers = resolve_workers(workers)
+    log.debug("meshing with %d process(es)", n_workers)
+    tess = _Tessellator(model, float(tol), method, shares, n_workers)
     tess.progress = progress
     results = tess.run()
     if progress is not None:

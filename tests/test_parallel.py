@@ -1,0 +1,166 @@
+"""ratess.parallel.fork_map, and meshes computed in worker processes: the same mesh,
+bit for bit, as in one process (docs/benchmarks.md, "Lever 5 (time), session 6")."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from ratess.errors import ConversionError, InvalidInputError
+from ratess.parallel import available_workers, fork_map, resolve_workers
+
+linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork_map forks on Linux only")
+
+
+def _square(x):
+    return x * x
+
+
+@linux
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_results_in_item_order(workers):
+    items = list(range(57))
+    weights = [(i * 37) % 11 + 1 for i in items]
+    out = fork_map(_square, items, workers, weights=weights, min_items=2)
+    assert out == [(0, i * i) for i in items]
+
+
+@linux
+def test_work_is_shared_between_processes():
+    def fn(_):
+        time.sleep(0.005)  # long enough for the child to start before the parent is done
+        return os.getpid()
+
+    pids = fork_map(fn, list(range(40)), 2, min_items=2)
+    seen = {p for _, p in pids}
+    assert os.getpid() in seen and len(seen) == 2
+
+
+def test_few_items_run_in_this_process():
+    pids = fork_map(lambda _: os.getpid(), list(range(5)), 2, min_items=8)
+    assert {p for _, p in pids} == {os.getpid()}
+
+
+@linux
+@pytest.mark.parametrize("workers", [1, 2])
+def test_exceptions_come_back_per_item(workers):
+    def fn(i):
+        if i % 7 == 3:
+            raise ConversionError(f"item {i}")
+        return i
+
+    out = fork_map(fn, list(range(30)), workers, min_items=2)
+    for i, (raised, val) in enumerate(out):
+        if i % 7 == 3:
+            assert raised and isinstance(val, ConversionError) and str(val) == f"item {i}"
+        else:
+            assert (raised, val) == (0, i)
+
+
+@linux
+def test_ticks_count_every_item():
+    got = []
+    fork_map(_square, list(range(100)), 2, min_items=2, tick=got.append)
+    assert sum(got) == 100
+
+
+@linux
+def test_a_dead_worker_is_an_error_not_a_silent_loss():
+    parent = os.getpid()
+
+    def fn(i):
+        if os.getpid() != parent:
+            os._exit(3)
+        time.sleep(0.005)
+        return i
+
+    with pytest.raises(RuntimeError, match="without its results"):
+        fork_map(fn, list(range(40)), 2, min_items=2)
+
+
+def test_bad_arguments():
+    with pytest.raises(InvalidInputError, match="weights"):
+        fork_map(_square, [1, 2, 3], 2, weights=[1.0])
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(InvalidInputError, match="workers"):
+            resolve_workers(bad)
+    assert resolve_workers(1) == 1
+    assert resolve_workers(None) in (1, available_workers())
+
+
+def _meshes(path, tol_rel, workers):
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    model = extract(load(str(path))).model
+    tol = resolve_tolerance(model, None, tol_rel)
+    return [tessellate(model, tol, workers=w) for w in workers]
+
+
+def _same(a, b):
+    for x, y in zip(a.combined(), b.combined()):
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and np.array_equal(x, y)
+    da, db = a.to_dict(), b.to_dict()
+    for d in (da, db):  # wall-clock figures are the only thing allowed to differ
+        d.pop("seconds", None)
+        for f in d.get("faces", []):
+            f.pop("seconds", None)
+    assert da == db
+
+
+@linux
+def test_mesh_identical_with_workers(samples_dir, corpus_dir):
+    """Models above the parallel thresholds (more than 16 faces): bracket (23 faces),
+    a corpus assembly of 137 bodies."""
+    for path, tr in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "asitus" / "bolt-colored-faces.stp", 1e-2)):
+        one, two = _meshes(path, tr, (1, 2))
+        _same(one, two)
+
+
+@linux
+@pytest.mark.slow
+def test_mesh_identical_through_fallbacks_and_repairs(corpus_dir, monkeypatch):
+    """With the thresholds lowered so that small models go to the workers: bug25013 at
+    1e-3 (a face whose triangulation raises in a worker and falls back to its own seeds
+    in the parent, boundaries that cross and get repaired, i.e. faces meshed in the
+    parent on later rounds) and OCC22459 (faces raising on the first rounds)."""
+    import ratess.meshing as M
+
+    monkeypatch.setattr(M, "_PARALLEL_MIN_FACES", 2)
+    monkeypatch.setattr(M, "_PARALLEL_MIN_EDGES", 2)
+    for name in ("bug25013_25013faces.stp", "OCC22459-TEST2.stp"):
+        one, two = _meshes(corpus_dir / "occt" / name, 1e-3, (1, 2))
+        _same(one, two)
+
+
+@linux
+def test_stale_result_is_recomputed(samples_dir):
+    """A face meshed ahead whose edge samples changed since (another face's fallback
+    re-sampled a shared edge in the same round) is meshed again, not taken."""
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import DEFAULT_SHARES, _Tessellator
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    model = extract(load(str(samples_dir / "bracket.step"))).model
+    tess = _Tessellator(model, resolve_tolerance(model, None, 1e-2), "best", dict(DEFAULT_SHARES), 2)
+    tess.sample_edges()
+    plan = next(p for p in tess.plans if p.ok)
+    for p in tess.plans:
+        if p.ok:
+            tess.set_boundary_eps(p)
+    edges = {u.edge: tess.edge_t[u.edge] for loop in plan.face.loops for u in loop.uses}
+    sentinel = (0, ("stale", None, None, None))
+    fresh = {plan.face.index: (sentinel, dict(edges))}
+    assert tess._meshed(plan, fresh)[0] == "stale"  # samples unchanged: the result ahead is taken
+    e = next(iter(edges))
+    tess.edge_t[e] = tess.edge_t[e].copy()  # same values, another array: a re-sampling happened
+    ref = tess._meshed(plan, fresh)[0]
+    assert ref is not None and ref != "stale" and len(ref.triangles) > 0
