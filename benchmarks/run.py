@@ -71,7 +71,8 @@ def job_prep(path: str) -> dict:
     return {"diag": model_diagonal(ext.model), "faces": len(ext.original_faces), **exact_properties(ext.original_shape)}
 
 
-def job_ratess(path: str, tol: float, out: str) -> dict:
+def job_ratess(path: str, tol: float, out: str, workers: float = 0) -> dict:
+    # workers: 0 = ratess's default (every core), else that many processes
     import ratess
     import ratess.api  # noqa: F401  (every module the job uses is imported before t0, as for
     import ratess.meshing  # noqa: F401  BRepMesh: runs 1-6 imported ratess.api/meshing, hence
@@ -81,7 +82,7 @@ def job_ratess(path: str, tol: float, out: str) -> dict:
 
     base = _rss_mb()
     t0 = time.perf_counter()
-    conv = ratess.convert(path, tol, allow_partial=True)
+    conv = ratess.convert(path, tol, allow_partial=True, workers=int(workers) or None)
     V, T, N, _ = conv.result.combined()
     # as `ratess mesh` writes a float32 format (runs 1-7 skipped this step, so their
     # `watertight` column counted vertices a hair apart that float32 merges)
@@ -92,7 +93,7 @@ def job_ratess(path: str, tol: float, out: str) -> dict:
             "bound": conv.result.bound}
 
 
-def job_brepmesh(path: str, deflection: float, out: str) -> dict:
+def job_brepmesh(path: str, deflection: float, out: str, parallel: float = 0) -> dict:
     # OCC's own pipeline, as a BRepMesh user runs it: OCC's plain STEP reader (runs 1-10
     # read with ratess's `load`, whose input screens are ~40% of its time: BRepMesh's
     # figures were inflated by them), BRepMesh, the STL written
@@ -101,7 +102,7 @@ def job_brepmesh(path: str, deflection: float, out: str) -> dict:
 
     base = _rss_mb()
     t0 = time.perf_counter()
-    m = brepmesh_mesh(read_step_plain(path), deflection, angular=0.5)
+    m = brepmesh_mesh(read_step_plain(path), deflection, angular=0.5, parallel=bool(parallel))
     write_mesh(out, m.vertices, m.triangles)
     dt = time.perf_counter() - t0
     return {"time_s": dt, "base_rss_mb": base, "triangles": int(len(m.triangles)),
@@ -275,6 +276,8 @@ def main(argv=None) -> int:
                     help="wall-time budget in seconds: no case starts after it (recorded as not_run)")
     ap.add_argument("--order", choices=("given", "size"), default="given",
                     help="case order: as given, or by file size (small first)")
+    ap.add_argument("--time-variants", action="store_true",
+                    help="also time ratess in one process and BRepMesh in parallel mode (timings only)")
     ap.add_argument("--tightness", action="store_true",
                     help="also the bound-tightness report (ratess's step / largest uniform step within tol)")
     args = ap.parse_args(argv)
@@ -331,6 +334,12 @@ def main(argv=None) -> int:
             results[m] = r
             log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
                 f"{r.get('triangles', '')} tris {r.get('error', '')}")
+        if args.time_variants:  # the same meshes (ratess's does not depend on its processes)
+            for m, kind, extra in (("ratess_1proc", "ratess", 1), ("brepmesh_par", "brepmesh", 1)):
+                r = run_job(kind, f, tol, work / f"{i}_{m}.stl", extra, timeout=args.timeout)
+                results[m] = r
+                log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
+                    f"{r.get('triangles', '')} tris {r.get('error', '')}")
         vfuts = {m: pool.submit(run_job, "verify", f, results[m]["mesh"], tol, timeout=vt)
                  for m in ("ratess", "brepmesh") if results[m]["status"] == "ok"}
         tfut = None if args.no_tuned else pool.submit(run_job, "tune", f, tol, timeout=tt)
@@ -389,7 +398,7 @@ def main(argv=None) -> int:
 def _case_rows(f: Path, tr: float, tol: float, results: dict, preps: dict) -> list[dict]:
     """CSV rows of one case from its job results."""
     rows = []
-    for m in ("ratess", "brepmesh", "brepmesh_tuned", "tightness"):
+    for m in ("ratess", "brepmesh", "brepmesh_tuned", "tightness", "ratess_1proc", "brepmesh_par"):
         r = results.get(m)
         if r is None:
             continue
@@ -484,6 +493,27 @@ def table(rows: list[dict]) -> str:
             "" if t_bm is None else f"{t_bm:.3g}", "" if t_tu is None else f"{t_tu:.3g}",
             "" if n_tu is None else f"{n_tu:.3g}"]) + " |")
     med = {k: (statistics.median(v) if v else math.nan) for k, v in ratios.items()}
+    var = []  # --time-variants: ratess in one process, BRepMesh in parallel mode
+    for (f, tr), ms in by.items():
+        a, b, a1, bp = ms.get("ratess"), ms.get("brepmesh"), ms.get("ratess_1proc"), ms.get("brepmesh_par")
+        if ok(a) and ok(b) and ok(a1) and ok(bp) and b.get("time_s") and bp.get("time_s"):
+            var.append((f, tr, a["time_s"], a1["time_s"], b["time_s"], bp["time_s"]))
+    if var:
+        lines.append("")
+        lines.append("| model | tol_rel | ratess s | ratess 1 proc s | BRepMesh@tol s | BRepMesh parallel s "
+                     "| ratess/BRepMesh | ratess 1 proc/BRepMesh | ratess/BRepMesh parallel |")
+        lines.append("|" + "---|" * 9)
+        for f, tr, ta, ta1, tb, tbp in var:
+            lines.append(f"| {f} | {tr:g} | {ta:.3g} | {ta1:.3g} | {tb:.3g} | {tbp:.3g} | {ta / tb:.3g} "
+                         f"| {ta1 / tb:.3g} | {ta / tbp:.3g} |")
+        vm = [statistics.median([v[k] for v in var]) for k in range(2, 6)]
+        r1 = statistics.median([v[2] / v[4] for v in var])
+        r2 = statistics.median([v[3] / v[4] for v in var])
+        r3 = statistics.median([v[2] / v[5] for v in var])
+        lines.append("")
+        lines.append(f"time variants (n={len(var)}): median ratess/BRepMesh@tol {r1:.3g}, ratess in one process/"
+                     f"BRepMesh@tol {r2:.3g}, ratess/BRepMesh parallel {r3:.3g}; median seconds {vm[0]:.3g} / "
+                     f"{vm[1]:.3g} / {vm[2]:.3g} / {vm[3]:.3g}")
     lines.append("")
     lines.append(f"median ratios (over the rows where both ran): time ratess/BRepMesh@tol {med['t_bm']:.3g} "
                  f"(n={len(ratios['t_bm'])}), time ratess/tuned {med['t_tu']:.3g} (n={len(ratios['t_tu'])}), "
