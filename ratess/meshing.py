@@ -2467,6 +2467,41 @@ class _Tessellator:
 # ---------------------------------------------------------------------------- assemble
 
 
+def _face_evaluations(tess: "_Tessellator", f: int, result: tuple):
+    """What the assembly needs of a meshed face, on the exact surface (run in worker
+    processes): ``(inner points (N, 3), unit normals at every face point (P, 3), the
+    measured edge/surface mismatch, the largest pcurve sliver)`` (the sliver is +inf
+    where its bound does not apply: then the face is not certified)."""
+    ref, buv, _ = result
+    plan = tess.plans[f]
+    face = plan.face
+    inner_uv = ref.points[len(buv):]
+    inner = tess.surface_points(plan, inner_uv) if len(inner_uv) else np.zeros((0, 3))
+
+    # vertex normals from the exact surface at every face point
+    def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
+        _, su_, sv_ = _surface_first_derivs(net, s_, t_)
+        return np.cross(su_, sv_)
+
+    nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
+    ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+    nrm = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
+    if face.reversed:
+        nrm = -nrm
+    mismatch = tess.face_mismatch(plan)
+    sliver = 0.0
+    for li, loop in enumerate(face.loops):
+        for ui, use in enumerate(loop.uses):
+            ends = tess.moved_uv.get((f, li, ui))
+            stale = ends is not None and len(ends) != len(tess.edge_t[use.edge])
+            sl, inside = tess.use_sliver(plan, li, ui, None if stale else ends)
+            if len(sl):
+                sliver = max(sliver, float(sl.max()))
+            if stale or not inside.all():
+                sliver = math.inf  # the sliver bound does not apply: not certified
+    return inner, nrm, mismatch, sliver
+
+
 def _sample_lookup(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: int):
     """``sample_of(ids (N,)) -> (edge (N, E), k (N, E))`` for global vertex ids: the
     (non-degenerate) edges each vertex is a sample of and its index on each, ``-1``
@@ -2584,7 +2619,16 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
 
     face_tris: dict[int, np.ndarray] = {}
     normals_acc: dict[int, np.ndarray] = {}
-    for f, (ref, buv, bkeys) in sorted(results.items()):
+    order = sorted(results)
+    per_face = fork_map(lambda f: _face_evaluations(tess, f, results[f]), order, tess.workers,
+                        weights=[len(results[f][0].points) + 50 for f in order], min_items=_PARALLEL_MIN_FACES)
+    evals = {}
+    for f, (raised, val) in zip(order, per_face):
+        if raised:
+            raise val
+        evals[f] = val
+    for f in order:
+        ref, buv, bkeys = results[f]
         plan = tess.plans[f]
         face = plan.face
         B = len(buv)
@@ -2595,8 +2639,9 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         ids[:B] = bid
         inner_uv = ref.points[B:]
         ids[B:] = nxt + np.arange(npts - B)
+        inner_xyz, nrm, mismatch, sliver = evals[f]
         if len(inner_uv):
-            points.append(tess.surface_points(plan, inner_uv))
+            points.append(inner_xyz)
             nxt += len(inner_uv)
         # triangles reference representative points only (duplicates in uv resolved); two
         # distinct shared samples at one (u, v) would leave a crack: report it
@@ -2614,16 +2659,6 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         face_tris[f] = tri
         plan.report.triangles = int(len(tri))
         plan.report.certified = bool(ref.certified)
-        # vertex normals from the exact surface at every face point
-        def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
-            _, su_, sv_ = _surface_first_derivs(net, s_, t_)
-            return np.cross(su_, sv_)
-
-        nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
-        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
-        nrm = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
-        if face.reversed:
-            nrm = -nrm
         normals_acc[f] = (ids, nrm)
 
     allp = np.concatenate(points) if points else np.zeros((0, 3))
@@ -2652,17 +2687,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     for f, (ref, buv, bkeys) in results.items():
         plan = tess.plans[f]
         face = plan.face
-        mismatch = tess.face_mismatch(plan)
-        sliver = 0.0
-        for li, loop in enumerate(face.loops):
-            for ui, use in enumerate(loop.uses):
-                ends = tess.moved_uv.get((f, li, ui))
-                stale = ends is not None and len(ends) != len(tess.edge_t[use.edge])
-                sl, inside = tess.use_sliver(plan, li, ui, None if stale else ends)
-                if len(sl):
-                    sliver = max(sliver, float(sl.max()))
-                if stale or not inside.all():
-                    sliver = math.inf  # the sliver bound does not apply: not certified
+        _, _, mismatch, sliver = evals[f]
         rep = plan.report
         rep.mismatch = mismatch
         # a fold removed along one of its edges: its triangles were within `fold` of a
