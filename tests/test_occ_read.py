@@ -533,3 +533,25 @@ def test_reference_cycle_check_matches_a_naive_walk():
             assert not _has_reference_cycle(refs)
 
     check()
+
+
+def test_big_real_prefilter_never_hides_a_match():
+    # the cheap necessary conditions (_may_have_big_real) against the full pattern, on
+    # texts made of number-like pieces: whenever the pattern matches, the prefilter says so
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from ratess.occ.read import _BIG_REAL_RE, _may_have_big_real
+
+    piece = st.one_of(st.sampled_from([b"e", b"E", b"+", b"-", b".", b"#", b"(", b",", b"0", b"x"]),
+                      st.integers(0, 10**6).map(lambda i: str(i).encode()),
+                      st.integers(95, 110).map(lambda n: b"7" * n))
+
+    @given(st.lists(piece, max_size=30).map(b"".join))
+    def check(text):
+        if _BIG_REAL_RE.search(text):
+            assert _may_have_big_real(text)
+
+    check()
+    assert _may_have_big_real(b"#5=(1.0E+300);") and _BIG_REAL_RE.search(b"#5=(1.0E+300);")
+    assert not _may_have_big_real(b"#5=(1.0E+30,2.5E-300);")

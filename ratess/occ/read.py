@@ -267,6 +267,17 @@ _BIG_REAL_RE = re.compile(rb"(?<![#\w.])[-+]?(?:\d+\.\d*[eE]\+?0*[1-9]\d{2,}|\d{
 #: number beyond 1e6.
 MAX_LITERAL = 1e100
 _REF_RE = re.compile(rb"#(\d+)")
+#: Necessary conditions of a :data:`_BIG_REAL_RE` match, much cheaper to look for: a
+#: three-digit exponent, or 101 digits in a row (found in the text with every digit
+#: mapped to "0" and every other byte to " ").
+_BIG_EXPONENT_RE = re.compile(rb"[eE]\+?0*[1-9]\d\d")
+_DIGITS_AS_ZERO = bytes(0x30 if 0x30 <= i <= 0x39 else 0x20 for i in range(256))
+
+
+def _may_have_big_real(text: bytes) -> bool:
+    """False only when :data:`_BIG_REAL_RE` cannot match ``text`` (each of its
+    alternatives contains one of the two patterns looked for)."""
+    return _BIG_EXPONENT_RE.search(text) is not None or b"0" * 101 in text.translate(_DIGITS_AS_ZERO)
 
 
 def _has_reference_cycle(refs: dict) -> bool:
@@ -321,7 +332,7 @@ def _check_entity_ids(path: Path, data: bytes) -> None:
             raise ReadError(f"{path}: entity #{ident} is defined twice, differently")
         bodies[ident] = body
         refs[ident] = list(map(int, findall(body)))
-    for m in _BIG_REAL_RE.finditer(text):
+    for m in _BIG_REAL_RE.finditer(text) if _may_have_big_real(text) else ():
         if not abs(float(m.group())) <= MAX_LITERAL:
             shown = m.group().decode()
             shown = shown if len(shown) <= 30 else shown[:24] + "..."
