@@ -2091,17 +2091,16 @@ class _Tessellator:
         if n < 2:
             return declared
 
-        def first_last(i, rev):
-            a, b = ends[i]
-            return (b, a) if rev else (a, b)
+        E = np.array(ends)  # (n, 2, 2): (start, end) of each use in edge direction
+        nxt = np.roll(np.arange(n), -1)
 
         def gap(flags):
-            total = 0.0
-            for i in range(n):
-                _, e = first_last(i, flags[i])
-                s0, _ = first_last((i + 1) % n, flags[(i + 1) % n])
-                total += float(np.hypot(*(e - s0)))
-            return total
+            # the summed distances from each use's last point to the next one's first
+            rev = np.array(flags, dtype=bool)
+            last = np.where(rev[:, None], E[:, 0], E[:, 1])
+            first = np.where(rev[:, None], E[:, 1], E[:, 0])[nxt]
+            d = last - first
+            return sum(np.hypot(d[:, 0], d[:, 1]).tolist())  # left to right, as a running total
 
         best = list(declared)
         g = gap(best)
