@@ -164,3 +164,33 @@ def test_stale_result_is_recomputed(samples_dir):
     tess.edge_t[e] = tess.edge_t[e].copy()  # same values, another array: a re-sampling happened
     ref = tess._meshed(plan, fresh)[0]
     assert ref is not None and ref != "stale" and len(ref.triangles) > 0
+
+
+def test_options_workers_validated():
+    from ratess.batch import Options
+
+    assert Options(tol=1.0, workers=2).workers == 2
+    for bad in (0, -3, 1.5, True):
+        with pytest.raises(InvalidInputError, match="workers"):
+            Options(tol=1.0, workers=bad)
+
+
+@linux
+def test_cli_single_file_jobs_give_the_same_bytes(tmp_path, corpus_dir, capsys):
+    """`ratess mesh -j 1` (one process) and `-j 2` (the faces and edges in two) write the
+    same file, report included (timings aside)."""
+    import json
+
+    from ratess_cli.main import main
+
+    src = corpus_dir / "asitus" / "bolt-colored-faces.stp"
+    outs = []
+    for j in ("1", "2"):
+        out, rep = tmp_path / f"b{j}.stl", tmp_path / f"b{j}.json"
+        assert main(["mesh", str(src), "-o", str(out), "--tol-rel", "1e-2", "-j", j, "--report", str(rep)]) == 0
+        r = json.loads(rep.read_text())
+        r.pop("seconds", None)
+        for f in r.get("faces", []):
+            f.pop("seconds", None)
+        outs.append((out.read_bytes(), r))
+    assert outs[0][0] == outs[1][0] and outs[0][1] == outs[1][1]
