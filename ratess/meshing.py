@@ -1651,6 +1651,26 @@ def _plan_chunk(model: Model, faces: list, tol: float, method: str, shares: dict
     return plans
 
 
+def _plan_layers(plan: _FacePlan) -> list[_FacePlan]:
+    """The plan and the plans it holds (its seed layer, the seed layer it may go back to)."""
+    out = [plan]
+    if plan.seed is not None:
+        out.append(plan.seed)
+    if plan.seed_backup is not None and plan.seed_backup[0] is not None:
+        out.append(plan.seed_backup[0])
+    return out
+
+
+def _detached(plans: list[_FacePlan]) -> list[_FacePlan]:
+    """``plans`` with each layer's face replaced by its index (what a worker sends back:
+    the caller has the faces)."""
+    for plan in plans:
+        idx = plan.face.index
+        for pl in _plan_layers(plan):
+            pl.face = idx
+    return plans
+
+
 # ----------------------------------------------------------------------------- faces
 
 
@@ -1664,17 +1684,16 @@ class _Tessellator:
         self.method = method
         # the plans, chunk by chunk of faces (the same chunks whatever the workers)
         chunks = [model.faces[i:i + _PLAN_CHUNK] for i in range(0, len(model.faces), _PLAN_CHUNK)]
-        res = fork_map(lambda ch: _plan_chunk(model, ch, tol, method, shares), chunks, workers,
+        res = fork_map(lambda ch: _detached(_plan_chunk(model, ch, tol, method, shares)), chunks, workers,
                        weights=[sum(len(f.patches) for f in ch) + len(ch) for ch in chunks], min_items=2)
         self.plans = []
         for raised, val in res:
             if raised:
                 raise val
-            for plan in val:  # a plan made in a worker refers to a copy of its face
-                face = model.faces[plan.face.index]
-                for pl in (plan, plan.seed, plan.seed_backup[0] if plan.seed_backup else None):
-                    if pl is not None:
-                        pl.face = face
+            for plan in val:  # the plans come back with their faces' indices: the faces again
+                face = model.faces[plan.face]
+                for pl in _plan_layers(plan):
+                    pl.face = face
                 self.plans.append(plan)
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
