@@ -22,9 +22,9 @@ import numpy as np
 
 from .bezier import _blossom_restrict_many
 from .brep import PiecewiseCurve, to_local
-from .edges import piece_index
+from .edges import _chord_bulge_parts, piece_index
 
-__all__ = ["conic_chord_distance", "conic_bulge"]
+__all__ = ["conic_chord_distance", "conic_bulge", "chord_and_conic_bulge"]
 
 # relative margin on the computed distance (rounding of the restriction and of the formula)
 _MARGIN = 1e-9
@@ -84,3 +84,17 @@ def conic_bulge(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
         sub = _blossom_restrict_many(p.net[None], a, b)
         out[sel] = conic_chord_distance(sub)
     return out
+
+
+def chord_and_conic_bulge(curve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``chord_bulge(curve, t)`` and ``conic_bulge(curve, t)`` in one pass: the quadratic
+    intervals' restricted nets, which both compute, are computed once (the restriction
+    and :func:`conic_chord_distance` are element-wise over the intervals, so the values
+    are bit for bit those of the two calls; ``tests/test_conic_edges.py`` compares).
+    ``t (K,)`` as there.  Returns ``h (K-1,)``, ``box (K-1, 4)``, ``hc (K-1,)``."""
+    t = np.asarray(t, dtype=np.float64)
+    h, box, quad = _chord_bulge_parts(curve, t)
+    hc = np.full(len(h), np.inf)
+    for idx, sub in quad:
+        hc[idx] = conic_chord_distance(sub)
+    return h, box, hc

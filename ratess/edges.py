@@ -316,17 +316,28 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     enlarged hull is within ``h_k`` of the pcurve's chord plus that displacement of the
     new one, and the old chord is within ``h_k`` of the arc (docs/guarantee.md, section 7).
     """
+    h, box, _ = _chord_bulge_parts(pcurve, t)
+    if ends is not None and len(h):
+        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+    return h, box
+
+
+def _chord_bulge_parts(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """:func:`chord_bulge` without ``ends``, and the restricted nets it computed for the
+    quadratic intervals: ``h (K-1,)``, ``box (K-1, 4)``, ``quad``, a list of ``(idx (I,),
+    sub (I, 3, 3))``: ``sub[i]`` is the pcurve restricted to interval ``idx[i]`` (the
+    same restriction :func:`ratess.conics.conic_bulge` computes, bit for bit: the
+    blossom table is element-wise), for every interval on a quadratic piece."""
+    quad = []
     K = t.shape[0]
     h = np.zeros(max(K - 1, 0))
     box = np.zeros((max(K - 1, 0), 4))
     if K < 2:
-        return h, box
+        return h, box, quad
     pieces = pcurve.pieces
     if len(pieces) == 1:
-        h, box = _chord_bulge_one(pieces[0], t, h, box)
-        if ends is not None:
-            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
-        return h, box
+        h, box = _chord_bulge_one(pieces[0], t, h, box, quad)
+        return h, box, quad
     mids = 0.5 * (t[:-1] + t[1:])
     breaks = np.array([p.t0 for p in pieces] + [pieces[-1].t1])  # curve.breaks
     k = _uclip(np.searchsorted(breaks, mids, side="right") - 1, 0, len(pieces) - 1)  # piece_index
@@ -368,17 +379,18 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
                 sub = np.concatenate([_blossom_restrict_many(pieces[j].net[None], a[k[idx] == j], b[k[idx] == j])
                                       for j in np.unique(k[idx])])
                 idx = np.concatenate([idx[k[idx] == j] for j in np.unique(k[idx])])
+            if n1 == 3:
+                quad.append((idx, sub))
             pts = sub[..., :2] / sub[..., 2:3]
             h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
         box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
-    if ends is not None:
-        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
-    return h, box
+    return h, box, quad
 
 
-def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
+def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray, quad: list | None = None):
     """:func:`chord_bulge` of a one-piece pcurve (no piece lookup): the same operations
-    on the same values as the general path (``h``, ``box``: its zero arrays, filled)."""
+    on the same values as the general path (``h``, ``box``: its zero arrays, filled;
+    ``quad``: receives ``(idx, sub)`` as in :func:`_chord_bulge_parts`)."""
     a = _uclip(to_local(t[:-1], piece.t0, piece.t1), 0.0, 1.0)
     b = _uclip(to_local(t[1:], piece.t0, piece.t1), 0.0, 1.0)
     net = piece.net
@@ -390,6 +402,8 @@ def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
         pts = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
     else:
         sub = _blossom_restrict_many(net[None], a, b)  # (I, n+1, 3)
+        if n1 == 3 and quad is not None:
+            quad.append((np.arange(len(a)), sub))
         pts = sub[..., :2] / sub[..., 2:3]
         h = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
     box[:] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)

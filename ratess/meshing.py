@@ -48,7 +48,7 @@ from .edges import (
     uniform_params,
 )
 from .bezier import _blossom_restrict_many
-from .conics import conic_bulge, conic_chord_distance
+from .conics import chord_and_conic_bulge, conic_bulge, conic_chord_distance
 from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import curve_step
 from .steps.gradients import surface_gradient_bounds_many
@@ -1350,7 +1350,7 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
             counts = np.ceil(need - 1e-9).astype(np.int64)
         else:
             counts = np.ones(len(duv), dtype=np.int64)
-        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell)
+        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
         counts = np.clip(counts, 1, 64)
         if np.all(counts <= 1):
@@ -1371,21 +1371,24 @@ def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
-            ends: np.ndarray | None = None, cell: tuple | None = None):
+            ends: np.ndarray | None = None, cell: tuple | None = None, uv: np.ndarray | None = None):
     """Sliver term of each boundary interval (docs/guarantee.md, section 4):
     ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
     the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
     lies inside that patch's cell (the bound needs it).  ``ends (K, 2)``: the samples'
     (u, v) where a repair moved them off the pcurve (section 7); an interval with a
     moved end may also use ``G_u w_u + G_v w_v`` over its hull's box ``w_u x w_v``.
-    ``cell``: :func:`_cell_index` of ``mid`` when already computed.
+    ``cell``: :func:`_cell_index` of ``mid`` when already computed; ``uv``:
+    ``evaluate(pcurve, t)`` when already computed.
     Returns ``(K-1,)`` float and ``(K-1,)`` bool."""
     if mid is None:
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
     iu, iv = _cell_index(plan, mid) if cell is None else cell
     has = plan.cell_has[iu, iv]
     patch = np.where(has, plan.cell_patch[iu, iv], 0)
-    h, box = _bulge(pcurve, t, ends)
+    if ends is not None and uv is None:
+        uv = evaluate(pcurve, t)  # (one evaluation for the three uses below)
+    h, box = _bulge(pcurve, t, ends, uv=uv)
     du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
     dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
     su = _CELL_MARGIN * du_cell
@@ -1399,7 +1402,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     # repair moved an end (the path then runs via the old chord)
     fac = np.ones(len(h))
     if ends is not None:
-        disp0 = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
+        disp0 = np.abs(ends - uv).max(axis=1) > 0
         fac = np.where(disp0[:-1] | disp0[1:], 2.0, 1.0)
     sl = fac * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
@@ -1407,8 +1410,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     # surface barely moves with u, and the patch-wide bound would force pointless splits
     moved = np.zeros(len(sl), dtype=bool)
     if ends is not None:
-        disp = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
-        moved = disp[:-1] | disp[1:]
+        moved = disp0[:-1] | disp0[1:]
         wu, wv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
         sl = np.where(moved, np.minimum(sl, plan.grad[patch, 0] * wu + plan.grad[patch, 1] * wv), sl)
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
@@ -1518,7 +1520,8 @@ def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
     return br[on]
 
 
-def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = True,
+           uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`ratess.edges.chord_bulge` for intervals that may span pcurve breaks
     (docs/guarantee.md, section 7, "Intervals across pcurve breaks").  Each interval
     ``[t_k, t_k+1]`` is cut at the breaks inside it; with ``h_j`` and the box of piece
@@ -1532,8 +1535,8 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     of the control hull's and the arc's exact distance to its chord
     (:func:`ratess.conics.conic_bulge`; the set ``H`` is then the convex hull of the arc,
     inside the control hull, so the box stays a box of it).
-    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``.  Returns ``h (K-1,)``,
-    ``box (K-1, 4)``."""
+    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``; ``uv``: ``evaluate(pcurve,
+    t)`` when already computed.  Returns ``h (K-1,)``, ``box (K-1, 4)``."""
     br = np.asarray(pcurve.breaks, dtype=np.float64)
     inner = br[(br > t[0]) & (br < t[-1])]
     jumps = _jump_breaks(pcurve) if len(inner) else np.zeros(0)
@@ -1544,20 +1547,24 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
     inner = inner[(inner > t[k]) & (inner < t[k + 1])]
     if not len(inner):
-        h, box = chord_bulge(pcurve, t)
         if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
-            h = np.minimum(h, conic_bulge(pcurve, t))
+            h, box, hc = chord_and_conic_bulge(pcurve, t)
+            h = np.minimum(h, hc)
+        else:
+            h, box = chord_bulge(pcurve, t)
         if ends is not None:
-            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t) if uv is None else uv)
         return h, box
     tb = np.unique(np.concatenate([t, inner]))
-    hs, bs = chord_bulge(pcurve, tb)
     if conic:
-        hs = np.minimum(hs, conic_bulge(pcurve, tb))
+        hs, bs, hc = chord_and_conic_bulge(pcurve, tb)
+        hs = np.minimum(hs, hc)
+    else:
+        hs, bs = chord_bulge(pcurve, tb)
     owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
     owner = np.clip(owner, 0, len(t) - 2)
     n_cut = np.bincount(owner, minlength=len(t) - 1)
-    pt = evaluate(pcurve, t)
+    pt = evaluate(pcurve, t) if uv is None else uv
     pb = evaluate(pcurve, tb)
     a, b = pt[owner], pt[owner + 1]
     dA = _max_distances_to_segments(pb[:-1, None, :], a, b)
