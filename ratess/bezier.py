@@ -207,7 +207,39 @@ def _as_int(k, what: str, minimum: int = 0) -> int:
 
 def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
     """Unchecked :func:`bernstein_matrix`: ``(T,) -> (T, n+1)`` by the triangular recursion
-    ``B_i^k = (1-t) B_i^{k-1} + t B_{i-1}^{k-1}`` (convex combinations on [0, 1])."""
+    ``B_i^k = (1-t) B_i^{k-1} + t B_{i-1}^{k-1}`` (convex combinations on [0, 1]).
+
+    The fast form of :func:`_bernstein_reference` (the same values bit for bit,
+    ``tests/test_bezier.py`` compares): level 1 is written down (``s * 1`` is ``s`` and
+    ``0 + t * 1`` is ``t + 0`` exactly), and the last level is computed straight into
+    the columns of the result."""
+    T = t.shape[0]
+    out = np.empty((T, n + 1))
+    if n == 0:
+        out[:, 0] = 1.0
+        return out
+    s = 1.0 - t
+    cols = [s, t + 0.0]  # level 1 (t + 0.0: the reference's 0 + t * 1, keeps its zero sign)
+    for k in range(2, n):
+        new = [s * cols[0]]
+        for i in range(1, k):
+            new.append(s * cols[i] + t * cols[i - 1])
+        new.append(0.0 + t * cols[k - 1])
+        cols = new
+    o = out.T  # (n+1, T): o[i] is column i of out
+    if n == 1:
+        o[0] = s
+        o[1] = cols[1]
+        return out
+    np.multiply(s, cols[0], out=o[0])
+    for i in range(1, n):
+        np.add(s * cols[i], t * cols[i - 1], out=o[i])
+    np.add(0.0, t * cols[n - 1], out=o[n])
+    return out
+
+
+def _bernstein_reference(n: int, t: np.ndarray) -> np.ndarray:
+    """The plain form of :func:`_bernstein` (the reference its tests compare with)."""
     # column by column (contiguous 1-D arrays; the strided column updates of a (T, n+1)
     # table were the cost for long t), the same operations on every element as the table
     # form: new[0] = s old[0], new[i] = s old[i] + t old[i-1], new[k] = 0 + t old[k-1]
@@ -393,7 +425,9 @@ def _blossom_restrict_many(c: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     a = a.reshape(shape)
     b = b.reshape(shape)
     a1, b1 = 1.0 - a, 1.0 - b
-    levels = [np.broadcast_to(c, (K,) + c.shape[1:])]
+    # (a (1, n+1, ...) net needs no broadcast copy when there is a step: the first
+    # step's products broadcast it against a and b, with the same values)
+    levels = [c if n > 0 and c.shape[0] in (1, K) else np.broadcast_to(c, (K,) + c.shape[1:])]
     for step in range(n):
         nxt = [a1 * levels[0][:, :-1] + a * levels[0][:, 1:]]
         for j in range(1, step + 2):

@@ -58,7 +58,8 @@ def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
-    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if not (isinstance(t, np.ndarray) and t.ndim == 1 and t.dtype == np.float64):
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
     pieces = curve.pieces
     # the pieces' nets were validated when the curve was built: evaluate them unchecked
     # (the same Bernstein products as curve_eval)
@@ -82,15 +83,15 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
         # projection
         t1 = np.array([p.t1 for p in pieces])[k]
         B = _bernstein(n1 - 1, (t - breaks[:-1][k]) / (t1 - breaks[:-1][k]))  # to_local
+        if k[0] == k[-1] and (nT < 3 or not (k != k[0]).any()):  # one piece: one group
+            H = B @ pieces[int(k[0])].net
+            return H[:, :-1] / H[:, -1:]
         order = np.argsort(k, kind="stable")
-        ks = k[order].tolist()
+        ks = k[order]
         Bs = B[order]
-        parts = []
-        a = 0
-        for b in range(1, nT + 1):
-            if b == nT or ks[b] != ks[a]:
-                parts.append(Bs[a:b].copy() @ pieces[ks[a]].net)
-                a = b
+        cuts = [0, *(np.flatnonzero(ks[1:] != ks[:-1]) + 1).tolist(), nT]
+        js = ks[cuts[:-1]].tolist()
+        parts = [Bs[a:b].copy() @ pieces[j].net for a, b, j in zip(cuts[:-1], cuts[1:], js)]
         H = np.concatenate(parts)
         out[order] = H[:, :-1] / H[:, -1:]
         return out
@@ -367,8 +368,8 @@ def _chord_bulge_parts(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarra
                 s_ = kk == j
                 H = np.concatenate([Ba[s_], Bb[s_]]) @ pieces[j].net
                 ev = H[:, :-1] / H[:, -1:]
-                m_ = int(s_.sum())
-                pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+                m_ = ev.shape[0] // 2
+                pts[s_] = ev.reshape(2, m_, -1).transpose(1, 0, 2)  # (I, 2, 2): (ev[:m_], ev[m_:]) stacked
         else:
             # every interval's restricted net at once (one batched blossom table over
             # the intervals of all pieces of this degree)
@@ -383,7 +384,14 @@ def _chord_bulge_parts(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarra
                 quad.append((idx, sub))
             pts = sub[..., :2] / sub[..., 2:3]
             h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
-        box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
+        pu, pv = pts[..., 0], pts[..., 1]
+        bx = box if one_shape else np.empty((len(idx), 4))  # (one shape: idx is every interval in order)
+        pu.min(1, out=bx[:, 0])
+        pu.max(1, out=bx[:, 1])
+        pv.min(1, out=bx[:, 2])
+        pv.max(1, out=bx[:, 3])
+        if bx is not box:
+            box[idx] = bx
     return h, box, quad
 
 
@@ -399,14 +407,18 @@ def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray, quad:
         m_ = len(a)
         H = np.concatenate([_bernstein(n1 - 1, a), _bernstein(n1 - 1, b)]) @ net
         ev = H[:, :-1] / H[:, -1:]
-        pts = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+        pts = ev.reshape(2, m_, -1).transpose(1, 0, 2)  # (I, 2, 2): (ev[:m_], ev[m_:]) stacked
     else:
         sub = _blossom_restrict_many(net[None], a, b)  # (I, n+1, 3)
         if n1 == 3 and quad is not None:
             quad.append((np.arange(len(a)), sub))
         pts = sub[..., :2] / sub[..., 2:3]
         h = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
-    box[:] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
+    pu, pv = pts[..., 0], pts[..., 1]
+    pu.min(1, out=box[:, 0])
+    pu.max(1, out=box[:, 1])
+    pv.min(1, out=box[:, 2])
+    pv.max(1, out=box[:, 3])
     return h, box
 
 

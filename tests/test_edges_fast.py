@@ -138,3 +138,37 @@ def test_chord_bulge_many_pieces_equals_interval_by_interval(seed, pieces, degre
             e = sub[0, :, :2] / sub[0, :, 2:3]
             assert h[i] == _max_distances_to_segments(e[None], e[None, 0], e[None, -1])[0]
             assert np.array_equal(box[i], [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()])
+
+
+def test_bernstein_equals_reference():
+    """bezier._bernstein (level 1 written down, last level into the result's columns)
+    against the plain recursion it replaced, bit for bit (signed zeros, extrapolation)."""
+    from ratess.bezier import _bernstein, _bernstein_reference
+
+    rng = np.random.default_rng(7)
+    for n in range(0, 9):
+        for T in (0, 1, 2, 5, 33):
+            t = rng.uniform(-0.5, 1.5, size=T)
+            t[:3] = [0.0, -0.0, 1.0][:T]
+            a, b = _bernstein(n, t), _bernstein_reference(n, t)
+            assert a.shape == b.shape == (T, n + 1) and a.flags.c_contiguous
+            assert a.tobytes() == b.tobytes()
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(1, 6),
+       degrees=st.sampled_from([(2,), (1,), (3,), (2, 3), (1, 2, 4), (2, 2, 1)]))
+def test_chord_and_conic_bulge_equals_both_calls(seed, pieces, degrees):
+    """conics.chord_and_conic_bulge (one restriction for both) equals chord_bulge and
+    conic_bulge called separately, bit for bit."""
+    from ratess.conics import chord_and_conic_bulge, conic_bulge
+
+    c = _curve(seed, pieces, degrees)
+    rng = np.random.default_rng(seed + 5)
+    t0, t1 = c.t_range
+    t = np.unique(np.concatenate([rng.uniform(t0, t1, size=11), c.breaks]))
+    h, box, hc = chord_and_conic_bulge(c, t)
+    h2, box2 = chord_bulge(c, t)
+    assert h.tobytes() == h2.tobytes() and box.tobytes() == box2.tobytes()
+    assert hc.tobytes() == conic_bulge(c, t).tobytes()
+    h, box, hc = chord_and_conic_bulge(c, t[:1])
+    assert h.shape == hc.shape == (0,) and box.shape == (0, 4)
