@@ -50,7 +50,7 @@ from .edges import (
 from .bezier import _blossom_restrict_many
 from .conics import chord_and_conic_bulge, conic_bulge, conic_chord_distance
 from .errors import ConversionError, InvalidInputError, RatessError
-from .steps.curves import curve_step
+from .steps.curves import _new_tw_step, curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
@@ -1247,12 +1247,12 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: b
         # it closes and the next one together need at most one segment
         need, pts, is_break = [], [], []
         for j, p in enumerate(edge.curve.pieces):
-            st = curve_step(p.net, eps, method)
-            count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
+            step = _new_tw_step(p.net, eps) if method == "new-tw" else curve_step(p.net, eps, method).step
+            count = min(int(math.ceil(1.0 / step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
             if conic and p.net.shape[0] == 3 and count > 1:
                 count = _conic_count(p.net, eps, count)
             tp = uniform_params(p.t0, p.t1, count)
-            dens = (1.0 / st.step) / max(p.t1 - p.t0, 1e-300)
+            dens = (1.0 / step) / max(p.t1 - p.t0, 1e-300)
             if j == 0:
                 pts.append(tp[:1])
                 is_break.append(np.array([True]))

@@ -472,3 +472,20 @@ def test_bad_arguments(P, eps, method):
 def test_methods_tuple():
     assert CURVE_METHODS == ("cheng", "cheng-printed", "new", "new-w", "new-t", "new-tw",
                              "approx-D", "exact-D")
+
+
+@given(P=rational_curves(min_degree=0, max_degree=8), log_eps=st.floats(-4.0, 1.0), d=st.sampled_from([2, 3]))
+def test_new_tw_step_equals_curve_step(P, log_eps, d):
+    """The edge sampler's unchecked new-tw step equals curve_step's, bit for bit (3D
+    nets too: the points padded with a coordinate), and a net curve_step rejects is
+    still rejected."""
+    from ratess.steps.curves import _new_tw_step
+
+    if d == 3:
+        P = np.concatenate([P[:, :-1], 0.3 * P[:, :1], P[:, -1:]], axis=1)
+    eps = coord_scale(P) * 10.0 ** log_eps
+    assert _new_tw_step(P, eps) == curve_step(P, eps, "new-tw").step
+    bad = P.copy()
+    bad[0, -1] = -1.0
+    with pytest.raises(InvalidInputError):
+        _new_tw_step(bad, eps)

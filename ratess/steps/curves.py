@@ -402,3 +402,40 @@ def curve_step(P, eps, method: str = "new-tw") -> CurveStep:
         H = weight_points(H)
     D, case = second_derivative_bound(H, r, eps)
     return result(_step_from(8.0 * w_min * eps, D), D, case)
+
+
+def _new_tw_step(P: np.ndarray, eps: float) -> float:
+    """``curve_step(P, eps, "new-tw").step`` without the argument checks and the
+    :class:`CurveStep` record: the same floating-point operations on the same values
+    (``tests/test_steps_curves.py`` compares, bit for bit).  For the edge sampler's
+    many small nets, where the checks cost more than the bound.  ``P (n+1, d+1)``
+    float64, ``eps`` a float > 0; a net the checks would reject (non-finite, a
+    non-positive weight) goes through :func:`curve_step`, which raises."""
+    if not (isinstance(P, np.ndarray) and P.dtype == np.float64 and P.ndim == 2 and P.shape[0] >= 1
+            and P.shape[1] >= 2 and isinstance(eps, float) and math.isfinite(eps) and eps > 0.0):
+        return curve_step(P, eps, "new-tw").step
+    w = P[:, -1]
+    if not (np.isfinite(P).all() and (w > 0.0).all()):
+        return curve_step(P, eps, "new-tw").step
+    n = P.shape[0] - 1
+    pts = P[:, :-1] / w[:, None]
+    w_min = float(w.min())
+    center = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    pts = pts - center
+    Pt = np.concatenate([pts * w[:, None], w[:, None]], axis=1)
+    if not np.isfinite(Pt).all():  # (curve_hodograph_h's check of the translated net)
+        return curve_step(P, eps, "new-tw").step
+    r = float(np.sqrt((pts * pts).sum(axis=1)).max())  # np.linalg.norm(pts, axis=1)
+    if eps >= 2.0 * r or n < 2:  # no bound needed, or the second derivative vanishes
+        return 1.0
+    H = float(math.perm(n, 2)) * np.diff(Pt, n=2, axis=0)  # curve_hodograph_h(Pt, 2)
+    H = np.concatenate([H[:1], 0.5 * (H[:-1] + H[1:]), H[-1:]], axis=0)  # weight_points
+    HR = H[:, :-1]
+    norm_R = np.sqrt((HR * HR).sum(axis=1))  # np.linalg.norm(H[:, :-1], axis=1)
+    if eps < r:
+        D = float((norm_R + (r - eps) * np.abs(H[:, -1])).max())
+    else:
+        D = float(norm_R.max())
+    if D <= 0.0:
+        return 1.0
+    return min(1.0, math.sqrt(8.0 * w_min * eps / D))
