@@ -350,6 +350,9 @@ class _FacePlan:
     # (seed, du_face, dv_face) before _plan_revolution replaced them: restored once when
     # the face's triangulation fails with the coarser seeds
     seed_backup: tuple | None = None
+    # (face, {(loop, use): (h_max, h_max0, off)}): :func:`_use_bulge` of the face's uses
+    # (their pcurves' geometry only), filled on demand
+    use_bulge_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -1426,15 +1429,44 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     return sl, inside
 
 
+def _use_bulge(plan: _FacePlan, li: int, ui: int) -> tuple:
+    """``(h_max, h_max0, off)`` of use ``ui`` of loop ``li``: the largest
+    :func:`ratess.edges.chord_bulge` of its pieces (``None`` without an interval; and
+    with ``initial=0``) and the largest distance of its break points from the chord of
+    the whole use (:func:`_negligible_slivers`).  Pure in the pcurve: computed once per
+    use and plan (``plan.use_bulge_memo``), for :func:`_curved_pcurves` and every
+    :func:`_negligible_slivers` call."""
+    memo = plan.use_bulge_memo
+    if memo is None or memo[0] is not plan.face:
+        memo = plan.use_bulge_memo = (plan.face, {})
+    got = memo[1].get((li, ui))
+    if got is not None:
+        return got
+    pcurve = plan.face.loops[li].uses[ui].pcurve
+    br = np.asarray(pcurve.breaks, dtype=np.float64)
+    h, _ = chord_bulge(pcurve, br)
+    pts = evaluate(pcurve, br)
+    a, b = pts[0], pts[-1]
+    d = b - a
+    L2 = float(d @ d)
+    if L2 > 0:
+        lam = np.clip((pts - a) @ d / L2, 0.0, 1.0)
+        off = np.linalg.norm(pts - (a + lam[:, None] * d), axis=1).max()
+    else:
+        off = np.linalg.norm(pts - a, axis=1).max()
+    got = memo[1][(li, ui)] = (float(h.max()) if len(h) else None, float(h.max(initial=0.0)), float(off))
+    return got
+
+
 def _curved_pcurves(plan: _FacePlan) -> bool:
     """Whether a pcurve of the face is curved (a control point of a piece off the chord
     of that piece by more than 1e-9 of the face's knot range): only then does the sliver
     term need samples."""
     scale = 1e-9 * max(plan.u_knots[-1] - plan.u_knots[0], plan.v_knots[-1] - plan.v_knots[0])
-    for loop in plan.face.loops:
-        for use in loop.uses:
-            h, _ = chord_bulge(use.pcurve, np.asarray(use.pcurve.breaks, dtype=np.float64))
-            if len(h) and float(h.max()) > scale:
+    for li, loop in enumerate(plan.face.loops):
+        for ui in range(len(loop.uses)):
+            h_max = _use_bulge(plan, li, ui)[0]
+            if h_max is not None and h_max > scale:
                 return True
     return False
 
@@ -1452,20 +1484,10 @@ def _negligible_slivers(plan: _FacePlan, limit: float) -> bool:
     G = float(np.hypot(plan.grad[:, 0], plan.grad[:, 1]).max(initial=0.0))
     if not math.isfinite(G):
         return False
-    for loop in plan.face.loops:
-        for use in loop.uses:
-            br = np.asarray(use.pcurve.breaks, dtype=np.float64)
-            h, _ = chord_bulge(use.pcurve, br)
-            pts = evaluate(use.pcurve, br)
-            a, b = pts[0], pts[-1]
-            d = b - a
-            L2 = float(d @ d)
-            if L2 > 0:
-                lam = np.clip((pts - a) @ d / L2, 0.0, 1.0)
-                off = np.linalg.norm(pts - (a + lam[:, None] * d), axis=1).max()
-            else:
-                off = np.linalg.norm(pts - a, axis=1).max()
-            H = max(float(h.max(initial=0.0)), float(off))
+    for li, loop in enumerate(plan.face.loops):
+        for ui in range(len(loop.uses)):
+            _, h_max0, off = _use_bulge(plan, li, ui)
+            H = max(h_max0, off)
             if not 4.0 * H * G <= limit:
                 return False
     return True
