@@ -533,11 +533,15 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
     return _plan_faces([face], tol, method, shares, subdivide)[0]
 
 
-def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True) -> list[_FacePlan]:
+def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True,
+                extended: dict | None = None) -> list[_FacePlan]:
     """The plan of every face of ``faces``: sub-patches, grid steps and bounds.  The
     per-patch work (subdivision, steps, bounds, gradient bounds) runs in batches over
     the patches of all faces (each row of a batch depends on its own patch and
-    tolerance only, so every plan is the one a face planned alone gets)."""
+    tolerance only, so every plan is the one a face planned alone gets).
+    ``extended``: a dict (face position -> :func:`_extend_patches` of that face) shared
+    by calls on the same ``faces``, filled on demand (the result is pure in the face,
+    and no stage modifies a patch)."""
     plans: list = [None] * len(faces)
     todo = []  # (face position, report, patches, eps_int, eps_grid)
     for fi, face in enumerate(faces):
@@ -564,7 +568,13 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         eps_grid = shares["grid"] * avail
         report.eps_interior = eps_int
         report.eps_boundary = eps_grid
-        patches, msg = _extend_patches(face)
+        if extended is None:
+            patches, msg = _extend_patches(face)
+        else:
+            if fi not in extended:
+                extended[fi] = _extend_patches(face)
+            patches, msg = extended[fi]
+            patches = None if patches is None else list(patches)
         if msg:
             report.problems.append(msg)
             plans[fi] = _empty_plan(face, report)
@@ -667,8 +677,9 @@ def _plan_faces_seeded(faces: list, tol: float, method: str, shares: dict) -> li
     plan's patches and their cut lines are knot lines, as before session 5)."""
     if not bool(shares.get("seed_cuts", True)):
         return _plan_faces(faces, tol, method, shares)
-    own = _plan_faces(faces, tol, method, shares, subdivide=False)
-    cut = _plan_faces(faces, tol, method, shares, subdivide=True)
+    extended: dict = {}  # (the two calls extend the same patches)
+    own = _plan_faces(faces, tol, method, shares, subdivide=False, extended=extended)
+    cut = _plan_faces(faces, tol, method, shares, subdivide=True, extended=extended)
     out = []
     for a, b in zip(own, cut):
         if not (a.ok and b.ok and len(b.patches) > len(a.patches)):
