@@ -430,11 +430,46 @@ def _merge_points(pts: np.ndarray, tol: float) -> np.ndarray:
     pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, lab = connected_components(g, directed=False)
+    lab = _components(n, pairs[:, 0], pairs[:, 1])
     rep_of_label = np.full(lab.max() + 1, n, dtype=np.int64)
     np.minimum.at(rep_of_label, lab, np.arange(n))
     return rep_of_label[lab]
+
+
+def _components(n: int, src: np.ndarray, dst: np.ndarray, max_rounds: int = 64) -> np.ndarray:
+    """Connected components of the undirected graph on ``n`` nodes with edges ``(src[i],
+    dst[i])``: ``(n,)`` int64 labels, equal exactly for nodes of one component (the
+    labels themselves are not those of :func:`_components_reference`; callers compare
+    labels only).  Min-label hooking of roots with full pointer jumping, in numpy
+    (a triangulation's adjacency takes a few rounds; scipy's graph set-up cost more
+    than the search on these small graphs); after ``max_rounds`` rounds (not seen)
+    :func:`_components_reference` answers."""
+    lab = np.arange(n, dtype=np.int64)
+    if not len(src):
+        return lab
+    src = np.asarray(src, dtype=np.int64)
+    dst = np.asarray(dst, dtype=np.int64)
+    for _ in range(max_rounds):
+        ls, ld = lab[src], lab[dst]
+        diff = ls != ld
+        if not diff.any():
+            return lab
+        ls, ld = ls[diff], ld[diff]
+        # hook: every root that is the larger end of an edge between two trees points to
+        # the smallest root it meets (roots only ever point lower: no cycles)
+        np.minimum.at(lab, np.maximum(ls, ld), np.minimum(ls, ld))
+        while True:  # pointer jumping until every node points at its root
+            nxt = lab[lab]
+            if np.array_equal(nxt, lab):
+                break
+            lab = nxt
+    return _components_reference(n, src, dst)
+
+
+def _components_reference(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """:func:`_components` by scipy's ``connected_components`` (the reference)."""
+    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n))
+    return connected_components(g, directed=False)[1].astype(np.int64)
 
 
 def _canonical_rotation(tri: np.ndarray) -> np.ndarray:
@@ -609,8 +644,7 @@ def triangulate(
     eflip = (pos < len(flip_key)) & (flip_key[np.minimum(pos, len(flip_key) - 1)] == ekey)
     src = np.concatenate([t1, t1 + n_tri])
     dst = np.concatenate([np.where(eflip, t2 + n_tri, t2), np.where(eflip, t2, t2 + n_tri)])
-    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(2 * n_tri, 2 * n_tri))
-    _, lab = connected_components(g, directed=False)
+    lab = _components(2 * n_tri, src, dst)
     seed = int(np.flatnonzero(np.any(tri < 3, axis=1))[0])
     if np.any(lab[:n_tri] == lab[n_tri:]):
         raise ConversionError(

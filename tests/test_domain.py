@@ -723,3 +723,26 @@ def test_speed_1e5_points(capsys):
             f" segments: {t1 - t0:.2f} s; triangulate {len(pts)} points -> {len(res.triangles)}"
             f" triangles: {t2 - t1:.2f} s"
         )
+
+
+def _same_partition(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two label arrays group the nodes alike (labels themselves may differ)."""
+    return bool(np.array_equal(a[:, None] == a[None, :], b[:, None] == b[None, :]))
+
+
+@given(n=st.integers(1, 60), m=st.integers(0, 120), seed=st.integers(0, 10_000))
+def test_components_equals_scipy_partition(n, m, seed):
+    """domain._components (numpy hooking and pointer jumping) groups the nodes as scipy's
+    connected_components does, on random graphs (self-loops, repeated edges, isolated
+    nodes, long paths in shuffled order)."""
+    rng = np.random.default_rng(seed)
+    src = rng.integers(0, n, size=m)
+    dst = rng.integers(0, n, size=m)
+    if seed % 3 == 0:  # a long path through a random permutation (many hooking rounds)
+        perm = rng.permutation(n)
+        src, dst = np.concatenate([src, perm[:-1]]), np.concatenate([dst, perm[1:]])
+    a = D._components(n, src, dst)
+    b = D._components_reference(n, src, dst)
+    assert a.shape == (n,) and _same_partition(a, b)
+    # with too few rounds allowed it answers through the reference, still correctly
+    assert _same_partition(D._components(n, src, dst, max_rounds=1), b)
