@@ -458,3 +458,28 @@ def test_rejections_are_not_absurdly_loose():
     assert len(q) == 25
     assert max(q) <= 1.0 + 1e-6
     assert np.median(q) > 0.05, np.quantile(q, [0, 0.5, 1])
+
+
+@given(seed=st.integers(0, 10_000), M=st.integers(1, 40), iterations=st.sampled_from([0, 1, 16]))
+def test_min_diam2_equals_reference(seed, M, iterations):
+    """triangles._min_diam2 (edges stacked, candidates in one evaluation) equals the
+    edge-by-edge _min_diam2_reference bit for bit, with degenerate triangles, D_uv = 0,
+    axis-parallel edges and zero bounds mixed in."""
+    from ratess.steps.triangles import _min_diam2, _min_diam2_reference
+
+    rng = np.random.default_rng(seed)
+    tri = rng.normal(size=(M, 3, 2))
+    kind = rng.integers(0, 5, size=M)
+    tri[kind == 1, 2] = 0.5 * (tri[kind == 1, 0] + tri[kind == 1, 1])  # collinear
+    tri[kind == 2, 1, 1] = tri[kind == 2, 0, 1]  # a horizontal edge
+    tri[kind == 3, 2, 0] = tri[kind == 3, 0, 0]  # a vertical edge
+    tri[kind == 4, 2] = tri[kind == 4, 0]  # two vertices coincide: cross == 0 exactly
+    e = tri[:, [2, 0, 1], :] - tri[:, [1, 2, 0], :]
+    du, dv = e[..., 0], e[..., 1]
+    cross = -(du[:, 2] * dv[:, 1] - dv[:, 2] * du[:, 1])
+    D = rng.uniform(0.0, 1.0, size=(M, 3))
+    D[rng.random(M) < 0.3, 1] = 0.0
+    D[rng.random(M) < 0.1, 0] = 0.0
+    a = _min_diam2(D, du, dv, cross, iterations)
+    b = _min_diam2_reference(D, du, dv, cross, iterations)
+    assert a.tobytes() == b.tobytes()

@@ -136,9 +136,11 @@ def _golden_min(t_lo, t_hi, f, iterations: int) -> np.ndarray:
     return best
 
 
-def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray, iterations: int) -> np.ndarray:
+def _min_diam2_reference(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
+                         iterations: int) -> np.ndarray:
     """``min_{a>0} diam_a^2`` for triangles with edge components ``du, dv (M, 3)``, cross
-    product ``cross (M,)`` and bounds ``D (M, 3)``.  Returns ``(M,)``."""
+    product ``cross (M,)`` and bounds ``D (M, 3)``.  Returns ``(M,)``.  The plain form
+    of :func:`_min_diam2` (edge by edge), the reference its tests compare with."""
     M = du.shape[0]
     Duu, Duv, Dvv = (np.ascontiguousarray(D[:, j]) for j in range(3))
     U = tuple(np.ascontiguousarray(du[:, k] ** 2) for k in range(3))
@@ -221,6 +223,123 @@ def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray,
             return _diam2(Du + a * Dm, Dv + Dm / a, Ut, Wt, c2)
 
         V[todo] = np.minimum(Vt, _golden_min(np.log(lo), np.log(hi), f_t, iterations))
+    out[gen] = V
+    return out
+
+
+def _diam2_edges(A, B, U, W, cross2):
+    """:func:`_diam2` with the edges stacked: ``U, W (3, M)`` and ``A, B`` of shape
+    ``(..., M)`` (a leading axis evaluates several metrics at once).  The same
+    operations on the same values per element.  Returns ``(..., M)``."""
+    e = A[..., None, :] * U + B[..., None, :] * W  # (..., 3, M): A U_k + B W_k
+    e0, e1, e2 = e[..., 0, :], e[..., 1, :], e[..., 2, :]
+    emax = np.maximum(np.maximum(e0, e1), e2)
+    den = A * B * cross2
+    acute = (2.0 * emax < e0 + e1 + e2) & (den > 0.0)
+    circ = (e0 * e1) * e2 / np.where(acute, den, 1.0)
+    return np.where(acute, np.maximum(circ, emax), emax)
+
+
+def _golden_min_fast(t_lo, t_hi, f, iterations: int) -> np.ndarray:
+    """:func:`_golden_min` with the shrunk width computed once per step: the same
+    values.  (``f`` is called on arrays of the reference's shapes: ``np.exp`` is not
+    correctly rounded, and its SIMD and tail paths need not agree on a value.)"""
+    lo, hi = t_lo, t_hi
+    x1 = hi - _GOLD * (hi - lo)
+    x2 = lo + _GOLD * (hi - lo)
+    f1 = f(x1)
+    f2 = f(x2)
+    best = np.minimum(f1, f2)
+    for _ in range(iterations):
+        left = f1 < f2  # the minimum lies in [lo, x2]
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        w = _GOLD * (hi - lo)
+        xn = np.where(left, hi - w, lo + w)
+        fn = f(xn)
+        x1, x2, f1, f2 = (
+            np.where(left, xn, x2),
+            np.where(left, x1, xn),
+            np.where(left, fn, f2),
+            np.where(left, f1, fn),
+        )
+        best = np.minimum(best, fn)
+    return best
+
+
+def _min_diam2(D: np.ndarray, du: np.ndarray, dv: np.ndarray, cross: np.ndarray, iterations: int) -> np.ndarray:
+    """``min_{a>0} diam_a^2`` for triangles with edge components ``du, dv (M, 3)``, cross
+    product ``cross (M,)`` and bounds ``D (M, 3)``.  Returns ``(M,)``.
+
+    :func:`_min_diam2_reference` with the three edges stacked in ``(3, M)`` arrays (one
+    array operation where it made three, the three slope candidates in one metric
+    evaluation): the same floating-point operations on the same values, element by
+    element, hence the same results bit for bit (``tests/test_steps_triangles.py``)."""
+    M = du.shape[0]
+    Duu, Duv, Dvv = (np.ascontiguousarray(D[:, j]) for j in range(3))
+    duT = np.ascontiguousarray(du.T)  # (3, M)
+    dvT = np.ascontiguousarray(dv.T)
+    U = duT ** 2
+    W = dvT ** 2
+    cross2 = cross * cross
+    # q(edge k) = D_uu du^2 + 2 D_uv |du dv| + D_vv dv^2
+    q = Duu * U + 2.0 * Duv * np.abs(duT * dvT) + Dvv * W  # (3, M)
+    out = np.empty(M)
+
+    # collinear in (u, v): the error is (1/2) max_l sum l_i q(h_i) = q(longest edge)/4 exactly
+    degen = cross == 0.0
+    out[degen] = np.maximum(np.maximum(q[0], q[1]), q[2])[degen]
+
+    # D_uv = 0: the form is already diagonal, there is no a to choose
+    diag = ~degen & (Duv == 0.0)
+    if diag.any():
+        out[diag] = _diam2_edges(Duu[diag], Dvv[diag], U[:, diag], W[:, diag], cross2[diag])
+
+    gen = ~degen & (Duv > 0.0)
+    if not gen.any():
+        return out
+    Duu, Duv, Dvv, cross2 = Duu[gen], Duv[gen], Dvv[gen], cross2[gen]
+    U = U[:, gen]
+    W = W[:, gen]
+    q = q[:, gen]
+
+    # candidates a = |dv_k / du_k| (see _min_diam2_reference), all three edges at once
+    ok = (U > 0.0) & (W > 0.0)  # (3, G)
+    a = np.sqrt(np.where(ok, W, 1.0) / np.where(ok, U, 1.0))
+    dk = np.where(ok, _diam2_edges(Duu + a * Duv, Dvv + Duv / a, U, W, cross2), np.inf)
+    hit = ok & (dk <= q * _ONE_PLUS)
+    settled = (hit[0] | hit[1]) | hit[2]
+    V = np.minimum(np.minimum(np.minimum(np.full(Duu.shape, np.inf), dk[0]), dk[1]), dk[2])
+    todo = ~settled
+    if iterations > 0 and todo.any():
+        Du, Dm, Dv, Vt, c2 = Duu[todo], Duv[todo], Dvv[todo], V[todo], cross2[todo]
+        Ut = U[:, todo]
+        Wt = W[:, todo]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # -> inf, 0: fine
+            # the bracket of the optimum (see _min_diam2_reference), all edges at once
+            s = np.where(Ut > 0.0, np.sqrt(Wt / Ut), np.inf)
+            c = np.maximum(Vt - Du * Ut - Dv * Wt, 0.0)
+            a_hi = np.where(Ut > 0.0, c / (Dm * Ut), np.inf)
+            a_lo = np.where((Wt > 0.0) & (c > 0.0), Dm * Wt / c, 0.0)
+            s_min = np.minimum(np.minimum(s[0], s[1]), s[2])
+            s_max = np.maximum(np.maximum(s[0], s[1]), s[2])
+            lo = np.maximum(np.maximum(np.maximum(np.zeros(Du.shape), a_lo[0]), a_lo[1]), a_lo[2])
+            hi = np.minimum(np.minimum(np.minimum(np.full(Du.shape, np.inf), a_hi[0]), a_hi[1]), a_hi[2])
+        lo = np.maximum(lo, s_min)
+        hi = np.minimum(hi, s_max)
+        hi = np.maximum(hi, lo)
+        good = (lo > 0.0) & (hi < np.inf)
+        if not good.all():
+            Du, Dm, Dv, Vt, c2, lo, hi = (x[good] for x in (Du, Dm, Dv, Vt, c2, lo, hi))
+            Ut = Ut[:, good]
+            Wt = Wt[:, good]
+            todo[todo] = good
+
+        def f_t(t):
+            a = np.exp(t)
+            return _diam2_edges(Du + a * Dm, Dv + Dm / a, Ut, Wt, c2)
+
+        V[todo] = np.minimum(Vt, _golden_min_fast(np.log(lo), np.log(hi), f_t, iterations))
     out[gen] = V
     return out
 
