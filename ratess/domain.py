@@ -329,11 +329,17 @@ def _grid_candidates(u_lines, v_lines) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
         if a.ndim != 1:
             raise InvalidInputError(f"{name} must be 1-D, got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise InvalidInputError(f"{name} contains non-finite values")
-        lines.append(np.unique(a + 0.0))
-    uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
-    return np.stack([uu.ravel(), vv.ravel()], axis=1)
+        a = a + 0.0
+        # (lines already strictly increasing, the common case, are their own np.unique)
+        lines.append(a if a.shape[0] < 2 or (a[1:] > a[:-1]).all() else np.unique(a))
+    u, v = lines
+    out = np.empty((u.shape[0] * v.shape[0], 2))  # meshgrid(u, v, indexing="ij"), raveled
+    grid = out.reshape(u.shape[0], v.shape[0], 2)
+    grid[:, :, 0] = u[:, None]
+    grid[:, :, 1] = v[None, :]
+    return out
 
 
 def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarray]:

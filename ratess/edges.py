@@ -103,9 +103,18 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     return out
 
 
+_UNIT_STEPS: dict = {}  # count -> np.linspace(0, 1, count + 1), read-only
+
+
 def uniform_params(t0: float, t1: float, count: int) -> np.ndarray:
     """``count`` equal intervals on ``[t0, t1]``: ``(count+1,)`` parameters, exact ends."""
-    s = np.linspace(0.0, 1.0, max(int(count), 1) + 1)
+    count = max(int(count), 1)
+    s = _UNIT_STEPS.get(count)
+    if s is None:
+        s = np.linspace(0.0, 1.0, count + 1)
+        if count <= 4096:
+            s.flags.writeable = False
+            _UNIT_STEPS[count] = s
     out = from_local(s, t0, t1)
     out[0], out[-1] = t0, t1
     return out
