@@ -56,7 +56,27 @@ class PiecewiseCurve:
 
     @property
     def breaks(self) -> np.ndarray:
-        return np.array([p.t0 for p in self.pieces] + [self.pieces[-1].t1])
+        return self.piece_table()[0].copy()
+
+    def piece_table(self) -> tuple:
+        """``(breaks (P+1,), t1 (P,), n1)``: :attr:`breaks`, the pieces' ``t1`` and their
+        common row count ``n + 1`` (``None`` for mixed degrees), read-only arrays built
+        once (the evaluators' per-call lookups).  The pieces are not modified once the
+        curve is built (extraction finishes them first); a replaced or resized
+        ``pieces`` list is noticed and the table rebuilt."""
+        tab = self.__dict__.get("_piece_table")
+        if tab is None or tab[3] is not self.pieces or tab[4] != len(self.pieces):
+            pcs = self.pieces
+            breaks = np.array([p.t0 for p in pcs] + [pcs[-1].t1])
+            t1 = np.array([p.t1 for p in pcs])
+            breaks.flags.writeable = False
+            t1.flags.writeable = False
+            n1 = pcs[0].net.shape[0]
+            if not all(p.net.shape[0] == n1 for p in pcs):
+                n1 = None
+            tab = (breaks, t1, n1, pcs, len(pcs))
+            self.__dict__["_piece_table"] = tab
+        return tab[:3]
 
     @property
     def t_range(self) -> tuple[float, float]:

@@ -70,18 +70,16 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     d = pieces[0].net.shape[1] - 1
     nT = t.shape[0]
     out = np.empty((nT, d))
-    t0s = [p.t0 for p in pieces]
-    breaks = np.array(t0s + [pieces[-1].t1])  # curve.breaks
+    breaks, t1s, n1 = curve.piece_table()  # (curve.breaks, the pieces' t1, one degree's n + 1)
     k = _uclip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)  # piece_index
-    n1 = pieces[0].net.shape[0]
-    if nT and all(p.net.shape[0] == n1 for p in pieces):
+    if nT and n1 is not None:
         # one degree: every point's Bernstein row in one call (the recursion is
         # element-wise, so the rows equal those of per-piece calls bit for bit), then each
         # piece's product on its rows: grouped by a stable sort (each piece's rows in the
         # order B[k == j] gives them), each group from a fresh copy as before (a product's
         # rounding depends on its row count, so the groups must stay the same), one
         # projection
-        t1 = np.array([p.t1 for p in pieces])[k]
+        t1 = t1s[k]
         B = _bernstein(n1 - 1, (t - breaks[:-1][k]) / (t1 - breaks[:-1][k]))  # to_local
         if k[0] == k[-1] and (nT < 3 or not (k != k[0]).any()):  # one piece: one group
             H = B @ pieces[int(k[0])].net
@@ -349,10 +347,10 @@ def _chord_bulge_parts(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarra
         h, box = _chord_bulge_one(pieces[0], t, h, box, quad)
         return h, box, quad
     mids = 0.5 * (t[:-1] + t[1:])
-    breaks = np.array([p.t0 for p in pieces] + [pieces[-1].t1])  # curve.breaks
+    breaks, t1s, _ = pcurve.piece_table()  # (curve.breaks, the pieces' t1)
     k = _uclip(np.searchsorted(breaks, mids, side="right") - 1, 0, len(pieces) - 1)  # piece_index
     t0 = breaks[:-1][k]
-    t1 = np.array([p.t1 for p in pieces])[k]
+    t1 = t1s[k]
     a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
     b_all = _uclip(to_local(t[1:], t0, t1), 0.0, 1.0)
     shape = pieces[0].net.shape

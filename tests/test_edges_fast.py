@@ -172,3 +172,19 @@ def test_chord_and_conic_bulge_equals_both_calls(seed, pieces, degrees):
     assert hc.tobytes() == conic_bulge(c, t).tobytes()
     h, box, hc = chord_and_conic_bulge(c, t[:1])
     assert h.shape == hc.shape == (0,) and box.shape == (0, 4)
+
+
+def test_piece_table_matches_pieces_and_follows_a_new_list():
+    """PiecewiseCurve.piece_table (cached) equals the pieces' own values; breaks stays a
+    fresh writable array; a replaced or resized pieces list is noticed."""
+    c = _curve(3, 4, (2, 3))
+    br, t1, n1 = c.piece_table()
+    assert np.array_equal(br, [p.t0 for p in c.pieces] + [c.pieces[-1].t1])
+    assert np.array_equal(t1, [p.t1 for p in c.pieces]) and n1 is None
+    b = c.breaks
+    b[0] = 123.0
+    assert c.breaks[0] == c.pieces[0].t0
+    c.pieces = c.pieces[:1]
+    assert len(c.breaks) == 2 and c.piece_table()[2] == 3
+    c.pieces.append(_curve(4, 1, (3,)).pieces[0])
+    assert len(c.breaks) == 3 and c.piece_table()[2] is None
