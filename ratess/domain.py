@@ -478,6 +478,48 @@ def _components_reference(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarra
     return connected_components(g, directed=False)[1].astype(np.int64)
 
 
+def _piece_incidences(piece: np.ndarray, lo: np.ndarray, hi: np.ndarray, nv: int, p2o: dict):
+    """The (piece, input pair) incidences of :func:`triangulate`: ``piece (F, 2)`` the
+    CDT's constraint pieces (each row sorted), ``lo, hi (Q,)`` the input pairs' CDT
+    vertices (``lo < hi``, distinct pairs), ``nv`` the CDT vertex count, ``p2o``
+    pythoncdt's piece -> original edges map.  Returns ``inc_piece, inc_pair`` (int64):
+    those of :func:`_piece_incidences_reference`, with the pieces looked up by key in
+    one search when no constraint was split or merged (``p2o`` empty)."""
+    n_fixed = len(piece)
+    if p2o or not n_fixed:
+        return _piece_incidences_reference(piece, lo, hi, p2o)
+    pair_key = lo * nv + hi
+    korder = np.argsort(pair_key, kind="stable")
+    skey = pair_key[korder]
+    pkey = piece[:, 0] * nv + piece[:, 1]
+    if len(skey):
+        pos = np.minimum(np.searchsorted(skey, pkey), len(skey) - 1)
+        found = skey[pos] == pkey
+    else:
+        pos = np.zeros(n_fixed, dtype=np.int64)
+        found = np.zeros(n_fixed, dtype=bool)
+    if not found.all():
+        oa, ob = piece[int(np.flatnonzero(~found)[0])].tolist()
+        raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
+    return np.arange(n_fixed, dtype=np.int64), korder[pos].astype(np.int64)
+
+
+def _piece_incidences_reference(piece: np.ndarray, lo: np.ndarray, hi: np.ndarray, p2o: dict):
+    """:func:`_piece_incidences` piece by piece (the plain form, and the path for split
+    or merged constraints)."""
+    pair_index = {(a, b): j for j, (a, b) in enumerate(zip(lo.tolist(), hi.tolist()))}
+    inc_piece, inc_pair = [], []
+    for f, (a, b) in enumerate(piece.tolist()):
+        origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
+        for oa, ob in origs:
+            j = pair_index.get((min(oa, ob), max(oa, ob)))
+            if j is None:
+                raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
+            inc_piece.append(f)
+            inc_pair.append(j)
+    return np.array(inc_piece, dtype=np.int64), np.array(inc_pair, dtype=np.int64)
+
+
 def _canonical_rotation(tri: np.ndarray) -> np.ndarray:
     """``(T, 3)`` triangles rotated (orientation kept) so the smallest index comes first:
     one canonical vertex order per triangle, whatever order pythoncdt produced."""
@@ -609,24 +651,11 @@ def triangulate(
     points_out = np.concatenate([pts, cdt_xy[3 + n_uniq :]], axis=0)
 
     # constraint pieces and what they carry
-    cdt_lo = (to_cdt[pair_lo] + 3).tolist()
-    cdt_hi = (to_cdt[pair_hi] + 3).tolist()
-    pair_index = {(a, b): j for j, (a, b) in enumerate(zip(cdt_lo, cdt_hi))}
     piece = np.sort(np.array(fixed, dtype=np.int64).reshape(-1, 2), axis=1)
     n_fixed = len(piece)
     # (piece, input pair) incidences: a piece is its own pair unless pythoncdt split or
     # merged constraints, which it records in piece_to_originals
-    inc_piece, inc_pair = [], []
-    for f, (a, b) in enumerate(piece.tolist()):
-        origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
-        for oa, ob in origs:
-            j = pair_index.get((min(oa, ob), max(oa, ob)))
-            if j is None:
-                raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
-            inc_piece.append(f)
-            inc_pair.append(j)
-    inc_piece = np.array(inc_piece, dtype=np.int64)
-    inc_pair = np.array(inc_pair, dtype=np.int64)
+    inc_piece, inc_pair = _piece_incidences(piece, to_cdt[pair_lo] + 3, to_cdt[pair_hi] + 3, nv, p2o)
     piece_flip = np.bincount(inc_piece, weights=pair_flip[inc_pair], minlength=n_fixed) % 2 == 1
     piece_bnd = np.bincount(inc_piece, weights=pair_bnd[inc_pair], minlength=n_fixed) > 0
     piece_origin = np.full(n_fixed, s_count, dtype=np.int64)

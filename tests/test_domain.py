@@ -746,3 +746,23 @@ def test_components_equals_scipy_partition(n, m, seed):
     assert a.shape == (n,) and _same_partition(a, b)
     # with too few rounds allowed it answers through the reference, still correctly
     assert _same_partition(D._components(n, src, dst, max_rounds=1), b)
+
+
+@given(seed=st.integers(0, 10_000), q=st.integers(0, 30))
+def test_piece_incidences_equal_reference(seed, q):
+    """domain._piece_incidences (one key search) equals the piece-by-piece reference, and
+    both reject a piece that is no input pair."""
+    rng = np.random.default_rng(seed)
+    nv = 40
+    pairs = {tuple(sorted(rng.choice(np.arange(3, nv), size=2, replace=False).tolist())) for _ in range(q)}
+    pairs = sorted(pairs)
+    lo = np.array([p[0] for p in pairs], dtype=np.int64)
+    hi = np.array([p[1] for p in pairs], dtype=np.int64)
+    piece = np.array(pairs, dtype=np.int64).reshape(-1, 2)[rng.permutation(len(pairs))]
+    a = D._piece_incidences(piece, lo, hi, nv, {})
+    b = D._piece_incidences_reference(piece, lo, hi, {})
+    assert all(x.dtype == np.int64 and np.array_equal(x, y) for x, y in zip(a, b))
+    bad = np.concatenate([piece, [[1, 2]]])
+    for fn in (lambda: D._piece_incidences(bad, lo, hi, nv, {}), lambda: D._piece_incidences_reference(bad, lo, hi, {})):
+        with pytest.raises(ConversionError, match=r"unknown constraint edge \(1, 2\)"):
+            fn()
