@@ -480,13 +480,13 @@ def surface_bounds_many(S, eps, method: str) -> dict:
     S = np.asarray(S, dtype=np.float64)
     if S.ndim != 4 or S.shape[-1] < 2:
         raise InvalidInputError(f"S must have shape (K, n+1, m+1, d+1); got {S.shape}")
-    if not np.all(np.isfinite(S)) or not np.all(S[..., -1] > 0):
+    if not np.isfinite(S).all() or not (S[..., -1] > 0).all():
         raise InvalidInputError("S must be finite with positive weights")
     method = _as_method(method, BEST_CANDIDATES)
     K = S.shape[0]
     d = S.shape[-1] - 1
     eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
-    if not np.all(np.isfinite(eps)) or np.any(eps <= 0):
+    if not np.isfinite(eps).all() or (eps <= 0).any():
         raise InvalidInputError("eps must be finite and > 0")
     w = S[..., -1]
     w_min = w.reshape(K, -1).min(axis=1)
@@ -499,7 +499,7 @@ def surface_bounds_many(S, eps, method: str) -> dict:
         P = P - center[:, None, None, :]
     else:
         center = np.zeros((K, d))
-    r = np.linalg.norm(P, axis=-1).reshape(K, -1).max(axis=1)
+    r = np.sqrt((P * P).sum(axis=-1)).reshape(K, -1).max(axis=1)  # np.linalg.norm(P, axis=-1)
     flat = ~(eps < 2.0 * r)
     k = np.where(eps < r, r - eps, 0.0)
     scale = 8.0 * eps * w_min
@@ -514,7 +514,8 @@ def surface_bounds_many(S, eps, method: str) -> dict:
             continue
         if method in ("new-w", "new-tw"):
             H = _weight_points_1d(_weight_points_1d(H, 1), 2)
-        vals = np.linalg.norm(H[..., :-1], axis=-1) + k[:, None, None] * np.abs(H[..., -1])
+        HR = H[..., :-1]
+        vals = np.sqrt((HR * HR).sum(axis=-1)) + k[:, None, None] * np.abs(H[..., -1])  # norm(HR, axis=-1) + ...
         D[:, j] = vals.reshape(K, -1).max(axis=1)
     D[flat] = 0.0
     return {"D": D, "scale": scale, "r": r, "w_min": w_min, "k": k, "flat": flat, "center": center}
