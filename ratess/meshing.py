@@ -1403,26 +1403,27 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     if ends is not None and uv is None:
         uv = evaluate(pcurve, t)  # (one evaluation for the three uses below)
     h, box = _bulge(pcurve, t, ends, uv=uv)
-    du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
-    dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
-    su = _CELL_MARGIN * du_cell
-    sv = _CELL_MARGIN * dv_cell
+    u_lo, u_hi = plan.u_knots[iu], plan.u_knots[iu + 1]
+    v_lo, v_hi = plan.v_knots[iv], plan.v_knots[iv + 1]
+    su = _CELL_MARGIN * (u_hi - u_lo)
+    sv = _CELL_MARGIN * (v_hi - v_lo)
     inside = (
         has
-        & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
-        & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
+        & (box[:, 0] >= u_lo - su) & (box[:, 1] <= u_hi + su)
+        & (box[:, 2] >= v_lo - sv) & (box[:, 3] <= v_hi + sv)
     )
     # the factor: 1 on a pcurve's own chord (section 7, "Sliver factor"), 2 where a
-    # repair moved an end (the path then runs via the old chord)
-    fac = np.ones(len(h))
+    # repair moved an end (the path then runs via the old chord); without moved ends
+    # it is left out (1.0 * h is h exactly)
+    fac = None
     if ends is not None:
         disp0 = np.abs(ends - uv).max(axis=1) > 0
         fac = np.where(disp0[:-1] | disp0[1:], 2.0, 1.0)
-    sl = fac * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    fh = h if fac is None else fac * h
+    sl = fh * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
-    moved = np.zeros(len(sl), dtype=bool)
     if ends is not None:
         moved = disp0[:-1] | disp0[1:]
         wu, wv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
@@ -1432,7 +1433,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         g = _local_gradients(plan, patch[redo], box[redo])
         ok = np.isfinite(g[:, 0])
         r_ok = redo[ok]
-        sl[r_ok] = np.minimum(sl[r_ok], fac[r_ok] * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
+        sl[r_ok] = np.minimum(sl[r_ok], fh[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
         if ends is not None:
             mv = moved[r_ok]
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
