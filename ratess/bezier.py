@@ -278,7 +278,19 @@ def _hodograph(P: np.ndarray, k: int, axis: int = 0) -> np.ndarray:
         shape[axis] = 0
         return np.zeros(shape)
     factor = float(math.perm(n, k))
-    return factor * np.diff(P, n=k, axis=axis)
+    return factor * _diff(P, k, axis)
+
+
+def _diff(P: np.ndarray, k: int = 1, axis: int = 0) -> np.ndarray:
+    """``np.diff(P, n=k, axis=axis)`` for a float array, without its Python-level
+    argument handling: the same ``subtract(P[1:], P[:-1])`` along ``axis``, ``k`` times."""
+    if axis < 0:
+        axis += P.ndim
+    hi = (slice(None),) * axis + (slice(1, None),)
+    lo = (slice(None),) * axis + (slice(None, -1),)
+    for _ in range(k):
+        P = P[hi] - P[lo]
+    return P
 
 
 def curve_hodograph_h(P, k: int) -> np.ndarray:

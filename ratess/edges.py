@@ -127,7 +127,9 @@ def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
     allt = _uclip(allt, t0, t1)
     allt.sort()
     gap = 1e-9 * max(abs(t1 - t0), 1e-300)
-    keep = np.concatenate([[True], np.diff(allt) > gap])
+    keep = np.empty(allt.shape[0], dtype=bool)
+    keep[0] = True
+    np.greater(allt[1:] - allt[:-1], gap, out=keep[1:])  # np.diff(allt) > gap
     out = allt[keep]
     out[0] = t0
     if out[-1] != t1:

@@ -1273,7 +1273,7 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: b
                 need.append(np.zeros(1))
             pts.append(tp[1:])
             is_break.append(np.arange(1, len(tp)) == len(tp) - 1)
-            need.append(np.diff(tp) * dens)  # need of the interval ending at each point
+            need.append((tp[1:] - tp[:-1]) * dens)  # need of the interval ending at each point
         tt, br, nd = np.concatenate(pts), np.concatenate(is_break), np.concatenate(need)
         keep = np.ones(len(tt), dtype=bool)
         acc = 0.0
@@ -1354,7 +1354,7 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
         cell = _cell_index(plan, mid)
         patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
-        duv = np.abs(np.diff(uv, axis=0))
+        duv = np.abs(uv[1:] - uv[:-1])  # |np.diff(uv, axis=0)|
         if spacing > 0:
             sp = plan.seeds
             if sp is not plan:

@@ -188,3 +188,15 @@ def test_piece_table_matches_pieces_and_follows_a_new_list():
     assert len(c.breaks) == 2 and c.piece_table()[2] == 3
     c.pieces.append(_curve(4, 1, (3,)).pieces[0])
     assert len(c.breaks) == 3 and c.piece_table()[2] is None
+
+
+def test_diff_equals_np_diff():
+    """bezier._diff (slicing) is np.diff, bit for bit, along every axis and order."""
+    from ratess.bezier import _diff
+
+    rng = np.random.default_rng(11)
+    P = rng.normal(size=(5, 4, 3)) * 10.0 ** rng.integers(-5, 5, size=(5, 4, 3))
+    for axis in (0, 1, 2, -1):
+        for k in (0, 1, 2, 3):
+            assert _diff(P, k, axis).tobytes() == np.diff(P, n=k, axis=axis).tobytes()
+            assert _diff(P, k, axis).shape == np.diff(P, n=k, axis=axis).shape

@@ -428,7 +428,8 @@ def _new_tw_step(P: np.ndarray, eps: float) -> float:
     r = float(np.sqrt((pts * pts).sum(axis=1)).max())  # np.linalg.norm(pts, axis=1)
     if eps >= 2.0 * r or n < 2:  # no bound needed, or the second derivative vanishes
         return 1.0
-    H = float(math.perm(n, 2)) * np.diff(Pt, n=2, axis=0)  # curve_hodograph_h(Pt, 2)
+    d1 = Pt[1:] - Pt[:-1]  # (np.diff(Pt, n=2, axis=0): subtract twice)
+    H = float(math.perm(n, 2)) * (d1[1:] - d1[:-1])  # curve_hodograph_h(Pt, 2)
     H = np.concatenate([H[:1], 0.5 * (H[:-1] + H[1:]), H[-1:]], axis=0)  # weight_points
     HR = H[:, :-1]
     norm_R = np.sqrt((HR * HR).sum(axis=1))  # np.linalg.norm(H[:, :-1], axis=1)
