@@ -361,8 +361,8 @@ class _FacePlan:
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
-        iu = _uclip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
-        iv = _uclip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
+        iu = _uclip(self.u_knots.searchsorted(uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
+        iv = _uclip(self.v_knots.searchsorted(uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
@@ -1366,8 +1366,8 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
             counts = np.ones(len(duv), dtype=np.int64)
         sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
-        counts = np.clip(counts, 1, 64)
-        if np.all(counts <= 1):
+        counts = _uclip(counts, 1, 64)
+        if (counts <= 1).all():
             if memo is not None:
                 memo[:] = [t, sl, inside]
             return t, True
@@ -1379,8 +1379,8 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
     :meth:`_FacePlan.cells`)."""
-    iu = _uclip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = _uclip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    iu = _uclip(plan.u_knots.searchsorted(uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = _uclip(plan.v_knots.searchsorted(uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     return iu, iv
 
 
@@ -1532,9 +1532,9 @@ def _jump_breaks(pcurve) -> np.ndarray:
         ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
         starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
         allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
-    ext = float(np.ptp(allp, axis=0).max())
+    ext = float((allp.max(axis=0) - allp.min(axis=0)).max())  # np.ptp(allp, axis=0).max()
     gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
-    br = np.array([p.t0 for p in pcs[1:]])
+    br = pcurve.piece_table()[0][1:-1]  # the pieces' t0 but the first
     return br[~(gap <= 1e-9 * max(ext, 1e-300))]
 
 
@@ -1575,10 +1575,10 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     inner = br[(br > t[0]) & (br < t[-1])]
     jumps = _jump_breaks(pcurve) if len(inner) else np.zeros(0)
     if len(jumps):
-        kj = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, len(t) - 2)
-        if np.any((jumps > t[kj]) & (jumps < t[kj + 1])):
+        kj = _uclip(t.searchsorted(jumps, side="right") - 1, 0, len(t) - 2)
+        if ((jumps > t[kj]) & (jumps < t[kj + 1])).any():
             raise ConversionError("a boundary interval spans a jump of its pcurve")
-    k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
+    k = _uclip(t.searchsorted(inner, side="right") - 1, 0, len(t) - 2)
     inner = inner[(inner > t[k]) & (inner < t[k + 1])]
     if not len(inner):
         if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
@@ -1595,8 +1595,8 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
         hs = np.minimum(hs, hc)
     else:
         hs, bs = chord_bulge(pcurve, tb)
-    owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
-    owner = np.clip(owner, 0, len(t) - 2)
+    owner = t.searchsorted(tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
+    owner = _uclip(owner, 0, len(t) - 2)
     n_cut = np.bincount(owner, minlength=len(t) - 1)
     pt = evaluate(pcurve, t) if uv is None else uv
     pb = evaluate(pcurve, tb)
