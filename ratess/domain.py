@@ -329,11 +329,17 @@ def _grid_candidates(u_lines, v_lines) -> np.ndarray:
         a = np.asarray(x, dtype=np.float64)
         if a.ndim != 1:
             raise InvalidInputError(f"{name} must be 1-D, got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise InvalidInputError(f"{name} contains non-finite values")
-        lines.append(np.unique(a + 0.0))
-    uu, vv = np.meshgrid(lines[0], lines[1], indexing="ij")
-    return np.stack([uu.ravel(), vv.ravel()], axis=1)
+        a = a + 0.0
+        # (lines already strictly increasing, the common case, are their own np.unique)
+        lines.append(a if a.shape[0] < 2 or (a[1:] > a[:-1]).all() else np.unique(a))
+    u, v = lines
+    out = np.empty((u.shape[0] * v.shape[0], 2))  # meshgrid(u, v, indexing="ij"), raveled
+    grid = out.reshape(u.shape[0], v.shape[0], 2)
+    grid[:, :, 0] = u[:, None]
+    grid[:, :, 1] = v[None, :]
+    return out
 
 
 def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarray]:
@@ -430,11 +436,88 @@ def _merge_points(pts: np.ndarray, tol: float) -> np.ndarray:
     pairs = cKDTree(pts).query_pairs(tol, output_type="ndarray")
     if len(pairs) == 0:
         return np.arange(n, dtype=np.int64)
-    g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    _, lab = connected_components(g, directed=False)
+    lab = _components(n, pairs[:, 0], pairs[:, 1])
     rep_of_label = np.full(lab.max() + 1, n, dtype=np.int64)
     np.minimum.at(rep_of_label, lab, np.arange(n))
     return rep_of_label[lab]
+
+
+def _components(n: int, src: np.ndarray, dst: np.ndarray, max_rounds: int = 64) -> np.ndarray:
+    """Connected components of the undirected graph on ``n`` nodes with edges ``(src[i],
+    dst[i])``: ``(n,)`` int64 labels, equal exactly for nodes of one component (the
+    labels themselves are not those of :func:`_components_reference`; callers compare
+    labels only).  Min-label hooking of roots with full pointer jumping, in numpy
+    (a triangulation's adjacency takes a few rounds; scipy's graph set-up cost more
+    than the search on these small graphs); after ``max_rounds`` rounds (not seen)
+    :func:`_components_reference` answers."""
+    lab = np.arange(n, dtype=np.int64)
+    if not len(src):
+        return lab
+    src = np.asarray(src, dtype=np.int64)
+    dst = np.asarray(dst, dtype=np.int64)
+    for _ in range(max_rounds):
+        ls, ld = lab[src], lab[dst]
+        diff = ls != ld
+        if not diff.any():
+            return lab
+        ls, ld = ls[diff], ld[diff]
+        # hook: every root that is the larger end of an edge between two trees points to
+        # the smallest root it meets (roots only ever point lower: no cycles)
+        np.minimum.at(lab, np.maximum(ls, ld), np.minimum(ls, ld))
+        while True:  # pointer jumping until every node points at its root
+            nxt = lab[lab]
+            if np.array_equal(nxt, lab):
+                break
+            lab = nxt
+    return _components_reference(n, src, dst)
+
+
+def _components_reference(n: int, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+    """:func:`_components` by scipy's ``connected_components`` (the reference)."""
+    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n))
+    return connected_components(g, directed=False)[1].astype(np.int64)
+
+
+def _piece_incidences(piece: np.ndarray, lo: np.ndarray, hi: np.ndarray, nv: int, p2o: dict):
+    """The (piece, input pair) incidences of :func:`triangulate`: ``piece (F, 2)`` the
+    CDT's constraint pieces (each row sorted), ``lo, hi (Q,)`` the input pairs' CDT
+    vertices (``lo < hi``, distinct pairs), ``nv`` the CDT vertex count, ``p2o``
+    pythoncdt's piece -> original edges map.  Returns ``inc_piece, inc_pair`` (int64):
+    those of :func:`_piece_incidences_reference`, with the pieces looked up by key in
+    one search when no constraint was split or merged (``p2o`` empty)."""
+    n_fixed = len(piece)
+    if p2o or not n_fixed:
+        return _piece_incidences_reference(piece, lo, hi, p2o)
+    pair_key = lo * nv + hi
+    korder = np.argsort(pair_key, kind="stable")
+    skey = pair_key[korder]
+    pkey = piece[:, 0] * nv + piece[:, 1]
+    if len(skey):
+        pos = np.minimum(np.searchsorted(skey, pkey), len(skey) - 1)
+        found = skey[pos] == pkey
+    else:
+        pos = np.zeros(n_fixed, dtype=np.int64)
+        found = np.zeros(n_fixed, dtype=bool)
+    if not found.all():
+        oa, ob = piece[int(np.flatnonzero(~found)[0])].tolist()
+        raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
+    return np.arange(n_fixed, dtype=np.int64), korder[pos].astype(np.int64)
+
+
+def _piece_incidences_reference(piece: np.ndarray, lo: np.ndarray, hi: np.ndarray, p2o: dict):
+    """:func:`_piece_incidences` piece by piece (the plain form, and the path for split
+    or merged constraints)."""
+    pair_index = {(a, b): j for j, (a, b) in enumerate(zip(lo.tolist(), hi.tolist()))}
+    inc_piece, inc_pair = [], []
+    for f, (a, b) in enumerate(piece.tolist()):
+        origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
+        for oa, ob in origs:
+            j = pair_index.get((min(oa, ob), max(oa, ob)))
+            if j is None:
+                raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
+            inc_piece.append(f)
+            inc_pair.append(j)
+    return np.array(inc_piece, dtype=np.int64), np.array(inc_pair, dtype=np.int64)
 
 
 def _canonical_rotation(tri: np.ndarray) -> np.ndarray:
@@ -568,24 +651,11 @@ def triangulate(
     points_out = np.concatenate([pts, cdt_xy[3 + n_uniq :]], axis=0)
 
     # constraint pieces and what they carry
-    cdt_lo = (to_cdt[pair_lo] + 3).tolist()
-    cdt_hi = (to_cdt[pair_hi] + 3).tolist()
-    pair_index = {(a, b): j for j, (a, b) in enumerate(zip(cdt_lo, cdt_hi))}
     piece = np.sort(np.array(fixed, dtype=np.int64).reshape(-1, 2), axis=1)
     n_fixed = len(piece)
     # (piece, input pair) incidences: a piece is its own pair unless pythoncdt split or
     # merged constraints, which it records in piece_to_originals
-    inc_piece, inc_pair = [], []
-    for f, (a, b) in enumerate(piece.tolist()):
-        origs = p2o.get((a, b)) or p2o.get((b, a)) or [(a, b)]
-        for oa, ob in origs:
-            j = pair_index.get((min(oa, ob), max(oa, ob)))
-            if j is None:
-                raise ConversionError(f"pythoncdt reported an unknown constraint edge ({oa}, {ob})")
-            inc_piece.append(f)
-            inc_pair.append(j)
-    inc_piece = np.array(inc_piece, dtype=np.int64)
-    inc_pair = np.array(inc_pair, dtype=np.int64)
+    inc_piece, inc_pair = _piece_incidences(piece, to_cdt[pair_lo] + 3, to_cdt[pair_hi] + 3, nv, p2o)
     piece_flip = np.bincount(inc_piece, weights=pair_flip[inc_pair], minlength=n_fixed) % 2 == 1
     piece_bnd = np.bincount(inc_piece, weights=pair_bnd[inc_pair], minlength=n_fixed) > 0
     piece_origin = np.full(n_fixed, s_count, dtype=np.int64)
@@ -609,8 +679,7 @@ def triangulate(
     eflip = (pos < len(flip_key)) & (flip_key[np.minimum(pos, len(flip_key) - 1)] == ekey)
     src = np.concatenate([t1, t1 + n_tri])
     dst = np.concatenate([np.where(eflip, t2 + n_tri, t2), np.where(eflip, t2, t2 + n_tri)])
-    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(2 * n_tri, 2 * n_tri))
-    _, lab = connected_components(g, directed=False)
+    lab = _components(2 * n_tri, src, dst)
     seed = int(np.flatnonzero(np.any(tri < 3, axis=1))[0])
     if np.any(lab[:n_tri] == lab[n_tri:]):
         raise ConversionError(

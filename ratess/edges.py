@@ -58,7 +58,8 @@ def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
-    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if not (isinstance(t, np.ndarray) and t.ndim == 1 and t.dtype == np.float64):
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
     pieces = curve.pieces
     # the pieces' nets were validated when the curve was built: evaluate them unchecked
     # (the same Bernstein products as curve_eval)
@@ -69,28 +70,26 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     d = pieces[0].net.shape[1] - 1
     nT = t.shape[0]
     out = np.empty((nT, d))
-    t0s = [p.t0 for p in pieces]
-    breaks = np.array(t0s + [pieces[-1].t1])  # curve.breaks
+    breaks, t1s, n1 = curve.piece_table()  # (curve.breaks, the pieces' t1, one degree's n + 1)
     k = _uclip(np.searchsorted(breaks, t, side="right") - 1, 0, len(pieces) - 1)  # piece_index
-    n1 = pieces[0].net.shape[0]
-    if nT and all(p.net.shape[0] == n1 for p in pieces):
+    if nT and n1 is not None:
         # one degree: every point's Bernstein row in one call (the recursion is
         # element-wise, so the rows equal those of per-piece calls bit for bit), then each
         # piece's product on its rows: grouped by a stable sort (each piece's rows in the
         # order B[k == j] gives them), each group from a fresh copy as before (a product's
         # rounding depends on its row count, so the groups must stay the same), one
         # projection
-        t1 = np.array([p.t1 for p in pieces])[k]
+        t1 = t1s[k]
         B = _bernstein(n1 - 1, (t - breaks[:-1][k]) / (t1 - breaks[:-1][k]))  # to_local
+        if k[0] == k[-1] and (nT < 3 or not (k != k[0]).any()):  # one piece: one group
+            H = B @ pieces[int(k[0])].net
+            return H[:, :-1] / H[:, -1:]
         order = np.argsort(k, kind="stable")
-        ks = k[order].tolist()
+        ks = k[order]
         Bs = B[order]
-        parts = []
-        a = 0
-        for b in range(1, nT + 1):
-            if b == nT or ks[b] != ks[a]:
-                parts.append(Bs[a:b].copy() @ pieces[ks[a]].net)
-                a = b
+        cuts = [0, *(np.flatnonzero(ks[1:] != ks[:-1]) + 1).tolist(), nT]
+        js = ks[cuts[:-1]].tolist()
+        parts = [Bs[a:b].copy() @ pieces[j].net for a, b, j in zip(cuts[:-1], cuts[1:], js)]
         H = np.concatenate(parts)
         out[order] = H[:, :-1] / H[:, -1:]
         return out
@@ -102,9 +101,18 @@ def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
     return out
 
 
+_UNIT_STEPS: dict = {}  # count -> np.linspace(0, 1, count + 1), read-only
+
+
 def uniform_params(t0: float, t1: float, count: int) -> np.ndarray:
     """``count`` equal intervals on ``[t0, t1]``: ``(count+1,)`` parameters, exact ends."""
-    s = np.linspace(0.0, 1.0, max(int(count), 1) + 1)
+    count = max(int(count), 1)
+    s = _UNIT_STEPS.get(count)
+    if s is None:
+        s = np.linspace(0.0, 1.0, count + 1)
+        if count <= 4096:
+            s.flags.writeable = False
+            _UNIT_STEPS[count] = s
     out = from_local(s, t0, t1)
     out[0], out[-1] = t0, t1
     return out
@@ -119,7 +127,9 @@ def merge_params(arrays, t0: float, t1: float) -> np.ndarray:
     allt = _uclip(allt, t0, t1)
     allt.sort()
     gap = 1e-9 * max(abs(t1 - t0), 1e-300)
-    keep = np.concatenate([[True], np.diff(allt) > gap])
+    keep = np.empty(allt.shape[0], dtype=bool)
+    keep[0] = True
+    np.greater(allt[1:] - allt[:-1], gap, out=keep[1:])  # np.diff(allt) > gap
     out = allt[keep]
     out[0] = t0
     if out[-1] != t1:
@@ -316,22 +326,33 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     enlarged hull is within ``h_k`` of the pcurve's chord plus that displacement of the
     new one, and the old chord is within ``h_k`` of the arc (docs/guarantee.md, section 7).
     """
+    h, box, _ = _chord_bulge_parts(pcurve, t)
+    if ends is not None and len(h):
+        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+    return h, box
+
+
+def _chord_bulge_parts(pcurve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, list]:
+    """:func:`chord_bulge` without ``ends``, and the restricted nets it computed for the
+    quadratic intervals: ``h (K-1,)``, ``box (K-1, 4)``, ``quad``, a list of ``(idx (I,),
+    sub (I, 3, 3))``: ``sub[i]`` is the pcurve restricted to interval ``idx[i]`` (the
+    same restriction :func:`ratess.conics.conic_bulge` computes, bit for bit: the
+    blossom table is element-wise), for every interval on a quadratic piece."""
+    quad = []
     K = t.shape[0]
     h = np.zeros(max(K - 1, 0))
     box = np.zeros((max(K - 1, 0), 4))
     if K < 2:
-        return h, box
+        return h, box, quad
     pieces = pcurve.pieces
     if len(pieces) == 1:
-        h, box = _chord_bulge_one(pieces[0], t, h, box)
-        if ends is not None:
-            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
-        return h, box
+        h, box = _chord_bulge_one(pieces[0], t, h, box, quad)
+        return h, box, quad
     mids = 0.5 * (t[:-1] + t[1:])
-    breaks = np.array([p.t0 for p in pieces] + [pieces[-1].t1])  # curve.breaks
+    breaks, t1s, _ = pcurve.piece_table()  # (curve.breaks, the pieces' t1)
     k = _uclip(np.searchsorted(breaks, mids, side="right") - 1, 0, len(pieces) - 1)  # piece_index
     t0 = breaks[:-1][k]
-    t1 = np.array([p.t1 for p in pieces])[k]
+    t1 = t1s[k]
     a_all = _uclip(to_local(t[:-1], t0, t1), 0.0, 1.0)
     b_all = _uclip(to_local(t[1:], t0, t1), 0.0, 1.0)
     shape = pieces[0].net.shape
@@ -356,8 +377,8 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
                 s_ = kk == j
                 H = np.concatenate([Ba[s_], Bb[s_]]) @ pieces[j].net
                 ev = H[:, :-1] / H[:, -1:]
-                m_ = int(s_.sum())
-                pts[s_] = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+                m_ = ev.shape[0] // 2
+                pts[s_] = ev.reshape(2, m_, -1).transpose(1, 0, 2)  # (I, 2, 2): (ev[:m_], ev[m_:]) stacked
         else:
             # every interval's restricted net at once (one batched blossom table over
             # the intervals of all pieces of this degree)
@@ -368,17 +389,25 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
                 sub = np.concatenate([_blossom_restrict_many(pieces[j].net[None], a[k[idx] == j], b[k[idx] == j])
                                       for j in np.unique(k[idx])])
                 idx = np.concatenate([idx[k[idx] == j] for j in np.unique(k[idx])])
+            if n1 == 3:
+                quad.append((idx, sub))
             pts = sub[..., :2] / sub[..., 2:3]
             h[idx] = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
-        box[idx] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
-    if ends is not None:
-        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
-    return h, box
+        pu, pv = pts[..., 0], pts[..., 1]
+        bx = box if one_shape else np.empty((len(idx), 4))  # (one shape: idx is every interval in order)
+        pu.min(1, out=bx[:, 0])
+        pu.max(1, out=bx[:, 1])
+        pv.min(1, out=bx[:, 2])
+        pv.max(1, out=bx[:, 3])
+        if bx is not box:
+            box[idx] = bx
+    return h, box, quad
 
 
-def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
+def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray, quad: list | None = None):
     """:func:`chord_bulge` of a one-piece pcurve (no piece lookup): the same operations
-    on the same values as the general path (``h``, ``box``: its zero arrays, filled)."""
+    on the same values as the general path (``h``, ``box``: its zero arrays, filled;
+    ``quad``: receives ``(idx, sub)`` as in :func:`_chord_bulge_parts`)."""
     a = _uclip(to_local(t[:-1], piece.t0, piece.t1), 0.0, 1.0)
     b = _uclip(to_local(t[1:], piece.t0, piece.t1), 0.0, 1.0)
     net = piece.net
@@ -387,12 +416,18 @@ def _chord_bulge_one(piece, t: np.ndarray, h: np.ndarray, box: np.ndarray):
         m_ = len(a)
         H = np.concatenate([_bernstein(n1 - 1, a), _bernstein(n1 - 1, b)]) @ net
         ev = H[:, :-1] / H[:, -1:]
-        pts = np.stack([ev[:m_], ev[m_:]], axis=1)  # (I, 2, 2)
+        pts = ev.reshape(2, m_, -1).transpose(1, 0, 2)  # (I, 2, 2): (ev[:m_], ev[m_:]) stacked
     else:
         sub = _blossom_restrict_many(net[None], a, b)  # (I, n+1, 3)
+        if n1 == 3 and quad is not None:
+            quad.append((np.arange(len(a)), sub))
         pts = sub[..., :2] / sub[..., 2:3]
         h = _max_distances_to_segments(pts, pts[:, 0], pts[:, -1])
-    box[:] = np.stack([pts[..., 0].min(1), pts[..., 0].max(1), pts[..., 1].min(1), pts[..., 1].max(1)], axis=1)
+    pu, pv = pts[..., 0], pts[..., 1]
+    pu.min(1, out=box[:, 0])
+    pu.max(1, out=box[:, 1])
+    pv.min(1, out=box[:, 2])
+    pv.max(1, out=box[:, 3])
     return h, box
 
 

@@ -49,9 +49,9 @@ from .edges import (
     uniform_params,
 )
 from .bezier import _blossom_restrict_many
-from .conics import conic_bulge, conic_chord_distance
+from .conics import chord_and_conic_bulge, conic_bulge, conic_chord_distance
 from .errors import ConversionError, InvalidInputError, RatessError
-from .steps.curves import curve_step
+from .steps.curves import _new_tw_step, curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
@@ -356,6 +356,9 @@ class _FacePlan:
     # (seed, du_face, dv_face) before _plan_revolution replaced them: restored once when
     # the face's triangulation fails with the coarser seeds
     seed_backup: tuple | None = None
+    # (face, {(loop, use): (h_max, h_max0, off)}): :func:`_use_bulge` of the face's uses
+    # (their pcurves' geometry only), filled on demand
+    use_bulge_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -364,8 +367,8 @@ class _FacePlan:
 
     def cells(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Patch index of each point ``uv (N, 2)`` and whether a patch covers it."""
-        iu = _uclip(np.searchsorted(self.u_knots, uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
-        iv = _uclip(np.searchsorted(self.v_knots, uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
+        iu = _uclip(self.u_knots.searchsorted(uv[:, 0], side="right") - 1, 0, len(self.u_knots) - 2)
+        iv = _uclip(self.v_knots.searchsorted(uv[:, 1], side="right") - 1, 0, len(self.v_knots) - 2)
         return self.cell_patch[iu, iv], self.cell_has[iu, iv]
 
 
@@ -536,11 +539,15 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
     return _plan_faces([face], tol, method, shares, subdivide)[0]
 
 
-def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True) -> list[_FacePlan]:
+def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True,
+                extended: dict | None = None) -> list[_FacePlan]:
     """The plan of every face of ``faces``: sub-patches, grid steps and bounds.  The
     per-patch work (subdivision, steps, bounds, gradient bounds) runs in batches over
     the patches of all faces (each row of a batch depends on its own patch and
-    tolerance only, so every plan is the one a face planned alone gets)."""
+    tolerance only, so every plan is the one a face planned alone gets).
+    ``extended``: a dict (face position -> :func:`_extend_patches` of that face) shared
+    by calls on the same ``faces``, filled on demand (the result is pure in the face,
+    and no stage modifies a patch)."""
     plans: list = [None] * len(faces)
     todo = []  # (face position, report, patches, eps_int, eps_grid)
     for fi, face in enumerate(faces):
@@ -567,7 +574,13 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         eps_grid = shares["grid"] * avail
         report.eps_interior = eps_int
         report.eps_boundary = eps_grid
-        patches, msg = _extend_patches(face)
+        if extended is None:
+            patches, msg = _extend_patches(face)
+        else:
+            if fi not in extended:
+                extended[fi] = _extend_patches(face)
+            patches, msg = extended[fi]
+            patches = None if patches is None else list(patches)
         if msg:
             report.problems.append(msg)
             plans[fi] = _empty_plan(face, report)
@@ -670,8 +683,9 @@ def _plan_faces_seeded(faces: list, tol: float, method: str, shares: dict) -> li
     plan's patches and their cut lines are knot lines, as before session 5)."""
     if not bool(shares.get("seed_cuts", True)):
         return _plan_faces(faces, tol, method, shares)
-    own = _plan_faces(faces, tol, method, shares, subdivide=False)
-    cut = _plan_faces(faces, tol, method, shares, subdivide=True)
+    extended: dict = {}  # (the two calls extend the same patches)
+    own = _plan_faces(faces, tol, method, shares, subdivide=False, extended=extended)
+    cut = _plan_faces(faces, tol, method, shares, subdivide=True, extended=extended)
     out = []
     for a, b in zip(own, cut):
         if not (a.ok and b.ok and len(b.patches) > len(a.patches)):
@@ -1253,19 +1267,19 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: b
         # it closes and the next one together need at most one segment
         need, pts, is_break = [], [], []
         for j, p in enumerate(edge.curve.pieces):
-            st = curve_step(p.net, eps, method)
-            count = min(int(math.ceil(1.0 / st.step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
+            step = _new_tw_step(p.net, eps) if method == "new-tw" else curve_step(p.net, eps, method).step
+            count = min(int(math.ceil(1.0 / step - 1e-12)), _MAX_SEGMENTS_PER_PIECE)
             if conic and p.net.shape[0] == 3 and count > 1:
                 count = _conic_count(p.net, eps, count)
             tp = uniform_params(p.t0, p.t1, count)
-            dens = (1.0 / st.step) / max(p.t1 - p.t0, 1e-300)
+            dens = (1.0 / step) / max(p.t1 - p.t0, 1e-300)
             if j == 0:
                 pts.append(tp[:1])
                 is_break.append(np.array([True]))
                 need.append(np.zeros(1))
             pts.append(tp[1:])
             is_break.append(np.arange(1, len(tp)) == len(tp) - 1)
-            need.append(np.diff(tp) * dens)  # need of the interval ending at each point
+            need.append((tp[1:] - tp[:-1]) * dens)  # need of the interval ending at each point
         tt, br, nd = np.concatenate(pts), np.concatenate(is_break), np.concatenate(need)
         keep = np.ones(len(tt), dtype=bool)
         acc = 0.0
@@ -1346,7 +1360,7 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
         cell = _cell_index(plan, mid)
         patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
-        duv = np.abs(np.diff(uv, axis=0))
+        duv = np.abs(uv[1:] - uv[:-1])  # |np.diff(uv, axis=0)|
         if spacing > 0:
             sp = plan.seeds
             if sp is not plan:
@@ -1356,10 +1370,10 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
             counts = np.ceil(need - 1e-9).astype(np.int64)
         else:
             counts = np.ones(len(duv), dtype=np.int64)
-        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell)
+        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
         counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
-        counts = np.clip(counts, 1, 64)
-        if np.all(counts <= 1):
+        counts = _uclip(counts, 1, 64)
+        if (counts <= 1).all():
             if memo is not None:
                 memo[:] = [t, sl, inside]
             return t, True
@@ -1371,50 +1385,53 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(iu, iv)``, each ``(N,)``: the knot cell of each point ``uv (N, 2)`` (as in
     :meth:`_FacePlan.cells`)."""
-    iu = _uclip(np.searchsorted(plan.u_knots, uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
-    iv = _uclip(np.searchsorted(plan.v_knots, uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
+    iu = _uclip(plan.u_knots.searchsorted(uv[:, 0], side="right") - 1, 0, len(plan.u_knots) - 2)
+    iv = _uclip(plan.v_knots.searchsorted(uv[:, 1], side="right") - 1, 0, len(plan.v_knots) - 2)
     return iu, iv
 
 
 def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = None,
-            ends: np.ndarray | None = None, cell: tuple | None = None):
+            ends: np.ndarray | None = None, cell: tuple | None = None, uv: np.ndarray | None = None):
     """Sliver term of each boundary interval (docs/guarantee.md, section 4):
     ``2 h_k sqrt(G_u^2 + G_v^2)`` with ``h_k`` from :func:`ratess.edges.chord_bulge` and
     the gradient bounds of the patch holding the interval, and whether the hull ``H_k``
     lies inside that patch's cell (the bound needs it).  ``ends (K, 2)``: the samples'
     (u, v) where a repair moved them off the pcurve (section 7); an interval with a
     moved end may also use ``G_u w_u + G_v w_v`` over its hull's box ``w_u x w_v``.
-    ``cell``: :func:`_cell_index` of ``mid`` when already computed.
+    ``cell``: :func:`_cell_index` of ``mid`` when already computed; ``uv``:
+    ``evaluate(pcurve, t)`` when already computed.
     Returns ``(K-1,)`` float and ``(K-1,)`` bool."""
     if mid is None:
         mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
     iu, iv = _cell_index(plan, mid) if cell is None else cell
     has = plan.cell_has[iu, iv]
     patch = np.where(has, plan.cell_patch[iu, iv], 0)
-    h, box = _bulge(pcurve, t, ends)
-    du_cell = plan.u_knots[iu + 1] - plan.u_knots[iu]
-    dv_cell = plan.v_knots[iv + 1] - plan.v_knots[iv]
-    su = _CELL_MARGIN * du_cell
-    sv = _CELL_MARGIN * dv_cell
+    if ends is not None and uv is None:
+        uv = evaluate(pcurve, t)  # (one evaluation for the three uses below)
+    h, box = _bulge(pcurve, t, ends, uv=uv)
+    u_lo, u_hi = plan.u_knots[iu], plan.u_knots[iu + 1]
+    v_lo, v_hi = plan.v_knots[iv], plan.v_knots[iv + 1]
+    su = _CELL_MARGIN * (u_hi - u_lo)
+    sv = _CELL_MARGIN * (v_hi - v_lo)
     inside = (
         has
-        & (box[:, 0] >= plan.u_knots[iu] - su) & (box[:, 1] <= plan.u_knots[iu + 1] + su)
-        & (box[:, 2] >= plan.v_knots[iv] - sv) & (box[:, 3] <= plan.v_knots[iv + 1] + sv)
+        & (box[:, 0] >= u_lo - su) & (box[:, 1] <= u_hi + su)
+        & (box[:, 2] >= v_lo - sv) & (box[:, 3] <= v_hi + sv)
     )
     # the factor: 1 on a pcurve's own chord (section 7, "Sliver factor"), 2 where a
-    # repair moved an end (the path then runs via the old chord)
-    fac = np.ones(len(h))
+    # repair moved an end (the path then runs via the old chord); without moved ends
+    # it is left out (1.0 * h is h exactly)
+    fac = None
     if ends is not None:
-        disp0 = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
+        disp0 = np.abs(ends - uv).max(axis=1) > 0
         fac = np.where(disp0[:-1] | disp0[1:], 2.0, 1.0)
-    sl = fac * h * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
+    fh = h if fac is None else fac * h
+    sl = fh * np.hypot(plan.grad[patch, 0], plan.grad[patch, 1])
     # where the patch-wide gradient bound is too coarse, bound the gradient over the
     # hull's own box (the patch restricted to it): near a cone apex or a pole the
     # surface barely moves with u, and the patch-wide bound would force pointless splits
-    moved = np.zeros(len(sl), dtype=bool)
     if ends is not None:
-        disp = np.abs(ends - evaluate(pcurve, t)).max(axis=1) > 0
-        moved = disp[:-1] | disp[1:]
+        moved = disp0[:-1] | disp0[1:]
         wu, wv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
         sl = np.where(moved, np.minimum(sl, plan.grad[patch, 0] * wu + plan.grad[patch, 1] * wv), sl)
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
@@ -1422,7 +1439,7 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
         g = _local_gradients(plan, patch[redo], box[redo])
         ok = np.isfinite(g[:, 0])
         r_ok = redo[ok]
-        sl[r_ok] = np.minimum(sl[r_ok], fac[r_ok] * h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
+        sl[r_ok] = np.minimum(sl[r_ok], fh[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
         if ends is not None:
             mv = moved[r_ok]
             wbox = g[ok, 0] * (box[r_ok, 1] - box[r_ok, 0]) + g[ok, 1] * (box[r_ok, 3] - box[r_ok, 2])
@@ -1430,15 +1447,44 @@ def _sliver(plan: _FacePlan, pcurve, t: np.ndarray, mid: np.ndarray | None = Non
     return sl, inside
 
 
+def _use_bulge(plan: _FacePlan, li: int, ui: int) -> tuple:
+    """``(h_max, h_max0, off)`` of use ``ui`` of loop ``li``: the largest
+    :func:`ratess.edges.chord_bulge` of its pieces (``None`` without an interval; and
+    with ``initial=0``) and the largest distance of its break points from the chord of
+    the whole use (:func:`_negligible_slivers`).  Pure in the pcurve: computed once per
+    use and plan (``plan.use_bulge_memo``), for :func:`_curved_pcurves` and every
+    :func:`_negligible_slivers` call."""
+    memo = plan.use_bulge_memo
+    if memo is None or memo[0] is not plan.face:
+        memo = plan.use_bulge_memo = (plan.face, {})
+    got = memo[1].get((li, ui))
+    if got is not None:
+        return got
+    pcurve = plan.face.loops[li].uses[ui].pcurve
+    br = np.asarray(pcurve.breaks, dtype=np.float64)
+    h, _ = chord_bulge(pcurve, br)
+    pts = evaluate(pcurve, br)
+    a, b = pts[0], pts[-1]
+    d = b - a
+    L2 = float(d @ d)
+    if L2 > 0:
+        lam = np.clip((pts - a) @ d / L2, 0.0, 1.0)
+        off = np.linalg.norm(pts - (a + lam[:, None] * d), axis=1).max()
+    else:
+        off = np.linalg.norm(pts - a, axis=1).max()
+    got = memo[1][(li, ui)] = (float(h.max()) if len(h) else None, float(h.max(initial=0.0)), float(off))
+    return got
+
+
 def _curved_pcurves(plan: _FacePlan) -> bool:
     """Whether a pcurve of the face is curved (a control point of a piece off the chord
     of that piece by more than 1e-9 of the face's knot range): only then does the sliver
     term need samples."""
     scale = 1e-9 * max(plan.u_knots[-1] - plan.u_knots[0], plan.v_knots[-1] - plan.v_knots[0])
-    for loop in plan.face.loops:
-        for use in loop.uses:
-            h, _ = chord_bulge(use.pcurve, np.asarray(use.pcurve.breaks, dtype=np.float64))
-            if len(h) and float(h.max()) > scale:
+    for li, loop in enumerate(plan.face.loops):
+        for ui in range(len(loop.uses)):
+            h_max = _use_bulge(plan, li, ui)[0]
+            if h_max is not None and h_max > scale:
                 return True
     return False
 
@@ -1456,20 +1502,10 @@ def _negligible_slivers(plan: _FacePlan, limit: float) -> bool:
     G = float(np.hypot(plan.grad[:, 0], plan.grad[:, 1]).max(initial=0.0))
     if not math.isfinite(G):
         return False
-    for loop in plan.face.loops:
-        for use in loop.uses:
-            br = np.asarray(use.pcurve.breaks, dtype=np.float64)
-            h, _ = chord_bulge(use.pcurve, br)
-            pts = evaluate(use.pcurve, br)
-            a, b = pts[0], pts[-1]
-            d = b - a
-            L2 = float(d @ d)
-            if L2 > 0:
-                lam = np.clip((pts - a) @ d / L2, 0.0, 1.0)
-                off = np.linalg.norm(pts - (a + lam[:, None] * d), axis=1).max()
-            else:
-                off = np.linalg.norm(pts - a, axis=1).max()
-            H = max(float(h.max(initial=0.0)), float(off))
+    for li, loop in enumerate(plan.face.loops):
+        for ui in range(len(loop.uses)):
+            _, h_max0, off = _use_bulge(plan, li, ui)
+            H = max(h_max0, off)
             if not 4.0 * H * G <= limit:
                 return False
     return True
@@ -1502,9 +1538,9 @@ def _jump_breaks(pcurve) -> np.ndarray:
         ends = np.array([p.net[-1, :-1] / p.net[-1, -1] for p in pcs[:-1]])
         starts = np.array([p.net[0, :-1] / p.net[0, -1] for p in pcs[1:]])
         allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
-    ext = float(np.ptp(allp, axis=0).max())
+    ext = float((allp.max(axis=0) - allp.min(axis=0)).max())  # np.ptp(allp, axis=0).max()
     gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
-    br = np.array([p.t0 for p in pcs[1:]])
+    br = pcurve.piece_table()[0][1:-1]  # the pieces' t0 but the first
     return br[~(gap <= 1e-9 * max(ext, 1e-300))]
 
 
@@ -1524,7 +1560,8 @@ def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
     return br[on]
 
 
-def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = True,
+           uv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`ratess.edges.chord_bulge` for intervals that may span pcurve breaks
     (docs/guarantee.md, section 7, "Intervals across pcurve breaks").  Each interval
     ``[t_k, t_k+1]`` is cut at the breaks inside it; with ``h_j`` and the box of piece
@@ -1538,32 +1575,36 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     of the control hull's and the arc's exact distance to its chord
     (:func:`ratess.conics.conic_bulge`; the set ``H`` is then the convex hull of the arc,
     inside the control hull, so the box stays a box of it).
-    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``.  Returns ``h (K-1,)``,
-    ``box (K-1, 4)``."""
+    ``t (K,)`` increasing, ``ends`` as for ``chord_bulge``; ``uv``: ``evaluate(pcurve,
+    t)`` when already computed.  Returns ``h (K-1,)``, ``box (K-1, 4)``."""
     br = np.asarray(pcurve.breaks, dtype=np.float64)
     inner = br[(br > t[0]) & (br < t[-1])]
     jumps = _jump_breaks(pcurve) if len(inner) else np.zeros(0)
     if len(jumps):
-        kj = np.clip(np.searchsorted(t, jumps, side="right") - 1, 0, len(t) - 2)
-        if np.any((jumps > t[kj]) & (jumps < t[kj + 1])):
+        kj = _uclip(t.searchsorted(jumps, side="right") - 1, 0, len(t) - 2)
+        if ((jumps > t[kj]) & (jumps < t[kj + 1])).any():
             raise ConversionError("a boundary interval spans a jump of its pcurve")
-    k = np.clip(np.searchsorted(t, inner, side="right") - 1, 0, len(t) - 2)
+    k = _uclip(t.searchsorted(inner, side="right") - 1, 0, len(t) - 2)
     inner = inner[(inner > t[k]) & (inner < t[k + 1])]
     if not len(inner):
-        h, box = chord_bulge(pcurve, t)
         if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
-            h = np.minimum(h, conic_bulge(pcurve, t))
+            h, box, hc = chord_and_conic_bulge(pcurve, t)
+            h = np.minimum(h, hc)
+        else:
+            h, box = chord_bulge(pcurve, t)
         if ends is not None:
-            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
+            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t) if uv is None else uv)
         return h, box
     tb = np.unique(np.concatenate([t, inner]))
-    hs, bs = chord_bulge(pcurve, tb)
     if conic:
-        hs = np.minimum(hs, conic_bulge(pcurve, tb))
-    owner = np.searchsorted(t, tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
-    owner = np.clip(owner, 0, len(t) - 2)
+        hs, bs, hc = chord_and_conic_bulge(pcurve, tb)
+        hs = np.minimum(hs, hc)
+    else:
+        hs, bs = chord_bulge(pcurve, tb)
+    owner = t.searchsorted(tb[:-1], side="right") - 1  # (Kb-1,) coarse interval of each cut
+    owner = _uclip(owner, 0, len(t) - 2)
     n_cut = np.bincount(owner, minlength=len(t) - 1)
-    pt = evaluate(pcurve, t)
+    pt = evaluate(pcurve, t) if uv is None else uv
     pb = evaluate(pcurve, tb)
     a, b = pt[owner], pt[owner + 1]
     dA = _max_distances_to_segments(pb[:-1, None, :], a, b)

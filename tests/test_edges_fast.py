@@ -138,3 +138,65 @@ def test_chord_bulge_many_pieces_equals_interval_by_interval(seed, pieces, degre
             e = sub[0, :, :2] / sub[0, :, 2:3]
             assert h[i] == _max_distances_to_segments(e[None], e[None, 0], e[None, -1])[0]
             assert np.array_equal(box[i], [e[:, 0].min(), e[:, 0].max(), e[:, 1].min(), e[:, 1].max()])
+
+
+def test_bernstein_equals_reference():
+    """bezier._bernstein (level 1 written down, last level into the result's columns)
+    against the plain recursion it replaced, bit for bit (signed zeros, extrapolation)."""
+    from ratess.bezier import _bernstein, _bernstein_reference
+
+    rng = np.random.default_rng(7)
+    for n in range(0, 9):
+        for T in (0, 1, 2, 5, 33):
+            t = rng.uniform(-0.5, 1.5, size=T)
+            t[:3] = [0.0, -0.0, 1.0][:T]
+            a, b = _bernstein(n, t), _bernstein_reference(n, t)
+            assert a.shape == b.shape == (T, n + 1) and a.flags.c_contiguous
+            assert a.tobytes() == b.tobytes()
+
+
+@given(seed=st.integers(0, 10_000), pieces=st.integers(1, 6),
+       degrees=st.sampled_from([(2,), (1,), (3,), (2, 3), (1, 2, 4), (2, 2, 1)]))
+def test_chord_and_conic_bulge_equals_both_calls(seed, pieces, degrees):
+    """conics.chord_and_conic_bulge (one restriction for both) equals chord_bulge and
+    conic_bulge called separately, bit for bit."""
+    from ratess.conics import chord_and_conic_bulge, conic_bulge
+
+    c = _curve(seed, pieces, degrees)
+    rng = np.random.default_rng(seed + 5)
+    t0, t1 = c.t_range
+    t = np.unique(np.concatenate([rng.uniform(t0, t1, size=11), c.breaks]))
+    h, box, hc = chord_and_conic_bulge(c, t)
+    h2, box2 = chord_bulge(c, t)
+    assert h.tobytes() == h2.tobytes() and box.tobytes() == box2.tobytes()
+    assert hc.tobytes() == conic_bulge(c, t).tobytes()
+    h, box, hc = chord_and_conic_bulge(c, t[:1])
+    assert h.shape == hc.shape == (0,) and box.shape == (0, 4)
+
+
+def test_piece_table_matches_pieces_and_follows_a_new_list():
+    """PiecewiseCurve.piece_table (cached) equals the pieces' own values; breaks stays a
+    fresh writable array; a replaced or resized pieces list is noticed."""
+    c = _curve(3, 4, (2, 3))
+    br, t1, n1 = c.piece_table()
+    assert np.array_equal(br, [p.t0 for p in c.pieces] + [c.pieces[-1].t1])
+    assert np.array_equal(t1, [p.t1 for p in c.pieces]) and n1 is None
+    b = c.breaks
+    b[0] = 123.0
+    assert c.breaks[0] == c.pieces[0].t0
+    c.pieces = c.pieces[:1]
+    assert len(c.breaks) == 2 and c.piece_table()[2] == 3
+    c.pieces.append(_curve(4, 1, (3,)).pieces[0])
+    assert len(c.breaks) == 3 and c.piece_table()[2] is None
+
+
+def test_diff_equals_np_diff():
+    """bezier._diff (slicing) is np.diff, bit for bit, along every axis and order."""
+    from ratess.bezier import _diff
+
+    rng = np.random.default_rng(11)
+    P = rng.normal(size=(5, 4, 3)) * 10.0 ** rng.integers(-5, 5, size=(5, 4, 3))
+    for axis in (0, 1, 2, -1):
+        for k in (0, 1, 2, 3):
+            assert _diff(P, k, axis).tobytes() == np.diff(P, n=k, axis=axis).tobytes()
+            assert _diff(P, k, axis).shape == np.diff(P, n=k, axis=axis).shape
