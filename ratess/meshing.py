@@ -97,11 +97,11 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 # tangent to a cell side always has control points slightly outside it).
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
-# below these counts the stages run serially: forking (a few ms) would not pay
-# (ratess.parallel; docs/benchmarks.md, "Lever 5 (time), session 6")
-_PARALLEL_MIN_EDGES = 48
-_PARALLEL_MIN_FACES = 16
-_PLAN_CHUNK = 16  # faces planned together (in one worker process)
+# below these counts the stages run in one process: the forks would not pay (measured
+# on the 2-core machine: models of 17-46 faces 0.7-1.07x, of 82-160 faces 1.17-1.37x;
+# docs/benchmarks.md, "Lever 5 (time), session 6: worker processes")
+_PARALLEL_MIN_EDGES = 160
+_PARALLEL_MIN_FACES = 64
 _MAX_CROSSING_ROUNDS = 6
 # After this many rounds of a face's boundary crossing itself (edge splits did not
 # separate the chords), the (u, v) of the samples of the edges involved are re-derived
@@ -1656,11 +1656,10 @@ def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.
     return out
 
 
-def _plan_chunk(model: Model, faces: list, tol: float, method: str, shares: dict) -> list[_FacePlan]:
-    """The tessellator's plans of ``faces`` (a chunk of ``model.faces``): their own and
-    seed plans (:func:`_plan_faces_seeded`), the flat and straight-pcurve budget shares,
-    the ruled and exact-derivative seeds.  Each plan depends on its face only (the
-    batches are per patch), so chunks can be planned in worker processes."""
+def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: dict) -> list[_FacePlan]:
+    """The tessellator's plans of ``faces``: their own and seed plans
+    (:func:`_plan_faces_seeded`), the flat and straight-pcurve budget shares, the ruled
+    and exact-derivative seeds."""
     plans = _plan_faces_seeded(list(faces), tol, method, shares)
     flat_share = float(shares.get("flat_sliver", _FLAT_SLIVER_SHARE))
     cand = []
@@ -1692,26 +1691,6 @@ def _plan_chunk(model: Model, faces: list, tol: float, method: str, shares: dict
     return plans
 
 
-def _plan_layers(plan: _FacePlan) -> list[_FacePlan]:
-    """The plan and the plans it holds (its seed layer, the seed layer it may go back to)."""
-    out = [plan]
-    if plan.seed is not None:
-        out.append(plan.seed)
-    if plan.seed_backup is not None and plan.seed_backup[0] is not None:
-        out.append(plan.seed_backup[0])
-    return out
-
-
-def _detached(plans: list[_FacePlan]) -> list[_FacePlan]:
-    """``plans`` with each layer's face replaced by its index (what a worker sends back:
-    the caller has the faces)."""
-    for plan in plans:
-        idx = plan.face.index
-        for pl in _plan_layers(plan):
-            pl.face = idx
-    return plans
-
-
 # ----------------------------------------------------------------------------- faces
 
 
@@ -1723,19 +1702,10 @@ class _Tessellator:
         self.workers = workers
         self.tol = tol
         self.method = method
-        # the plans, chunk by chunk of faces (the same chunks whatever the workers)
-        chunks = [model.faces[i:i + _PLAN_CHUNK] for i in range(0, len(model.faces), _PLAN_CHUNK)]
-        res = fork_map(lambda ch: _detached(_plan_chunk(model, ch, tol, method, shares)), chunks, workers,
-                       weights=[sum(len(f.patches) for f in ch) + len(ch) for ch in chunks], min_items=2)
-        self.plans = []
-        for raised, val in res:
-            if raised:
-                raise val
-            for plan in val:  # the plans come back with their faces' indices: the faces again
-                face = model.faces[plan.face]
-                for pl in _plan_layers(plan):
-                    pl.face = face
-                self.plans.append(plan)
+        # (planned in one process: its batches over all faces' patches amortize their
+        # numpy calls better than chunks in two processes do; docs/benchmarks.md,
+        # "Lever 5 (time), session 6: worker processes")
+        self.plans = _plan_faces_all(model, list(model.faces), tol, method, shares)
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         self.conic_seed = bool(shares.get("conic_seed", True))
@@ -2527,10 +2497,10 @@ class _Tessellator:
 
 
 def _face_evaluations(tess: "_Tessellator", f: int, result: tuple):
-    """What the assembly needs of a meshed face, on the exact surface (run in worker
-    processes): ``(inner points (N, 3), unit normals at every face point (P, 3), the
-    measured edge/surface mismatch, the largest pcurve sliver)`` (the sliver is +inf
-    where its bound does not apply: then the face is not certified)."""
+    """What the assembly needs of a meshed face, on the exact surface: ``(inner points
+    (N, 3), unit normals at every face point (P, 3), the measured edge/surface mismatch,
+    the largest pcurve sliver)`` (the sliver is +inf where its bound does not apply: then
+    the face is not certified)."""
     ref, buv, _ = result
     plan = tess.plans[f]
     face = plan.face
@@ -2679,13 +2649,8 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     face_tris: dict[int, np.ndarray] = {}
     normals_acc: dict[int, np.ndarray] = {}
     order = sorted(results)
-    per_face = fork_map(lambda f: _face_evaluations(tess, f, results[f]), order, tess.workers,
-                        weights=[len(results[f][0].points) + 50 for f in order], min_items=_PARALLEL_MIN_FACES)
-    evals = {}
-    for f, (raised, val) in zip(order, per_face):
-        if raised:
-            raise val
-        evals[f] = val
+    # (in this process: in workers, pickling the points back cost what the evaluation saved)
+    evals = {f: _face_evaluations(tess, f, results[f]) for f in order}
     for f in order:
         ref, buv, bkeys = results[f]
         plan = tess.plans[f]

@@ -116,12 +116,17 @@ def _same(a, b):
 
 
 @linux
-def test_mesh_identical_with_workers(samples_dir, corpus_dir):
-    """Models above the parallel thresholds (more than 16 faces): bracket (23 faces),
-    a corpus assembly of 137 bodies."""
-    for path, tr in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "asitus" / "bolt-colored-faces.stp", 1e-2)):
-        one, two = _meshes(path, tr, (1, 2))
-        _same(one, two)
+def test_mesh_identical_with_workers(samples_dir, corpus_dir, monkeypatch):
+    """A model above the parallel thresholds (as1-oc-214: 160 faces, 354 edges), and the
+    bracket (23 faces) with the thresholds lowered so that it goes to the workers too."""
+    one, two = _meshes(corpus_dir / "asitus" / "as1-oc-214.stp", 1e-2, (1, 2))
+    _same(one, two)
+    import ratess.meshing as M
+
+    monkeypatch.setattr(M, "_PARALLEL_MIN_FACES", 2)
+    monkeypatch.setattr(M, "_PARALLEL_MIN_EDGES", 2)
+    one, two = _meshes(samples_dir / "bracket.step", 1e-3, (1, 2))
+    _same(one, two)
 
 
 @linux
@@ -183,7 +188,7 @@ def test_cli_single_file_jobs_give_the_same_bytes(tmp_path, corpus_dir, capsys):
 
     from ratess_cli.main import main
 
-    src = corpus_dir / "asitus" / "bolt-colored-faces.stp"
+    src = corpus_dir / "asitus" / "0081_model_mania_2004-Phase2_colored.stp"  # 82 faces: above the thresholds
     outs = []
     for j in ("1", "2"):
         out, rep = tmp_path / f"b{j}.stl", tmp_path / f"b{j}.json"
