@@ -4,16 +4,19 @@ The tessellator's per-edge sampling and per-face meshing are independent once th
 plans (and, for the faces, the edge samples) exist, but they are many small numpy
 calls, not one big one: threads would hold the GIL.  :func:`fork_map` forks worker
 processes (POSIX ``fork``: the children start with the parent's memory, copied on
-write, so nothing is pickled on the way in), each computes a contiguous chunk of the
-items, pickles its results (or the exception an item raised) back through a pipe, and
-exits.  The parent computes the first chunk itself.  Results come back in item order,
-each item computed by the same code on the same data as in a serial loop, so they are
-identical to it (``tests/test_parallel.py`` checks whole meshes).
+write, so nothing is pickled on the way in); every process, the parent included, takes
+the next item from a shared queue (heaviest first) until none is left; each child
+pickles its results (or the exception an item raised) back through a pipe and exits.
+Results come back in item order, each item computed by the same code on the same data
+as in a serial loop, so they are identical to it (``tests/test_parallel.py`` checks
+whole meshes).
 
 What a child changes in its memory (memo caches, say) is lost: ``fn`` must return
 everything the caller needs and leave nothing else behind that the caller relies on.
 Children never call back into the caller; the parent reports their progress through
-``tick`` (one byte per item, read without blocking between its own items).
+``tick`` (one byte per item, read without blocking between its own items).  Children
+die with their parent (``PR_SET_PDEATHSIG``), so a batch worker killed on a timeout
+leaves none behind.
 
 Where ``fork`` is not available or not safe (not Linux, or ``workers`` <= 1), or the
 items are too few to pay for the forks, the loop runs serially in the caller.
@@ -138,14 +141,19 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
     w = weights if weights is not None else [1.0] * n
     if len(w) != n:
         raise InvalidInputError(f"weights has {len(w)} entries for {n} items")
-    if workers <= 1 or n < max(min_items, 2):
+    queue = None
+    if workers > 1 and n >= max(min_items, 2):
+        try:
+            queue = _Queue(w)
+        except OSError:  # no shared-memory semaphores here (a container without /dev/shm)
+            queue = None
+    if queue is None:
         out = []
         for item in items:
             out.append(_one(fn, item))
             if tick is not None:
                 tick(1)
         return out
-    queue = _Queue(w)
     kids = []  # (pid, result fd, tick fd)
     try:
         for _ in range(min(workers, n) - 1):
@@ -153,7 +161,12 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
             tr, tw = os.pipe()
             sys.stdout.flush()
             sys.stderr.flush()
-            pid = os.fork()
+            try:
+                pid = os.fork()
+            except OSError:  # no more processes (a limit, memory): go on with those started
+                for fd in (r, wfd, tr, tw):
+                    os.close(fd)
+                break
             if pid == 0:  # the child: compute, send, leave without running the parent's cleanup
                 code = 0
                 try:

@@ -199,3 +199,13 @@ def test_cli_single_file_jobs_give_the_same_bytes(tmp_path, corpus_dir, capsys):
             f.pop("seconds", None)
         outs.append((out.read_bytes(), r))
     assert outs[0][0] == outs[1][0] and outs[0][1] == outs[1][1]
+
+
+@linux
+def test_a_failed_fork_runs_the_items_here(monkeypatch):
+    """No more processes (a limit): the caller computes every item itself."""
+    def no_fork():
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    assert fork_map(_square, list(range(20)), 2, min_items=2) == [(0, i * i) for i in range(20)]
