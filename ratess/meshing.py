@@ -2303,7 +2303,7 @@ class _Tessellator:
         # so that a grid which is strongly anisotropic in (u, v) is (nearly) square there
         # and Delaunay does not fan long slivers across its rows.  Certificates are
         # computed back in face parameters.
-        sc = np.array([1.0 / float(np.median(sp.du_face)), 1.0 / float(np.median(sp.dv_face))])
+        sc = np.array([1.0 / _median(sp.du_face), 1.0 / _median(sp.dv_face)])
         btree_s = cKDTree(buv * sc)
 
         def ratio_fn(tri_s):
@@ -2494,6 +2494,17 @@ class _Tessellator:
 
 
 # ---------------------------------------------------------------------------- assemble
+
+
+def _median(x: np.ndarray) -> float:
+    """``float(np.median(x))`` of a short 1-D array without NaN, by sorting a list: the
+    middle value, or the two middle values' sum halved (numpy's mean of two); the same
+    value, without np.median's overhead (tested against it)."""
+    s = sorted(x.tolist())
+    n = len(s)
+    if n == 0:
+        raise InvalidInputError("median of no values")
+    return float(s[n // 2]) if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0
 
 
 def _face_evaluations(tess: "_Tessellator", f: int, result: tuple):

@@ -153,3 +153,17 @@ def test_random_patches_two_sided(net, rel):
     ms, sm = check_two_sided(net, res, tol)
     assert ms <= tol * (1 + 1e-9), (ms, tol)
     assert sm <= tol * (1 + 1e-9), (sm, tol)
+
+
+def test_median_matches_numpy():
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from ratess.meshing import _median
+
+    @given(st.lists(st.floats(1e-12, 1e12, allow_nan=False), min_size=1, max_size=40))
+    def check(xs):
+        x = np.array(xs)
+        assert _median(x) == float(np.median(x))
+
+    check()
