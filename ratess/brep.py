@@ -178,13 +178,21 @@ class Face:
 
 @dataclass
 class Body:
-    """A solid, an (open or closed) shell, or a loose face set: one output mesh."""
+    """A solid, an (open or closed) shell, or a loose face set: one output mesh.
+
+    ``prototype``: bodies with the same value are placements of one part (its located
+    instances in the file), ``placement (3, 4)`` the part's placement ``x -> R x + t`` of
+    this body; ``None`` when unknown.  They let :func:`ratess.meshing.tessellate` mesh a
+    part once (:mod:`ratess.instances`, which checks them against the geometry).
+    """
 
     index: int
     kind: str  # "solid", "shell" or "faces"
     faces: list[int]
     name: str | None = None
     color: tuple[float, float, float] | None = None
+    prototype: int | None = None
+    placement: np.ndarray | None = None
 
 
 @dataclass

@@ -36,6 +36,7 @@ from . import domain, repair
 from .parallel import fork_map, resolve_workers
 from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_restrict
 from .brep import Face, Model, to_local
+from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
 from .edges import (
     EdgeSamples,
     _max_distances_to_segments,
@@ -2598,7 +2599,8 @@ def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: i
 
 
 def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None,
-               progress: Callable[[int, int], None] | None = None, workers: int | None = None) -> MeshResult:
+               progress: Callable[[int, int], None] | None = None, workers: int | None = None,
+               instances: bool = True) -> MeshResult:
     """Certified meshes of every body of ``model`` within the absolute tolerance ``tol``.
 
     ``method``: the surface step method (one of :data:`SURFACE_METHODS`; "best" takes,
@@ -2607,7 +2609,10 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     ``progress(faces_done, faces_total)`` as faces are meshed (first pass), and with
     ``faces_done == faces_total`` at the end.  ``workers``: processes for edge sampling
     and face meshing (:mod:`ratess.parallel`; None: every core this process may use, on
-    Linux; 1: all in this process).  The mesh does not depend on it.
+    Linux; 1: all in this process).  The mesh does not depend on it.  ``instances``:
+    mesh each part placed several times once and move its mesh to the other placements
+    (:mod:`ratess.instances`; each copy's report says so and its bound carries the
+    rounding of the move); False meshes every placement anew.
     """
     t_start = time.perf_counter()
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
@@ -2618,8 +2623,103 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     lat = shares["lattice"]
     if isinstance(lat, bool) or not isinstance(lat, (int, float)) or not (math.isfinite(lat) and lat >= 1.0):
         raise InvalidInputError(f"shares['lattice'] must be a number >= 1, got {lat!r}")
+    if not isinstance(instances, bool):
+        raise InvalidInputError(f"instances must be True or False, got {instances!r}")
     n_workers = resolve_workers(workers)
     log.debug("meshing with %d process(es)", n_workers)
+    copies = find_copies(model) if instances else []
+    if not copies:
+        res = _tessellate(model, float(tol), method, shares, progress, n_workers)
+        res.seconds = time.perf_counter() - t_start
+        return res
+    sub, face_ids, edge_ids = reduce_model(model, {c.body for c in copies})
+    # each representative meshes its faces with the copies' allowance kept aside (counted
+    # like a conversion error), so that a copy's bound stays within tol
+    keep = {}
+    for c in copies:
+        keep[c.rep] = max(keep.get(c.rep, 0.0), reserve(model, c))
+    position = {int(f): k for k, f in enumerate(face_ids)}
+    reserved = np.zeros(len(sub.faces))
+    for r, amount in keep.items():
+        for f in model.bodies[r].faces:
+            reserved[position[f]] = amount
+    sub.faces = [dc_replace(F, conversion_error=F.conversion_error + reserved[k]) if reserved[k] else F
+                 for k, F in enumerate(sub.faces)]
+    n_copied = len(model.faces) - len(sub.faces)
+    log.debug("%d bodies are placed copies (%d faces): meshed once", len(copies), n_copied)
+    sub_progress = None
+    if progress is not None:
+        def sub_progress(done: int, total: int) -> None:
+            progress(done, total + n_copied)
+    res = _tessellate(sub, float(tol), method, shares, sub_progress, n_workers)
+    res = _place_copies(model, res, copies, face_ids, reserved)
+    if progress is not None:
+        progress(len(model.faces), len(model.faces))
+    res.seconds = time.perf_counter() - t_start
+    return res
+
+
+def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndarray,
+                  reserved: np.ndarray) -> MeshResult:
+    """The result for the whole ``model`` from the result ``res`` of its reduced model
+    (:func:`ratess.instances.reduce_model`; ``face_ids`` its face numbering, ``reserved``
+    the allowance each of its faces kept aside for its copies): the kept bodies and face
+    reports renumbered, every copy's body and reports from its representative's, moved by
+    the copy's placement."""
+    reports: list = [None] * len(model.faces)
+    sub_reports: dict[int, FaceReport] = {}
+    for k, rep in enumerate(res.faces):
+        f = int(face_ids[k])
+        sub_reports[f] = rep
+        if reserved[k]:
+            # the representative's own bound: without the part kept aside for its copies
+            rep = dc_replace(rep, conversion_error=model.faces[f].conversion_error,
+                             bound=rep.bound - reserved[k] if math.isfinite(rep.bound) else rep.bound)
+        reports[f] = dc_replace(rep, index=f)
+    by_index = {}
+    for b in res.bodies:
+        by_index[b.index] = dc_replace(b, triangle_face=face_ids[b.triangle_face])
+    for c in copies:
+        src = by_index[c.rep]
+        M = c.matrix
+        body = model.bodies[c.body]
+        fmap = dict(c.faces)
+        V = place_points(M, src.vertices)
+        allowance = rounding_allowance(M, src.vertices) + c.discrepancy
+        TF = np.array([fmap[int(f)] for f in src.triangle_face], dtype=np.int64).reshape(-1)
+        by_index[c.body] = BodyMesh(
+            index=body.index, kind=body.kind, name=body.name, color=body.color, vertices=V,
+            triangles=src.triangles.copy(), normals=src.normals @ M[:, :3].T, triangle_face=TF,
+            free_brep_edges=src.free_brep_edges,
+        )
+        for fa, fb in c.faces:
+            ra = sub_reports[fa]  # its bound includes the part kept aside (>= allowance)
+            face_b = model.faces[fb]
+            own = model.faces[fa].problems
+            notes = list(face_b.problems) + ra.notes[len(own):]
+            notes.append(f"mesh of face {fa} (the same part, body {c.rep}) moved to this placement; "
+                         f"the bound adds {allowance:.3g} for the rounding of the move and of the placement "
+                         f"(the representative kept this aside)")
+            bound = reports[fa].bound + allowance if math.isfinite(ra.bound) else ra.bound
+            bound = min(bound, ra.bound) if math.isfinite(ra.bound) else bound
+            reports[fb] = dc_replace(
+                ra, index=fb, name=face_b.name, notes=notes, problems=list(ra.problems), steps=list(ra.steps),
+                methods=list(ra.methods), bound=bound, conversion_error=face_b.conversion_error,
+            )
+    bodies = [by_index[b.index] for b in model.bodies]
+    problems = list(model.problems)
+    for r in reports:
+        for msg in r.problems:
+            problems.append(f"face {r.index} ({r.surface_type}): {msg}")
+    return MeshResult(
+        tol=res.tol, method=res.method, bodies=bodies, faces=reports, model_tolerance=model.max_tolerance,
+        unit=model.unit, source=model.source, problems=problems, seconds=res.seconds,
+    )
+
+
+def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n_workers: int) -> MeshResult:
+    """:func:`tessellate` of every face of ``model`` (arguments checked)."""
+    t_start = time.perf_counter()
     tess = _Tessellator(model, float(tol), method, shares, n_workers)
     tess.progress = progress
     results = tess.run()

@@ -1278,6 +1278,12 @@ def _already_spline(proto) -> bool:
     return True
 
 
+def _placement(shape) -> np.ndarray:
+    """The placement ``(3, 4)`` of a located shape: ``x -> R x + t`` (scale included)."""
+    tr = shape.Location().Transformation()
+    return np.array([[tr.Value(r, c) for c in range(1, 5)] for r in range(1, 4)], dtype=np.float64)
+
+
 def _convert(protos: list, model_problems: list[str]):
     """NurbsConvert the prototypes together (those that are not B-spline already); on
     failure one by one; a prototype that cannot be converted is kept as is (its faces are
@@ -1398,7 +1404,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                     v_continuity=[],
                     problems=[f"face extraction failed: {type(exc).__name__}: {exc}"],
                 )
-        bodies.append(Body(index=b, kind=part.kind, faces=idxs, name=part.name, color=part.color))
+        bodies.append(Body(index=b, kind=part.kind, faces=idxs, name=part.name, color=part.color,
+                           prototype=proto_index[face_key(part.shape)], placement=_placement(part.shape)))
     for i, f in enumerate(faces):
         if f is None:  # in the map but never reached by exploration (should not happen)
             faces[i] = Face(

@@ -1,0 +1,218 @@
+"""Placed copies of one part (ratess.instances): meshed once, moved, still within tol.
+
+The reference is ``tessellate(..., instances=False)``, which meshes every placement from
+its own (located) geometry; the independent oracle is OCC's distance (ratess.verify)."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.instances import _relative, place_points, rounding_allowance
+
+
+def _rotation(a: float, b: float, c: float) -> np.ndarray:
+    """A rotation matrix from three angles (z-y-x)."""
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
+    Rz = np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1.0]])
+    Ry = np.array([[cb, 0, sb], [0, 1.0, 0], [-sb, 0, cb]])
+    Rx = np.array([[1.0, 0, 0], [0, cc, -sc], [0, sc, cc]])
+    return Rz @ Ry @ Rx
+
+
+def _exact_relative(Pa: np.ndarray, Pb: np.ndarray):
+    """``Pb Pa^-1`` in rationals (the exact inverse of the rounded ``Pa``)."""
+    A = [[Fraction(float(Pa[i, j])) for j in range(3)] for i in range(3)]
+    ta = [Fraction(float(Pa[i, 3])) for i in range(3)]
+    det = (A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0])
+           + A[0][2] * (A[1][0] * A[2][1] - A[1][1] * A[2][0]))
+    inv = [[(A[(j + 1) % 3][(i + 1) % 3] * A[(j + 2) % 3][(i + 2) % 3]
+             - A[(j + 1) % 3][(i + 2) % 3] * A[(j + 2) % 3][(i + 1) % 3]) / det for j in range(3)] for i in range(3)]
+    B = [[Fraction(float(Pb[i, j])) for j in range(3)] for i in range(3)]
+    tb = [Fraction(float(Pb[i, 3])) for i in range(3)]
+    R = [[sum(B[i][k] * inv[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+    t = [tb[i] - sum(R[i][k] * ta[k] for k in range(3)) for i in range(3)]
+    return R, t
+
+
+angle = st.floats(-math.pi, math.pi, allow_nan=False)
+coord = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@given(angle, angle, angle, angle, angle, angle, st.tuples(coord, coord, coord), st.tuples(coord, coord, coord),
+       st.lists(st.tuples(coord, coord, coord), min_size=1, max_size=6))
+def test_rounding_allowance_bounds_the_placement_error(a1, b1, c1, a2, b2, c2, ta, tb, pts):
+    """The moved points are within ``rounding_allowance`` of the exact placement (the
+    exact ``Pb Pa^-1`` of the two rounded placements, applied in rationals) -- the
+    rounding of the relative placement and of its application, both."""
+    Pa = np.concatenate([_rotation(a1, b1, c1), np.array(ta)[:, None]], axis=1)
+    Pb = np.concatenate([_rotation(a2, b2, c2), np.array(tb)[:, None]], axis=1)
+    x = np.array(pts, dtype=np.float64)
+    M = _relative(Pa, Pb)
+    got = place_points(M, x)
+    R, t = _exact_relative(Pa, Pb)
+    worst = 0.0
+    for p, g in zip(x, got):
+        ex = [sum(R[i][k] * Fraction(float(p[k])) for k in range(3)) + t[i] for i in range(3)]
+        worst = max(worst, math.sqrt(sum(float(Fraction(float(g[i])) - ex[i]) ** 2 for i in range(3))))
+    assert worst <= rounding_allowance(M, x)
+
+
+def test_place_points_shapes():
+    M = np.concatenate([np.eye(3), np.array([[1.0], [2.0], [3.0]])], axis=1)
+    assert place_points(M, np.zeros((0, 3))).shape == (0, 3)
+    assert np.array_equal(place_points(M, np.zeros((2, 3))), np.array([[1.0, 2, 3], [1, 2, 3]]))
+    assert rounding_allowance(M, np.zeros((0, 3))) == 0.0
+
+
+# ---------------------------------------------------------------- with OCC (real assemblies)
+
+occ = pytest.importorskip("OCP")
+
+from OCP.gp import gp_Ax1, gp_Dir, gp_Pnt, gp_Trsf, gp_Vec  # noqa: E402
+from OCP.TopLoc import TopLoc_Location  # noqa: E402
+
+from ratess.api import resolve_tolerance  # noqa: E402
+from ratess.instances import find_copies  # noqa: E402
+from ratess.meshing import tessellate  # noqa: E402
+from ratess.occ.brepmesh import read_step_plain  # noqa: E402
+from ratess.occ.read import from_object, load  # noqa: E402
+from ratess.occ.topology import extract  # noqa: E402
+
+
+def _compare(model, tol):
+    """Meshes with and without reuse: the same triangles, vertices within rounding, the
+    copies' reports their representatives' with the allowance added, every bound within
+    tol."""
+    ref = tessellate(model, tol, instances=False, workers=1)
+    got = tessellate(model, tol, workers=1)
+    copies = find_copies(model)
+    assert copies
+    assert got.certified and ref.certified and not got.problems
+    scale = max(float(np.abs(b.vertices).max()) for b in ref.bodies if len(b.vertices))
+    for a, b in zip(ref.bodies, got.bodies):
+        assert (a.index, a.kind, a.name, a.color) == (b.index, b.kind, b.name, b.color)
+        assert np.array_equal(a.triangles, b.triangles) and np.array_equal(a.triangle_face, b.triangle_face)
+        assert np.abs(a.vertices - b.vertices).max(initial=0.0) <= 1e-12 * scale
+        assert np.abs(a.normals - b.normals).max(initial=0.0) <= 1e-9
+    copied = {fb: fa for c in copies for fa, fb in c.faces}
+    for ra, rb in zip(ref.faces, got.faces):
+        assert ra.index == rb.index and ra.triangles == rb.triangles and ra.name == rb.name
+        if rb.index in copied:
+            src = got.faces[copied[rb.index]]
+            assert any("moved to this placement" in n for n in rb.notes)
+            assert src.bound < rb.bound <= src.bound + 1e-9 * scale
+        else:  # a representative meshes within tol minus what it keeps aside for its copies
+            assert abs(rb.bound - ra.bound) <= 1e-9 * scale
+        assert rb.bound <= tol
+    return got, copies
+
+
+def test_as1_assembly_copies_match_meshing_each_placement(corpus_dir):
+    ext = extract(load(str(corpus_dir / "asitus" / "as1-oc-214.stp")))
+    tol = resolve_tolerance(ext.model, None, 1e-2)
+    got, copies = _compare(ext.model, tol)
+    # 18 bodies placing 5 parts: 13 are copies, 107 of the 160 faces
+    assert len(copies) == 13 and sum(len(c.faces) for c in copies) == 107
+
+
+@pytest.mark.slow
+def test_as1_copies_within_tol_by_occ_distance(corpus_dir):
+    """The moved meshes, measured against their own placements' faces (OCC, both
+    directions): within tol."""
+    from ratess.verify import measure
+
+    ext = extract(load(str(corpus_dir / "asitus" / "as1-oc-214.stp")))
+    tol = resolve_tolerance(ext.model, None, 1e-2)
+    res = tessellate(ext.model, tol)
+    copied = {c.body for c in find_copies(ext.model)}
+    faces, V, T = [], [], []
+    off = 0
+    for body, bm in zip(ext.model.bodies, res.bodies):
+        if body.index not in copied:
+            continue
+        faces.extend(ext.original_faces[f] for f in body.faces)
+        V.append(bm.vertices)
+        T.append(bm.triangles + off)
+        off += len(bm.vertices)
+    dev = measure(faces, np.concatenate(V), np.concatenate(T), tol=tol).to_dict()
+    assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
+
+
+def _placed(shape, trsfs):
+    from OCP.BRep import BRep_Builder
+    from OCP.TopoDS import TopoDS_Compound
+
+    comp = TopoDS_Compound()
+    bld = BRep_Builder()
+    bld.MakeCompound(comp)
+    for t in trsfs:
+        bld.Add(comp, shape.Moved(TopLoc_Location(t)))
+    return comp
+
+
+def _rigid(angle_rad: float, shift) -> gp_Trsf:
+    r = gp_Trsf()
+    r.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(0.3, -0.5, 0.8)), angle_rad)
+    t = gp_Trsf()
+    t.SetTranslation(gp_Vec(*shift))
+    return t * r
+
+
+def test_rotated_placements_of_the_bracket(samples_dir):
+    shape = read_step_plain(str(samples_dir / "bracket.step"))
+    ext = extract(from_object(_placed(shape, [gp_Trsf(), _rigid(0.7, (500.0, -20.0, 3.0)),
+                                              _rigid(-2.1, (1e5, 4e4, -7e4))])))
+    tol = resolve_tolerance(extract(from_object(shape)).model, None, 1e-2)
+    got, copies = _compare(ext.model, tol)
+    assert [c.body for c in copies] == [1, 2]
+
+
+def test_mirrored_or_scaled_placements_are_meshed_on_their_own(samples_dir):
+    shape = read_step_plain(str(samples_dir / "bracket.step"))
+    mirror = gp_Trsf()
+    mirror.SetMirror(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(1, 0, 0)).Location())  # point mirror: det -1
+    scaled = gp_Trsf()
+    scaled.SetScale(gp_Pnt(0, 0, 0), 2.0)
+    ext = extract(from_object(_placed(shape, [gp_Trsf(), mirror, scaled])))
+    assert find_copies(ext.model) == []
+
+
+def test_a_copy_that_differs_is_meshed_on_its_own(samples_dir):
+    """The checks can fail: a copy whose control point moved by 1e-6 of the part, or whose
+    recorded placement is wrong, is not a copy."""
+    shape = read_step_plain(str(samples_dir / "bracket.step"))
+    model = extract(from_object(_placed(shape, [gp_Trsf(), _rigid(0.7, (500.0, -20.0, 3.0))]))).model
+    assert len(find_copies(model)) == 1
+    # a wrong placement
+    bad = replace(model, bodies=[model.bodies[0], replace(model.bodies[1], placement=model.bodies[0].placement)])
+    assert find_copies(bad) == []
+    # one control point of one face of the copy moved
+    f = model.bodies[1].faces[3]
+    face = model.faces[f]
+    net = face.patches[0].net.copy()
+    net[0, 0, :3] += 1e-6 * np.abs(net[..., :3]).max() * net[0, 0, 3]
+    faces = list(model.faces)
+    faces[f] = replace(face, patches=[replace(face.patches[0], net=net)] + face.patches[1:])
+    assert find_copies(replace(model, faces=faces)) == []
+    # a different prototype value: not the same part
+    other = replace(model, bodies=[model.bodies[0], replace(model.bodies[1], prototype=99)])
+    assert find_copies(other) == []
+
+
+def test_cli_assembly_same_triangles_either_way(samples_dir, tmp_path):
+    """``ratess.mesh`` on the bundled assembly: two of its four bodies are copies."""
+    import ratess
+
+    m = ratess.mesh(str(samples_dir / "assembly.step"), tol_rel=1e-2)
+    ext = extract(load(str(samples_dir / "assembly.step")))
+    tol = resolve_tolerance(ext.model, None, 1e-2)
+    ref = tessellate(ext.model, tol, instances=False)
+    assert len(m.faces) == len(ref.combined()[1])
+    with pytest.raises(ratess.RatessError):
+        tessellate(ext.model, tol, instances="yes")
