@@ -98,8 +98,8 @@ def convert(
     in a STEP file's names are decoded ("UTF8", "CP1251", ...; default: UTF8 when the file
     is valid UTF-8, else CP1252).  ``progress(faces_done, faces_total)`` is called as
     faces are meshed (see :func:`ratess.meshing.tessellate`).  ``workers``: processes
-    for the meshing (None: every core, on Linux; 1: this process only; the mesh is the
-    same either way).
+    for the conversion and the meshing (None: every core, on Linux; 1: this process
+    only; the mesh is the same either way).
     """
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")
@@ -107,7 +107,7 @@ def convert(
     from .occ.topology import extract
 
     doc = load(source, unit=unit, codepage=codepage)
-    ext = extract(doc)
+    ext = extract(doc, workers=workers)
     model = ext.model
     where = model.source or "input"
     if not model.faces:

@@ -209,3 +209,46 @@ def test_a_failed_fork_runs_the_items_here(monkeypatch):
 
     monkeypatch.setattr(os, "fork", no_fork)
     assert fork_map(_square, list(range(20)), 2, min_items=2) == [(0, i * i) for i in range(20)]
+
+
+@linux
+def test_conversion_apart_gives_the_same_meshes(samples_dir, corpus_dir, monkeypatch):
+    """Prototypes NurbsConverted apart on two processes (sent back in OCC's binary
+    format) give the same model as converting them together: the same meshes and
+    reports.  The threshold is lowered so that these small assemblies go apart."""
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    monkeypatch.setattr(T, "_PARALLEL_MIN_FACES", 2)
+    taken = []
+    real = T._convert_apart
+
+    def spy(*a, **k):
+        out = real(*a, **k)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(T, "_convert_apart", spy)
+    for path in (samples_dir / "assembly.step", corpus_dir / "asitus" / "as1-oc-214.stp"):
+        doc = load(str(path))
+        one = T.extract(doc, workers=1).model
+        two = T.extract(doc, workers=2).model
+        tol = resolve_tolerance(one, None, 1e-2)
+        _same(tessellate(one, tol, workers=1), tessellate(two, tol, workers=1))
+    assert taken == [False, True, False, True]
+
+
+def test_prototypes_sharing_an_edge_are_converted_together(samples_dir):
+    from OCP.TopLoc import TopLoc_Location
+
+    from ratess.occ import topology as T
+    from ratess.occ.brepmesh import read_step_plain
+
+    shape = read_step_plain(str(samples_dir / "bracket.step"))
+    faces = T._explore(shape, T.TopAbs_FACE)
+    assert T._shares_subshapes([faces[0].Located(TopLoc_Location()), faces[1].Located(TopLoc_Location())]) \
+        == any(e.IsSame(g) for e in T._explore(faces[0], T.TopAbs_EDGE) for g in T._explore(faces[1], T.TopAbs_EDGE))
+    assert not T._shares_subshapes([shape, read_step_plain(str(samples_dir / "bracket.step"))])
+    assert T._convert_apart([shape, shape], [0, 1], 2) is None  # one TShape twice: shared

@@ -1,7 +1,8 @@
 """Extract the plain-data B-rep (:mod:`ratess.brep`) from a :class:`~ratess.occ.read.Document`.
 
 The whole document (all parts together) is converted once with
-``BRepBuilderAPI_NurbsConvert``; every face, edge and vertex of the converted shape gets one
+``BRepBuilderAPI_NurbsConvert`` (or, on several processes, each part's prototype apart:
+``_convert_apart``); every face, edge and vertex of the converted shape gets one
 global index (``IndexedMap`` of shapes: orientation-insensitive, location-sensitive, so
 located instances of one part give distinct edges and faces).
 
@@ -26,6 +27,7 @@ whole document) in ``Model.problems``.
 """
 from __future__ import annotations
 
+import io
 import math
 from dataclasses import dataclass
 
@@ -37,6 +39,7 @@ from OCP.BRepBndLib import BRepBndLib
 from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
 from OCP.BRepLib import BRepLib
 from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
+from OCP.BinTools import BinTools, BinTools_FormatVersion
 from OCP.Bnd import Bnd_Box
 from OCP.collections import Array1_double
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as ShapeMap
@@ -91,6 +94,7 @@ from ..brep import (
     to_local,
 )
 from ..errors import InvalidInputError
+from ..parallel import fork_map, resolve_workers
 from .read import Document, face_key
 
 SURFACE_TYPES = {
@@ -1284,13 +1288,66 @@ def _placement(shape) -> np.ndarray:
     return np.array([[tr.Value(r, c) for c in range(1, 5)] for r in range(1, 4)], dtype=np.float64)
 
 
-def _convert(protos: list, model_problems: list[str]):
-    """NurbsConvert the prototypes together (those that are not B-spline already); on
-    failure one by one; a prototype that cannot be converted is kept as is (its faces are
-    then converted face by face later)."""
+def _shares_subshapes(protos: list) -> bool:
+    """Whether two of ``protos`` share a face, edge or vertex (a TShape, whatever its
+    location): converted apart, they would no longer share it."""
+    seen: dict[int, int] = {}
+    for k, p in enumerate(protos):
+        for kind in (TopAbs_FACE, TopAbs_EDGE, TopAbs_VERTEX):
+            for s in _explore(p, kind):
+                key = hash(s.Located(TopLoc_Location()))
+                if seen.setdefault(key, k) != k:
+                    return True
+    return False
+
+
+def _nurbs_convert_bytes(proto) -> bytes:
+    """``proto`` NurbsConverted alone, in OCC's binary shape format (exact doubles; no
+    triangulations): what :func:`_convert_apart` sends back from a worker process."""
+    shape = BRepBuilderAPI_NurbsConvert(proto, True).Shape()
+    buf = io.BytesIO()
+    BinTools.Write_s(shape, buf, False, False, BinTools_FormatVersion.BinTools_FormatVersion_CURRENT)
+    return buf.getvalue()
+
+
+def _convert_apart(protos: list, todo: list[int], workers: int) -> list | None:
+    """The prototypes ``todo`` NurbsConverted one by one on ``workers`` processes
+    (:func:`ratess.parallel.fork_map`, the largest first), or None when that does not
+    apply or pay: one process, fewer than two prototypes to convert or
+    :data:`_PARALLEL_MIN_FACES` faces in them, prototypes that share sub-shapes, or a
+    conversion that raised (the caller then converts them together, as in one process).
+    Each prototype's modifications (surfaces, curves, pcurves, tolerances) depend on its
+    own sub-shapes only, so converting apart gives the same geometry as converting the
+    compound (tests/test_parallel.py compares whole meshes and reports)."""
+    if workers <= 1 or len(todo) < 2:
+        return None
+    sizes = [len(_explore(protos[k], TopAbs_FACE)) for k in todo]
+    if sum(sizes) < _PARALLEL_MIN_FACES or _shares_subshapes([protos[k] for k in todo]):
+        return None
+    res = fork_map(_nurbs_convert_bytes, [protos[k] for k in todo], workers, weights=sizes, min_items=2)
+    out = []
+    for k, (raised, val) in zip(todo, res):
+        if raised:
+            return None
+        shape = TopoDS_Shape()
+        BinTools.Read_s(shape, io.BytesIO(val))
+        out.append(shape.Oriented(protos[k].Orientation()))
+    return out
+
+
+def _convert(protos: list, model_problems: list[str], workers: int = 1):
+    """NurbsConvert the prototypes together (those that are not B-spline already), or
+    apart on several processes (:func:`_convert_apart`); on failure one by one; a
+    prototype that cannot be converted is kept as is (its faces are then converted face
+    by face later)."""
     todo = [k for k, p in enumerate(protos) if not _already_spline(p)]
     out = list(protos)
     if not todo:
+        return out
+    apart = _convert_apart(protos, todo, workers)
+    if apart is not None:
+        for k, shape in zip(todo, apart):
+            out[k] = shape
         return out
     try:
         nc = BRepBuilderAPI_NurbsConvert(_compound([protos[k] for k in todo]), True)
@@ -1316,7 +1373,13 @@ def _convert(protos: list, model_problems: list[str]):
     return out
 
 
-def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0) -> Extraction:
+# fewer faces than this in the prototypes to convert: one process (as the tessellator's
+# ratess.meshing._PARALLEL_MIN_FACES: below it the forks cost what they save)
+_PARALLEL_MIN_FACES = 64
+
+
+def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0, *,
+            workers: int | None = None) -> Extraction:
     """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
 
     ``check_rtol``: the deviation accepted between OCC's evaluation of a curve or surface
@@ -1325,7 +1388,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     ``use_tol_factor``: an edge use whose 3D curve and surface(pcurve) differ (OCC's own
     evaluation, 17 parameters) by more than this many times the edge tolerance is recorded
     as a face problem (a file whose tolerances understate its gaps, or a pcurve NurbsConvert
-    broke)."""
+    broke).
+    ``workers``: processes for the conversion of a document of several parts (None:
+    every core, on Linux; 1: this process only); the model does not depend on it."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
     for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)):
@@ -1345,7 +1410,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         if key not in proto_index:
             proto_index[key] = len(protos)
             protos.append(part.shape.Located(TopLoc_Location()))
-    converted = _convert(protos, model_problems)
+    converted = _convert(protos, model_problems, resolve_workers(workers))
 
     face_map, edge_map, vertex_map = ShapeMap(), ShapeMap(), ShapeMap()
     conv_parts = []
