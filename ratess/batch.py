@@ -354,7 +354,8 @@ def _convert_file(job: Job, opts: Options, progress) -> FileResult:
                         faces=len(conv.model.faces), triangles=int(len(triangles)),
                         bound=_finite_or_none(res.bound), tol=float(res.tol), notes=notes)
     side = f" (+ {out.with_suffix('.mtl').name}: colours)" if fmt == "obj" and colors is not None else ""
-    notes.append(f"{out}{side}: {len(triangles)} triangles, {len(res.bodies)} bodies, certified deviation <= "
+    placed = f" ({len(res.copies)} placed copies of parts meshed once)" if res.copies else ""
+    notes.append(f"{out}{side}: {len(triangles)} triangles, {len(res.bodies)} bodies{placed}, certified deviation <= "
                  f"{res.bound:.4g} {res.unit} (tol {res.tol:.4g})")
     if not opts.check:
         return result

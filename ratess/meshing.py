@@ -206,6 +206,9 @@ class MeshResult:
     source: str | None
     problems: list[str]
     seconds: float = 0.0
+    # body index -> the body whose mesh it is, moved (placed copies of one part; see
+    # ratess.instances): these bodies were not meshed on their own
+    copies: dict[int, int] = field(default_factory=dict)
 
     @property
     def bound(self) -> float:
@@ -252,7 +255,7 @@ class MeshResult:
         for b in self.bodies:
             info = {"index": b.index, "kind": b.kind, "name": b.name, "color": b.color,
                     "vertices": int(len(b.vertices)), "triangles": int(len(b.triangles)),
-                    "free_brep_edges": b.free_brep_edges}
+                    "free_brep_edges": b.free_brep_edges, "copy_of": self.copies.get(b.index)}
             info.update(_topology_checks(b.triangles, len(b.vertices)))
             tm_bodies.append(info)
         below = self.model_tolerance > self.tol
@@ -2714,6 +2717,7 @@ def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndar
     return MeshResult(
         tol=res.tol, method=res.method, bodies=bodies, faces=reports, model_tolerance=model.max_tolerance,
         unit=model.unit, source=model.source, problems=problems, seconds=res.seconds,
+        copies={c.body: c.rep for c in copies},
     )
 
 

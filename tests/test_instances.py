@@ -205,7 +205,7 @@ def test_a_copy_that_differs_is_meshed_on_its_own(samples_dir):
     assert find_copies(other) == []
 
 
-def test_cli_assembly_same_triangles_either_way(samples_dir, tmp_path):
+def test_api_assembly_same_triangles_either_way(samples_dir):
     """``ratess.mesh`` on the bundled assembly: two of its four bodies are copies."""
     import ratess
 
@@ -214,5 +214,23 @@ def test_cli_assembly_same_triangles_either_way(samples_dir, tmp_path):
     tol = resolve_tolerance(ext.model, None, 1e-2)
     ref = tessellate(ext.model, tol, instances=False)
     assert len(m.faces) == len(ref.combined()[1])
+    got = tessellate(ext.model, tol)
+    assert got.copies == {c.body: c.rep for c in find_copies(ext.model)} and len(got.copies) == 2
+    assert [b["copy_of"] for b in got.to_dict()["bodies"]] == [got.copies.get(i) for i in range(4)]
+    assert ref.copies == {}
     with pytest.raises(ratess.RatessError):
         tessellate(ext.model, tol, instances="yes")
+
+
+def test_cli_summary_names_the_copies(samples_dir, tmp_path):
+    from cli.main import main
+
+    out = tmp_path / "a.stl"
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(err):
+        code = main(["mesh", str(samples_dir / "assembly.step"), "-o", str(out), "--tol-rel", "1e-2"])
+    assert code == 0 and out.exists()
+    assert "4 bodies (2 placed copies of parts meshed once)" in err.getvalue()
