@@ -19,8 +19,9 @@ own, as before (never a silent change of what is meshed):
 * its extraction recorded the same prototype as the representative's, and both
   placements are rigid (orthonormal rotation part, determinant +1: no scaling, no mirror);
 * the two bodies have the same structure, face by face in order: surface type,
-  orientation, loops, edge uses (orientation, degenerate edges), extraction problem
-  counts; the edges and vertices correspond one to one;
+  orientation, loops, edge uses (orientation, degenerate edges); the edges and vertices
+  correspond one to one; no face of either has an extraction problem (such a face's
+  report speaks of its own edges and geometry);
 * no edge or face of either body is used by another body (so the copy's mesh shares no
   sample with a mesh made elsewhere);
 * geometry: the weights, parameter ranges and pcurves of the copy are exactly the
@@ -123,7 +124,7 @@ def _structure(model: Model, rep: Body, body: Body):
     for fa, fb in zip(rep.faces, body.faces):
         A, B = model.faces[fa], model.faces[fb]
         if (A.surface_type != B.surface_type or A.reversed != B.reversed or len(A.loops) != len(B.loops)
-                or len(A.patches) != len(B.patches) or len(A.problems) != len(B.problems)):
+                or len(A.patches) != len(B.patches) or A.problems or B.problems):
             return None
         for la, lb in zip(A.loops, B.loops):
             if la.outer != lb.outer or len(la.uses) != len(lb.uses):

@@ -2698,8 +2698,7 @@ def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndar
         for fa, fb in c.faces:
             ra = sub_reports[fa]  # its bound includes the part kept aside (>= allowance)
             face_b = model.faces[fb]
-            own = model.faces[fa].problems
-            notes = list(face_b.problems) + ra.notes[len(own):]
+            notes = list(ra.notes)  # (neither face has extraction notes: ratess.instances)
             notes.append(f"mesh of face {fa} (the same part, body {c.rep}) moved to this placement; "
                          f"the bound adds {allowance:.3g} for the rounding of the move and of the placement "
                          f"(the representative kept this aside)")

@@ -200,6 +200,10 @@ def test_a_copy_that_differs_is_meshed_on_its_own(samples_dir):
     faces = list(model.faces)
     faces[f] = replace(face, patches=[replace(face.patches[0], net=net)] + face.patches[1:])
     assert find_copies(replace(model, faces=faces)) == []
+    # a face with an extraction problem: its report would speak of its own edges
+    faces = list(model.faces)
+    faces[f] = replace(face, problems=["a pcurve off its edge"])
+    assert find_copies(replace(model, faces=faces)) == []
     # a different prototype value: not the same part
     other = replace(model, bodies=[model.bodies[0], replace(model.bodies[1], prototype=99)])
     assert find_copies(other) == []
