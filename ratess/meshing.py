@@ -2635,7 +2635,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         res = _tessellate(model, float(tol), method, shares, progress, n_workers)
         res.seconds = time.perf_counter() - t_start
         return res
-    sub, face_ids, edge_ids = reduce_model(model, {c.body for c in copies})
+    sub, face_ids, _ = reduce_model(model, {c.body for c in copies})
     # each representative meshes its faces with the copies' allowance kept aside (counted
     # like a conversion error), so that a copy's bound stays within tol
     keep = {}
@@ -2660,6 +2660,14 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         progress(len(model.faces), len(model.faces))
     res.seconds = time.perf_counter() - t_start
     return res
+
+
+def _result_problems(model: Model, reports: list) -> list[str]:
+    """The model's own problems, then every face report's, each prefixed by its face."""
+    problems = list(model.problems)
+    for r in reports:
+        problems.extend(f"face {r.index} ({r.surface_type}): {msg}" for msg in r.problems)
+    return problems
 
 
 def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndarray,
@@ -2702,20 +2710,15 @@ def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndar
             notes.append(f"mesh of face {fa} (the same part, body {c.rep}) moved to this placement; "
                          f"the bound adds {allowance:.3g} for the rounding of the move and of the placement "
                          f"(the representative kept this aside)")
-            bound = reports[fa].bound + allowance if math.isfinite(ra.bound) else ra.bound
-            bound = min(bound, ra.bound) if math.isfinite(ra.bound) else bound
+            bound = reports[fa].bound + allowance  # <= ra.bound: the reserve covers the allowance
             reports[fb] = dc_replace(
                 ra, index=fb, name=face_b.name, notes=notes, problems=list(ra.problems), steps=list(ra.steps),
                 methods=list(ra.methods), bound=bound, conversion_error=face_b.conversion_error,
             )
     bodies = [by_index[b.index] for b in model.bodies]
-    problems = list(model.problems)
-    for r in reports:
-        for msg in r.problems:
-            problems.append(f"face {r.index} ({r.surface_type}): {msg}")
     return MeshResult(
         tol=res.tol, method=res.method, bodies=bodies, faces=reports, model_tolerance=model.max_tolerance,
-        unit=model.unit, source=model.source, problems=problems, seconds=res.seconds,
+        unit=model.unit, source=model.source, problems=_result_problems(model, reports), seconds=res.seconds,
         copies={c.body: c.rep for c in copies},
     )
 
@@ -2888,10 +2891,7 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
             vertices=allp[used], triangles=inv.reshape(-1, 3).astype(np.int64),
             normals=normals[used], triangle_face=TF.astype(np.int64),
         ))
-    problems = list(model.problems)
-    for p in tess.plans:
-        for msg in p.report.problems:
-            problems.append(f"face {p.face.index} ({p.face.surface_type}): {msg}")
+    problems = _result_problems(model, [p.report for p in tess.plans])
     return MeshResult(
         tol=float(tol), method=method, bodies=bodies, faces=[p.report for p in tess.plans],
         model_tolerance=model.max_tolerance, unit=model.unit, source=model.source,
