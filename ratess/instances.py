@@ -11,7 +11,9 @@ Why the moved mesh keeps the guarantee (``docs/guarantee.md``, section "Placed c
 the copy's surfaces are the representative's moved by ``M`` (both are the prototype's
 surfaces under a placement), a rigid motion keeps every distance, so the representative's
 certified bound holds for the copy up to the rounding of ``M`` and of its application,
-which is bounded (:func:`rounding_allowance`) and added to the copy's bound.
+which is bounded (:func:`rounding_allowance`) and added to the copy's bound; the
+representative meshes within ``tol`` minus that allowance (:func:`reserve`, kept aside
+like a conversion error), so the copy's bound stays within ``tol``.
 
 A body becomes a copy only when every check below holds; otherwise it is meshed on its
 own, as before (never a silent change of what is meshed):
