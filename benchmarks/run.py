@@ -11,6 +11,10 @@ For every model and every relative tolerance (times the bounding-box diagonal th
   within tol both ways (:func:`ratess.occ.brepmesh.brepmesh_tuned`), then meshed again
   in a fresh process at that deflection for the time and memory.
 
+``--repeat N`` runs every timed job N times, in turn with the others of its case, and keeps
+its fastest run (all times in the JSON's ``times_s``): single runs on this machine vary by
++-30 %.
+
 Every job runs in its own subprocess (``--timeout`` seconds, then killed: recorded as
 ``timeout``); peak memory is the child's ``ru_maxrss`` from ``os.wait4``.  The timed
 jobs run one at a time; verification and tuning (not timed against anything) run on
@@ -276,11 +280,15 @@ def main(argv=None) -> int:
                     help="wall-time budget in seconds: no case starts after it (recorded as not_run)")
     ap.add_argument("--order", choices=("given", "size"), default="given",
                     help="case order: as given, or by file size (small first)")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="run each timed job this many times (in turn) and keep its fastest run")
     ap.add_argument("--time-variants", action="store_true",
                     help="also time ratess in one process and BRepMesh in parallel mode (timings only)")
     ap.add_argument("--tightness", action="store_true",
                     help="also the bound-tightness report (ratess's step / largest uniform step within tol)")
     args = ap.parse_args(argv)
+    if args.repeat < 1:
+        ap.error("--repeat must be at least 1")
     if args.from_json:
         data = json.loads(args.from_json.read_text(encoding="utf-8"))
         print(table(data["rows"]))
@@ -326,18 +334,25 @@ def main(argv=None) -> int:
             continue
         tol = tr * pr["diag"]
         results = {}
-        for m in ("ratess", "brepmesh"):
-            out = work / f"{i}_{m}.stl"
-            r = run_job(m, f, tol, out, timeout=args.timeout)
-            r["mesh"] = str(out)
-            r["deflection"] = tol if m == "brepmesh" else None
-            results[m] = r
-            log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
-                f"{r.get('triangles', '')} tris {r.get('error', '')}")
+        timed_jobs = [("ratess", "ratess", ()), ("brepmesh", "brepmesh", ())]
         if args.time_variants:  # the same meshes (ratess's does not depend on its processes)
-            for m, kind, extra in (("ratess_1proc", "ratess", 1), ("brepmesh_par", "brepmesh", 1)):
-                r = run_job(kind, f, tol, work / f"{i}_{m}.stl", extra, timeout=args.timeout)
-                results[m] = r
+            timed_jobs += [("ratess_1proc", "ratess", (1,)), ("brepmesh_par", "brepmesh", (1,))]
+        # --repeat: the timed jobs in turn, N rounds; each keeps its fastest run (the
+        # machine's noise between single runs is +-30 %: docs/benchmarks.md, run 14)
+        for rep in range(args.repeat):
+            for m, kind, extra in timed_jobs:
+                out = work / f"{i}_{m}.stl"
+                r = run_job(kind, f, tol, out, *extra, timeout=args.timeout)
+                r["mesh"] = str(out)
+                r["deflection"] = tol if kind == "brepmesh" else None
+                prev = results.get(m)
+                times = (prev or {}).get("times_s", []) + ([r["time_s"]] if r.get("status") == "ok" else [])
+                if prev is None or (r.get("status") == "ok" and prev.get("status") == "ok"
+                                    and r["time_s"] < prev["time_s"]):
+                    results[m] = r
+                elif prev.get("status") == "ok" and r.get("status") != "ok":
+                    results[m] = dict(r)  # a run that failed: the case failed
+                results[m]["times_s"] = times
                 log(f"{label(f)} {tr:g} {m}: {r['status']} {r.get('time_s', float('nan')):.2f}s "
                     f"{r.get('triangles', '')} tris {r.get('error', '')}")
         vfuts = {m: pool.submit(run_job, "verify", f, results[m]["mesh"], tol, timeout=vt)
@@ -353,7 +368,14 @@ def main(argv=None) -> int:
             history[f"{label(f)}@{tr:g}"] = t.get("history", [])
             r = {"status": t["status"], "error": t.get("error"), "tune": t}
             if t["status"] == "ok":
-                timed = run_job("brepmesh", f, t["deflection"], work / f"{i}_tuned.stl", timeout=args.timeout)
+                timed = None
+                for rep in range(args.repeat):
+                    run = run_job("brepmesh", f, t["deflection"], work / f"{i}_tuned.stl", timeout=args.timeout)
+                    if timed is None or run["status"] != "ok" or (
+                            timed["status"] == "ok" and run["time_s"] < timed["time_s"]):
+                        timed = run
+                    if run["status"] != "ok":
+                        break
                 r.update({k: timed.get(k) for k in ("time_s", "peak_rss_mb", "base_rss_mb")})
                 if timed["status"] != "ok":
                     r["status"], r["error"] = timed["status"], timed.get("error")
@@ -410,9 +432,10 @@ def _case_rows(f: Path, tr: float, tol: float, results: dict, preps: dict) -> li
                     row["tight_" + k if not k.startswith("tight") else k] = r[k]
             rows.append(row)
             continue
-        for k in ("time_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection", "problems"):
+        for k in ("time_s", "times_s", "peak_rss_mb", "base_rss_mb", "triangles", "watertight", "deflection",
+                  "problems"):
             if r.get(k) is not None:
-                row[k] = r[k]
+                row[k] = r[k]  # (times_s, every run of --repeat: in the JSON only)
         v = r.get("verify") if m != "brepmesh_tuned" else r.get("tune")
         if m == "brepmesh_tuned" and v is not None and v.get("status") == "ok":
             row.update({k: v[k] for k in ("deflection", "triangles", "tune_steps", "tune_s", "watertight")})

@@ -150,7 +150,9 @@ class ModelInfo:
         d = self.to_dict()
         lines = [f"{self.source or 'model'}  (unit {self.unit})"]
         kinds = ", ".join(f"{n} {k}{'s' if n != 1 else ''}" for k, n in d["body_kinds"].items()) or "none"
-        lines.append(f"bodies      {len(self.bodies)} ({kinds})")
+        n_copies = sum(1 for b in self.bodies if b.get("copy_of") is not None)
+        placed = f"; {n_copies} placed copies of parts, meshed once" if n_copies else ""
+        lines.append(f"bodies      {len(self.bodies)} ({kinds}{placed})")
         lines.append(f"faces       {len(self.faces)}: " + ", ".join(f"{n} {k}" for k, n in self.surface_types.items()))
         lines.append(f"patches     {d['patches']} Bézier, {d['rational_patches']} rational; degrees "
                      + ", ".join(f"{k}: {n}" for k, n in self.degrees.items()))
@@ -360,6 +362,7 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
     triangle counts (see the module docstring).  Raises :class:`InvalidInputError` for
     bad tolerances or methods."""
     from .api import resolve_tolerance
+    from .instances import find_copies, reduce_model
     from .meshing import _GRID_GAP, SURFACE_METHODS, _edge_initial_params, plan
 
     t_start = time.perf_counter()
@@ -368,15 +371,30 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
     lo, hi = _bbox(model)
     diag = 0.0 if lo is None else float(np.linalg.norm(hi - lo))
     faces = [_face_basics(f) for f in model.faces]
-    bodies = [{"index": b.index, "kind": b.kind, "name": b.name, "faces": len(b.faces)} for b in model.bodies]
+    # placed copies of one part are meshed once (ratess.instances): planned once here too
+    copies = find_copies(model)
+    copy_of = {c.body: c.rep for c in copies}
+    bodies = [{"index": b.index, "kind": b.kind, "name": b.name, "faces": len(b.faces),
+               "copy_of": copy_of.get(b.index)} for b in model.bodies]
     tolerance = None
     if tol is not None or tol_rel is not None:
         abs_tol = resolve_tolerance(model, tol, tol_rel)
         tolerance = {"tol": abs_tol, "tol_rel": None if tol_rel is None else float(tol_rel),
                      "diagonal": None if tol_rel is None else diag}
         # the a-priori count: the Theorem-4 steps alone (see the module docstring)
-        _predict(model, faces, plan(model, abs_tol, method=method, shares={"lattice": 1.0}), _GRID_GAP,
-                 _edge_initial_params)
+        if copies:
+            sub, face_ids, _ = reduce_model(model, set(copy_of))
+            _predict(sub, [faces[int(f)] for f in face_ids],
+                     plan(sub, abs_tol, method=method, shares={"lattice": 1.0}), _GRID_GAP, _edge_initial_params)
+            for c in copies:
+                for fa, fb in c.faces:
+                    src, dst = faces[fa], faces[fb]
+                    dst.sub_patches, dst.steps, dst.grid_cells = src.sub_patches, list(src.steps), src.grid_cells
+                    dst.boundary_samples, dst.triangles, dst.problems = (src.boundary_samples, src.triangles,
+                                                                         list(src.problems))
+        else:
+            _predict(model, faces, plan(model, abs_tol, method=method, shares={"lattice": 1.0}), _GRID_GAP,
+                     _edge_initial_params)
     return ModelInfo(source=model.source, unit=model.unit, bodies=bodies, faces=faces,
                      bbox_min=None if lo is None else lo.tolist(),
                      bbox_max=None if hi is None else hi.tolist(), diagonal=diag, tolerance=tolerance,

@@ -238,3 +238,28 @@ def test_cli_summary_names_the_copies(samples_dir, tmp_path):
         code = main(["mesh", str(samples_dir / "assembly.step"), "-o", str(out), "--tol-rel", "1e-2"])
     assert code == 0 and out.exists()
     assert "4 bodies (2 placed copies of parts meshed once)" in err.getvalue()
+
+
+def test_info_plans_each_part_once_with_the_same_prediction(samples_dir, monkeypatch):
+    """``ratess info`` plans the representatives only and gives each copy its
+    representative's plan and prediction.  Planning each placement on its own gives the
+    same counts here, face by face, though not the same steps: the bounds are not
+    invariant under rotation (the copies' steps are their representatives')."""
+    import ratess.instances as inst
+    from ratess.info import describe
+
+    model = extract(load(str(samples_dir / "assembly.step"))).model
+    got = describe(model, tol_rel=1e-2)
+    monkeypatch.setattr(inst, "find_copies", lambda m: [])
+    ref = describe(model, tol_rel=1e-2)
+
+    def fields(info):
+        return [(f.triangles, f.boundary_samples, f.grid_cells, f.sub_patches) for f in info.faces]
+
+    assert fields(got) == fields(ref) and got.predicted_triangles == ref.predicted_triangles
+    monkeypatch.undo()
+    for c in inst.find_copies(model):
+        for fa, fb in c.faces:
+            assert got.faces[fb].steps == got.faces[fa].steps
+    assert [b["copy_of"] for b in got.bodies].count(None) == 2 and "2 placed copies" in got.to_text()
+    assert all(b["copy_of"] is None for b in ref.bodies)
