@@ -383,7 +383,7 @@ def describe(model: Model, tol: float | None = None, *, tol_rel: float | None = 
                      "diagonal": None if tol_rel is None else diag}
         # the a-priori count: the Theorem-4 steps alone (see the module docstring)
         if copies:
-            sub, face_ids, _ = reduce_model(model, set(copy_of))
+            sub, face_ids = reduce_model(model, set(copy_of))
             _predict(sub, [faces[int(f)] for f in face_ids],
                      plan(sub, abs_tol, method=method, shares={"lattice": 1.0}), _GRID_GAP, _edge_initial_params)
             for c in copies:

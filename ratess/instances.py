@@ -231,11 +231,11 @@ def find_copies(model: Model) -> list[Copy]:
     return out
 
 
-def reduce_model(model: Model, drop: set[int]) -> tuple[Model, np.ndarray, np.ndarray]:
+def reduce_model(model: Model, drop: set[int]) -> tuple[Model, np.ndarray]:
     """``model`` without the bodies whose positions are in ``drop``, their faces and the
-    edges only they use: ``(sub model, face_ids, edge_ids)``, where ``face_ids[k]`` /
-    ``edge_ids[k]`` is the index in ``model`` of the sub model's face / edge ``k``
-    (faces and edges renumbered in their original order; vertices kept as they are)."""
+    edges only they use: ``(sub model, face_ids)``, where ``face_ids[k]`` is the index in
+    ``model`` of the sub model's face ``k`` (faces and edges renumbered in their original
+    order; vertices kept as they are)."""
     gone_faces = {f for b in model.bodies if b.index in drop for f in b.faces}
     keep_f = [f for f in range(len(model.faces)) if f not in gone_faces]
     used_by_kept: set[int] = set()
@@ -258,7 +258,7 @@ def reduce_model(model: Model, drop: set[int]) -> tuple[Model, np.ndarray, np.nd
     bodies = [dc_replace(b, faces=[fmap[f] for f in b.faces]) for b in model.bodies if b.index not in drop]
     sub = Model(vertices=model.vertices, edges=edges, faces=faces, bodies=bodies, unit=model.unit,
                 source=model.source, problems=list(model.problems))
-    return sub, np.asarray(keep_f, dtype=np.int64), np.asarray(keep_e, dtype=np.int64)
+    return sub, np.asarray(keep_f, dtype=np.int64)
 
 
 def reserve(model: Model, copy: Copy) -> float:

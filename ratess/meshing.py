@@ -2635,7 +2635,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
         res = _tessellate(model, float(tol), method, shares, progress, n_workers)
         res.seconds = time.perf_counter() - t_start
         return res
-    sub, face_ids, _ = reduce_model(model, {c.body for c in copies})
+    sub, face_ids = reduce_model(model, {c.body for c in copies})
     # each representative meshes its faces with the copies' allowance kept aside (counted
     # like a conversion error), so that a copy's bound stays within tol
     keep = {}
