@@ -251,4 +251,4 @@ def test_prototypes_sharing_an_edge_are_converted_together(samples_dir):
     assert T._shares_subshapes([faces[0].Located(TopLoc_Location()), faces[1].Located(TopLoc_Location())]) \
         == any(e.IsSame(g) for e in T._explore(faces[0], T.TopAbs_EDGE) for g in T._explore(faces[1], T.TopAbs_EDGE))
     assert not T._shares_subshapes([shape, read_step_plain(str(samples_dir / "bracket.step"))])
-    assert T._convert_apart([shape, shape], [0, 1], 2) is None  # one TShape twice: shared
+    assert T._convert_apart([shape, shape], 2) is None  # one TShape twice: shared

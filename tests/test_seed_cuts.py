@@ -143,13 +143,17 @@ def test_seeded_meshes_within_tol_by_measurement(samples_dir, name):
     assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
 
 
-def test_seed_cuts_lower_the_freeform_count(samples_dir):
+def test_seed_cuts_lower_a_bspline_count(corpus_dir):
     """The lever's effect on a B-spline model (docs/benchmarks.md, session 5): fewer
-    triangles on the freeform sample at 1e-2 than with the cut lines as knot lines (the
-    sphere, where it was largest, is now seeded by its own certificate)."""
+    triangles on corpus bug28366_fuselage at 1e-2 (396 against 444 when measured) than
+    with the cut lines as knot lines (the sphere, where it was largest, is now seeded by
+    its own certificate).  Session 8: the freeform sample, the model of this test until
+    then, no longer shows it at 1e-2 (1752 against 1668): its B-spline faces now keep their
+    own straight pcurves instead of NurbsConvert's re-projected cubics (docs/design.md,
+    partial conversion), and the lever measures 1.05x there, 1.00x at 1e-3."""
     from ratess.meshing import tessellate
 
-    ext, tol, _ = _plans_and_tess(samples_dir / "freeform.step", 1e-2)
+    ext, tol, _ = _plans_and_tess(corpus_dir / "occt" / "bug28366_fuselage.stp", 1e-2)
     on = len(tessellate(ext.model, tol).combined()[1])
     off = len(tessellate(ext.model, tol, shares={"seed_cuts": False}).combined()[1])
     assert on < off

@@ -2,9 +2,12 @@
 
 The whole document (all parts together) is converted once with
 ``BRepBuilderAPI_NurbsConvert`` (or, on several processes, each part's prototype apart:
-``_convert_apart``); every face, edge and vertex of the converted shape gets one
-global index (``IndexedMap`` of shapes: orientation-insensitive, location-sensitive, so
-located instances of one part give distinct edges and faces).
+``_convert_apart``), except the faces NurbsConvert would only re-project
+(``_faces_to_convert``: B-spline faces with B-spline or line curves, kept as read); every
+face, edge and vertex gets one global index, its index among the *original* parts'
+sub-shapes (``IndexedMap`` of shapes: orientation-insensitive, location-sensitive, so
+located instances of one part give distinct edges and faces), which its converted image
+shares (``_Numbering``).
 
 Sharing.  OCCT's modifier maps located sub-shapes, so converting a compound holding several
 located instances of one part would convert each instance anew.  We therefore convert the
@@ -950,7 +953,7 @@ def _uv_tol(cf, check_rtol: float) -> float:
     return check_rtol * uv_size * 10
 
 
-def _prefill_pcurves(conv_parts, check_rtol: float, ptol: float, cache: dict) -> None:
+def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) -> None:
     """Convert the pcurves :func:`_wire_uses` will meet, all checks in one batch
     (:func:`_curves_to_pieces`), into ``cache`` as :func:`_pcurve_pieces` keeps them (the
     same key: the pcurve's identity, range and tolerance, so an entry is what
@@ -958,8 +961,8 @@ def _prefill_pcurves(conv_parts, check_rtol: float, ptol: float, cache: dict) ->
     (whose loops are never read) are left alone; anything that raises is left to the
     extraction, to raise there."""
     jobs, keys, seen = [], [], set()
-    for cp in conv_parts:
-        for cf in _explore(cp, TopAbs_FACE):
+    for cf in conv_faces:
+        if True:
             try:
                 tol = _uv_tol(cf, check_rtol)
                 fwd = TopoDS.Face(cf.Oriented(TopAbs_FORWARD))
@@ -1301,76 +1304,158 @@ def _shares_subshapes(protos: list) -> bool:
     return False
 
 
-def _nurbs_convert_bytes(proto) -> bytes:
-    """``proto`` NurbsConverted alone, in OCC's binary shape format (exact doubles; no
+def _nurbs_convert_bytes(item) -> bytes:
+    """``item`` NurbsConverted alone, in OCC's binary shape format (exact doubles; no
     triangulations): what :func:`_convert_apart` sends back from a worker process."""
-    shape = BRepBuilderAPI_NurbsConvert(proto, True).Shape()
+    shape = BRepBuilderAPI_NurbsConvert(item, True).Shape()
     buf = io.BytesIO()
     BinTools.Write_s(shape, buf, False, False, BinTools_FormatVersion.BinTools_FormatVersion_CURRENT)
     return buf.getvalue()
 
 
-def _convert_apart(protos: list, todo: list[int], workers: int) -> list | None:
-    """The prototypes ``todo`` NurbsConverted one by one on ``workers`` processes
+def _convert_apart(items: list, workers: int) -> list | None:
+    """The shapes ``items`` NurbsConverted one by one on ``workers`` processes
     (:func:`ratess.parallel.fork_map`, the largest first), or None when that does not
-    apply or pay: one process, fewer than two prototypes to convert or
-    :data:`_PARALLEL_MIN_FACES` faces in them, prototypes that share sub-shapes, or a
-    conversion that raised (the caller then converts them together, as in one process).
-    Each prototype's modifications (surfaces, curves, pcurves, tolerances) depend on its
-    own sub-shapes only, so converting apart gives the same geometry as converting the
-    compound (tests/test_parallel.py compares whole meshes and reports)."""
-    if workers <= 1 or len(todo) < 2:
+    apply or pay: one process, fewer than two items or :data:`_PARALLEL_MIN_FACES` faces
+    in them, items that share sub-shapes, or a conversion that raised (the caller then
+    converts them together, as in one process).  Each item's modifications (surfaces,
+    curves, pcurves, tolerances) depend on its own sub-shapes only, so converting apart
+    gives the same geometry as converting the compound (tests/test_parallel.py compares
+    whole meshes and reports)."""
+    if workers <= 1 or len(items) < 2:
         return None
-    sizes = [len(_explore(protos[k], TopAbs_FACE)) for k in todo]
-    if sum(sizes) < _PARALLEL_MIN_FACES or _shares_subshapes([protos[k] for k in todo]):
+    sizes = [len(_explore(it, TopAbs_FACE)) for it in items]
+    if sum(sizes) < _PARALLEL_MIN_FACES or _shares_subshapes(items):
         return None
-    res = fork_map(_nurbs_convert_bytes, [protos[k] for k in todo], workers, weights=sizes, min_items=2)
+    res = fork_map(_nurbs_convert_bytes, items, workers, weights=sizes, min_items=2)
     out = []
-    for k, (raised, val) in zip(todo, res):
+    for it, (raised, val) in zip(items, res):
         if raised:
             return None
         shape = TopoDS_Shape()
         BinTools.Read_s(shape, io.BytesIO(val))
-        out.append(shape.Oriented(protos[k].Orientation()))
+        out.append(shape.Oriented(it.Orientation()))
     return out
 
 
-def _convert(protos: list, model_problems: list[str], workers: int = 1):
-    """NurbsConvert the prototypes together (those that are not B-spline already), or
-    apart on several processes (:func:`_convert_apart`); on failure one by one; a
-    prototype that cannot be converted is kept as is (its faces are then converted face
-    by face later)."""
-    todo = [k for k, p in enumerate(protos) if not _already_spline(p)]
-    out = list(protos)
+@dataclass
+class _Region:
+    """What NurbsConvert made of one prototype: ``orig`` (the prototype itself, or a
+    compound of those of its faces that need converting) and its image ``conv`` (the
+    same structure: faces, edges and vertices in the same exploration order).
+    ``faces``: the positions, in ``_explore(prototype, TopAbs_FACE)``, of the faces of
+    ``orig`` (None: all of them, ``orig`` is the prototype)."""
+
+    orig: TopoDS_Shape
+    conv: TopoDS_Shape
+    faces: list[int] | None
+
+
+def _faces_to_convert(proto) -> list[int] | None:
+    """The positions (in ``_explore(proto, TopAbs_FACE)``) of the faces NurbsConvert has
+    work to do on, None for all of them.  A face that is a B-spline or Bézier surface
+    whose edge curves and pcurves are B-splines, Bézier curves or lines (the test of
+    :func:`_already_spline`) is kept as it is: converting its neighbours changes none of
+    its geometry (their B-spline edges are copied, their line edges become degree-1
+    B-splines with the same parameterization), while NurbsConvert would re-project each
+    of its pcurves (``ProjLib_ComputeApproxOnPolarSurface``: 2/3 of the conversion time
+    on corpus repatch-hpdc, for approximations of curves it already has exactly)."""
+    faces = _explore(proto, TopAbs_FACE)
+    keep = [_already_spline(f) for f in faces]
+    if not any(keep):
+        return None
+    return [j for j, k in enumerate(keep) if not k]
+
+
+def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[_Region | None]:
+    """NurbsConvert the prototypes together (those that are not B-spline already; of a
+    prototype, the faces :func:`_faces_to_convert` names), or apart on several processes
+    (:func:`_convert_apart`); on failure one by one.  Per prototype, the converted
+    :class:`_Region`, or None for a prototype left as it is (B-spline already, or whose
+    conversion failed: its faces are then converted face by face later)."""
+    out: list[_Region | None] = [None] * len(protos)
+    todo, items, picks = [], [], []
+    for k, p in enumerate(protos):
+        if _already_spline(p):
+            continue
+        pick = _faces_to_convert(p)
+        faces = _explore(p, TopAbs_FACE)
+        todo.append(k)
+        picks.append(pick)
+        items.append(p if pick is None else _compound([faces[j] for j in pick]))
     if not todo:
         return out
-    apart = _convert_apart(protos, todo, workers)
+    apart = _convert_apart(items, workers)
     if apart is not None:
-        for k, shape in zip(todo, apart):
-            out[k] = shape
+        for k, it, pick, shape in zip(todo, items, picks, apart):
+            out[k] = _Region(it, shape, pick)
         return out
     try:
-        nc = BRepBuilderAPI_NurbsConvert(_compound([protos[k] for k in todo]), True)
+        nc = BRepBuilderAPI_NurbsConvert(_compound(items), True)
         # ModifiedShape gives the image of the TShape, not of the oriented shape (a
-        # REVERSED face comes back FORWARD): put the prototype's orientation back
-        for k in todo:
-            out[k] = nc.ModifiedShape(protos[k]).Oriented(protos[k].Orientation())
+        # REVERSED face comes back FORWARD): put the item's orientation back
+        for k, it, pick in zip(todo, items, picks):
+            out[k] = _Region(it, nc.ModifiedShape(it).Oriented(it.Orientation()), pick)
         return out
     except Exception as exc:
         model_problems.append(
             f"NurbsConvert of the whole document failed ({type(exc).__name__}: {exc}); "
             "converting part by part (edges shared between parts are no longer shared)"
         )
-    for k in todo:
-        p = protos[k]
+    for k, it, pick in zip(todo, items, picks):
         try:
-            out[k] = BRepBuilderAPI_NurbsConvert(p, True).Shape().Oriented(p.Orientation())
+            out[k] = _Region(it, BRepBuilderAPI_NurbsConvert(it, True).Shape().Oriented(it.Orientation()), pick)
         except Exception as exc:
             model_problems.append(
                 f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
                 "its faces keep their original geometry"
             )
     return out
+
+
+class _Numbering:
+    """The model's numbering of one kind of sub-shape (faces, edges or vertices): their
+    index in the map of the *original* located parts (``orig``, an OCC ``IndexedMap``),
+    reached from an original sub-shape or from its converted image alike.
+
+    A prototype may be converted in part (:func:`_faces_to_convert`), so an edge between
+    a converted face and a kept one has two shapes, the converted one (in the converted
+    face) and the original (in the kept face); both get the original's index, and the
+    converted one stands for it (:meth:`FindKey`: its curve, range, tolerance and
+    vertices are NurbsConvert's, as when the whole prototype is converted).  The same
+    interface as the ``IndexedMap`` the extraction used before (1-based, 0 = absent)."""
+
+    def __init__(self, orig):
+        self.orig = orig
+        self.conv = ShapeMap()
+        self.conv_to: list[int] = [0]  # conv map index -> orig index
+        self.rep: dict[int, TopoDS_Shape] = {}
+
+    def add_image(self, conv_shape, orig_shape) -> bool:
+        """Record ``conv_shape`` as the image of ``orig_shape``; False when ``orig_shape``
+        is not in the original map."""
+        i = self.orig.FindIndex(orig_shape)
+        if i == 0:
+            return False
+        j = self.conv.Add(conv_shape)
+        if j == len(self.conv_to):
+            self.conv_to.append(i)
+        self.rep.setdefault(i, conv_shape)
+        return True
+
+    def FindIndex(self, shape) -> int:  # noqa: N802 (OCC's name)
+        i = self.orig.FindIndex(shape)
+        if i:
+            return i
+        j = self.conv.FindIndex(shape)
+        return self.conv_to[j] if j else 0
+
+    def FindKey(self, i: int):  # noqa: N802
+        rep = self.rep.get(i)
+        return rep if rep is not None else self.orig.FindKey(i)
+
+    def Extent(self) -> int:  # noqa: N802
+        return self.orig.Extent()
 
 
 # fewer faces than this in the prototypes to convert: one process (as the tessellator's
@@ -1410,40 +1495,72 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         if key not in proto_index:
             proto_index[key] = len(protos)
             protos.append(part.shape.Located(TopLoc_Location()))
-    converted = _convert(protos, model_problems, resolve_workers(workers))
+    regions = _convert(protos, model_problems, resolve_workers(workers))
 
+    # the model's numbering: the maps of the original located parts (the converted images
+    # have the same structure, so the same order), converted images recorded against them
     face_map, edge_map, vertex_map = ShapeMap(), ShapeMap(), ShapeMap()
-    conv_parts = []
+    for part in doc.parts:
+        TopExp.MapShapes_s(part.shape, TopAbs_FACE, face_map)
+        TopExp.MapShapes_s(part.shape, TopAbs_EDGE, edge_map)
+        TopExp.MapShapes_s(part.shape, TopAbs_VERTEX, vertex_map)
+    edge_num, vertex_num = _Numbering(edge_map), _Numbering(vertex_map)
+    # per prototype: its region's converted faces by position, and the (original,
+    # converted) edge and vertex pairs of the region, in exploration order
+    region_faces: list[dict[int, TopoDS_Shape] | None] = [None] * len(protos)
+    region_subs: list[list | None] = [None] * len(protos)
+    for k, reg in enumerate(regions):
+        if reg is None:
+            continue
+        fo, fc = _explore(reg.orig, TopAbs_FACE), _explore(reg.conv, TopAbs_FACE)
+        pos = reg.faces if reg.faces is not None else list(range(len(fo)))
+        pairs = []
+        for kind in (TopAbs_EDGE, TopAbs_VERTEX):
+            mo, mc = ShapeMap(), ShapeMap()
+            TopExp.MapShapes_s(reg.orig, kind, mo)
+            TopExp.MapShapes_s(reg.conv, kind, mc)
+            pairs.append([(mo.FindKey(i), mc.FindKey(i)) for i in range(1, min(mo.Extent(), mc.Extent()) + 1)])
+            if mo.Extent() != mc.Extent():
+                model_problems.append(f"part prototype {k}: {mo.Extent()} original "
+                                      f"{'edges' if kind == TopAbs_EDGE else 'vertices'} but {mc.Extent()} converted ones")
+        if len(fo) != len(fc) or len(pos) != len(fo):
+            model_problems.append(f"part prototype {k}: {len(fo)} original faces to convert but {len(fc)} converted ones")
+        region_faces[k] = dict(zip(pos, fc))
+        region_subs[k] = pairs
+
+    # per part, its faces (original, as in the model) and what the extraction reads
+    # (the converted image, or the original face where it was kept)
+    part_faces = []
     for part in doc.parts:
         k = proto_index[face_key(part.shape)]
-        cp = converted[k]
-        if part.shape.Orientation() != protos[k].Orientation():
-            cp = cp.Reversed()
-        cp = cp.Moved(part.shape.Location())
-        conv_parts.append(cp)
-        TopExp.MapShapes_s(cp, TopAbs_FACE, face_map)
-        TopExp.MapShapes_s(cp, TopAbs_EDGE, edge_map)
-        TopExp.MapShapes_s(cp, TopAbs_VERTEX, vertex_map)
+        loc = part.shape.Location()
+        flip = part.shape.Orientation() != protos[k].Orientation()
+        orig = _explore(part.shape, TopAbs_FACE)
+        conv = list(orig)
+        if region_faces[k] is not None:
+            for j, cf in region_faces[k].items():
+                if j < len(conv):
+                    cf = cf.Moved(loc)
+                    conv[j] = cf.Reversed() if flip else cf
+            for pairs, num in zip(region_subs[k], (edge_num, vertex_num)):
+                for so, sc in pairs:
+                    if not num.add_image(sc.Moved(loc), so.Moved(loc)):
+                        model_problems.append(f"part prototype {k}: a converted sub-shape has no original in the model")
+        part_faces.append((orig, conv))
 
-    # faces, bodies; the original face of each converted one by parallel exploration
+    # faces, bodies
     faces: list[Face | None] = [None] * face_map.Extent()
     original_faces: list = [None] * face_map.Extent()
     bodies = []
     # the 3D points of use_deviation per edge (shared by its faces), and the converted
     # pcurves (shared by the instances of a part), filled in one batch first
     cache: dict = {}
-    _prefill_pcurves(conv_parts, check_rtol, ptol, cache)
+    _prefill_pcurves([cf for _, conv in part_faces for cf in conv], check_rtol, ptol, cache)
     # pcurve check tolerance: the UV extent varies per face; use a relative one
-    for b, (part, cp) in enumerate(zip(doc.parts, conv_parts)):
-        orig = _explore(part.shape, TopAbs_FACE)
-        conv = _explore(cp, TopAbs_FACE)
-        if len(orig) != len(conv):
-            model_problems.append(
-                f"body {b}: {len(orig)} original faces but {len(conv)} converted ones"
-            )
+    for b, (part, (orig, conv)) in enumerate(zip(doc.parts, part_faces)):
         idxs: list[int] = []
         for of, cf in zip(orig, conv):
-            i = face_map.FindIndex(cf) - 1
+            i = face_map.FindIndex(of) - 1
             if i in idxs:
                 continue
             idxs.append(i)
@@ -1452,7 +1569,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             original_faces[i] = of
             try:
                 faces[i] = _extract_face(
-                    i, cf, of, edge_map, doc, tol, _uv_tol(cf, check_rtol), ptol, use_tol_factor,
+                    i, cf, of, edge_num, doc, tol, _uv_tol(cf, check_rtol), ptol, use_tol_factor,
                     cache,
                 )
             except Exception as exc:  # never crash on one face
@@ -1481,13 +1598,13 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
 
     vertices = []
     for i in range(1, vertex_map.Extent() + 1):
-        v = TopoDS.Vertex(vertex_map.FindKey(i))
+        v = TopoDS.Vertex(vertex_num.FindKey(i))
         vertices.append(
             Vertex(index=i - 1, point=np.array(_xyz(BRep_Tool.Pnt_s(v))), tolerance=float(BRep_Tool.Tolerance_s(v)))
         )
     edges = []
     edge_problems: dict[int, list[str]] = {}
-    eidx, ejobs = _edge_jobs(edge_map, tol)
+    eidx, ejobs = _edge_jobs(edge_num, tol)
     pre = {
         i: ((job[1], job[2]), res)
         for i, job, res in zip(eidx, ejobs, _curves_to_pieces(ejobs, 3, ptol))
@@ -1497,7 +1614,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         extra: list = []
         probs: list[str] = []
         try:
-            data = _extract_edge(i - 1, edge_map.FindKey(i), vertex_map, tol, ptol, probs, extra, pre)
+            data = _extract_edge(i - 1, edge_num.FindKey(i), vertex_num, tol, ptol, probs, extra, pre)
         except Exception as exc:
             probs.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
             data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
