@@ -212,43 +212,61 @@ def test_a_failed_fork_runs_the_items_here(monkeypatch):
 
 
 @linux
-def test_conversion_apart_gives_the_same_meshes(samples_dir, corpus_dir, monkeypatch):
-    """Prototypes NurbsConverted apart on two processes (sent back in OCC's binary
-    format) give the same model as converting them together: the same meshes and
-    reports.  The threshold is lowered so that these small assemblies go apart."""
+def test_conversion_in_pieces_gives_the_same_meshes(samples_dir, corpus_dir, monkeypatch):
+    """Documents NurbsConverted in pieces (ratess.occ.topology._pieces: whole prototypes
+    and, within a large one, compounds of its faces), each piece in its own call: on two
+    processes (sent back in OCC's binary format) the same model as in one process, so the
+    same meshes and reports.  The thresholds are lowered so that a single part (the
+    bracket, 23 faces) is cut into pieces too."""
     from ratess.api import resolve_tolerance
     from ratess.meshing import tessellate
     from ratess.occ import topology as T
     from ratess.occ.read import load
 
     monkeypatch.setattr(T, "_PARALLEL_MIN_FACES", 2)
+    monkeypatch.setattr(T, "_PIECE_MIN_FACES", 4)
     taken = []
-    real = T._convert_apart
+    real = T._convert_pieces
 
-    def spy(*a, **k):
-        out = real(*a, **k)
-        taken.append(out is not None)
-        return out
+    def spy(pieces, workers):
+        taken.append((len(pieces), len({k for k, _, _ in pieces}), workers))
+        return real(pieces, workers)
 
-    monkeypatch.setattr(T, "_convert_apart", spy)
-    for path in (samples_dir / "assembly.step", corpus_dir / "asitus" / "as1-oc-214.stp"):
+    monkeypatch.setattr(T, "_convert_pieces", spy)
+    for path in (samples_dir / "bracket.step", samples_dir / "assembly.step", corpus_dir / "asitus" / "as1-oc-214.stp"):
         doc = load(str(path))
         one = T.extract(doc, workers=1).model
         two = T.extract(doc, workers=2).model
+        assert not one.problems and not two.problems
         tol = resolve_tolerance(one, None, 1e-2)
         _same(tessellate(one, tol, workers=1), tessellate(two, tol, workers=1))
-    assert taken == [False, True, False, True]
+    # the bracket: one prototype in several pieces; every document on 1 then 2 processes
+    assert taken[0][0] > 1 and taken[0][1] == 1
+    assert [w for _, _, w in taken] == [1, 2] * 3
 
 
-def test_prototypes_sharing_an_edge_are_converted_together(samples_dir):
-    from OCP.TopLoc import TopLoc_Location
+def test_pieces_share_their_edges(samples_dir, monkeypatch):
+    """Cut into pieces, a part keeps its topology: the same faces, loops, edges and
+    vertices, numbered alike, as converted in one call, and every edge between two
+    pieces is one model edge used by both faces (sampled once: the mesh is watertight)."""
+    import trimesh
 
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
     from ratess.occ import topology as T
-    from ratess.occ.brepmesh import read_step_plain
+    from ratess.occ.read import load
 
-    shape = read_step_plain(str(samples_dir / "bracket.step"))
-    faces = T._explore(shape, T.TopAbs_FACE)
-    assert T._shares_subshapes([faces[0].Located(TopLoc_Location()), faces[1].Located(TopLoc_Location())]) \
-        == any(e.IsSame(g) for e in T._explore(faces[0], T.TopAbs_EDGE) for g in T._explore(faces[1], T.TopAbs_EDGE))
-    assert not T._shares_subshapes([shape, read_step_plain(str(samples_dir / "bracket.step"))])
-    assert T._convert_apart([shape, shape], 2) is None  # one TShape twice: shared
+    doc = load(str(samples_dir / "bracket.step"))
+    whole = T.extract(doc, workers=1).model
+    monkeypatch.setattr(T, "_PARALLEL_MIN_FACES", 2)
+    monkeypatch.setattr(T, "_PIECE_MIN_FACES", 4)
+    cut = T.extract(doc, workers=1).model
+
+    def structure(m):
+        return ([[[(u.edge, u.reversed) for u in lp.uses] for lp in f.loops] for f in m.faces],
+                [e.vertices for e in m.edges], len(m.vertices))
+
+    assert structure(cut) == structure(whole)
+    res = tessellate(cut, resolve_tolerance(cut, None, 1e-2))
+    V, T_, _, _ = res.combined()
+    assert res.certified and trimesh.Trimesh(V, T_, process=False).is_watertight

@@ -1,8 +1,8 @@
 """Extract the plain-data B-rep (:mod:`ratess.brep`) from a :class:`~ratess.occ.read.Document`.
 
 The whole document (all parts together) is converted once with
-``BRepBuilderAPI_NurbsConvert`` (or, on several processes, each part's prototype apart:
-``_convert_apart``), except the faces NurbsConvert would only re-project
+``BRepBuilderAPI_NurbsConvert`` (a larger one in pieces, each in its own call, on the
+processes there are: ``_convert_pieces``), except the faces NurbsConvert would only re-project
 (``_faces_to_convert``: B-spline faces with B-spline or line curves, kept as read); every
 face, edge and vertex gets one global index, its index among the *original* parts'
 sub-shapes (``IndexedMap`` of shapes: orientation-insensitive, location-sensitive, so
@@ -79,7 +79,7 @@ from OCP.TopAbs import (
 )
 from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
-from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Shape, TopoDS_Vertex
+from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Edge, TopoDS_Shape, TopoDS_Vertex
 
 from .. import bezier
 from ..brep import (
@@ -1291,60 +1291,22 @@ def _placement(shape) -> np.ndarray:
     return np.array([[tr.Value(r, c) for c in range(1, 5)] for r in range(1, 4)], dtype=np.float64)
 
 
-def _shares_subshapes(protos: list) -> bool:
-    """Whether two of ``protos`` share a face, edge or vertex (a TShape, whatever its
-    location): converted apart, they would no longer share it."""
-    seen: dict[int, int] = {}
-    for k, p in enumerate(protos):
-        for kind in (TopAbs_FACE, TopAbs_EDGE, TopAbs_VERTEX):
-            for s in _explore(p, kind):
-                key = hash(s.Located(TopLoc_Location()))
-                if seen.setdefault(key, k) != k:
-                    return True
-    return False
-
-
 def _nurbs_convert_bytes(item) -> bytes:
     """``item`` NurbsConverted alone, in OCC's binary shape format (exact doubles; no
-    triangulations): what :func:`_convert_apart` sends back from a worker process."""
+    triangulations): what :func:`_convert_pieces` sends back from a worker process."""
     shape = BRepBuilderAPI_NurbsConvert(item, True).Shape()
     buf = io.BytesIO()
     BinTools.Write_s(shape, buf, False, False, BinTools_FormatVersion.BinTools_FormatVersion_CURRENT)
     return buf.getvalue()
 
 
-def _convert_apart(items: list, workers: int) -> list | None:
-    """The shapes ``items`` NurbsConverted one by one on ``workers`` processes
-    (:func:`ratess.parallel.fork_map`, the largest first), or None when that does not
-    apply or pay: one process, fewer than two items or :data:`_PARALLEL_MIN_FACES` faces
-    in them, items that share sub-shapes, or a conversion that raised (the caller then
-    converts them together, as in one process).  Each item's modifications (surfaces,
-    curves, pcurves, tolerances) depend on its own sub-shapes only, so converting apart
-    gives the same geometry as converting the compound (tests/test_parallel.py compares
-    whole meshes and reports)."""
-    if workers <= 1 or len(items) < 2:
-        return None
-    sizes = [len(_explore(it, TopAbs_FACE)) for it in items]
-    if sum(sizes) < _PARALLEL_MIN_FACES or _shares_subshapes(items):
-        return None
-    res = fork_map(_nurbs_convert_bytes, items, workers, weights=sizes, min_items=2)
-    out = []
-    for it, (raised, val) in zip(items, res):
-        if raised:
-            return None
-        shape = TopoDS_Shape()
-        BinTools.Read_s(shape, io.BytesIO(val))
-        out.append(shape.Oriented(it.Orientation()))
-    return out
-
-
 @dataclass
 class _Region:
-    """What NurbsConvert made of one prototype: ``orig`` (the prototype itself, or a
-    compound of those of its faces that need converting) and its image ``conv`` (the
-    same structure: faces, edges and vertices in the same exploration order).
-    ``faces``: the positions, in ``_explore(prototype, TopAbs_FACE)``, of the faces of
-    ``orig`` (None: all of them, ``orig`` is the prototype)."""
+    """What NurbsConvert made of (part of) one prototype: ``orig`` (the prototype itself,
+    or a compound of some of its faces) and its image ``conv`` (the same structure:
+    faces, edges and vertices in the same exploration order).  ``faces``: the positions,
+    in ``_explore(prototype, TopAbs_FACE)``, of the faces of ``orig`` (None: all of
+    them, ``orig`` is the prototype)."""
 
     orig: TopoDS_Shape
     conv: TopoDS_Shape
@@ -1367,50 +1329,136 @@ def _faces_to_convert(proto) -> list[int] | None:
     return [j for j, k in enumerate(keep) if not k]
 
 
-def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[_Region | None]:
-    """NurbsConvert the prototypes together (those that are not B-spline already; of a
-    prototype, the faces :func:`_faces_to_convert` names), or apart on several processes
-    (:func:`_convert_apart`); on failure one by one.  Per prototype, the converted
-    :class:`_Region`, or None for a prototype left as it is (B-spline already, or whose
-    conversion failed: its faces are then converted face by face later)."""
-    out: list[_Region | None] = [None] * len(protos)
-    todo, items, picks = [], [], []
+# a document with at least _PARALLEL_MIN_FACES faces to convert is converted in about
+# this many pieces, of at least _PIECE_MIN_FACES faces each, whatever the processes (the
+# model must not depend on them): each piece in its own call, on the processes there are
+_PIECES = 8
+_PIECE_MIN_FACES = 32
+
+
+def _pieces(jobs: list) -> list[tuple[int, TopoDS_Shape, list[int] | None]]:
+    """``jobs`` ``[(k, item, positions)]`` (prototype, shape to convert, face positions or
+    None) cut into pieces of consecutive faces, None below :data:`_PARALLEL_MIN_FACES`
+    faces in all (the jobs are then converted together).  A job larger than the total
+    over :data:`_PIECES` (and than :data:`_PIECE_MIN_FACES`) is cut into roughly equal
+    compounds of its faces; the others stay whole.  The rule depends on the face counts
+    only, so the conversion is the same on one process or several.  An edge between two
+    pieces is converted in both (the same curve) and numbered once (:class:`_Numbering`)."""
+    sizes = [len(_explore(it, TopAbs_FACE)) for _, it, _ in jobs]
+    if sum(sizes) < _PARALLEL_MIN_FACES:
+        return None
+    target = max(sum(sizes) / _PIECES, float(_PIECE_MIN_FACES))
+    out = []
+    for (k, it, pos), n in zip(jobs, sizes):
+        c = int(min(max(round(n / target), 1), n))
+        if c <= 1:
+            out.append((k, it, pos))
+            continue
+        faces = _explore(it, TopAbs_FACE)
+        where = pos if pos is not None else list(range(n))
+        cuts = [round(i * n / c) for i in range(c + 1)]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            out.append((k, _compound(faces[a:b]), where[a:b]))
+    return out
+
+
+def _convert_pieces(pieces: list, workers: int) -> list:
+    """Each piece ``(k, item, positions)`` NurbsConverted in its own call, on ``workers``
+    processes (:func:`ratess.parallel.fork_map`, the largest first; a piece comes back
+    in OCC's binary format, exact doubles) or in this one: ``[(k, item, converted or
+    None, positions, error)]``.  The surfaces, curves and pcurves are the same either
+    way; the tolerances of an edge or vertex converted in two pieces are made equal after
+    (``_Numbering.equalize_tolerances``).  tests/test_parallel.py compares whole meshes
+    and reports."""
+    res = None
+    if workers > 1 and len(pieces) > 1:
+        res = fork_map(_nurbs_convert_bytes, [it for _, it, _ in pieces], workers,
+                       weights=[len(_explore(it, TopAbs_FACE)) for _, it, _ in pieces], min_items=2)
+    out = []
+    for i, (k, it, pos) in enumerate(pieces):
+        try:
+            if res is None:
+                shape = BRepBuilderAPI_NurbsConvert(it, True).Shape()
+            else:
+                raised, val = res[i]
+                if raised:
+                    raise val
+                shape = TopoDS_Shape()
+                BinTools.Read_s(shape, io.BytesIO(val))
+            out.append((k, it, shape.Oriented(it.Orientation()), pos, None))
+        except Exception as exc:
+            out.append((k, it, None, pos, exc))
+    return out
+
+
+def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[list[_Region]]:
+    """NurbsConvert the prototypes (those that are not B-spline already; of a prototype,
+    the faces :func:`_faces_to_convert` names): together in one call, or in pieces
+    (:func:`_pieces`, :func:`_convert_pieces`) for a larger document; on failure one by
+    one.  Per prototype, the converted :class:`_Region` s, none for a prototype left as it
+    is (B-spline already, or whose conversion failed: its faces are then converted face
+    by face later)."""
+    out: list[list[_Region]] = [[] for _ in protos]
+    jobs = []
     for k, p in enumerate(protos):
         if _already_spline(p):
             continue
         pick = _faces_to_convert(p)
-        faces = _explore(p, TopAbs_FACE)
-        todo.append(k)
-        picks.append(pick)
-        items.append(p if pick is None else _compound([faces[j] for j in pick]))
-    if not todo:
+        if pick is None:
+            jobs.append((k, p, None))
+        else:
+            faces = _explore(p, TopAbs_FACE)
+            jobs.append((k, _compound([faces[j] for j in pick]), pick))
+    if not jobs:
         return out
-    apart = _convert_apart(items, workers)
-    if apart is not None:
-        for k, it, pick, shape in zip(todo, items, picks, apart):
-            out[k] = _Region(it, shape, pick)
+    pieces = _pieces(jobs)
+    if pieces is not None:
+        failed = set()
+        for k, it, shape, pos, exc in _convert_pieces(pieces, workers):
+            if exc is None:
+                out[k].append(_Region(it, shape, pos))
+            elif k not in failed:
+                failed.add(k)
+                model_problems.append(
+                    f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
+                    "its faces keep their original geometry")
+        for k in failed:
+            out[k] = []
         return out
     try:
-        nc = BRepBuilderAPI_NurbsConvert(_compound(items), True)
+        nc = BRepBuilderAPI_NurbsConvert(_compound([it for _, it, _ in jobs]), True)
         # ModifiedShape gives the image of the TShape, not of the oriented shape (a
         # REVERSED face comes back FORWARD): put the item's orientation back
-        for k, it, pick in zip(todo, items, picks):
-            out[k] = _Region(it, nc.ModifiedShape(it).Oriented(it.Orientation()), pick)
+        for k, it, pos in jobs:
+            out[k].append(_Region(it, nc.ModifiedShape(it).Oriented(it.Orientation()), pos))
         return out
     except Exception as exc:
         model_problems.append(
             f"NurbsConvert of the whole document failed ({type(exc).__name__}: {exc}); "
-            "converting part by part (edges shared between parts are no longer shared)"
+            "converting part by part"
         )
-    for k, it, pick in zip(todo, items, picks):
-        try:
-            out[k] = _Region(it, BRepBuilderAPI_NurbsConvert(it, True).Shape().Oriented(it.Orientation()), pick)
-        except Exception as exc:
+    for k, it, pos, shape, exc in ((k, it, pos, *_one_conversion(it)) for k, it, pos in jobs):
+        if exc is None:
+            out[k].append(_Region(it, shape, pos))
+        else:
             model_problems.append(
                 f"NurbsConvert of part prototype {k} failed ({type(exc).__name__}: {exc}); "
                 "its faces keep their original geometry"
             )
     return out
+
+
+def _one_conversion(item):
+    """``(converted item, None)`` or ``(None, the exception)``."""
+    try:
+        return BRepBuilderAPI_NurbsConvert(item, True).Shape().Oriented(item.Orientation()), None
+    except Exception as exc:
+        return None, exc
+
+
+def _typed(shape):
+    """``shape`` as the ``TopoDS_Edge`` or ``TopoDS_Vertex`` it is."""
+    return TopoDS.Edge(shape) if shape.ShapeType() == TopAbs_EDGE else TopoDS.Vertex(shape)
 
 
 class _Numbering:
@@ -1430,6 +1478,7 @@ class _Numbering:
         self.conv = ShapeMap()
         self.conv_to: list[int] = [0]  # conv map index -> orig index
         self.rep: dict[int, TopoDS_Shape] = {}
+        self.images: dict[int, list] = {}  # orig index -> its converted images
 
     def add_image(self, conv_shape, orig_shape) -> bool:
         """Record ``conv_shape`` as the image of ``orig_shape``; False when ``orig_shape``
@@ -1440,8 +1489,28 @@ class _Numbering:
         j = self.conv.Add(conv_shape)
         if j == len(self.conv_to):
             self.conv_to.append(i)
+            self.images.setdefault(i, []).append(conv_shape)
         self.rep.setdefault(i, conv_shape)
         return True
+
+    def equalize_tolerances(self) -> None:
+        """Give every converted image of one original sub-shape the largest tolerance of
+        them: a shape converted in pieces (:func:`_pieces`) has one image per piece, each
+        with the tolerance NurbsConvert set from that piece's faces, where the conversion
+        in one call sets the largest (tolerances only grow)."""
+        builder = BRep_Builder()
+        for shapes in self.images.values():
+            if len(shapes) < 2:
+                continue
+            tols = [BRep_Tool.Tolerance_s(_typed(s)) for s in shapes]
+            top = max(tols)
+            for s, t in zip(shapes, tols):
+                if t < top:
+                    x = _typed(s)
+                    if isinstance(x, TopoDS_Edge):
+                        builder.UpdateEdge(x, top)
+                    else:
+                        builder.UpdateVertex(x, top)
 
     def FindIndex(self, shape) -> int:  # noqa: N802 (OCC's name)
         i = self.orig.FindIndex(shape)
@@ -1507,11 +1576,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     edge_num, vertex_num = _Numbering(edge_map), _Numbering(vertex_map)
     # per prototype: its region's converted faces by position, and the (original,
     # converted) edge and vertex pairs of the region, in exploration order
-    region_faces: list[dict[int, TopoDS_Shape] | None] = [None] * len(protos)
-    region_subs: list[list | None] = [None] * len(protos)
-    for k, reg in enumerate(regions):
-        if reg is None:
-            continue
+    region_faces: list[dict[int, TopoDS_Shape]] = [{} for _ in protos]
+    region_subs: list[list] = [[] for _ in protos]
+    for k, reg in ((k, reg) for k, regs in enumerate(regions) for reg in regs):
         fo, fc = _explore(reg.orig, TopAbs_FACE), _explore(reg.conv, TopAbs_FACE)
         pos = reg.faces if reg.faces is not None else list(range(len(fo)))
         pairs = []
@@ -1525,8 +1592,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                                       f"{'edges' if kind == TopAbs_EDGE else 'vertices'} but {mc.Extent()} converted ones")
         if len(fo) != len(fc) or len(pos) != len(fo):
             model_problems.append(f"part prototype {k}: {len(fo)} original faces to convert but {len(fc)} converted ones")
-        region_faces[k] = dict(zip(pos, fc))
-        region_subs[k] = pairs
+        region_faces[k].update(zip(pos, fc))
+        region_subs[k].append(pairs)
 
     # per part, its faces (original, as in the model) and what the extraction reads
     # (the converted image, or the original face where it was kept)
@@ -1537,16 +1604,18 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         flip = part.shape.Orientation() != protos[k].Orientation()
         orig = _explore(part.shape, TopAbs_FACE)
         conv = list(orig)
-        if region_faces[k] is not None:
-            for j, cf in region_faces[k].items():
-                if j < len(conv):
-                    cf = cf.Moved(loc)
-                    conv[j] = cf.Reversed() if flip else cf
-            for pairs, num in zip(region_subs[k], (edge_num, vertex_num)):
+        for j, cf in region_faces[k].items():
+            if j < len(conv):
+                cf = cf.Moved(loc)
+                conv[j] = cf.Reversed() if flip else cf
+        for reg_pairs in region_subs[k]:
+            for pairs, num in zip(reg_pairs, (edge_num, vertex_num)):
                 for so, sc in pairs:
                     if not num.add_image(sc.Moved(loc), so.Moved(loc)):
                         model_problems.append(f"part prototype {k}: a converted sub-shape has no original in the model")
         part_faces.append((orig, conv))
+    edge_num.equalize_tolerances()
+    vertex_num.equalize_tolerances()
 
     # faces, bodies
     faces: list[Face | None] = [None] * face_map.Extent()
