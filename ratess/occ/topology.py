@@ -1366,7 +1366,7 @@ def _convert_pieces(pieces: list, workers: int) -> list:
     """Each piece ``(k, item, positions)`` NurbsConverted in its own call, on ``workers``
     processes (:func:`ratess.parallel.fork_map`, the largest first; a piece comes back
     in OCC's binary format, exact doubles) or in this one: ``[(k, item, converted or
-    None, positions, error)]``.  The surfaces, curves and pcurves are the same either
+    None, error or None, positions)]``.  The surfaces, curves and pcurves are the same either
     way; the tolerances of an edge or vertex converted in two pieces are made equal after
     (``_Numbering.equalize_tolerances``).  tests/test_parallel.py compares whole meshes
     and reports."""
@@ -1376,18 +1376,19 @@ def _convert_pieces(pieces: list, workers: int) -> list:
                        weights=[len(_explore(it, TopAbs_FACE)) for _, it, _ in pieces], min_items=2)
     out = []
     for i, (k, it, pos) in enumerate(pieces):
+        if res is None:
+            out.append((k, it, *_one_conversion(it), pos))
+            continue
+        raised, val = res[i]
+        if raised:
+            out.append((k, it, None, val, pos))
+            continue
         try:
-            if res is None:
-                shape = BRepBuilderAPI_NurbsConvert(it, True).Shape()
-            else:
-                raised, val = res[i]
-                if raised:
-                    raise val
-                shape = TopoDS_Shape()
-                BinTools.Read_s(shape, io.BytesIO(val))
-            out.append((k, it, shape.Oriented(it.Orientation()), pos, None))
+            shape = TopoDS_Shape()
+            BinTools.Read_s(shape, io.BytesIO(val))
+            out.append((k, it, shape.Oriented(it.Orientation()), None, pos))
         except Exception as exc:
-            out.append((k, it, None, pos, exc))
+            out.append((k, it, None, exc, pos))
     return out
 
 
@@ -1414,7 +1415,7 @@ def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[
     pieces = _pieces(jobs)
     if pieces is not None:
         failed = set()
-        for k, it, shape, pos, exc in _convert_pieces(pieces, workers):
+        for k, it, shape, exc, pos in _convert_pieces(pieces, workers):
             if exc is None:
                 out[k].append(_Region(it, shape, pos))
             elif k not in failed:
@@ -1462,7 +1463,7 @@ def _typed(shape):
 
 
 class _Numbering:
-    """The model's numbering of one kind of sub-shape (faces, edges or vertices): their
+    """The model's numbering of one kind of sub-shape (edges or vertices): their
     index in the map of the *original* located parts (``orig``, an OCC ``IndexedMap``),
     reached from an original sub-shape or from its converted image alike.
 
@@ -1502,11 +1503,11 @@ class _Numbering:
         for shapes in self.images.values():
             if len(shapes) < 2:
                 continue
-            tols = [BRep_Tool.Tolerance_s(_typed(s)) for s in shapes]
+            typed = [_typed(s) for s in shapes]
+            tols = [BRep_Tool.Tolerance_s(x) for x in typed]
             top = max(tols)
-            for s, t in zip(shapes, tols):
+            for x, t in zip(typed, tols):
                 if t < top:
-                    x = _typed(s)
                     if isinstance(x, TopoDS_Edge):
                         builder.UpdateEdge(x, top)
                     else:
@@ -1527,8 +1528,9 @@ class _Numbering:
         return self.orig.Extent()
 
 
-# fewer faces than this in the prototypes to convert: one process (as the tessellator's
-# ratess.meshing._PARALLEL_MIN_FACES: below it the forks cost what they save)
+# fewer faces than this to convert: one NurbsConvert call for the whole document, no
+# pieces (as the tessellator's ratess.meshing._PARALLEL_MIN_FACES: below it the forks
+# cost what they save)
 _PARALLEL_MIN_FACES = 64
 
 
