@@ -1315,7 +1315,8 @@ class _Region:
 
 def _faces_to_convert(proto) -> list[int] | None:
     """The positions (in ``_explore(proto, TopAbs_FACE)``) of the faces NurbsConvert has
-    work to do on, None for all of them.  A face that is a B-spline or Bézier surface
+    work to do on: None for all of them (and for a prototype without faces), ``[]`` for
+    none (every face B-spline already, :func:`_already_spline` of the whole).  A face that is a B-spline or Bézier surface
     whose edge curves and pcurves are B-splines, Bézier curves or lines (the test of
     :func:`_already_spline`) is kept as it is: converting its neighbours changes none of
     its geometry (their B-spline edges are copied, their line edges become degree-1
@@ -1402,9 +1403,9 @@ def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[
     out: list[list[_Region]] = [[] for _ in protos]
     jobs = []
     for k, p in enumerate(protos):
-        if _already_spline(p):
-            continue
-        pick = _faces_to_convert(p)
+        pick = _faces_to_convert(p)  # (one pass over the faces: _already_spline of each)
+        if pick == []:
+            continue  # B-spline already: nothing to convert
         if pick is None:
             jobs.append((k, p, None))
         else:
@@ -1478,8 +1479,7 @@ class _Numbering:
         self.orig = orig
         self.conv = ShapeMap()
         self.conv_to: list[int] = [0]  # conv map index -> orig index
-        self.rep: dict[int, TopoDS_Shape] = {}
-        self.images: dict[int, list] = {}  # orig index -> its converted images
+        self.images: dict[int, list] = {}  # orig index -> its converted images, first = FindKey's
 
     def add_image(self, conv_shape, orig_shape) -> bool:
         """Record ``conv_shape`` as the image of ``orig_shape``; False when ``orig_shape``
@@ -1491,7 +1491,6 @@ class _Numbering:
         if j == len(self.conv_to):
             self.conv_to.append(i)
             self.images.setdefault(i, []).append(conv_shape)
-        self.rep.setdefault(i, conv_shape)
         return True
 
     def equalize_tolerances(self) -> None:
@@ -1521,8 +1520,8 @@ class _Numbering:
         return self.conv_to[j] if j else 0
 
     def FindKey(self, i: int):  # noqa: N802
-        rep = self.rep.get(i)
-        return rep if rep is not None else self.orig.FindKey(i)
+        images = self.images.get(i)
+        return images[0] if images else self.orig.FindKey(i)
 
     def Extent(self) -> int:  # noqa: N802
         return self.orig.Extent()
