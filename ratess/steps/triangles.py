@@ -30,7 +30,16 @@ import numpy as np
 from ..errors import InvalidInputError
 from .surfaces import SurfaceBounds
 
-__all__ = ["triangle_ratio", "triangle_ratio_for"]
+__all__ = ["triangle_ratio", "triangle_ratio_for", "COMPILED"]
+
+try:  # the compiled loop, built at install when a C compiler is there (setup.py)
+    from ._ctriangles import triangle_ratios as _compiled_ratios
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_ratios = None
+
+#: Whether :func:`triangle_ratio` runs the compiled loop (``ratess.steps._ctriangles``);
+#: False: the numpy path, the same certificate, slower.
+COMPILED = _compiled_ratios is not None
 
 _GOLD = 0.5 * (np.sqrt(5.0) - 1.0)  # 0.618..., the golden-section shrink factor (not a tolerance)
 # a few ulps: "the candidate value equals q_k up to its own rounding" (only decides whether
@@ -372,6 +381,27 @@ def triangle_ratio(D, scale, tri_uv, *, iterations: int = 16) -> np.ndarray:
     iterations = _as_iterations(iterations)
     if T == 0:
         return np.zeros(0)
+    if _compiled_ratios is not None:
+        return _triangle_ratio_compiled(D, scale, tri, iterations)[0]
+    return _triangle_ratio_numpy(D, scale, tri, iterations)
+
+
+def _triangle_ratio_compiled(D, scale, tri, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled loop (:mod:`ratess.steps._ctriangles`) on validated inputs ``D (T, 3)``
+    (or a broadcast view), ``scale (T,)``, ``tri (T, 3, 2)``: ``(ratio (T,), a (T,))``,
+    ``a`` the metric parameter of each value (0 where none is chosen)."""
+    T = tri.shape[0]
+    out = np.empty(T)
+    a = np.empty(T)
+    _compiled_ratios(np.ascontiguousarray(D, dtype=np.float64), np.ascontiguousarray(scale, dtype=np.float64),
+                     np.ascontiguousarray(tri, dtype=np.float64), iterations, out, a)
+    return out, a
+
+
+def _triangle_ratio_numpy(D, scale, tri, iterations: int) -> np.ndarray:
+    """:func:`triangle_ratio` in numpy on validated inputs (the reference of the compiled
+    loop, and its fallback when that is not built).  Returns ``(T,)``."""
+    T = tri.shape[0]
     # edge k is opposite vertex k
     edges = tri[:, [2, 0, 1], :] - tri[:, [1, 2, 0], :]  # (T, 3, 2)
     # normalize by the extent so that products of squares cannot under/overflow

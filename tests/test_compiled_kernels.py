@@ -1,0 +1,114 @@
+"""The compiled kernels against their numpy references (session 9).
+
+ratess.steps._ctriangles runs triangles.triangle_ratio's loop in C.  Its values must be
+certificates in their own right (a value of diam_a^2 at an a it reports, never below
+the lower bound max_k q_k every diam_a^2 has), and agree with the numpy path to the
+last bits (exp and log come from the C library there)."""
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess.steps import triangles as TR
+
+needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriangles is not built")
+
+
+def test_the_kernel_is_built_where_a_compiler_is():
+    """setup.py builds the extension whenever the install finds a C compiler (the CI
+    machine has gcc): a silent fallback to numpy there would hide a broken build."""
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
+    assert TR.COMPILED
+
+
+def _triangles(seed: int, M: int):
+    rng = np.random.default_rng(seed)
+    tri = rng.normal(size=(M, 3, 2)) * 10.0 ** rng.uniform(-6, 3, size=(M, 1, 1))
+    kind = rng.integers(0, 6, size=M)
+    tri[kind == 1, 2] = 0.5 * (tri[kind == 1, 0] + tri[kind == 1, 1])  # collinear
+    tri[kind == 2, 1, 1] = tri[kind == 2, 0, 1]  # a horizontal edge
+    tri[kind == 3, 2, 0] = tri[kind == 3, 0, 0]  # a vertical edge
+    tri[kind == 4, 2] = tri[kind == 4, 0]  # two vertices coincide
+    tri[kind == 5] = tri[kind == 5, :1]  # all three coincide: ratio 0
+    D = rng.uniform(0.0, 1.0, size=(M, 3)) * 10.0 ** rng.uniform(-8, 4, size=(M, 1))
+    D[rng.random(M) < 0.3, 1] = 0.0
+    D[rng.random(M) < 0.1, 0] = 0.0
+    D[rng.random(M) < 0.05] = 0.0
+    scale = rng.uniform(0.01, 10.0, size=M)
+    return D, scale, tri
+
+
+@needs_kernel
+@given(seed=st.integers(0, 10_000), M=st.integers(1, 60), iterations=st.sampled_from([0, 1, 3, 16]))
+def test_compiled_ratio_matches_numpy(seed, M, iterations):
+    D, scale, tri = _triangles(seed, M)
+    ref = TR._triangle_ratio_numpy(D, scale, tri, iterations)
+    got, _ = TR._triangle_ratio_compiled(D, scale, tri, iterations)
+    assert got.shape == ref.shape
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
+    # no search (iterations 0) uses no exp or log: the same operations, bit for bit
+    if iterations == 0:
+        assert got.tobytes() == ref.tobytes()
+
+
+@needs_kernel
+@given(seed=st.integers(0, 10_000), M=st.integers(1, 60), iterations=st.sampled_from([0, 1, 16]))
+def test_compiled_ratio_is_a_certificate(seed, M, iterations):
+    """Each compiled value is diam_a(T)^2 / scale at the a the kernel reports (recomputed
+    here with the numpy metric, triangles._diam2): a value of the family every member of
+    which certifies (docs/bounds.md).  And none is below max_k q_k, the bound under every
+    member of the family (e_k(a) >= q_k by the AM-GM inequality)."""
+    D, scale, tri = _triangles(seed, M)
+    got, a = TR._triangle_ratio_compiled(D, scale, tri, iterations)
+    e = tri[:, [2, 0, 1], :] - tri[:, [1, 2, 0], :]
+    h = np.abs(e).max(axis=(1, 2))
+    live = h > 0
+    assert np.all(got[~live] == 0.0)
+    e = e[live] / h[live, None, None]
+    du, dv = e[..., 0], e[..., 1]
+    Dl = D[live]
+    Dmax = Dl.max(axis=1)
+    Dn = Dl / np.where(Dmax > 0, Dmax, 1.0)[:, None]
+    unit = Dmax * h[live] ** 2 / scale[live]  # ratio per unit of normalized diam^2
+    U, W = du.T ** 2, dv.T ** 2
+    cross = -(du[:, 2] * dv[:, 1] - dv[:, 2] * du[:, 1])
+    q = Dn[:, [0]].T * U + 2.0 * Dn[:, [1]].T * np.abs(du.T * dv.T) + Dn[:, [2]].T * W  # (3, M)
+    lower = q.max(axis=0) * unit
+    assert np.all(got[live] >= lower * (1.0 - 1e-13))
+    al = a[live]
+    chosen = al > 0
+    A = Dn[:, 0] + al * Dn[:, 1]
+    B = Dn[:, 2] + Dn[:, 1] / np.where(chosen, al, 1.0)
+    d = TR._diam2(A, B, list(U), list(W), cross * cross) * unit
+    np.testing.assert_allclose(got[live][chosen], d[chosen], rtol=1e-13, atol=0.0)
+    # no a chosen: collinear (the longest edge's q, exactly) or D_uv = 0 (diagonal metric)
+    none = ~chosen
+    diag = TR._diam2(Dn[:, 0], Dn[:, 2], list(U), list(W), cross * cross) * unit
+    exact = np.where(cross == 0.0, lower, diag)
+    np.testing.assert_allclose(got[live][none], exact[none], rtol=1e-13, atol=0.0)
+    assert np.all((cross[none] == 0.0) | (Dn[none, 1] == 0.0))
+
+
+@needs_kernel
+def test_triangle_ratio_runs_the_kernel(monkeypatch):
+    """The public triangle_ratio takes the compiled path when it is built (and the numpy
+    path when it is not): both give the certificate of one right triangle exactly."""
+    tri = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])
+    calls = []
+    real = TR._compiled_ratios
+
+    def spy(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(TR, "_compiled_ratios", spy)
+    r = TR.triangle_ratio((1.0, 0.5, 2.0), 8.0, tri)
+    assert calls
+    monkeypatch.setattr(TR, "_compiled_ratios", None)
+    r_np = TR.triangle_ratio((1.0, 0.5, 2.0), 8.0, tri)
+    np.testing.assert_allclose(r, r_np, rtol=1e-14)
