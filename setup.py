@@ -1,14 +1,21 @@
 """The compiled kernels (everything else is in pyproject.toml).
 
-ratess.steps._ctriangles is the triangle certificate's loop in C (Cython).  It is
-optional: without a C compiler the install goes on and ratess runs the same
-certificate in numpy (ratess.steps.triangles.COMPILED tells which)."""
+ratess.steps._ctriangles is the triangle certificate's loop in C (Cython), ratess._cedges
+the pcurve chord bulges'.  Both are optional: without a C compiler the install goes on
+and ratess runs the same computations in numpy (ratess.steps.triangles.COMPILED and
+ratess.edges.COMPILED tell which)."""
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
 setup(
     ext_modules=cythonize(
         [
+            Extension(
+                "ratess._cedges",
+                ["ratess/_cedges.pyx"],
+                extra_compile_args=["-O2", "-ffp-contract=off"],
+                optional=True,
+            ),
             Extension(
                 "ratess.steps._ctriangles",
                 ["ratess/steps/_ctriangles.pyx"],

@@ -78,6 +78,22 @@ class PiecewiseCurve:
             self.__dict__["_piece_table"] = tab
         return tab[:3]
 
+    def net_table(self) -> tuple:
+        """``(offs (P+1,) int64, nets (N, d+1), rows)``: every piece's net stacked in one
+        C-contiguous array, piece ``k`` in rows ``offs[k]:offs[k+1]``, and the largest row
+        count of a piece (the compiled loops' input), read-only, built once like
+        :meth:`piece_table`."""
+        tab = self.__dict__.get("_net_table")
+        if tab is None or tab[3] is not self.pieces or tab[4] != len(self.pieces):
+            pcs = self.pieces
+            offs = np.cumsum([0] + [p.net.shape[0] for p in pcs]).astype(np.int64)
+            nets = np.ascontiguousarray(np.concatenate([p.net for p in pcs]), dtype=np.float64)
+            offs.flags.writeable = False
+            nets.flags.writeable = False
+            tab = (offs, nets, int(max(p.net.shape[0] for p in pcs)), pcs, len(pcs))
+            self.__dict__["_net_table"] = tab
+        return tab[:3]
+
     @property
     def t_range(self) -> tuple[float, float]:
         return self.pieces[0].t0, self.pieces[-1].t1

@@ -22,7 +22,7 @@ import numpy as np
 
 from .bezier import _blossom_restrict_many
 from .brep import PiecewiseCurve, to_local
-from .edges import _chord_bulge_parts, piece_index
+from .edges import _chord_bulge_compiled, _chord_bulge_parts, piece_index
 
 __all__ = ["conic_chord_distance", "conic_bulge", "chord_and_conic_bulge"]
 
@@ -93,6 +93,9 @@ def chord_and_conic_bulge(curve: PiecewiseCurve, t: np.ndarray) -> tuple[np.ndar
     are bit for bit those of the two calls; ``tests/test_conic_edges.py`` compares).
     ``t (K,)`` as there.  Returns ``h (K-1,)``, ``box (K-1, 4)``, ``hc (K-1,)``."""
     t = np.asarray(t, dtype=np.float64)
+    got = _chord_bulge_compiled(curve, t)
+    if got is not None:  # the compiled loop: the same values (tests/test_compiled_kernels.py)
+        return got
     h, box, quad = _chord_bulge_parts(curve, t)
     hc = np.full(len(h), np.inf)
     for idx, sub in quad:

@@ -310,6 +310,37 @@ def knot_crossings_many(queries) -> list[np.ndarray]:
     return [np.concatenate(o) if o else np.zeros(0) for o in out]
 
 
+try:  # the compiled loop of _chord_bulge_parts, built at install with a C compiler (setup.py)
+    from ._cedges import chord_bulges as _compiled_bulges, max_rows as _compiled_max_rows
+    _COMPILED_ROWS = _compiled_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_bulges = None
+    _COMPILED_ROWS = 0
+
+#: Whether the pcurve chord bulges run the compiled loop (``ratess._cedges``).
+COMPILED = _compiled_bulges is not None
+
+
+def _chord_bulge_compiled(pcurve: PiecewiseCurve, t: np.ndarray):
+    """``(h, box, hc)`` of :func:`_chord_bulge_parts` and the conic distances of
+    :func:`ratess.conics.chord_and_conic_bulge` (``hc (K-1,)``, +inf off quadratic
+    pieces) from the compiled loop, or ``None`` where it does not apply (not built, not a
+    2D pcurve, a piece of more than its row limit)."""
+    if _compiled_bulges is None:
+        return None
+    offs, nets, rows = pcurve.net_table()
+    if nets.shape[1] != 3 or rows > _COMPILED_ROWS:
+        return None
+    breaks, t1s, _ = pcurve.piece_table()
+    n = max(t.shape[0] - 1, 0)
+    h = np.empty(n)
+    box = np.empty((n, 4))
+    hc = np.empty(n)
+    if n:
+        _compiled_bulges(np.ascontiguousarray(t, dtype=np.float64), breaks, t1s, offs, nets, h, box, hc)
+    return h, box, hc
+
+
 def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """For each interval ``[t_k, t_k+1]`` of a pcurve: ``h (K-1,)``, an upper bound of the
     distance from any point of the convex hull ``H_k`` of the restricted arc's control
@@ -326,7 +357,8 @@ def chord_bulge(pcurve: PiecewiseCurve, t: np.ndarray, ends: np.ndarray | None =
     enlarged hull is within ``h_k`` of the pcurve's chord plus that displacement of the
     new one, and the old chord is within ``h_k`` of the arc (docs/guarantee.md, section 7).
     """
-    h, box, _ = _chord_bulge_parts(pcurve, t)
+    got = _chord_bulge_compiled(pcurve, t)
+    h, box = got[:2] if got is not None else _chord_bulge_parts(pcurve, t)[:2]
     if ends is not None and len(h):
         h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t))
     return h, box

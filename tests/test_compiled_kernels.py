@@ -112,3 +112,87 @@ def test_triangle_ratio_runs_the_kernel(monkeypatch):
     monkeypatch.setattr(TR, "_compiled_ratios", None)
     r_np = TR.triangle_ratio((1.0, 0.5, 2.0), 8.0, tri)
     np.testing.assert_allclose(r, r_np, rtol=1e-14)
+
+
+# ------------------------------------------------------------------ pcurve chord bulges
+
+from ratess import edges as E  # noqa: E402
+from ratess.brep import BezierCurvePiece, PiecewiseCurve  # noqa: E402
+from ratess.conics import conic_chord_distance  # noqa: E402
+
+needs_edges_kernel = pytest.mark.skipif(not E.COMPILED, reason="ratess._cedges is not built")
+
+
+def test_the_edges_kernel_is_built_where_a_compiler_is():
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
+    assert E.COMPILED
+
+
+def _pcurve(rng, P: int, degrees: list[int]):
+    """A random continuous 2D piecewise rational Bézier curve of ``P`` pieces (degrees
+    from the list, weights 0.2-5, coordinates up to 1e3) and its breaks ``(P+1,)``."""
+    br = np.cumsum(np.concatenate([[rng.uniform(-5, 5)], rng.uniform(0.1, 3.0, size=P)]))
+    pieces = []
+    size = 10.0 ** rng.uniform(-3, 3)
+    last = rng.normal(size=2) * size
+    for k in range(P):
+        n1 = int(rng.choice(degrees)) + 1
+        pts = rng.normal(size=(n1, 2)) * size
+        pts[0] = last
+        last = pts[-1]
+        w = rng.uniform(0.2, 5.0, size=n1) if rng.random() < 0.7 else np.ones(n1)
+        pieces.append(BezierCurvePiece(float(br[k]), float(br[k + 1]), np.column_stack([pts * w[:, None], w])))
+    return PiecewiseCurve(pieces, [1] * (P - 1)), br
+
+
+def _reference(pc, t):
+    h, box, quad = E._chord_bulge_parts(pc, t)
+    hc = np.full(len(h), np.inf)
+    for idx, sub in quad:
+        hc[idx] = conic_chord_distance(sub)
+    return h, box, hc
+
+
+@needs_edges_kernel
+@given(seed=st.integers(0, 10_000), P=st.integers(1, 6), K=st.integers(2, 30),
+       degrees=st.sampled_from([[0], [1], [2], [3], [1, 2, 3], [4, 5, 9], [2, 7, 25]]))
+def test_compiled_bulges_match_numpy(seed, P, K, degrees):
+    """h and the conic distances bit for bit (the same de Casteljau table); the boxes
+    too, except on degree-one pieces, where numpy's end points come from a matrix
+    product (BLAS may fuse its multiply-adds): there within a few ulps."""
+    rng = np.random.default_rng(seed)
+    pc, br = _pcurve(rng, P, degrees)
+    t = np.unique(np.concatenate([br, rng.uniform(br[0], br[-1], size=K)]))
+    h, box, hc = E._chord_bulge_compiled(pc, t)
+    rh, rbox, rhc = _reference(pc, t)
+    assert h.tobytes() == rh.tobytes()
+    assert hc.tobytes() == rhc.tobytes()
+    mid = 0.5 * (t[:-1] + t[1:])
+    deg1 = np.array([pc.pieces[j].net.shape[0] <= 2 for j in E.piece_index(pc, mid)])
+    assert box[~deg1].tobytes() == rbox[~deg1].tobytes()
+    mag = np.abs(rbox[deg1]).max(initial=0.0)
+    np.testing.assert_allclose(box[deg1], rbox[deg1], rtol=0, atol=1e-14 * max(mag, 1e-300))
+
+
+@needs_edges_kernel
+@given(seed=st.integers(0, 10_000), P=st.integers(1, 4), K=st.integers(2, 12),
+       degrees=st.sampled_from([[1], [2], [3], [1, 2, 3], [5, 8]]))
+def test_compiled_bulges_hold_the_arc(seed, P, K, degrees):
+    """Against the curve itself (an independent oracle): 200 points of each interval's
+    arc lie within h (the conic value where it is smaller) of the interval's chord and
+    inside its box, up to rounding."""
+    rng = np.random.default_rng(seed)
+    pc, br = _pcurve(rng, P, degrees)
+    t = np.unique(np.concatenate([br, rng.uniform(br[0], br[-1], size=K)]))
+    h, box, hc = E._chord_bulge_compiled(pc, t)
+    hh = np.minimum(h, hc)
+    s = np.linspace(0.0, 1.0, 200)
+    for k in range(len(t) - 1):
+        arc = E.evaluate(pc, t[k] + s * (t[k + 1] - t[k]))
+        a, b = arc[0], arc[-1]
+        d = E._max_distances_to_segments(arc[None], a[None], b[None])[0]
+        scale = np.abs(arc).max() + 1.0
+        assert d <= hh[k] + 1e-12 * scale
+        assert np.all(arc[:, 0] >= box[k, 0] - 1e-12 * scale) and np.all(arc[:, 0] <= box[k, 1] + 1e-12 * scale)
+        assert np.all(arc[:, 1] >= box[k, 2] - 1e-12 * scale) and np.all(arc[:, 1] <= box[k, 3] + 1e-12 * scale)

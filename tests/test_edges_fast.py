@@ -1,6 +1,7 @@
 """The fast paths of ``ratess.edges`` (one Bernstein call per degree, single-piece curves,
 np.clip's ufunc) against the plain per-piece computations they replace: equal bit for bit,
-since the meshes must not change."""
+since the meshes must not change.  (The compiled loop of the chord bulges is checked
+against these numpy paths in tests/test_compiled_kernels.py.)"""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +10,7 @@ from hypothesis import strategies as st
 
 from ratess.bezier import _uclip, curve_eval
 from ratess.brep import BezierCurvePiece, PiecewiseCurve, to_local
-from ratess.edges import chord_bulge, evaluate, piece_index
+from ratess.edges import _chord_bulge_parts, chord_bulge, evaluate, piece_index
 
 
 def _curve(seed: int, pieces: int, degrees, d: int = 2) -> PiecewiseCurve:
@@ -75,9 +76,12 @@ def test_chord_bulge_low_degree_equals_per_piece(seed, pieces):
     rng = np.random.default_rng(seed + 2)
     t0, t1 = c.t_range
     t = np.unique(np.concatenate([rng.uniform(t0, t1, size=12), c.breaks]))
-    h, box = chord_bulge(c, t)
+    h, box, _ = _chord_bulge_parts(c, t)  # the numpy path (the compiled one: to a few ulps)
     assert np.array_equal(h, np.zeros(len(t) - 1))
     assert np.array_equal(box, _naive_low_degree_box(c, t))
+    hc, boxc = chord_bulge(c, t)
+    assert np.array_equal(hc, h)
+    np.testing.assert_allclose(boxc, box, rtol=0, atol=1e-14 * np.abs(box).max())
 
 
 def test_uclip_is_np_clip():

@@ -1,0 +1,192 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""Compiled fast path of the pcurve chord bulges (session 9):
+:func:`ratess.edges.chord_bulge` and :func:`ratess.conics.chord_and_conic_bulge` for
+intervals inside pieces (``ratess.edges._chord_bulge_parts``, the numpy reference).
+
+One C loop over the intervals: the piece lookup, the restriction of the piece's net to
+the interval by the same de Casteljau (blossom) table as ``bezier._blossom_restrict_many``
+(the same operations in the same order, so the restricted nets are bit-identical), the
+largest distance of the restricted control points to their chord, their box, and on
+quadratic pieces the exact conic chord distance (``conics.conic_chord_distance``).  The
+one place the values may differ from numpy in the last bits is a degree-one piece, whose
+end points numpy takes from a matrix product (BLAS may fuse its multiply-adds); its bulge
+is 0 either way.  Inputs are validated by the caller.
+"""
+from libc.math cimport sqrt, fabs, INFINITY, isfinite
+
+# the nets' row count this loop handles (degree <= 31; OCC's B-splines stop at 25)
+DEF MAXN = 32
+
+cdef double _MARGIN = 1e-9  # conics._MARGIN
+
+
+cdef inline double _max(double a, double b) noexcept nogil:
+    return a if a >= b else b
+
+
+cdef inline double _min(double a, double b) noexcept nogil:
+    return a if a <= b else b
+
+
+cdef inline double _clip01(double x) noexcept nogil:
+    # umath.clip(x, 0, 1) for a number
+    return _min(_max(x, 0.0), 1.0)
+
+
+cdef double _conic(double (*sub)[3]) noexcept nogil:
+    # conics.conic_chord_distance of one restricted quadratic net (rows 0..2)
+    cdef double w0 = sub[0][2], w1 = sub[1][2], w2 = sub[2][2]
+    cdef int i, c
+    if not (w0 > 0 and w1 > 0 and w2 > 0):
+        return INFINITY
+    for i in range(3):
+        for c in range(3):
+            if not isfinite(sub[i][c]):
+                return INFINITY
+    cdef double P[3][2]
+    for i in range(3):
+        P[i][0] = sub[i][0] / sub[i][2]
+        P[i][1] = sub[i][1] / sub[i][2]
+    cdef double ab0 = P[2][0] - P[0][0], ab1 = P[2][1] - P[0][1]
+    cdef double L2 = ab0 * ab0 + ab1 * ab1
+    cdef double r0 = P[1][0] - P[0][0], r1 = P[1][1] - P[0][1]
+    cdef double s = (r0 * ab0 + r1 * ab1) / L2
+    cdef double o0 = r0 - s * ab0, o1 = r1 - s * ab1
+    cdef double d = sqrt(o0 * o0 + o1 * o1)
+    cdef double wm = w1 / sqrt(w0 * w2)
+    cdef double h = wm / (1.0 + wm) * d
+    if not ((L2 > 0) and (s >= 0.0) and (s <= 1.0) and isfinite(h)):
+        return INFINITY
+    cdef double pmax = 0.0
+    for i in range(3):
+        pmax = _max(pmax, _max(fabs(P[i][0]), fabs(P[i][1])))
+    cdef double scale = sqrt(_max(L2, 0.0)) + pmax
+    return h * (1.0 + _MARGIN) + _MARGIN * 1e-3 * scale
+
+
+def max_rows() -> int:
+    """The largest net row count (degree + 1) :func:`chord_bulges` handles."""
+    return MAXN
+
+
+def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1] t1s,
+                 const long[::1] offs, const double[:, ::1] nets,
+                 double[::1] h, double[:, ::1] box, double[::1] hc):
+    """For each interval ``[t[k], t[k+1]]`` of a pcurve of ``P`` pieces: ``h[k]`` the
+    largest distance of the restricted control points from their chord, ``box[k]`` =
+    (umin, umax, vmin, vmax) of those points, ``hc[k]`` the exact conic chord distance
+    on a quadratic piece (+inf elsewhere).
+
+    ``t (K,)`` increasing; ``breaks (P+1,)``, ``t1s (P,)`` as ``PiecewiseCurve.piece_table``;
+    ``offs (P+1,)`` the first row of each piece in ``nets (N, 3)`` (homogeneous ``(w u,
+    w v, w)``), every piece with at most :func:`max_rows` rows; ``h, hc (K-1,)``, ``box
+    (K-1, 4)`` outputs.  ``h`` is 0 on degree-one pieces (their own chord)."""
+    cdef Py_ssize_t K = t.shape[0]
+    cdef Py_ssize_t P = t1s.shape[0]
+    cdef Py_ssize_t k, lo_, hi_, md, j
+    cdef int n1, n, step, lev, r, c, i
+    cdef double t0, t1, a, b, a1, b1, x
+    cdef double L[MAXN][MAXN][3]
+    cdef double sub[MAXN][3]
+    cdef double pu[MAXN]
+    cdef double pv[MAXN]
+    cdef double au, av, bu, bv, abu, abv, l2, s, fu, fv, dist, hmax
+    cdef double H0[3]
+    cdef double H1[3]
+    with nogil:
+        for k in range(K - 1):
+            if P == 1:
+                j = 0
+            else:
+                # piece_index of the interval's middle: searchsorted(breaks, mid, "right") - 1
+                x = 0.5 * (t[k] + t[k + 1])
+                lo_ = 0
+                hi_ = P + 1
+                while lo_ < hi_:
+                    md = (lo_ + hi_) // 2
+                    if breaks[md] <= x:
+                        lo_ = md + 1
+                    else:
+                        hi_ = md
+                j = lo_ - 1
+                if j < 0:
+                    j = 0
+                if j > P - 1:
+                    j = P - 1
+            t0 = breaks[j]
+            t1 = t1s[j]
+            a = _clip01((t[k] - t0) / (t1 - t0))
+            b = _clip01((t[k + 1] - t0) / (t1 - t0))
+            n1 = <int>(offs[j + 1] - offs[j])
+            hc[k] = INFINITY
+            if n1 <= 2:
+                # the end points (bezier._bernstein rows times the net)
+                for c in range(3):
+                    if n1 == 1:
+                        H0[c] = nets[offs[j], c]
+                        H1[c] = nets[offs[j], c]
+                    else:
+                        H0[c] = (1.0 - a) * nets[offs[j], c] + a * nets[offs[j] + 1, c]
+                        H1[c] = (1.0 - b) * nets[offs[j], c] + b * nets[offs[j] + 1, c]
+                pu[0] = H0[0] / H0[2]
+                pv[0] = H0[1] / H0[2]
+                pu[1] = H1[0] / H1[2]
+                pv[1] = H1[1] / H1[2]
+                h[k] = 0.0
+                box[k, 0] = _min(pu[0], pu[1])
+                box[k, 1] = _max(pu[0], pu[1])
+                box[k, 2] = _min(pv[0], pv[1])
+                box[k, 3] = _max(pv[0], pv[1])
+                continue
+            # bezier._blossom_restrict_many: levels[j] holds the partial blossoms with j
+            # arguments b; level 0 is updated in place from the first row up, level lev
+            # from level lev-1, highest level first (each reads what is not yet rewritten)
+            n = n1 - 1
+            a1 = 1.0 - a
+            b1 = 1.0 - b
+            for r in range(n1):
+                for c in range(3):
+                    L[0][r][c] = nets[offs[j] + r, c]
+            for step in range(n):
+                for lev in range(step + 1, 0, -1):
+                    for r in range(n - step):
+                        for c in range(3):
+                            L[lev][r][c] = b1 * L[lev - 1][r][c] + b * L[lev - 1][r + 1][c]
+                for r in range(n - step):
+                    for c in range(3):
+                        L[0][r][c] = a1 * L[0][r][c] + a * L[0][r + 1][c]
+            for i in range(n1):
+                for c in range(3):
+                    sub[i][c] = L[i][0][c]
+            if n1 == 3:
+                hc[k] = _conic(sub)
+            for i in range(n1):
+                pu[i] = sub[i][0] / sub[i][2]
+                pv[i] = sub[i][1] / sub[i][2]
+            # edges._max_distances_to_segments against the chord pts[0] -> pts[n]
+            au = pu[0]
+            av = pv[0]
+            abu = pu[n] - au
+            abv = pv[n] - av
+            l2 = abu * abu + abv * abv
+            hmax = 0.0
+            for i in range(n1):
+                if l2 > 0.0:
+                    s = _clip01(((pu[i] - au) * abu + (pv[i] - av) * abv) / l2)
+                else:
+                    s = 0.0
+                fu = au + s * abu
+                fv = av + s * abv
+                dist = sqrt((pu[i] - fu) * (pu[i] - fu) + (pv[i] - fv) * (pv[i] - fv))
+                if i == 0 or dist > hmax:
+                    hmax = dist
+            h[k] = hmax
+            box[k, 0] = pu[0]
+            box[k, 1] = pu[0]
+            box[k, 2] = pv[0]
+            box[k, 3] = pv[0]
+            for i in range(1, n1):
+                box[k, 0] = _min(box[k, 0], pu[i])
+                box[k, 1] = _max(box[k, 1], pu[i])
+                box[k, 2] = _min(box[k, 2], pv[i])
+                box[k, 3] = _max(box[k, 3], pv[i])
