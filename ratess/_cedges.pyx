@@ -1,5 +1,6 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
-"""Compiled fast path of the pcurve chord bulges (session 9):
+"""Compiled fast paths of ratess.edges (session 9): :func:`evaluate_points`, the
+piecewise curves' evaluation, and :func:`chord_bulges`, the pcurve chord bulges
 :func:`ratess.edges.chord_bulge` and :func:`ratess.conics.chord_and_conic_bulge` for
 intervals inside pieces (``ratess.edges._chord_bulge_parts``, the numpy reference).
 
@@ -12,7 +13,7 @@ one place the values may differ from numpy in the last bits is a degree-one piec
 end points numpy takes from a matrix product (BLAS may fuse its multiply-adds); its bulge
 is 0 either way.  Inputs are validated by the caller.
 """
-from libc.math cimport sqrt, fabs, INFINITY, isfinite
+from libc.math cimport sqrt, fabs, fma, INFINITY, isfinite
 
 # the nets' row count this loop handles (degree <= 31; OCC's B-splines stop at 25)
 DEF MAXN = 32
@@ -190,3 +191,64 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
                 box[k, 1] = _max(box[k, 1], pu[i])
                 box[k, 2] = _min(box[k, 2], pv[i])
                 box[k, 3] = _max(box[k, 3], pv[i])
+
+
+def evaluate_points(const double[::1] t, const double[::1] breaks, const double[::1] t1s,
+                    const long[::1] offs, const double[:, ::1] nets, double[:, ::1] out):
+    """``out[i]`` = the projected point of the piecewise curve at ``t[i]`` (as
+    :func:`ratess.edges.evaluate`: the piece by ``searchsorted(breaks, t, "right") - 1``
+    clipped, the Bernstein row by ``bezier._bernstein``'s recursion, then the row times
+    the net, accumulated in row order with fused multiply-adds, as OpenBLAS's product
+    kernels do: numpy's values in most cases, and within an ulp or two of them in all,
+    since numpy's own rounding depends on the row count BLAS is given).  ``t (T,)``,
+    ``out (T, d)``; nets ``(N, d+1)``, ``d + 1 <= 4``."""
+    cdef Py_ssize_t T = t.shape[0]
+    cdef Py_ssize_t P = t1s.shape[0]
+    cdef Py_ssize_t i, lo_, hi_, md, j, o
+    cdef int n1, n, k, r, c
+    cdef int dd = nets.shape[1]
+    cdef double s, u, t0, x, acc
+    cdef double B[MAXN]
+    cdef double H[4]
+    with nogil:
+        for i in range(T):
+            x = t[i]
+            if P == 1:
+                j = 0
+            else:
+                lo_ = 0
+                hi_ = P + 1
+                while lo_ < hi_:
+                    md = (lo_ + hi_) // 2
+                    if breaks[md] <= x:
+                        lo_ = md + 1
+                    else:
+                        hi_ = md
+                j = lo_ - 1
+                if j < 0:
+                    j = 0
+                if j > P - 1:
+                    j = P - 1
+            t0 = breaks[j]
+            u = (x - t0) / (t1s[j] - t0)
+            o = offs[j]
+            n1 = <int>(offs[j + 1] - o)
+            n = n1 - 1
+            # bezier._bernstein: B_i^k = (1-u) B_i^{k-1} + u B_{i-1}^{k-1}
+            B[0] = 1.0
+            if n >= 1:
+                s = 1.0 - u
+                B[0] = s
+                B[1] = u + 0.0
+                for k in range(2, n + 1):
+                    B[k] = 0.0 + u * B[k - 1]
+                    for r in range(k - 1, 0, -1):
+                        B[r] = s * B[r] + u * B[r - 1]
+                    B[0] = s * B[0]
+            for c in range(dd):
+                acc = B[0] * nets[o, c]
+                for r in range(1, n1):
+                    acc = fma(B[r], nets[o + r, c], acc)
+                H[c] = acc
+            for c in range(dd - 1):
+                out[i, c] = H[c] / H[dd - 1]

@@ -46,6 +46,19 @@ class EdgeSamples:
     points: np.ndarray
 
 
+try:  # the compiled loops of evaluate and _chord_bulge_parts, built at install with a C compiler (setup.py)
+    from ._cedges import chord_bulges as _compiled_bulges, evaluate_points as _compiled_points
+    from ._cedges import max_rows as _compiled_max_rows
+    _COMPILED_ROWS = _compiled_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_bulges = _compiled_points = None
+    _COMPILED_ROWS = 0
+
+#: Whether the curve evaluation and the pcurve chord bulges run the compiled loops
+#: (``ratess._cedges``); False: the numpy paths, the same values up to rounding.
+COMPILED = _compiled_bulges is not None
+
+
 def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     """Index of the piece holding each parameter.  ``t (K,)`` -> ``(K,)`` int, clipped to
     the first/last piece outside the range."""
@@ -57,9 +70,27 @@ def piece_index(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
 
 
 def evaluate(curve: PiecewiseCurve, t) -> np.ndarray:
-    """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``."""
+    """Projected points of a piecewise rational Bézier curve.  ``t (K,)`` -> ``(K, d)``.
+
+    Runs the compiled loop (``ratess._cedges.evaluate_points``) when it is built, else
+    :func:`_evaluate_numpy`, its reference: the same Bernstein rows; the products may
+    differ in the last bit or two (tests/test_compiled_kernels.py)."""
     if not (isinstance(t, np.ndarray) and t.ndim == 1 and t.dtype == np.float64):
         t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    if _compiled_points is not None:
+        offs, nets, rows = curve.net_table()
+        if rows <= _COMPILED_ROWS and nets.shape[1] <= 4:
+            breaks, t1s, _ = curve.piece_table()
+            out = np.empty((t.shape[0], nets.shape[1] - 1))
+            if t.shape[0]:
+                _compiled_points(t if t.flags.c_contiguous else np.ascontiguousarray(t), breaks, t1s, offs, nets, out)
+            return out
+    return _evaluate_numpy(curve, t)
+
+
+def _evaluate_numpy(curve: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
+    """:func:`evaluate` in numpy (``t (K,)`` float64): the reference of the compiled loop
+    and its fallback."""
     pieces = curve.pieces
     # the pieces' nets were validated when the curve was built: evaluate them unchecked
     # (the same Bernstein products as curve_eval)
@@ -310,15 +341,6 @@ def knot_crossings_many(queries) -> list[np.ndarray]:
     return [np.concatenate(o) if o else np.zeros(0) for o in out]
 
 
-try:  # the compiled loop of _chord_bulge_parts, built at install with a C compiler (setup.py)
-    from ._cedges import chord_bulges as _compiled_bulges, max_rows as _compiled_max_rows
-    _COMPILED_ROWS = _compiled_max_rows()
-except ImportError:  # pragma: no cover - exercised where the extension is not built
-    _compiled_bulges = None
-    _COMPILED_ROWS = 0
-
-#: Whether the pcurve chord bulges run the compiled loop (``ratess._cedges``).
-COMPILED = _compiled_bulges is not None
 
 
 def _chord_bulge_compiled(pcurve: PiecewiseCurve, t: np.ndarray):

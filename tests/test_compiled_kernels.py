@@ -189,10 +189,56 @@ def test_compiled_bulges_hold_the_arc(seed, P, K, degrees):
     hh = np.minimum(h, hc)
     s = np.linspace(0.0, 1.0, 200)
     for k in range(len(t) - 1):
-        arc = E.evaluate(pc, t[k] + s * (t[k + 1] - t[k]))
+        arc = E._evaluate_numpy(pc, t[k] + s * (t[k + 1] - t[k]))
         a, b = arc[0], arc[-1]
         d = E._max_distances_to_segments(arc[None], a[None], b[None])[0]
         scale = np.abs(arc).max() + 1.0
         assert d <= hh[k] + 1e-12 * scale
         assert np.all(arc[:, 0] >= box[k, 0] - 1e-12 * scale) and np.all(arc[:, 0] <= box[k, 1] + 1e-12 * scale)
         assert np.all(arc[:, 1] >= box[k, 2] - 1e-12 * scale) and np.all(arc[:, 1] <= box[k, 3] + 1e-12 * scale)
+
+
+# ------------------------------------------------------------------ curve evaluation
+
+from fractions import Fraction  # noqa: E402
+
+
+def _exact_point(pc, t: float) -> np.ndarray:
+    """The curve's point at ``t`` in exact rational arithmetic (de Casteljau on the
+    piece numpy's lookup picks, with the same local parameter), rounded once."""
+    j = int(E.piece_index(pc, np.array([t]))[0])
+    p = pc.pieces[j]
+    u = (t - p.t0) / (p.t1 - p.t0)  # to_local, in floating point as the loops do
+    uf = Fraction(u)
+    rows = [[Fraction(float(x)) for x in r] for r in p.net]
+    while len(rows) > 1:
+        rows = [[(1 - uf) * a + uf * b for a, b in zip(r0, r1)] for r0, r1 in zip(rows[:-1], rows[1:])]
+    h = rows[0]
+    return np.array([float(x / h[-1]) for x in h[:-1]])
+
+
+@needs_edges_kernel
+@given(seed=st.integers(0, 10_000), P=st.integers(1, 6), T=st.integers(0, 40),
+       degrees=st.sampled_from([[0], [1], [2], [3], [1, 2, 3], [4, 5, 9], [2, 7, 25]]), d=st.sampled_from([2, 3]))
+def test_compiled_evaluate_matches_numpy_and_exact(seed, P, T, degrees, d):
+    """The compiled evaluation against numpy's (to rounding: the products' roundings
+    differ, numpy's depend on BLAS) and against the exact rational point (an independent
+    oracle), inside and outside the parameter range (extrapolation) and at the breaks."""
+    rng = np.random.default_rng(seed)
+    pc, br = _pcurve(rng, P, degrees)
+    if d == 3:  # a 3D curve: a third coordinate on the same weights
+        for p in pc.pieces:
+            z = rng.normal(size=(p.net.shape[0], 1)) * np.abs(p.net[:, :2]).max()
+            p.net = np.concatenate([p.net[:, :2], z, p.net[:, 2:]], axis=1)
+    # a little outside the range too (extrapolation on the end pieces, 10 % of their span)
+    out = 0.1 * min(br[1] - br[0], br[-1] - br[-2])
+    t = np.concatenate([rng.uniform(br[0] - out, br[-1] + out, size=T), br])
+    got = E.evaluate(pc, t)
+    ref = E._evaluate_numpy(pc, t)
+    assert got.shape == ref.shape == (len(t), d)
+    # a point's rounding error is relative to the size of the homogeneous terms it sums
+    size = np.abs(np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pc.pieces])).max()
+    size = max(size, float(np.abs(ref).max()))
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * size)
+    for i in range(0, len(t), max(len(t) // 6, 1)):
+        np.testing.assert_allclose(got[i], _exact_point(pc, float(t[i])), rtol=0, atol=1e-12 * size)

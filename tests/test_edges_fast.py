@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from ratess.bezier import _uclip, curve_eval
 from ratess.brep import BezierCurvePiece, PiecewiseCurve, to_local
-from ratess.edges import _chord_bulge_parts, chord_bulge, evaluate, piece_index
+from ratess.edges import _chord_bulge_parts, _evaluate_numpy, chord_bulge, evaluate, piece_index
 
 
 def _curve(seed: int, pieces: int, degrees, d: int = 2) -> PiecewiseCurve:
@@ -63,9 +63,11 @@ def test_evaluate_equals_per_piece_curve_eval(seed, pieces, degrees):
     t0, t1 = c.t_range
     t = np.concatenate([rng.uniform(t0 - 0.5, t1 + 0.5, size=40), c.breaks, [t0, t1]])
     rng.shuffle(t)
-    assert np.array_equal(evaluate(c, t), _naive_evaluate(c, t))
-    assert np.array_equal(evaluate(c, t[:1]), _naive_evaluate(c, t[:1]))
+    # the numpy path bit for bit (the compiled loop: tests/test_compiled_kernels.py)
+    assert np.array_equal(_evaluate_numpy(c, t), _naive_evaluate(c, t))
+    assert np.array_equal(_evaluate_numpy(c, t[:1]), _naive_evaluate(c, t[:1]))
     assert evaluate(c, np.zeros(0)).shape == (0, 2)
+    np.testing.assert_allclose(evaluate(c, t), _naive_evaluate(c, t), rtol=0, atol=1e-13 * np.abs(_naive_evaluate(c, t)).max())
     k = np.clip(np.searchsorted(c.breaks, t, side="right") - 1, 0, pieces - 1)
     assert np.array_equal(piece_index(c, t), k)
 
