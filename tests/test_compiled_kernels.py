@@ -242,3 +242,39 @@ def test_compiled_evaluate_matches_numpy_and_exact(seed, P, T, degrees, d):
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * size)
     for i in range(0, len(t), max(len(t) // 6, 1)):
         np.testing.assert_allclose(got[i], _exact_point(pc, float(t[i])), rtol=0, atol=1e-12 * size)
+
+
+# ------------------------------------------------------------------ the whole mesher, both ways
+
+
+@pytest.mark.occ
+@needs_kernel
+@needs_edges_kernel
+def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch):
+    """The fallback (no C compiler: every loop in numpy) meshes a model as the compiled
+    loops do: the same triangles, vertices within rounding, certified within tol, the
+    same bound (bracket.step; as1-oc-214, an assembly of analytic and B-spline faces)."""
+    from scipy.spatial import cKDTree
+
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import tessellate
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    for path, tol_rel in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "asitus" / "as1-oc-214.stp", 1e-2)):
+        model = extract(load(str(path))).model
+        tol = resolve_tolerance(model, None, tol_rel)
+        fast = tessellate(model, tol, workers=1)
+        with monkeypatch.context() as m:
+            m.setattr(TR, "_compiled_ratios", None)
+            m.setattr(E, "_compiled_bulges", None)
+            m.setattr(E, "_compiled_points", None)
+            slow = tessellate(model, tol, workers=1)
+        assert fast.certified and slow.certified
+        assert fast.bound <= tol and slow.bound <= tol
+        Vf, Tf = fast.combined()[:2]
+        Vs, Ts = slow.combined()[:2]
+        assert Tf.shape == Ts.shape
+        d, _ = cKDTree(Vs).query(Vf)
+        assert d.max() <= 1e-9 * max(1.0, float(np.abs(Vs).max()))
+        assert abs(fast.bound - slow.bound) <= 1e-12 * tol
