@@ -1,9 +1,10 @@
 """The compiled kernels (everything else is in pyproject.toml).
 
-ratess.steps._ctriangles is the triangle certificate's loop in C (Cython), ratess._cedges
-the pcurve chord bulges'.  Both are optional: without a C compiler the install goes on
-and ratess runs the same computations in numpy (ratess.steps.triangles.COMPILED and
-ratess.edges.COMPILED tell which)."""
+ratess.steps._ctriangles is the triangle certificate's loop in C (Cython),
+ratess.steps._csurfaces the patches' second-derivative bounds', ratess._cedges the curve
+evaluation's and the pcurve chord bulges'.  All are optional: without a C compiler the
+install goes on and ratess runs the same computations in numpy (COMPILED in
+ratess.steps.triangles, ratess.steps.surfaces and ratess.edges tells which)."""
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
@@ -13,6 +14,12 @@ setup(
             Extension(
                 "ratess._cedges",
                 ["ratess/_cedges.pyx"],
+                extra_compile_args=["-O2", "-ffp-contract=off"],
+                optional=True,
+            ),
+            Extension(
+                "ratess.steps._csurfaces",
+                ["ratess/steps/_csurfaces.pyx"],
                 extra_compile_args=["-O2", "-ffp-contract=off"],
                 optional=True,
             ),

@@ -123,26 +123,44 @@ FACE_RATIO = (0.9, 4.0)
 
 
 def _ratios(path, rel):
-    from ratess.meshing import tessellate
+    import ratess.meshing as M
     from ratess.occ.read import load
     from ratess.occ.topology import extract
 
     model = extract(load(path)).model
-    info = describe(model, tol_rel=rel)
-    res = tessellate(model, info.tolerance["tol"])
+    planned = []  # faces handed to the planner, by describe and by tessellate
+    real = M._plan_faces_seeded
+
+    def counting(faces, *args, **kwargs):
+        planned[-1] += len(faces)
+        return real(faces, *args, **kwargs)
+
+    M._plan_faces_seeded = counting
+    try:
+        planned.append(0)
+        info = describe(model, tol_rel=rel)
+        planned.append(0)
+        res = M.tessellate(model, info.tolerance["tol"])
+    finally:
+        M._plan_faces_seeded = real
     pred = np.array([f.triangles or 0 for f in info.faces])
     act = np.array([f.triangles for f in res.faces])
     ok = act > 0
-    return pred[ok].sum() / act[ok].sum(), pred[ok] / act[ok], info.seconds, res.seconds
+    return pred[ok].sum() / act[ok].sum(), pred[ok] / act[ok], planned[0], planned[1]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["assembly", "bracket", "freeform", "sphere", "torus", "vase"])
 def test_prediction_total_within_documented_bounds(samples_dir, name):
-    total, per_face, t_info, t_mesh = _ratios(samples_dir / f"{name}.step", 1e-2)
+    total, per_face, n_info, n_mesh = _ratios(samples_dir / f"{name}.step", 1e-2)
     assert TOTAL_RATIO[0] <= total <= TOTAL_RATIO[1], f"{name}: predicted/actual {total:.3f}"
     assert np.all((per_face >= FACE_RATIO[0]) & (per_face <= FACE_RATIO[1])), per_face
-    assert t_info < t_mesh  # the plan is a part of the meshing work
+    # the plan is a part of the meshing work: describe plans no face more than meshing
+    # does (a placed copy is planned once by both).  Counted, not timed: the compiled
+    # loops made meshing fast enough that the two times came within noise of each other
+    # under a loaded test run (session 9), where the earlier form `t_info < t_mesh` was
+    # meant to catch describe re-planning every placement (session 7, assembly.step).
+    assert 0 < n_info <= n_mesh, (n_info, n_mesh)
 
 
 def test_info_on_faces_without_surfaces(corpus_dir, capsys):

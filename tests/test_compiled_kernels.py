@@ -244,12 +244,49 @@ def test_compiled_evaluate_matches_numpy_and_exact(seed, P, T, degrees, d):
         np.testing.assert_allclose(got[i], _exact_point(pc, float(t[i])), rtol=0, atol=1e-12 * size)
 
 
+# ------------------------------------------------------------------ patch bounds
+
+from ratess.steps import surfaces as SF  # noqa: E402
+
+needs_surfaces_kernel = pytest.mark.skipif(not SF.COMPILED, reason="ratess.steps._csurfaces is not built")
+
+
+def test_the_surfaces_kernel_is_built_where_a_compiler_is():
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
+    assert SF.COMPILED
+
+
+@needs_surfaces_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), d=st.sampled_from([2, 3]),
+       K=st.integers(1, 5), method=st.sampled_from(SF.BEST_CANDIDATES))
+def test_compiled_surface_bounds_equal_numpy(seed, n, m, d, K, method):
+    """Every field of surface_bounds_many, bit for bit: the loop uses no library function
+    but sqrt, in numpy's order (patches far from the origin and flat ones included)."""
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(K, n + 1, m + 1, d)) * 10.0 ** rng.uniform(-3, 4)
+    P += rng.normal(size=(K, 1, 1, d)) * 10.0 ** rng.uniform(0, 6)
+    w = rng.uniform(0.2, 4.0, size=(K, n + 1, m + 1, 1)) if rng.random() < 0.8 else np.ones((K, n + 1, m + 1, 1))
+    S = np.concatenate([P * w, w], axis=-1)
+    eps = rng.uniform(1e-4, 1.0, size=K) * 10.0 ** rng.uniform(-3, 6)  # some patches flat
+    ref = SF._surface_bounds_numpy(S, np.broadcast_to(eps, (K,)), method)
+    got = SF._surface_bounds_compiled(S, eps, method)
+    assert set(got) == set(ref)
+    for key in ref:
+        a, b = np.asarray(ref[key]), np.asarray(got[key])
+        assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes(), key
+    # and the public function takes the compiled path with the same result
+    pub = SF.surface_bounds_many(S, eps, method)
+    assert pub["D"].tobytes() == ref["D"].tobytes()
+
+
 # ------------------------------------------------------------------ the whole mesher, both ways
 
 
 @pytest.mark.occ
 @needs_kernel
 @needs_edges_kernel
+@needs_surfaces_kernel
 def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch):
     """The fallback (no C compiler: every loop in numpy) meshes a model as the compiled
     loops do: the same triangles, vertices within rounding, certified within tol, the
@@ -269,6 +306,7 @@ def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch)
             m.setattr(TR, "_compiled_ratios", None)
             m.setattr(E, "_compiled_bulges", None)
             m.setattr(E, "_compiled_points", None)
+            m.setattr(SF, "_compiled_bounds", None)
             slow = tessellate(model, tol, workers=1)
         assert fast.certified and slow.certified
         assert fast.bound <= tol and slow.bound <= tol

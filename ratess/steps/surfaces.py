@@ -71,6 +71,16 @@ __all__ = [
     "weight_point_net",
 ]
 
+try:  # the compiled loop of surface_bounds_many, built at install with a C compiler (setup.py)
+    from ._csurfaces import max_rows as _compiled_max_rows, surface_bounds as _compiled_bounds
+    _COMPILED_ROWS = _compiled_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_bounds = None
+    _COMPILED_ROWS = 0
+
+#: Whether :func:`surface_bounds_many` runs the compiled loop (``ratess.steps._csurfaces``).
+COMPILED = _compiled_bounds is not None
+
 SURFACE_METHODS = ("cheng", "new", "new-w", "new-t", "new-tw")
 """The proven bounds :func:`surface_bounds` computes (``surface_step`` also takes ``"best"``)."""
 
@@ -488,6 +498,31 @@ def surface_bounds_many(S, eps, method: str) -> dict:
     eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
     if not np.isfinite(eps).all() or (eps <= 0).any():
         raise InvalidInputError("eps must be finite and > 0")
+    if (_compiled_bounds is not None and S.shape[1] <= _COMPILED_ROWS and S.shape[2] <= _COMPILED_ROWS
+            and d <= 3 and K):
+        return _surface_bounds_compiled(S, eps, method)
+    return _surface_bounds_numpy(S, eps, method)
+
+
+def _surface_bounds_compiled(S: np.ndarray, eps: np.ndarray, method: str) -> dict:
+    """:func:`surface_bounds_many` by the compiled loop (``ratess.steps._csurfaces``) on
+    validated inputs: the same fields, bit for bit."""
+    K = S.shape[0]
+    d = S.shape[-1] - 1
+    D = np.empty((K, 3))
+    scale, r, w_min, k = np.empty(K), np.empty(K), np.empty(K), np.empty(K)
+    flat = np.empty(K, dtype=np.uint8)
+    center = np.empty((K, d))
+    _compiled_bounds(np.ascontiguousarray(S), np.ascontiguousarray(eps), int(method in ("new-t", "new-tw")),
+                     int(method in ("new-w", "new-tw")), D, scale, r, w_min, k, flat, center)
+    return {"D": D, "scale": scale, "r": r, "w_min": w_min, "k": k, "flat": flat.view(bool), "center": center}
+
+
+def _surface_bounds_numpy(S: np.ndarray, eps: np.ndarray, method: str) -> dict:
+    """:func:`surface_bounds_many` in numpy on validated inputs (``S (K, n+1, m+1, d+1)``,
+    ``eps (K,)``): the reference of the compiled loop and its fallback."""
+    K = S.shape[0]
+    d = S.shape[-1] - 1
     w = S[..., -1]
     w_min = w.reshape(K, -1).min(axis=1)
     P = S[..., :-1] / w[..., None]

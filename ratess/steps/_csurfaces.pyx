@@ -1,0 +1,182 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""Compiled fast path of :func:`ratess.steps.surfaces.surface_bounds_many` (session 9).
+
+One C loop over the patches does, patch by patch, what the numpy code does with arrays
+over all of them, with the same floating-point operations in the same order: the
+translation to the centre of the control points' box (``new-t``, ``new-tw``), the
+distance ``r`` of the farthest point, the homogeneous second hodographs (the factors
+``n (n-1)``, ``n m``, ``m (m-1)`` applied as numpy applies them), Farin's weight points
+(``new-w``, ``new-tw``), and the largest ``|R| + k |w|`` of each net.  No library
+function other than ``sqrt`` is used, so the values are bit-identical to numpy's
+(``tests/test_compiled_kernels.py`` compares).  The numpy code stays the reference and
+the fallback; inputs are validated by the caller.
+"""
+from libc.math cimport sqrt, fabs
+
+DEF MAXN = 32  # rows per parameter direction handled (degree <= 31)
+DEF MAXW = 34  # after the weight points: two more
+
+
+def max_rows() -> int:
+    return MAXN
+
+
+cdef inline double _max(double a, double b) noexcept nogil:
+    return a if a >= b else b
+
+
+cdef inline double _min(double a, double b) noexcept nogil:
+    return a if a <= b else b
+
+
+cdef double _net_max(double (*H)[MAXW][4], int p, int q, int dd, int weights, double k,
+                     double (*W)[MAXW][4]) noexcept nogil:
+    # max over the net (after weight points when asked) of sqrt(sum R^2) + k |w|;
+    # H: p x q entries of dd + 1 coordinates; W: scratch of (p + 2) x (q + 2)
+    cdef int a, b, c, pp, qq
+    cdef double s, v, best
+    cdef double (*X)[MAXW][4]
+    if weights:
+        # along the first axis: first row, midpoints, last row (bezier/_weight_points_1d)
+        for b in range(q):
+            for c in range(dd + 1):
+                W[0][b][c] = H[0][b][c]
+                for a in range(p - 1):
+                    W[a + 1][b][c] = 0.5 * (H[a][b][c] + H[a + 1][b][c])
+                W[p][b][c] = H[p - 1][b][c]
+        pp = p + 1
+        # along the second axis, from W into H (H is no longer needed)
+        for a in range(pp):
+            for c in range(dd + 1):
+                H[a][0][c] = W[a][0][c]
+                for b in range(q - 1):
+                    H[a][b + 1][c] = 0.5 * (W[a][b][c] + W[a][b + 1][c])
+                H[a][q][c] = W[a][q - 1][c]
+        qq = q + 1
+        X = H
+    else:
+        pp = p
+        qq = q
+        X = H
+    best = 0.0
+    for a in range(pp):
+        for b in range(qq):
+            s = 0.0
+            for c in range(dd):
+                if c == 0:
+                    s = X[a][b][0] * X[a][b][0]
+                else:
+                    s = s + X[a][b][c] * X[a][b][c]
+            v = sqrt(s) + k * fabs(X[a][b][dd])
+            if (a == 0 and b == 0) or v > best:
+                best = v
+    return best
+
+
+def surface_bounds(const double[:, :, :, ::1] S, const double[::1] eps, int translate, int weights,
+                   double[:, ::1] D, double[::1] scale, double[::1] r_out, double[::1] w_min_out,
+                   double[::1] k_out, unsigned char[::1] flat_out, double[:, ::1] center_out):
+    """The fields of ``surface_bounds_many(S, eps, method)`` written into the output
+    arrays: ``translate`` for the ``-t`` methods, ``weights`` for the ``-w`` ones.
+
+    ``S (K, n+1, m+1, d+1)`` with ``n, m < max_rows()`` and ``d <= 3``; ``eps (K,)``;
+    ``D (K, 3)``, ``scale, r_out, w_min_out, k_out (K,)``, ``flat_out (K,)`` (0/1),
+    ``center_out (K, d)``."""
+    cdef Py_ssize_t K = S.shape[0]
+    cdef int n1 = <int>S.shape[1]
+    cdef int m1 = <int>S.shape[2]
+    cdef int dd = <int>S.shape[3] - 1
+    cdef int n = n1 - 1
+    cdef int m = m1 - 1
+    cdef Py_ssize_t i
+    cdef int a, b, c
+    cdef double wm, w, x, s, rr, e, k, mn, mx, fu, fv, fuv
+    cdef double T[MAXN][MAXN][4]      # the (translated) net
+    cdef double P[MAXN][MAXN][3]      # its points
+    cdef double Q[MAXN][MAXN][4]      # first differences
+    cdef double H[MAXW][MAXW][4]
+    cdef double W[MAXW][MAXW][4]
+    cdef double cen[3]
+    fu = <double>(n * (n - 1)) if n >= 2 else 0.0
+    fuv = 0.0
+    fv = <double>(m * (m - 1)) if m >= 2 else 0.0
+    with nogil:
+        for i in range(K):
+            wm = S[i, 0, 0, dd]
+            for a in range(n1):
+                for b in range(m1):
+                    wm = _min(wm, S[i, a, b, dd])
+            for a in range(n1):
+                for b in range(m1):
+                    w = S[i, a, b, dd]
+                    for c in range(dd):
+                        P[a][b][c] = S[i, a, b, c] / w
+                        T[a][b][c] = S[i, a, b, c]
+                    T[a][b][dd] = w
+            for c in range(dd):
+                cen[c] = 0.0
+            if translate:
+                for c in range(dd):
+                    mn = P[0][0][c]
+                    mx = P[0][0][c]
+                    for a in range(n1):
+                        for b in range(m1):
+                            mn = _min(mn, P[a][b][c])
+                            mx = _max(mx, P[a][b][c])
+                    cen[c] = 0.5 * (mn + mx)
+                for a in range(n1):
+                    for b in range(m1):
+                        for c in range(dd):
+                            T[a][b][c] = S[i, a, b, c] - S[i, a, b, dd] * cen[c]
+                            P[a][b][c] = P[a][b][c] - cen[c]
+            for c in range(dd):
+                center_out[i, c] = cen[c]
+            rr = 0.0
+            for a in range(n1):
+                for b in range(m1):
+                    s = 0.0
+                    for c in range(dd):
+                        if c == 0:
+                            s = P[a][b][0] * P[a][b][0]
+                        else:
+                            s = s + P[a][b][c] * P[a][b][c]
+                    x = sqrt(s)
+                    if (a == 0 and b == 0) or x > rr:
+                        rr = x
+            e = eps[i]
+            flat_out[i] = 0 if e < 2.0 * rr else 1
+            k = rr - e if e < rr else 0.0
+            k_out[i] = k
+            r_out[i] = rr
+            w_min_out[i] = wm
+            scale[i] = 8.0 * e * wm
+            D[i, 0] = 0.0
+            D[i, 1] = 0.0
+            D[i, 2] = 0.0
+            if flat_out[i]:
+                continue
+            # S_uu: n (n-1) * the second difference along u
+            if n >= 2:
+                for a in range(n - 1):
+                    for b in range(m1):
+                        for c in range(dd + 1):
+                            H[a][b][c] = fu * ((T[a + 2][b][c] - T[a + 1][b][c]) - (T[a + 1][b][c] - T[a][b][c]))
+                D[i, 0] = _net_max(H, n - 1, m1, dd, weights, k, W)
+            # S_uv: m * the v difference of (n * the u difference)
+            if n >= 1 and m >= 1:
+                for a in range(n):
+                    for b in range(m1):
+                        for c in range(dd + 1):
+                            Q[a][b][c] = <double>n * (T[a + 1][b][c] - T[a][b][c])
+                for a in range(n):
+                    for b in range(m):
+                        for c in range(dd + 1):
+                            H[a][b][c] = <double>m * (Q[a][b + 1][c] - Q[a][b][c])
+                D[i, 1] = _net_max(H, n, m, dd, weights, k, W)
+            # S_vv: m (m-1) * the second difference along v
+            if m >= 2:
+                for a in range(n1):
+                    for b in range(m - 1):
+                        for c in range(dd + 1):
+                            H[a][b][c] = fv * ((T[a][b + 2][c] - T[a][b + 1][c]) - (T[a][b + 1][c] - T[a][b][c]))
+                D[i, 2] = _net_max(H, n1, m - 1, dd, weights, k, W)
