@@ -34,6 +34,25 @@ cdef inline double _clip01(double x) noexcept nogil:
     return _min(_max(x, 0.0), 1.0)
 
 
+cdef inline Py_ssize_t _piece(const double[::1] breaks, Py_ssize_t P, double x) noexcept nogil:
+    # edges.piece_index: searchsorted(breaks, x, "right") - 1, clipped to [0, P - 1]
+    cdef Py_ssize_t lo_ = 0, hi_ = P + 1, md
+    if P == 1:
+        return 0
+    while lo_ < hi_:
+        md = (lo_ + hi_) // 2
+        if breaks[md] <= x:
+            lo_ = md + 1
+        else:
+            hi_ = md
+    lo_ -= 1
+    if lo_ < 0:
+        return 0
+    if lo_ > P - 1:
+        return P - 1
+    return lo_
+
+
 cdef double _conic(double (*sub)[3]) noexcept nogil:
     # conics.conic_chord_distance of one restricted quadratic net (rows 0..2)
     cdef double w0 = sub[0][2], w1 = sub[1][2], w2 = sub[2][2]
@@ -84,9 +103,9 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
     (K-1, 4)`` outputs.  ``h`` is 0 on degree-one pieces (their own chord)."""
     cdef Py_ssize_t K = t.shape[0]
     cdef Py_ssize_t P = t1s.shape[0]
-    cdef Py_ssize_t k, lo_, hi_, md, j
+    cdef Py_ssize_t k, j
     cdef int n1, n, step, lev, r, c, i
-    cdef double t0, t1, a, b, a1, b1, x
+    cdef double t0, t1, a, b, a1, b1
     cdef double L[MAXN][MAXN][3]
     cdef double sub[MAXN][3]
     cdef double pu[MAXN]
@@ -96,24 +115,7 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
     cdef double H1[3]
     with nogil:
         for k in range(K - 1):
-            if P == 1:
-                j = 0
-            else:
-                # piece_index of the interval's middle: searchsorted(breaks, mid, "right") - 1
-                x = 0.5 * (t[k] + t[k + 1])
-                lo_ = 0
-                hi_ = P + 1
-                while lo_ < hi_:
-                    md = (lo_ + hi_) // 2
-                    if breaks[md] <= x:
-                        lo_ = md + 1
-                    else:
-                        hi_ = md
-                j = lo_ - 1
-                if j < 0:
-                    j = 0
-                if j > P - 1:
-                    j = P - 1
+            j = _piece(breaks, P, 0.5 * (t[k] + t[k + 1]))  # the piece of the interval's middle
             t0 = breaks[j]
             t1 = t1s[j]
             a = _clip01((t[k] - t0) / (t1 - t0))
@@ -204,7 +206,7 @@ def evaluate_points(const double[::1] t, const double[::1] breaks, const double[
     ``out (T, d)``; nets ``(N, d+1)``, ``d + 1 <= 4``."""
     cdef Py_ssize_t T = t.shape[0]
     cdef Py_ssize_t P = t1s.shape[0]
-    cdef Py_ssize_t i, lo_, hi_, md, j, o
+    cdef Py_ssize_t i, j, o
     cdef int n1, n, k, r, c
     cdef int dd = nets.shape[1]
     cdef double s, u, t0, x, acc
@@ -213,22 +215,7 @@ def evaluate_points(const double[::1] t, const double[::1] breaks, const double[
     with nogil:
         for i in range(T):
             x = t[i]
-            if P == 1:
-                j = 0
-            else:
-                lo_ = 0
-                hi_ = P + 1
-                while lo_ < hi_:
-                    md = (lo_ + hi_) // 2
-                    if breaks[md] <= x:
-                        lo_ = md + 1
-                    else:
-                        hi_ = md
-                j = lo_ - 1
-                if j < 0:
-                    j = 0
-                if j > P - 1:
-                    j = P - 1
+            j = _piece(breaks, P, x)
             t0 = breaks[j]
             u = (x - t0) / (t1s[j] - t0)
             o = offs[j]

@@ -26,6 +26,7 @@ from .bezier import _bernstein, _blossom_restrict_many, _uclip
 from .brep import PiecewiseCurve, from_local, to_local
 
 __all__ = [
+    "COMPILED",
     "EdgeSamples",
     "bernstein_roots",
     "bernstein_roots_many",

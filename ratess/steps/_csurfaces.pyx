@@ -29,12 +29,21 @@ cdef inline double _min(double a, double b) noexcept nogil:
     return a if a <= b else b
 
 
+cdef inline double _norm(double* x, int dd) noexcept nogil:
+    # np.sqrt((x * x).sum(axis=-1)) of one point: the squares summed in order
+    cdef double s = x[0] * x[0]
+    cdef int c
+    for c in range(1, dd):
+        s = s + x[c] * x[c]
+    return sqrt(s)
+
+
 cdef double _net_max(double (*H)[MAXW][4], int p, int q, int dd, int weights, double k,
                      double (*W)[MAXW][4]) noexcept nogil:
     # max over the net (after weight points when asked) of sqrt(sum R^2) + k |w|;
     # H: p x q entries of dd + 1 coordinates; W: scratch of (p + 2) x (q + 2)
     cdef int a, b, c, pp, qq
-    cdef double s, v, best
+    cdef double v, best
     cdef double (*X)[MAXW][4]
     if weights:
         # along the first axis: first row, midpoints, last row (bezier/_weight_points_1d)
@@ -61,13 +70,7 @@ cdef double _net_max(double (*H)[MAXW][4], int p, int q, int dd, int weights, do
     best = 0.0
     for a in range(pp):
         for b in range(qq):
-            s = 0.0
-            for c in range(dd):
-                if c == 0:
-                    s = X[a][b][0] * X[a][b][0]
-                else:
-                    s = s + X[a][b][c] * X[a][b][c]
-            v = sqrt(s) + k * fabs(X[a][b][dd])
+            v = _norm(X[a][b], dd) + k * fabs(X[a][b][dd])
             if (a == 0 and b == 0) or v > best:
                 best = v
     return best
@@ -90,7 +93,7 @@ def surface_bounds(const double[:, :, :, ::1] S, const double[::1] eps, int tran
     cdef int m = m1 - 1
     cdef Py_ssize_t i
     cdef int a, b, c
-    cdef double wm, w, x, s, rr, e, k, mn, mx, fu, fv, fuv
+    cdef double wm, w, x, rr, e, k, mn, mx, fu, fv
     cdef double T[MAXN][MAXN][4]      # the (translated) net
     cdef double P[MAXN][MAXN][3]      # its points
     cdef double Q[MAXN][MAXN][4]      # first differences
@@ -98,7 +101,6 @@ def surface_bounds(const double[:, :, :, ::1] S, const double[::1] eps, int tran
     cdef double W[MAXW][MAXW][4]
     cdef double cen[3]
     fu = <double>(n * (n - 1)) if n >= 2 else 0.0
-    fuv = 0.0
     fv = <double>(m * (m - 1)) if m >= 2 else 0.0
     with nogil:
         for i in range(K):
@@ -134,13 +136,7 @@ def surface_bounds(const double[:, :, :, ::1] S, const double[::1] eps, int tran
             rr = 0.0
             for a in range(n1):
                 for b in range(m1):
-                    s = 0.0
-                    for c in range(dd):
-                        if c == 0:
-                            s = P[a][b][0] * P[a][b][0]
-                        else:
-                            s = s + P[a][b][c] * P[a][b][c]
-                    x = sqrt(s)
+                    x = _norm(P[a][b], dd)
                     if (a == 0 and b == 0) or x > rr:
                         rr = x
             e = eps[i]

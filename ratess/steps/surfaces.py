@@ -57,6 +57,7 @@ from ..errors import InvalidInputError
 from .curves import cheng_eps_h
 
 __all__ = [
+    "COMPILED",
     "CHENG_CASES",
     "SURFACE_CASES",
     "SURFACE_METHODS",
