@@ -7,8 +7,8 @@ read (ratess.occ.read) -> faces (ratess.brep, ratess.occ.topology) -> Bézier pa
 trimmed-domain triangulation (ratess.domain) -> mesh (ratess.mesh) -> verification
 (ratess.verify) -> export (ratess.export).
 
-The Bézier maths and the bounds are pure numpy; every OpenCASCADE call sits in
-:mod:`ratess.occ`.
+The Bézier maths and the bounds are numpy (five inner loops also compiled, with the numpy
+code as their reference and fallback); every OpenCASCADE call sits in :mod:`ratess.occ`.
 """
 from __future__ import annotations
 

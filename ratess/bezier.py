@@ -1,4 +1,5 @@
-"""Rational Bézier curves and surfaces in homogeneous form (pure numpy).
+"""Rational Bézier curves and surfaces in homogeneous form (numpy; the patch restriction's
+loop also compiled, ``ratess/_cbezier.pyx``).
 
 Every net is homogeneous with the weight premultiplied and stored last, float64:
 
@@ -67,6 +68,16 @@ __all__ = [
 # np.clip's ufunc: the same kernel (and values, bit for bit) without np.clip's Python-level
 # argument handling, which dominates np.clip on small arrays (hot loops call it often)
 _uclip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", np.clip)
+
+try:  # the compiled loop of the patch restriction, built at install with a C compiler (setup.py)
+    from ._cbezier import max_rows as _compiled_max_rows, surface_restrict as _compiled_restrict
+    _COMPILED_ROWS = _compiled_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_restrict = None
+    _COMPILED_ROWS = 0
+
+#: Whether the patch restriction (:func:`surface_restrict_many`) runs the compiled loop.
+COMPILED = _compiled_restrict is not None
 
 
 # ----------------------------------------------------------------------------------------
@@ -470,9 +481,24 @@ def curve_restrict_many(P, a, b, *, extrapolate: bool = False) -> np.ndarray:
 
 
 def _surface_restrict_many(S: np.ndarray, u0, u1, v0, v1) -> np.ndarray:
-    """Unchecked :func:`surface_restrict_many`; ``S`` ``(n+1, m+1, d+1)`` or ``(K, ...)``."""
+    """Unchecked :func:`surface_restrict_many`; ``S`` ``(n+1, m+1, d+1)`` or ``(K, ...)``.
+    Runs the compiled loop (``ratess._cbezier``, bit-identical) when it is built, else
+    :func:`_surface_restrict_numpy`."""
     if S.ndim == 3:
         S = S[None]
+    K = len(u0)
+    if (_compiled_restrict is not None and S.shape[1] <= _COMPILED_ROWS and S.shape[2] <= _COMPILED_ROWS
+            and S.shape[0] in (1, K) and K):
+        out = np.empty((K,) + S.shape[1:])
+        _compiled_restrict(np.ascontiguousarray(S, dtype=np.float64), *(np.ascontiguousarray(x, dtype=np.float64)
+                           for x in (u0, u1, v0, v1)), out)
+        return out
+    return _surface_restrict_numpy(S, u0, u1, v0, v1)
+
+
+def _surface_restrict_numpy(S: np.ndarray, u0, u1, v0, v1) -> np.ndarray:
+    """:func:`_surface_restrict_many` in numpy, ``S (K or 1, n+1, m+1, d+1)``: the
+    reference of the compiled loop and its fallback."""
     Q = _blossom_restrict_many(S, u0, u1)  # (K, n+1, m+1, d+1), along u
     Q = _blossom_restrict_many(np.swapaxes(Q, 1, 2), v0, v1)  # along v
     return np.ascontiguousarray(np.swapaxes(Q, 1, 2))

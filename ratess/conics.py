@@ -14,7 +14,7 @@ line.  The convex hull of the arc (which lies in the control triangle) then has 
 point within that value of the segment (the distance to a convex set is a convex
 function, so its maximum over a convex hull is reached at a point of the arc).
 
-Pure numpy; shapes in the docstrings.
+Numpy (the chord bulges' loop also compiled, in ratess._cedges); shapes in the docstrings.
 """
 from __future__ import annotations
 

@@ -280,6 +280,44 @@ def test_compiled_surface_bounds_equal_numpy(seed, n, m, d, K, method):
     assert pub["D"].tobytes() == ref["D"].tobytes()
 
 
+# ------------------------------------------------------------------ patch restriction
+
+from ratess import bezier as BZ  # noqa: E402
+
+needs_bezier_kernel = pytest.mark.skipif(not BZ.COMPILED, reason="ratess._cbezier is not built")
+
+
+def test_the_bezier_kernel_is_built_where_a_compiler_is():
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
+    assert BZ.COMPILED
+
+
+@needs_bezier_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 9), m=st.integers(0, 9), D=st.sampled_from([3, 4]),
+       K=st.integers(1, 6), one=st.booleans())
+def test_compiled_surface_restriction_equals_numpy(seed, n, m, D, K, one):
+    """The restricted nets bit for bit (the same de Casteljau table), one net for all
+    boxes or one net per box, boxes reversed and reaching outside [0, 1]; and each is the
+    restriction: its corner points are the patch's points at the box's corners (to
+    rounding)."""
+    rng = np.random.default_rng(seed)
+    S = rng.normal(size=(1 if one else K, n + 1, m + 1, D)) * 10.0 ** rng.uniform(-3, 3)
+    S[..., -1] = rng.uniform(0.3, 3.0, size=S.shape[:-1])
+    u0, u1, v0, v1 = (rng.uniform(-0.1, 1.1, size=K) for _ in range(4))
+    got = BZ._surface_restrict_many(S, u0, u1, v0, v1)
+    ref = BZ._surface_restrict_numpy(S, u0, u1, v0, v1)
+    assert got.shape == ref.shape == (K, n + 1, m + 1, D)
+    assert got.tobytes() == ref.tobytes()
+    for k in range(K):
+        net = S[0 if one else k]
+        for iu, s_ in ((0, u0[k]), (-1, u1[k])):
+            for iv, t_ in ((0, v0[k]), (-1, v1[k])):
+                if 0.0 <= s_ <= 1.0 and 0.0 <= t_ <= 1.0:
+                    want = BZ.surface_eval_h(net, np.array([s_]), np.array([t_]))[0]
+                    np.testing.assert_allclose(got[k, iu, iv], want, rtol=0, atol=1e-12 * np.abs(net).max())
+
+
 # ------------------------------------------------------------------ the whole mesher, both ways
 
 
@@ -287,6 +325,7 @@ def test_compiled_surface_bounds_equal_numpy(seed, n, m, d, K, method):
 @needs_kernel
 @needs_edges_kernel
 @needs_surfaces_kernel
+@needs_bezier_kernel
 def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch):
     """The fallback (no C compiler: every loop in numpy) meshes a model as the compiled
     loops do: the same triangles, vertices within rounding, certified within tol, the
@@ -307,6 +346,7 @@ def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch)
             m.setattr(E, "_compiled_bulges", None)
             m.setattr(E, "_compiled_points", None)
             m.setattr(SF, "_compiled_bounds", None)
+            m.setattr(BZ, "_compiled_restrict", None)
             slow = tessellate(model, tol, workers=1)
         assert fast.certified and slow.certified
         assert fast.bound <= tol and slow.bound <= tol

@@ -1,4 +1,6 @@
-"""Step sizes: the bounds of Zheng & Sederberg (1998), in one package (pure numpy).
+"""Step sizes: the bounds of Zheng & Sederberg (1998), in one package (numpy; the triangle
+certificate's and the patch bounds' inner loops also compiled: ``_ctriangles.pyx``,
+``_csurfaces.pyx``).
 
 * :mod:`.curves` — rational Bézier curves: Cheng's step, eq. (17) "new", the weight-point
   and translated variants, approx-D and exact-D (eq. 25);

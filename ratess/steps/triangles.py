@@ -1,4 +1,5 @@
-"""A certificate for any parameter triangle of a rational Bézier patch (pure numpy).
+"""A certificate for any parameter triangle of a rational Bézier patch (numpy; its loop
+also compiled, ``_ctriangles.pyx``).
 
 Theorem 4 of Zheng & Sederberg covers right triangles with axis-parallel legs.  The same
 Taylor argument covers every triangle (``docs/bounds.md``, sections 2-5): with the bounds
@@ -19,7 +20,7 @@ gives a valid bound, so the minimization only buys tightness: ``diam_a^2`` is co
 ``log a``; the three edge slopes ``|dv_k / du_k|`` are tried first (when the triangle is
 obtuse in that metric with edge ``k`` longest, that slope is the exact optimum), the rest
 by a vectorized golden-section search in ``log a`` on a bracket proven to contain the
-optimum.  No Python loop runs per triangle.
+optimum.  No Python loop runs per triangle (the compiled loop runs one C loop).
 """
 from __future__ import annotations
 
