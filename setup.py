@@ -9,35 +9,18 @@ ratess.steps.triangles, ratess.steps.surfaces, ratess.bezier and ratess.edges te
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
+# module -> source; no fused multiply-add: the loops keep numpy's roundings, operation by operation
+KERNELS = {
+    "ratess._cbezier": "ratess/_cbezier.pyx",
+    "ratess._cedges": "ratess/_cedges.pyx",
+    "ratess.steps._csurfaces": "ratess/steps/_csurfaces.pyx",
+    "ratess.steps._ctriangles": "ratess/steps/_ctriangles.pyx",
+}
+
 setup(
     ext_modules=cythonize(
-        [
-            Extension(
-                "ratess._cbezier",
-                ["ratess/_cbezier.pyx"],
-                extra_compile_args=["-O2", "-ffp-contract=off"],
-                optional=True,
-            ),
-            Extension(
-                "ratess._cedges",
-                ["ratess/_cedges.pyx"],
-                extra_compile_args=["-O2", "-ffp-contract=off"],
-                optional=True,
-            ),
-            Extension(
-                "ratess.steps._csurfaces",
-                ["ratess/steps/_csurfaces.pyx"],
-                extra_compile_args=["-O2", "-ffp-contract=off"],
-                optional=True,
-            ),
-            Extension(
-                "ratess.steps._ctriangles",
-                ["ratess/steps/_ctriangles.pyx"],
-                # no fused multiply-add: the loop keeps numpy's roundings, operation by operation
-                extra_compile_args=["-O2", "-ffp-contract=off"],
-                optional=True,
-            )
-        ],
+        [Extension(name, [src], extra_compile_args=["-O2", "-ffp-contract=off"], optional=True)
+         for name, src in KERNELS.items()],
         compiler_directives={"language_level": "3"},
     )
 )

@@ -14,15 +14,16 @@ def max_rows() -> int:
     return MAXN
 
 
-cdef inline void _restrict_column(double* col, int n1, double a, double b) noexcept nogil:
-    # col[0..n1-1] (the coefficients along one direction) -> the blossoms c[a^(n-i), b^i]:
-    # levels[j] holds the partial blossoms with j arguments b; level 0 is updated in place
-    # from the first row up, level lev from level lev-1, highest level first
+cdef inline void _restrict_strided(double* base, Py_ssize_t stride, int n1, double a, double b) noexcept nogil:
+    # the n1 coefficients base[0], base[stride], ... along one direction -> the blossoms
+    # c[a^(n-i), b^i], in place: levels[j] holds the partial blossoms with j arguments b;
+    # level 0 is updated in place from the first row up, level lev from level lev-1,
+    # highest level first (each reads what is not yet rewritten)
     cdef double L[MAXN][MAXN]
     cdef int n = n1 - 1, step, lev, r
     cdef double a1 = 1.0 - a, b1 = 1.0 - b
     for r in range(n1):
-        L[0][r] = col[r]
+        L[0][r] = base[r * stride]
     for step in range(n):
         for lev in range(step + 1, 0, -1):
             for r in range(n - step):
@@ -30,36 +31,29 @@ cdef inline void _restrict_column(double* col, int n1, double a, double b) noexc
         for r in range(n - step):
             L[0][r] = a1 * L[0][r] + a * L[0][r + 1]
     for r in range(n1):
-        col[r] = L[r][0]
+        base[r * stride] = L[r][0]
 
 
 def surface_restrict(const double[:, :, :, ::1] S, const double[::1] u0, const double[::1] u1,
                      const double[::1] v0, const double[::1] v1, double[:, :, :, ::1] out):
     """``out[k]`` = the net ``S[k]`` (or ``S[0]`` when ``S`` holds one net) restricted to
     ``[u0[k], u1[k]] x [v0[k], v1[k]]`` in its Bézier parameters.  ``S (1 or K, n+1,
-    m+1, D)``, ``out (K, n+1, m+1, D)``, ``n, m < max_rows()``."""
+    m+1, D)``, ``out (K, n+1, m+1, D)`` C-contiguous, ``n, m < max_rows()``."""
     cdef Py_ssize_t K = out.shape[0]
     cdef Py_ssize_t Ks = S.shape[0]
     cdef int n1 = <int>S.shape[1], m1 = <int>S.shape[2], D = <int>S.shape[3]
     cdef Py_ssize_t k, ks
     cdef int i, j, c
-    cdef double col[MAXN]
     with nogil:
         for k in range(K):
             ks = k if Ks > 1 else 0
-            # along u: each (j, c) column of the net
-            for j in range(m1):
-                for c in range(D):
-                    for i in range(n1):
-                        col[i] = S[ks, i, j, c]
-                    _restrict_column(col, n1, u0[k], u1[k])
-                    for i in range(n1):
-                        out[k, i, j, c] = col[i]
-            # along v: each (i, c) row of the result
             for i in range(n1):
+                for j in range(m1):
+                    for c in range(D):
+                        out[k, i, j, c] = S[ks, i, j, c]
+            for j in range(m1):  # along u: each (j, c) column
                 for c in range(D):
-                    for j in range(m1):
-                        col[j] = out[k, i, j, c]
-                    _restrict_column(col, m1, v0[k], v1[k])
-                    for j in range(m1):
-                        out[k, i, j, c] = col[j]
+                    _restrict_strided(&out[k, 0, j, c], m1 * D, n1, u0[k], u1[k])
+            for i in range(n1):  # then along v: each (i, c) row of the result
+                for c in range(D):
+                    _restrict_strided(&out[k, i, 0, c], D, m1, v0[k], v1[k])

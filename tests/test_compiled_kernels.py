@@ -18,12 +18,15 @@ from ratess.steps import triangles as TR
 needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriangles is not built")
 
 
-def test_the_kernel_is_built_where_a_compiler_is():
-    """setup.py builds the extension whenever the install finds a C compiler (the CI
+@pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.bezier", "ratess.edges"])
+def test_the_kernels_are_built_where_a_compiler_is(module):
+    """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
+    import importlib
+
     if shutil.which("cc") is None and shutil.which("gcc") is None:
         pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
-    assert TR.COMPILED
+    assert importlib.import_module(module).COMPILED
 
 
 def _triangles(seed: int, M: int):
@@ -121,12 +124,6 @@ from ratess.brep import BezierCurvePiece, PiecewiseCurve  # noqa: E402
 from ratess.conics import conic_chord_distance  # noqa: E402
 
 needs_edges_kernel = pytest.mark.skipif(not E.COMPILED, reason="ratess._cedges is not built")
-
-
-def test_the_edges_kernel_is_built_where_a_compiler_is():
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
-    assert E.COMPILED
 
 
 def _pcurve(rng, P: int, degrees: list[int]):
@@ -251,12 +248,6 @@ from ratess.steps import surfaces as SF  # noqa: E402
 needs_surfaces_kernel = pytest.mark.skipif(not SF.COMPILED, reason="ratess.steps._csurfaces is not built")
 
 
-def test_the_surfaces_kernel_is_built_where_a_compiler_is():
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
-    assert SF.COMPILED
-
-
 @needs_surfaces_kernel
 @given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), d=st.sampled_from([2, 3]),
        K=st.integers(1, 5), method=st.sampled_from(SF.BEST_CANDIDATES))
@@ -285,12 +276,6 @@ def test_compiled_surface_bounds_equal_numpy(seed, n, m, d, K, method):
 from ratess import bezier as BZ  # noqa: E402
 
 needs_bezier_kernel = pytest.mark.skipif(not BZ.COMPILED, reason="ratess._cbezier is not built")
-
-
-def test_the_bezier_kernel_is_built_where_a_compiler_is():
-    if shutil.which("cc") is None and shutil.which("gcc") is None:
-        pytest.skip("no C compiler on this machine: the numpy path is the documented fallback")
-    assert BZ.COMPILED
 
 
 @needs_bezier_kernel
