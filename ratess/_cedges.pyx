@@ -15,8 +15,7 @@ is 0 either way.  Inputs are validated by the caller.
 """
 from libc.math cimport sqrt, fabs, fma, INFINITY, isfinite
 
-# the nets' row count this loop handles (degree <= 31; OCC's B-splines stop at 25)
-DEF MAXN = 32
+from ratess._cbezier cimport MAXN, _restrict_strided
 
 cdef double _MARGIN = 1e-9  # conics._MARGIN
 
@@ -104,9 +103,8 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
     cdef Py_ssize_t K = t.shape[0]
     cdef Py_ssize_t P = t1s.shape[0]
     cdef Py_ssize_t k, j
-    cdef int n1, n, step, lev, r, c, i
-    cdef double t0, t1, a, b, a1, b1
-    cdef double L[MAXN][MAXN][3]
+    cdef int n1, n, c, i
+    cdef double t0, t1, a, b
     cdef double sub[MAXN][3]
     cdef double pu[MAXN]
     cdef double pv[MAXN]
@@ -141,26 +139,14 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
                 box[k, 2] = _min(pv[0], pv[1])
                 box[k, 3] = _max(pv[0], pv[1])
                 continue
-            # bezier._blossom_restrict_many: levels[j] holds the partial blossoms with j
-            # arguments b; level 0 is updated in place from the first row up, level lev
-            # from level lev-1, highest level first (each reads what is not yet rewritten)
+            # bezier._blossom_restrict_many's table, coordinate by coordinate (the
+            # restriction ratess._cbezier runs on patches)
             n = n1 - 1
-            a1 = 1.0 - a
-            b1 = 1.0 - b
-            for r in range(n1):
-                for c in range(3):
-                    L[0][r][c] = nets[offs[j] + r, c]
-            for step in range(n):
-                for lev in range(step + 1, 0, -1):
-                    for r in range(n - step):
-                        for c in range(3):
-                            L[lev][r][c] = b1 * L[lev - 1][r][c] + b * L[lev - 1][r + 1][c]
-                for r in range(n - step):
-                    for c in range(3):
-                        L[0][r][c] = a1 * L[0][r][c] + a * L[0][r + 1][c]
             for i in range(n1):
                 for c in range(3):
-                    sub[i][c] = L[i][0][c]
+                    sub[i][c] = nets[offs[j] + i, c]
+            for c in range(3):
+                _restrict_strided(&sub[0][c], 3, n1, a, b)
             if n1 == 3:
                 hc[k] = _conic(sub)
             for i in range(n1):

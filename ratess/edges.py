@@ -342,8 +342,6 @@ def knot_crossings_many(queries) -> list[np.ndarray]:
     return [np.concatenate(o) if o else np.zeros(0) for o in out]
 
 
-
-
 def _chord_bulge_compiled(pcurve: PiecewiseCurve, t: np.ndarray):
     """``(h, box, hc)`` of :func:`_chord_bulge_parts` and the conic distances of
     :func:`ratess.conics.chord_and_conic_bulge` (``hc (K-1,)``, +inf off quadratic

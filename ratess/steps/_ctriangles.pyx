@@ -92,8 +92,6 @@ cdef double _min_diam2_one(double Duu, double Duv, double Dvv, double* du, doubl
     # the bracket of the optimum (triangles._min_diam2_reference)
     lo = 0.0
     hi = INFINITY
-    s_min = INFINITY
-    s_max = -INFINITY
     for k in range(3):
         s[k] = sqrt(W[k] / U[k]) if U[k] > 0.0 else INFINITY
         c = _max(V - Duu * U[k] - Dvv * W[k], 0.0)
