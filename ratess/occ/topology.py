@@ -962,31 +962,30 @@ def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) ->
     extraction, to raise there."""
     jobs, keys, seen = [], [], set()
     for cf in conv_faces:
-        if True:
-            try:
-                tol = _uv_tol(cf, check_rtol)
-                fwd = TopoDS.Face(cf.Oriented(TopAbs_FORWARD))
-                if BRep_Tool.Surface_s(fwd) is None:
-                    continue
-                uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
-                if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
-                    continue
-                for wire in _explore(fwd, TopAbs_WIRE):
-                    for e in _explore(wire, TopAbs_EDGE):
-                        e = TopoDS.Edge(e)
-                        c2d = BRep_Tool.CurveOnSurface_s(e, fwd, 0.0, 0.0)
-                        if c2d is None:
-                            continue
-                        first, last = BRep_Tool.Range_s(e, fwd)
-                        key = ("pcurve", id(c2d), first, last, tol, ptol)
-                        if key in seen:
-                            continue
-                        seen.add(key)
-                        # (the job holds c2d, and so its identity, until the cache does)
-                        jobs.append((c2d, first, last, tol))
-                        keys.append(key)
-            except Exception:
+        try:
+            tol = _uv_tol(cf, check_rtol)
+            fwd = TopoDS.Face(cf.Oriented(TopAbs_FORWARD))
+            if BRep_Tool.Surface_s(fwd) is None:
                 continue
+            uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+            if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
+                continue
+            for wire in _explore(fwd, TopAbs_WIRE):
+                for e in _explore(wire, TopAbs_EDGE):
+                    e = TopoDS.Edge(e)
+                    c2d = BRep_Tool.CurveOnSurface_s(e, fwd, 0.0, 0.0)
+                    if c2d is None:
+                        continue
+                    first, last = BRep_Tool.Range_s(e, fwd)
+                    key = ("pcurve", id(c2d), first, last, tol, ptol)
+                    if key in seen:
+                        continue
+                    seen.add(key)
+                    # (the job holds c2d, and so its identity, until the cache does)
+                    jobs.append((c2d, first, last, tol))
+                    keys.append(key)
+        except Exception:
+            continue
     for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
         if res is not None and key not in cache:
             cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
