@@ -12,6 +12,7 @@ from setuptools import Extension, setup
 # module -> source; no fused multiply-add: the loops keep numpy's roundings, operation by operation
 KERNELS = {
     "ratess._cbezier": "ratess/_cbezier.pyx",
+    "ratess._cdomain": "ratess/_cdomain.pyx",
     "ratess._cedges": "ratess/_cedges.pyx",
     "ratess.steps._csurfaces": "ratess/steps/_csurfaces.pyx",
     "ratess.steps._ctriangles": "ratess/steps/_ctriangles.pyx",

@@ -36,3 +36,94 @@ def surface_restrict(const double[:, :, :, ::1] S, const double[::1] u0, const d
             for i in range(n1):  # then along v: each (i, c) row of the result
                 for c in range(D):
                     _restrict_strided(&out[k, i, 0, c], D, m1, v0[k], v1[k])
+
+
+cdef inline void _bern(int n, double t, double* out) noexcept nogil:
+    # bezier._bernstein for one parameter: the triangular recursion with its operations
+    # (level 1 written down, 0 + t * B at the top), so the values are numpy's
+    cdef double s = 1.0 - t, prev, cur
+    cdef int k, i
+    if n == 0:
+        out[0] = 1.0
+        return
+    out[0] = s
+    out[1] = t + 0.0
+    for k in range(2, n + 1):
+        out[k] = 0.0 + t * out[k - 1]
+        for i in range(k - 1, 0, -1):
+            out[i] = s * out[i] + t * out[i - 1]
+        out[0] = s * out[0]
+
+
+cdef inline void _pair(const double[:, :, :, ::1] S, Py_ssize_t p, int n1, int m1, const double* Bu,
+                       const double* Bv, int du, int dv, double f, double* H) noexcept nogil:
+    # the homogeneous point sum_j (sum_i Bu_i Q_ij) Bv_j of the net Q = S[p] (du = dv = 0),
+    # or of its u (du = 1) or v (dv = 1) hodograph f (Q_i+1,j - Q_ij), as
+    # bezier._eval_pairs' two contractions (over i, then over j)
+    cdef int i, j, c
+    cdef double tmp, acc
+    for c in range(4):
+        acc = 0.0
+        for j in range(m1 - dv):
+            tmp = 0.0
+            for i in range(n1 - du):
+                if du:
+                    tmp = tmp + Bu[i] * (f * (S[p, i + 1, j, c] - S[p, i, j, c]))
+                elif dv:
+                    tmp = tmp + Bu[i] * (f * (S[p, i, j + 1, c] - S[p, i, j, c]))
+                else:
+                    tmp = tmp + Bu[i] * S[p, i, j, c]
+            acc = acc + tmp * Bv[j]
+        H[c] = acc
+
+
+def surface_points(const double[:, :, :, ::1] S, const long[::1] patch, const double[::1] s,
+                   const double[::1] t, double[:, ::1] out, bint normals):
+    """Point ``k`` of the patch ``S[patch[k]]`` at its Bézier parameters ``(s[k], t[k])``:
+    ``out[k]`` = the projected point (``normals`` False) or the cross product ``s_u x
+    s_v`` of its projected partials (True; the quotient rule of
+    ``bezier._surface_first_derivs`` on the hodographs' points).  ``S (P, n+1, m+1, 4)``
+    with ``n, m < max_rows()``, positive weights (validated nets); ``out (N, 3)``."""
+    cdef Py_ssize_t N = out.shape[0], k, p
+    cdef int n1 = <int>S.shape[1], m1 = <int>S.shape[2], c
+    cdef double Bu[MAXN]
+    cdef double Bv[MAXN]
+    cdef double Bu1[MAXN]
+    cdef double Bv1[MAXN]
+    cdef double H[4]
+    cdef double Hu[4]
+    cdef double Hv[4]
+    cdef double P[3]
+    cdef double su[3]
+    cdef double sv[3]
+    cdef double w0
+    cdef double fu = <double>(n1 - 1), fv = <double>(m1 - 1)
+    with nogil:
+        for k in range(N):
+            p = patch[k]
+            _bern(n1 - 1, s[k], Bu)
+            _bern(m1 - 1, t[k], Bv)
+            _pair(S, p, n1, m1, Bu, Bv, 0, 0, 1.0, H)
+            w0 = H[3]
+            for c in range(3):
+                P[c] = H[c] / w0
+            if not normals:
+                for c in range(3):
+                    out[k, c] = P[c]
+                continue
+            if n1 > 1:
+                _bern(n1 - 2, s[k], Bu1)
+                _pair(S, p, n1, m1, Bu1, Bv, 1, 0, fu, Hu)
+            else:
+                Hu[0] = Hu[1] = Hu[2] = Hu[3] = 0.0
+            if m1 > 1:
+                _bern(m1 - 2, t[k], Bv1)
+                _pair(S, p, n1, m1, Bu, Bv1, 0, 1, fv, Hv)
+            else:
+                Hv[0] = Hv[1] = Hv[2] = Hv[3] = 0.0
+            for c in range(3):
+                su[c] = (Hu[c] - P[c] * Hu[3]) / w0
+                sv[c] = (Hv[c] - P[c] * Hv[3]) / w0
+            out[k, 0] = su[1] * sv[2] - su[2] * sv[1]
+            out[k, 1] = su[2] * sv[0] - su[0] * sv[2]
+            out[k, 2] = su[0] * sv[1] - su[1] * sv[0]

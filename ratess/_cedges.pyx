@@ -13,7 +13,9 @@ one place the values may differ from numpy in the last bits is a degree-one piec
 end points numpy takes from a matrix product (BLAS may fuse its multiply-adds); its bulge
 is 0 either way.  Inputs are validated by the caller.
 """
-from libc.math cimport sqrt, fabs, fma, INFINITY, isfinite
+import numpy as np
+
+from libc.math cimport sqrt, fabs, fma, ceil, floor, INFINITY, isfinite
 
 from ratess._cbezier cimport MAXN, _restrict_strided
 
@@ -225,3 +227,238 @@ def evaluate_points(const double[::1] t, const double[::1] breaks, const double[
                 H[c] = acc
             for c in range(dd - 1):
                 out[i, c] = H[c] / H[dd - 1]
+
+
+# ---------------------------------------------------------------- the edge seed (session 10)
+
+cdef double _new_tw(const double[:, ::1] nets, Py_ssize_t o, int n1, int d1, double eps, bint* bad) noexcept nogil:
+    # steps.curves._new_tw_step of the net nets[o:o + n1] (d1 columns, the last the
+    # weight), its operations in its order; bad: a net its checks send to curve_step
+    cdef int i, c, d = d1 - 1, n = n1 - 1
+    cdef double w, w_min = INFINITY, r = 0.0, q, x, D = 0.0, nr, hw
+    cdef double lo[MAXN]
+    cdef double hi[MAXN]
+    cdef double ctr[MAXN]
+    cdef double pts[MAXN][MAXN]
+    cdef double Pt[MAXN][MAXN]
+    cdef double d1a[MAXN][MAXN]
+    cdef double H[MAXN][MAXN]
+    cdef double Hw[MAXN][MAXN]
+    cdef double fac
+    for i in range(n1):
+        for c in range(d1):
+            if not isfinite(nets[o + i, c]):
+                bad[0] = True
+                return 1.0
+        if not (nets[o + i, d] > 0.0):
+            bad[0] = True
+            return 1.0
+    for c in range(d):
+        lo[c] = INFINITY
+        hi[c] = -INFINITY
+    for i in range(n1):
+        w = nets[o + i, d]
+        if w < w_min:
+            w_min = w
+        for c in range(d):
+            x = nets[o + i, c] / w
+            pts[i][c] = x
+            if x < lo[c]:
+                lo[c] = x
+            if x > hi[c]:
+                hi[c] = x
+    for c in range(d):
+        ctr[c] = 0.5 * (lo[c] + hi[c])
+    for i in range(n1):
+        w = nets[o + i, d]
+        for c in range(d):
+            pts[i][c] = pts[i][c] - ctr[c]
+            Pt[i][c] = pts[i][c] * w
+            if not isfinite(Pt[i][c]):
+                bad[0] = True
+                return 1.0
+        Pt[i][d] = w
+        q = 0.0
+        for c in range(d):
+            q = q + pts[i][c] * pts[i][c]
+        q = sqrt(q)
+        if q > r:
+            r = q
+    if eps >= 2.0 * r or n < 2:
+        return 1.0
+    for i in range(n):
+        for c in range(d1):
+            d1a[i][c] = Pt[i + 1][c] - Pt[i][c]
+    fac = <double>(n * (n - 1))
+    for i in range(n - 1):
+        for c in range(d1):
+            H[i][c] = fac * (d1a[i + 1][c] - d1a[i][c])
+    # the weight points: H0, the means of neighbours, H_last (n rows)
+    for c in range(d1):
+        Hw[0][c] = H[0][c]
+        Hw[n - 1][c] = H[n - 2][c]
+    for i in range(1, n - 1):
+        for c in range(d1):
+            Hw[i][c] = 0.5 * (H[i - 1][c] + H[i][c])
+    for i in range(n):
+        nr = 0.0
+        for c in range(d):
+            nr = nr + Hw[i][c] * Hw[i][c]
+        nr = sqrt(nr)
+        if eps < r:
+            hw = nr + (r - eps) * fabs(Hw[i][d])
+        else:
+            hw = nr
+        if i == 0 or hw > D:
+            D = hw
+    if D <= 0.0:
+        return 1.0
+    x = sqrt(8.0 * w_min * eps / D)
+    return x if x < 1.0 else 1.0
+
+
+cdef double _conic_nd(double (*sub)[MAXN], int d1) noexcept nogil:
+    # conics.conic_chord_distance of one quadratic net (rows 0..2, d1 columns)
+    cdef int i, c, d = d1 - 1
+    cdef double w0 = sub[0][d], w1 = sub[1][d], w2 = sub[2][d]
+    cdef double P[3][MAXN]
+    cdef double L2 = 0.0, s = 0.0, dd = 0.0, o, pmax = 0.0, ab, rel, wm, h
+    if not (w0 > 0 and w1 > 0 and w2 > 0):
+        return INFINITY
+    for i in range(3):
+        for c in range(d1):
+            if not isfinite(sub[i][c]):
+                return INFINITY
+    for i in range(3):
+        for c in range(d):
+            P[i][c] = sub[i][c] / sub[i][d]
+    for c in range(d):
+        ab = P[2][c] - P[0][c]
+        L2 = L2 + ab * ab
+    for c in range(d):
+        s = s + (P[1][c] - P[0][c]) * (P[2][c] - P[0][c])
+    s = s / L2
+    for c in range(d):
+        o = (P[1][c] - P[0][c]) - s * (P[2][c] - P[0][c])
+        dd = dd + o * o
+    dd = sqrt(dd)
+    wm = w1 / sqrt(w0 * w2)
+    h = wm / (1.0 + wm) * dd
+    if not ((L2 > 0) and (s >= 0.0) and (s <= 1.0) and isfinite(h)):
+        return INFINITY
+    for i in range(3):
+        for c in range(d):
+            pmax = _max(pmax, fabs(P[i][c]))
+    return h * (1.0 + _MARGIN) + _MARGIN * 1e-3 * (sqrt(_max(L2, 0.0)) + pmax)
+
+
+cdef long _conic_count(const double[:, ::1] nets, Py_ssize_t o, int d1, double eps, long cap) noexcept nogil:
+    # meshing._conic_count of the quadratic nets[o:o + 3]
+    cdef double sub[3][MAXN]
+    cdef double h1, worst, a, b, x
+    cdef long n, k
+    cdef int i, c
+    for i in range(3):
+        for c in range(d1):
+            sub[i][c] = nets[o + i, c]
+    h1 = _conic_nd(sub, d1)
+    if not isfinite(h1):
+        return cap
+    x = floor(sqrt(h1 / eps))
+    n = cap if x >= <double>cap else <long>x
+    if n < 1:
+        n = 1
+    while n < cap:
+        worst = -INFINITY
+        for k in range(n):
+            a = (<double>k) / (<double>n)
+            b = (<double>(k + 1)) / (<double>n)
+            for i in range(3):
+                for c in range(d1):
+                    sub[i][c] = nets[o + i, c]
+            for c in range(d1):
+                _restrict_strided(&sub[0][c], MAXN, 3, a, b)
+            h1 = _conic_nd(sub, d1)
+            if not (h1 <= worst):  # (numpy's max: NaN never occurs; inf propagates)
+                worst = h1
+        if worst <= eps:
+            return n
+        x = ceil(<double>n * 1.1)
+        n = n + 1 if <double>(n + 1) >= x else <long>x
+    return cap
+
+
+def edge_seed(const double[::1] t0s, const double[::1] t1s, const long[::1] offs, const double[:, ::1] nets,
+              double eps, bint conic, long max_segments):
+    """The seed samples of ``meshing._edge_initial_params`` before ``merge_params``: per
+    piece the uniform count of its "new-tw" step at ``eps`` (a quadratic piece's exact
+    chord count with ``conic``), at most ``max_segments``, a piece break dropped where the
+    intervals it closes and the next one need at most one segment together.  Pieces
+    ``[t0s[k], t1s[k]]`` with nets ``nets[offs[k]:offs[k+1]]`` (at most
+    :func:`max_rows` rows each, columns ``(w x, w)``).  Returns the kept ``(T,)``
+    parameters, or None where a net is one ``_new_tw_step`` hands to ``curve_step``
+    (the caller then runs the numpy path, which raises as before)."""
+    cdef Py_ssize_t P = t0s.shape[0], j, i, total = 1, m
+    cdef int d1 = <int>nets.shape[1], n1
+    cdef bint bad = False
+    cdef double step, x, pt0, pt1, dens, inv, acc
+    counts_a = np.empty(P, dtype=np.int64)
+    steps_a = np.empty(P)
+    cdef long[::1] counts = counts_a
+    cdef double[::1] steps = steps_a
+    with nogil:
+        for j in range(P):
+            n1 = <int>(offs[j + 1] - offs[j])
+            step = _new_tw(nets, offs[j], n1, d1, eps, &bad)
+            if bad or not (step > 0.0):
+                bad = True
+                break
+            x = ceil(1.0 / step - 1e-12)
+            counts[j] = max_segments if x >= <double>max_segments else <long>x
+            if conic and n1 == 3 and counts[j] > 1:
+                counts[j] = _conic_count(nets, offs[j], d1, eps, counts[j])
+            steps[j] = step
+            total += counts[j]
+    if bad:
+        return None
+    tt_a = np.empty(total)
+    nd_a = np.empty(total)
+    br_a = np.empty(total, dtype=np.uint8)
+    cdef double[::1] tt = tt_a, nd = nd_a
+    cdef unsigned char[::1] br = br_a
+    m = 0
+    with nogil:
+        for j in range(P):
+            pt0 = t0s[j]
+            pt1 = t1s[j]
+            inv = 1.0 / (<double>counts[j])
+            dens = (1.0 / steps[j]) / _max(pt1 - pt0, 1e-300)
+            if j == 0:
+                tt[0] = pt0
+                br[0] = 1
+                nd[0] = 0.0
+                m = 1
+            # uniform_params: from_local(linspace(0, 1, count + 1)), exact ends
+            x = pt0  # the previous parameter of this piece
+            for i in range(1, counts[j] + 1):
+                if i == counts[j]:
+                    tt[m] = pt1
+                else:
+                    tt[m] = pt0 + ((<double>i) * inv + 0.0) * (pt1 - pt0)
+                br[m] = i == counts[j]
+                nd[m] = (tt[m] - x) * dens
+                x = tt[m]
+                m += 1
+    # the kept samples: a break closing intervals that need at most one segment with the
+    # next one goes
+    keep_a = np.ones(total, dtype=np.uint8)
+    cdef unsigned char[::1] keep = keep_a
+    with nogil:
+        acc = 0.0
+        for i in range(1, total - 1):
+            acc += nd[i]
+            if br[i] and acc + nd[i + 1] <= 1.0:
+                keep[i] = 0
+            else:
+                acc = 0.0
+    return tt_a[keep_a.view(bool)]

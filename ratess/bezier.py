@@ -71,9 +71,11 @@ _uclip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", np.
 
 try:  # the compiled loop of the patch restriction, built at install with a C compiler (setup.py)
     from ._cbezier import max_rows as _compiled_max_rows, surface_restrict as _compiled_restrict
+    from ._cbezier import surface_points as _compiled_points
     _COMPILED_ROWS = _compiled_max_rows()
 except ImportError:  # pragma: no cover - exercised where the extension is not built
     _compiled_restrict = None
+    _compiled_points = None
     _COMPILED_ROWS = 0
 
 #: Whether the patch restriction (:func:`surface_restrict_many`) runs the compiled loop.
@@ -739,6 +741,48 @@ def _eval_pairs_cached(S: np.ndarray, u: np.ndarray, v: np.ndarray, cache: dict)
         Bv = cache[("v", nv)] = _bernstein(nv, v)
     tmp = np.einsum("ni,ijk->njk", Bu, S)
     return np.einsum("njk,nj->nk", tmp, Bv)
+
+
+def surface_points_many(nets: np.ndarray, patch: np.ndarray, u: np.ndarray, v: np.ndarray, *,
+                        normals: bool = False) -> np.ndarray:
+    """Unchecked: point ``k`` of patch ``nets[patch[k]]`` at its Bézier parameters ``(u[k],
+    v[k])``, projected (``normals`` False) or the cross product ``s_u x s_v`` of the
+    projected partials there (True).  ``nets (P, n+1, m+1, 4)`` validated (positive
+    weights), ``patch (N,)`` int, ``u, v (N,)``; returns ``(N, 3)``.  Runs the compiled
+    loop (``ratess._cbezier.surface_points``) when it is built, else
+    :func:`_surface_points_numpy`; the two agree to rounding (tests/test_compiled_kernels.py)."""
+    N = len(patch)
+    if (_compiled_points is not None and nets.shape[1] <= _COMPILED_ROWS and nets.shape[2] <= _COMPILED_ROWS
+            and nets.shape[3] == 4):
+        out = np.empty((N, 3))
+        _compiled_points(np.ascontiguousarray(nets, dtype=np.float64), np.ascontiguousarray(patch, dtype=np.int64),
+                         np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64),
+                         out, bool(normals))
+        return out
+    return _surface_points_numpy(nets, patch, u, v, normals=normals)
+
+
+def _surface_points_numpy(nets: np.ndarray, patch: np.ndarray, u: np.ndarray, v: np.ndarray, *,
+                          normals: bool = False) -> np.ndarray:
+    """:func:`surface_points_many` patch by patch in numpy (the reference of the compiled
+    loop and its fallback): :func:`surface_eval`'s points, or the cross product of
+    :func:`_surface_first_derivs`' partials, on each patch's points in their order."""
+    out = np.empty((len(patch), 3))
+    order = np.argsort(patch, kind="stable")
+    ps = patch[order]
+    cut = np.flatnonzero(np.diff(ps)) + 1
+    for lo, hi in zip(np.concatenate([[0], cut]).astype(np.int64), np.concatenate([cut, [len(ps)]]).astype(np.int64)):
+        if hi <= lo:
+            continue
+        sel = order[lo:hi]
+        net = nets[ps[lo]]
+        if normals:
+            _, su, sv = _surface_first_derivs(net, u[sel], v[sel])
+            out[sel] = np.cross(su, sv)
+        else:
+            H = _eval_pairs(net, u[sel], v[sel])
+            out[sel] = H[:, :-1] / H[:, -1:]
+    return out
 
 
 def _surface_derivs_h(S: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -51,6 +51,13 @@ from scipy.spatial import cKDTree
 
 from ratess.errors import ConversionError, InvalidInputError
 
+try:  # the compiled bookkeeping of triangulate (setup.py; optional)
+    from ratess import _cdomain
+except ImportError:  # no C compiler at install: the same in numpy
+    _cdomain = None
+
+COMPILED = _cdomain is not None  # whether triangulate's bookkeeping runs in C
+
 __all__ = [
     "DomainMesh",
     "Refinement",
@@ -577,6 +584,59 @@ def triangulate(
     if not np.any(is_bnd):
         raise InvalidInputError("no boundary segments")
 
+    if _cdomain is not None and merge_tol == 0:
+        return _triangulate_compiled(pts, segs, bc, is_bnd, on_segment_tol)
+    return _triangulate_numpy(pts, segs, bc, is_bnd, merge_tol, on_segment_tol)
+
+
+def _run_cdt(xy: np.ndarray, cdt_edges: np.ndarray, on_segment_tol: float):
+    """pythoncdt on the representative points ``xy (U, 2)`` and the constraint pairs
+    ``cdt_edges (Q, 2)`` (indices into ``xy``): ``(vertices, triangles, fixed edges,
+    piece_to_originals)`` as arrays, list and dict."""
+    try:
+        cdt = pythoncdt.Triangulation(
+            pythoncdt.VertexInsertionOrder.AUTO,
+            pythoncdt.IntersectingConstraintEdges.TRY_RESOLVE,
+            on_segment_tol,
+        )
+        cdt.insert_vertices(np.ascontiguousarray(xy))
+        if len(cdt_edges):
+            cdt.insert_edges(np.ascontiguousarray(cdt_edges, dtype=np.uint32))
+        va = cdt.vertices_array()
+        ta = cdt.triangles_array()
+        fixed = [(e.v1, e.v2) for e in cdt.fixed_edges]
+        p2o = {(k.v1, k.v2): [(e.v1, e.v2) for e in v] for k, v in cdt.piece_to_originals.items()}
+    except RuntimeError as exc:
+        raise ConversionError(f"constrained Delaunay triangulation failed: {exc}") from None
+    return va, ta, fixed, p2o
+
+
+def _triangulate_compiled(pts, segs, bc, is_bnd, on_segment_tol) -> DomainMesh:
+    """:func:`_triangulate_numpy` with exact duplicates only, its bookkeeping in C
+    (``ratess._cdomain``): the same arrays and errors.  A triangulation where pythoncdt
+    split or merged constraints (rare: crossing or overlapping ones) goes on in numpy."""
+    pts = np.ascontiguousarray(pts)
+    order = np.lexsort((np.arange(len(pts)), pts[:, 1], pts[:, 0]))
+    rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip, pair_bnd, pair_origin, cdt_edges = _cdomain.before_cdt(
+        pts, np.ascontiguousarray(segs), bc, np.ascontiguousarray(is_bnd).view(np.uint8), order)
+    va, ta, fixed, p2o = _run_cdt(pts[uniq], cdt_edges, on_segment_tol)
+    if p2o:
+        return _after_cdt_numpy(pts, segs, bc, rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip, pair_bnd,
+                                pair_origin, va, ta, fixed, p2o)
+    cdt_xy = np.stack([va["x"], va["y"]], axis=1)
+    points_out, triangles, edges, origin, boundary = _cdomain.after_cdt(
+        pts, bc, rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip.view(np.uint8), pair_bnd.view(np.uint8),
+        pair_origin, cdt_xy, np.ascontiguousarray(ta["vertices"]), np.ascontiguousarray(ta["neighbors"]),
+        np.array(fixed, dtype=np.int64).reshape(-1, 2))
+    return DomainMesh(points=points_out, triangles=triangles, vertex_map=rep, edges=edges,
+                      edge_origin=origin, edge_boundary=boundary)
+
+
+def _triangulate_numpy(pts, segs, bc, is_bnd, merge_tol, on_segment_tol) -> DomainMesh:
+    """The bookkeeping of :func:`triangulate` in numpy (the reference, and the path with
+    ``merge_tol > 0`` or without the compiled module); arguments validated by it."""
+    n_pts = len(pts)
+    s_count = len(segs)
     rep = _merge_points(pts, merge_tol)
     seg_r = rep[segs]
     keep = seg_r[:, 0] != seg_r[:, 1]
@@ -617,28 +677,21 @@ def triangulate(
             f" ({lonely.size} such points)"
         )
 
-    # pythoncdt on the representative points
     uniq = np.flatnonzero(rep == np.arange(n_pts))
-    n_uniq = len(uniq)
     to_cdt = np.cumsum(rep == np.arange(n_pts)) - 1  # CDT vertex of each representative
-
     cdt_edges = np.stack([to_cdt[pair_lo], to_cdt[pair_hi]], axis=1)
-    try:
-        cdt = pythoncdt.Triangulation(
-            pythoncdt.VertexInsertionOrder.AUTO,
-            pythoncdt.IntersectingConstraintEdges.TRY_RESOLVE,
-            on_segment_tol,
-        )
-        cdt.insert_vertices(np.ascontiguousarray(pts[uniq]))
-        if n_pairs:
-            cdt.insert_edges(np.ascontiguousarray(cdt_edges, dtype=np.uint32))
-        va = cdt.vertices_array()
-        ta = cdt.triangles_array()
-        fixed = [(e.v1, e.v2) for e in cdt.fixed_edges]
-        p2o = {(k.v1, k.v2): [(e.v1, e.v2) for e in v] for k, v in cdt.piece_to_originals.items()}
-    except RuntimeError as exc:
-        raise ConversionError(f"constrained Delaunay triangulation failed: {exc}") from None
+    va, ta, fixed, p2o = _run_cdt(pts[uniq], cdt_edges, on_segment_tol)
+    return _after_cdt_numpy(pts, segs, bc, rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip, pair_bnd,
+                            pair_origin, va, ta, fixed, p2o)
 
+
+def _after_cdt_numpy(pts, segs, bc, rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip, pair_bnd, pair_origin,
+                     va, ta, fixed, p2o) -> DomainMesh:
+    """The part of :func:`_triangulate_numpy` after pythoncdt (also the compiled path's
+    where pythoncdt split or merged constraints)."""
+    n_pts = len(pts)
+    s_count = len(segs)
+    n_uniq = len(uniq)
     # CDT index c: 0..2 super triangle, 3..3+n_uniq-1 our points, then Steiner points
     nv = len(va)
     n_steiner = nv - 3 - n_uniq
@@ -680,7 +733,10 @@ def triangulate(
     src = np.concatenate([t1, t1 + n_tri])
     dst = np.concatenate([np.where(eflip, t2 + n_tri, t2), np.where(eflip, t2, t2 + n_tri)])
     lab = _components(2 * n_tri, src, dst)
-    seed = int(np.flatnonzero(np.any(tri < 3, axis=1))[0])
+    touch = np.flatnonzero(np.any(tri < 3, axis=1))
+    if not len(touch):
+        raise ConversionError("the triangulation has no triangle outside the domain (no area?)")
+    seed = int(touch[0])
     if np.any(lab[:n_tri] == lab[n_tri:]):
         raise ConversionError(
             "boundary loops are inconsistent (crossing or overlapping loops): a region is"

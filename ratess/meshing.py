@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 
 from . import domain, repair
 from .parallel import fork_map, resolve_workers
-from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_restrict
+from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_points_many, surface_restrict
 from .brep import Face, Model, to_local
 from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
 from .edges import (
@@ -58,6 +58,15 @@ from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
 from .steps.revolution import KINDS, expected_net, matches, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
+
+try:  # the edge seed's compiled loop (setup.py; optional: else the numpy code below)
+    from ._cedges import edge_seed as _compiled_seed
+    from ._cedges import max_rows as _cedges_max_rows
+
+    _CEDGES_ROWS = _cedges_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_seed = None
+    _CEDGES_ROWS = 0
 
 log = logging.getLogger(__name__)
 
@@ -363,6 +372,8 @@ class _FacePlan:
     # (face, {(loop, use): (h_max, h_max0, off)}): :func:`_use_bulge` of the face's uses
     # (their pcurves' geometry only), filled on demand
     use_bulge_memo: tuple | None = field(default=None, repr=False, compare=False)
+    # (the nets, :func:`_patch_table` of them), filled on demand
+    patch_table_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -1257,6 +1268,20 @@ def _conic_count(net: np.ndarray, eps: float, cap: int) -> int:
     return cap
 
 
+def _edge_seed_compiled(curve, eps: float, conic: bool):
+    """The kept seed parameters of :func:`_edge_initial_params` (``"new-tw"``) from the
+    compiled loop (``ratess._cedges.edge_seed``: the same operations, bit for bit), or
+    None where it does not apply (not built, a net too large, a net the numpy path's
+    checks reject, or an ``eps`` that is not a positive finite float)."""
+    if _compiled_seed is None or not (isinstance(eps, float) and math.isfinite(eps) and eps > 0.0):
+        return None
+    offs, nets, rows = curve.net_table()
+    if rows > _CEDGES_ROWS or nets.shape[1] > _CEDGES_ROWS:
+        return None
+    breaks, t1s, _ = curve.piece_table()
+    return _compiled_seed(breaks[:-1], t1s, offs, nets, eps, bool(conic), _MAX_SEGMENTS_PER_PIECE)
+
+
 def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: bool = True) -> np.ndarray:
     """The seed samples of edge ``e`` (docs/guarantee.md, section 8: the guarantee does not
     need them): per piece of the 3D curve, the uniform count its a-priori curve bound
@@ -1265,7 +1290,12 @@ def _edge_initial_params(model: Model, e: int, eps: float, method: str, conic: b
     edge = model.edges[e]
     t0, t1 = edge.t_range
     parts = []
-    if edge.curve is not None:
+    seed = None
+    if edge.curve is not None and method == "new-tw":
+        seed = _edge_seed_compiled(edge.curve, eps, conic)
+    if seed is not None:
+        parts.append(seed)
+    elif edge.curve is not None:
         # the curve bound only seeds the sampling (docs/guarantee.md, section 8): each
         # piece gets its uniform count, and a piece break is dropped where the interval
         # it closes and the next one together need at most one segment
@@ -1698,6 +1728,24 @@ def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: 
 # ----------------------------------------------------------------------------- faces
 
 
+def _patch_table(plan: _FacePlan):
+    """``(nets (P, n+1, m+1, 4), u0, u1, v0, v1 (P,))`` of the plan's patches, for
+    :func:`ratess.bezier.surface_points_many`, when they share one net shape (one
+    B-spline surface's cells do); None otherwise.  Kept on the plan while its patch list
+    holds the same nets."""
+    pats = plan.patches
+    memo = plan.patch_table_memo
+    if memo is not None and len(memo[0]) == len(pats) and all(a is p.net for a, p in zip(memo[0], pats)):
+        return memo[1]
+    table = None
+    if pats and all(p.net.shape == pats[0].net.shape for p in pats) and pats[0].net.shape[2] == 4:
+        table = (np.stack([p.net for p in pats]),
+                 np.array([p.u_range[0] for p in pats]), np.array([p.u_range[1] for p in pats]),
+                 np.array([p.v_range[0] for p in pats]), np.array([p.v_range[1] for p in pats]))
+    plan.patch_table_memo = ([p.net for p in pats], table)
+    return table
+
+
 class _Tessellator:
     progress: Callable[[int, int], None] | None = None  # see tessellate()
 
@@ -1933,7 +1981,36 @@ class _Tessellator:
     @classmethod
     def surface_points(cls, plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
         """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell."""
-        return cls.per_patch(plan, uv, lambda net, s, t: surface_eval(net, s, t))
+        table = _patch_table(plan)
+        if table is None:
+            return cls.per_patch(plan, uv, lambda net, s, t: surface_eval(net, s, t))
+        return cls._table_points(plan, table, uv, False, False)
+
+    @classmethod
+    def surface_normals(cls, plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
+        """``S_u x S_v`` (not normalized, in each patch's Bézier parameters) at face
+        parameters ``uv (N, 2)``, each point on the patch of its cell, clipped into it."""
+        table = _patch_table(plan)
+        if table is None:
+            def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
+                _, su_, sv_ = _surface_first_derivs(net, s_, t_)
+                return np.cross(su_, sv_)
+
+            return cls.per_patch(plan, uv, cross_uv, clip=True)
+        return cls._table_points(plan, table, uv, True, True)
+
+    @staticmethod
+    def _table_points(plan: _FacePlan, table: tuple, uv: np.ndarray, clip: bool, normals: bool) -> np.ndarray:
+        """:meth:`per_patch` of the points or the normals' cross products in one
+        :func:`ratess.bezier.surface_points_many` call (the same local parameters)."""
+        nets, u0, u1, v0, v1 = table
+        patch, has = plan.cells(uv)
+        patch = np.where(has, patch, 0)
+        s_ = (uv[:, 0] - u0[patch]) / (u1[patch] - u0[patch])
+        t_ = (uv[:, 1] - v0[patch]) / (v1[patch] - v0[patch])
+        if clip:
+            s_, t_ = _uclip(s_, 0.0, 1.0), _uclip(t_, 0.0, 1.0)
+        return surface_points_many(nets, patch, s_, t_, normals=normals)
 
     def set_boundary_eps(self, plan: _FacePlan) -> None:
         """Give the boundary triangles what the face's allowance leaves once the sliver
@@ -2523,11 +2600,7 @@ def _face_evaluations(tess: "_Tessellator", f: int, result: tuple):
     inner = tess.surface_points(plan, inner_uv) if len(inner_uv) else np.zeros((0, 3))
 
     # vertex normals from the exact surface at every face point
-    def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
-        _, su_, sv_ = _surface_first_derivs(net, s_, t_)
-        return np.cross(su_, sv_)
-
-    nrm = tess.per_patch(plan, ref.points, cross_uv, clip=True)
+    nrm = tess.surface_normals(plan, ref.points)
     ln = np.linalg.norm(nrm, axis=1, keepdims=True)
     nrm = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
     if face.reversed:

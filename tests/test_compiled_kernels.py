@@ -18,7 +18,8 @@ from ratess.steps import triangles as TR
 needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriangles is not built")
 
 
-@pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.bezier", "ratess.edges"])
+@pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.bezier", "ratess.edges",
+                                    "ratess.domain"])
 def test_the_kernels_are_built_where_a_compiler_is(module):
     """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
@@ -303,6 +304,215 @@ def test_compiled_surface_restriction_equals_numpy(seed, n, m, D, K, one):
                     np.testing.assert_allclose(got[k, iu, iv], want, rtol=0, atol=1e-12 * np.abs(net).max())
 
 
+@needs_bezier_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), P=st.integers(1, 6),
+       N=st.integers(1, 80), normals=st.booleans(), outside=st.booleans())
+def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside):
+    """ratess._cbezier.surface_points (session 10) gives bezier._surface_points_numpy's
+    points and normal cross products bit for bit: the same Bernstein recursion, the
+    same two contractions in einsum's order, the same quotient rule (degrees 0-7,
+    parameters inside and, extrapolated, just outside [0, 1])."""
+    rng = np.random.default_rng(seed)
+    nets = rng.normal(size=(P, n + 1, m + 1, 4)) * 10.0 ** rng.uniform(-3, 3)
+    nets[..., 3] = rng.uniform(0.2, 3.0, size=(P, n + 1, m + 1))
+    nets[..., :3] *= nets[..., 3:]
+    patch = rng.integers(0, P, N)
+    lo, hi = (-0.05, 1.05) if outside else (0.0, 1.0)
+    u, v = rng.uniform(lo, hi, N), rng.uniform(lo, hi, N)
+    a = BZ.surface_points_many(nets, patch, u, v, normals=normals)
+    b = BZ._surface_points_numpy(nets, patch, u, v, normals=normals)
+    assert np.array_equal(a, b)
+    if not normals:  # and both are the surface's points (the rational tensor product)
+        exact = np.array([BZ.surface_eval(nets[p], np.array([x]), np.array([y]))[0]
+                          for p, x, y in zip(patch, u, v)])
+        np.testing.assert_array_equal(a, exact)
+
+
+def _curve3d(rng, P: int, degrees: list[int], circle: bool):
+    """A random continuous 3D piecewise rational curve (as :func:`_pcurve`), or with
+    ``circle`` a full circle of radius up to 1e3 in ``P`` exact rational quadratic arcs
+    (weights cos of the half angle), far from the origin or not."""
+    if not circle:
+        br = np.cumsum(np.concatenate([[rng.uniform(-5, 5)], rng.uniform(0.1, 3.0, size=P)]))
+        pieces = []
+        size = 10.0 ** rng.uniform(-3, 3)
+        last = rng.normal(size=3) * size
+        for k in range(P):
+            n1 = int(rng.choice(degrees)) + 1
+            pts = rng.normal(size=(n1, 3)) * size
+            pts[0] = last
+            last = pts[-1]
+            w = rng.uniform(0.2, 5.0, size=n1) if rng.random() < 0.7 else np.ones(n1)
+            pieces.append(BezierCurvePiece(float(br[k]), float(br[k + 1]), np.column_stack([pts * w[:, None], w])))
+        return PiecewiseCurve(pieces, [1] * (P - 1))
+    P = max(P, 3)
+    R = 10.0 ** rng.uniform(-2, 3)
+    c = rng.normal(size=3) * 10.0 ** rng.uniform(0, 6)
+    ang = np.linspace(0.0, 2 * np.pi, P + 1)
+    pieces = []
+    for k in range(P):
+        a0, a1 = ang[k], ang[k + 1]
+        h = 0.5 * (a1 - a0)
+        am = 0.5 * (a0 + a1)
+        p0 = c + R * np.array([np.cos(a0), np.sin(a0), 0.0])
+        p2 = c + R * np.array([np.cos(a1), np.sin(a1), 0.0])
+        p1 = c + R / np.cos(h) * np.array([np.cos(am), np.sin(am), 0.0])
+        w = np.array([1.0, np.cos(h), 1.0])
+        pieces.append(BezierCurvePiece(float(a0), float(a1), np.column_stack([np.array([p0, p1, p2]) * w[:, None], w])))
+    return PiecewiseCurve(pieces, [1] * (P - 1))
+
+
+@needs_edges_kernel
+@given(seed=st.integers(0, 10_000), P=st.integers(1, 8), circle=st.booleans(), conic=st.booleans(),
+       degrees=st.sampled_from([[1], [2], [3], [1, 2, 3], [4, 5, 9], [2, 7, 25]]),
+       eps_rel=st.sampled_from([1e-1, 1e-3, 1e-5, 1e-8]))
+def test_compiled_edge_seed_equals_numpy(seed, P, circle, conic, degrees, eps_rel):
+    """ratess._cedges.edge_seed (session 10) gives meshing._edge_initial_params' numpy
+    seed bit for bit: the "new-tw" step per piece, the conic counts, the uniform
+    parameters and the dropped breaks (random curves of degrees 1-25, full circles
+    in 3-8 arcs far from the origin, tolerances from 1e-1 to 1e-8 of the size)."""
+    from ratess import meshing as MS
+    from ratess.brep import Edge, Model
+
+    rng = np.random.default_rng(seed)
+    pc = _curve3d(rng, P, degrees, circle)
+    pts = np.concatenate([p.net[:, :3] / p.net[:, 3:] for p in pc.pieces])
+    eps = float(eps_rel * np.linalg.norm(pts.max(0) - pts.min(0)) + 1e-300)
+    model = Model(vertices=[], edges=[Edge(0, pc.t_range, (0, 1), 0.0, False, pc)], faces=[], bodies=[])
+    fast = MS._edge_initial_params(model, 0, eps, "new-tw", conic=conic)
+    assert MS._edge_seed_compiled(pc, eps, conic) is not None
+    import unittest.mock as um
+
+    with um.patch.object(MS, "_compiled_seed", None):
+        slow = MS._edge_initial_params(model, 0, eps, "new-tw", conic=conic)
+    assert fast.dtype == slow.dtype and np.array_equal(fast, slow)
+
+
+# ------------------------------------------------------------------ triangulate's bookkeeping (session 10)
+
+from ratess import domain as DM  # noqa: E402
+from ratess.errors import ConversionError  # noqa: E402
+
+needs_domain_kernel = pytest.mark.skipif(not DM.COMPILED, reason="ratess._cdomain is not built")
+
+
+def _star(rng, n: int, r0: float, r1: float) -> np.ndarray:
+    gaps = rng.uniform(0.55, 1.0, n)
+    ang = np.cumsum(gaps) / gaps.sum() * 2 * np.pi
+    r = rng.uniform(r0, r1, n)
+    return np.c_[r * np.cos(ang), r * np.sin(ang)]
+
+
+def _loop(start: int, n: int) -> np.ndarray:
+    i = np.arange(n)
+    return np.c_[start + i, start + (i + 1) % n]
+
+
+def _domain(seed: int, n: int, n_inner: int, hole: bool, knot: bool, dup: bool, broken: int):
+    """A star-shaped outer loop (radii 0.5-1), optionally a hole (radii < 0.3, clockwise),
+    interior points in the ring between them, a vertical constraint polyline through
+    interior points (a knot line), duplicated points, and one of several defects
+    (``broken``: 0 none, 1 an open loop, 2 a point outside, 3 an interior point on a
+    boundary segment, 4 two crossing constraints, 5 a bow-tie loop, 6 a constraint
+    leaving the domain)."""
+    rng = np.random.default_rng(seed)
+    outer = _star(rng, n, 0.5, 1.0)
+    pts = [outer]
+    segs = [_loop(0, n)]
+    nb = n
+    if hole:
+        m = max(3, n // 2)
+        pts.append(_star(rng, m, 0.1, 0.3)[::-1])
+        segs.append(_loop(nb, m))
+        nb += m
+    if broken == 5:  # swap two outer points: the loop crosses itself
+        pts[0] = pts[0].copy()
+        pts[0][[0, 1]] = pts[0][[1, 0]]
+    ang = rng.uniform(0, 2 * np.pi, n_inner)
+    rad = rng.uniform(0.32, 0.48, n_inner)
+    inner = [np.c_[rad * np.cos(ang), rad * np.sin(ang)]]
+    extra = []
+    base = nb + n_inner
+    if knot:  # a vertical constraint at u = 0.4 (inside the ring) with points on it
+        ys = np.sort(rng.uniform(-0.15, 0.15, 3))
+        inner.append(np.c_[np.full(3, 0.4), ys])
+        extra += [[base, base + 1], [base + 1, base + 2]]
+        base += 3
+    if broken == 2:
+        inner.append(np.array([[2.0, 2.0]]))
+        base += 1
+    if broken == 3:
+        inner.append(0.5 * (outer[:1] + outer[1:2]))
+        base += 1
+    if broken == 4:  # two crossing constraints: pythoncdt splits them (a Steiner point)
+        inner.append(np.array([[-0.4, -0.05], [-0.4, 0.05], [-0.45, 0.0], [-0.35, 0.0]]))
+        extra += [[base, base + 1], [base + 2, base + 3]]
+        base += 4
+    if broken == 6:
+        inner.append(np.array([[0.4, 0.0], [3.0, 0.0]]))
+        extra += [[base, base + 1]]
+        base += 2
+    P = np.vstack(pts + inner)
+    if dup and n_inner:
+        P = np.vstack([P, P[nb:nb + 1], P[:1]])
+    S = np.vstack(segs + [np.array(extra, dtype=np.int64).reshape(-1, 2)])
+    if broken == 1:
+        S = S[1:]
+    return P, S, nb
+
+
+def _outcome(fn, *args):
+    try:
+        return fn(*args), None
+    except ConversionError as exc:
+        return None, str(exc)
+
+
+@needs_domain_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 40), n_inner=st.integers(0, 30), hole=st.booleans(),
+       knot=st.booleans(), dup=st.booleans(), broken=st.sampled_from([0, 0, 0, 1, 2, 3, 4, 5, 6]),
+       on_tol=st.sampled_from([0.0, 1e-12]))
+def test_compiled_triangulate_equals_numpy(seed, n, n_inner, hole, knot, dup, broken, on_tol):
+    """triangulate's bookkeeping in C (ratess._cdomain) gives the numpy path's arrays
+    (points, triangles, vertex map, constraint edges, their origins and boundary flags:
+    values and dtypes) or the same error message, on random domains with holes, knot
+    lines, duplicate points, crossing constraints (pythoncdt splits them) and defects."""
+    P, S, nb = _domain(seed, n, n_inner, hole, knot, dup, broken)
+    pts = DM._as_points(P, "points")
+    segs = DM._as_segments(S, len(pts), "segments")
+    is_bnd = np.all(segs < nb, axis=1)
+    a, ea = _outcome(DM._triangulate_compiled, pts, segs, nb, is_bnd, on_tol)
+    b, eb = _outcome(DM._triangulate_numpy, pts, segs, nb, is_bnd, 0.0, on_tol)
+    assert ea == eb
+    if a is None:
+        return
+    for f in ("points", "triangles", "vertex_map", "edges", "edge_origin", "edge_boundary"):
+        x, y = getattr(a, f), getattr(b, f)
+        assert x.dtype == y.dtype, f
+        assert np.array_equal(x, y), f
+    if broken == 0:  # a valid domain: its triangles cover the ring's area
+        tri = a.points[a.triangles]
+        d1, d2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        assert np.all(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] > 0)
+
+
+@needs_domain_kernel
+def test_triangulate_runs_the_compiled_bookkeeping(monkeypatch):
+    """triangulate takes the compiled path for exact duplicates (merge_tol 0) and numpy's
+    for merge_tol > 0 or without the module."""
+    calls = []
+    real = DM._triangulate_compiled
+    monkeypatch.setattr(DM, "_triangulate_compiled", lambda *a: calls.append("c") or real(*a))
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    DM.triangulate(sq, _loop(0, 4), 4)
+    assert calls == ["c"]
+    DM.triangulate(sq, _loop(0, 4), 4, merge_tol=1e-12)
+    assert calls == ["c"]
+    monkeypatch.setattr(DM, "_cdomain", None)
+    DM.triangulate(sq, _loop(0, 4), 4)
+    assert calls == ["c"]
+
+
 # ------------------------------------------------------------------ the whole mesher, both ways
 
 
@@ -311,12 +521,14 @@ def test_compiled_surface_restriction_equals_numpy(seed, n, m, D, K, one):
 @needs_edges_kernel
 @needs_surfaces_kernel
 @needs_bezier_kernel
+@needs_domain_kernel
 def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch):
     """The fallback (no C compiler: every loop in numpy) meshes a model as the compiled
     loops do: the same triangles, vertices within rounding, certified within tol, the
     same bound (bracket.step; as1-oc-214, an assembly of analytic and B-spline faces)."""
     from scipy.spatial import cKDTree
 
+    from ratess import meshing as MS
     from ratess.api import resolve_tolerance
     from ratess.meshing import tessellate
     from ratess.occ.read import load
@@ -332,6 +544,9 @@ def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch)
             m.setattr(E, "_compiled_points", None)
             m.setattr(SF, "_compiled_bounds", None)
             m.setattr(BZ, "_compiled_restrict", None)
+            m.setattr(DM, "_cdomain", None)
+            m.setattr(BZ, "_compiled_points", None)
+            m.setattr(MS, "_compiled_seed", None)
             slow = tessellate(model, tol, workers=1)
         assert fast.certified and slow.certified
         assert fast.bound <= tol and slow.bound <= tol

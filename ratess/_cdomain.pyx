@@ -1,0 +1,337 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""Compiled fast path of ratess.domain.triangulate (session 10): the bookkeeping around
+pythoncdt, in two C passes, :func:`before_cdt` and :func:`after_cdt`.
+
+``ratess.domain._triangulate_numpy`` is the reference: the same inputs give the same
+arrays (integers and copied coordinates only: nothing here rounds) and the same errors
+with the same messages.  What differs is how the triangles are labelled inside or
+outside: the reference 2-colours a doubled graph built by sorting half-edges; here one
+depth-first walk over pythoncdt's own neighbour table colours the triangles, flipping
+across an edge that lies on an odd number of boundary segments.  Both give the one
+colouring there is (the walk reaches every triangle of a triangulation) and fail on the
+same inconsistency (an odd cycle).  Exact duplicate points only (``merge_tol == 0``);
+inputs are validated by the caller.
+"""
+import numpy as np
+
+from ratess.errors import ConversionError
+
+cdef unsigned int _NO_NEIGHBOUR = 4294967295u  # pythoncdt's "no neighbour" (uint32 max)
+
+
+def _fmt(double x, double y):
+    return f"({x:.17g}, {y:.17g})"
+
+
+def before_cdt(double[:, ::1] pts, long[:, ::1] segs, Py_ssize_t bc, const unsigned char[::1] is_bnd,
+               long[::1] order):
+    """The representatives, the distinct constraint pairs and the checks before pythoncdt.
+
+    ``order (P,)``: ``np.lexsort((arange, y, x))`` of ``pts`` (equal points adjacent,
+    smallest index first).  Returns ``(rep, uniq, to_cdt, pair_lo, pair_hi, pair_flip,
+    pair_bnd, pair_origin, cdt_edges)`` as ``domain._triangulate_numpy`` computes them."""
+    cdef Py_ssize_t n = pts.shape[0], S = segs.shape[0], i, j, k, a, b, first, cnt
+    rep_a = np.empty(n, dtype=np.int64)
+    cdef long[::1] rep = rep_a
+    # exact duplicates: runs of equal points in lexsort order share their first index
+    first = order[0]
+    for k in range(n):
+        i = order[k]
+        if k > 0:
+            j = order[k - 1]
+            if pts[i, 0] != pts[j, 0] or pts[i, 1] != pts[j, 1]:
+                first = i
+        rep[i] = first
+    # distinct pairs (lo < hi) of the segments with two distinct representatives
+    key_a = np.empty(S, dtype=np.int64)
+    seg_a = np.empty(S, dtype=np.int64)
+    cdef long[::1] key = key_a, sid = seg_a
+    cdef Py_ssize_t K = 0
+    for k in range(S):
+        a = rep[segs[k, 0]]
+        b = rep[segs[k, 1]]
+        if a == b:
+            continue
+        if a > b:
+            a, b = b, a
+        key[K] = a * n + b
+        sid[K] = k
+        K += 1
+    korder_a = np.argsort(key_a[:K], kind="stable")
+    cdef long[::1] korder = korder_a
+    lo_a = np.empty(K, dtype=np.int64)
+    hi_a = np.empty(K, dtype=np.int64)
+    mult_a = np.zeros(K, dtype=np.int64)
+    orig_a = np.empty(K, dtype=np.int64)
+    cdef long[::1] plo = lo_a, phi = hi_a, mult = mult_a, porig = orig_a
+    cdef Py_ssize_t Q = 0
+    cdef long last = -1, kk
+    for k in range(K):
+        j = korder[k]
+        kk = key[j]
+        if Q == 0 or kk != last:
+            plo[Q] = kk // n
+            phi[Q] = kk % n
+            porig[Q] = sid[j]
+            Q += 1
+            last = kk
+        elif sid[j] < porig[Q - 1]:
+            porig[Q - 1] = sid[j]
+        if is_bnd[sid[j]]:
+            mult[Q - 1] += 1
+    pair_lo, pair_hi = lo_a[:Q], hi_a[:Q]
+    flip_a = np.empty(Q, dtype=bool)
+    bndp_a = np.empty(Q, dtype=bool)
+    cdef unsigned char[::1] flip = flip_a.view(np.uint8), bndp = bndp_a.view(np.uint8)
+    deg_a = np.zeros(n, dtype=np.int64)
+    any_a = np.zeros(n, dtype=np.uint8)
+    cdef long[::1] deg = deg_a
+    cdef unsigned char[::1] bnd_any = any_a
+    for k in range(Q):
+        flip[k] = (mult[k] % 2) == 1
+        bndp[k] = mult[k] > 0
+        if flip[k]:
+            deg[plo[k]] += 1
+            deg[phi[k]] += 1
+        if bndp[k]:
+            bnd_any[plo[k]] = 1
+            bnd_any[phi[k]] = 1
+    first = -1
+    cnt = 0
+    for i in range(n):
+        if deg[i] % 2 == 1:
+            if first < 0:
+                first = i
+            cnt += 1
+    if cnt:
+        raise ConversionError(
+            f"boundary loops are not closed: point {first} at {_fmt(pts[first, 0], pts[first, 1])} ends an odd number "
+            f"({deg[first]}) of boundary segments ({cnt} such points); an interior constraint"
+            " joining two boundary points must be declared with n_boundary_segments"
+        )
+    first = -1
+    cnt = 0
+    for i in range(bc):
+        if rep[i] == i and not bnd_any[i]:
+            if first < 0:
+                first = i
+            cnt += 1
+    if cnt:
+        raise ConversionError(
+            f"boundary point {first} at {_fmt(pts[first, 0], pts[first, 1])} lies on no boundary segment"
+            f" ({cnt} such points)"
+        )
+    to_a = np.empty(n, dtype=np.int64)
+    cdef long[::1] to_cdt = to_a
+    cdef Py_ssize_t U = 0
+    for i in range(n):
+        if rep[i] == i:
+            U += 1
+        to_cdt[i] = U - 1
+    uniq_a = np.empty(U, dtype=np.int64)
+    cdef long[::1] uniq = uniq_a
+    U = 0
+    for i in range(n):
+        if rep[i] == i:
+            uniq[U] = i
+            U += 1
+    edges_a = np.empty((Q, 2), dtype=np.uint32)
+    cdef unsigned int[:, ::1] ce = edges_a
+    for k in range(Q):
+        ce[k, 0] = <unsigned int>to_cdt[plo[k]]
+        ce[k, 1] = <unsigned int>to_cdt[phi[k]]
+    return (rep_a, uniq_a, to_a, pair_lo, pair_hi, flip_a, bndp_a, orig_a[:Q], edges_a)
+
+
+def after_cdt(double[:, ::1] pts, Py_ssize_t bc, long[::1] rep, long[::1] uniq,
+              long[::1] to_cdt, long[::1] pair_lo, long[::1] pair_hi, const unsigned char[::1] pair_flip,
+              const unsigned char[::1] pair_bnd, long[::1] pair_origin, double[:, ::1] cdt_xy,
+              unsigned int[:, ::1] tv, unsigned int[:, ::1] tn, long[:, ::1] fixed):
+    """What ``domain._triangulate_numpy`` makes of pythoncdt's output when no constraint
+    was split or merged (``piece_to_originals`` empty): ``cdt_xy (V, 2)`` its vertices,
+    ``tv, tn (T, 3)`` its triangles' vertices and neighbours (neighbour ``k`` across
+    the edge from vertex ``k`` to vertex ``k + 1``), ``fixed (F, 2)`` its constraint
+    edges.  Returns ``(points_out, triangles, edges, edge_origin, edge_boundary)``."""
+    cdef Py_ssize_t n_pts = pts.shape[0], n_uniq = uniq.shape[0], nv = cdt_xy.shape[0]
+    cdef Py_ssize_t T = tv.shape[0], F = fixed.shape[0], Q = pair_lo.shape[0]
+    cdef Py_ssize_t n_steiner = nv - 3 - n_uniq, i, j, k, t, lo_, hi_, md, a, b
+    cdef long pk, ka, kb
+    # the points: the input, then pythoncdt's Steiner points
+    out_a = np.empty((n_pts + n_steiner, 2))
+    cdef double[:, ::1] pout = out_a
+    for i in range(n_pts):
+        pout[i, 0] = pts[i, 0]
+        pout[i, 1] = pts[i, 1]
+    for i in range(n_steiner):
+        pout[n_pts + i, 0] = cdt_xy[3 + n_uniq + i, 0]
+        pout[n_pts + i, 1] = cdt_xy[3 + n_uniq + i, 1]
+    c2o_a = np.empty(nv, dtype=np.int64)
+    cdef long[::1] c2o = c2o_a
+    for i in range(3):
+        c2o[i] = 0
+    for i in range(n_uniq):
+        c2o[3 + i] = uniq[i]
+    for i in range(n_steiner):
+        c2o[3 + n_uniq + i] = n_pts + i
+    # the pieces (rows sorted), each one input pair: the pairs' CDT keys increase with
+    # the pair order (to_cdt is increasing on the representatives), so a binary search
+    piece_a = np.empty((F, 2), dtype=np.int64)
+    pf_a = np.empty(F, dtype=bool)
+    pb_a = np.empty(F, dtype=bool)
+    po_a = np.empty(F, dtype=np.int64)
+    cdef long[:, ::1] piece = piece_a
+    cdef unsigned char[::1] pflip = pf_a.view(np.uint8), pbnd = pb_a.view(np.uint8)
+    cdef long[::1] porig = po_a
+    cdef Py_ssize_t n_flip = 0
+    for k in range(F):
+        a = fixed[k, 0]
+        b = fixed[k, 1]
+        if a > b:
+            a, b = b, a
+        piece[k, 0] = a
+        piece[k, 1] = b
+        pk = a * nv + b
+        lo_ = 0
+        hi_ = Q
+        while lo_ < hi_:
+            md = (lo_ + hi_) // 2
+            if (to_cdt[pair_lo[md]] + 3) * nv + (to_cdt[pair_hi[md]] + 3) < pk:
+                lo_ = md + 1
+            else:
+                hi_ = md
+        if lo_ >= Q or (to_cdt[pair_lo[lo_]] + 3) * nv + (to_cdt[pair_hi[lo_]] + 3) != pk:
+            raise ConversionError(f"pythoncdt reported an unknown constraint edge ({a}, {b})")
+        pflip[k] = pair_flip[lo_]
+        pbnd[k] = pair_bnd[lo_]
+        porig[k] = pair_origin[lo_]
+        if pflip[k]:
+            n_flip += 1
+    fk_a = np.empty(n_flip, dtype=np.int64)
+    cdef long[::1] fkey = fk_a
+    j = 0
+    for k in range(F):
+        if pflip[k]:
+            fkey[j] = piece[k, 0] * nv + piece[k, 1]
+            j += 1
+    fk_a.sort()
+    # the colouring: a walk from the first triangle touching the super triangle
+    col_a = np.zeros(T, dtype=np.uint8)
+    seen_a = np.zeros(T, dtype=np.uint8)  # 1: reached by the seed's walk, 2: by a later one
+    stack_a = np.empty(T, dtype=np.int64)
+    cdef unsigned char[::1] col = col_a, seen = seen_a
+    cdef long[::1] stack = stack_a
+    cdef Py_ssize_t seed = -1, top, start, s0
+    cdef unsigned int nb
+    cdef unsigned char c, mark
+    for t in range(T):
+        if tv[t, 0] < 3 or tv[t, 1] < 3 or tv[t, 2] < 3:
+            seed = t
+            break
+    if seed < 0:
+        raise ConversionError("the triangulation has no triangle outside the domain (no area?)")
+    cdef bint bad = False
+    for start in range(-1, T):
+        # (the seed's walk first; then any triangle it did not reach, as the reference
+        # labels every component)
+        s0 = seed if start < 0 else start
+        if seen[s0]:
+            continue
+        mark = 1 if start < 0 else 2
+        seen[s0] = mark
+        col[s0] = 0
+        top = 0
+        stack[top] = s0
+        top += 1
+        while top > 0:
+            top -= 1
+            t = stack[top]
+            for k in range(3):
+                nb = tn[t, k]
+                if nb == _NO_NEIGHBOUR:
+                    continue
+                ka = tv[t, k]
+                kb = tv[t, (k + 1) % 3]
+                if ka > kb:
+                    ka, kb = kb, ka
+                pk = ka * nv + kb
+                lo_ = 0
+                hi_ = n_flip
+                while lo_ < hi_:
+                    md = (lo_ + hi_) // 2
+                    if fkey[md] < pk:
+                        lo_ = md + 1
+                    else:
+                        hi_ = md
+                c = col[t] ^ (1 if (lo_ < n_flip and fkey[lo_] == pk) else 0)
+                if seen[nb]:
+                    if col[nb] != c:
+                        bad = True
+                else:
+                    seen[nb] = mark
+                    col[nb] = c
+                    stack[top] = nb
+                    top += 1
+    if bad:
+        raise ConversionError(
+            "boundary loops are inconsistent (crossing or overlapping loops): a region is"
+            " both inside and outside"
+        )
+    # inside: the other colour than the seed's (0), in the seed's walk
+    cdef Py_ssize_t n_in = 0
+    for t in range(T):
+        if col[t] == 1 and seen[t] == 1:
+            if tv[t, 0] < 3 or tv[t, 1] < 3 or tv[t, 2] < 3:
+                raise ConversionError("boundary loops do not close off the domain from the outside")
+            n_in += 1
+    tri_a = np.empty((n_in, 3), dtype=np.int64)
+    cdef long[:, ::1] tri = tri_a
+    cdef long x0, x1, x2
+    j = 0
+    for t in range(T):
+        if col[t] == 1 and seen[t] == 1:
+            x0 = c2o[tv[t, 0]]
+            x1 = c2o[tv[t, 1]]
+            x2 = c2o[tv[t, 2]]
+            # the canonical rotation: the smallest index first (the first smallest)
+            if x0 <= x1 and x0 <= x2:
+                tri[j, 0], tri[j, 1], tri[j, 2] = x0, x1, x2
+            elif x1 <= x2:
+                tri[j, 0], tri[j, 1], tri[j, 2] = x1, x2, x0
+            else:
+                tri[j, 0], tri[j, 1], tri[j, 2] = x2, x0, x1
+            j += 1
+    edges_a = np.empty((F, 2), dtype=np.int64)
+    cdef long[:, ::1] edges = edges_a
+    for k in range(F):
+        edges[k, 0] = c2o[piece[k, 0]]
+        edges[k, 1] = c2o[piece[k, 1]]
+    # boundary edges must join boundary points (shared samples)
+    for k in range(F):
+        if pbnd[k] and not (edges[k, 0] < bc and edges[k, 1] < bc):
+            v = edges[k, 0] if edges[k, 0] >= bc else edges[k, 1]
+            what = "interior point"
+            if v >= n_pts:
+                what = "a Steiner point (constraints cross the boundary)"
+            raise ConversionError(
+                f"{what} {v} at {_fmt(pout[v, 0], pout[v, 1])} lies on a boundary segment; boundary"
+                " segments may only be split at boundary points"
+            )
+    used_a = np.zeros(n_pts + n_steiner, dtype=np.uint8)
+    cdef unsigned char[::1] used = used_a
+    for j in range(n_in):
+        used[tri[j, 0]] = 1
+        used[tri[j, 1]] = 1
+        used[tri[j, 2]] = 1
+    cdef Py_ssize_t first = -1, cnt = 0
+    for i in range(n_pts):
+        if not used[i] and rep[i] == i:
+            if first < 0:
+                first = i
+            cnt += 1
+    if cnt:
+        kind = "boundary point" if first < bc else "interior point"
+        raise ConversionError(
+            f"{kind} {first} at {_fmt(pts[first, 0], pts[first, 1])} is used by no triangle (outside the domain or on"
+            f" a degenerate part of it; {cnt} such points)"
+        )
+    return out_a, tri_a, edges_a, po_a, pb_a
