@@ -15,7 +15,7 @@ is 0 either way.  Inputs are validated by the caller.
 """
 import numpy as np
 
-from libc.math cimport sqrt, fabs, fma, ceil, floor, INFINITY, isfinite
+from libc.math cimport sqrt, fabs, fma, ceil, floor, hypot, INFINITY, isfinite
 
 from ratess._cbezier cimport MAXN, _restrict_strided
 
@@ -90,6 +90,87 @@ def max_rows() -> int:
     return MAXN
 
 
+cdef void _bulge_one(const double[::1] t, Py_ssize_t k, const double[::1] breaks, const double[::1] t1s,
+                     Py_ssize_t P, const long[::1] offs, const double[:, ::1] nets,
+                     double* h, double* box, double* hc) noexcept nogil:
+    # chord_bulges of the one interval [t[k], t[k+1]]: h, box (4), hc
+    cdef Py_ssize_t j
+    cdef int n1, n, c, i
+    cdef double t0, t1, a, b
+    cdef double sub[MAXN][3]
+    cdef double pu[MAXN]
+    cdef double pv[MAXN]
+    cdef double au, av, abu, abv, l2, s, fu, fv, dist, hmax
+    cdef double H0[3]
+    cdef double H1[3]
+    j = _piece(breaks, P, 0.5 * (t[k] + t[k + 1]))  # the piece of the interval's middle
+    t0 = breaks[j]
+    t1 = t1s[j]
+    a = _clip01((t[k] - t0) / (t1 - t0))
+    b = _clip01((t[k + 1] - t0) / (t1 - t0))
+    n1 = <int>(offs[j + 1] - offs[j])
+    hc[0] = INFINITY
+    if n1 <= 2:
+        # the end points (bezier._bernstein rows times the net)
+        for c in range(3):
+            if n1 == 1:
+                H0[c] = nets[offs[j], c]
+                H1[c] = nets[offs[j], c]
+            else:
+                H0[c] = (1.0 - a) * nets[offs[j], c] + a * nets[offs[j] + 1, c]
+                H1[c] = (1.0 - b) * nets[offs[j], c] + b * nets[offs[j] + 1, c]
+        pu[0] = H0[0] / H0[2]
+        pv[0] = H0[1] / H0[2]
+        pu[1] = H1[0] / H1[2]
+        pv[1] = H1[1] / H1[2]
+        h[0] = 0.0
+        box[0] = _min(pu[0], pu[1])
+        box[1] = _max(pu[0], pu[1])
+        box[2] = _min(pv[0], pv[1])
+        box[3] = _max(pv[0], pv[1])
+        return
+    # bezier._blossom_restrict_many's table, coordinate by coordinate (the
+    # restriction ratess._cbezier runs on patches)
+    n = n1 - 1
+    for i in range(n1):
+        for c in range(3):
+            sub[i][c] = nets[offs[j] + i, c]
+    for c in range(3):
+        _restrict_strided(&sub[0][c], 3, n1, a, b)
+    if n1 == 3:
+        hc[0] = _conic(sub)
+    for i in range(n1):
+        pu[i] = sub[i][0] / sub[i][2]
+        pv[i] = sub[i][1] / sub[i][2]
+    # edges._max_distances_to_segments against the chord pts[0] -> pts[n]
+    au = pu[0]
+    av = pv[0]
+    abu = pu[n] - au
+    abv = pv[n] - av
+    l2 = abu * abu + abv * abv
+    hmax = 0.0
+    for i in range(n1):
+        if l2 > 0.0:
+            s = _clip01(((pu[i] - au) * abu + (pv[i] - av) * abv) / l2)
+        else:
+            s = 0.0
+        fu = au + s * abu
+        fv = av + s * abv
+        dist = sqrt((pu[i] - fu) * (pu[i] - fu) + (pv[i] - fv) * (pv[i] - fv))
+        if i == 0 or dist > hmax:
+            hmax = dist
+    h[0] = hmax
+    box[0] = pu[0]
+    box[1] = pu[0]
+    box[2] = pv[0]
+    box[3] = pv[0]
+    for i in range(1, n1):
+        box[0] = _min(box[0], pu[i])
+        box[1] = _max(box[1], pu[i])
+        box[2] = _min(box[2], pv[i])
+        box[3] = _max(box[3], pv[i])
+
+
 def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1] t1s,
                  const long[::1] offs, const double[:, ::1] nets,
                  double[::1] h, double[:, ::1] box, double[::1] hc):
@@ -104,83 +185,44 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
     (K-1, 4)`` outputs.  ``h`` is 0 on degree-one pieces (their own chord)."""
     cdef Py_ssize_t K = t.shape[0]
     cdef Py_ssize_t P = t1s.shape[0]
-    cdef Py_ssize_t k, j
-    cdef int n1, n, c, i
-    cdef double t0, t1, a, b
-    cdef double sub[MAXN][3]
-    cdef double pu[MAXN]
-    cdef double pv[MAXN]
-    cdef double au, av, bu, bv, abu, abv, l2, s, fu, fv, dist, hmax
-    cdef double H0[3]
-    cdef double H1[3]
+    cdef Py_ssize_t k
     with nogil:
         for k in range(K - 1):
-            j = _piece(breaks, P, 0.5 * (t[k] + t[k + 1]))  # the piece of the interval's middle
-            t0 = breaks[j]
-            t1 = t1s[j]
-            a = _clip01((t[k] - t0) / (t1 - t0))
-            b = _clip01((t[k + 1] - t0) / (t1 - t0))
-            n1 = <int>(offs[j + 1] - offs[j])
-            hc[k] = INFINITY
-            if n1 <= 2:
-                # the end points (bezier._bernstein rows times the net)
-                for c in range(3):
-                    if n1 == 1:
-                        H0[c] = nets[offs[j], c]
-                        H1[c] = nets[offs[j], c]
-                    else:
-                        H0[c] = (1.0 - a) * nets[offs[j], c] + a * nets[offs[j] + 1, c]
-                        H1[c] = (1.0 - b) * nets[offs[j], c] + b * nets[offs[j] + 1, c]
-                pu[0] = H0[0] / H0[2]
-                pv[0] = H0[1] / H0[2]
-                pu[1] = H1[0] / H1[2]
-                pv[1] = H1[1] / H1[2]
-                h[k] = 0.0
-                box[k, 0] = _min(pu[0], pu[1])
-                box[k, 1] = _max(pu[0], pu[1])
-                box[k, 2] = _min(pv[0], pv[1])
-                box[k, 3] = _max(pv[0], pv[1])
-                continue
-            # bezier._blossom_restrict_many's table, coordinate by coordinate (the
-            # restriction ratess._cbezier runs on patches)
-            n = n1 - 1
-            for i in range(n1):
-                for c in range(3):
-                    sub[i][c] = nets[offs[j] + i, c]
-            for c in range(3):
-                _restrict_strided(&sub[0][c], 3, n1, a, b)
-            if n1 == 3:
-                hc[k] = _conic(sub)
-            for i in range(n1):
-                pu[i] = sub[i][0] / sub[i][2]
-                pv[i] = sub[i][1] / sub[i][2]
-            # edges._max_distances_to_segments against the chord pts[0] -> pts[n]
-            au = pu[0]
-            av = pv[0]
-            abu = pu[n] - au
-            abv = pv[n] - av
-            l2 = abu * abu + abv * abv
-            hmax = 0.0
-            for i in range(n1):
-                if l2 > 0.0:
-                    s = _clip01(((pu[i] - au) * abu + (pv[i] - av) * abv) / l2)
-                else:
-                    s = 0.0
-                fu = au + s * abu
-                fv = av + s * abv
-                dist = sqrt((pu[i] - fu) * (pu[i] - fu) + (pv[i] - fv) * (pv[i] - fv))
-                if i == 0 or dist > hmax:
-                    hmax = dist
-            h[k] = hmax
-            box[k, 0] = pu[0]
-            box[k, 1] = pu[0]
-            box[k, 2] = pv[0]
-            box[k, 3] = pv[0]
-            for i in range(1, n1):
-                box[k, 0] = _min(box[k, 0], pu[i])
-                box[k, 1] = _max(box[k, 1], pu[i])
-                box[k, 2] = _min(box[k, 2], pv[i])
-                box[k, 3] = _max(box[k, 3], pv[i])
+            _bulge_one(t, k, breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc[k])
+
+
+cdef inline void _eval_one(double x, const double[::1] breaks, const double[::1] t1s, Py_ssize_t P,
+                           const long[::1] offs, const double[:, ::1] nets, int dd, double* out) noexcept nogil:
+    # evaluate_points of one parameter x: out[0 .. dd-2]
+    cdef Py_ssize_t j, o
+    cdef int n1, n, k, r, c
+    cdef double s, u, t0, acc
+    cdef double B[MAXN]
+    cdef double H[4]
+    j = _piece(breaks, P, x)
+    t0 = breaks[j]
+    u = (x - t0) / (t1s[j] - t0)
+    o = offs[j]
+    n1 = <int>(offs[j + 1] - o)
+    n = n1 - 1
+    # bezier._bernstein: B_i^k = (1-u) B_i^{k-1} + u B_{i-1}^{k-1}
+    B[0] = 1.0
+    if n >= 1:
+        s = 1.0 - u
+        B[0] = s
+        B[1] = u + 0.0
+        for k in range(2, n + 1):
+            B[k] = 0.0 + u * B[k - 1]
+            for r in range(k - 1, 0, -1):
+                B[r] = s * B[r] + u * B[r - 1]
+            B[0] = s * B[0]
+    for c in range(dd):
+        acc = B[0] * nets[o, c]
+        for r in range(1, n1):
+            acc = fma(B[r], nets[o + r, c], acc)
+        H[c] = acc
+    for c in range(dd - 1):
+        out[c] = H[c] / H[dd - 1]
 
 
 def evaluate_points(const double[::1] t, const double[::1] breaks, const double[::1] t1s,
@@ -194,39 +236,11 @@ def evaluate_points(const double[::1] t, const double[::1] breaks, const double[
     ``out (T, d)``; nets ``(N, d+1)``, ``d + 1 <= 4``."""
     cdef Py_ssize_t T = t.shape[0]
     cdef Py_ssize_t P = t1s.shape[0]
-    cdef Py_ssize_t i, j, o
-    cdef int n1, n, k, r, c
+    cdef Py_ssize_t i
     cdef int dd = nets.shape[1]
-    cdef double s, u, t0, x, acc
-    cdef double B[MAXN]
-    cdef double H[4]
     with nogil:
         for i in range(T):
-            x = t[i]
-            j = _piece(breaks, P, x)
-            t0 = breaks[j]
-            u = (x - t0) / (t1s[j] - t0)
-            o = offs[j]
-            n1 = <int>(offs[j + 1] - o)
-            n = n1 - 1
-            # bezier._bernstein: B_i^k = (1-u) B_i^{k-1} + u B_{i-1}^{k-1}
-            B[0] = 1.0
-            if n >= 1:
-                s = 1.0 - u
-                B[0] = s
-                B[1] = u + 0.0
-                for k in range(2, n + 1):
-                    B[k] = 0.0 + u * B[k - 1]
-                    for r in range(k - 1, 0, -1):
-                        B[r] = s * B[r] + u * B[r - 1]
-                    B[0] = s * B[0]
-            for c in range(dd):
-                acc = B[0] * nets[o, c]
-                for r in range(1, n1):
-                    acc = fma(B[r], nets[o + r, c], acc)
-                H[c] = acc
-            for c in range(dd - 1):
-                out[i, c] = H[c] / H[dd - 1]
+            _eval_one(t[i], breaks, t1s, P, offs, nets, dd, &out[i, 0])
 
 
 # ---------------------------------------------------------------- the edge seed (session 10)
@@ -462,3 +476,122 @@ def edge_seed(const double[::1] t0s, const double[::1] t1s, const long[::1] offs
             else:
                 acc = 0.0
     return tt_a[keep_a.view(bool)]
+
+
+# ------------------------------------------------------- a round of the edge sampler (session 10)
+
+cdef inline Py_ssize_t _cell(const double[::1] knots, double x) noexcept nogil:
+    # meshing._cell_index along one axis: searchsorted(knots, x, "right") - 1 clipped to
+    # [0, len(knots) - 2]
+    cdef Py_ssize_t lo_ = 0, hi_ = knots.shape[0], md
+    while lo_ < hi_:
+        md = (lo_ + hi_) // 2
+        if knots[md] <= x:
+            lo_ = md + 1
+        else:
+            hi_ = md
+    lo_ -= 1
+    if lo_ < 0:
+        return 0
+    if lo_ > knots.shape[0] - 2:
+        return knots.shape[0] - 2
+    return lo_
+
+
+cdef inline long _ceil_count(double x) noexcept nogil:
+    # np.ceil(x).astype(np.int64), out-of-range and NaN as numpy gives them on x86-64
+    cdef double c = ceil(x)
+    if not (c < 9.2e18 and c > -9.2e18):
+        return -9223372036854775807 - 1
+    return <long>c
+
+
+def use_round(const double[::1] t, const double[::1] breaks, const double[::1] t1s, const long[::1] offs,
+              const double[:, ::1] nets, const double[::1] u_knots, const double[::1] v_knots,
+              const unsigned char[:, ::1] cell_has, const long[:, ::1] cell_patch, const double[:, ::1] grad,
+              const double[::1] s_u_knots, const double[::1] s_v_knots, const unsigned char[:, ::1] s_cell_has,
+              const long[:, ::1] s_cell_patch, const double[::1] du_face, const double[::1] dv_face,
+              bint seeds_differ, double spacing, double eps_sliver, double margin,
+              long[::1] counts_sp, long[::1] counts, double[::1] sl, unsigned char[::1] inside,
+              double[::1] h, double[:, ::1] box, long[::1] patch):
+    """One round of ``meshing._use_params_pass`` on a 2D pcurve (pieces as in
+    :func:`chord_bulges`) for the samples ``t (K,)``: per interval the spacing count
+    ``counts_sp``, the sliver term ``sl`` with the patch-wide gradient bound, whether the
+    hull's box lies in its cell (``inside``), ``h`` and ``box`` of the bulge, the patch
+    of its middle and ``counts`` (the split count before any local-gradient
+    tightening).  The plan's knots, cell tables and gradient bounds; the seed layer's
+    (``seeds_differ``: the seeds are not the plan itself).  Returns False, computing
+    nothing, when a pcurve break lies strictly inside an interval (``meshing._bulge``'s
+    cut path, left to numpy)."""
+    cdef Py_ssize_t K = t.shape[0], P = t1s.shape[0], k, j, lo_, hi_, md, iu, iv, p, sp_p
+    cdef double b, mu, mv, du0, dv0, need, u_lo, u_hi, v_lo, v_hi, su, sv, hc, g
+    cdef double uv0[2]
+    cdef double uv1[2]
+    cdef double m[2]
+    cdef long c2
+    cdef bint ins, cut = False
+    with nogil:
+        # every break strictly inside the sampled range must be a sample
+        for j in range(P + 1):
+            b = breaks[j]
+            if not (b > t[0] and b < t[K - 1]):
+                continue
+            lo_ = 0
+            hi_ = K
+            while lo_ < hi_:
+                md = (lo_ + hi_) // 2
+                if t[md] < b:
+                    lo_ = md + 1
+                else:
+                    hi_ = md
+            if lo_ >= K or t[lo_] != b:
+                cut = True
+                break
+    if cut:
+        return False
+    with nogil:
+        _eval_one(t[0], breaks, t1s, P, offs, nets, 3, uv1)
+        for k in range(K - 1):
+            uv0[0] = uv1[0]
+            uv0[1] = uv1[1]
+            _eval_one(t[k + 1], breaks, t1s, P, offs, nets, 3, uv1)
+            _eval_one(0.5 * (t[k] + t[k + 1]), breaks, t1s, P, offs, nets, 3, m)
+            iu = _cell(u_knots, m[0])
+            iv = _cell(v_knots, m[1])
+            p = cell_patch[iu, iv] if cell_has[iu, iv] else 0
+            patch[k] = p
+            if spacing > 0:
+                sp_p = p
+                if seeds_differ:
+                    lo_ = _cell(s_u_knots, m[0])
+                    hi_ = _cell(s_v_knots, m[1])
+                    sp_p = s_cell_patch[lo_, hi_] if s_cell_has[lo_, hi_] else 0
+                du0 = fabs(uv1[0] - uv0[0]) / du_face[sp_p]
+                dv0 = fabs(uv1[1] - uv0[1]) / dv_face[sp_p]
+                # np.maximum (NaN wins), then / spacing
+                if du0 != du0 or dv0 != dv0:
+                    need = du0 + dv0
+                else:
+                    need = du0 if du0 >= dv0 else dv0
+                need = need / spacing
+                counts_sp[k] = _ceil_count(need - 1e-9)
+            else:
+                counts_sp[k] = 1
+            _bulge_one(t, k, breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc)
+            if hc < h[k]:
+                h[k] = hc
+            u_lo = u_knots[iu]
+            u_hi = u_knots[iu + 1]
+            v_lo = v_knots[iv]
+            v_hi = v_knots[iv + 1]
+            su = margin * (u_hi - u_lo)
+            sv = margin * (v_hi - v_lo)
+            ins = (cell_has[iu, iv] != 0 and box[k, 0] >= u_lo - su and box[k, 1] <= u_hi + su
+                   and box[k, 2] >= v_lo - sv and box[k, 3] <= v_hi + sv)
+            inside[k] = ins
+            g = hypot(grad[p, 0], grad[p, 1])
+            sl[k] = h[k] * g
+            c2 = 2 if (sl[k] > eps_sliver or not ins) else 1
+            c2 = counts_sp[k] if counts_sp[k] >= c2 else c2
+            counts[k] = 1 if c2 < 1 else (64 if c2 > 64 else c2)
+    return True

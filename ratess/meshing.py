@@ -62,10 +62,11 @@ from .steps.triangles import triangle_ratio
 try:  # the edge seed's compiled loop (setup.py; optional: else the numpy code below)
     from ._cedges import edge_seed as _compiled_seed
     from ._cedges import max_rows as _cedges_max_rows
+    from ._cedges import use_round as _compiled_round
 
     _CEDGES_ROWS = _cedges_max_rows()
 except ImportError:  # pragma: no cover - exercised where the extension is not built
-    _compiled_seed = None
+    _compiled_seed = _compiled_round = None
     _CEDGES_ROWS = 0
 
 log = logging.getLogger(__name__)
@@ -374,6 +375,8 @@ class _FacePlan:
     use_bulge_memo: tuple | None = field(default=None, repr=False, compare=False)
     # (the nets, :func:`_patch_table` of them), filled on demand
     patch_table_memo: tuple | None = field(default=None, repr=False, compare=False)
+    # (the lookup tables, :func:`_c_arrays` of them), filled on demand
+    c_arrays_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -1390,23 +1393,8 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
     ``memo``: as in :func:`_use_params`."""
     inside = np.zeros(0, dtype=bool)
     for _ in range(6):
-        uv = evaluate(pcurve, t)
-        mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
-        cell = _cell_index(plan, mid)
-        patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
-        duv = np.abs(uv[1:] - uv[:-1])  # |np.diff(uv, axis=0)|
-        if spacing > 0:
-            sp = plan.seeds
-            if sp is not plan:
-                s_cell = _cell_index(sp, mid)
-                patch = np.where(sp.cell_has[s_cell], sp.cell_patch[s_cell], 0)  # a seed patch
-            need = np.maximum(duv[:, 0] / sp.du_face[patch], duv[:, 1] / sp.dv_face[patch]) / spacing
-            counts = np.ceil(need - 1e-9).astype(np.int64)
-        else:
-            counts = np.ones(len(duv), dtype=np.int64)
-        sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
-        counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
-        counts = _uclip(counts, 1, 64)
+        got = _use_round_compiled(plan, pcurve, t, spacing)
+        counts, sl, inside = got if got is not None else _use_round_numpy(plan, pcurve, t, spacing)
         if (counts <= 1).all():
             if memo is not None:
                 memo[:] = [t, sl, inside]
@@ -1414,6 +1402,85 @@ def _use_params_pass(plan: _FacePlan, pcurve, t: np.ndarray, memo: list | None =
         t = subdivide(t, counts)
     _, inside = _sliver(plan, pcurve, t)
     return t, bool(inside.all())
+
+
+def _use_round_numpy(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
+    """One round of :func:`_use_params_pass`: ``(counts (K-1,), sliver (K-1,), inside
+    (K-1,))``, the split count of each interval (grid spacing and sliver allowance) and
+    :func:`_sliver`'s values (the reference of :func:`_use_round_compiled`)."""
+    uv = evaluate(pcurve, t)
+    mid = evaluate(pcurve, 0.5 * (t[:-1] + t[1:]))
+    cell = _cell_index(plan, mid)
+    patch = np.where(plan.cell_has[cell], plan.cell_patch[cell], 0)
+    duv = np.abs(uv[1:] - uv[:-1])  # |np.diff(uv, axis=0)|
+    if spacing > 0:
+        sp = plan.seeds
+        if sp is not plan:
+            s_cell = _cell_index(sp, mid)
+            patch = np.where(sp.cell_has[s_cell], sp.cell_patch[s_cell], 0)  # a seed patch
+        need = np.maximum(duv[:, 0] / sp.du_face[patch], duv[:, 1] / sp.dv_face[patch]) / spacing
+        counts = np.ceil(need - 1e-9).astype(np.int64)
+    else:
+        counts = np.ones(len(duv), dtype=np.int64)
+    sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
+    counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
+    return _uclip(counts, 1, 64), sl, inside
+
+
+def _c_arrays(plan: _FacePlan) -> tuple:
+    """The plan's lookup tables as the compiled round takes them (C-contiguous; the bool
+    cell table as bytes), kept on the plan while its tables are the same objects."""
+    memo = plan.c_arrays_memo
+    key = (plan.u_knots, plan.v_knots, plan.cell_has, plan.cell_patch, plan.grad, plan.du_face, plan.dv_face)
+    if memo is not None and all(a is b for a, b in zip(memo[0], key)):
+        return memo[1]
+    arrs = (np.ascontiguousarray(plan.u_knots, dtype=np.float64), np.ascontiguousarray(plan.v_knots, dtype=np.float64),
+            np.ascontiguousarray(plan.cell_has, dtype=bool).view(np.uint8),
+            np.ascontiguousarray(plan.cell_patch, dtype=np.int64), np.ascontiguousarray(plan.grad, dtype=np.float64),
+            np.ascontiguousarray(plan.du_face, dtype=np.float64), np.ascontiguousarray(plan.dv_face, dtype=np.float64))
+    plan.c_arrays_memo = (key, arrs)
+    return arrs
+
+
+def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
+    """:func:`_use_round_numpy` by the compiled loop (``ratess._cedges.use_round``: the
+    same values, bit for bit), with :func:`_sliver`'s local-gradient tightening applied
+    after it in numpy; None where it does not apply (not built, a pcurve of more rows
+    than the loop takes, or a pcurve break strictly inside an interval: its bulge needs
+    :func:`_bulge`'s cuts)."""
+    if _compiled_round is None:
+        return None
+    offs, nets, rows = pcurve.net_table()
+    if nets.shape[1] != 3 or rows > _CEDGES_ROWS or len(t) < 2:
+        return None
+    breaks, t1s, _ = pcurve.piece_table()
+    uk, vk, has, cp, grad, _, _ = _c_arrays(plan)
+    sp = plan.seeds
+    suk, svk, shas, scp, _, du, dv = _c_arrays(sp)
+    n = len(t) - 1
+    counts_sp = np.empty(n, dtype=np.int64)
+    counts = np.empty(n, dtype=np.int64)
+    sl = np.empty(n)
+    inside = np.empty(n, dtype=bool)
+    h = np.empty(n)
+    box = np.empty((n, 4))
+    patch = np.empty(n, dtype=np.int64)
+    if not _compiled_round(t if t.flags.c_contiguous else np.ascontiguousarray(t), breaks, t1s, offs, nets,
+                           uk, vk, has, cp, grad, suk, svk, shas, scp, du, dv, sp is not plan, float(spacing),
+                           float(plan.eps_sliver), _CELL_MARGIN, counts_sp, counts, sl, inside.view(np.uint8), h, box,
+                           patch):
+        return None
+    # _sliver's tightening where the patch-wide gradient bound is too coarse
+    redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
+    if len(redo):
+        g = _local_gradients(plan, patch[redo], box[redo])
+        ok = np.isfinite(g[:, 0])
+        r_ok = redo[ok]
+        if len(r_ok):
+            sl[r_ok] = np.minimum(sl[r_ok], h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
+            c = np.maximum(counts_sp[r_ok], np.where((sl[r_ok] > plan.eps_sliver) | ~inside[r_ok], 2, 1))
+            counts[r_ok] = _uclip(c, 1, 64)
+    return counts, sl, inside
 
 
 def _cell_index(plan: _FacePlan, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

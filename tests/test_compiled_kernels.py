@@ -388,6 +388,49 @@ def test_compiled_edge_seed_equals_numpy(seed, P, circle, conic, degrees, eps_re
     assert fast.dtype == slow.dtype and np.array_equal(fast, slow)
 
 
+@pytest.mark.occ
+@needs_edges_kernel
+def test_compiled_sampling_round_equals_numpy(samples_dir, corpus_dir):
+    """ratess._cedges.use_round (session 10), one round of the edge sampler, gives
+    meshing._use_round_numpy's split counts, sliver terms and inside flags bit for bit
+    on every use of every face of real models (bracket.step; as1-oc-214, B-spline and
+    analytic faces with seed layers), on the sampler's own samples and on coarser and
+    finer ones, with and without the grid spacing; it declines only where a pcurve
+    break lies strictly inside an interval."""
+    from ratess import meshing as MS
+    from ratess.api import resolve_tolerance
+    from ratess.edges import merge_params
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    compared = declined = 0
+    for path, tol_rel in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "asitus" / "as1-oc-214.stp", 1e-2)):
+        model = extract(load(str(path))).model
+        tol = resolve_tolerance(model, None, tol_rel)
+        tess = MS._Tessellator(model, tol, "best", dict(MS.DEFAULT_SHARES))
+        tess.sample_edges()
+        for plan in tess.plans:
+            if not plan.ok:
+                continue
+            for loop in plan.face.loops:
+                for use in loop.uses:
+                    t = tess.edge_t[use.edge]
+                    mids = 0.5 * (t[:-1] + t[1:])
+                    for tt in (t, t[::2] if len(t) > 4 else t, merge_params([t, mids], t[0], t[-1])):
+                        if tt[-1] != t[-1]:
+                            tt = np.append(tt, t[-1])
+                        for spacing in (0.0, 0.5, 1.0):
+                            a = MS._use_round_compiled(plan, use.pcurve, tt, spacing)
+                            if a is None:
+                                declined += 1
+                                continue
+                            b = MS._use_round_numpy(plan, use.pcurve, tt, spacing)
+                            for x, y in zip(a, b):
+                                assert x.dtype == y.dtype and np.array_equal(x, y)
+                            compared += 1
+    assert compared > 1000 and declined < compared
+
+
 # ------------------------------------------------------------------ triangulate's bookkeeping (session 10)
 
 from ratess import domain as DM  # noqa: E402
@@ -547,6 +590,7 @@ def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch)
             m.setattr(DM, "_cdomain", None)
             m.setattr(BZ, "_compiled_points", None)
             m.setattr(MS, "_compiled_seed", None)
+            m.setattr(MS, "_compiled_round", None)
             slow = tessellate(model, tol, workers=1)
         assert fast.certified and slow.certified
         assert fast.bound <= tol and slow.bound <= tol
