@@ -335,3 +335,32 @@ def after_cdt(double[:, ::1] pts, Py_ssize_t bc, long[::1] rep, long[::1] uniq,
             f" a degenerate part of it; {cnt} such points)"
         )
     return out_a, tri_a, edges_a, po_a, pb_a
+
+
+def inside_counts(double[:, ::1] uv, double[:, ::1] lo, double[:, ::1] hi, long[::1] order, long[::1] start,
+                  long[::1] stop, long[::1] crossings, unsigned char[::1] on):
+    """The pair loop of ``domain.inside_domain`` (the numpy path its reference): for every
+    segment ``s`` (lower end ``lo[s]``, upper end ``hi[s]``) and every query point
+    ``q = order[k]``, ``start[s] <= k < stop[s]`` (the points sorted by v whose v lies in
+    the segment's v-range), count a crossing of the +u ray (half-open in v, the
+    orientation positive) in ``crossings[q]`` and mark ``on[q]`` where the point lies
+    exactly on the segment; the same floating-point operations as numpy's."""
+    cdef Py_ssize_t S = lo.shape[0], s, k, q
+    cdef double ax, ay, bx, by, px, py, cross, xmin, xmax
+    with nogil:
+        for s in range(S):
+            ax = lo[s, 0]
+            ay = lo[s, 1]
+            bx = hi[s, 0]
+            by = hi[s, 1]
+            xmin = ax if ax <= bx else bx
+            xmax = ax if ax >= bx else bx
+            for k in range(start[s], stop[s]):
+                q = order[k]
+                px = uv[q, 0]
+                py = uv[q, 1]
+                cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+                if ay <= py and py < by and cross > 0:
+                    crossings[q] += 1
+                if cross == 0 and px >= xmin and px <= xmax:
+                    on[q] = 1

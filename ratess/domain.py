@@ -175,9 +175,17 @@ def inside_domain(uv, points, boundary_segments, *, on_boundary: bool = False) -
     ys = uv[order, 1]
     start = np.searchsorted(ys, lo[:, 1], side="left")
     stop = np.searchsorted(ys, hi[:, 1], side="right")
-    counts = stop - start
     crossings = np.zeros(n, dtype=np.int64)
     on = np.zeros(n, dtype=bool)
+    if _cdomain is not None:  # the pair loop in C: the same operations (tests compare)
+        _cdomain.inside_counts(uv if uv.flags.c_contiguous else np.ascontiguousarray(uv), np.ascontiguousarray(lo),
+                               np.ascontiguousarray(hi), order.astype(np.int64, copy=False),
+                               start.astype(np.int64, copy=False), stop.astype(np.int64, copy=False), crossings,
+                               on.view(np.uint8))
+        inside = (crossings % 2) == 1
+        inside[on] = on_boundary
+        return inside
+    counts = stop - start
     for idx, rep, pos in _pair_chunks(start, counts):
         q = order[pos]
         p = uv[q]

@@ -556,6 +556,34 @@ def test_triangulate_runs_the_compiled_bookkeeping(monkeypatch):
     assert calls == ["c"]
 
 
+@needs_domain_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(3, 60), N=st.integers(0, 300), snap=st.booleans(),
+       hole=st.booleans(), on_boundary=st.booleans())
+def test_compiled_inside_domain_equals_numpy(seed, n, N, snap, hole, on_boundary):
+    """domain.inside_domain's pair loop in C (ratess._cdomain.inside_counts) classifies
+    every point as the numpy loop does: random star loops (with a hole), query points
+    anywhere, on vertices, on edge midpoints and, snapped to a 1/8 grid with the loops,
+    exactly on axis-aligned and slanted edges."""
+    rng = np.random.default_rng(seed)
+    loops = [_star(rng, n, 0.5, 1.0)]
+    if hole:
+        loops.append(_star(rng, max(3, n // 2), 0.1, 0.3)[::-1])
+    if snap:
+        loops = [np.round(L * 8.0) / 8.0 for L in loops]
+    pts = np.vstack(loops)
+    segs = np.vstack([_loop(sum(len(x) for x in loops[:i]), len(L)) for i, L in enumerate(loops)])
+    q = rng.uniform(-1.1, 1.1, size=(N, 2))
+    if snap:
+        q = np.round(q * 8.0) / 8.0
+    q = np.vstack([q, pts, 0.5 * (pts[segs[:, 0]] + pts[segs[:, 1]])])
+    import unittest.mock as um
+
+    a = DM.inside_domain(q, pts, segs, on_boundary=on_boundary)
+    with um.patch.object(DM, "_cdomain", None):
+        b = DM.inside_domain(q, pts, segs, on_boundary=on_boundary)
+    assert a.dtype == b.dtype and np.array_equal(a, b)
+
+
 # ------------------------------------------------------------------ the whole mesher, both ways
 
 
