@@ -37,6 +37,12 @@ which case the state flips; the triangles touching CDT's super-triangle are outs
 The labelling is a 2-colouring solved with one connected-components call on a doubled
 graph (exact, no floating-point point-in-polygon test, O(T)); an inconsistent colouring
 (open or crossing loops) raises :class:`~ratess.errors.ConversionError`.
+
+Compiled loops (session 10, ``ratess/_cdomain.pyx``, optional): the bookkeeping of
+:func:`triangulate` around pythoncdt (there the colouring is one walk over pythoncdt's
+neighbour table: the same labels) and the pair loop of :func:`inside_domain`, each giving
+the numpy code's values (``_triangulate_numpy`` and the loop in :func:`inside_domain` are
+the references; ``COMPILED`` says which runs).
 """
 from __future__ import annotations
 
@@ -56,7 +62,7 @@ try:  # the compiled bookkeeping of triangulate (setup.py; optional)
 except ImportError:  # no C compiler at install: the same in numpy
     _cdomain = None
 
-COMPILED = _cdomain is not None  # whether triangulate's bookkeeping runs in C
+COMPILED = _cdomain is not None  # whether triangulate's bookkeeping and inside_domain's loop run in C
 
 __all__ = [
     "DomainMesh",
