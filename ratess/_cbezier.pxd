@@ -1,5 +1,5 @@
-# The compiled loops' shared de Casteljau restriction (inlined into each module that
-# cimports it: ratess/_cbezier.pyx, ratess/_cedges.pyx).
+# The compiled loops' shared de Casteljau restriction and Bernstein recursion (inlined into
+# each module that cimports them: ratess/_cbezier.pyx, ratess/_cedges.pyx).
 
 cdef enum:
     MAXN = 32  # rows per parameter direction handled (degree <= 31; OCC's B-splines stop at 25)
@@ -23,3 +23,20 @@ cdef inline void _restrict_strided(double* base, Py_ssize_t stride, int n1, doub
             L[0][r] = a1 * L[0][r] + a * L[0][r + 1]
     for r in range(n1):
         base[r * stride] = L[r][0]
+
+
+cdef inline void _bern(int n, double t, double* out) noexcept nogil:
+    # bezier._bernstein for one parameter: the triangular recursion with its operations
+    # (level 1 written down, 0 + t * B at the top), so the values are numpy's
+    cdef double s = 1.0 - t
+    cdef int k, i
+    if n == 0:
+        out[0] = 1.0
+        return
+    out[0] = s
+    out[1] = t + 0.0
+    for k in range(2, n + 1):
+        out[k] = 0.0 + t * out[k - 1]
+        for i in range(k - 1, 0, -1):
+            out[i] = s * out[i] + t * out[i - 1]
+        out[0] = s * out[0]

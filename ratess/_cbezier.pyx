@@ -38,23 +38,6 @@ def surface_restrict(const double[:, :, :, ::1] S, const double[::1] u0, const d
                     _restrict_strided(&out[k, i, 0, c], D, m1, v0[k], v1[k])
 
 
-cdef inline void _bern(int n, double t, double* out) noexcept nogil:
-    # bezier._bernstein for one parameter: the triangular recursion with its operations
-    # (level 1 written down, 0 + t * B at the top), so the values are numpy's
-    cdef double s = 1.0 - t, prev, cur
-    cdef int k, i
-    if n == 0:
-        out[0] = 1.0
-        return
-    out[0] = s
-    out[1] = t + 0.0
-    for k in range(2, n + 1):
-        out[k] = 0.0 + t * out[k - 1]
-        for i in range(k - 1, 0, -1):
-            out[i] = s * out[i] + t * out[i - 1]
-        out[0] = s * out[0]
-
-
 cdef inline void _pair(const double[:, :, :, ::1] S, Py_ssize_t p, int n1, int m1, const double* Bu,
                        const double* Bv, int du, int dv, double f, double* H) noexcept nogil:
     # the homogeneous point sum_j (sum_i Bu_i Q_ij) Bv_j of the net Q = S[p] (du = dv = 0),

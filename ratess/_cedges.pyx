@@ -17,7 +17,7 @@ import numpy as np
 
 from libc.math cimport sqrt, fabs, fma, ceil, floor, hypot, INFINITY, isfinite
 
-from ratess._cbezier cimport MAXN, _restrict_strided
+from ratess._cbezier cimport MAXN, _bern, _restrict_strided
 
 cdef double _MARGIN = 1e-9  # conics._MARGIN
 
@@ -195,8 +195,8 @@ cdef inline void _eval_one(double x, const double[::1] breaks, const double[::1]
                            const long[::1] offs, const double[:, ::1] nets, int dd, double* out) noexcept nogil:
     # evaluate_points of one parameter x: out[0 .. dd-2]
     cdef Py_ssize_t j, o
-    cdef int n1, n, k, r, c
-    cdef double s, u, t0, acc
+    cdef int n1, n, r, c
+    cdef double u, t0, acc
     cdef double B[MAXN]
     cdef double H[4]
     j = _piece(breaks, P, x)
@@ -205,17 +205,7 @@ cdef inline void _eval_one(double x, const double[::1] breaks, const double[::1]
     o = offs[j]
     n1 = <int>(offs[j + 1] - o)
     n = n1 - 1
-    # bezier._bernstein: B_i^k = (1-u) B_i^{k-1} + u B_{i-1}^{k-1}
-    B[0] = 1.0
-    if n >= 1:
-        s = 1.0 - u
-        B[0] = s
-        B[1] = u + 0.0
-        for k in range(2, n + 1):
-            B[k] = 0.0 + u * B[k - 1]
-            for r in range(k - 1, 0, -1):
-                B[r] = s * B[r] + u * B[r - 1]
-            B[0] = s * B[0]
+    _bern(n, u, B)  # bezier._bernstein's recursion
     for c in range(dd):
         acc = B[0] * nets[o, c]
         for r in range(1, n1):
@@ -482,20 +472,8 @@ def edge_seed(const double[::1] t0s, const double[::1] t1s, const long[::1] offs
 
 cdef inline Py_ssize_t _cell(const double[::1] knots, double x) noexcept nogil:
     # meshing._cell_index along one axis: searchsorted(knots, x, "right") - 1 clipped to
-    # [0, len(knots) - 2]
-    cdef Py_ssize_t lo_ = 0, hi_ = knots.shape[0], md
-    while lo_ < hi_:
-        md = (lo_ + hi_) // 2
-        if knots[md] <= x:
-            lo_ = md + 1
-        else:
-            hi_ = md
-    lo_ -= 1
-    if lo_ < 0:
-        return 0
-    if lo_ > knots.shape[0] - 2:
-        return knots.shape[0] - 2
-    return lo_
+    # [0, len(knots) - 2], the piece lookup over the knots
+    return _piece(knots, knots.shape[0] - 1, x)
 
 
 cdef inline long _ceil_count(double x) noexcept nogil:

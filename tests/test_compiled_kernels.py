@@ -127,16 +127,17 @@ from ratess.conics import conic_chord_distance  # noqa: E402
 needs_edges_kernel = pytest.mark.skipif(not E.COMPILED, reason="ratess._cedges is not built")
 
 
-def _pcurve(rng, P: int, degrees: list[int]):
-    """A random continuous 2D piecewise rational Bézier curve of ``P`` pieces (degrees
-    from the list, weights 0.2-5, coordinates up to 1e3) and its breaks ``(P+1,)``."""
+def _pcurve(rng, P: int, degrees: list[int], dim: int = 2):
+    """A random continuous piecewise rational Bézier curve in ``dim`` dimensions (2: a
+    pcurve) of ``P`` pieces (degrees from the list, weights 0.2-5, coordinates up to 1e3)
+    and its breaks ``(P+1,)``."""
     br = np.cumsum(np.concatenate([[rng.uniform(-5, 5)], rng.uniform(0.1, 3.0, size=P)]))
     pieces = []
     size = 10.0 ** rng.uniform(-3, 3)
-    last = rng.normal(size=2) * size
+    last = rng.normal(size=dim) * size
     for k in range(P):
         n1 = int(rng.choice(degrees)) + 1
-        pts = rng.normal(size=(n1, 2)) * size
+        pts = rng.normal(size=(n1, dim)) * size
         pts[0] = last
         last = pts[-1]
         w = rng.uniform(0.2, 5.0, size=n1) if rng.random() < 0.7 else np.ones(n1)
@@ -329,22 +330,11 @@ def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside)
 
 
 def _curve3d(rng, P: int, degrees: list[int], circle: bool):
-    """A random continuous 3D piecewise rational curve (as :func:`_pcurve`), or with
+    """A random continuous 3D piecewise rational curve (:func:`_pcurve`), or with
     ``circle`` a full circle of radius up to 1e3 in ``P`` exact rational quadratic arcs
     (weights cos of the half angle), far from the origin or not."""
     if not circle:
-        br = np.cumsum(np.concatenate([[rng.uniform(-5, 5)], rng.uniform(0.1, 3.0, size=P)]))
-        pieces = []
-        size = 10.0 ** rng.uniform(-3, 3)
-        last = rng.normal(size=3) * size
-        for k in range(P):
-            n1 = int(rng.choice(degrees)) + 1
-            pts = rng.normal(size=(n1, 3)) * size
-            pts[0] = last
-            last = pts[-1]
-            w = rng.uniform(0.2, 5.0, size=n1) if rng.random() < 0.7 else np.ones(n1)
-            pieces.append(BezierCurvePiece(float(br[k]), float(br[k + 1]), np.column_stack([pts * w[:, None], w])))
-        return PiecewiseCurve(pieces, [1] * (P - 1))
+        return _pcurve(rng, P, degrees, dim=3)[0]
     P = max(P, 3)
     R = 10.0 ** rng.uniform(-2, 3)
     c = rng.normal(size=3) * 10.0 ** rng.uniform(0, 6)
