@@ -501,8 +501,8 @@ def use_round(const double[::1] t, const double[::1] breaks, const double[::1] t
     (``seeds_differ``: the seeds are not the plan itself).  Returns False, computing
     nothing, when a pcurve break lies strictly inside an interval (``meshing._bulge``'s
     cut path, left to numpy)."""
-    cdef Py_ssize_t K = t.shape[0], P = t1s.shape[0], k, j, lo_, hi_, md, iu, iv, p, sp_p
-    cdef double b, mu, mv, du0, dv0, need, u_lo, u_hi, v_lo, v_hi, su, sv, hc, g
+    cdef Py_ssize_t K = t.shape[0], P = t1s.shape[0], k, j, lo_, hi_, md, iu, iv, p, sp_p, ju, jv
+    cdef double b, du0, dv0, need, u_lo, u_hi, v_lo, v_hi, su, sv, hc, g
     cdef double uv0[2]
     cdef double uv1[2]
     cdef double m[2]
@@ -541,9 +541,9 @@ def use_round(const double[::1] t, const double[::1] breaks, const double[::1] t
             if spacing > 0:
                 sp_p = p
                 if seeds_differ:
-                    lo_ = _cell(s_u_knots, m[0])
-                    hi_ = _cell(s_v_knots, m[1])
-                    sp_p = s_cell_patch[lo_, hi_] if s_cell_has[lo_, hi_] else 0
+                    ju = _cell(s_u_knots, m[0])  # the seed cell
+                    jv = _cell(s_v_knots, m[1])
+                    sp_p = s_cell_patch[ju, jv] if s_cell_has[ju, jv] else 0
                 du0 = fabs(uv1[0] - uv0[0]) / du_face[sp_p]
                 dv0 = fabs(uv1[1] - uv0[1]) / dv_face[sp_p]
                 # np.maximum (NaN wins), then / spacing

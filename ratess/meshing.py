@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 
 from . import domain, repair
 from .parallel import fork_map, resolve_workers
-from .bezier import _decasteljau_split, _surface_first_derivs, _surface_restrict_many, _uclip, surface_derivs, surface_eval, surface_points_many, surface_restrict
+from .bezier import _decasteljau_split, _surface_points_numpy, _surface_restrict_many, _uclip, surface_derivs, surface_points_many, surface_restrict
 from .brep import Face, Model, to_local
 from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
 from .edges import (
@@ -1796,19 +1796,19 @@ def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: 
 
 
 def _patch_table(plan: _FacePlan):
-    """``(nets (P, n+1, m+1, 4), u0, u1, v0, v1 (P,))`` of the plan's patches, for
-    :func:`ratess.bezier.surface_points_many`, when they share one net shape (one
-    B-spline surface's cells do); None otherwise.  Kept on the plan while its patch list
-    holds the same nets."""
+    """``(nets, u0, u1, v0, v1 (P,))`` of the plan's patches: ``nets (P, n+1, m+1, 4)``
+    stacked for :func:`ratess.bezier.surface_points_many` when they share one net shape
+    (one B-spline surface's cells do), else the list of nets.  Kept on the plan while its
+    patch list holds the same nets."""
     pats = plan.patches
     memo = plan.patch_table_memo
     if memo is not None and len(memo[0]) == len(pats) and all(a is p.net for a, p in zip(memo[0], pats)):
         return memo[1]
-    table = None
-    if pats and all(p.net.shape == pats[0].net.shape for p in pats) and pats[0].net.shape[2] == 4:
-        table = (np.stack([p.net for p in pats]),
-                 np.array([p.u_range[0] for p in pats]), np.array([p.u_range[1] for p in pats]),
-                 np.array([p.v_range[0] for p in pats]), np.array([p.v_range[1] for p in pats]))
+    nets = [p.net for p in pats]
+    if nets and all(n.shape == nets[0].shape for n in nets):
+        nets = np.stack(nets)
+    table = (nets, np.array([p.u_range[0] for p in pats]), np.array([p.u_range[1] for p in pats]),
+             np.array([p.v_range[0] for p in pats]), np.array([p.v_range[1] for p in pats]))
     plan.patch_table_memo = ([p.net for p in pats], table)
     return table
 
@@ -2021,62 +2021,33 @@ class _Tessellator:
             S[sel], Su[sel], Sv[sel] = d[0], d[1] / lu, d[2] / lv
         return S, Su, Sv
 
-    @staticmethod
-    def per_patch(plan: _FacePlan, uv: np.ndarray, fn, clip: bool = False) -> np.ndarray:
-        """``fn(net, s (N,), t (N,)) -> (N, 3)`` applied to each point ``uv (N, 2)`` on the
-        patch of its cell, in that patch's Bézier parameters (clipped to [0, 1] if
-        ``clip``; otherwise a point just outside its cell is evaluated by extrapolation)."""
-        patch, has = plan.cells(uv)
-        patch = np.where(has, patch, 0)
-        out = np.empty((len(uv), 3))
-        # the points of each patch, in their original order (a stable sort), by slices
-        order = np.argsort(patch, kind="stable")
-        ps = patch[order]
-        cut = np.flatnonzero(np.diff(ps)) + 1
-        for lo, hi in zip(np.concatenate([[0], cut]), np.concatenate([cut, [len(ps)]])):
-            if hi <= lo:
-                continue
-            sel = order[lo:hi]
-            p = plan.patches[ps[lo]]
-            s_ = to_local(uv[sel, 0], *p.u_range)
-            t_ = to_local(uv[sel, 1], *p.v_range)
-            if clip:
-                s_, t_ = np.clip(s_, 0.0, 1.0), np.clip(t_, 0.0, 1.0)
-            out[sel] = fn(p.net, s_, t_)
-        return out
-
     @classmethod
     def surface_points(cls, plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
-        """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell."""
-        table = _patch_table(plan)
-        if table is None:
-            return cls.per_patch(plan, uv, lambda net, s, t: surface_eval(net, s, t))
-        return cls._table_points(plan, table, uv, False, False)
+        """``S(uv)`` for face parameters ``uv (N, 2)``, each point on the patch of its cell
+        (extrapolated just outside it)."""
+        return cls._table_points(plan, uv, clip=False, normals=False)
 
     @classmethod
     def surface_normals(cls, plan: _FacePlan, uv: np.ndarray) -> np.ndarray:
         """``S_u x S_v`` (not normalized, in each patch's Bézier parameters) at face
         parameters ``uv (N, 2)``, each point on the patch of its cell, clipped into it."""
-        table = _patch_table(plan)
-        if table is None:
-            def cross_uv(net, s_, t_):  # the patch nets were validated at extraction
-                _, su_, sv_ = _surface_first_derivs(net, s_, t_)
-                return np.cross(su_, sv_)
-
-            return cls.per_patch(plan, uv, cross_uv, clip=True)
-        return cls._table_points(plan, table, uv, True, True)
+        return cls._table_points(plan, uv, clip=True, normals=True)
 
     @staticmethod
-    def _table_points(plan: _FacePlan, table: tuple, uv: np.ndarray, clip: bool, normals: bool) -> np.ndarray:
-        """:meth:`per_patch` of the points or the normals' cross products in one
-        :func:`ratess.bezier.surface_points_many` call (the same local parameters)."""
-        nets, u0, u1, v0, v1 = table
+    def _table_points(plan: _FacePlan, uv: np.ndarray, clip: bool, normals: bool) -> np.ndarray:
+        """The points or the normals' cross products of :meth:`surface_points` and
+        :meth:`surface_normals`, in each cell's patch at its Bézier parameters:
+        :func:`ratess.bezier.surface_points_many` on the stacked nets, or its numpy
+        reference patch by patch where the nets differ in shape (:func:`_patch_table`)."""
+        nets, u0, u1, v0, v1 = _patch_table(plan)
         patch, has = plan.cells(uv)
         patch = np.where(has, patch, 0)
         s_ = (uv[:, 0] - u0[patch]) / (u1[patch] - u0[patch])
         t_ = (uv[:, 1] - v0[patch]) / (v1[patch] - v0[patch])
         if clip:
             s_, t_ = _uclip(s_, 0.0, 1.0), _uclip(t_, 0.0, 1.0)
+        if isinstance(nets, list):
+            return _surface_points_numpy(nets, patch, s_, t_, normals=normals)
         return surface_points_many(nets, patch, s_, t_, normals=normals)
 
     def set_boundary_eps(self, plan: _FacePlan) -> None:
