@@ -1067,11 +1067,14 @@ def crossing_segments(points, segments) -> np.ndarray:
     point that is not a shared end point).
 
     ``points (P, 2)``, ``segments (S, 2)`` int.  Returns ``(K, 2)`` int64 indices into
-    ``segments``, each pair once (``i < j``).  Segments sharing an end point are not
-    tested against each other.  Candidate pairs come from a kd-tree over the segment
-    midpoints (radius: the longest segment), so the cost follows the number of nearby
-    pairs, not S².  Used before triangulating: crossing boundary chords of two nearby
-    pcurves are resolved by sampling those edges more finely.
+    ``segments``, each pair once (``i < j``), sorted.  Segments sharing an end point are
+    not tested against each other.  Candidate pairs: every pair up to
+    :data:`_ALL_PAIRS_MAX` segments, else :func:`_near_segment_pairs`'s (a kd-tree over
+    short pieces of the segments), so the cost and the memory follow
+    the number of nearby pairs, not S², also when a few segments are much longer than
+    the rest.  :func:`_crossing_segments_naive` is the reference (every pair).  Used
+    before triangulating: crossing boundary chords of two nearby pcurves are resolved by
+    sampling those edges more finely.
     """
     pts = _as_points(points, "points")
     segs = _as_segments(segments, len(pts), "segments")
@@ -1081,10 +1084,75 @@ def crossing_segments(points, segments) -> np.ndarray:
     b = pts[segs[:, 1]]
     mid = 0.5 * (a + b)
     half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
-    pairs = cKDTree(mid).query_pairs(2.0 * float(half.max()) + 1e-300, output_type="ndarray")
-    if len(pairs) == 0:
+    if len(segs) <= _ALL_PAIRS_MAX:
+        i, j = _all_pairs(len(segs))
+    else:
+        i, j = _near_segment_pairs(a, b)
+    return _crossing_pairs(segs, a, b, mid, half, i, j)
+
+
+# up to this many segments every pair is a candidate (at most 8,128 pairs: cheaper than
+# the kd-tree's set-up, and the same result)
+_ALL_PAIRS_MAX = 128
+
+
+def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair ``(i, j)``, ``i < j < n``, sorted: ``(n (n - 1) / 2,)`` int64 twice."""
+    i, j = np.triu_indices(n, k=1)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def _crossing_segments_naive(points, segments) -> np.ndarray:
+    """:func:`crossing_segments` testing every pair of segments (``S (S - 1) / 2``):
+    the reference the broad phase is tested against; for small inputs only."""
+    pts = _as_points(points, "points")
+    segs = _as_segments(segments, len(pts), "segments")
+    if len(segs) < 2:
         return np.zeros((0, 2), dtype=np.int64)
-    i, j = pairs[:, 0], pairs[:, 1]
+    a = pts[segs[:, 0]]
+    b = pts[segs[:, 1]]
+    mid = 0.5 * (a + b)
+    half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
+    i, j = _all_pairs(len(segs))
+    return _crossing_pairs(segs, a, b, mid, half, i, j)
+
+
+def _near_segment_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Candidate pairs ``(i, j)``, ``i < j``, sorted, of the segments ``a (S, 2) -> b (S, 2)``:
+    every pair of segments that come closer than rounding to each other is among them.
+
+    Each segment is cut into ``n_i = ceil(len_i / L)`` equal pieces, with ``L`` the
+    median length, or the total length over ``4 S`` when that is larger (so there are at
+    most ``5 S`` pieces).  A piece lies in the disc of radius ``L / 2`` around its
+    midpoint; two segments that meet have two pieces whose midpoints are within ``L``:
+    the kd-tree's pairs at that radius (widened for rounding), mapped to their segments.
+    A radius of the longest segment instead (sessions 1-10) made every pair a candidate
+    when one chord was long: ``S²`` pairs, out of memory at fine tolerances."""
+    S = len(a)
+    length = np.sqrt(((b - a) ** 2).sum(axis=1))
+    L = max(float(np.median(length)), float(length.sum()) / (4.0 * S))
+    scale = float(np.abs(np.concatenate([a, b])).max()) + L
+    if not L > 0.0:
+        L = 0.0  # every segment is a point: pieces are the points themselves
+    n = np.ones(S, dtype=np.int64) if L == 0.0 else np.maximum(np.ceil(length / L).astype(np.int64), 1)
+    owner = np.repeat(np.arange(S, dtype=np.int64), n)
+    first = np.cumsum(n) - n
+    f = (np.arange(len(owner), dtype=np.int64) - first[owner] + 0.5) / n[owner]
+    centre = a[owner] + f[:, None] * (b - a)[owner]
+    radius = L * (1.0 + 1e-6) + 1e-12 * scale + 1e-300
+    pp = cKDTree(centre).query_pairs(radius, output_type="ndarray")
+    if len(pp) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    si, sj = owner[pp[:, 0]], owner[pp[:, 1]]
+    lo, hi = np.minimum(si, sj), np.maximum(si, sj)
+    key = np.unique((lo * S + hi)[lo != hi])
+    return key // S, key % S
+
+
+def _crossing_pairs(segs, a, b, mid, half, i, j) -> np.ndarray:
+    """Of the candidate pairs ``(i, j)``, those that cross (:func:`crossing_segments`)."""
+    if len(i) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
     # close enough for their discs to meet
     dm = np.sqrt(((mid[i] - mid[j]) ** 2).sum(axis=1))
     keep = dm <= half[i] + half[j]

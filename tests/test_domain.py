@@ -766,3 +766,55 @@ def test_piece_incidences_equal_reference(seed, q):
     for fn in (lambda: D._piece_incidences(bad, lo, hi, nv, {}), lambda: D._piece_incidences_reference(bad, lo, hi, {})):
         with pytest.raises(ConversionError, match=r"unknown constraint edge \(1, 2\)"):
             fn()
+
+
+# ------------------------------------------------------------------ crossing segments
+
+
+@given(
+    n_pts=st.integers(2, 30),
+    n_segs=st.integers(2, 200),
+    n_long=st.integers(0, 3),
+    scale=st.sampled_from([1.0, 1e-3, 1e3, 1e-9]),
+    offset=st.sampled_from([0.0, 1e4]),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_crossing_segments_equal_every_pair_tested(n_pts, n_segs, n_long, scale, offset, seed):
+    """The broad phase (short pieces of each segment in a kd-tree) misses no crossing the
+    all-pairs reference finds, on grid points (exact touchings, collinear overlaps,
+    shared end points, zero-length segments) with a few long chords across them."""
+    rng = np.random.default_rng(seed)
+    pts = offset + scale * rng.integers(0, 7, size=(n_pts, 2)).astype(float)
+    far = offset + scale * np.array([[-50.0, -3.0], [60.0, 9.0], [3.0, -40.0], [4.0, 70.0]])
+    pts = np.concatenate([pts, far])
+    segs = rng.integers(0, n_pts, size=(n_segs, 2))
+    longs = np.array([[n_pts, n_pts + 1], [n_pts + 2, n_pts + 3], [n_pts, n_pts + 3]])[:n_long]
+    segs = np.concatenate([segs, longs]).astype(np.int64)
+    got = D.crossing_segments(pts, segs)
+    ref = D._crossing_segments_naive(pts, segs)
+    assert got.dtype == np.int64 and got.shape[1:] == (2,)
+    np.testing.assert_array_equal(got, ref)
+    # the broad phase alone (crossing_segments uses it above _ALL_PAIRS_MAX segments):
+    # its candidates hold every crossing pair
+    i, j = D._near_segment_pairs(pts[segs[:, 0]], pts[segs[:, 1]])
+    assert np.all(i < j)
+    cand = set(zip(i.tolist(), j.tolist()))
+    assert set(map(tuple, ref.tolist())) <= cand
+
+
+def test_crossing_segments_one_long_chord_among_many_short_ones():
+    """One chord across a fine polyline of 200,000 segments (a long straight pcurve on a
+    plane next to a finely sampled curved one): sessions 1-10 took the longest segment as
+    the kd-tree radius, so every pair was a candidate (2e10 pairs, MemoryError at
+    tol = 0.01 mm on samples/bracket.step).  The candidates must stay near linear."""
+    n = 200_000
+    t = np.linspace(0.0, 1.0, n)
+    pts = np.concatenate([np.stack([t, 0.5 + 0.01 * np.sin(50.0 * t)], axis=1), [[0.0, 0.0], [1.0, 1.0]]])
+    segs = np.concatenate([np.stack([np.arange(n - 1), np.arange(1, n)], axis=1), [[n, n + 1]]])
+    i, j = D._near_segment_pairs(pts[segs[:, 0]], pts[segs[:, 1]])
+    assert len(i) <= 10 * len(segs)
+    got = D.crossing_segments(pts, segs)
+    # the chord y = x crosses the wavy line y = 0.5 + 0.01 sin(50 x) once, near x = 0.5
+    assert len(got) == 1 and got[0, 1] == n - 1
+    k = int(got[0, 0])
+    assert abs(pts[k, 0] - 0.5) < 0.02

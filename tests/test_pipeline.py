@@ -78,6 +78,17 @@ def test_sample_deviation_measured_independently(sample_conversions, name):
     assert dev.brep_to_mesh_max <= res.tol, dev.to_dict()
 
 
+def test_fine_absolute_tolerance_on_the_bracket(samples_dir):
+    """``tol = 0.01`` mm on the bracket (about 1e-4 of its size): through session 10 the
+    boundary-crossing check took the longest chord as its search radius and ran out of
+    memory (every pair of chords a candidate).  The job must finish, certified and
+    watertight."""
+    res = ratess.convert(samples_dir / "bracket.step", 0.01).result
+    assert not res.problems and res.certified and res.bound <= 0.01 * (1 + 1e-12)
+    for body in res.bodies:
+        assert _topology_checks(body.triangles, len(body.vertices))["watertight"]
+
+
 def test_library_call_returns_trimesh(samples_dir):
     import trimesh
 
