@@ -811,7 +811,7 @@ def test_crossing_segments_one_long_chord_among_many_short_ones():
     t = np.linspace(0.0, 1.0, n)
     pts = np.concatenate([np.stack([t, 0.5 + 0.01 * np.sin(50.0 * t)], axis=1), [[0.0, 0.0], [1.0, 1.0]]])
     segs = np.concatenate([np.stack([np.arange(n - 1), np.arange(1, n)], axis=1), [[n, n + 1]]])
-    i, j = D._near_segment_pairs(pts[segs[:, 0]], pts[segs[:, 1]])
+    i, _ = D._near_segment_pairs(pts[segs[:, 0]], pts[segs[:, 1]])
     assert len(i) <= 10 * len(segs)
     got = D.crossing_segments(pts, segs)
     # the chord y = x crosses the wavy line y = 0.5 + 0.01 sin(50 x) once, near x = 0.5
