@@ -938,7 +938,11 @@ def refine(
     walk never crosses a boundary edge: when the failing triangle's own longest edge is
     a boundary edge nothing is inserted for it (it is reported in ``boundary_splits``);
     when the walk reaches a triangle whose longest edge is a boundary edge, the last
-    interior edge of the walk is split instead.  Stops when certified, when a round
+    interior edge of the walk is split instead, unless that triangle fails itself (it is
+    boundary-limited, so reported): then the walk inserts nothing either, as a point on
+    the shared edge would only make a thinner copy of that triangle (session 11; before,
+    such walks crowded points onto the boundary chord round after round until
+    ``max_rounds``).  Stops when certified, when a round
     inserts nothing (every remaining failure is boundary-limited, or its edge is too
     short to have a distinct midpoint in floating point), or after ``max_rounds``
     rounds, with ``certified`` False.
@@ -1014,8 +1018,13 @@ def refine(
         while cur.size:
             t_other = np.where(edge_tris[cur_e, 0] == cur, edge_tris[cur_e, 1], edge_tris[cur_e, 0])
             nxt_e = longest[t_other]
-            stop = (nxt_e == cur_e) | e_bnd[nxt_e]
-            terminal.append(cur_e[stop])
+            at_bnd = e_bnd[nxt_e]
+            stop = (nxt_e == cur_e) | at_bnd
+            # a walk into a failing boundary-limited triangle inserts nothing: that
+            # triangle waits for its boundary edge's split (boundary_splits), and a
+            # point on the shared edge would only make a thinner copy of it, round after
+            # round (bm2_ec_t4-A at 1e-4: points converging on the boundary, 80 rounds)
+            terminal.append(cur_e[stop & ~(at_bnd & fail[t_other])])
             cur = t_other[~stop]
             cur_e = nxt_e[~stop]
         term = np.unique(np.concatenate(terminal)) if terminal else np.zeros(0, dtype=np.int64)

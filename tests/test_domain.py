@@ -818,3 +818,40 @@ def test_crossing_segments_one_long_chord_among_many_short_ones():
     assert len(got) == 1 and got[0, 1] == n - 1
     k = int(got[0, 0])
     assert abs(pts[k, 0] - 0.5) < 0.02
+
+
+def test_refine_waits_for_a_boundary_split_instead_of_crowding_the_boundary():
+    """A square whose bottom side is one boundary segment (a long chord) that no triangle
+    containing it can certify: the triangle on it is boundary-limited, and so are the
+    walks of its failing neighbours that end there.  Through session 10 each such walk
+    split the shared interior edge, making a thinner copy of the same triangle every
+    round (points converging on the chord, y = 1e-20 after 60 rounds: corpus
+    bm2_ec_t4-A at 1e-4, a face never certified).  Now the refinement stops early and
+    asks for that segment's split."""
+    n = 20
+    t = np.linspace(0.0, 1.0, n + 1)
+    right = np.stack([np.ones(n), t[:-1]], axis=1)[1:]
+    top = np.stack([t[::-1], np.ones(n + 1)], axis=1)[:-1]
+    left = np.stack([np.zeros(n), t[::-1][:-1]], axis=1)
+    pts = np.concatenate([[[0.0, 0.0], [1.0, 0.0]], right, top, left])
+    B = len(pts)
+    segs = loop_segments(0, B)
+    h = 0.2
+
+    def ratio_fn(tri):
+        return (np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1) / h) ** 2
+
+    ref = D.refine(pts, segs, B, ratio_fn, lambda c: np.ones((len(c), 2)), max_rounds=60)
+    assert ref.rounds < 60
+    assert ref.boundary_splits.tolist() == [0]  # the bottom segment, (0, 0) - (1, 0)
+    inner = ref.points[B:]
+    assert len(inner) and inner[:, 1].min() > 1e-3
+    # the caller's loop (the edge sampler's part): split the bottom side while asked
+    for k in (2, 4, 8, 16):
+        bottom = np.stack([t[:: n // k], np.zeros(len(t[:: n // k]))], axis=1)
+        pts_k = np.concatenate([bottom[:-1], [[1.0, 0.0]], right, top, left])
+        ref = D.refine(pts_k, loop_segments(0, len(pts_k)), len(pts_k), ratio_fn,
+                       lambda c: np.ones((len(c), 2)), max_rounds=60)
+        if not len(ref.boundary_splits):
+            break
+    assert ref.certified and ref.rounds < 60
