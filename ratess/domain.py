@@ -917,6 +917,7 @@ def refine(
     *,
     n_boundary_segments: int | None = None,
     merge_tol: float = 0.0,
+    boundary_tail: float = 0.0,
 ) -> Refinement:
     """Longest-edge (Rivara LEPP) refinement of the domain until every triangle is
     certified.
@@ -946,12 +947,20 @@ def refine(
     inserts nothing (every remaining failure is boundary-limited, or its edge is too
     short to have a distinct midpoint in floating point), or after ``max_rounds``
     rounds, with ``certified`` False.
+
+    ``boundary_tail`` (0 to 1; 0 = off): also stop, uncertified, once a boundary split is
+    pending and a round would insert fewer than ``boundary_tail`` times the point count.
+    For a caller that redoes the face from scratch after the boundary splits (the
+    mesher, in every outer round but its last): the tail of few-point rounds, each a
+    whole triangulation, would be thrown away (session 11).
     """
     pts = _as_points(points, "points")
     n_in = len(pts)
     segs = _as_segments(segments, n_in, "segments")
     bc = _as_count(boundary_count, "boundary_count", 3, n_in)
     rounds_max = _as_count(max_rounds, "max_rounds", 0, 1 << 30)
+    if isinstance(boundary_tail, bool) or not isinstance(boundary_tail, float | int) or not 0.0 <= boundary_tail <= 1.0:
+        raise InvalidInputError(f"boundary_tail must be a number in [0, 1], got {boundary_tail!r}")
     if not callable(ratio_fn) or not callable(metric_fn):
         raise InvalidInputError("ratio_fn and metric_fn must be callable")
     cache = _RatioCache(ratio_fn)
@@ -1033,7 +1042,8 @@ def refine(
         mid = 0.5 * (a + b)
         ok = np.any(mid != a, axis=1) & np.any(mid != b, axis=1)
         term, mid = term[ok], mid[ok]
-        if rounds >= rounds_max or term.size == 0:
+        tail = len(boundary_splits) > 0 and term.size < boundary_tail * len(cur_pts)
+        if rounds >= rounds_max or term.size == 0 or tail:
             return _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin, split_ratio)
         rounds += 1
         new_idx = len(cur_pts) + np.arange(len(term))

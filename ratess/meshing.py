@@ -108,6 +108,10 @@ _MAX_SEGMENTS_PER_PIECE = 20000
 # tangent to a cell side always has control points slightly outside it).
 _CELL_MARGIN = 0.02
 _MAX_OUTER_ROUNDS = 12
+# in the outer rounds but the last, a face's refinement stops once a boundary split is
+# pending and a round would add fewer points than this share (domain.refine's
+# boundary_tail): the face is redone after the split anyway
+_BOUNDARY_TAIL = 0.01
 # below these counts the stages run in one process: the forks would not pay (measured
 # on the 2-core machine: models of 17-46 faces 0.7-1.07x, of 82-160 faces 1.17-1.37x;
 # docs/benchmarks.md, "Lever 5 (time), session 6: worker processes")
@@ -1843,6 +1847,9 @@ class _Tessellator:
         # projected onto the surface, and the (u, v) (in edge-parameter order) the last
         # meshing of the face used for each use moved off its pcurve
         self.repair_level: dict[int, int] = {}
+        # False while an outer round of run() can still split edges (and so redo the
+        # faces asking for it): their refinement may then stop at the boundary tail
+        self.final_round = True
         self.projected: set[tuple[int, int, int]] = set()
         self.moved_uv: dict[tuple[int, int, int], np.ndarray] = {}
         # results kept for a later call on the same samples (checked by value: an edge's
@@ -2471,7 +2478,8 @@ class _Tessellator:
             patch = np.where(has, patch, 0)
             return np.stack([1.0 / (sp.du_face[patch] * sc[0]), 1.0 / (sp.dv_face[patch] * sc[1])], axis=1)
 
-        ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg)
+        ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg,
+                            boundary_tail=0.0 if self.final_round else _BOUNDARY_TAIL)
         ref = dc_replace(ref, points=ref.points / sc)
         splits = []
         if len(ref.boundary_splits):
@@ -2537,6 +2545,7 @@ class _Tessellator:
             if not pending:
                 break
             last = rnd == _MAX_OUTER_ROUNDS
+            self.final_round = last
             split_req: dict[int, set] = {}
             again: set[int] = set()  # faces to redo after a spacing fallback
             order = sorted(pending)
@@ -2600,6 +2609,7 @@ class _Tessellator:
             for e, ks in split_req.items():
                 self.refine_edge(e, ks)
                 pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
+        self.final_round = True
         for f in sorted(set(crossing) | asking | pending):
             plan = self.plans[f]
             if f in crossing:

@@ -843,6 +843,13 @@ def test_refine_waits_for_a_boundary_split_instead_of_crowding_the_boundary():
 
     ref = D.refine(pts, segs, B, ratio_fn, lambda c: np.ones((len(c), 2)), max_rounds=60)
     assert ref.rounds < 60
+    # boundary_tail: the same split asked for, after fewer rounds, fewer points
+    short = D.refine(pts, segs, B, ratio_fn, lambda c: np.ones((len(c), 2)), max_rounds=60, boundary_tail=0.5)
+    assert short.boundary_splits.tolist() == [0] and not short.certified
+    assert short.rounds < ref.rounds and len(short.points) < len(ref.points)
+    for bad in (-0.1, 1.5, True, "0.1", float("nan")):
+        with pytest.raises(InvalidInputError):
+            D.refine(pts, segs, B, ratio_fn, lambda c: np.ones((len(c), 2)), boundary_tail=bad)
     assert ref.boundary_splits.tolist() == [0]  # the bottom segment, (0, 0) - (1, 0)
     inner = ref.points[B:]
     assert len(inner) and inner[:, 1].min() > 1e-3
