@@ -1095,24 +1095,17 @@ def crossing_segments(points, segments) -> np.ndarray:
     before triangulating: crossing boundary chords of two nearby pcurves are resolved by
     sampling those edges more finely.
     """
-    pts = _as_points(points, "points")
-    segs = _as_segments(segments, len(pts), "segments")
-    if len(segs) < 2:
-        return np.zeros((0, 2), dtype=np.int64)
-    a = pts[segs[:, 0]]
-    b = pts[segs[:, 1]]
-    mid = 0.5 * (a + b)
-    half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
-    if len(segs) <= _ALL_PAIRS_MAX:
-        i, j = _all_pairs(len(segs))
-    else:
-        i, j = _near_segment_pairs(a, b)
-    return _crossing_pairs(segs, a, b, mid, half, i, j)
+    return _crossings(points, segments, _candidate_pairs)
 
 
 # up to this many segments every pair is a candidate (at most 8,128 pairs: cheaper than
 # the kd-tree's set-up, and the same result)
 _ALL_PAIRS_MAX = 128
+
+
+def _candidate_pairs(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`crossing_segments`' candidates among the segments ``a (S, 2) -> b (S, 2)``."""
+    return _all_pairs(len(a)) if len(a) <= _ALL_PAIRS_MAX else _near_segment_pairs(a, b)
 
 
 def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -1124,6 +1117,11 @@ def _all_pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
 def _crossing_segments_naive(points, segments) -> np.ndarray:
     """:func:`crossing_segments` testing every pair of segments (``S (S - 1) / 2``):
     the reference the broad phase is tested against; for small inputs only."""
+    return _crossings(points, segments, lambda a, b: _all_pairs(len(a)))
+
+
+def _crossings(points, segments, candidates) -> np.ndarray:
+    """:func:`crossing_segments` with the broad phase ``candidates(a, b) -> (i, j)``."""
     pts = _as_points(points, "points")
     segs = _as_segments(segments, len(pts), "segments")
     if len(segs) < 2:
@@ -1132,7 +1130,7 @@ def _crossing_segments_naive(points, segments) -> np.ndarray:
     b = pts[segs[:, 1]]
     mid = 0.5 * (a + b)
     half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
-    i, j = _all_pairs(len(segs))
+    i, j = candidates(a, b)
     return _crossing_pairs(segs, a, b, mid, half, i, j)
 
 
