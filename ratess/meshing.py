@@ -1847,9 +1847,6 @@ class _Tessellator:
         # projected onto the surface, and the (u, v) (in edge-parameter order) the last
         # meshing of the face used for each use moved off its pcurve
         self.repair_level: dict[int, int] = {}
-        # False while an outer round of run() can still split edges (and so redo the
-        # faces asking for it): their refinement may then stop at the boundary tail
-        self.final_round = True
         self.projected: set[tuple[int, int, int]] = set()
         self.moved_uv: dict[tuple[int, int, int], np.ndarray] = {}
         # results kept for a later call on the same samples (checked by value: an edge's
@@ -2327,7 +2324,7 @@ class _Tessellator:
             cells += (abs(p.u_range[1] - p.u_range[0]) / sp.du_face[i]) * (abs(p.v_range[1] - p.v_range[0]) / sp.dv_face[i])
         return 50.0 + min(cells, 1e7)
 
-    def _mesh_faces_ahead(self, order: list[int], progress_base: int | None) -> dict:
+    def _mesh_faces_ahead(self, order: list[int], progress_base: int | None, final: bool = True) -> dict:
         """:meth:`mesh_face` of the faces of ``order`` that need no boundary repair,
         computed ahead in worker processes (:func:`ratess.parallel.fork_map`): ``{face:
         ((raised, value), the edge samples it used)}``; empty when serial.  Meshing a
@@ -2344,13 +2341,13 @@ class _Tessellator:
             def tick(k):
                 count[0] += k
                 self.progress(min(count[0], len(self.plans)), len(self.plans))
-        res = fork_map(lambda f: self.mesh_face(self.plans[f]), todo, self.workers,
+        res = fork_map(lambda f: self.mesh_face(self.plans[f], final), todo, self.workers,
                        weights=[self._face_weight(self.plans[f]) for f in todo],
                        min_items=_PARALLEL_MIN_FACES, tick=tick)
         return {f: (r, {u.edge: self.edge_t[u.edge] for loop in self.plans[f].face.loops for u in loop.uses})
                 for f, r in zip(todo, res)}
 
-    def _meshed(self, plan: _FacePlan, pre: dict):
+    def _meshed(self, plan: _FacePlan, pre: dict, final: bool = True):
         """The face's :meth:`mesh_face`: the one computed ahead, if its edges kept their
         samples since, else computed now."""
         hit = pre.get(plan.face.index)
@@ -2360,11 +2357,13 @@ class _Tessellator:
                 if raised:
                     raise val
                 return val
-        return self.mesh_face(plan)
+        return self.mesh_face(plan, final)
 
-    def mesh_face(self, plan: _FacePlan):
+    def mesh_face(self, plan: _FacePlan, final: bool = True):
         """Triangulate and certify one face.  Returns (triangulation data, boundary
-        splits as (edge, interval) pairs)."""
+        splits as (edge, interval) pairs).  ``final`` False: the caller will split the
+        boundary intervals asked for and mesh the face again, so the refinement may stop
+        at its boundary tail (``domain.refine``'s ``boundary_tail``)."""
         buv, bkeys, bsegs, bowner = self.boundary(plan)
         B = len(buv)
         if B < 3:
@@ -2479,7 +2478,7 @@ class _Tessellator:
             return np.stack([1.0 / (sp.du_face[patch] * sc[0]), 1.0 / (sp.dv_face[patch] * sc[1])], axis=1)
 
         ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg,
-                            boundary_tail=0.0 if self.final_round else _BOUNDARY_TAIL)
+                            boundary_tail=0.0 if final else _BOUNDARY_TAIL)
         ref = dc_replace(ref, points=ref.points / sc)
         splits = []
         if len(ref.boundary_splits):
@@ -2545,18 +2544,17 @@ class _Tessellator:
             if not pending:
                 break
             last = rnd == _MAX_OUTER_ROUNDS
-            self.final_round = last
             split_req: dict[int, set] = {}
             again: set[int] = set()  # faces to redo after a spacing fallback
             order = sorted(pending)
             done0 = len(self.plans) - len(pending)  # unmeshable count as done
-            pre = self._mesh_faces_ahead(order, done0 if rnd == 0 else None)
+            pre = self._mesh_faces_ahead(order, done0 if rnd == 0 else None, last)
             for i, f in enumerate(order):
                 plan = self.plans[f]
                 if rnd == 0 and self.progress is not None and f not in pre:
                     self.progress(done0 + i, len(self.plans))
                 try:
-                    ref, buv, bkeys, splits = self._meshed(plan, pre)
+                    ref, buv, bkeys, splits = self._meshed(plan, pre, last)
                 except RatessError as exc:
                     if not last and plan.seed_backup is not None:
                         # the exact-derivative seeds made a triangulation fail (a seed
@@ -2609,7 +2607,6 @@ class _Tessellator:
             for e, ks in split_req.items():
                 self.refine_edge(e, ks)
                 pending.update(f for f, _, _ in self.uses_of_edge.get(e, []) if self.plans[f].ok)
-        self.final_round = True
         for f in sorted(set(crossing) | asking | pending):
             plan = self.plans[f]
             if f in crossing:
