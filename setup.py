@@ -3,7 +3,7 @@
 ratess.steps._ctriangles is the triangle certificate's loop in C (Cython),
 ratess.steps._csurfaces the patches' second-derivative bounds', ratess._cbezier the
 patches' restriction to boxes, ratess._cedges the curve evaluation's and the pcurve chord
-bulges'.  All are optional: without a C compiler the
+bulges', ratess._cstepfile the STEP text's screens.  All are optional: without a C compiler the
 install goes on and ratess runs the same computations in numpy (COMPILED in
 ratess.steps.triangles, ratess.steps.surfaces, ratess.bezier and ratess.edges tells which)."""
 from Cython.Build import cythonize
@@ -14,6 +14,7 @@ KERNELS = {
     "ratess._cbezier": "ratess/_cbezier.pyx",
     "ratess._cdomain": "ratess/_cdomain.pyx",
     "ratess._cedges": "ratess/_cedges.pyx",
+    "ratess._cstepfile": "ratess/_cstepfile.pyx",
     "ratess.steps._csurfaces": "ratess/steps/_csurfaces.pyx",
     "ratess.steps._ctriangles": "ratess/steps/_ctriangles.pyx",
 }

@@ -19,7 +19,7 @@ needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriang
 
 
 @pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.bezier", "ratess.edges",
-                                    "ratess.domain"])
+                                    "ratess.domain", "ratess.stepfile"])
 def test_the_kernels_are_built_where_a_compiler_is(module):
     """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
