@@ -67,10 +67,16 @@ def _rss_mb() -> float:
 
 def job_prep(path: str) -> dict:
     from ratess.api import model_diagonal
+    from ratess.occ import topology
     from ratess.occ.brepmesh import exact_properties
     from ratess.occ.read import load
     from ratess.occ.topology import extract
 
+    # the rows' absolute tolerances stay those of runs 4-18 (tol_rel times the diagonal of
+    # the NurbsConverted control points), so that the tuned BRepMesh rows merged from
+    # earlier runs still apply; parts kept in their own parameters (session 12) have a
+    # tighter box, the true one within rounding
+    topology.NATIVE = False
     ext = extract(load(path))
     return {"diag": model_diagonal(ext.model), "faces": len(ext.original_faces), **exact_properties(ext.original_shape)}
 

@@ -53,6 +53,10 @@ class PiecewiseCurve:
 
     pieces: list[BezierCurvePiece]
     continuity: list[int] = field(default_factory=list)
+    # a bound on the distance, at equal parameters, from the curve these pieces stand
+    # for: 0.0 where they are exact (lines, B-splines), the proven bound of
+    # ratess.native for circles and ellipses kept in their own parameter
+    error: float = 0.0
 
     @property
     def breaks(self) -> np.ndarray:
@@ -190,6 +194,9 @@ class Face:
     # (kind, frame (4, 3): origin, X, Y, Z, R, r) of a torus or sphere face (a sphere as
     # R = 0), from the original surface; checked against the patches before any use
     analytic: tuple | None = None
+    # the patches keep the surface's own (angular) parameters (ratess.native, session 12)
+    # instead of OCC's rational ones; their bound is in conversion_error
+    native: bool = False
 
 
 @dataclass

@@ -56,6 +56,7 @@ from .steps.curves import _new_tw_step, curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
+from .native import cell_net as native_cell_net
 from .steps.revolution import KINDS, expected_net, matches, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
 
@@ -1058,12 +1059,26 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
     if an is None:
         return
     kind, frame, R, r = an
+    nat = bool(plan.face.native)
     cells = {q.span: q for q in plan.face.patches}  # the converted surface's own cells
     for i, p in enumerate(plan.patches):
         q = cells.get(p.span)
         if q is None:
             continue
         us, vs = tuple(map(float, q.u_range)), tuple(map(float, q.v_range))
+        if nat:
+            # in the surface's own parameters (ratess.native): the cell's net as that
+            # module builds it, within its proven bound of the true surface
+            if (p.u_range, p.v_range) != (q.u_range, q.v_range):
+                continue  # extended beyond the cell: the bound holds on the cell only
+            try:
+                exact, bound = native_cell_net(kind, frame, R, r, us, vs)
+            except ValueError:
+                continue
+            zeta = matches(p.net, exact) + bound
+            if 2.0 * zeta <= 1e-3 * eps_grid:
+                plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind, True)
+            continue
         exact = expected_net(frame, R, r, us, vs, kind)
         if (p.u_range, p.v_range) != (q.u_range, q.v_range):
             # an extended outer patch (_extend_patches): compare it with the exact surface
@@ -1075,11 +1090,12 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
                 continue
         zeta = matches(p.net, exact)
         if 2.0 * zeta <= 1e-3 * eps_grid:
-            plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind)
+            plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind, False)
     if len(plan.revolution) != len(plan.patches) or not plan.patches:
         return
     box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
-    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1], kind)
+    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1], kind,
+                                          plan.revolution[i][6])
                         for i in range(len(plan.patches))])
     lu, lv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
     Dl = D * np.stack([lu * lu, lu * lv, lv * lv], axis=1)  # in each cell's unit square
@@ -1125,7 +1141,9 @@ def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray
     vs = np.array([x[3] for x in rows])
     zeta = np.array([x[4] for x in rows])
     code = np.array([KINDS.index(x[5]) for x in rows])
-    out[sel] = revolution_ratio(R, r, (us[:, 0], us[:, 1]), (vs[:, 0], vs[:, 1]), tri_uv[sel], eps[sel] - 2.0 * zeta, code)
+    nat = np.array([x[6] for x in rows], dtype=bool)
+    out[sel] = revolution_ratio(R, r, (us[:, 0], us[:, 1]), (vs[:, 0], vs[:, 1]), tri_uv[sel], eps[sel] - 2.0 * zeta, code,
+                                nat)
     return out
 
 
@@ -2431,6 +2449,8 @@ class _Tessellator:
         sc = np.array([1.0 / _median(sp.du_face), 1.0 / _median(sp.dv_face)])
         btree_s = cKDTree(buv * sc)
 
+        rev_first = bool(plan.face.native) and bool(plan.patches) and len(plan.revolution) == len(plan.patches)
+
         def ratio_fn(tri_s):
             tri_uv = tri_s / sc
             c = tri_uv.mean(axis=1)
@@ -2452,20 +2472,34 @@ class _Tessellator:
                 spatch = np.where(shas, spatch, 0)
                 D = np.where(shas[:, None], np.where(touches[:, None], sp.D_bnd[spatch], sp.D_int[spatch]), D)
                 s = np.where(shas, np.where(touches, sp.s_bnd[spatch], sp.s_int[spatch]), s)
-            r = triangle_ratio(D, s, tri_uv)
+            if rev_first:
+                # every patch has its exact-derivative certificate (a face kept in its own
+                # parameters, ratess.native): it first, the others only where it fails
+                r = np.full(len(tri_uv), np.inf)
+                on = np.nonzero(has)[0]
+                if len(on):
+                    eps = np.where(touches[on], plan.report.eps_boundary, plan.report.eps_interior)
+                    r[on] = _revolution_ratio_tri(plan, patch[on], tri_uv[on], eps)
+                redo = np.nonzero(has & (r > 1.0))[0]
+                if len(redo):
+                    r[redo] = np.minimum(r[redo], triangle_ratio(D[redo], s[redo], tri_uv[redo]))
+            else:
+                r = triangle_ratio(D, s, tri_uv)
             if plan.ruled:
                 redo = np.nonzero(has & (r > 1.0))[0]
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
                     r[redo] = np.minimum(r[redo], _ruled_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
-            if plan.revolution:
+            if plan.revolution and not rev_first:
                 redo = np.nonzero(has & (r > 1.0))[0]
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)
                     r[redo] = np.minimum(r[redo], _revolution_ratio_tri(plan, patch[redo], tri_uv[redo], eps))
-            if self.restricted:
+            if self.restricted and not rev_first:
                 # a-posteriori: the bounds of the patch restricted to each failing
-                # triangle's parameter box (docs/guarantee.md, section 7)
+                # triangle's parameter box (docs/guarantee.md, section 7); not on the
+                # faces with exact derivatives everywhere (as tight there, and on their
+                # high-degree nets ten times the cost: session 12)
                 redo = np.nonzero(has & (r > 1.0))[0]
                 if len(redo):
                     eps = np.where(touches[redo], plan.report.eps_boundary, plan.report.eps_interior)

@@ -84,7 +84,9 @@ def test_info_json_echoes_the_tolerance_and_stl_size_is_exact(samples_dir, capsy
     assert all(f["predicted_stl_bytes"] == 50 * f["predicted_triangles"] for f in d["face_list"])
     assert d["surface_types"] == {"cylinder": 11, "plane": 8, "torus": 4}
     assert d["body_kinds"] == {"solid": 1} and d["faces"] == 23
-    assert sum(d["degrees"].values()) == d["patches"] >= d["rational_patches"] > 0
+    assert sum(d["degrees"].values()) == d["patches"] >= d["rational_patches"]
+    # the bracket is kept in its own parameters (session 12): polynomial pieces only
+    assert d["rational_patches"] == 0 and d["patches"] > 0
     # absolute tolerance: echoed as given, no diagonal factor
     assert main(["info", src, "--tol", "0.25", "--format", "json"]) == 0
     d = json.loads(capsys.readouterr().out)

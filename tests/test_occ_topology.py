@@ -365,17 +365,27 @@ def test_periodic_curve_pieces_keep_the_parameter(t0, t1):
 
 
 def test_reparameterizing_conversions_are_reported():
-    """A circle converts to a rational B-spline whose parameter is not the angle: the
-    mismatch is detected and reported, never passed on silently."""
-    from OCP.Geom import Geom_Circle
-    from OCP.Geom2d import Geom2d_Circle
-    from OCP.gp import gp_Ax2, gp_Ax2d, gp_Dir2d
+    """A hyperbola converts to a rational B-spline whose parameter is not the hyperbola's:
+    the mismatch is detected and reported, never passed on silently.  Circles and
+    ellipses keep their own parameter (ratess.native, session 12): the pieces meet OCC's
+    curve at equal parameters within their proven bound, reported as ``error``."""
+    from OCP.Geom import Geom_Circle, Geom_Ellipse, Geom_Hyperbola
+    from OCP.Geom2d import Geom2d_Circle, Geom2d_Ellipse
+    from OCP.gp import gp_Ax2, gp_Ax2d, gp_Ax22d, gp_Dir2d
 
-    _, problems = topo.curve_to_pieces(Geom_Circle(gp_Ax2(), 2.0), 0.0, 3.0, 3, 1e-9, 1e-9)
+    _, problems = topo.curve_to_pieces(Geom_Hyperbola(gp_Ax2(), 3.0, 2.0), -1.0, 1.5, 3, 1e-9, 1e-9)
     assert any("parameterization" in p for p in problems)
-    c2 = Geom2d_Circle(gp_Ax2d(gp_Pnt2d(0, 0), gp_Dir2d(1, 0)), 1.0)
-    _, problems = topo.curve_to_pieces(c2, 0.5, 2.0, 2, 1e-9, 1e-9)
-    assert any("parameterization" in p for p in problems)
+    for curve, dim, (t0, t1) in ((Geom_Circle(gp_Ax2(), 2.0), 3, (0.0, 3.0)),
+                                 (Geom_Ellipse(gp_Ax2(), 3.0, 1.0), 3, (-4.0, 5.0)),
+                                 (Geom2d_Circle(gp_Ax2d(gp_Pnt2d(0, 0), gp_Dir2d(1, 0)), 1.0), 2, (0.5, 2.0)),
+                                 (Geom2d_Ellipse(gp_Ax22d(gp_Pnt2d(1, 2), gp_Dir2d(0, 1), gp_Dir2d(-1, 0)), 4.0, 2.0), 2,
+                                  (1.0, 9.0))):
+        pc, problems = topo.curve_to_pieces(curve, t0, t1, dim, 1e-9, 1e-9)
+        assert problems == [] and pc.t_range == (t0, t1)
+        assert 0.0 < pc.error < 1e-12
+        t = np.linspace(t0, t1, 41)
+        occ = np.array([curve.Value(float(x)).Coord() for x in t])
+        assert np.abs(curve_points(pc, t) - occ).max() <= pc.error
     # a line stays exact: one degree-1 piece with the same parameter
     from OCP.Geom2d import Geom2d_Line
 
@@ -412,7 +422,9 @@ def common_checks(ex, closed: bool = True):
         assert not f.problems, (f.index, f.problems)
         check_patch_cover(f)
         assert sum(lp.outer for lp in f.loops) == 1
-        assert f.conversion_error == 0.0
+        # exact conversions, or the proven bound of a face kept in its own parameters
+        # (session 12; a plane's with its circle pcurves)
+        assert f.conversion_error == 0.0 or ((f.native or f.surface_type == "plane") and f.conversion_error < 1e-9)
     worst, bad = edge_use_ratios(m, samples=9)
     assert worst <= 1.0, bad
     if closed:

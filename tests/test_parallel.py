@@ -225,6 +225,7 @@ def test_conversion_in_pieces_gives_the_same_meshes(samples_dir, corpus_dir, mon
 
     monkeypatch.setattr(T, "_PARALLEL_MIN_FACES", 2)
     monkeypatch.setattr(T, "_PIECE_MIN_FACES", 4)
+    monkeypatch.setattr(T, "NATIVE", False)  # these parts would be kept in their own parameters
     taken = []
     real = T._convert_pieces
 
@@ -256,6 +257,7 @@ def test_pieces_share_their_edges(samples_dir, monkeypatch):
     from ratess.occ import topology as T
     from ratess.occ.read import load
 
+    monkeypatch.setattr(T, "NATIVE", False)  # the bracket would be kept in its own parameters
     doc = load(str(samples_dir / "bracket.step"))
     whole = T.extract(doc, workers=1).model
     monkeypatch.setattr(T, "_PARALLEL_MIN_FACES", 2)

@@ -168,17 +168,23 @@ def test_bracket_tori_and_cylinders_get_the_certificate_and_planes_do_not(sample
 @pytest.mark.parametrize("path,tol_rel", [("samples/bracket.step", 1e-2), ("samples/bracket.step", 1e-3),
                                           ("occt/bug28414_bug_toroidal_surface.stp", 1e-2),
                                           ("occt/bug32745_pmi1.stp", 1e-2)])
-def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, tol_rel):
+@pytest.mark.parametrize("native", [False, True])
+def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, tol_rel, native, monkeypatch):
     """Certified, within tol by OCC's distances both ways, and fewer triangles than
-    without the certificate."""
+    without the certificate on the NurbsConverted (rational) patches; kept in their own
+    parameters (session 12) the polynomial patches' own bounds have no weight terms, and
+    the certificate never costs triangles."""
     from ratess.api import resolve_tolerance
     from ratess.meshing import tessellate
+    from ratess.occ import topology
     from ratess.occ.read import load
     from ratess.occ.topology import extract
     from ratess.verify import measure
 
+    monkeypatch.setattr(topology, "NATIVE", native)
     root = samples_dir.parent if path.startswith("samples/") else corpus_dir
     ext = extract(load(str(root / path)))
+    assert any(f.native for f in ext.model.faces) == native
     tol = resolve_tolerance(ext.model, None, tol_rel)
     res = tessellate(ext.model, tol)
     assert not res.problems and res.certified and res.bound <= tol * (1 + 1e-12)
@@ -186,7 +192,11 @@ def test_meshes_with_the_certificate_within_tol(samples_dir, corpus_dir, path, t
     dev = measure(ext.original_faces, V, T, tol=tol).to_dict()
     assert dev["mesh_to_brep_max"] <= tol and dev["brep_to_mesh_max"] <= tol
     off = tessellate(ext.model, tol, shares={"revolution": False})
-    assert len(T) < len(off.combined()[1])
+    assert off.certified
+    if native:
+        assert len(T) <= len(off.combined()[1])
+    else:
+        assert len(T) < len(off.combined()[1])
 
 
 @pytest.mark.slow

@@ -90,12 +90,20 @@ def test_sub_patch_bounds_certify_the_original_surface(seed, n, m, path):
 
 
 def _plans_and_tess(path, tol_rel, **shares):
+    """The model NurbsConverted, as these tests were written for (the seed cuts and the
+    respacing of rational patches and conic edges; parts kept in their own parameters,
+    session 12, are tested in tests/test_native*.py)."""
     from ratess.api import resolve_tolerance
     from ratess.meshing import DEFAULT_SHARES, _Tessellator
+    from ratess.occ import topology
     from ratess.occ.read import load
     from ratess.occ.topology import extract
 
-    ext = extract(load(str(path)))
+    was, topology.NATIVE = topology.NATIVE, False
+    try:
+        ext = extract(load(str(path)))
+    finally:
+        topology.NATIVE = was
     tol = resolve_tolerance(ext.model, None, tol_rel)
     return ext, tol, _Tessellator(ext.model, tol, "best", dict(DEFAULT_SHARES, **shares))
 

@@ -51,13 +51,22 @@ from OCP.Geom import (
     Geom_BezierSurface,
     Geom_BSplineCurve,
     Geom_BSplineSurface,
+    Geom_Circle,
+    Geom_ConicalSurface,
+    Geom_CylindricalSurface,
+    Geom_Ellipse,
     Geom_Line,
+    Geom_Plane,
     Geom_RectangularTrimmedSurface,
+    Geom_SphericalSurface,
+    Geom_ToroidalSurface,
     Geom_TrimmedCurve,
 )
 from OCP.Geom2d import (
     Geom2d_BezierCurve,
     Geom2d_BSplineCurve,
+    Geom2d_Circle,
+    Geom2d_Ellipse,
     Geom2d_Line,
     Geom2d_TrimmedCurve,
 )
@@ -81,7 +90,7 @@ from OCP.TopExp import TopExp, TopExp_Explorer
 from OCP.TopLoc import TopLoc_Location
 from OCP.TopoDS import TopoDS, TopoDS_Compound, TopoDS_Edge, TopoDS_Shape, TopoDS_Vertex
 
-from .. import bezier
+from .. import bezier, native
 from ..brep import (
     BezierCurvePiece,
     Body,
@@ -113,6 +122,10 @@ SURFACE_TYPES = {
     GeomAbs_SurfaceType.GeomAbs_OffsetSurface: "offset",
     GeomAbs_SurfaceType.GeomAbs_OtherSurface: "other",
 }
+#: keep the parts :func:`_native_ok` accepts in their own parameters (session 12)
+#: instead of NurbsConverting them (tests switch it off to compare)
+NATIVE = True
+NATIVE_ROUND = True
 #: surface types NurbsConvert converts exactly (their conversion_error is 0.0)
 EXACT_TYPES = frozenset(
     ["plane", "cylinder", "cone", "sphere", "torus", "bezier", "bspline", "revolution", "extrusion"]
@@ -306,6 +319,68 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     if (p0.net[:, -1] <= 0).any() or (p1.net[:, -1] <= 0).any():
         problems.append("the extrapolated end pieces have non-positive weights")
     return PiecewiseCurve(pieces, continuity), problems
+
+
+def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
+    """A circle or an ellipse on ``[first, last]`` as polynomial pieces in its own
+    (angular) parameter (:func:`ratess.native.circle_pieces`), ``error`` its proven bound.
+    OCC's own conversion (``CurveToBSplineCurve``) changes the parameter, which the
+    curves on surfaces sharing it do not follow (session 12)."""
+    pos = curve.Position()
+    o = pos.Location()
+    if dim == 3:
+        vec = [_xyz(o), _xyz(pos.XDirection()), _xyz(pos.YDirection())]
+    else:
+        vec = [(o.X(), o.Y()), (pos.XDirection().X(), pos.XDirection().Y()),
+               (pos.YDirection().X(), pos.YDirection().Y())]
+    if isinstance(curve, (Geom_Circle, Geom2d_Circle)):
+        rx = ry = curve.Radius()
+    else:
+        rx, ry = curve.MajorRadius(), curve.MinorRadius()
+    pieces, bound = native.circle_pieces(*vec, float(rx), float(ry), float(first), float(last))
+    # the pieces join with matching values only (interpolants of each span): C0
+    return PiecewiseCurve([BezierCurvePiece(a, b, net) for a, b, net in pieces], [0] * (len(pieces) - 1),
+                          error=float(bound))
+
+
+def _native_surface(base, uv_bounds):
+    """``(patches, u_knots, v_knots, u_cont, v_cont, bound)`` of a cylinder, cone, sphere
+    or torus over ``uv_bounds`` in its own parameters (:mod:`ratess.native`), or None
+    for any other surface.  ``bound``: the proven distance from the true surface at equal
+    parameters (the face's conversion error)."""
+    umin, umax, vmin, vmax = uv_bounds
+    if not (umax > umin and vmax > vmin):
+        return None  # an empty parameter range: OCC's own conversion reports it
+    if isinstance(base, Geom_CylindricalSurface):
+        g = base.Cylinder()
+        make = lambda fr: native.cylinder_nets(fr, g.Radius(), umin, umax, vmin, vmax)  # noqa: E731
+    elif isinstance(base, Geom_ConicalSurface):
+        g = base.Cone()
+        make = lambda fr: native.cone_nets(fr, g.RefRadius(), g.SemiAngle(), umin, umax, vmin, vmax)  # noqa: E731
+    elif isinstance(base, Geom_SphericalSurface):
+        g = base.Sphere()
+        make = lambda fr: native.sphere_nets(fr, g.Radius(), umin, umax, vmin, vmax)  # noqa: E731
+    elif isinstance(base, Geom_ToroidalSurface):
+        g = base.Torus()
+        make = lambda fr: native.torus_nets(fr, g.MajorRadius(), g.MinorRadius(), umin, umax, vmin, vmax)  # noqa: E731
+    elif isinstance(base, Geom_Plane):
+        ax = base.Position()
+        o, x, y = (np.array(_xyz(v)) for v in (ax.Location(), ax.XDirection(), ax.YDirection()))
+        corner = [[o + u * x + v * y for v in (vmin, vmax)] for u in (umin, umax)]
+        net = np.concatenate([np.array(corner), np.ones((2, 2, 1))], axis=2)
+        return ([Patch(net, (float(umin), float(umax)), (float(vmin), float(vmax)), (0, 0))],
+                np.array([umin, umax], dtype=np.float64), np.array([vmin, vmax], dtype=np.float64), [], [], 0.0)
+    else:
+        return None
+    ax = g.Position()
+    frame = np.array([_xyz(ax.Location()), _xyz(ax.XDirection()), _xyz(ax.YDirection()), _xyz(ax.Direction())])
+    pats, us, vs, bound = make(frame)
+    nu, nv = len(us) - 1, len(vs) - 1
+    patches = []
+    for k, (ur, vr, net) in enumerate(pats):
+        patches.append(Patch(net, ur, vr, (k // nv, k % nv)))
+    # spans join with matching values only: C0 at every interior knot
+    return patches, us, vs, [0] * (nu - 1), [0] * (nv - 1), float(bound)
 
 
 def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
@@ -558,6 +633,8 @@ def _pieces_unchecked(curve, first: float, last: float, dim: int, ptol: float):
     base = _unwrap_curve(curve, trimmed)
     if isinstance(base, line_t):
         pc = _line_piece(base, first, last, dim)
+    elif isinstance(base, (Geom_Circle, Geom_Ellipse) if dim == 3 else (Geom2d_Circle, Geom2d_Ellipse)):
+        pc = _conic_pieces(base, first, last, dim)
     else:
         if isinstance(base, bs_t):
             bs = base
@@ -996,7 +1073,7 @@ def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
     if pc is None:
         return None
     return PiecewiseCurve(
-        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity)
+        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity), error=pc.error
     )
 
 
@@ -1142,7 +1219,19 @@ def _extract_face(
             BRep_Tool.Tolerance_s(fwd),
             BRep_Tool.MaxTolerance_s(fwd, TopAbs_EDGE),
         )
-        patches, uk, vk, uc, vc, probs = surface_to_patches(surface, uv, tol, ptol, face_tol)
+        base = surface
+        while isinstance(base, Geom_RectangularTrimmedSurface):
+            base = base.BasisSurface()
+        kept = _native_surface(base, uv)  # not NurbsConverted: kept in its own parameters
+        if kept is not None:
+            patches, uk, vk, uc, vc, face.conversion_error = kept
+            face.native = face.surface_type != "plane"
+            err = _check_patches(surface, patches)
+            probs = [] if err <= tol + face.conversion_error else [
+                f"surface patches deviate from OCC's surface by {err:.3g} at equal parameters "
+                f"(accepted {tol:.3g} plus the bound {face.conversion_error:.3g})"]
+        else:
+            patches, uk, vk, uc, vc, probs = surface_to_patches(surface, uv, tol, ptol, face_tol)
         face.patches, face.u_knots, face.v_knots = patches, uk, vk
         face.u_continuity, face.v_continuity = uc, vc
         face.problems += probs
@@ -1166,6 +1255,15 @@ def _extract_face(
             face.problems.append("no outer wire found")
     except Exception as exc:
         face.problems.append(f"loop extraction failed: {type(exc).__name__}: {exc}")
+    # a circle or ellipse pcurve kept in its own parameter moves the domain's boundary by
+    # its bound in (u, v): on a plane (unit-speed parameters) the face's points by as much
+    bent = max((u.pcurve.error for lp in face.loops for u in lp.uses), default=0.0)
+    if bent > 0.0:
+        if face.surface_type == "plane":
+            face.conversion_error += bent
+        else:
+            face.problems.append(f"a circle or ellipse pcurve is approximated (within {bent:.3g} in (u, v)) on a "
+                                 f"{face.surface_type} face: the bound does not count its effect")
     return face
 
 
@@ -1253,6 +1351,43 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
 
 
 # --------------------------------------------------------------------------- extract
+
+
+def _native_ok(proto) -> bool:
+    """True when ``proto`` can be kept in its own parameters (:mod:`ratess.native`,
+    session 12) instead of being NurbsConverted: every face a plane, cylinder, cone,
+    sphere, torus, B-spline or Bézier surface; every edge curve a line, circle, ellipse,
+    B-spline or Bézier curve; every pcurve a line, B-spline or Bézier curve, or, on a
+    plane, a circle or an ellipse.  Then no curve changes its parameter, so every pcurve
+    (the file's own) still meets the edge curves it did, and nothing is re-projected."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
+    from OCP.GeomAbs import GeomAbs_CurveType
+
+    S, C = GeomAbs_SurfaceType, GeomAbs_CurveType
+    ok_s = (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_BSplineSurface,
+            S.GeomAbs_BezierSurface) + ((S.GeomAbs_Sphere, S.GeomAbs_Torus) if NATIVE_ROUND else ())
+    ok_c = (C.GeomAbs_Line, C.GeomAbs_Circle, C.GeomAbs_Ellipse, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
+    ok_p = (C.GeomAbs_Line, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
+    conic = (C.GeomAbs_Circle, C.GeomAbs_Ellipse)
+    try:
+        faces = _explore(proto, TopAbs_FACE)
+        if not faces:
+            return False
+        for f in faces:
+            face = TopoDS.Face(f)
+            st = BRepAdaptor_Surface(face).GetType()
+            if st not in ok_s:
+                return False
+            for e in _explore(face, TopAbs_EDGE):
+                edge = TopoDS.Edge(e)
+                if not BRep_Tool.Degenerated_s(edge) and BRepAdaptor_Curve(edge).GetType() not in ok_c:
+                    return False
+                pt = BRepAdaptor_Curve2d(edge, face).GetType()
+                if pt not in ok_p and not (st == S.GeomAbs_Plane and pt in conic):
+                    return False
+    except Exception:
+        return False
+    return True
 
 
 def _already_spline(proto) -> bool:
@@ -1402,6 +1537,8 @@ def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[
     out: list[list[_Region]] = [[] for _ in protos]
     jobs = []
     for k, p in enumerate(protos):
+        if NATIVE and _native_ok(p):
+            continue  # kept in its own parameters: nothing to convert
         pick = _faces_to_convert(p)  # (one pass over the faces: _already_spline of each)
         if pick == []:
             continue  # B-spline already: nothing to convert

@@ -108,10 +108,16 @@ def matches(net: np.ndarray, expected: np.ndarray) -> float:
     return dP + 2.0 * dw / (1.0 - dw) * rho
 
 
-def angle_bounds(span, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def angle_bounds(span, lo: np.ndarray, hi: np.ndarray, native=False) -> tuple[np.ndarray, np.ndarray]:
     """Largest ``θ'`` and ``|θ''|`` over ``[lo, hi]`` (face parameters) for the
     standard-form arc over ``span = (u_a, u_b)`` (scalars, or ``(K,)`` arrays: one span
-    per row).  ``(K,)`` each."""
+    per row).  ``(K,)`` each.  ``native`` (a bool, or one per row): the face keeps the
+    angle as its parameter (``ratess.native``, session 12): ``θ = u``, so ``θ' = 1`` and
+    ``θ'' = 0`` there."""
+    if np.any(native):
+        nat = np.asarray(native, dtype=bool)
+        d1, d2 = angle_bounds(span, lo, hi)
+        return np.where(nat, 1.0, d1), np.where(nat, 0.0, d2)
     a = np.asarray(span[0], dtype=np.float64)
     b = np.asarray(span[1], dtype=np.float64)
     D = b - a
@@ -149,30 +155,33 @@ def _cos_sin_ranges(lo: np.ndarray, hi: np.ndarray):
     return cmax, cmin, smax
 
 
-def _angle(span, u: np.ndarray) -> np.ndarray:
+def _angle(span, u: np.ndarray, native=False) -> np.ndarray:
     a = np.asarray(span[0], dtype=np.float64)
     b = np.asarray(span[1], dtype=np.float64)
     D = b - a
-    return 0.5 * (a + b) + 2.0 * np.arctan(np.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
+    phi = 0.5 * (a + b) + 2.0 * np.arctan(np.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
+    return np.where(native, u, phi) if np.any(native) else phi
 
 
 KINDS = ("torus", "sphere", "cylinder", "cone")
 
 
-def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus") -> np.ndarray:
+def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus", native=False) -> np.ndarray:
     """``(K, 3)``: ``(M_uu, M_uv, M_vv)`` bounding ``|S_uu|, |S_uv|, |S_vv|`` over each
     ``box (K, 4)`` = ``u0, u1, v0, v1`` (face parameters) of the torus/sphere ``(R, r)``
     over the cell ``uspan x vspan`` (module docstring), or of the cylinder/cone
     ``S = O + (R + v sin a) e_r + v cos a Z`` (``r = a``, 0 for a cylinder; ``vspan``
     unused): ``|S_uu| = |R + v sin a| sqrt(θ''² + θ'⁴)``, ``|S_uv| = |θ'| |sin a|``,
     ``S_vv = 0``.  ``R, r``, the spans' ends and ``kind`` (a name of :data:`KINDS`, or an
-    array of their indices) are scalars or one per row."""
+    array of their indices) are scalars or one per row.  ``native`` (a bool, or one per
+    row): the face's parameters are the angles themselves (:func:`angle_bounds`)."""
     box = np.asarray(box, dtype=np.float64)
     K = len(box)
+    native = np.broadcast_to(np.asarray(native, dtype=bool), (K,))
     code = np.broadcast_to(np.asarray(KINDS.index(kind) if isinstance(kind, str) else kind), (K,))
     R = np.broadcast_to(np.asarray(R, dtype=np.float64), (K,))
     r = np.broadcast_to(np.asarray(r, dtype=np.float64), (K,))
-    t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1])
+    t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1], native)
     line = code >= 2
     out = np.empty((K, 3))
     if line.any():
@@ -185,8 +194,9 @@ def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus") -> np.n
         va = np.broadcast_to(np.asarray(vspan[0], dtype=np.float64), (K,))[surf]
         vb = np.broadcast_to(np.asarray(vspan[1], dtype=np.float64), (K,))[surf]
         bx = box[surf]
-        p1, p2 = angle_bounds((va, vb), bx[:, 2], bx[:, 3])
-        phi0, phi1 = _angle((va, vb), bx[:, 2]), _angle((va, vb), bx[:, 3])  # φ is increasing in v
+        ns = native[surf]
+        p1, p2 = angle_bounds((va, vb), bx[:, 2], bx[:, 3], ns)
+        phi0, phi1 = _angle((va, vb), bx[:, 2], ns), _angle((va, vb), bx[:, 3], ns)  # φ is increasing in v
         cmax, cmin, smax = _cos_sin_ranges(phi0, phi1)
         Rs, rs = R[surf], r[surf]
         rho = np.maximum(np.abs(Rs + rs * cmax), np.abs(Rs + rs * cmin))  # largest |ρ| on the box
@@ -195,7 +205,8 @@ def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus") -> np.n
     return out
 
 
-def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, kind="torus") -> np.ndarray:
+def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, kind="torus",
+                     native=False) -> np.ndarray:
     """Certificate ratio (<= 1: certified at ``eps (K,)``) of each triangle ``tri_uv
     (K, 3, 2)`` (face parameters, inside the cell) with the linear interpolant; the other
     arguments as for :func:`revolution_bounds` (scalars or one per triangle).  ``(K,)``;
@@ -215,6 +226,6 @@ def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, ki
 
         code = KINDS.index(kind) if isinstance(kind, str) else rows(kind)
         D = revolution_bounds(rows(R), rows(r), (rows(uspan[0]), rows(uspan[1])), (rows(vspan[0]), rows(vspan[1])),
-                              box, code)
+                              box, code, rows(native))
         out[ok] = triangle_ratio(D, 8.0 * eps[ok], t, iterations=4)
     return out

@@ -1,0 +1,235 @@
+"""Circles, ellipses, cylinders, cones, spheres and tori as polynomial Bézier pieces in
+their own (angular) parameters, with a proven bound on the distance (session 12).
+
+OCC's NURBS conversion writes these shapes exactly, but as *rational* quadratics whose
+parameter is no longer the angle; so it must re-project every curve-on-surface of a
+converted face onto the new parameterization (``ProjLib_ComputeApproxOnPolarSurface``,
+about 70 % of the conversion time on the corpus' larger files; docs/benchmarks.md,
+"Session 12").  Here the parameterization is kept: ``(cos t, sin t)`` on a span of
+length ``h <= pi / 2`` is replaced by its polynomial interpolant of degree
+:data:`DEGREE` at the Chebyshev-Lobatto points of the span, written in Bernstein form,
+and every point of the surface or curve moves by at most a bound this module proves
+(docs/guarantee.md, section 7, "Native parameterization").  The file's own pcurves
+(lines, B-splines) then stay exactly as they are.
+
+The bound, for a span of length ``h`` and degree ``n``: each component ``f`` of
+``(cos, sin)`` has ``|f^(n+1)| <= 1``, so the interpolation remainder at the ``n + 1``
+Lobatto points ``x_k = cos(k pi / n)`` of ``[-1, 1]`` (scaled to the span) is at most
+``(h/2)^(n+1) max|w(x)| / (n+1)!`` with ``w(x) = (x^2 - 1) U_{n-1}(x) / 2^(n-1)``, and
+``|w| <= 1 / 2^(n-1)`` (``|sqrt(1 - x^2) U_{n-1}(x)| <= 1``).  The vector error is at
+most ``sqrt(2)`` times that.  Rounding: the coefficients are computed once per span
+length on ``[0, h]`` (a linear solve) and rotated to the span; the interpolant of the
+rounded coefficients differs from the exact one by a polynomial whose values at the
+Lobatto points are the residuals ``r_k`` there, so by at most ``Lambda_n max |r_k|``
+(``Lambda_n <= 1 + 2/pi ln(n + 1)``, the Lebesgue constant of the Lobatto points); the
+rotation adds a few units in the last place, covered by :data:`_ROUNDING`; the nets'
+coordinates and their evaluation round to a few units in the last place of the
+coordinates' magnitude, covered by :data:`_ULPS` (64 units of the origin's largest
+coordinate plus the radii).  Pure numpy; shapes in the docstrings.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "cylinder_nets",
+           "cone_nets", "sphere_nets", "torus_nets", "cell_net"]
+
+#: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
+DEGREE = 12
+#: the longest span, in radians
+MAX_SPAN = 2.0 * math.pi / 3.0
+# relative rounding allowance on top of the proven bound (per unit of the radius)
+_ROUNDING = 1e-14
+# the nets' coordinates are rounded, and so are their evaluations: an allowance of this
+# many units in the last place of the largest coordinate magnitude (origin plus radii)
+_ULPS = 64.0 * np.finfo(np.float64).eps
+
+
+def _rounding(origin, *radii) -> float:
+    """The rounding allowance of a shape at ``origin`` with extents ``radii``."""
+    return _ULPS * (float(np.max(np.abs(np.asarray(origin, dtype=np.float64)))) + sum(abs(float(r)) for r in radii))
+
+_COEFF_CACHE: dict[float, tuple[np.ndarray, float]] = {}
+
+
+def _lobatto(h: float, n: int) -> np.ndarray:
+    """The ``n + 1`` Chebyshev-Lobatto points of ``[0, h]``, increasing, ``(n+1,)``."""
+    return 0.5 * h * (1.0 - np.cos(np.arange(n + 1) * math.pi / n))
+
+
+def _bernstein_matrix(s: np.ndarray, n: int) -> np.ndarray:
+    """``(len(s), n+1)``: the Bernstein polynomials of degree ``n`` at ``s`` in [0, 1]."""
+    k = np.arange(n + 1)
+    binom = np.array([math.comb(n, i) for i in range(n + 1)], dtype=np.float64)
+    return binom * s[:, None] ** k * (1.0 - s[:, None]) ** (n - k)
+
+
+def _reference(h: float) -> tuple[np.ndarray, float]:
+    """``(coeffs (n+1, 2), bound)``: the Bernstein coefficients of the interpolant of
+    ``(cos s, sin s)`` on ``[0, h]`` and the bound on its vector error (remainder plus the
+    rounding of the solve, see the module docstring)."""
+    hit = _COEFF_CACHE.get(h)
+    if hit is not None:
+        return hit
+    if not (0.0 < h <= MAX_SPAN * (1.0 + 1e-12)):
+        raise ValueError(f"a span of length {h!r}: the pieces need 0 < h <= {MAX_SPAN:.6g}")
+    n = DEGREE
+    x = _lobatto(h, n)
+    B = _bernstein_matrix(x / h, n)
+    f = np.stack([np.cos(x), np.sin(x)], axis=1)
+    c = np.linalg.solve(B, f)
+    resid = float(np.max(np.abs(B @ c - f)))
+    remainder = (0.5 * h) ** (n + 1) / (2.0 ** (n - 1) * math.factorial(n + 1))
+    lebesgue = 1.0 + 2.0 / math.pi * math.log(n + 1)
+    bound = math.sqrt(2.0) * (remainder + lebesgue * resid) + _ROUNDING
+    c.flags.writeable = False
+    _COEFF_CACHE[h] = (c, bound)
+    return c, bound
+
+
+def trig_spans(t0: float, t1: float) -> np.ndarray:
+    """``(S+1,)``: ``[t0, t1]`` cut into ``S = ceil((t1 - t0) / MAX_SPAN)`` equal spans
+    (at least one), exact ends."""
+    n = max(int(math.ceil((t1 - t0) / MAX_SPAN - 1e-12)), 1)
+    out = t0 + (t1 - t0) * np.arange(n + 1) / n
+    out[0], out[-1] = t0, t1
+    return out
+
+
+def trig_error(h: float) -> float:
+    """The bound on ``|(cos, sin) - p|`` over a span of length ``h`` (``p`` the span's
+    interpolant, as :func:`trig_coeffs` gives it)."""
+    return _reference(float(h))[1]
+
+
+def trig_coeffs(a: float, b: float) -> tuple[np.ndarray, float]:
+    """``(coeffs (n+1, 2), bound)``: the Bernstein coefficients on ``[a, b]`` (local
+    parameter ``(t - a) / (b - a)``) of the interpolant of ``(cos t, sin t)``, the
+    reference one of ``[0, b - a]`` rotated by ``a`` (a rotation keeps distances: the
+    same bound)."""
+    c, bound = _reference(float(b - a))
+    ca, sa = math.cos(a), math.sin(a)
+    rot = np.array([[ca, sa], [-sa, ca]])  # rows: (cos(a+s), sin(a+s)) = (cos s, sin s) @ rot
+    return c @ rot, bound
+
+
+def circle_pieces(origin, xdir, ydir, rx: float, ry: float, t0: float, t1: float):
+    """The ellipse ``origin + rx cos t xdir + ry sin t ydir`` (a circle: ``rx == ry``) on
+    ``[t0, t1]`` as polynomial pieces in ``t``: ``([(a, b, net (n+1, d+1))], bound)``,
+    homogeneous nets with weight 1 (``d`` the length of ``origin``: 2 or 3), ``bound``
+    the largest distance from the true curve at equal ``t``."""
+    o, x, y = (np.asarray(v, dtype=np.float64) for v in (origin, xdir, ydir))
+    ts = trig_spans(t0, t1)
+    out, worst = [], 0.0
+    for a, b in zip(ts[:-1], ts[1:]):
+        cs, e = trig_coeffs(float(a), float(b))
+        pts = o + (rx * cs[:, :1]) * x + (ry * cs[:, 1:]) * y
+        out.append((float(a), float(b), np.concatenate([pts, np.ones((len(pts), 1))], axis=1)))
+        worst = max(worst, max(abs(rx), abs(ry)) * e)
+    return out, worst + _rounding(o, rx, ry)
+
+
+def _tensor(frame, u_spans, v_spans, point):
+    """``[(u-span, v-span, net (n+1, m+1, 4))]`` over the spans and the largest bound:
+    ``point(cu (n+1, 2), cv (m+1, 2) or v-ends, eu, ev, v0, v1) -> (net xyz, bound)``."""
+    out, worst = [], 0.0
+    for ua, ub in zip(u_spans[:-1], u_spans[1:]):
+        cu, eu = trig_coeffs(float(ua), float(ub))
+        for va, vb in zip(v_spans[:-1], v_spans[1:]):
+            xyz, e = point(cu, eu, float(va), float(vb))
+            net = np.concatenate([xyz, np.ones(xyz.shape[:2] + (1,))], axis=2)
+            out.append(((float(ua), float(ub)), (float(va), float(vb)), net))
+            worst = max(worst, e)
+    return out, worst
+
+
+def _radial(frame, cu):
+    """``(n+1, 3)``: ``cu[:, 0] X + cu[:, 1] Y`` of the frame ``(origin, X, Y, Z)``."""
+    return cu[:, :1] * frame[1] + cu[:, 1:] * frame[2]
+
+
+def cylinder_nets(frame, R: float, u0: float, u1: float, v0: float, v1: float):
+    """OCC's cylinder ``O + R (cos u X + sin u Y) + v Z`` (``frame (4, 3)``: O, X, Y, Z) on
+    ``[u0, u1] x [v0, v1]``: ``(patches [(u-span, v-span, net (n+1, 2, 4))], u knots,
+    v knots, bound)`` (linear in ``v``: exact there; ``bound = R e_u``)."""
+    frame = np.asarray(frame, dtype=np.float64)
+    us, vs = trig_spans(u0, u1), np.array([v0, v1], dtype=np.float64)
+
+    def point(cu, eu, va, vb):
+        ring = frame[0] + R * _radial(frame, cu)  # (n+1, 3)
+        xyz = np.stack([ring + va * frame[3], ring + vb * frame[3]], axis=1)
+        return xyz, abs(R) * eu
+
+    pats, bound = _tensor(frame, us, vs, point)
+    return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
+
+
+def cone_nets(frame, R: float, angle: float, u0: float, u1: float, v0: float, v1: float):
+    """OCC's cone ``O + (R + v sin a)(cos u X + sin u Y) + v cos a Z``: as
+    :func:`cylinder_nets` (linear in ``v``; ``bound = max |R + v sin a| e_u``)."""
+    frame = np.asarray(frame, dtype=np.float64)
+    us, vs = trig_spans(u0, u1), np.array([v0, v1], dtype=np.float64)
+    sa, ca = math.sin(angle), math.cos(angle)
+
+    def point(cu, eu, va, vb):
+        rad = _radial(frame, cu)
+        xyz = np.stack([frame[0] + (R + va * sa) * rad + va * ca * frame[3],
+                        frame[0] + (R + vb * sa) * rad + vb * ca * frame[3]], axis=1)
+        return xyz, max(abs(R + va * sa), abs(R + vb * sa)) * eu
+
+    pats, bound = _tensor(frame, us, vs, point)
+    return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
+
+
+def sphere_nets(frame, r: float, u0: float, u1: float, v0: float, v1: float):
+    """OCC's sphere ``O + r cos v (cos u X + sin u Y) + r sin v Z``: ``(patches [(u-span,
+    v-span, net (n+1, n+1, 4))], u knots, v knots, bound)``, ``bound = r (e_u + 2 e_v +
+    e_u e_v)`` (``|cos v U - q_c P| <= e_u + e_v (1 + e_u)``, plus ``e_v`` along Z).  A span
+    ending at a pole (``v = +-pi/2``) gets the exact end value ``cos v = 0``: its net's
+    last row is one point, as the pole is."""
+    return torus_nets(frame, 0.0, r, u0, u1, v0, v1)
+
+
+def torus_nets(frame, R: float, r: float, u0: float, u1: float, v0: float, v1: float):
+    """OCC's torus ``O + (R + r cos v)(cos u X + sin u Y) + r sin v Z`` (a sphere: ``R =
+    0``): as :func:`sphere_nets`, ``bound = (|R| + r) e_u + 2 r e_v + r e_u e_v``."""
+    frame = np.asarray(frame, dtype=np.float64)
+    us, vs = trig_spans(u0, u1), trig_spans(v0, v1)
+    half = 0.5 * math.pi
+
+    def point(cu, eu, va, vb):
+        cv, ev = trig_coeffs(va, vb)
+        cv = cv.copy()
+        # the Lobatto interpolant's end coefficients are its end values: exact zeros at
+        # the poles (cos(pi/2) rounds to 6e-17)
+        for row, v in ((0, va), (-1, vb)):
+            if v == half or v == -half:
+                cv[row, 0] = 0.0
+                cv[row, 1] = 1.0 if v > 0 else -1.0
+        rad = _radial(frame, cu)  # (n+1, 3)
+        xyz = (frame[0] + (R + r * cv[None, :, 0, None]) * rad[:, None, :]
+               + (r * cv[None, :, 1, None]) * frame[3][None, None, :])
+        return xyz, (abs(R) + abs(r)) * eu + 2.0 * abs(r) * ev + abs(r) * eu * ev
+
+    pats, bound = _tensor(frame, us, vs, point)
+    return pats, us, vs, bound + _rounding(frame[0], R, r)
+
+
+def cell_net(kind: str, frame, R: float, r: float, u: tuple, v: tuple):
+    """``(net, bound)`` of one cell ``u x v`` (a span of at most :data:`MAX_SPAN` in each
+    angular direction) of the surface ``kind`` ("cylinder": radius ``R``; "cone":
+    reference radius ``R``, semi-angle ``r``; "sphere": radius ``r``; "torus": radii
+    ``R, r``), as the module's nets build it over that cell alone."""
+    if kind == "cylinder":
+        pats, _, _, bound = cylinder_nets(frame, R, u[0], u[1], v[0], v[1])
+    elif kind == "cone":
+        pats, _, _, bound = cone_nets(frame, R, r, u[0], u[1], v[0], v[1])
+    elif kind == "sphere":
+        pats, _, _, bound = sphere_nets(frame, r, u[0], u[1], v[0], v[1])
+    else:
+        pats, _, _, bound = torus_nets(frame, R, r, u[0], u[1], v[0], v[1])
+    if len(pats) != 1:
+        raise ValueError(f"cell {u} x {v} spans more than {MAX_SPAN:.6g} in an angular direction")
+    return pats[0][2], bound

@@ -1,0 +1,127 @@
+"""Circles, ellipses and the four analytic surfaces kept in their own parameters
+(ratess.native, session 12): every piece stays within its proven bound of the true
+shape at equal parameters, the bound is small, and poles stay points.  Pure numpy."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from ratess import native as N
+from ratess.bezier import curve_eval, surface_eval
+
+_ANGLE = st.floats(-20.0, 20.0, allow_nan=False)
+
+
+def _frame(seed: int) -> np.ndarray:
+    """``(4, 3)``: a random origin and a random right- or left-handed orthonormal frame."""
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return np.vstack([rng.normal(size=3) * 10.0 ** rng.uniform(-2, 4), q.T])
+
+
+@given(_ANGLE, st.floats(1e-6, N.MAX_SPAN))
+def test_the_interpolant_of_cos_and_sin_stays_within_its_bound(a, h):
+    c, bound = N.trig_coeffs(a, a + h)
+    s = np.concatenate([np.linspace(0.0, 1.0, 401), np.random.default_rng(0).uniform(0, 1, 200)])
+    got = curve_eval(np.concatenate([c, np.ones((len(c), 1))], axis=1), s)
+    t = a + s * h
+    err = np.linalg.norm(got - np.stack([np.cos(t), np.sin(t)], axis=1), axis=1).max()
+    assert err <= bound
+    # the bound is no blanket: a few hundred times the rounding at most
+    assert bound <= 3e-13
+
+
+def test_spans_and_their_limits():
+    ts = N.trig_spans(0.0, 2.0 * math.pi)
+    assert len(ts) == 4 and ts[0] == 0.0 and ts[-1] == 2.0 * math.pi
+    assert np.all(np.diff(ts) <= N.MAX_SPAN * (1 + 1e-12))
+    assert len(N.trig_spans(1.0, 1.5)) == 2
+    with pytest.raises(ValueError):
+        N.trig_error(0.0)
+    with pytest.raises(ValueError):
+        N.trig_error(N.MAX_SPAN * 1.01)
+
+
+@given(st.integers(0, 10**6), st.floats(1e-3, 1e3), st.floats(0.05, 1.0), _ANGLE, st.floats(1e-3, 14.0),
+       st.booleans())
+def test_circles_and_ellipses_within_their_bound(seed, r, ratio, t0, length, planar):
+    fr = _frame(seed)
+    o, x, y = (fr[0], fr[1], fr[2]) if not planar else (fr[0][:2], np.array([1.0, 0.0]), np.array([0.0, -1.0]))
+    rx, ry = r, r * ratio
+    pieces, bound = N.circle_pieces(o, x, y, rx, ry, t0, t0 + length)
+    assert pieces[0][0] == t0 and pieces[-1][1] == t0 + length
+    for (a, b, net), (a2, _, _) in zip(pieces, pieces[1:] + [(pieces[-1][1], None, None)]):
+        assert b == a2 and b - a <= N.MAX_SPAN * (1 + 1e-12)
+        s = np.linspace(0.0, 1.0, 97)
+        t = a + s * (b - a)
+        true = o + rx * np.cos(t)[:, None] * x + ry * np.sin(t)[:, None] * y
+        assert np.linalg.norm(curve_eval(net, s) - true, axis=1).max() <= bound
+    assert bound <= 3e-13 * rx + 2e-14 * (np.abs(o).max() + rx + ry)
+
+
+def _check_surface(pats, bound, true_fn):
+    for (u, v, net) in pats:
+        s = np.linspace(0.0, 1.0, 17)
+        S, T = np.meshgrid(s, s, indexing="ij")
+        got = surface_eval(net, S.ravel(), T.ravel())
+        uu, vv = u[0] + S.ravel() * (u[1] - u[0]), v[0] + T.ravel() * (v[1] - v[0])
+        assert np.linalg.norm(got - true_fn(uu, vv), axis=1).max() <= bound
+
+
+@given(st.integers(0, 10**6), st.floats(1e-2, 1e3), _ANGLE, st.floats(1e-2, 2 * math.pi), st.floats(-50, 50),
+       st.floats(1e-2, 100), st.floats(-1.2, 1.2))
+def test_cylinders_and_cones_within_their_bound(seed, R, u0, du, v0, dv, angle):
+    fr = _frame(seed)
+    O, X, Y, Z = fr
+
+    def cone(u, v, a):
+        rad = (R + v * math.sin(a))[:, None] if np.ndim(v) else R
+        return O + rad * (np.cos(u)[:, None] * X + np.sin(u)[:, None] * Y) + (v * math.cos(a))[:, None] * Z
+
+    pats, us, vs, bound = N.cylinder_nets(fr, R, u0, u0 + du, v0, v0 + dv)
+    assert us[0] == u0 and vs.tolist() == [v0, v0 + dv]
+    _check_surface(pats, bound, lambda u, v: cone(u, v, 0.0))
+    pats, us, vs, bound = N.cone_nets(fr, R, angle, u0, u0 + du, v0, v0 + dv)
+    _check_surface(pats, bound, lambda u, v: cone(u, v, angle))
+    assert bound <= 3e-13 * (R + (abs(v0) + dv)) + 2e-14 * (np.abs(O).max() + R + abs(v0) + dv)
+
+
+@given(st.integers(0, 10**6), st.floats(0.0, 100.0), st.floats(1e-2, 50.0), _ANGLE, st.floats(1e-2, 2 * math.pi),
+       st.floats(-1.5707963267948966, 1.5), st.floats(1e-2, 3.0))
+def test_spheres_and_tori_within_their_bound(seed, R, r, u0, du, v0, dv):
+    fr = _frame(seed)
+    O, X, Y, Z = fr
+    v1 = min(v0 + dv, 0.5 * math.pi) if R == 0.0 else v0 + dv
+
+    def torus(u, v):
+        rad = (R + r * np.cos(v))[:, None]
+        return O + rad * (np.cos(u)[:, None] * X + np.sin(u)[:, None] * Y) + (r * np.sin(v))[:, None] * Z
+
+    pats, us, vs, bound = N.torus_nets(fr, R, r, u0, u0 + du, v0, v1)
+    _check_surface(pats, bound, torus)
+    assert bound <= 1e-12 * (R + r) + 2e-14 * np.abs(O).max()
+
+
+def test_a_sphere_keeps_its_poles_points():
+    fr = _frame(3)
+    pats, us, vs, bound = N.sphere_nets(fr, 7.0, 0.0, 2.0 * math.pi, -0.5 * math.pi, 0.5 * math.pi)
+    for u, v, net in pats:
+        for row, pole in ((0, -1.0), (-1, 1.0)):
+            if (v[0] if row == 0 else v[1]) == pole * 0.5 * math.pi:
+                P = net[:, row, :3]
+                assert np.all(P == P[0])  # one point, exactly
+                assert np.allclose(P[0], fr[0] + pole * 7.0 * fr[3], rtol=0, atol=1e-12)
+
+
+def test_a_cell_net_is_the_net_of_its_surface():
+    fr = _frame(5)
+    pats, _, _, bound = N.torus_nets(fr, 3.0, 1.0, 0.0, 2.0 * math.pi, 0.0, 2.0 * math.pi)
+    u, v, net = pats[4]
+    got, b = N.cell_net("torus", fr, 3.0, 1.0, u, v)
+    assert np.array_equal(got, net) and b <= bound
+    with pytest.raises(ValueError):
+        N.cell_net("cylinder", fr, 1.0, 0.0, (0.0, math.pi), (0.0, 1.0))
