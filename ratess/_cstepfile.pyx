@@ -24,6 +24,13 @@ cdef inline bint _digit(unsigned char c) noexcept:
     return 48 <= c <= 57
 
 
+cdef inline Py_ssize_t _quotes(unsigned char[::1] out, Py_ssize_t o) noexcept:
+    """Write the replacement ``''`` at ``out[o]``; the next free position."""
+    out[o] = QUOTE
+    out[o + 1] = QUOTE
+    return o + 2
+
+
 def strip(const unsigned char[::1] data):
     """``data`` with every string (``'...'``, ``''`` inside it a quote) and every
     comment (``/* ... */``) replaced by ``''``: ``re.sub`` of
@@ -54,9 +61,7 @@ def strip(const unsigned char[::1] data):
             if close < 0:
                 close = last_pair  # the expression backtracks to the last doubled quote
             if close >= 0:
-                out[o] = QUOTE
-                out[o + 1] = QUOTE
-                o += 2
+                o = _quotes(out, o)
                 i = close + 1
                 continue
             strings = False  # no quote after i at all: no later string either
@@ -69,9 +74,7 @@ def strip(const unsigned char[::1] data):
                     break
                 j += 1
             if close >= 0:
-                out[o] = QUOTE
-                out[o + 1] = QUOTE
-                o += 2
+                o = _quotes(out, o)
                 i = close + 1
                 continue
             comments = False  # no "*/" after i: no later comment closes either

@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 __all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "cylinder_nets",
-           "cone_nets", "sphere_nets", "torus_nets", "cell_net"]
+           "cone_nets", "sphere_nets", "torus_nets", "surface_nets", "cell_net"]
 
 #: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
 DEGREE = 12
@@ -131,9 +131,10 @@ def circle_pieces(origin, xdir, ydir, rx: float, ry: float, t0: float, t1: float
     return out, worst + _rounding(o, rx, ry)
 
 
-def _tensor(frame, u_spans, v_spans, point):
-    """``[(u-span, v-span, net (n+1, m+1, 4))]`` over the spans and the largest bound:
-    ``point(cu (n+1, 2), cv (m+1, 2) or v-ends, eu, ev, v0, v1) -> (net xyz, bound)``."""
+def _tensor(u_spans, v_spans, point):
+    """``([(u-span, v-span, net (n+1, m+1, 4))], the largest bound)`` over the cells of
+    the spans: ``point(cu (n+1, 2), eu, va, vb) -> (xyz (n+1, m+1, 3), bound)`` gives a
+    cell's points from the u-span's coefficients and bound and the v-span's ends."""
     out, worst = [], 0.0
     for ua, ub in zip(u_spans[:-1], u_spans[1:]):
         cu, eu = trig_coeffs(float(ua), float(ub))
@@ -162,7 +163,7 @@ def cylinder_nets(frame, R: float, u0: float, u1: float, v0: float, v1: float):
         xyz = np.stack([ring + va * frame[3], ring + vb * frame[3]], axis=1)
         return xyz, abs(R) * eu
 
-    pats, bound = _tensor(frame, us, vs, point)
+    pats, bound = _tensor(us, vs, point)
     return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
 
 
@@ -179,7 +180,7 @@ def cone_nets(frame, R: float, angle: float, u0: float, u1: float, v0: float, v1
                         frame[0] + (R + vb * sa) * rad + vb * ca * frame[3]], axis=1)
         return xyz, max(abs(R + va * sa), abs(R + vb * sa)) * eu
 
-    pats, bound = _tensor(frame, us, vs, point)
+    pats, bound = _tensor(us, vs, point)
     return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
 
 
@@ -213,23 +214,31 @@ def torus_nets(frame, R: float, r: float, u0: float, u1: float, v0: float, v1: f
                + (r * cv[None, :, 1, None]) * frame[3][None, None, :])
         return xyz, (abs(R) + abs(r)) * eu + 2.0 * abs(r) * ev + abs(r) * eu * ev
 
-    pats, bound = _tensor(frame, us, vs, point)
+    pats, bound = _tensor(us, vs, point)
     return pats, us, vs, bound + _rounding(frame[0], R, r)
+
+
+def surface_nets(kind: str, frame, R: float, r: float, u0: float, u1: float, v0: float, v1: float):
+    """The nets of the surface ``kind`` over ``[u0, u1] x [v0, v1]``, in the convention of
+    ``Face.analytic``: "cylinder" (radius ``R``), "cone" (reference radius ``R``,
+    semi-angle ``r``), "sphere" (radius ``r``), "torus" (radii ``R, r``).  Returns what
+    :func:`cylinder_nets` and the others return."""
+    if kind == "cylinder":
+        return cylinder_nets(frame, R, u0, u1, v0, v1)
+    if kind == "cone":
+        return cone_nets(frame, R, r, u0, u1, v0, v1)
+    if kind == "sphere":
+        return sphere_nets(frame, r, u0, u1, v0, v1)
+    if kind == "torus":
+        return torus_nets(frame, R, r, u0, u1, v0, v1)
+    raise ValueError(f"no native nets for a {kind!r} surface")
 
 
 def cell_net(kind: str, frame, R: float, r: float, u: tuple, v: tuple):
     """``(net, bound)`` of one cell ``u x v`` (a span of at most :data:`MAX_SPAN` in each
-    angular direction) of the surface ``kind`` ("cylinder": radius ``R``; "cone":
-    reference radius ``R``, semi-angle ``r``; "sphere": radius ``r``; "torus": radii
-    ``R, r``), as the module's nets build it over that cell alone."""
-    if kind == "cylinder":
-        pats, _, _, bound = cylinder_nets(frame, R, u[0], u[1], v[0], v[1])
-    elif kind == "cone":
-        pats, _, _, bound = cone_nets(frame, R, r, u[0], u[1], v[0], v[1])
-    elif kind == "sphere":
-        pats, _, _, bound = sphere_nets(frame, r, u[0], u[1], v[0], v[1])
-    else:
-        pats, _, _, bound = torus_nets(frame, R, r, u[0], u[1], v[0], v[1])
+    angular direction) of the surface ``kind`` (:func:`surface_nets`), as the module's
+    nets build it over that cell alone."""
+    pats, _, _, bound = surface_nets(kind, frame, R, r, u[0], u[1], v[0], v[1])
     if len(pats) != 1:
         raise ValueError(f"cell {u} x {v} spans more than {MAX_SPAN:.6g} in an angular direction")
     return pats[0][2], bound

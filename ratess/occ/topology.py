@@ -343,42 +343,29 @@ def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
                           error=float(bound))
 
 
-def _native_surface(base, uv_bounds):
-    """``(patches, u_knots, v_knots, u_cont, v_cont, bound)`` of a cylinder, cone, sphere
-    or torus over ``uv_bounds`` in its own parameters (:mod:`ratess.native`), or None
-    for any other surface.  ``bound``: the proven distance from the true surface at equal
-    parameters (the face's conversion error)."""
+def _native_surface(base, analytic, uv_bounds):
+    """``(patches, u_knots, v_knots, u_cont, v_cont, bound)`` of a plane, cylinder, cone,
+    sphere or torus over ``uv_bounds`` in its own parameters (:mod:`ratess.native`; the
+    four curved ones from their ``analytic`` description, ``Face.analytic``), or None for
+    any other surface or an empty range.  ``bound``: the proven distance from the true
+    surface at equal parameters (the face's conversion error; 0 for a plane)."""
     umin, umax, vmin, vmax = uv_bounds
     if not (umax > umin and vmax > vmin):
         return None  # an empty parameter range: OCC's own conversion reports it
-    if isinstance(base, Geom_CylindricalSurface):
-        g = base.Cylinder()
-        make = lambda fr: native.cylinder_nets(fr, g.Radius(), umin, umax, vmin, vmax)  # noqa: E731
-    elif isinstance(base, Geom_ConicalSurface):
-        g = base.Cone()
-        make = lambda fr: native.cone_nets(fr, g.RefRadius(), g.SemiAngle(), umin, umax, vmin, vmax)  # noqa: E731
-    elif isinstance(base, Geom_SphericalSurface):
-        g = base.Sphere()
-        make = lambda fr: native.sphere_nets(fr, g.Radius(), umin, umax, vmin, vmax)  # noqa: E731
-    elif isinstance(base, Geom_ToroidalSurface):
-        g = base.Torus()
-        make = lambda fr: native.torus_nets(fr, g.MajorRadius(), g.MinorRadius(), umin, umax, vmin, vmax)  # noqa: E731
-    elif isinstance(base, Geom_Plane):
+    if isinstance(base, Geom_Plane):
         ax = base.Position()
         o, x, y = (np.array(_xyz(v)) for v in (ax.Location(), ax.XDirection(), ax.YDirection()))
         corner = [[o + u * x + v * y for v in (vmin, vmax)] for u in (umin, umax)]
         net = np.concatenate([np.array(corner), np.ones((2, 2, 1))], axis=2)
         return ([Patch(net, (float(umin), float(umax)), (float(vmin), float(vmax)), (0, 0))],
                 np.array([umin, umax], dtype=np.float64), np.array([vmin, vmax], dtype=np.float64), [], [], 0.0)
-    else:
+    curved = (Geom_CylindricalSurface, Geom_ConicalSurface, Geom_SphericalSurface, Geom_ToroidalSurface)
+    if not isinstance(base, curved) or analytic is None:
         return None
-    ax = g.Position()
-    frame = np.array([_xyz(ax.Location()), _xyz(ax.XDirection()), _xyz(ax.YDirection()), _xyz(ax.Direction())])
-    pats, us, vs, bound = make(frame)
+    kind, frame, R, r = analytic
+    pats, us, vs, bound = native.surface_nets(kind, frame, R, r, umin, umax, vmin, vmax)
     nu, nv = len(us) - 1, len(vs) - 1
-    patches = []
-    for k, (ur, vr, net) in enumerate(pats):
-        patches.append(Patch(net, ur, vr, (k // nv, k % nv)))
+    patches = [Patch(net, ur, vr, (k // nv, k % nv)) for k, (ur, vr, net) in enumerate(pats)]
     # spans join with matching values only: C0 at every interior knot
     return patches, us, vs, [0] * (nu - 1), [0] * (nv - 1), float(bound)
 
@@ -1222,7 +1209,7 @@ def _extract_face(
         base = surface
         while isinstance(base, Geom_RectangularTrimmedSurface):
             base = base.BasisSurface()
-        kept = _native_surface(base, uv)  # not NurbsConverted: kept in its own parameters
+        kept = _native_surface(base, face.analytic, uv)  # not NurbsConverted: kept in its own parameters
         if kept is not None:
             patches, uk, vk, uc, vc, face.conversion_error = kept
             face.native = face.surface_type != "plane"
