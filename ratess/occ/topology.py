@@ -125,7 +125,6 @@ SURFACE_TYPES = {
 #: keep the parts :func:`_native_ok` accepts in their own parameters (session 12)
 #: instead of NurbsConverting them (tests switch it off to compare)
 NATIVE = True
-NATIVE_ROUND = True
 #: surface types NurbsConvert converts exactly (their conversion_error is 0.0)
 EXACT_TYPES = frozenset(
     ["plane", "cylinder", "cone", "sphere", "torus", "bezier", "bspline", "revolution", "extrusion"]
@@ -1340,6 +1339,34 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
 # --------------------------------------------------------------------------- extract
 
 
+def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_pcurves: tuple = ()) -> bool:
+    """True when ``shape`` has faces and every face's surface type is in ``surfaces``,
+    every non-degenerate edge's curve type in ``curves`` and every pcurve's type in
+    ``pcurves`` (or, on a plane, in ``plane_pcurves``); False on anything OCC raises."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
+
+    plane = GeomAbs_SurfaceType.GeomAbs_Plane
+    try:
+        faces = _explore(shape, TopAbs_FACE)
+        if not faces:
+            return False
+        for f in faces:
+            face = TopoDS.Face(f)
+            st = BRepAdaptor_Surface(face).GetType()
+            if st not in surfaces:
+                return False
+            for e in _explore(face, TopAbs_EDGE):
+                edge = TopoDS.Edge(e)
+                if not BRep_Tool.Degenerated_s(edge) and BRepAdaptor_Curve(edge).GetType() not in curves:
+                    return False
+                pt = BRepAdaptor_Curve2d(edge, face).GetType()
+                if pt not in pcurves and not (st == plane and pt in plane_pcurves):
+                    return False
+    except Exception:
+        return False
+    return True
+
+
 def _native_ok(proto) -> bool:
     """True when ``proto`` can be kept in its own parameters (:mod:`ratess.native`,
     session 12) instead of being NurbsConverted: every face a plane, cylinder, cone,
@@ -1347,63 +1374,25 @@ def _native_ok(proto) -> bool:
     B-spline or Bézier curve; every pcurve a line, B-spline or Bézier curve, or, on a
     plane, a circle or an ellipse.  Then no curve changes its parameter, so every pcurve
     (the file's own) still meets the edge curves it did, and nothing is re-projected."""
-    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
-    from OCP.GeomAbs import GeomAbs_CurveType
+    from OCP.GeomAbs import GeomAbs_CurveType as C
 
-    S, C = GeomAbs_SurfaceType, GeomAbs_CurveType
-    ok_s = (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_BSplineSurface,
-            S.GeomAbs_BezierSurface) + ((S.GeomAbs_Sphere, S.GeomAbs_Torus) if NATIVE_ROUND else ())
-    ok_c = (C.GeomAbs_Line, C.GeomAbs_Circle, C.GeomAbs_Ellipse, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
-    ok_p = (C.GeomAbs_Line, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
-    conic = (C.GeomAbs_Circle, C.GeomAbs_Ellipse)
-    try:
-        faces = _explore(proto, TopAbs_FACE)
-        if not faces:
-            return False
-        for f in faces:
-            face = TopoDS.Face(f)
-            st = BRepAdaptor_Surface(face).GetType()
-            if st not in ok_s:
-                return False
-            for e in _explore(face, TopAbs_EDGE):
-                edge = TopoDS.Edge(e)
-                if not BRep_Tool.Degenerated_s(edge) and BRepAdaptor_Curve(edge).GetType() not in ok_c:
-                    return False
-                pt = BRepAdaptor_Curve2d(edge, face).GetType()
-                if pt not in ok_p and not (st == S.GeomAbs_Plane and pt in conic):
-                    return False
-    except Exception:
-        return False
-    return True
+    S = GeomAbs_SurfaceType
+    splines = (C.GeomAbs_Line, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
+    conics = (C.GeomAbs_Circle, C.GeomAbs_Ellipse)
+    return _kinds_within(proto, (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_Sphere,
+                                 S.GeomAbs_Torus, S.GeomAbs_BSplineSurface, S.GeomAbs_BezierSurface),
+                         splines + conics, splines, conics)
 
 
 def _already_spline(proto) -> bool:
     """True when every face of ``proto`` is a B-spline or Bézier surface and every edge
     curve and pcurve a B-spline, Bézier curve or line: nothing for NurbsConvert to do
     (and, on such files, NurbsConvert was seen to damage pcurves: corpus trj7)."""
-    from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
-    from OCP.GeomAbs import GeomAbs_CurveType
+    from OCP.GeomAbs import GeomAbs_CurveType as C
 
-    ok_s = (GeomAbs_SurfaceType.GeomAbs_BSplineSurface, GeomAbs_SurfaceType.GeomAbs_BezierSurface)
-    ok_c = (GeomAbs_CurveType.GeomAbs_BSplineCurve, GeomAbs_CurveType.GeomAbs_BezierCurve,
-            GeomAbs_CurveType.GeomAbs_Line)
-    try:
-        faces = _explore(proto, TopAbs_FACE)
-        if not faces:
-            return False
-        for f in faces:
-            face = TopoDS.Face_s(f) if hasattr(TopoDS, "Face_s") else TopoDS.Face(f)
-            if BRepAdaptor_Surface(face).GetType() not in ok_s:
-                return False
-            for e in _explore(face, TopAbs_EDGE):
-                edge = TopoDS.Edge_s(e) if hasattr(TopoDS, "Edge_s") else TopoDS.Edge(e)
-                if not BRep_Tool.Degenerated_s(edge) and BRepAdaptor_Curve(edge).GetType() not in ok_c:
-                    return False
-                if BRepAdaptor_Curve2d(edge, face).GetType() not in ok_c:
-                    return False
-    except Exception:
-        return False
-    return True
+    S = GeomAbs_SurfaceType
+    splines = (C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve, C.GeomAbs_Line)
+    return _kinds_within(proto, (S.GeomAbs_BSplineSurface, S.GeomAbs_BezierSurface), splines, splines)
 
 
 def _placement(shape) -> np.ndarray:
