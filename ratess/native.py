@@ -51,7 +51,11 @@ def _rounding(origin, *radii) -> float:
     """The rounding allowance of a shape at ``origin`` with extents ``radii``."""
     return _ULPS * (float(np.max(np.abs(np.asarray(origin, dtype=np.float64)))) + sum(abs(float(r)) for r in radii))
 
+
+# span length -> (coefficients, bound); emptied when it reaches _COEFF_CACHE_MAX entries
+# (a model's arcs have as many lengths as it has distinct arcs)
 _COEFF_CACHE: dict[float, tuple[np.ndarray, float]] = {}
+_COEFF_CACHE_MAX = 4096
 
 
 def _lobatto(h: float, n: int) -> np.ndarray:
@@ -85,6 +89,8 @@ def _reference(h: float) -> tuple[np.ndarray, float]:
     lebesgue = 1.0 + 2.0 / math.pi * math.log(n + 1)
     bound = math.sqrt(2.0) * (remainder + lebesgue * resid) + _ROUNDING
     c.flags.writeable = False
+    if len(_COEFF_CACHE) >= _COEFF_CACHE_MAX:
+        _COEFF_CACHE.clear()
     _COEFF_CACHE[h] = (c, bound)
     return c, bound
 
