@@ -110,3 +110,13 @@ def surface_points(const double[:, :, :, ::1] S, const long[::1] patch, const do
             out[k, 0] = su[1] * sv[2] - su[2] * sv[1]
             out[k, 1] = su[2] * sv[0] - su[0] * sv[2]
             out[k, 2] = su[0] * sv[1] - su[1] * sv[0]
+
+
+def bernstein(int n, const double[::1] t, double[:, ::1] out):
+    """``out[k]`` = the Bernstein basis of degree ``n`` at ``t[k]``: the rows of
+    ``bezier._bernstein`` (its recursion, operation by operation, so the values are
+    bit-identical).  ``t (T,)``, ``out (T, n+1)`` C-contiguous, ``n < max_rows()``."""
+    cdef Py_ssize_t T = t.shape[0], k
+    with nogil:
+        for k in range(T):
+            _bern(n, t[k], &out[k, 0])

@@ -72,10 +72,12 @@ _uclip = getattr(getattr(getattr(np, "_core", None), "umath", None), "clip", np.
 try:  # the compiled loop of the patch restriction, built at install with a C compiler (setup.py)
     from ._cbezier import max_rows as _compiled_max_rows, surface_restrict as _compiled_restrict
     from ._cbezier import surface_points as _compiled_points
+    from ._cbezier import bernstein as _compiled_bernstein
     _COMPILED_ROWS = _compiled_max_rows()
 except ImportError:  # pragma: no cover - exercised where the extension is not built
     _compiled_restrict = None
     _compiled_points = None
+    _compiled_bernstein = None
     _COMPILED_ROWS = 0
 
 #: Whether the patch restriction (:func:`surface_restrict_many`) runs the compiled loop.
@@ -221,6 +223,20 @@ def _as_int(k, what: str, minimum: int = 0) -> int:
 def _bernstein(n: int, t: np.ndarray) -> np.ndarray:
     """Unchecked :func:`bernstein_matrix`: ``(T,) -> (T, n+1)`` by the triangular recursion
     ``B_i^k = (1-t) B_i^{k-1} + t B_{i-1}^{k-1}`` (convex combinations on [0, 1]).
+
+    Runs the compiled recursion (``ratess._cbezier.bernstein``, the same operations per
+    parameter, bit-identical) when it is built and ``t`` is float64; else
+    :func:`_bernstein_numpy`."""
+    if _compiled_bernstein is not None and n < _COMPILED_ROWS and t.dtype == np.float64 and t.ndim == 1:
+        out = np.empty((t.shape[0], n + 1))
+        _compiled_bernstein(n, np.ascontiguousarray(t), out)
+        return out
+    return _bernstein_numpy(n, t)
+
+
+def _bernstein_numpy(n: int, t: np.ndarray) -> np.ndarray:
+    """The numpy form of :func:`_bernstein` (its fallback, and the reference the compiled
+    recursion is tested against).
 
     The fast form of :func:`_bernstein_reference` (the same values bit for bit,
     ``tests/test_bezier.py`` compares): level 1 is written down (``s * 1`` is ``s`` and

@@ -306,6 +306,24 @@ def test_compiled_surface_restriction_equals_numpy(seed, n, m, D, K, one):
 
 
 @needs_bezier_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 31), T=st.integers(0, 60), strided=st.booleans())
+def test_compiled_bernstein_equals_numpy(seed, n, T, strided):
+    """ratess._cbezier.bernstein (session 13) gives bezier._bernstein_numpy's rows bit for
+    bit, for every degree the kernel takes (0-31), parameters in [0, 1] with its ends and
+    signed zeros, just outside it, and a strided (non-contiguous) parameter array; the
+    rows sum to 1 (a partition of unity, to rounding)."""
+    rng = np.random.default_rng(seed)
+    t = rng.uniform(-0.05, 1.05, 2 * T)
+    t[rng.random(2 * T) < 0.2] = rng.choice([0.0, -0.0, 1.0, 0.5])
+    t = t[::2] if strided else t[:T]
+    got = BZ._bernstein(n, t)
+    ref = BZ._bernstein_numpy(n, t)
+    assert got.shape == ref.shape == (T, n + 1)
+    assert got.tobytes() == ref.tobytes()
+    np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=0, atol=1e-12 * (n + 1))
+
+
+@needs_bezier_kernel
 @given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), P=st.integers(1, 6),
        N=st.integers(1, 80), normals=st.booleans(), outside=st.booleans())
 def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside):
