@@ -335,6 +335,12 @@ def _transfer(path: Path, read_path: Path, unit_m: float) -> TDocStd_Document:
     reader.SetNameMode(True)
     reader.SetColorMode(True)
     reader.SetLayerMode(False)
+    # nothing of a file's PMI, validation properties, materials, saved views or user
+    # metadata is read (the mesh carries none of it): their transfer cost up to a fifth
+    # of the read on files with PMI (nist_ftc_08 0.298 -> 0.240 s), and the parts, names
+    # and colours come out the same on every corpus file and sample (session 13)
+    for off in (reader.SetGDTMode, reader.SetPropsMode, reader.SetMatMode, reader.SetViewMode, reader.SetMetaMode):
+        off(False)
     try:
         with quiet_occt():
             status = reader.ReadFile(str(read_path))
