@@ -57,6 +57,11 @@ class PiecewiseCurve:
     # for: 0.0 where they are exact (lines, B-splines), the proven bound of
     # ratess.native for circles and ellipses kept in their own parameter
     error: float = 0.0
+    # the largest semi-axis of the circle or ellipse ``o + rx cos t X + ry sin t Y``
+    # (orthonormal X, Y) that the pieces stand for, within ``error``, in its own angle
+    # ``t`` (ratess.native); None for any other curve.  Its chords have the exact bound
+    # of ratess.native.arc_bulge, also across piece breaks (docs/guarantee.md, section 7)
+    arc: float | None = None
 
     @property
     def breaks(self) -> np.ndarray:

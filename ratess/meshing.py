@@ -56,6 +56,7 @@ from .steps.curves import _new_tw_step, curve_step
 from .steps.gradients import surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
+from .native import arc_bulge
 from .native import cell_net as native_cell_net
 from .steps.revolution import KINDS, expected_net, matches, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
@@ -1492,6 +1493,17 @@ def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
                            float(plan.eps_sliver), _CELL_MARGIN, counts_sp, counts, sl, inside.view(np.uint8), h, box,
                            patch):
         return None
+    if pcurve.arc is not None:
+        # a native arc: its exact chord bound where smaller, as _bulge takes it (the
+        # compiled loop knows the hull's and the conics' only)
+        ha = arc_bulge(pcurve.arc, pcurve.error, t)
+        lower = np.nonzero(ha < h)[0]
+        if len(lower):
+            h[lower] = ha[lower]
+            g = np.hypot(plan.grad[patch[lower], 0], plan.grad[patch[lower], 1])
+            sl[lower] = h[lower] * g
+            c = np.maximum(counts_sp[lower], np.where((sl[lower] > plan.eps_sliver) | ~inside[lower], 2, 1))
+            counts[lower] = _uclip(c, 1, 64)
     # _sliver's tightening where the patch-wide gradient bound is too coarse
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
     if len(redo):
@@ -1713,6 +1725,8 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
         if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
             h, box, hc = chord_and_conic_bulge(pcurve, t)
             h = np.minimum(h, hc)
+            if pcurve.arc is not None:  # a native arc: its exact chord bound (section 7, "Native arcs")
+                h = np.minimum(h, arc_bulge(pcurve.arc, pcurve.error, t))
         else:
             h, box = chord_bulge(pcurve, t)
         if ends is not None:
@@ -1742,6 +1756,10 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     np.maximum.at(box[:, 1], owner, bs[:, 1])
     np.minimum.at(box[:, 2], owner, bs[:, 2])
     np.maximum.at(box[:, 3], owner, bs[:, 3])
+    if conic and pcurve.arc is not None:
+        # a native arc: the bound of the whole interval holds across the breaks (the pieces
+        # stand for one circle or ellipse; section 7, "Native arcs")
+        h = np.minimum(h, arc_bulge(pcurve.arc, pcurve.error, t))
     if ends is not None:  # as in chord_bulge: the moved ends join the hull
         h, box = join_moved_ends(h, box, ends, pt)
     return h, box

@@ -33,8 +33,10 @@ import math
 
 import numpy as np
 
+from .bezier import _bernstein
+
 __all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "cylinder_nets",
-           "cone_nets", "sphere_nets", "torus_nets", "surface_nets", "cell_net"]
+           "cone_nets", "sphere_nets", "torus_nets", "surface_nets", "cell_net", "arc_bulge"]
 
 #: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
 DEGREE = 12
@@ -63,13 +65,6 @@ def _lobatto(h: float, n: int) -> np.ndarray:
     return 0.5 * h * (1.0 - np.cos(np.arange(n + 1) * math.pi / n))
 
 
-def _bernstein_matrix(s: np.ndarray, n: int) -> np.ndarray:
-    """``(len(s), n+1)``: the Bernstein polynomials of degree ``n`` at ``s`` in [0, 1]."""
-    k = np.arange(n + 1)
-    binom = np.array([math.comb(n, i) for i in range(n + 1)], dtype=np.float64)
-    return binom * s[:, None] ** k * (1.0 - s[:, None]) ** (n - k)
-
-
 def _reference(h: float) -> tuple[np.ndarray, float]:
     """``(coeffs (n+1, 2), bound)``: the Bernstein coefficients of the interpolant of
     ``(cos s, sin s)`` on ``[0, h]`` and the bound on its vector error (remainder plus the
@@ -81,7 +76,7 @@ def _reference(h: float) -> tuple[np.ndarray, float]:
         raise ValueError(f"a span of length {h!r}: the pieces need 0 < h <= {MAX_SPAN:.6g}")
     n = DEGREE
     x = _lobatto(h, n)
-    B = _bernstein_matrix(x / h, n)
+    B = _bernstein(n, x / h)  # the basis every evaluation of the pieces uses
     f = np.stack([np.cos(x), np.sin(x)], axis=1)
     c = np.linalg.solve(B, f)
     resid = float(np.max(np.abs(B @ c - f)))
@@ -248,3 +243,29 @@ def cell_net(kind: str, frame, R: float, r: float, u: tuple, v: tuple):
     if len(pats) != 1:
         raise ValueError(f"cell {u} x {v} spans more than {MAX_SPAN:.6g} in an angular direction")
     return pats[0][2], bound
+
+
+#: relative allowance on the arc bounds below for the rounding of ``sin`` and the products
+#: (a few units in the last place each; 1e-12 is far above them)
+_ARC_SLACK = 1e-12
+
+
+def arc_bulge(radius: float, error: float, t: np.ndarray) -> np.ndarray:
+    """``(K-1,)``: for each interval ``[t_k, t_k+1]`` of ``t (K,)`` (increasing angles),
+    a bound on the distance from any point of the convex hull of the pieces' arc over it
+    to the chord between the pieces' points at its ends, for pieces within ``error`` of a
+    circle or ellipse of largest semi-axis ``radius`` in its own angle (a
+    :class:`ratess.brep.PiecewiseCurve` with ``arc``), across piece breaks too:
+    ``radius (1 - cos(d / 2)) + 2 error`` with ``d = t_k+1 - t_k <= pi`` (``inf``
+    beyond).  The unit circle's arc over an angle ``d <= pi`` lies within ``1 - cos(d/2)``
+    of its chord (every point projects onto the chord); the ellipse is its image under a
+    linear map of norm ``radius`` (the chord's image is the chord); the pieces and their
+    chord's ends are within ``error`` of the true ones; and the ``(radius (1 - cos) +
+    2 error)``-neighbourhood of a segment is convex, so it holds the hull
+    (docs/guarantee.md, section 7, "Native arcs")."""
+    t = np.asarray(t, dtype=np.float64)
+    d = t[1:] - t[:-1]
+    s = np.sin(0.25 * d)  # 1 - cos(d/2) = 2 sin^2(d/4), without the cancellation
+    h = (2.0 * radius * (1.0 + _ARC_SLACK)) * (s * s) + 2.0 * error * (1.0 + _ARC_SLACK)
+    return np.where((d >= 0.0) & (d <= math.pi), h, np.inf)
+

@@ -125,3 +125,57 @@ def test_a_cell_net_is_the_net_of_its_surface():
     assert np.array_equal(got, net) and b <= bound
     with pytest.raises(ValueError):
         N.cell_net("cylinder", fr, 1.0, 0.0, (0.0, math.pi), (0.0, 1.0))
+
+
+def _distances_to_segment(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
+    L2 = float(d @ d)
+    lam = np.clip((p - a) @ d / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(p))
+    return np.linalg.norm(p - (a + lam[:, None] * d), axis=1)
+
+
+@given(st.integers(0, 10**6), st.floats(1e-3, 1e4), st.floats(0.05, 1.0), _ANGLE, st.floats(1e-3, 14.0),
+       st.booleans(), st.lists(st.floats(0.0, 1.0), min_size=2, max_size=6))
+def test_arc_bulge_bounds_the_pieces_hull_from_the_chord_also_across_breaks(seed, r, ratio, t0, length,
+                                                                               planar, cuts):
+    """``arc_bulge`` (session 13) bounds the distance of the pieces' arc over any interval
+    of at most pi (across piece breaks too) from the chord of the pieces' points at its
+    ends, for circles and ellipses at any size and place; and it is no blanket: at most
+    the true circle's sagitta plus a few times the proven error."""
+    fr = _frame(seed)
+    o, x, y = (fr[0], fr[1], fr[2]) if not planar else (fr[0][:2], np.array([1.0, 0.0]), np.array([0.0, -1.0]))
+    rx, ry = (r, r * ratio) if seed % 2 else (r * ratio, r)
+    pieces, bound = N.circle_pieces(o, x, y, rx, ry, t0, t0 + length)
+    t = np.unique(np.clip(t0 + length * np.array(sorted(cuts)), t0, t0 + length))
+    if len(t) < 2:
+        return
+    h = N.arc_bulge(max(rx, ry), bound, t)
+    assert h.shape == (len(t) - 1,)
+
+    def point(tt):
+        out = []
+        for a, b, net in pieces:
+            sel = (tt >= a) & (tt <= b)
+            if sel.any():
+                out.append((tt[sel], curve_eval(net, (tt[sel] - a) / (b - a))))
+        ts = np.concatenate([q[0] for q in out])
+        ps = np.concatenate([q[1] for q in out])
+        _, first = np.unique(ts, return_index=True)
+        return ps[first]
+
+    for k in range(len(t) - 1):
+        d = t[k + 1] - t[k]
+        if d > math.pi:
+            assert h[k] == math.inf
+            continue
+        ends = point(np.array([t[k], t[k + 1]]))
+        dense = point(np.linspace(t[k], t[k + 1], 301))
+        worst = float(_distances_to_segment(dense, ends[0], ends[1]).max())
+        assert worst <= h[k]
+        assert h[k] <= max(rx, ry) * (1.0 - math.cos(d / 2.0)) * (1 + 1e-9) + 2.5 * bound + 1e-300
+
+
+def test_arc_bulge_on_degenerate_input():
+    assert N.arc_bulge(1.0, 0.0, np.array([0.0])).shape == (0,)
+    h = N.arc_bulge(2.0, 0.0, np.array([0.0, 0.0, math.pi, 2.0 * math.pi + 0.5]))
+    assert h[0] == 0.0 and h[1] == pytest.approx(2.0) and h[2] == math.inf

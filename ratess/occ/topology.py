@@ -339,7 +339,7 @@ def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     pieces, bound = native.circle_pieces(*vec, float(rx), float(ry), float(first), float(last))
     # the pieces join with matching values only (interpolants of each span): C0
     return PiecewiseCurve([BezierCurvePiece(a, b, net) for a, b, net in pieces], [0] * (len(pieces) - 1),
-                          error=float(bound))
+                          error=float(bound), arc=float(max(abs(rx), abs(ry))))
 
 
 def _native_surface(base, analytic, uv_bounds):
@@ -1059,8 +1059,8 @@ def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
     if pc is None:
         return None
     return PiecewiseCurve(
-        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity), error=pc.error
-    )
+        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity), error=pc.error,
+        arc=pc.arc)
 
 
 def _pcurve_pieces(c2d, first: float, last: float, tol: float, ptol: float, cache: dict | None):
