@@ -1095,9 +1095,11 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
     if len(plan.revolution) != len(plan.patches) or not plan.patches:
         return
     box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
-    D = np.concatenate([revolution_bounds(R, r, plan.revolution[i][2], plan.revolution[i][3], box[i:i + 1], kind,
-                                          plan.revolution[i][6])
-                        for i in range(len(plan.patches))])
+    rv = [plan.revolution[i] for i in range(len(plan.patches))]
+    # every cell's bounds in one call (element-wise: each row's values as alone)
+    D = revolution_bounds(R, r, (np.array([v[2][0] for v in rv]), np.array([v[2][1] for v in rv])),
+                          (np.array([v[3][0] for v in rv]), np.array([v[3][1] for v in rv])), box, kind,
+                          np.array([v[6] for v in rv], dtype=bool))
     lu, lv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
     Dl = D * np.stack([lu * lu, lu * lv, lv * lv], axis=1)  # in each cell's unit square
     zmax = max(v[4] for v in plan.revolution.values())
@@ -1596,6 +1598,11 @@ def _use_bulge(plan: _FacePlan, li: int, ui: int) -> tuple:
     if got is not None:
         return got
     pcurve = plan.face.loops[li].uses[ui].pcurve
+    if len(pcurve.pieces) == 1 and pcurve.pieces[0].net.shape[0] == 2:
+        # one straight piece (most pcurves): its own chord, and its break points are the
+        # chord's ends
+        got = memo[1][(li, ui)] = (0.0, 0.0, 0.0)
+        return got
     br = np.asarray(pcurve.breaks, dtype=np.float64)
     h, _ = chord_bulge(pcurve, br)
     pts = evaluate(pcurve, br)
