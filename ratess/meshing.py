@@ -834,7 +834,11 @@ def _extend_patches(face: Face):
         return list(face.patches), None
     pts = []
     for (n1, d1), nets in by_shape.items():
-        H = np.matmul(_hull_samples_basis(n1 - 1), np.stack(nets))  # (P, 65, d+1)
+        N = np.concatenate(nets).reshape(len(nets), n1, d1)  # np.stack(nets), without its per-net checks
+        if n1 == 2:  # straight pieces: their end points (the segment is their hull)
+            pts.append((N[..., :-1] / N[..., -1:]).reshape(-1, d1 - 1))
+            continue
+        H = np.matmul(_hull_samples_basis(n1 - 1), N)  # (P, 65, d+1)
         pts.append((H[..., :-1] / H[..., -1:]).reshape(-1, d1 - 1))
     allp = np.concatenate(pts)
     lo = allp.min(axis=0)
