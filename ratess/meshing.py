@@ -2241,34 +2241,37 @@ class _Tessellator:
         Returns ``uv (B, 2)``; ``keys (B, 2)`` = (edge, sample index) naming the shared
         sample each point is; ``segments (B, 2)`` the closed loops; ``owner (B, 2)`` =
         (edge, interval index) of the segment that starts at each point."""
-        uvs, keys, segs = [], [], []
-        owner = []  # (edge, interval index) of the segment starting at each point
-        start = 0
+        pts = []
+        edges, counts, revs = [], [], []  # per use: its edge, its point count (K - 1), reversed
+        loop_n = []  # points per loop
         for li, loop in enumerate(plan.face.loops):
-            lpts, lkeys, lown = [], [], []
+            n = 0
             for ui, (use, rev) in enumerate(zip(loop.uses, self._orientations(loop))):
-                t = self.edge_t[use.edge]
-                K = len(t)
-                idx = np.arange(K)
                 uv = self.use_uv(plan, li, ui, current=False)
-                if rev:
-                    uv = uv[::-1]
-                    idx = idx[::-1]
-                    own_int = idx[:-1] - 1  # the interval between samples idx[j]-1 and idx[j]
-                else:
-                    own_int = idx[:-1]
-                lpts.append(uv[:-1])
-                lkeys.append(np.stack([np.full(K - 1, use.edge), idx[:-1]], axis=1))
-                lown.append(np.stack([np.full(K - 1, use.edge), own_int], axis=1))
-            lp = np.concatenate(lpts)
-            n = len(lp)
-            uvs.append(lp)
-            keys.append(np.concatenate(lkeys))
-            owner.append(np.concatenate(lown))
-            i = np.arange(n)
-            segs.append(np.stack([start + i, start + (i + 1) % n], axis=1))
-            start += n
-        return np.concatenate(uvs), np.concatenate(keys), np.concatenate(segs), np.concatenate(owner)
+                # every sample but the use's last, in walking order
+                pts.append(uv[:0:-1] if rev else uv[:-1])
+                edges.append(use.edge)
+                counts.append(len(uv) - 1)
+                revs.append(rev)
+                n += len(uv) - 1
+            loop_n.append(n)
+        cnt = np.array(counts, dtype=np.int64)
+        B = int(cnt.sum())
+        e_col = np.repeat(np.array(edges, dtype=np.int64), cnt)
+        c_col = np.repeat(cnt, cnt)
+        r_col = np.repeat(np.array(revs, dtype=bool), cnt)
+        j = np.arange(B) - np.repeat(np.cumsum(cnt) - cnt, cnt)  # position within its use
+        # sample index: j along the edge, K - 1 - j against it; the interval starting at
+        # each point: j along, the one between samples K - 2 - j and K - 1 - j against
+        idx = np.where(r_col, c_col - j, j)
+        own = np.where(r_col, c_col - 1 - j, j)
+        ln = np.array(loop_n, dtype=np.int64)
+        first = np.repeat(np.cumsum(ln) - ln, ln)  # each point's loop start
+        size = np.repeat(ln, ln)
+        i = np.arange(B)
+        segs = np.stack([i, first + (i - first + 1) % size], axis=1)
+        return (np.concatenate(pts), np.stack([e_col, idx], axis=1), segs,
+                np.stack([e_col, own], axis=1))
 
     def _orientations(self, loop) -> list[bool]:
         """The direction to walk each use of a loop.  The B-rep's own orientation flags
