@@ -383,6 +383,8 @@ class _FacePlan:
     patch_table_memo: tuple | None = field(default=None, repr=False, compare=False)
     # (the lookup tables, :func:`_c_arrays` of them), filled on demand
     c_arrays_memo: tuple | None = field(default=None, repr=False, compare=False)
+    # (revolution, :func:`_revolution_table` of it), filled on demand
+    revolution_memo: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def seeds(self) -> "_FacePlan":
@@ -1137,21 +1139,38 @@ def _revolution_ratio_tri(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray
     ``tri_uv (T, 3, 2)`` of patch ``patch (T,)`` at ``eps (T,)`` (taken at ``eps - 2
     zeta``); +inf on other patches.  One batch for all patches.  ``(T,)``."""
     out = np.full(len(patch), np.inf)
-    rv = plan.revolution
-    sel = np.flatnonzero(np.fromiter((int(p) in rv for p in patch), dtype=bool, count=len(patch)))
+    has, R, r, us, vs, zeta, code, nat = _revolution_table(plan)
+    sel = np.flatnonzero(has[patch])
     if not len(sel):
         return out
-    rows = [rv[int(p)] for p in patch[sel]]
-    R = np.array([x[0] for x in rows])
-    r = np.array([x[1] for x in rows])
-    us = np.array([x[2] for x in rows])
-    vs = np.array([x[3] for x in rows])
-    zeta = np.array([x[4] for x in rows])
-    code = np.array([KINDS.index(x[5]) for x in rows])
-    nat = np.array([x[6] for x in rows], dtype=bool)
-    out[sel] = revolution_ratio(R, r, (us[:, 0], us[:, 1]), (vs[:, 0], vs[:, 1]), tri_uv[sel], eps[sel] - 2.0 * zeta, code,
-                                nat)
+    p = patch[sel]
+    out[sel] = revolution_ratio(R[p], r[p], (us[p, 0], us[p, 1]), (vs[p, 0], vs[p, 1]), tri_uv[sel],
+                                eps[sel] - 2.0 * zeta[p], code[p], nat[p])
     return out
+
+
+def _revolution_table(plan: _FacePlan) -> tuple:
+    """``plan.revolution`` as per-patch arrays, each ``(P,)`` (``us``, ``vs``: ``(P, 2)``):
+    whether the patch has the certificate, then its ``R, r``, spans, ``zeta``, kind code
+    (an index of ``KINDS``) and native flag (0 or False where it has none).  Kept on the
+    plan while its ``revolution`` is the same dict (only :func:`_plan_revolution` builds
+    one)."""
+    rv = plan.revolution
+    memo = plan.revolution_memo
+    if memo is not None and memo[0] is rv and memo[1] == len(rv):
+        return memo[2]
+    P = len(plan.patches)
+    has = np.zeros(P, dtype=bool)
+    R, r, zeta = np.zeros(P), np.zeros(P), np.zeros(P)
+    us, vs = np.zeros((P, 2)), np.zeros((P, 2))
+    code = np.zeros(P, dtype=np.int64)
+    nat = np.zeros(P, dtype=bool)
+    for i, x in rv.items():
+        has[i] = True
+        R[i], r[i], us[i], vs[i], zeta[i], code[i], nat[i] = x[0], x[1], x[2], x[3], x[4], KINDS.index(x[5]), x[6]
+    table = (has, R, r, us, vs, zeta, code, nat)
+    plan.revolution_memo = (rv, len(rv), table)
+    return table
 
 
 def _plan_ruled(plan: _FacePlan, eps_grid: float, max_cells: int = 4096) -> None:
