@@ -12,6 +12,8 @@ colouring there is (the walk reaches every triangle of a triangulation) and fail
 same inconsistency (an odd cycle).  Exact duplicate points only (``merge_tol == 0``);
 inputs are validated by the caller.
 """
+from libc.math cimport sqrt
+
 import numpy as np
 
 from ratess.errors import ConversionError
@@ -364,3 +366,49 @@ def inside_counts(double[:, ::1] uv, double[:, ::1] lo, double[:, ::1] hi, long[
                     crossings[q] += 1
                 if cross == 0 and px >= xmin and px <= xmax:
                     on[q] = 1
+
+
+def crossing_pairs_all(const double[:, ::1] a, const double[:, ::1] b, const double[:, ::1] mid,
+                       const double[::1] half, const long[:, ::1] segs):
+    """``domain._crossing_pairs`` of every pair ``i < j`` of the segments ``a[k] -> b[k]``
+    (``domain._all_pairs``' candidates), with its operations pair by pair (the same
+    sign tests on the same products, so the same pairs; finite input): ``(K, 2)`` int64,
+    sorted."""
+    cdef Py_ssize_t S = a.shape[0], i, j, k = 0
+    out_arr = np.empty((max(S * (S - 1) // 2, 0), 2), dtype=np.int64)
+    cdef long[:, ::1] out = out_arr
+    cdef double dx, dy, d1, d2, d3, d4, lo, hi, lo2, hi2
+    cdef bint hit, overlap
+    cdef int c
+    with nogil:
+        for i in range(S):
+            for j in range(i + 1, S):
+                dx = mid[i, 0] - mid[j, 0]
+                dy = mid[i, 1] - mid[j, 1]
+                if not (sqrt(dx * dx + dy * dy) <= half[i] + half[j]):
+                    continue
+                if (segs[i, 0] == segs[j, 0] or segs[i, 0] == segs[j, 1]
+                        or segs[i, 1] == segs[j, 0] or segs[i, 1] == segs[j, 1]):
+                    continue
+                # orient(p, q, r) = (q - p) x (r - p), p1 p2 = segment i, q1 q2 = segment j
+                d1 = (b[j, 0] - a[j, 0]) * (a[i, 1] - a[j, 1]) - (b[j, 1] - a[j, 1]) * (a[i, 0] - a[j, 0])
+                d2 = (b[j, 0] - a[j, 0]) * (b[i, 1] - a[j, 1]) - (b[j, 1] - a[j, 1]) * (b[i, 0] - a[j, 0])
+                d3 = (b[i, 0] - a[i, 0]) * (a[j, 1] - a[i, 1]) - (b[i, 1] - a[i, 1]) * (a[j, 0] - a[i, 0])
+                d4 = (b[i, 0] - a[i, 0]) * (b[j, 1] - a[i, 1]) - (b[i, 1] - a[i, 1]) * (b[j, 0] - a[i, 0])
+                hit = (d1 * d2 <= 0) and (d3 * d4 <= 0)
+                if hit and d1 == 0 and d2 == 0:
+                    # collinear: the boxes must overlap
+                    overlap = True
+                    for c in range(2):
+                        lo = a[i, c] if a[i, c] <= b[i, c] else b[i, c]
+                        hi = b[i, c] if a[i, c] <= b[i, c] else a[i, c]
+                        lo2 = a[j, c] if a[j, c] <= b[j, c] else b[j, c]
+                        hi2 = b[j, c] if a[j, c] <= b[j, c] else a[j, c]
+                        if not (lo <= hi2 and lo2 <= hi):
+                            overlap = False
+                    hit = overlap
+                if hit:
+                    out[k, 0] = i
+                    out[k, 1] = j
+                    k += 1
+    return out_arr[:k].copy()

@@ -1130,6 +1130,9 @@ def _crossings(points, segments, candidates) -> np.ndarray:
     b = pts[segs[:, 1]]
     mid = 0.5 * (a + b)
     half = 0.5 * np.sqrt(((b - a) ** 2).sum(axis=1))
+    if candidates is _candidate_pairs and len(a) <= _ALL_PAIRS_MAX and _cdomain is not None:
+        # every pair, tested in C (ratess._cdomain.crossing_pairs_all: the same tests)
+        return _cdomain.crossing_pairs_all(a, b, mid, half, np.ascontiguousarray(segs, dtype=np.int64))
     i, j = candidates(a, b)
     return _crossing_pairs(segs, a, b, mid, half, i, j)
 

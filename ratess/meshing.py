@@ -2306,6 +2306,13 @@ class _Tessellator:
         ends = []
         for use in loop.uses:
             t0, t1 = self.model.edges[use.edge].t_range
+            pcs = use.pcurve.pieces
+            if t0 == pcs[0].t0 and t1 == pcs[-1].t1:
+                # the pcurve's own ends: its first and last control points (evaluate gives
+                # them exactly there: Bernstein rows (1, 0, ...) and (..., 0, 1))
+                n0, n1 = pcs[0].net, pcs[-1].net
+                ends.append((n0[0, :-1] / n0[0, -1], n1[-1, :-1] / n1[-1, -1]))
+                continue
             a, b = evaluate(use.pcurve, np.array([t0, t1]))
             ends.append((a, b))
         declared = [u.reversed for u in loop.uses]

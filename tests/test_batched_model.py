@@ -208,3 +208,32 @@ def test_stacked_hull_samples_equal_each_net_alone(seed, n, P):
     for i in range(P):
         assert np.array_equal(stacked[i], B @ nets[i])
 
+
+
+@pytest.mark.occ
+def test_shortcuts_of_session_13_equal_the_general_code(model):
+    """Session 13's shortcuts give what the general code gives on every use of every face
+    (bracket, freeform, vase): a pcurve's end points read off its nets are its
+    evaluations at the ends of its range, bit for bit; a one-piece straight pcurve's
+    bulge summary (0, 0, 0) is what chord_bulge and the chord distances give (to
+    rounding: its break points are the chord's ends)."""
+    from ratess.edges import chord_bulge, evaluate
+    from ratess.meshing import _Tessellator, _use_bulge
+
+    tol = resolve_tolerance(model, None, 1e-2)
+    tess = _Tessellator(model, tol, "best", dict(DEFAULT_SHARES))
+    n_ends = n_lines = 0
+    for plan in tess.plans:
+        for li, loop in enumerate(plan.face.loops):
+            for ui, use in enumerate(loop.uses):
+                pcs = use.pcurve.pieces
+                got = evaluate(use.pcurve, np.array([pcs[0].t0, pcs[-1].t1]))
+                want = np.stack([pcs[0].net[0, :-1] / pcs[0].net[0, -1], pcs[-1].net[-1, :-1] / pcs[-1].net[-1, -1]])
+                assert got.tobytes() == want.tobytes()
+                n_ends += 1
+                if len(pcs) == 1 and pcs[0].net.shape[0] == 2:
+                    assert _use_bulge(plan, li, ui) == (0.0, 0.0, 0.0)
+                    h, _ = chord_bulge(use.pcurve, use.pcurve.breaks)
+                    assert float(h.max()) == 0.0
+                    n_lines += 1
+    assert n_ends > 10

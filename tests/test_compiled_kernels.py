@@ -636,3 +636,19 @@ def test_mesher_without_the_compiled_loops(samples_dir, corpus_dir, monkeypatch)
         d, _ = cKDTree(Vs).query(Vf)
         assert d.max() <= 1e-9 * max(1.0, float(np.abs(Vs).max()))
         assert abs(fast.bound - slow.bound) <= 1e-12 * tol
+
+
+@needs_domain_kernel
+@given(seed=st.integers(0, 10_000), P=st.integers(2, 40), S=st.integers(0, 128), grid=st.booleans())
+def test_compiled_crossing_pairs_equal_numpy(seed, P, S, grid):
+    """ratess._cdomain.crossing_pairs_all (session 13), the pair test of
+    domain.crossing_segments up to 128 segments, gives the numpy reference's pairs
+    (_crossing_segments_naive) exactly: points on a small integer grid (collinear,
+    overlapping and touching segments, shared ends, zero-length segments) or random."""
+    rng = np.random.default_rng(seed)
+    pts = rng.integers(0, 5, size=(P, 2)).astype(float) if grid else rng.normal(size=(P, 2))
+    segs = rng.integers(0, P, size=(S, 2))
+    got = DM.crossing_segments(pts, segs)
+    ref = DM._crossing_segments_naive(pts, segs)
+    assert got.dtype == ref.dtype == np.int64 and got.shape == ref.shape
+    assert np.array_equal(got, ref)
