@@ -218,3 +218,26 @@ def test_failed_triangulation_with_exact_seeds_falls_back(corpus_dir):
     bad = [f for f in res.faces if f.problems]
     assert [f.index for f in bad] == [1, 6]
     assert all("exceeds the tolerance" in f.problems[0] for f in bad)
+
+
+@given(st.integers(0, 10_000), st.integers(1, 8))
+def test_all_native_rows_skip_the_arcs_with_the_same_values(seed, K):
+    """Session 13: angle_bounds and _angle on rows that are all native return what the
+    mixed path returns for native rows (theta' = 1, theta'' = 0, the angle itself), with
+    the same shapes, without computing the arcs' values."""
+    from ratess.steps.revolution import _angle, angle_bounds
+
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-3, 3, K)
+    b = a + rng.uniform(0.1, 2.0, K)
+    lo = a + rng.uniform(0, 0.5, K) * (b - a)
+    hi = lo + rng.uniform(0, 0.5, K) * (b - a)
+    nat = np.ones(K, dtype=bool)
+    mixed = np.concatenate([nat, [False]])  # one arc row forces the general path
+    d1, d2 = angle_bounds((a, b), lo, hi, nat)
+    m1, m2 = angle_bounds((np.append(a, 0.0), np.append(b, 1.0)), np.append(lo, 0.2), np.append(hi, 0.4), mixed)
+    assert d1.shape == d2.shape == (K,)
+    assert np.array_equal(d1, m1[:K]) and np.array_equal(d2, m2[:K])
+    got = _angle((a, b), lo, nat)
+    want = _angle((np.append(a, 0.0), np.append(b, 1.0)), np.append(lo, 0.2), mixed)[:K]
+    assert got.shape == (K,) and np.array_equal(got, want)

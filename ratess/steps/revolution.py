@@ -116,6 +116,9 @@ def angle_bounds(span, lo: np.ndarray, hi: np.ndarray, native=False) -> tuple[np
     ``θ'' = 0`` there."""
     if np.any(native):
         nat = np.asarray(native, dtype=bool)
+        if nat.all():  # every row native: the arcs' values are not needed
+            shape = np.broadcast(np.asarray(span[0]), np.asarray(span[1]), np.asarray(lo), np.asarray(hi), nat).shape
+            return np.ones(shape), np.zeros(shape)
         d1, d2 = angle_bounds(span, lo, hi)
         return np.where(nat, 1.0, d1), np.where(nat, 0.0, d2)
     a = np.asarray(span[0], dtype=np.float64)
@@ -159,6 +162,8 @@ def _angle(span, u: np.ndarray, native=False) -> np.ndarray:
     a = np.asarray(span[0], dtype=np.float64)
     b = np.asarray(span[1], dtype=np.float64)
     D = b - a
+    if np.all(native):  # the angle is the parameter (a + b: only the shape the arcs' would have)
+        return np.where(native, np.asarray(u, dtype=np.float64), a + b)
     phi = 0.5 * (a + b) + 2.0 * np.arctan(np.tan(D / 4.0) * (2.0 * (u - a) / D - 1.0))
     return np.where(native, u, phi) if np.any(native) else phi
 
