@@ -90,10 +90,10 @@ def max_rows() -> int:
     return MAXN
 
 
-cdef void _bulge_one(const double[::1] t, Py_ssize_t k, const double[::1] breaks, const double[::1] t1s,
+cdef void _bulge_one(double tk, double tk1, const double[::1] breaks, const double[::1] t1s,
                      Py_ssize_t P, const long[::1] offs, const double[:, ::1] nets,
                      double* h, double* box, double* hc) noexcept nogil:
-    # chord_bulges of the one interval [t[k], t[k+1]]: h, box (4), hc
+    # chord_bulges of the one interval [tk, tk1]: h, box (4), hc
     cdef Py_ssize_t j
     cdef int n1, n, c, i
     cdef double t0, t1, a, b
@@ -103,11 +103,11 @@ cdef void _bulge_one(const double[::1] t, Py_ssize_t k, const double[::1] breaks
     cdef double au, av, abu, abv, l2, s, fu, fv, dist, hmax
     cdef double H0[3]
     cdef double H1[3]
-    j = _piece(breaks, P, 0.5 * (t[k] + t[k + 1]))  # the piece of the interval's middle
+    j = _piece(breaks, P, 0.5 * (tk + tk1))  # the piece of the interval's middle
     t0 = breaks[j]
     t1 = t1s[j]
-    a = _clip01((t[k] - t0) / (t1 - t0))
-    b = _clip01((t[k + 1] - t0) / (t1 - t0))
+    a = _clip01((tk - t0) / (t1 - t0))
+    b = _clip01((tk1 - t0) / (t1 - t0))
     n1 = <int>(offs[j + 1] - offs[j])
     hc[0] = INFINITY
     if n1 <= 2:
@@ -188,7 +188,7 @@ def chord_bulges(const double[::1] t, const double[::1] breaks, const double[::1
     cdef Py_ssize_t k
     with nogil:
         for k in range(K - 1):
-            _bulge_one(t, k, breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc[k])
+            _bulge_one(t[k], t[k + 1], breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc[k])
 
 
 cdef inline void _eval_one(double x, const double[::1] breaks, const double[::1] t1s, Py_ssize_t P,
@@ -470,6 +470,20 @@ def edge_seed(const double[::1] t0s, const double[::1] t1s, const long[::1] offs
 
 # ------------------------------------------------------- a round of the edge sampler (session 10)
 
+cdef inline double _seg_dist(const double* p, const double* a, const double* b) noexcept nogil:
+    # edges._max_distances_to_segments of one point and one segment a -> b (a degenerate
+    # segment is its point)
+    cdef double abu = b[0] - a[0], abv = b[1] - a[1]
+    cdef double L2 = abu * abu + abv * abv
+    cdef double s, fu, fv
+    s = _clip01(((p[0] - a[0]) * abu + (p[1] - a[1]) * abv) / (L2 if L2 > 0.0 else 1.0))
+    if not (L2 > 0.0):
+        s = 0.0
+    fu = a[0] + s * abu
+    fv = a[1] + s * abv
+    return sqrt((p[0] - fu) * (p[0] - fu) + (p[1] - fv) * (p[1] - fv))
+
+
 cdef inline Py_ssize_t _cell(const double[::1] knots, double x) noexcept nogil:
     # meshing._cell_index along one axis: searchsorted(knots, x, "right") - 1 clipped to
     # [0, len(knots) - 2], the piece lookup over the knots
@@ -491,28 +505,34 @@ def use_round(const double[::1] t, const double[::1] breaks, const double[::1] t
               const long[:, ::1] s_cell_patch, const double[::1] du_face, const double[::1] dv_face,
               bint seeds_differ, double spacing, double eps_sliver, double margin,
               long[::1] counts_sp, long[::1] counts, double[::1] sl, unsigned char[::1] inside,
-              double[::1] h, double[:, ::1] box, long[::1] patch):
+              double[::1] h, double[:, ::1] box, long[::1] patch, const unsigned char[::1] jump):
     """One round of ``meshing._use_params_pass`` on a 2D pcurve (pieces as in
     :func:`chord_bulges`) for the samples ``t (K,)``: per interval the spacing count
     ``counts_sp``, the sliver term ``sl`` with the patch-wide gradient bound, whether the
     hull's box lies in its cell (``inside``), ``h`` and ``box`` of the bulge, the patch
     of its middle and ``counts`` (the split count before any local-gradient
     tightening).  The plan's knots, cell tables and gradient bounds; the seed layer's
-    (``seeds_differ``: the seeds are not the plan itself).  Returns False, computing
-    nothing, when a pcurve break lies strictly inside an interval (``meshing._bulge``'s
-    cut path, left to numpy)."""
+    (``seeds_differ``: the seeds are not the plan itself).  An interval with pcurve
+    breaks strictly inside gets ``meshing._bulge``'s cut values (session 13): the cuts'
+    bulges, each plus the larger distance of its ends from the interval's chord, their
+    largest, and the union of their boxes.  Returns False, computing nothing, when a
+    break flagged in ``jump (P+1,)`` (the pieces do not meet there) lies strictly inside
+    an interval (``_bulge`` raises there: left to numpy)."""
     cdef Py_ssize_t K = t.shape[0], P = t1s.shape[0], k, j, lo_, hi_, md, iu, iv, p, sp_p, ju, jv
-    cdef double b, du0, dv0, need, u_lo, u_hi, v_lo, v_hi, su, sv, hc, g
+    cdef double b, du0, dv0, need, u_lo, u_hi, v_lo, v_hi, su, sv, hc, g, s0, s1, hs, hk, dA, dB
     cdef double uv0[2]
     cdef double uv1[2]
     cdef double m[2]
+    cdef double q0[2]
+    cdef double q1[2]
+    cdef double bx[4]
     cdef long c2
     cdef bint ins, cut = False
     with nogil:
-        # every break strictly inside the sampled range must be a sample
+        # every jump strictly inside the sampled range must be a sample
         for j in range(P + 1):
             b = breaks[j]
-            if not (b > t[0] and b < t[K - 1]):
+            if not (b > t[0] and b < t[K - 1]) or not jump[j]:
                 continue
             lo_ = 0
             hi_ = K
@@ -555,9 +575,56 @@ def use_round(const double[::1] t, const double[::1] breaks, const double[::1] t
                 counts_sp[k] = _ceil_count(need - 1e-9)
             else:
                 counts_sp[k] = 1
-            _bulge_one(t, k, breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc)
-            if hc < h[k]:
-                h[k] = hc
+            # the first break after t[k] (breaks increasing)
+            lo_ = 0
+            hi_ = P + 1
+            while lo_ < hi_:
+                md = (lo_ + hi_) // 2
+                if breaks[md] <= t[k]:
+                    lo_ = md + 1
+                else:
+                    hi_ = md
+            j = lo_
+            if j <= P and breaks[j] < t[k + 1]:
+                # _bulge's cut path: cut at every break inside; each cut's bulge (the
+                # smaller of hull and conic) plus the larger distance of its two ends from
+                # the chord uv0 -> uv1; the largest over the cuts (from 0), their boxes' union
+                hk = 0.0
+                box[k, 0] = INFINITY
+                box[k, 1] = -INFINITY
+                box[k, 2] = INFINITY
+                box[k, 3] = -INFINITY
+                s0 = t[k]
+                q0[0] = uv0[0]
+                q0[1] = uv0[1]
+                while True:
+                    if j <= P and breaks[j] < t[k + 1]:
+                        s1 = breaks[j]
+                        _eval_one(s1, breaks, t1s, P, offs, nets, 3, q1)
+                    else:
+                        s1 = t[k + 1]
+                        q1[0] = uv1[0]
+                        q1[1] = uv1[1]
+                    _bulge_one(s0, s1, breaks, t1s, P, offs, nets, &hs, bx, &hc)
+                    hs = _min(hs, hc)
+                    dA = _seg_dist(q0, uv0, uv1)
+                    dB = _seg_dist(q1, uv0, uv1)
+                    hk = _max(hk, hs + _max(dA, dB))
+                    box[k, 0] = _min(box[k, 0], bx[0])
+                    box[k, 1] = _max(box[k, 1], bx[1])
+                    box[k, 2] = _min(box[k, 2], bx[2])
+                    box[k, 3] = _max(box[k, 3], bx[3])
+                    if s1 == t[k + 1]:
+                        break
+                    s0 = s1
+                    q0[0] = q1[0]
+                    q0[1] = q1[1]
+                    j += 1
+                h[k] = hk
+            else:
+                _bulge_one(t[k], t[k + 1], breaks, t1s, P, offs, nets, &h[k], &box[k, 0], &hc)
+                if hc < h[k]:
+                    h[k] = hc
             u_lo = u_knots[iu]
             u_hi = u_knots[iu + 1]
             v_lo = v_knots[iv]

@@ -1494,8 +1494,8 @@ def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
     """:func:`_use_round_numpy` by the compiled loop (``ratess._cedges.use_round``: the
     same values, bit for bit), with :func:`_sliver`'s local-gradient tightening applied
     after it in numpy; None where it does not apply (not built, a pcurve of more rows
-    than the loop takes, or a pcurve break strictly inside an interval: its bulge needs
-    :func:`_bulge`'s cuts)."""
+    than the loop takes, or a jump of the pcurve strictly inside an interval, where
+    :func:`_bulge` raises; other breaks inside get :func:`_bulge`'s cuts in the loop)."""
     if _compiled_round is None:
         return None
     offs, nets, rows = pcurve.net_table()
@@ -1516,7 +1516,7 @@ def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
     if not _compiled_round(t if t.flags.c_contiguous else np.ascontiguousarray(t), breaks, t1s, offs, nets,
                            uk, vk, has, cp, grad, suk, svk, shas, scp, du, dv, sp is not plan, float(spacing),
                            float(plan.eps_sliver), _CELL_MARGIN, counts_sp, counts, sl, inside.view(np.uint8), h, box,
-                           patch):
+                           patch, _jump_mask(pcurve).view(np.uint8)):
         return None
     if pcurve.arc is not None:
         # a native arc: its exact chord bound where smaller, as _bulge takes it (the
@@ -1689,9 +1689,29 @@ def _jump_breaks(pcurve) -> np.ndarray:
     """The interior breaks of a pcurve where its pieces do not meet (end point of one
     and start of the next more than a relative 1e-9 of the curve's extent apart; a
     rounding-level gap is closed by the chord as the samples close it), ``(J,)``."""
-    pcs = pcurve.pieces
-    if len(pcs) < 2:
+    if len(pcurve.pieces) < 2:
         return np.zeros(0)
+    return pcurve.piece_table()[0][_jump_mask(pcurve)]
+
+
+def _jump_mask(pcurve) -> np.ndarray:
+    """``(P+1,)`` bool: which breaks of the pcurve are :func:`_jump_breaks` (never its
+    ends); kept on the curve while its pieces list is the same (the pieces are not
+    modified once built, as for ``PiecewiseCurve.piece_table``)."""
+    pcs = pcurve.pieces
+    memo = pcurve.__dict__.get("_jump_mask")
+    if memo is not None and memo[0] is pcs and memo[1] == len(pcs):
+        return memo[2]
+    mask = np.zeros(len(pcs) + 1, dtype=bool)
+    if len(pcs) >= 2:
+        mask[1:-1] = _jumps_between(pcs)
+    mask.flags.writeable = False
+    pcurve.__dict__["_jump_mask"] = (pcs, len(pcs), mask)
+    return mask
+
+
+def _jumps_between(pcs: list) -> np.ndarray:
+    """``(P-1,)`` bool: where consecutive pieces do not meet (:func:`_jump_breaks`)."""
     shape = pcs[0].net.shape
     if all(p.net.shape == shape for p in pcs):
         # all nets at once: the same quotients as piece by piece
@@ -1705,8 +1725,7 @@ def _jump_breaks(pcurve) -> np.ndarray:
         allp = np.concatenate([p.net[:, :-1] / p.net[:, -1:] for p in pcs])
     ext = float((allp.max(axis=0) - allp.min(axis=0)).max())  # np.ptp(allp, axis=0).max()
     gap = np.sqrt(((ends - starts) ** 2).sum(axis=1))
-    br = pcurve.piece_table()[0][1:-1]  # the pieces' t0 but the first
-    return br[~(gap <= 1e-9 * max(ext, 1e-300))]
+    return ~(gap <= 1e-9 * max(ext, 1e-300))
 
 
 def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:

@@ -403,8 +403,9 @@ def test_compiled_sampling_round_equals_numpy(samples_dir, corpus_dir):
     meshing._use_round_numpy's split counts, sliver terms and inside flags bit for bit
     on every use of every face of real models (bracket.step; as1-oc-214, B-spline and
     analytic faces with seed layers), on the sampler's own samples and on coarser and
-    finer ones, with and without the grid spacing; it declines only where a pcurve
-    break lies strictly inside an interval."""
+    finer ones, with and without the grid spacing, also where pcurve breaks lie inside
+    an interval (its cuts, session 13); it declines only at a jump of a pcurve inside an
+    interval (none here)."""
     from ratess import meshing as MS
     from ratess.api import resolve_tolerance
     from ratess.edges import merge_params
@@ -436,7 +437,7 @@ def test_compiled_sampling_round_equals_numpy(samples_dir, corpus_dir):
                             for x, y in zip(a, b):
                                 assert x.dtype == y.dtype and np.array_equal(x, y)
                             compared += 1
-    assert compared > 1000 and declined < compared
+    assert compared > 1000 and declined == 0
 
 
 # ------------------------------------------------------------------ triangulate's bookkeeping (session 10)
