@@ -426,9 +426,12 @@ def _same(a, b) -> bool:
 
 def test_check_curves_matches_check_curve(recorded):
     """The batched check against the previous per-curve code on every curve of the
-    samples (one-piece curves take the batched path, the others the fallback)."""
+    samples: one-piece curves take the batched path and give its values bit for bit;
+    curves of several pieces of one shape take _check_pieces_many (session 13), whose
+    points are the same up to rounding, so their values agree to 1e-13 of the curve's
+    size."""
     rec, _ = recorded
-    n_batched = 0
+    n_batched = n_multi = 0
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
         items, refs = [], []
         for (curve, first, last, tol) in jobs:
@@ -436,9 +439,17 @@ def test_check_curves_matches_check_curve(recorded):
             if pc is not None:
                 items.append((curve, pc, first, last))
                 refs.append(_ref_check_curve(curve, pc, first, last, dim, tol))
-        assert topo._check_curves(items, dim) == refs
-        n_batched += sum(len(it[1].pieces) == 1 for it in items)
-    assert n_batched > 100
+        got = topo._check_curves(items, dim)
+        assert len(got) == len(refs)
+        for (curve, pc, _, _), a, b in zip(items, got, refs):
+            if len(pc.pieces) == 1:
+                assert a == b
+                n_batched += 1
+            else:
+                size = max(1.0, max(float(np.abs(p.net[:, :-1] / p.net[:, -1:]).max()) for p in pc.pieces))
+                assert abs(a - b) <= 1e-13 * size
+                n_multi += 1
+    assert n_batched > 100 and n_multi > 10
 
 
 def test_curves_to_pieces_matches_curve_to_pieces(recorded):

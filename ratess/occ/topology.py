@@ -518,10 +518,14 @@ def _check_curves(items, dim: int) -> list[float]:
     one-piece curves with valid nets (their sample parameters are the same 12 local
     ones): the same element-wise operations, the products as one stacked ``matmul`` of
     the per-curve ``(12, n+1) @ (n+1, d+1)`` products (numpy calls BLAS once per item,
-    with the per-curve row count), the OCC points as before.  Other curves (several
-    pieces, invalid nets, a zero linspace step) go through :func:`_check_curve`."""
+    with the per-curve row count), the OCC points as before.  Curves of several pieces
+    of one shape with valid nets are checked together too (:func:`_check_pieces_many`:
+    the same parameters and OCC points; the pieces' points from one contraction, equal
+    to :func:`_eval_pieces`' to rounding).  Others (mixed degrees, invalid nets, a zero
+    linspace step) go through :func:`_check_curve`."""
     out: list = [None] * len(items)
     groups: dict[tuple, list[int]] = {}
+    multi: dict[tuple, list[int]] = {}
     for i, (curve, pc, first, last) in enumerate(items):
         ps = pc.pieces
         if len(ps) == 1:
@@ -529,7 +533,15 @@ def _check_curves(items, dim: int) -> list[float]:
             if (last - first) / 6 != 0 and np.isfinite(net).all() and (net[:, -1] > 0.0).all():
                 groups.setdefault(net.shape, []).append(i)
                 continue
+        elif (last - first) / 6 != 0:
+            shape = ps[0].net.shape
+            if all(p.net.shape == shape and np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in ps):
+                multi.setdefault(shape, []).append(i)
+                continue
         out[i] = _check_curve(curve, pc, first, last, dim, 0.0)
+    for shape, idx in multi.items():
+        for i, e in zip(idx, _check_pieces_many([items[i] for i in idx], shape)):
+            out[i] = e
     for shape, idx in groups.items():
         pieces = [items[i][1].pieces[0] for i in idx]
         ends = np.array([(p.t0, p.t1, items[i][2], items[i][3]) for p, i in zip(pieces, idx)])
@@ -551,6 +563,43 @@ def _check_curves(items, dim: int) -> list[float]:
         err = np.sqrt(np.add.reduce(d * d, axis=2)).max(axis=1).tolist()
         for i, e in zip(idx, err):
             out[i] = e
+    return out
+
+
+def _check_pieces_many(items, shape: tuple) -> list[float]:
+    """:func:`_check_curve`'s value of each ``(curve, pc, first, last)`` of ``items``,
+    curves of several pieces whose nets all have ``shape`` and are valid: the same sample
+    parameters (5 per piece, 7 over the range, clipped) and OCC points; each parameter's
+    piece and local parameter as :func:`_eval_pieces` finds them, all Bernstein rows in
+    one call and all products in one contraction over the stacked nets (so the points
+    equal ``_eval_pieces``' to rounding; ``tests/test_extract_fast.py`` compares)."""
+    n1 = shape[0]
+    ts, ks, s_all, nets = [], [], [], []
+    base = 0
+    for curve, pc, first, last in items:
+        pcs = pc.pieces
+        breaks, t1s, _ = pc.piece_table()
+        t0s = breaks[:-1]
+        tp = t0s[:, None] + _CHECK_S[None, :] * (t1s - t0s)[:, None]
+        t = bezier._uclip(np.concatenate([tp.ravel(), _linspace(first, last, _RAMP7)]), first, last)
+        k = np.minimum(np.maximum(np.searchsorted(breaks, t, side="right") - 1, 0), len(pcs) - 1)
+        s_all.append((t - t0s[k]) / (t1s[k] - t0s[k]))
+        ks.append(k + base)
+        ts.append(t)
+        nets.extend(p.net for p in pcs)
+        base += len(pcs)
+    N = np.concatenate(nets).reshape(base, n1, shape[1])
+    k = np.concatenate(ks)
+    B = bezier._bernstein(n1 - 1, np.concatenate(s_all))
+    H = np.einsum("ij,ijk->ik", B, N[k])
+    ours = H[:, :-1] / H[:, -1:]
+    out = []
+    start = 0
+    for (curve, _, _, _), t in zip(items, ts):
+        value = curve.Value
+        occ = np.array([value(x).Coord() for x in t.tolist()])
+        out.append(_max_row_norm(ours[start:start + len(t)] - occ))
+        start += len(t)
     return out
 
 
