@@ -490,3 +490,37 @@ def test_extract_same_without_the_batches(recorded, name):
         mp.undo()
     assert _same(plain, ex.model)
     assert _same(topo.extract(doc).model, ex.model)
+
+
+@pytest.mark.occ
+def test_pcurves_of_planes_convert_once():
+    """OCCT computes an edge's pcurve on a plane afresh at every CurveOnSurface call (a new
+    object each time): the cache keys lines, circles and ellipses by their geometry
+    (_pcurve_key, session 13), so the extraction converts each once; two calls give two
+    objects and one key, and the key tells different ranges and different curves apart."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    doc = rd.load(str(SAMPLES / "bracket.step"))
+    keys, n_fresh = set(), 0
+    exp = TopExp_Explorer(doc.parts[0].shape, TopAbs_FACE)
+    while exp.More():
+        face = TopoDS.Face(exp.Current())
+        ee = TopExp_Explorer(face, TopAbs_EDGE)
+        while ee.More():
+            e = TopoDS.Edge(ee.Current())
+            a = BRep_Tool.CurveOnSurface_s(e, face, 0.0, 0.0)
+            b = BRep_Tool.CurveOnSurface_s(e, face, 0.0, 0.0)
+            first, last = BRep_Tool.Range_s(e, face)
+            ka = topo._pcurve_key(a, first, last, 1e-6, 1e-9)
+            if a is not b and ka[0] != "pcurve":
+                n_fresh += 1
+                assert topo._pcurve_key(b, first, last, 1e-6, 1e-9) == ka
+                assert topo._pcurve_key(b, first, 0.5 * (first + last), 1e-6, 1e-9) != ka
+            keys.add(ka)
+            ee.Next()
+        exp.Next()
+    assert n_fresh > 10
+    assert len(keys) > 20  # different pcurves, different keys

@@ -1089,7 +1089,7 @@ def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) ->
                     if c2d is None:
                         continue
                     first, last = BRep_Tool.Range_s(e, fwd)
-                    key = ("pcurve", id(c2d), first, last, tol, ptol)
+                    key = _pcurve_key(c2d, first, last, tol, ptol)
                     if key in seen:
                         continue
                     seen.add(key)
@@ -1101,6 +1101,22 @@ def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) ->
     for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
         if res is not None and key not in cache:
             cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
+
+
+def _pcurve_key(c2d, first: float, last: float, tol: float, ptol: float) -> tuple:
+    """The key of a pcurve's conversion in the extraction's cache: a line, circle or
+    ellipse by its geometry (OCCT computes the pcurves of edges on planes afresh at every
+    ``CurveOnSurface`` call, a new object each time, whose conversion is the same: a
+    function of the geometry and the range), any other curve by its identity."""
+    if isinstance(c2d, Geom2d_Line):
+        pos = c2d.Position()
+        return ("line", *pos.Location().Coord(), *pos.Direction().Coord(), first, last, tol, ptol)
+    if isinstance(c2d, (Geom2d_Circle, Geom2d_Ellipse)):
+        pos = c2d.Position()
+        radii = (c2d.Radius(),) if isinstance(c2d, Geom2d_Circle) else (c2d.MajorRadius(), c2d.MinorRadius())
+        return ("conic", *pos.Location().Coord(), *pos.XDirection().Coord(), *pos.YDirection().Coord(), *radii,
+                first, last, tol, ptol)
+    return ("pcurve", id(c2d), first, last, tol, ptol)
 
 
 def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
@@ -1123,7 +1139,7 @@ def _pcurve_pieces(c2d, first: float, last: float, tol: float, ptol: float, cach
     problems list."""
     if cache is None:
         return curve_to_pieces(c2d, first, last, 2, tol, ptol)
-    key = ("pcurve", id(c2d), first, last, tol, ptol)
+    key = _pcurve_key(c2d, first, last, tol, ptol)
     hit = cache.get(key)
     if hit is None:
         pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
