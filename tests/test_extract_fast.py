@@ -162,7 +162,7 @@ def _ref_analytic_radius(adaptor):
 # ----------------------------------------------------------------------------- recording
 
 
-NAMES = ["_check_curve", "_curves_to_pieces", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
+NAMES = ["_curves_to_pieces", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
          "_bezier_nets_2d", "_bezier_nets_3d", "_bezier_surface_net"]
 
 
@@ -250,9 +250,19 @@ def test_eval_pieces_matches_reference_on_odd_nets():
 
 
 def test_check_curve_matches_reference(recorded):
+    """_check_curve (the general path of the checks) against the code before its
+    speed-up, bit for bit, on every curve the extraction of the samples converted (since
+    session 13 the batched paths take all of them, so it is called here directly)."""
     rec, _ = recorded
-    for a, k, out in rec["_check_curve"]:
-        assert out == _ref_check_curve(*a, **k)
+    n = 0
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        for (curve, first, last, tol) in jobs:
+            pc, _, _ = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            if pc is not None:
+                assert topo._check_curve(curve, pc, first, last, dim, tol) == _ref_check_curve(curve, pc, first, last,
+                                                                                                dim, tol)
+                n += 1
+    assert n > 100
 
 
 def test_use_deviation_matches_reference(recorded):

@@ -535,13 +535,14 @@ def _check_curves(items, dim: int) -> list[float]:
                 continue
         elif (last - first) / 6 != 0:
             shape = ps[0].net.shape
-            if all(p.net.shape == shape and np.isfinite(p.net).all() and (p.net[:, -1] > 0.0).all() for p in ps):
+            if all(p.net.shape == shape for p in ps):
                 multi.setdefault(shape, []).append(i)
                 continue
         out[i] = _check_curve(curve, pc, first, last, dim, 0.0)
     for shape, idx in multi.items():
         for i, e in zip(idx, _check_pieces_many([items[i] for i in idx], shape)):
-            out[i] = e
+            # (None: a net not finite or a weight not positive: the general path)
+            out[i] = e if e is not None else _check_curve(*items[i], dim, 0.0)
     for shape, idx in groups.items():
         pieces = [items[i][1].pieces[0] for i in idx]
         ends = np.array([(p.t0, p.t1, items[i][2], items[i][3]) for p, i in zip(pieces, idx)])
@@ -572,7 +573,20 @@ def _check_pieces_many(items, shape: tuple) -> list[float]:
     parameters (5 per piece, 7 over the range, clipped) and OCC points; each parameter's
     piece and local parameter as :func:`_eval_pieces` finds them, all Bernstein rows in
     one call and all products in one contraction over the stacked nets (so the points
-    equal ``_eval_pieces``' to rounding; ``tests/test_extract_fast.py`` compares)."""
+    equal ``_eval_pieces``' to rounding; ``tests/test_extract_fast.py`` compares).  None
+    for a curve with a net that is not finite or a weight that is not positive."""
+    n1 = shape[0]
+    ok = []
+    for _, pc, _, _ in items:
+        Nc = np.concatenate([p.net for p in pc.pieces])
+        ok.append(bool(np.isfinite(Nc).all() and (Nc[:, -1] > 0.0).all()))
+    good = [it for it, g in zip(items, ok) if g]
+    vals = iter(_check_pieces_valid(good, shape) if good else [])
+    return [next(vals) if g else None for g in ok]
+
+
+def _check_pieces_valid(items, shape: tuple) -> list[float]:
+    """:func:`_check_pieces_many` of curves whose nets are all valid."""
     n1 = shape[0]
     ts, ks, s_all, nets = [], [], [], []
     base = 0
