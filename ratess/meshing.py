@@ -1387,6 +1387,8 @@ def _use_must(plan: _FacePlan, pcurve, crossings: np.ndarray | None = None) -> n
     computed, :func:`ratess.edges.knot_crossings_many`).  ``(J,)``, unsorted."""
     if crossings is None:
         crossings = knot_crossings(pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1])
+    if len(pcurve.pieces) == 1:  # no interior break: no jump, crease or break on a knot line
+        return np.array(crossings, dtype=np.float64)
     # (knot_crossings may leave out a crossing at a break: breaks on a knot line stay)
     return np.concatenate([_jump_breaks(pcurve), _crease_breaks(pcurve), _breaks_on_knots(plan, pcurve),
                            np.asarray(crossings, dtype=np.float64)])
