@@ -85,7 +85,10 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # what is left once the measured mismatch is taken off (see _Tessellator.set_boundary_eps).
 # Two mesher options ride along in the same dict (they are not tolerances):
 # "lattice": the a-priori grid steps are multiplied by this factor (the grid only seeds
-# the triangulation; refinement splits what the certificate rejects); "restricted":
+# the triangulation; refinement splits what the certificate rejects; 1.75 since session
+# 13, 2.0 before: the same triangles over the benchmark's 64 rows, 8 % less time, because
+# the degree-12 nets of parts kept in their own parameters have tight bounds, on which
+# twice the rule's step failed every lattice triangle; docs/benchmarks.md); "restricted":
 # triangles the patch-wide bounds reject are certified with the bounds of the patch
 # restricted to the triangle's parameter box (docs/guarantee.md, section 7).
 # "ruled": triangles of ruled patches (cylinders, cones, extrusions) may also be
@@ -100,7 +103,7 @@ SURFACE_METHODS = ("best", "new-tw", "new-t", "new-w", "new", "cheng")
 # mixed, docs/benchmarks.md "Lever 3, session 4").
 # "conic_seed": conic pieces of 3D curves are seeded by their exact chord distance;
 # "fill_gaps": the faces' mandatory edge samples replace seed samples (_fill_gaps).
-DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 2.0, "restricted": True,
+DEFAULT_SHARES = {"grid": 0.85, "sliver": 0.1, "lattice": 1.75, "restricted": True,
                   "ruled": True, "ruled_sliver": 0.35, "edge_spacing": 0.0, "ruled_whole": False,
                   "conic_seed": True, "fill_gaps": True, "revolution": True}
 
