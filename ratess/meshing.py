@@ -1476,8 +1476,14 @@ def _use_round_numpy(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
     else:
         counts = np.ones(len(duv), dtype=np.int64)
     sl, inside = _sliver(plan, pcurve, t, mid, cell=cell, uv=uv)
-    counts = np.maximum(counts, np.where((sl > plan.eps_sliver) | ~inside, 2, 1))
-    return _uclip(counts, 1, 64), sl, inside
+    return _split_counts(counts, sl, inside, plan.eps_sliver), sl, inside
+
+
+def _split_counts(counts_sp: np.ndarray, sl: np.ndarray, inside: np.ndarray, eps_sliver: float) -> np.ndarray:
+    """The sampler's split count of each interval (``(K,)`` each): its spacing count, at
+    least 2 where the sliver term exceeds the allowance or the hull leaves its cell,
+    clipped to 1..64."""
+    return _uclip(np.maximum(counts_sp, np.where((sl > eps_sliver) | ~inside, 2, 1)), 1, 64)
 
 
 def _c_arrays(plan: _FacePlan) -> tuple:
@@ -1532,8 +1538,7 @@ def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
             h[lower] = ha[lower]
             g = np.hypot(plan.grad[patch[lower], 0], plan.grad[patch[lower], 1])
             sl[lower] = h[lower] * g
-            c = np.maximum(counts_sp[lower], np.where((sl[lower] > plan.eps_sliver) | ~inside[lower], 2, 1))
-            counts[lower] = _uclip(c, 1, 64)
+            counts[lower] = _split_counts(counts_sp[lower], sl[lower], inside[lower], plan.eps_sliver)
     # _sliver's tightening where the patch-wide gradient bound is too coarse
     redo = np.nonzero((sl > plan.eps_sliver) & inside & (h > 0))[0]
     if len(redo):
@@ -1542,8 +1547,7 @@ def _use_round_compiled(plan: _FacePlan, pcurve, t: np.ndarray, spacing: float):
         r_ok = redo[ok]
         if len(r_ok):
             sl[r_ok] = np.minimum(sl[r_ok], h[r_ok] * np.hypot(g[ok, 0], g[ok, 1]))
-            c = np.maximum(counts_sp[r_ok], np.where((sl[r_ok] > plan.eps_sliver) | ~inside[r_ok], 2, 1))
-            counts[r_ok] = _uclip(c, 1, 64)
+            counts[r_ok] = _split_counts(counts_sp[r_ok], sl[r_ok], inside[r_ok], plan.eps_sliver)
     return counts, sl, inside
 
 
@@ -1779,13 +1783,9 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
         if conic:  # a quadratic piece: its exact chord distance (section 7, "Conic slivers")
             h, box, hc = chord_and_conic_bulge(pcurve, t)
             h = np.minimum(h, hc)
-            if pcurve.arc is not None:  # a native arc: its exact chord bound (section 7, "Native arcs")
-                h = np.minimum(h, arc_bulge(pcurve.arc, pcurve.error, t))
         else:
             h, box = chord_bulge(pcurve, t)
-        if ends is not None:
-            h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t) if uv is None else uv)
-        return h, box
+        return _bulge_tail(pcurve, t, h, box, ends, conic, uv)
     tb = np.unique(np.concatenate([t, inner]))
     if conic:
         hs, bs, hc = chord_and_conic_bulge(pcurve, tb)
@@ -1810,12 +1810,18 @@ def _bulge(pcurve, t: np.ndarray, ends: np.ndarray | None = None, conic: bool = 
     np.maximum.at(box[:, 1], owner, bs[:, 1])
     np.minimum.at(box[:, 2], owner, bs[:, 2])
     np.maximum.at(box[:, 3], owner, bs[:, 3])
+    return _bulge_tail(pcurve, t, h, box, ends, conic, pt)
+
+
+def _bulge_tail(pcurve, t: np.ndarray, h: np.ndarray, box: np.ndarray, ends, conic: bool, uv):
+    """:func:`_bulge`'s last steps on its ``h, box``: a native arc's exact chord bound
+    where smaller (with ``conic``; it holds across the pieces' breaks, which stand for one
+    circle or ellipse; docs/guarantee.md section 7, "Native arcs"), then the moved ends
+    joining the hull, as in ``chord_bulge`` (``uv``: ``evaluate(pcurve, t)`` when known)."""
     if conic and pcurve.arc is not None:
-        # a native arc: the bound of the whole interval holds across the breaks (the pieces
-        # stand for one circle or ellipse; section 7, "Native arcs")
         h = np.minimum(h, arc_bulge(pcurve.arc, pcurve.error, t))
-    if ends is not None:  # as in chord_bulge: the moved ends join the hull
-        h, box = join_moved_ends(h, box, ends, pt)
+    if ends is not None:
+        h, box = join_moved_ends(h, box, ends, evaluate(pcurve, t) if uv is None else uv)
     return h, box
 
 

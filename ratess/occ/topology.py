@@ -575,7 +575,6 @@ def _check_pieces_many(items, shape: tuple) -> list[float]:
     one call and all products in one contraction over the stacked nets (so the points
     equal ``_eval_pieces``' to rounding; ``tests/test_extract_fast.py`` compares).  None
     for a curve with a net that is not finite or a weight that is not positive."""
-    n1 = shape[0]
     ok = []
     for _, pc, _, _ in items:
         Nc = np.concatenate([p.net for p in pc.pieces])
