@@ -36,7 +36,7 @@ import numpy as np
 from .bezier import _bernstein
 
 __all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "cylinder_nets",
-           "cone_nets", "sphere_nets", "torus_nets", "surface_nets", "cell_net", "arc_bulge"]
+           "cone_nets", "sphere_nets", "torus_nets", "revolution_nets", "surface_nets", "cell_net", "arc_bulge"]
 
 #: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
 DEGREE = 12
@@ -217,6 +217,47 @@ def torus_nets(frame, R: float, r: float, u0: float, u1: float, v0: float, v1: f
 
     pats, bound = _tensor(us, vs, point)
     return pats, us, vs, bound + _rounding(frame[0], R, r)
+
+
+def revolution_nets(origin, axis, pieces, u0: float, u1: float):
+    """OCC's surface of revolution of a curve about the axis through ``origin (3,)`` along
+    the unit ``axis (3,)``: ``S(u, v) = O + a(v) A + cos u rho(v) + sin u A x rho(v)``,
+    with ``C(v) - O = a(v) A + rho(v)`` the curve split along and across the axis (OCC's
+    rotation by ``u``), on ``[u0, u1]`` and over the curve's Bézier ``pieces [(v0, v1,
+    net (m+1, 4))]`` (homogeneous, weights last).  Returns ``(patches [(u-span, v-span,
+    net (n+1, m+1, 4))], u knots, v knots, bound)``.
+
+    Rotation is affine, so each control point ``C_k`` of a piece is rotated with the
+    u-span's trig coefficients ``(c_i, s_i)``: ``net[i, k] = (w_k (O + a_k A + c_i rho_k +
+    s_i A x rho_k), w_k)``.  At ``(u, v)`` the net's point differs from the surface by
+    ``(c(u) - cos u) rho(v) + (s(u) - sin u) A x rho(v)``, whose length is ``|rho(v)|``
+    times that of the trig error (``rho`` and ``A x rho`` are orthogonal and of equal
+    length); ``rho(v)`` is a convex combination of the ``rho_k`` (positive weights), so
+    ``bound = max_k |rho_k| e_u`` plus rounding.  ``v`` is exact: the curve's own pieces."""
+    o = np.asarray(origin, dtype=np.float64)
+    A = np.asarray(axis, dtype=np.float64)
+    us = trig_spans(u0, u1)
+    vs = [float(pieces[0][0])] + [float(b) for _, b, _ in pieces]
+    rows = []  # per piece: (weights (m+1,), axial points (m+1, 3), rho (m+1, 3), A x rho (m+1, 3))
+    top = reach = 0.0
+    for _, _, net in pieces:
+        net = np.asarray(net, dtype=np.float64)
+        w = net[:, 3]
+        d = net[:, :3] / w[:, None] - o
+        a = d @ A
+        rho = d - a[:, None] * A
+        rows.append((w, o + a[:, None] * A, rho, np.cross(A, rho)))
+        top = max(top, float(np.max(np.linalg.norm(rho, axis=1))))
+        reach = max(reach, float(np.max(np.abs(a))))
+    out, worst = [], 0.0
+    for ua, ub in zip(us[:-1], us[1:]):
+        cu, eu = trig_coeffs(float(ua), float(ub))
+        for (va, vb, _), (w, axial, rho, arho) in zip(pieces, rows):
+            xyz = axial[None, :, :] + cu[:, None, :1] * rho[None, :, :] + cu[:, None, 1:] * arho[None, :, :]
+            net = np.concatenate([xyz * w[None, :, None], np.broadcast_to(w, xyz.shape[:2])[..., None]], axis=2)
+            out.append(((float(ua), float(ub)), (float(va), float(vb)), net))
+        worst = max(worst, top * eu)
+    return out, us, np.array(vs, dtype=np.float64), worst + _rounding(o, top, reach)
 
 
 def surface_nets(kind: str, frame, R: float, r: float, u0: float, u1: float, v0: float, v1: float):

@@ -54,9 +54,14 @@ def _ref_check_curve(curve, pc, first, last, dim, tol):
     return float(np.max(np.linalg.norm(ours - occ, axis=1)))
 
 
-def _ref_use_deviation(edge, face, surface, c2d, n=17):
+def _ref_use_deviation(edge, face, surface, c2d, n=17, ends_only=False):
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
+    if ends_only:
+        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+        ends = [surface.Value(*c2d.Value(t).Coord()).Distance(c3d.Value(t)) for t in (first, last)]
+        mag = max(abs(x) for t in (first, last) for x in c3d.Value(t).Coord())
+        return max(0.0, *ends), tol, mag
     if BRep_Tool.Degenerated_s(edge):
         v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
         TopExp.Vertices_s(edge, v1, v2)
@@ -185,6 +190,10 @@ def recorded():
         for name in FILES:
             doc = rd.load(SAMPLES / name)
             docs.append((doc, topo.extract(doc)))
+        # freeform's part NurbsConverted as before session 14 (kept in its own parameters
+        # now): its lines become degree-1 B-splines, the polynomial 3D nets compared below
+        mp.setattr(topo, "NATIVE", False)
+        topo.extract(rd.load(SAMPLES / "freeform.step"))
     finally:
         mp.undo()
     for n in NAMES:
@@ -269,15 +278,27 @@ def test_use_deviation_matches_reference(recorded):
     rec, _ = recorded
     cache: dict = {}
     owner = None
+    n_affine = [0]
     for a, k, out in rec["use_deviation"]:
         if k.get("cache") is not owner:  # a new extract() call: edge indices start anew
             owner, cache = k.get("cache"), {}
         ref = _ref_use_deviation(*a[:4])
-        assert out == ref or (math.isnan(out[0]) and math.isnan(ref[0]) and out[1] == ref[1])
+        edge, _, surface, c2d = a[:4]
+        if not BRep_Tool.Degenerated_s(edge) and topo._affine_use(BRep_Tool.Curve_s(edge, 0.0, 0.0), surface, c2d):
+            # measured at the two ends (exact for an affine difference): the 17-point
+            # value is no larger, up to rounding of the coordinates
+            d2, tol2, mag = _ref_use_deviation(*a[:4], ends_only=True)
+            assert out == (d2, tol2) and tol2 == ref[1]
+            assert ref[0] <= d2 + 1e-12 * (1.0 + mag), (ref, d2, mag)
+            n_affine[0] += 1
+            ref = (d2, tol2)
+        else:
+            assert out == ref or (math.isnan(out[0]) and math.isnan(ref[0]) and out[1] == ref[1])
         # and with a fresh cache of our own, keyed as extract() keys it
         again = topo.use_deviation(*a[:4], cache=cache, key=k.get("key"))
         assert again == ref or (math.isnan(again[0]) and math.isnan(ref[0]))
     assert any(k.get("cache") for _, k, _ in rec["use_deviation"])  # the cache was used
+    assert 0 < n_affine[0] < len(rec["use_deviation"])  # both paths were taken
 
 
 def test_check_patches_matches_reference(recorded):

@@ -179,3 +179,38 @@ def test_arc_bulge_on_degenerate_input():
     assert N.arc_bulge(1.0, 0.0, np.array([0.0])).shape == (0,)
     h = N.arc_bulge(2.0, 0.0, np.array([0.0, 0.0, math.pi, 2.0 * math.pi + 0.5]))
     assert h[0] == 0.0 and h[1] == pytest.approx(2.0) and h[2] == math.inf
+
+
+@given(st.integers(0, 10**6), _ANGLE, st.floats(1e-2, 2 * math.pi), st.integers(1, 3), st.integers(1, 5))
+def test_surfaces_of_revolution_within_their_bound(seed, u0, du, n_pieces, degree):
+    """A rational curve's revolution about a random axis (session 14): the nets against
+    Rodrigues' rotation of the curve's exact points, at equal ``(u, v)``."""
+    rng = np.random.default_rng(seed)
+    O = rng.normal(size=3) * 10.0 ** rng.uniform(-2, 3)
+    A = rng.normal(size=3)
+    A /= np.linalg.norm(A)
+    scale = 10.0 ** rng.uniform(-2, 3)
+    breaks = np.cumsum(np.concatenate([[rng.uniform(-5, 5)], rng.uniform(0.1, 3.0, n_pieces)]))
+    pieces = []
+    for a, b in zip(breaks[:-1], breaks[1:]):
+        w = rng.uniform(0.2, 3.0, degree + 1)
+        pts = O + rng.normal(size=(degree + 1, 3)) * scale
+        if pieces:  # C0 at the breaks, as a curve's pieces join
+            pts[0] = pieces[-1][2][-1, :3] / pieces[-1][2][-1, 3]
+        pieces.append((float(a), float(b), np.concatenate([pts * w[:, None], w[:, None]], axis=1)))
+    pats, us, vs, bound = N.revolution_nets(O, A, pieces, u0, u0 + du)
+    assert us[0] == u0 and us[-1] == u0 + du and vs.tolist() == breaks.tolist()
+    assert len(pats) == (len(us) - 1) * n_pieces
+
+    def true_fn(u, v):
+        out = np.empty((len(u), 3))
+        for a, b, net in pieces:
+            sel = (v >= a) & (v <= b)
+            d = curve_eval(net, (v[sel] - a) / (b - a)) - O
+            c, s = np.cos(u[sel])[:, None], np.sin(u[sel])[:, None]
+            out[sel] = O + c * d + s * np.cross(A, d) + (1.0 - c) * (d @ A)[:, None] * A
+        return out
+
+    _check_surface(pats, bound, true_fn)
+    reach = max(float(np.abs(net[:, :3] / net[:, 3:] - O).max()) for _, _, net in pieces)
+    assert bound <= 3e-13 * 2.0 * reach + 1e-13 * (np.abs(O).max() + 4.0 * reach)

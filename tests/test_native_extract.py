@@ -106,12 +106,29 @@ def test_the_switch_off_converts_as_before(monkeypatch):
     assert 0.5 <= n_on / n_off <= 1.5, (n_on, n_off)
 
 
-def test_a_part_with_another_surface_kind_is_converted(samples_dir):
-    """The vase (a surface of revolution) is not a kind native pieces cover: its part is
-    NurbsConverted, exactly as before."""
+def test_a_surface_of_revolution_is_kept_in_its_own_parameters(samples_dir):
+    """The vase (a B-spline profile revolved; session 14): its revolution faces are kept,
+    trig pieces in ``u`` and the profile's own pieces in ``v``, with a proven bound as
+    conversion error; the mesh is certified, watertight and within tol by OCC."""
     conv = ratess.convert(samples_dir / "vase.step", tol_rel=2e-3)
-    assert not any(f.native for f in conv.model.faces)
-    assert all(f.conversion_error == 0.0 for f in conv.model.faces)
+    rev = [f for f in conv.model.faces if f.surface_type == "revolution"]
+    assert rev and all(f.native for f in rev)
+    size = ratess.api.model_diagonal(conv.model)
+    assert all(0.0 < f.conversion_error <= 1e-10 * size for f in rev)
+    assert any(np.any(p.net[..., 3] != 1.0) for f in rev for p in f.patches)  # the profile is rational
+    _check(conv, conv.result.tol)
+
+
+def test_a_revolution_whose_pcurves_miss_their_edges_is_converted(corpus_dir):
+    """Corpus bug32596: the file's pcurves on its surfaces of revolution are off their
+    edges by up to 0.008 (hundreds of times the edge tolerances).  Kept as they are, that
+    mismatch would count in every bound; its part is NurbsConverted instead (which
+    re-projects them), as before session 14, and no face reports a mismatch."""
+    conv = ratess.convert(corpus_dir / "occt" / "bug32596_abc_0_13.step", tol_rel=1e-2)
+    rev = [f for f in conv.model.faces if f.surface_type == "revolution"]
+    assert rev and not any(f.native for f in conv.model.faces)
+    assert not any("surface(pcurve(t))" in p for f in conv.model.faces for p in f.problems)
+    assert conv.result.certified
 
 
 def test_the_bracket_pcurves_still_meet_their_edges(samples_dir):

@@ -59,6 +59,8 @@ from OCP.Geom import (
     Geom_Plane,
     Geom_RectangularTrimmedSurface,
     Geom_SphericalSurface,
+    Geom_SurfaceOfLinearExtrusion,
+    Geom_SurfaceOfRevolution,
     Geom_ToroidalSurface,
     Geom_TrimmedCurve,
 )
@@ -344,9 +346,10 @@ def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
 
 def _native_surface(base, analytic, uv_bounds):
     """``(patches, u_knots, v_knots, u_cont, v_cont, bound)`` of a plane, cylinder, cone,
-    sphere or torus over ``uv_bounds`` in its own parameters (:mod:`ratess.native`; the
-    four curved ones from their ``analytic`` description, ``Face.analytic``), or None for
-    any other surface or an empty range.  ``bound``: the proven distance from the true
+    sphere, torus or surface of revolution (of a line, B-spline or Bézier curve) over
+    ``uv_bounds`` in its own parameters (:mod:`ratess.native`; the four curved ones from
+    their ``analytic`` description, ``Face.analytic``), or None for any other surface or
+    an empty range.  ``bound``: the proven distance from the true
     surface at equal parameters (the face's conversion error; 0 for a plane)."""
     umin, umax, vmin, vmax = uv_bounds
     if not (umax > umin and vmax > vmin):
@@ -358,6 +361,20 @@ def _native_surface(base, analytic, uv_bounds):
         net = np.concatenate([np.array(corner), np.ones((2, 2, 1))], axis=2)
         return ([Patch(net, (float(umin), float(umax)), (float(vmin), float(vmax)), (0, 0))],
                 np.array([umin, umax], dtype=np.float64), np.array([vmin, vmax], dtype=np.float64), [], [], 0.0)
+    if isinstance(base, Geom_SurfaceOfRevolution):
+        # the basis curve's own pieces in v (exact), the rotation's trig pieces in u
+        if not isinstance(_unwrap_curve(base.BasisCurve(), Geom_TrimmedCurve),
+                          (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve)):
+            return None
+        pc, probs, _ = _pieces_unchecked(base.BasisCurve(), vmin, vmax, 3, 1e-9)
+        if pc is None or probs:
+            return None  # (a v range beyond the curve's: OCC's conversion reports it)
+        ax = base.Axis()
+        pats, us, vs, bound = native.revolution_nets(_xyz(ax.Location()), _xyz(ax.Direction()),
+                                                     [(p.t0, p.t1, p.net) for p in pc.pieces], umin, umax)
+        nv = len(vs) - 1
+        patches = [Patch(net, ur, vr, (k // nv, k % nv)) for k, (ur, vr, net) in enumerate(pats)]
+        return patches, us, vs, [0] * (len(us) - 2), list(pc.continuity), float(bound)
     curved = (Geom_CylindricalSurface, Geom_ConicalSurface, Geom_SphericalSurface, Geom_ToroidalSurface)
     if not isinstance(base, curved) or analytic is None:
         return None
@@ -791,6 +808,22 @@ def _extrapolation_gap(surface, axis: int, beyond: float, edge: float, uv_bounds
     return worst
 
 
+def _exact_extrusion(base) -> bool:
+    """True for a surface of linear extrusion ``S(u, v) = C(u) + v D`` whose basis curve
+    ``C`` is a line, B-spline or Bézier curve (through trimmed curves): OCC's B-spline
+    conversion of such a surface (``GeomConvert::SurfaceToBSplineSurface``) is exact and
+    keeps both parameters (``C``'s B-spline form, segmented to the face's ``u`` range,
+    times a degree-1 ``v``), so the face's own pcurves stay valid (session 14; the
+    conversion is checked against OCC's surface like any other, and
+    tests/test_native.py compares it densely)."""
+    if not isinstance(base, Geom_SurfaceOfLinearExtrusion):
+        return False
+    curve = base.BasisCurve()
+    while isinstance(curve, Geom_TrimmedCurve):
+        curve = curve.BasisCurve()
+    return isinstance(curve, (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve))
+
+
 def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: float = 0.0):
     """Split a located OCC surface into rational Bézier patches covering ``uv_bounds``.
 
@@ -807,6 +840,14 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
         bs = base
     elif isinstance(base, Geom_BezierSurface):
         bs = GeomConvert.SurfaceToBSplineSurface_s(base)
+    elif _exact_extrusion(base):
+        # the basis curve's own range where the face's u range passes it (a
+        # non-periodic curve): the patches' extension below covers the excess, checked
+        u0, u1 = umin, umax
+        if not base.IsUPeriodic():
+            c0, c1, _, _ = base.Bounds()
+            u0, u1 = max(umin, c0), min(umax, c1)
+        bs = GeomConvert.SurfaceToBSplineSurface_s(Geom_RectangularTrimmedSurface(base, u0, u1, vmin, vmax))
     else:
         trimmed = Geom_RectangularTrimmedSurface(base, umin, umax, vmin, vmax)
         bs = GeomConvert.SurfaceToBSplineSurface_s(trimmed)
@@ -1040,21 +1081,32 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
 
     ``cache`` (a dict) with ``key`` (the edge's identity, say its index in the model's
     edge map) keeps the 3D points of the edge at the ``n`` parameters for the edge's other
-    uses with the same parameter range (the same OCC evaluations, made once)."""
+    uses with the same parameter range (the same OCC evaluations, made once).
+
+    A straight edge whose pcurve is a line on a plane, or a line of constant ``u`` on a
+    cylinder or cone (:func:`_affine_use`), is measured at its two ends only: there
+    ``edge(t) - surface(pcurve(t))`` is affine in ``t``, so its norm is convex and its
+    maximum over the whole range is at an end (exactly; the ``n`` parameters include both
+    ends, so the ``n``-point value cannot be larger, up to rounding)."""
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
+    c3d = None
+    if not BRep_Tool.Degenerated_s(edge):
+        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+        if c3d is not None and _affine_use(c3d, surface, c2d):
+            cval, sval, value = c2d.Value, surface.Value, c3d.Value
+            return max([0.0, *(sval(*cval(t).Coord()).Distance(value(t)) for t in (first, last))]), tol
     ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
     ck = (key, first, last, n) if cache is not None and key is not None else None
     refs = cache.get(ck) if ck is not None else None
     if refs is None:
-        if BRep_Tool.Degenerated_s(edge):
+        if c3d is None and BRep_Tool.Degenerated_s(edge):
             v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
             TopExp.Vertices_s(edge, v1, v2)
             if v1.IsNull():
                 return math.nan, tol
             refs = [BRep_Tool.Pnt_s(v1)] * len(ts)
         else:
-            c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
             if c3d is None:
                 return math.nan, tol
             value = c3d.Value
@@ -1066,6 +1118,20 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     dist = [sval(u, v).Distance(ref) for (u, v), ref in zip(uvs, refs)]
     # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
     return max([0.0, *dist]), tol
+
+
+def _affine_use(c3d, surface, c2d) -> bool:
+    """True when ``c3d`` is a line and ``surface(c2d(t))`` affine in ``t``: ``c2d`` a line
+    on a plane, or a line of constant ``u`` (direction ``(0, ±1)``) on a cylinder or cone,
+    whose ``v`` runs along a straight generator at unit speed."""
+    if not isinstance(c3d, Geom_Line) or not isinstance(c2d, Geom2d_Line):
+        return False
+    base = surface
+    while isinstance(base, Geom_RectangularTrimmedSurface):
+        base = base.BasisSurface()
+    if isinstance(base, Geom_Plane):
+        return True
+    return isinstance(base, (Geom_CylindricalSurface, Geom_ConicalSurface)) and c2d.Direction().X() == 0.0
 
 
 def _uv_tol(cf, check_rtol: float) -> float:
@@ -1417,21 +1483,27 @@ def _extract_edge(index: int, edge, vertex_map, tol: float, ptol: float, problem
 # --------------------------------------------------------------------------- extract
 
 
-def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_pcurves: tuple = ()) -> bool:
-    """True when ``shape`` has faces and every face's surface type is in ``surfaces``,
+def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_pcurves: tuple = (),
+                  swept_bases: tuple = (), swept_ok=None) -> bool:
+    """True when ``shape`` has faces and every face's surface type is in ``surfaces`` (or
+    is a surface of linear extrusion or of revolution whose basis curve's type is in
+    ``swept_bases`` and, with ``swept_ok``, for which ``swept_ok(face)`` holds),
     every non-degenerate edge's curve type in ``curves`` and every pcurve's type in
     ``pcurves`` (or, on a plane, in ``plane_pcurves``); False on anything OCC raises."""
     from OCP.BRepAdaptor import BRepAdaptor_Curve, BRepAdaptor_Curve2d
 
     plane = GeomAbs_SurfaceType.GeomAbs_Plane
+    swept = (GeomAbs_SurfaceType.GeomAbs_SurfaceOfExtrusion, GeomAbs_SurfaceType.GeomAbs_SurfaceOfRevolution)
     try:
         faces = _explore(shape, TopAbs_FACE)
         if not faces:
             return False
         for f in faces:
             face = TopoDS.Face(f)
-            st = BRepAdaptor_Surface(face).GetType()
-            if st not in surfaces:
+            adaptor = BRepAdaptor_Surface(face)
+            st = adaptor.GetType()
+            if st not in surfaces and not (st in swept and adaptor.BasisCurve().GetType() in swept_bases
+                                           and (swept_ok is None or swept_ok(face))):
                 return False
             for e in _explore(face, TopAbs_EDGE):
                 edge = TopoDS.Edge(e)
@@ -1445,13 +1517,36 @@ def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_p
     return True
 
 
-def _native_ok(proto) -> bool:
+def _uses_meet(face, factor: float) -> bool:
+    """True when every edge use of ``face`` has its pcurve on the surface within
+    ``factor`` times the edge tolerance of its 3D curve (:func:`use_deviation`)."""
+    fwd = TopoDS.Face(face.Oriented(TopAbs_FORWARD))
+    surface = BRep_Tool.Surface_s(fwd)
+    for e in _explore(fwd, TopAbs_EDGE):
+        edge = TopoDS.Edge(e)
+        c2d = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
+        if c2d is None:
+            return False
+        dev, etol = use_deviation(edge, fwd, surface, c2d)
+        if not dev <= factor * etol:
+            return False
+    return True
+
+
+def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
     """True when ``proto`` can be kept in its own parameters (:mod:`ratess.native`,
     session 12) instead of being NurbsConverted: every face a plane, cylinder, cone,
-    sphere, torus, B-spline or Bézier surface; every edge curve a line, circle, ellipse,
-    B-spline or Bézier curve; every pcurve a line, B-spline or Bézier curve, or, on a
-    plane, a circle or an ellipse.  Then no curve changes its parameter, so every pcurve
-    (the file's own) still meets the edge curves it did, and nothing is re-projected."""
+    sphere, torus, B-spline or Bézier surface, or a linear extrusion or a revolution of a
+    line, B-spline or Bézier curve (session 14: :func:`_exact_extrusion`,
+    :func:`ratess.native.revolution_nets`); every edge curve a line,
+    circle, ellipse, B-spline or Bézier curve; every pcurve a line, B-spline or Bézier
+    curve, or, on a plane, a circle or an ellipse.  Then no curve changes its parameter,
+    so every pcurve (the file's own) still meets the edge curves it did, and nothing is
+    re-projected.  The swept faces' pcurves must also meet their edges within
+    ``use_tol_factor`` times the edge tolerances (:func:`_uses_meet`): a file whose own
+    pcurves there are off (corpus bug32596, up to 0.008 on a 71 mm part) is converted
+    as before, NurbsConvert re-projecting them (which a tight tolerance needs: the
+    mismatch counts in every face's bound)."""
     from OCP.GeomAbs import GeomAbs_CurveType as C
 
     S = GeomAbs_SurfaceType
@@ -1459,7 +1554,8 @@ def _native_ok(proto) -> bool:
     conics = (C.GeomAbs_Circle, C.GeomAbs_Ellipse)
     return _kinds_within(proto, (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_Sphere,
                                  S.GeomAbs_Torus, S.GeomAbs_BSplineSurface, S.GeomAbs_BezierSurface),
-                         splines + conics, splines, conics)
+                         splines + conics, splines, conics, splines,
+                         lambda face: _uses_meet(face, use_tol_factor))
 
 
 def _already_spline(proto) -> bool:
@@ -1581,7 +1677,8 @@ def _convert_pieces(pieces: list, workers: int) -> list:
     return out
 
 
-def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[list[_Region]]:
+def _convert(protos: list, model_problems: list[str], workers: int = 1,
+             use_tol_factor: float = 10.0) -> list[list[_Region]]:
     """NurbsConvert the prototypes (those that are not B-spline already; of a prototype,
     the faces :func:`_faces_to_convert` names): together in one call, or in pieces
     (:func:`_pieces`, :func:`_convert_pieces`) for a larger document; on failure one by
@@ -1591,7 +1688,7 @@ def _convert(protos: list, model_problems: list[str], workers: int = 1) -> list[
     out: list[list[_Region]] = [[] for _ in protos]
     jobs = []
     for k, p in enumerate(protos):
-        if NATIVE and _native_ok(p):
+        if NATIVE and _native_ok(p, use_tol_factor):
             continue  # kept in its own parameters: nothing to convert
         pick = _faces_to_convert(p)  # (one pass over the faces: _already_spline of each)
         if pick == []:
@@ -1755,7 +1852,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         if key not in proto_index:
             proto_index[key] = len(protos)
             protos.append(part.shape.Located(TopLoc_Location()))
-    regions = _convert(protos, model_problems, resolve_workers(workers))
+    regions = _convert(protos, model_problems, resolve_workers(workers), use_tol_factor)
 
     # the model's numbering: the maps of the original located parts (the converted images
     # have the same structure, so the same order), converted images recorded against them
