@@ -35,7 +35,7 @@ import numpy as np
 
 from .bezier import _bernstein
 
-__all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "cylinder_nets",
+__all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "hyperbola_pieces", "cylinder_nets",
            "cone_nets", "sphere_nets", "torus_nets", "revolution_nets", "surface_nets", "cell_net", "arc_bulge"]
 
 #: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
@@ -130,6 +130,39 @@ def circle_pieces(origin, xdir, ydir, rx: float, ry: float, t0: float, t1: float
         out.append((float(a), float(b), np.concatenate([pts, np.ones((len(pts), 1))], axis=1)))
         worst = max(worst, max(abs(rx), abs(ry)) * e)
     return out, worst + _rounding(o, rx, ry)
+
+
+def hyperbola_pieces(origin, xdir, ydir, a: float, b: float, t0: float, t1: float):
+    """OCC's hyperbola ``origin + a cosh t xdir + b sinh t ydir`` on ``[t0, t1]`` as
+    polynomial pieces in ``t`` (session 14): ``([(ta, tb, net (n+1, d+1))], bound)`` as
+    :func:`circle_pieces` gives them.  On each span (:func:`trig_spans`) ``(cosh, sinh)``
+    is interpolated at the span's Lobatto points; each component ``f`` has ``|f^(n+1)| <=
+    cosh T`` there (``T`` the span's largest ``|t|``), so the remainder is at most
+    ``(h/2)^(n+1) cosh T / (2^(n-1) (n+1)!)`` a component, and the solve's residuals add
+    ``Lambda_n max |r_k|`` (module docstring); the point error is at most ``|a| + |b|``
+    times the larger of the two components' bounds."""
+    o, x, y = (np.asarray(v, dtype=np.float64) for v in (origin, xdir, ydir))
+    n = DEGREE
+    lebesgue = 1.0 + 2.0 / math.pi * math.log(n + 1)
+    ts = trig_spans(t0, t1)
+    out, worst, top = [], 0.0, 0.0
+    for ta, tb in zip(ts[:-1], ts[1:]):
+        ta, tb = float(ta), float(tb)
+        h = tb - ta
+        xs = ta + _lobatto(h, n)
+        xs[-1] = tb
+        B = _bernstein(n, (xs - ta) / h)
+        f = np.stack([np.cosh(xs), np.sinh(xs)], axis=1)
+        c = np.linalg.solve(B, f)
+        resid = float(np.max(np.abs(B @ c - f)))
+        big = math.cosh(max(abs(ta), abs(tb)))
+        remainder = (0.5 * h) ** (n + 1) * big / (2.0 ** (n - 1) * math.factorial(n + 1))
+        e = remainder + lebesgue * resid + _ROUNDING * big
+        pts = o + (a * c[:, :1]) * x + (b * c[:, 1:]) * y
+        out.append((ta, tb, np.concatenate([pts, np.ones((len(pts), 1))], axis=1)))
+        worst = max(worst, (abs(a) + abs(b)) * e)
+        top = max(top, big)
+    return out, worst + _rounding(o, a * top, b * top)
 
 
 def _tensor(u_spans, v_spans, point):

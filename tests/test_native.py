@@ -214,3 +214,25 @@ def test_surfaces_of_revolution_within_their_bound(seed, u0, du, n_pieces, degre
     _check_surface(pats, bound, true_fn)
     reach = max(float(np.abs(net[:, :3] / net[:, 3:] - O).max()) for _, _, net in pieces)
     assert bound <= 3e-13 * 2.0 * reach + 1e-13 * (np.abs(O).max() + 4.0 * reach)
+
+
+@given(st.integers(0, 10**6), st.floats(1e-3, 1e3), st.floats(0.05, 2.0), st.floats(-5.0, 5.0), st.floats(1e-3, 6.0),
+       st.booleans())
+def test_hyperbolas_within_their_bound(seed, a, ratio, t0, length, planar):
+    """OCC's hyperbola ``O + a cosh t X + b sinh t Y`` as pieces in ``t`` (session 14),
+    against the exact points at equal ``t``; the bound is no blanket."""
+    fr = _frame(seed)
+    O, X, Y = (fr[0][:2], np.array([1.0, 0.0]), np.array([0.0, 1.0])) if planar else fr[:3]
+    b = a * ratio
+    t1 = t0 + length
+    pieces, bound = N.hyperbola_pieces(O, X, Y, a, b, t0, t1)
+    assert pieces[0][0] == t0 and pieces[-1][1] == t1
+    worst = 0.0
+    for ta, tb, net in pieces:
+        s = np.linspace(0.0, 1.0, 257)
+        t = ta + s * (tb - ta)
+        ref = O + (a * np.cosh(t))[:, None] * X + (b * np.sinh(t))[:, None] * Y
+        worst = max(worst, float(np.linalg.norm(curve_eval(net, s) - ref, axis=1).max()))
+    assert worst <= bound
+    big = math.cosh(max(abs(t0), abs(t1)))
+    assert bound <= 1e-11 * (a + b) * big + 1e-13 * (np.abs(O).max() + (a + b) * big)

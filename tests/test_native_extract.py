@@ -139,3 +139,18 @@ def test_the_bracket_pcurves_still_meet_their_edges(samples_dir):
     tol_model = conv.model.max_tolerance
     assert max(rep.mismatch for rep in conv.result.faces) <= 10.0 * tol_model + 1e-9
     assert math.isfinite(conv.result.bound) and conv.result.certified
+
+
+def test_a_part_with_hyperbolas_is_kept(corpus_dir, monkeypatch):
+    """Corpus repatch-hpdc: two hyperbola edges (one with a hyperbola pcurve on a plane)
+    had sent its whole part through NurbsConvert (1.5 s of its 2.6 s extraction); kept
+    in its own parameters since session 14, the hyperbolas as pieces in their own ``t``
+    within a proven bound, and the mesh certified and within tol by OCC."""
+    calls = []
+    real = T.BRepBuilderAPI_NurbsConvert
+    monkeypatch.setattr(T, "BRepBuilderAPI_NurbsConvert", lambda *a: calls.append(a) or real(*a))
+    conv = ratess.convert(corpus_dir / "asitus" / "repatch-hpdc.stp", tol_rel=1e-2, allow_partial=True)
+    assert calls == []
+    hyp = [e for e in conv.model.edges if e.curve is not None and e.curve.error > 0.0 and e.curve.arc is None]
+    assert hyp and all(e.curve.error <= 1e-9 for e in hyp)
+    _check(conv, conv.result.tol)

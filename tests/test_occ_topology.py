@@ -365,24 +365,29 @@ def test_periodic_curve_pieces_keep_the_parameter(t0, t1):
 
 
 def test_reparameterizing_conversions_are_reported():
-    """A hyperbola converts to a rational B-spline whose parameter is not the hyperbola's:
-    the mismatch is detected and reported, never passed on silently.  Circles and
-    ellipses keep their own parameter (ratess.native, session 12): the pieces meet OCC's
-    curve at equal parameters within their proven bound, reported as ``error``."""
-    from OCP.Geom import Geom_Circle, Geom_Ellipse, Geom_Hyperbola
-    from OCP.Geom2d import Geom2d_Circle, Geom2d_Ellipse
-    from OCP.gp import gp_Ax2, gp_Ax2d, gp_Ax22d, gp_Dir2d
+    """An offset circle converts to a B-spline whose parameter is not the curve's: the
+    mismatch is detected and reported, never passed on silently.  Circles, ellipses
+    (ratess.native, session 12) and hyperbolas (session 14; before, the example of this
+    test) keep their own parameter: the pieces meet OCC's curve at equal parameters within
+    their proven bound, reported as ``error``."""
+    from OCP.Geom import Geom_Circle, Geom_Ellipse, Geom_Hyperbola, Geom_OffsetCurve
+    from OCP.Geom2d import Geom2d_Circle, Geom2d_Ellipse, Geom2d_Hyperbola
+    from OCP.gp import gp_Ax2, gp_Ax2d, gp_Ax22d, gp_Dir, gp_Dir2d
 
-    _, problems = topo.curve_to_pieces(Geom_Hyperbola(gp_Ax2(), 3.0, 2.0), -1.0, 1.5, 3, 1e-9, 1e-9)
+    offset = Geom_OffsetCurve(Geom_Circle(gp_Ax2(), 2.0), 0.5, gp_Dir(0, 0, 1))
+    _, problems = topo.curve_to_pieces(offset, 0.0, 3.0, 3, 1e-9, 1e-9)
     assert any("parameterization" in p for p in problems)
-    for curve, dim, (t0, t1) in ((Geom_Circle(gp_Ax2(), 2.0), 3, (0.0, 3.0)),
+    for curve, dim, (t0, t1) in ((Geom_Hyperbola(gp_Ax2(), 3.0, 2.0), 3, (-1.0, 1.5)),
+                                 (Geom2d_Hyperbola(gp_Ax2d(gp_Pnt2d(1, -2), gp_Dir2d(0.6, 0.8)), 2.0, 5.0), 2,
+                                  (-2.5, 0.5)),
+                                 (Geom_Circle(gp_Ax2(), 2.0), 3, (0.0, 3.0)),
                                  (Geom_Ellipse(gp_Ax2(), 3.0, 1.0), 3, (-4.0, 5.0)),
                                  (Geom2d_Circle(gp_Ax2d(gp_Pnt2d(0, 0), gp_Dir2d(1, 0)), 1.0), 2, (0.5, 2.0)),
                                  (Geom2d_Ellipse(gp_Ax22d(gp_Pnt2d(1, 2), gp_Dir2d(0, 1), gp_Dir2d(-1, 0)), 4.0, 2.0), 2,
                                   (1.0, 9.0))):
         pc, problems = topo.curve_to_pieces(curve, t0, t1, dim, 1e-9, 1e-9)
         assert problems == [] and pc.t_range == (t0, t1)
-        assert 0.0 < pc.error < 1e-12
+        assert 0.0 < pc.error < 1e-12 * (1.0 + abs(np.asarray(curve_points(pc, np.array([t0, t1])))).max())
         t = np.linspace(t0, t1, 41)
         occ = np.array([curve.Value(float(x)).Coord() for x in t])
         assert np.abs(curve_points(pc, t) - occ).max() <= pc.error

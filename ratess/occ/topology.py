@@ -55,6 +55,7 @@ from OCP.Geom import (
     Geom_ConicalSurface,
     Geom_CylindricalSurface,
     Geom_Ellipse,
+    Geom_Hyperbola,
     Geom_Line,
     Geom_Plane,
     Geom_RectangularTrimmedSurface,
@@ -69,6 +70,7 @@ from OCP.Geom2d import (
     Geom2d_BSplineCurve,
     Geom2d_Circle,
     Geom2d_Ellipse,
+    Geom2d_Hyperbola,
     Geom2d_Line,
     Geom2d_TrimmedCurve,
 )
@@ -323,8 +325,9 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
 
 
 def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
-    """A circle or an ellipse on ``[first, last]`` as polynomial pieces in its own
-    (angular) parameter (:func:`ratess.native.circle_pieces`), ``error`` its proven bound.
+    """A circle, an ellipse or a hyperbola on ``[first, last]`` as polynomial pieces in
+    its own parameter (:func:`ratess.native.circle_pieces`,
+    :func:`ratess.native.hyperbola_pieces`), ``error`` its proven bound.
     OCC's own conversion (``CurveToBSplineCurve``) changes the parameter, which the
     curves on surfaces sharing it do not follow (session 12)."""
     pos = curve.Position()
@@ -334,6 +337,12 @@ def _conic_pieces(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     else:
         vec = [(o.X(), o.Y()), (pos.XDirection().X(), pos.XDirection().Y()),
                (pos.YDirection().X(), pos.YDirection().Y())]
+    if isinstance(curve, (Geom_Hyperbola, Geom2d_Hyperbola)):
+        # (session 14) no arc: the chord bounds of ratess.native.arc_bulge are an ellipse's
+        pieces, bound = native.hyperbola_pieces(*vec, float(curve.MajorRadius()), float(curve.MinorRadius()),
+                                                float(first), float(last))
+        return PiecewiseCurve([BezierCurvePiece(a, b, net) for a, b, net in pieces], [0] * (len(pieces) - 1),
+                              error=float(bound))
     if isinstance(curve, (Geom_Circle, Geom2d_Circle)):
         rx = ry = curve.Radius()
     else:
@@ -698,7 +707,8 @@ def _pieces_unchecked(curve, first: float, last: float, dim: int, ptol: float):
     base = _unwrap_curve(curve, trimmed)
     if isinstance(base, line_t):
         pc = _line_piece(base, first, last, dim)
-    elif isinstance(base, (Geom_Circle, Geom_Ellipse) if dim == 3 else (Geom2d_Circle, Geom2d_Ellipse)):
+    elif isinstance(base, (Geom_Circle, Geom_Ellipse, Geom_Hyperbola) if dim == 3
+                    else (Geom2d_Circle, Geom2d_Ellipse, Geom2d_Hyperbola)):
         pc = _conic_pieces(base, first, last, dim)
     else:
         if isinstance(base, bs_t):
@@ -1539,8 +1549,8 @@ def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
     sphere, torus, B-spline or Bézier surface, or a linear extrusion or a revolution of a
     line, B-spline or Bézier curve (session 14: :func:`_exact_extrusion`,
     :func:`ratess.native.revolution_nets`); every edge curve a line,
-    circle, ellipse, B-spline or Bézier curve; every pcurve a line, B-spline or Bézier
-    curve, or, on a plane, a circle or an ellipse.  Then no curve changes its parameter,
+    circle, ellipse, hyperbola (session 14), B-spline or Bézier curve; every pcurve a
+    line, B-spline or Bézier curve, or, on a plane, a circle, an ellipse or a hyperbola.  Then no curve changes its parameter,
     so every pcurve (the file's own) still meets the edge curves it did, and nothing is
     re-projected.  The swept faces' pcurves must also meet their edges within
     ``use_tol_factor`` times the edge tolerances (:func:`_uses_meet`): a file whose own
@@ -1551,7 +1561,7 @@ def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
 
     S = GeomAbs_SurfaceType
     splines = (C.GeomAbs_Line, C.GeomAbs_BSplineCurve, C.GeomAbs_BezierCurve)
-    conics = (C.GeomAbs_Circle, C.GeomAbs_Ellipse)
+    conics = (C.GeomAbs_Circle, C.GeomAbs_Ellipse, C.GeomAbs_Hyperbola)
     return _kinds_within(proto, (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_Sphere,
                                  S.GeomAbs_Torus, S.GeomAbs_BSplineSurface, S.GeomAbs_BezierSurface),
                          splines + conics, splines, conics, splines,
