@@ -24,6 +24,7 @@ items are too few to pay for the forks, the loop runs serially in the caller.
 
 from __future__ import annotations
 
+import gc
 import os
 import pickle
 import sys
@@ -155,6 +156,11 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                 tick(1)
         return out
     kids = []  # (pid, result fd, tick fd)
+    # the objects that exist now move to the collector's permanent generation for the
+    # map: neither the children's collections nor the caller's touch their headers, so the
+    # pages fork shares stay shared (a collection of the whole heap in each process had
+    # copied it page by page; session 14)
+    gc.freeze()
     try:
         for _ in range(min(workers, n) - 1):
             r, wfd = os.pipe()
@@ -170,6 +176,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
             if pid == 0:  # the child: compute, send, leave without running the parent's cleanup
                 code = 0
                 try:
+                    gc.disable()  # a short life: nothing worth collecting, pages kept shared
                     _die_with_parent()
                     os.close(r)
                     os.close(tr)
@@ -228,6 +235,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
             raise RuntimeError("worker processes left items without results")
         return out
     finally:
+        gc.unfreeze()
         for pid, r, tr in kids:  # an error in the parent: do not leave children behind
             for fd in (r, tr):
                 try:
