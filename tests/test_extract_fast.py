@@ -190,10 +190,12 @@ def recorded():
         for name in FILES:
             doc = rd.load(SAMPLES / name)
             docs.append((doc, topo.extract(doc)))
-        # freeform's part NurbsConverted as before session 14 (kept in its own parameters
-        # now): its lines become degree-1 B-splines, the polynomial 3D nets compared below
+        # freeform's and the vase's parts NurbsConverted as before session 14 (kept in
+        # their own parameters now): freeform's lines become degree-1 B-splines and the
+        # vase's circles rational ones, the polynomial and rational nets compared below
         mp.setattr(topo, "NATIVE", False)
-        topo.extract(rd.load(SAMPLES / "freeform.step"))
+        for name in ("freeform.step", "vase.step"):
+            topo.extract(rd.load(SAMPLES / name))
     finally:
         mp.undo()
     for n in NAMES:
