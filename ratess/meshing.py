@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .parallel import fork_map, resolve_workers
+from .parallel import Team, fork_map, resolve_workers
 from .bezier import _decasteljau_split, _surface_points_numpy, _surface_restrict_many, _uclip, surface_derivs, surface_points_many, surface_restrict
 from .brep import Face, Model, to_local
 from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
@@ -122,6 +122,11 @@ _BOUNDARY_TAIL = 0.01
 # docs/benchmarks.md, "Lever 5 (time), session 6: worker processes")
 _PARALLEL_MIN_EDGES = 160
 _PARALLEL_MIN_FACES = 64
+# a model of at least this many faces is tessellated by a team of processes
+# (ratess.parallel.Team, forked once: session 14), whose maps split from this many items
+# on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14")
+_TEAM_MIN_FACES = 32
+_TEAM_MIN_ITEMS = 8
 _MAX_CROSSING_ROUNDS = 6
 # After this many rounds of a face's boundary crossing itself (edge splits did not
 # separate the chords), the (u, v) of the samples of the edges involved are re-derived
@@ -1892,6 +1897,36 @@ def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: 
     return plans
 
 
+def _plan_faces_team(model: Model, tol: float, method: str, shares: dict, team: Team) -> list[_FacePlan]:
+    """:func:`_plan_faces_all` of every face by a team: the faces cut into as many
+    chunks as the team has processes (balanced by patch count, round robin from the
+    largest), one chunk planned per process, every plan then in every process with its
+    ``face`` the model's own object again (a plan depends on its own face only)."""
+    k = team.size
+    order = sorted(range(len(model.faces)), key=lambda i: (-len(model.faces[i].patches), i))
+    chunks = [sorted(order[j::k]) for j in range(k)]
+    def one(ch):
+        out = _plan_faces_all(model, [model.faces[i] for i in ch], tol, method, shares)
+        for pl in out:
+            pl.face = None  # (not sent: every process has the model; put back below)
+            if pl.use_bulge_memo is not None:
+                pl.use_bulge_memo = (None, pl.use_bulge_memo[1])
+        return out
+
+    res = team.map(one, chunks, weights=[sum(len(model.faces[i].patches) for i in ch) for ch in chunks],
+                   min_items=2)
+    plans: list = [None] * len(model.faces)
+    for ch, (raised, val) in zip(chunks, res):
+        if raised:
+            raise val
+        for i, pl in zip(ch, val):
+            pl.face = model.faces[i]
+            if pl.use_bulge_memo is not None:
+                pl.use_bulge_memo = (pl.face, pl.use_bulge_memo[1])
+            plans[i] = pl
+    return plans
+
+
 # ----------------------------------------------------------------------------- faces
 
 
@@ -1916,15 +1951,20 @@ def _patch_table(plan: _FacePlan):
 class _Tessellator:
     progress: Callable[[int, int], None] | None = None  # see tessellate()
 
-    def __init__(self, model: Model, tol: float, method: str, shares: dict, workers: int = 1):
+    def __init__(self, model: Model, tol: float, method: str, shares: dict, workers: int = 1,
+                 team: Team | None = None):
         self.model = model
         self.workers = workers
+        self.team = team  # processes running this tessellation together (ratess.parallel.Team)
         self.tol = tol
         self.method = method
-        # (planned in one process: its batches over all faces' patches amortize their
-        # numpy calls better than chunks in two processes do; docs/benchmarks.md,
-        # "Lever 5 (time), session 6: worker processes")
-        self.plans = _plan_faces_all(model, list(model.faces), tol, method, shares)
+        # (planned in one process without a team: its batches over all faces' patches
+        # amortize their numpy calls better than chunks in two forked processes do;
+        # docs/benchmarks.md, "Lever 5 (time), session 6: worker processes")
+        if team is not None and team.size > 1:
+            self.plans = _plan_faces_team(model, tol, method, shares, team)
+        else:
+            self.plans = _plan_faces_all(model, list(model.faces), tol, method, shares)
         self.restricted = bool(shares.get("restricted", False))
         self.edge_spacing = float(shares.get("edge_spacing", 0.0))
         self.conic_seed = bool(shares.get("conic_seed", True))
@@ -1954,6 +1994,14 @@ class _Tessellator:
         self._orient_memo: dict[int, list] = {}  # id(loop) -> _orientations(loop)
         self._fallen_back: set[int] = set()  # faces whose edges got the grid spacing back
 
+    def _map(self, fn, items, *, weights, min_items: int, tick=None) -> list:
+        """``fn`` over ``items`` as :func:`ratess.parallel.fork_map` returns it: by the
+        team when there is one (every process gets every result), else by processes
+        forked for this call."""
+        if self.team is not None and self.team.size > 1:
+            return self.team.map(fn, items, weights=weights, min_items=min(min_items, _TEAM_MIN_ITEMS), tick=tick)
+        return fork_map(fn, items, self.workers, weights=weights, min_items=min_items, tick=tick)
+
     # -- edges
     def sample_edges(self) -> None:
         # the knot crossings of every use depend on its pcurve and face only: one batch
@@ -1966,8 +2014,8 @@ class _Tessellator:
         crossings = dict(zip(keys, knot_crossings_many(queries)))
         edges = range(len(self.model.edges))
         weights = [1 + len(self.uses_of_edge.get(e, [])) for e in edges]
-        res = fork_map(lambda e: self._sample_edge(e, crossings), edges, self.workers,
-                       weights=weights, min_items=_PARALLEL_MIN_EDGES)
+        res = self._map(lambda e: self._sample_edge(e, crossings), edges,
+                        weights=weights, min_items=_PARALLEL_MIN_EDGES)
         for e, (raised, val) in zip(edges, res):
             if raised:
                 raise val
@@ -2437,7 +2485,8 @@ class _Tessellator:
         face changes nothing unless a repair runs, so a result computed ahead is the one
         the serial loop computes, as long as the face's edges still have the samples it
         was computed with (:meth:`_meshed` checks)."""
-        if self.workers <= 1 or len(order) < _PARALLEL_MIN_FACES:
+        teamed = self.team is not None and self.team.size > 1
+        if self.workers <= 1 or len(order) < (_TEAM_MIN_ITEMS if teamed else _PARALLEL_MIN_FACES):
             return {}
         todo = [f for f in order if not self.repair_level.get(f, 0)]
         tick = None
@@ -2447,9 +2496,9 @@ class _Tessellator:
             def tick(k):
                 count[0] += k
                 self.progress(min(count[0], len(self.plans)), len(self.plans))
-        res = fork_map(lambda f: self.mesh_face(self.plans[f], final), todo, self.workers,
-                       weights=[self._face_weight(self.plans[f]) for f in todo],
-                       min_items=_PARALLEL_MIN_FACES, tick=tick)
+        res = self._map(lambda f: self.mesh_face(self.plans[f], final), todo,
+                        weights=[self._face_weight(self.plans[f]) for f in todo],
+                        min_items=_PARALLEL_MIN_FACES, tick=tick)
         return {f: (r, {u.edge: self.edge_t[u.edge] for loop in self.plans[f].face.loops for u in loop.uses})
                 for f, r in zip(todo, res)}
 
@@ -2652,8 +2701,8 @@ class _Tessellator:
         keeps crossing itself stops asking after :data:`_MAX_CROSSING_ROUNDS` rounds."""
         self.sample_edges()
         ok = [plan for plan in self.plans if plan.ok]
-        res = fork_map(self._boundary_eps, ok, self.workers, weights=[self._face_weight(p) for p in ok],
-                       min_items=_PARALLEL_MIN_FACES)
+        res = self._map(self._boundary_eps, ok, weights=[self._face_weight(p) for p in ok],
+                        min_items=_PARALLEL_MIN_FACES)
         for plan, (raised, val) in zip(ok, res):
             if raised:
                 raise val
@@ -2966,9 +3015,19 @@ def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndar
 def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n_workers: int) -> MeshResult:
     """:func:`tessellate` of every face of ``model`` (arguments checked)."""
     t_start = time.perf_counter()
-    tess = _Tessellator(model, float(tol), method, shares, n_workers)
-    tess.progress = progress
-    results = tess.run()
+    # with several processes, one team for the whole run (forked once: session 14); a
+    # child of it leaves at team.close(), after the last map
+    team = Team(n_workers) if n_workers > 1 and len(model.faces) >= _TEAM_MIN_FACES else None
+    try:
+        tess = _Tessellator(model, float(tol), method, shares, n_workers, team)
+        tess.progress = progress if team is None or not team.is_child else None
+        results = tess.run()
+    except BaseException:
+        if team is not None:
+            team.abort()  # (a child exits here)
+        raise
+    if team is not None:
+        team.close()  # (a child exits here)
     if progress is not None:
         progress(len(model.faces), len(model.faces))
 

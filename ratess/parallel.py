@@ -1,4 +1,6 @@
-"""Independent items computed on several cores: :func:`fork_map`.
+"""Independent items computed on several cores: :func:`fork_map`, and :class:`Team`
+(session 14: the processes forked once for a whole computation, every map's results
+exchanged so that all of them hold all of them; the tessellator runs as one).
 
 The tessellator's per-edge sampling and per-face meshing are independent once the
 plans (and, for the faces, the edge samples) exist, but they are many small numpy
@@ -32,7 +34,7 @@ from typing import Callable, Sequence
 
 from .errors import InvalidInputError
 
-__all__ = ["fork_map", "available_workers", "resolve_workers"]
+__all__ = ["fork_map", "Team", "available_workers", "resolve_workers"]
 
 _OK, _RAISED = 0, 1
 
@@ -247,3 +249,221 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                 os.waitpid(pid, 0)
             except (ChildProcessError, ProcessLookupError):
                 pass
+
+
+# --------------------------------------------------------------------------- teams
+
+
+def _write_msg(fd: int, data: bytes) -> None:
+    """``data`` on ``fd``, preceded by its length (8 bytes)."""
+    view = memoryview(len(data).to_bytes(8, "little") + data)
+    while view:
+        k = os.write(fd, view)
+        view = view[k:]
+
+
+def _read_msg(fd: int) -> bytes | None:
+    """One message of :func:`_write_msg` from ``fd``; None at end of file."""
+    head = _read_exactly(fd, 8)
+    if head is None:
+        return None
+    body = _read_exactly(fd, int.from_bytes(head, "little"))
+    return body
+
+
+def _read_exactly(fd: int, n: int) -> bytes | None:
+    parts, got = [], 0
+    while got < n:
+        b = os.read(fd, min(n - got, 1 << 20))
+        if not b:
+            return None
+        parts.append(b)
+        got += len(b)
+    return b"".join(parts)
+
+
+def _dumps(res: list) -> bytes:
+    try:
+        return pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception as exc:  # an unpicklable result (an exception of a C library, say)
+        return pickle.dumps([(i, (_RAISED, RuntimeError(f"worker result not picklable: {exc}"))) for i, _ in res])
+
+
+class Team:
+    """One computation run by several processes at once (session 14).
+
+    Created with ``workers > 1``, it forks ``workers - 1`` children once; from then on
+    every process runs the same code on the same data (the children are copies of the
+    caller).  At each :meth:`map` the processes share out the items (whoever asks next
+    takes the next heaviest, through a counter in shared memory), then exchange their
+    results, so that every process holds every result and takes the same next steps as
+    the others.  :meth:`close` ends the children (in a child it never returns).  The
+    results are those of a serial loop, item for item; what a map costs is the exchange
+    (each result pickled once each way), not a fork and the copying of the pages the
+    fork shares (which :func:`fork_map` pays at every call).
+
+    The code between maps must be deterministic (no clocks, no object identities across
+    processes) and must not call back into the caller: a child runs it without the
+    caller's progress callback (``is_child``) and with logging off.  A process that dies
+    makes the others' next map raise :class:`RuntimeError`.  With ``workers <= 1`` (or
+    where forking fails) the team is the caller alone and :meth:`map` a serial loop."""
+
+    def __init__(self, workers: int):
+        self.is_child = False
+        self.size = 1
+        self._kids: list[tuple[int, int, int]] = []  # (pid, read fd, write fd), in the parent
+        self._up: tuple[int, int] | None = None  # (read fd, write fd) to the parent, in a child
+        self._seq = 0
+        self._counter = None
+        self._aborting = False
+        if workers <= 1:
+            return
+        try:
+            import multiprocessing
+
+            self._counter = multiprocessing.get_context("fork").Array("q", 2, lock=True)  # (map, next item)
+        except OSError:  # no shared-memory semaphores here: the caller alone
+            return
+        gc.freeze()  # the pages fork shares stay shared (fork_map's comment)
+        try:
+            for _ in range(workers - 1):
+                r1, w1 = os.pipe()  # child -> parent
+                r2, w2 = os.pipe()  # parent -> child
+                sys.stdout.flush()
+                sys.stderr.flush()
+                try:
+                    pid = os.fork()
+                except OSError:
+                    for fd in (r1, w1, r2, w2):
+                        os.close(fd)
+                    break
+                if pid == 0:
+                    gc.disable()
+                    _die_with_parent()
+                    import logging
+
+                    logging.disable(logging.CRITICAL)
+                    for _, r, w in self._kids:  # the earlier children's pipes are the parent's
+                        os.close(r)
+                        os.close(w)
+                    self._kids = []
+                    os.close(r1)
+                    os.close(w2)
+                    self.is_child = True
+                    self._up = (r2, w1)
+                    self.size = workers
+                    return
+                os.close(w1)
+                os.close(r2)
+                self._kids.append((pid, r1, w2))
+        finally:
+            if not self.is_child:
+                gc.unfreeze()
+        self.size = 1 + len(self._kids)
+
+    def _take(self, n: int, order: list[int]) -> int | None:
+        c = self._counter
+        with c.get_lock():
+            if c[0] != self._seq:  # the first process to reach this map starts it
+                c[0], c[1] = self._seq, 0
+            k = c[1]
+            if k >= n:
+                return None
+            c[1] = k + 1
+        return order[k]
+
+    def map(self, fn: Callable, items: Sequence, *, weights: Sequence[float] | None = None,
+            min_items: int = 2, tick: Callable[[int], None] | None = None) -> list[tuple[int, object]]:
+        """``[(status, value)]`` per item, in item order, in every process of the team (as
+        :func:`fork_map` returns them).  Fewer than ``min_items`` items: each process
+        computes them all.  ``tick(k)``: called in the parent only (``k`` items done),
+        after each of its own items and once for the others' at the exchange."""
+        n = len(items)
+        w = weights if weights is not None else [1.0] * n
+        if len(w) != n:
+            raise InvalidInputError(f"weights has {len(w)} entries for {n} items")
+        if self.size <= 1 or n < max(min_items, 2):
+            out = []
+            for item in items:
+                out.append(_one(fn, item))
+                if tick is not None and not self.is_child:
+                    tick(1)
+            return out
+        self._seq += 1
+        order = sorted(range(n), key=lambda i: -float(w[i]))
+        mine = []
+        while True:
+            i = self._take(n, order)
+            if i is None:
+                break
+            mine.append((i, _one(fn, items[i])))
+            if tick is not None and not self.is_child:
+                tick(1)
+        out: list = [None] * n
+        for i, r in mine:
+            out[i] = r
+        if self.is_child:
+            r, wfd = self._up
+            _write_msg(wfd, _dumps(mine))
+            data = _read_msg(r)
+            if data is None:
+                raise RuntimeError("the team's parent process is gone")
+            for i, res in pickle.loads(data):
+                out[i] = res
+        else:
+            theirs = []
+            for pid, r, _ in self._kids:
+                data = _read_msg(r)
+                if data is None:
+                    raise RuntimeError("a worker process of the team ended without its results")
+                theirs.append(pickle.loads(data))
+            everything = [mine] + theirs
+            for k, (_, _, wfd) in enumerate(self._kids):
+                # each child gets the results it does not have: the parent's and the other
+                # children's (pickled as one list)
+                others = [x for j, part in enumerate(everything) if j != k + 1 for x in part]
+                _write_msg(wfd, _dumps(others))
+            for part in theirs:
+                for i, res in part:
+                    out[i] = res
+            if tick is not None:
+                tick(sum(len(p) for p in theirs))
+        if any(x is None for x in out):
+            raise RuntimeError("the team left items without results")
+        return out
+
+    def close(self) -> None:
+        """End the team: a child exits here (status 0), the parent waits for them (and
+        raises :class:`RuntimeError` if one of them failed)."""
+        if self.is_child:
+            os._exit(0)
+        kids, self._kids = self._kids, []
+        failed = []
+        for pid, r, wfd in kids:
+            for fd in (r, wfd):
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+            try:
+                _, status = os.waitpid(pid, 0)
+            except ChildProcessError:
+                continue
+            if status != 0:
+                failed.append(status)
+        self.size = 1
+        if failed and not self._aborting:
+            raise RuntimeError(f"a worker process of the team failed (wait status {failed[0]})")
+
+    def abort(self) -> None:
+        """End the team after an error: a child exits here (status 1), the parent kills
+        its children."""
+        if self.is_child:
+            os._exit(1)
+        for pid, _, _ in self._kids:
+            try:
+                os.kill(pid, 9)
+            except ProcessLookupError:
+                pass
+        self._aborting = True
+        self.close()

@@ -272,3 +272,114 @@ def test_pieces_share_their_edges(samples_dir, monkeypatch):
     res = tessellate(cut, resolve_tolerance(cut, None, 1e-2))
     V, T_, _, _ = res.combined()
     assert res.certified and trimesh.Trimesh(V, T_, process=False).is_watertight
+
+
+# ----------------------------------------------------------------------------- teams
+
+
+def _in_team(workers, body):
+    """``body(team)`` run by every process of a new team; the parent's value.  A child
+    whose ``body`` fails exits with status 1, which the parent's ``close`` raises."""
+    from ratess.parallel import Team
+
+    team = Team(workers)
+    try:
+        out = body(team)
+    except BaseException:
+        team.abort()  # (a child exits here)
+        raise
+    team.close()  # (a child exits here)
+    return out
+
+
+@linux
+@pytest.mark.parametrize("workers", [1, 2, 3])
+def test_team_results_in_item_order_in_every_process(workers):
+    items = list(range(57))
+    weights = [(i * 37) % 11 + 1 for i in items]
+
+    def body(team):
+        assert team.size == workers
+        for _ in range(3):  # several maps in a row
+            out = team.map(_square, items, weights=weights, min_items=2)
+            assert out == [(0, i * i) for i in items]  # (in a child too: else it exits 1)
+        return True
+
+    assert _in_team(workers, body)
+
+
+@linux
+def test_team_shares_the_work_and_every_process_sees_all_of_it():
+    def fn(_):
+        time.sleep(0.005)
+        return os.getpid()
+
+    def body(team):
+        out = team.map(fn, list(range(40)), min_items=2)
+        few = team.map(lambda _: os.getpid(), list(range(5)), min_items=8)
+        return out, few, team.is_child
+
+    parent = os.getpid()
+    out, few, child = _in_team(2, body)
+    assert not child
+    seen = {p for _, p in out}
+    assert parent in seen and len(seen) == 2
+    assert {p for _, p in few} == {parent}  # below min_items: each process computes all
+
+
+@linux
+def test_team_exceptions_ticks_and_a_dead_worker():
+    def fn(i):
+        if i % 7 == 3:
+            raise ConversionError(f"item {i}")
+        return i
+
+    def body(team):
+        got = []
+        out = team.map(fn, list(range(30)), min_items=2, tick=got.append)
+        for i, (raised, val) in enumerate(out):
+            if i % 7 == 3:
+                assert raised and isinstance(val, ConversionError) and str(val) == f"item {i}"
+            else:
+                assert (raised, val) == (0, i)
+        assert sum(got) == (0 if team.is_child else 30)  # ticks in the parent only
+        return True
+
+    assert _in_team(2, body)
+    parent = os.getpid()
+
+    def dies(i):
+        if os.getpid() != parent:
+            os._exit(3)
+        time.sleep(0.005)
+        return i
+
+    with pytest.raises(RuntimeError, match="without its results"):
+        _in_team(2, lambda team: team.map(dies, list(range(40)), min_items=2))
+    with pytest.raises(RuntimeError, match="failed"):  # a child whose own code fails
+        _in_team(2, lambda team: (_ for _ in ()).throw(ValueError("x")) if team.is_child else None)
+
+
+@linux
+def test_team_meshes_identical_through_fallbacks_and_repairs(samples_dir, corpus_dir, monkeypatch, tmp_path):
+    """The team (one fork per tessellation: session 14) with its thresholds lowered so
+    that small models take it: the same meshes as one process, through the fallbacks and
+    repairs of bug25013 and OCC22459; and the caller's progress callback is called by
+    the parent alone."""
+    import ratess
+    import ratess.meshing as M
+
+    monkeypatch.setattr(M, "_TEAM_MIN_FACES", 2)
+    monkeypatch.setattr(M, "_TEAM_MIN_ITEMS", 2)
+    for path, tr in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "occt" / "bug25013_25013faces.stp", 1e-3),
+                     (corpus_dir / "occt" / "OCC22459-TEST2.stp", 1e-3)):
+        one, two = _meshes(path, tr, (1, 2))
+        _same(one, two)
+    log = tmp_path / "pids"
+
+    def progress(done, total):
+        with open(log, "a") as fh:
+            fh.write(f"{os.getpid()}\n")
+
+    ratess.convert(samples_dir / "bracket.step", tol_rel=1e-2, workers=2, progress=progress)
+    assert set(log.read_text().split()) == {str(os.getpid())}
