@@ -12,7 +12,7 @@ pytest.importorskip("OCP")
 
 import ratess  # noqa: E402
 from ratess import bezier  # noqa: E402
-from ratess.meshing import _topology_checks  # noqa: E402
+from test_native_extract import _check  # noqa: E402  (the same mesh checks)
 from ratess.occ import topology as T  # noqa: E402
 from ratess.occ.read import load  # noqa: E402
 
@@ -59,8 +59,6 @@ def test_bspline_extrusion_kept_exactly(corpus_dir):
     """Corpus ANC101 (one B-spline extrusion among planes, cylinders and cones): the
     part is kept in its own parameters; the extrusion's patches are its surface at equal
     parameters; the mesh certified, watertight and within tol by OCC's distances."""
-    from ratess.verify import measure
-
     conv = ratess.convert(corpus_dir / "asitus" / "ANC101.stp", tol_rel=1e-3)
     model = conv.model
     assert not model.problems
@@ -86,15 +84,7 @@ def test_bspline_extrusion_kept_exactly(corpus_dir):
                     worst = max(worst, float(np.linalg.norm(ours - np.array([ref.X(), ref.Y(), ref.Z()]))))
                     n += 1
     assert n > 0 and worst <= 1e-12 * size, worst
-    res = conv.result
-    tol = res.tol
-    assert not res.problems and res.certified and res.bound <= tol * (1 + 1e-12)
-    for body in res.bodies:
-        chk = _topology_checks(body.triangles, len(body.vertices))
-        assert chk["watertight"] and chk["winding_consistent"], chk
-    v, t, _, _ = res.combined()
-    dev = measure(conv.extraction.original_faces, v, t, tol=tol)
-    assert dev.mesh_to_brep_max <= tol and dev.brep_to_mesh_max <= tol, dev.to_dict()
+    _check(conv, conv.result.tol)  # certified, watertight, within tol by OCC
 
 
 def test_the_part_is_not_nurbsconverted(monkeypatch):

@@ -16,17 +16,44 @@ from ratess.parallel import available_workers, fork_map, resolve_workers
 linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork_map forks on Linux only")
 
 
+_ITEMS = list(range(57))
+_WEIGHTS = [(i * 37) % 11 + 1 for i in _ITEMS]  # uneven, so that the order of handing out matters
+
+
 def _square(x):
     return x * x
+
+
+def _fails_every_seventh(i):
+    if i % 7 == 3:
+        raise ConversionError(f"item {i}")
+    return i
+
+
+def _check_every_seventh(out):
+    """``out`` is the map of :func:`_fails_every_seventh` over ``range(len(out))``."""
+    for i, (raised, val) in enumerate(out):
+        if i % 7 == 3:
+            assert raised and isinstance(val, ConversionError) and str(val) == f"item {i}"
+        else:
+            assert (raised, val) == (0, i)
+
+
+def _dies_in_a_child(parent: int):
+    """An item function that kills any process but ``parent`` (status 3)."""
+    def fn(i):
+        if os.getpid() != parent:
+            os._exit(3)
+        time.sleep(0.005)
+        return i
+    return fn
 
 
 @linux
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_results_in_item_order(workers):
-    items = list(range(57))
-    weights = [(i * 37) % 11 + 1 for i in items]
-    out = fork_map(_square, items, workers, weights=weights, min_items=2)
-    assert out == [(0, i * i) for i in items]
+    out = fork_map(_square, _ITEMS, workers, weights=_WEIGHTS, min_items=2)
+    assert out == [(0, i * i) for i in _ITEMS]
 
 
 @linux
@@ -48,17 +75,7 @@ def test_few_items_run_in_this_process():
 @linux
 @pytest.mark.parametrize("workers", [1, 2])
 def test_exceptions_come_back_per_item(workers):
-    def fn(i):
-        if i % 7 == 3:
-            raise ConversionError(f"item {i}")
-        return i
-
-    out = fork_map(fn, list(range(30)), workers, min_items=2)
-    for i, (raised, val) in enumerate(out):
-        if i % 7 == 3:
-            assert raised and isinstance(val, ConversionError) and str(val) == f"item {i}"
-        else:
-            assert (raised, val) == (0, i)
+    _check_every_seventh(fork_map(_fails_every_seventh, list(range(30)), workers, min_items=2))
 
 
 @linux
@@ -70,16 +87,8 @@ def test_ticks_count_every_item():
 
 @linux
 def test_a_dead_worker_is_an_error_not_a_silent_loss():
-    parent = os.getpid()
-
-    def fn(i):
-        if os.getpid() != parent:
-            os._exit(3)
-        time.sleep(0.005)
-        return i
-
     with pytest.raises(RuntimeError, match="without its results"):
-        fork_map(fn, list(range(40)), 2, min_items=2)
+        fork_map(_dies_in_a_child(os.getpid()), list(range(40)), 2, min_items=2)
 
 
 def test_bad_arguments():
@@ -295,14 +304,11 @@ def _in_team(workers, body):
 @linux
 @pytest.mark.parametrize("workers", [1, 2, 3])
 def test_team_results_in_item_order_in_every_process(workers):
-    items = list(range(57))
-    weights = [(i * 37) % 11 + 1 for i in items]
-
     def body(team):
         assert team.size == workers
         for _ in range(3):  # several maps in a row
-            out = team.map(_square, items, weights=weights, min_items=2)
-            assert out == [(0, i * i) for i in items]  # (in a child too: else it exits 1)
+            out = team.map(_square, _ITEMS, weights=_WEIGHTS, min_items=2)
+            assert out == [(0, i * i) for i in _ITEMS]  # (in a child too: else it exits 1)
         return True
 
     assert _in_team(workers, body)
@@ -329,31 +335,14 @@ def test_team_shares_the_work_and_every_process_sees_all_of_it():
 
 @linux
 def test_team_exceptions_ticks_and_a_dead_worker():
-    def fn(i):
-        if i % 7 == 3:
-            raise ConversionError(f"item {i}")
-        return i
-
     def body(team):
         got = []
-        out = team.map(fn, list(range(30)), min_items=2, tick=got.append)
-        for i, (raised, val) in enumerate(out):
-            if i % 7 == 3:
-                assert raised and isinstance(val, ConversionError) and str(val) == f"item {i}"
-            else:
-                assert (raised, val) == (0, i)
+        _check_every_seventh(team.map(_fails_every_seventh, list(range(30)), min_items=2, tick=got.append))
         assert sum(got) == (0 if team.is_child else 30)  # ticks in the parent only
         return True
 
     assert _in_team(2, body)
-    parent = os.getpid()
-
-    def dies(i):
-        if os.getpid() != parent:
-            os._exit(3)
-        time.sleep(0.005)
-        return i
-
+    dies = _dies_in_a_child(os.getpid())
     with pytest.raises(RuntimeError, match="without its results"):
         _in_team(2, lambda team: team.map(dies, list(range(40)), min_items=2))
     with pytest.raises(RuntimeError, match="failed"):  # a child whose own code fails
