@@ -327,8 +327,16 @@ class Team:
         gc.freeze()  # the pages fork shares stay shared (fork_map's comment)
         try:
             for _ in range(workers - 1):
-                r1, w1 = os.pipe()  # child -> parent
-                r2, w2 = os.pipe()  # parent -> child
+                try:
+                    r1, w1 = os.pipe()  # child -> parent
+                except OSError:  # out of file descriptors: go on with the children there are
+                    break
+                try:
+                    r2, w2 = os.pipe()  # parent -> child
+                except OSError:
+                    os.close(r1)
+                    os.close(w1)
+                    break
                 sys.stdout.flush()
                 sys.stderr.flush()
                 try:
@@ -351,7 +359,11 @@ class Team:
                     os.close(w2)
                     self.is_child = True
                     self._up = (r2, w1)
-                    self.size = workers
+                    # the team's size once every fork is done (a later one may fail)
+                    msg = _read_msg(r2)
+                    if msg is None:
+                        os._exit(1)  # the parent is gone before the team began
+                    self.size = int(msg)
                     return
                 os.close(w1)
                 os.close(r2)
@@ -360,6 +372,11 @@ class Team:
             if not self.is_child:
                 gc.unfreeze()
         self.size = 1 + len(self._kids)
+        for _, _, wfd in self._kids:
+            try:
+                _write_msg(wfd, str(self.size).encode())
+            except OSError:  # a child already gone: the first map reports it
+                pass
 
     def _take(self, n: int, order: list[int]) -> int | None:
         c = self._counter

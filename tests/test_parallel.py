@@ -315,6 +315,28 @@ def test_team_results_in_item_order_in_every_process(workers):
 
 
 @linux
+def test_team_size_agreed_when_a_later_fork_fails(monkeypatch):
+    """Three processes asked, the second fork fails: the parent and its one child both
+    take the team for two (the planning cuts the faces by the size, so a child that
+    counted three would plan other chunks than the parent)."""
+    real, calls = os.fork, []
+
+    def fork():
+        calls.append(1)
+        if len(calls) == 2:
+            raise OSError("no more processes")
+        return real()
+
+    monkeypatch.setattr(os, "fork", fork)
+
+    def body(team):
+        out = team.map(lambda _: team.size, list(range(20)), min_items=2)
+        return team.size, {v for _, v in out}, {s for s, _ in out}
+
+    assert _in_team(3, body) == (2, {2}, {0})
+
+
+@linux
 def test_team_shares_the_work_and_every_process_sees_all_of_it():
     def fn(_):
         time.sleep(0.005)

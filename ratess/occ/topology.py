@@ -825,13 +825,9 @@ def _exact_extrusion(base) -> bool:
     keeps both parameters (``C``'s B-spline form, segmented to the face's ``u`` range,
     times a degree-1 ``v``), so the face's own pcurves stay valid (session 14; the
     conversion is checked against OCC's surface like any other, and
-    tests/test_native.py compares it densely)."""
-    if not isinstance(base, Geom_SurfaceOfLinearExtrusion):
-        return False
-    curve = base.BasisCurve()
-    while isinstance(curve, Geom_TrimmedCurve):
-        curve = curve.BasisCurve()
-    return isinstance(curve, (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve))
+    tests/test_native_extrusion.py compares it densely)."""
+    return isinstance(base, Geom_SurfaceOfLinearExtrusion) and isinstance(
+        _unwrap_curve(base.BasisCurve(), Geom_TrimmedCurve), (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve))
 
 
 def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: float = 0.0):
@@ -1101,7 +1097,8 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
     c3d = None
-    if not BRep_Tool.Degenerated_s(edge):
+    degenerate = BRep_Tool.Degenerated_s(edge)
+    if not degenerate:
         c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
         if c3d is not None and _affine_use(c3d, surface, c2d):
             cval, sval, value = c2d.Value, surface.Value, c3d.Value
@@ -1110,7 +1107,7 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     ck = (key, first, last, n) if cache is not None and key is not None else None
     refs = cache.get(ck) if ck is not None else None
     if refs is None:
-        if c3d is None and BRep_Tool.Degenerated_s(edge):
+        if degenerate:
             v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
             TopExp.Vertices_s(edge, v1, v2)
             if v1.IsNull():
