@@ -50,10 +50,10 @@ from .edges import (
     uniform_params,
 )
 from .bezier import _blossom_restrict_many
-from .conics import chord_and_conic_bulge, conic_bulge, conic_chord_distance
+from .conics import chord_and_conic_bulge, conic_chord_distance
 from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import _new_tw_step, curve_step
-from .steps.gradients import surface_gradient_bounds_many
+from .steps.gradients import _gradient_bounds_unchecked, surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
 from .native import arc_bulge
@@ -1855,7 +1855,7 @@ def _local_gradients(plan: _FacePlan, patch: np.ndarray, box: np.ndarray) -> np.
         nets = _surface_restrict_many(p.net, a, b, c, d)
         good = np.all(nets[..., -1] > 0, axis=(1, 2)) & np.all(np.isfinite(nets), axis=(1, 2, 3))
         if good.any():
-            g = surface_gradient_bounds_many(nets[good])
+            g = _gradient_bounds_unchecked(nets[good])  # (good: finite, positive weights)
             gs = sel[good]
             out[gs, 0] = g[:, 0] / ((b[good] - a[good]) * lu)
             out[gs, 1] = g[:, 1] / ((d[good] - c[good]) * lv)

@@ -773,7 +773,6 @@ def measure(
     margin = None
     bound = None
     n_fast_below, fast_excess = 0, None
-    stopped = False
     if use_fast:
         # fast upper bounds for every point, then exact queries in decreasing bound
         # until the next bound is at most the exact maximum (module docstring)

@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-import trimesh
 
 from ratess.errors import RatessError
 from ratess.export import write_mesh

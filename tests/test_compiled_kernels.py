@@ -18,8 +18,8 @@ from ratess.steps import triangles as TR
 needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriangles is not built")
 
 
-@pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.bezier", "ratess.edges",
-                                    "ratess.domain", "ratess.stepfile"])
+@pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.steps.gradients",
+                                    "ratess.bezier", "ratess.edges", "ratess.domain", "ratess.stepfile"])
 def test_the_kernels_are_built_where_a_compiler_is(module):
     """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
@@ -271,6 +271,29 @@ def test_compiled_surface_bounds_equal_numpy(seed, n, m, d, K, method):
     # and the public function takes the compiled path with the same result
     pub = SF.surface_bounds_many(S, eps, method)
     assert pub["D"].tobytes() == ref["D"].tobytes()
+
+
+from ratess.steps import gradients as GR  # noqa: E402
+
+
+@pytest.mark.skipif(not GR.COMPILED, reason="ratess.steps._csurfaces is not built")
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), d=st.sampled_from([1, 2, 3]),
+       K=st.integers(1, 5))
+def test_compiled_gradient_bounds_equal_numpy(seed, n, m, d, K):
+    """surface_gradient_bounds_many's compiled loop against its numpy reference, bit for
+    bit (degree 0 in a direction, unit weights, patches far from the origin included),
+    and the public function taking it."""
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(K, n + 1, m + 1, d)) * 10.0 ** rng.uniform(-3, 4)
+    P += rng.normal(size=(K, 1, 1, d)) * 10.0 ** rng.uniform(0, 6)
+    w = rng.uniform(0.05, 4.0, size=(K, n + 1, m + 1, 1)) if rng.random() < 0.8 else np.ones((K, n + 1, m + 1, 1))
+    S = np.concatenate([P * w, w], axis=-1)
+    ref = GR._gradient_bounds_numpy(S)
+    got = GR._gradient_bounds_unchecked(S)
+    assert got.shape == ref.shape == (K, 2) and got.tobytes() == ref.tobytes()
+    assert GR.surface_gradient_bounds_many(S).tobytes() == ref.tobytes()
+    if n == 0:
+        assert (got[:, 0] == 0).all()
 
 
 # ------------------------------------------------------------------ patch restriction

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import functools
-import math
 from collections import Counter
 from pathlib import Path
 
@@ -25,10 +24,9 @@ bd = pytest.importorskip("build123d")
 from OCP.Bnd import Bnd_Box  # noqa: E402
 from OCP.BRep import BRep_Tool  # noqa: E402
 from OCP.BRepBndLib import BRepBndLib  # noqa: E402
-from OCP.BRepClass import BRepClass_FaceClassifier  # noqa: E402
 from OCP.BRepClass3d import BRepClass3d_SolidClassifier  # noqa: E402
 from OCP.gp import gp_Pnt, gp_Pnt2d, gp_Trsf, gp_Vec  # noqa: E402
-from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_IN, TopAbs_OUT  # noqa: E402
+from OCP.TopAbs import TopAbs_EDGE, TopAbs_IN, TopAbs_OUT  # noqa: E402
 from OCP.TopExp import TopExp_Explorer  # noqa: E402
 from OCP.TopLoc import TopLoc_Location  # noqa: E402
 from OCP.TopoDS import TopoDS  # noqa: E402
@@ -37,7 +35,7 @@ from ratess import bezier  # noqa: E402
 from ratess.brep import BezierCurvePiece, EdgeUse, PiecewiseCurve, from_local, to_local  # noqa: E402
 from ratess.errors import InvalidInputError, ReadError  # noqa: E402
 from ratess.occ import topology as topo  # noqa: E402
-from ratess.occ.read import Document, Part, from_object, load  # noqa: E402
+from ratess.occ.read import from_object, load  # noqa: E402
 
 CORPUS = Path(__file__).resolve().parent.parent.parent / "shared" / "corpus"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import ratess
-from ratess.errors import ConversionError, RatessError, ReadError
+from ratess.errors import ConversionError, ReadError
 from ratess.meshing import _topology_checks
 
 pytestmark = pytest.mark.occ

@@ -293,7 +293,7 @@ class _Edge:
             return out
         _, O, X, Y, N, R, t0, t1 = c
         q = P - O
-        x, y, z = q @ X, q @ Y, q @ N
+        x, y = q @ X, q @ Y
         rho = np.hypot(x, y)
         th = t0 + np.mod(np.arctan2(y, x) - t0, 2 * math.pi)
         on = (th <= t1) & (rho > 0)

@@ -176,3 +176,72 @@ def surface_bounds(const double[:, :, :, ::1] S, const double[::1] eps, int tran
                         for c in range(dd + 1):
                             H[a][b][c] = fv * ((T[a][b + 2][c] - T[a][b + 1][c]) - (T[a][b + 1][c] - T[a][b][c]))
                 D[i, 2] = _net_max(H, n1, m - 1, dd, weights, k, W)
+
+
+def gradient_bounds(const double[:, :, :, ::1] S, double[:, ::1] out):
+    """:func:`ratess.steps.gradients.surface_gradient_bounds_many` patch by patch
+    (session 15), with its floating-point operations in its order: the points ``P / w``,
+    the centre of their box, the farthest point's distance ``rho``, ``R~ = R - c w``, and
+    per direction ``deg * max(|Delta R~| + rho |Delta w|) / w_min``.  ``S (K, n+1, m+1,
+    d+1)`` finite with positive weights (checked by the caller), ``d <= 3``; ``out (K,
+    2)``."""
+    cdef Py_ssize_t K = S.shape[0], k
+    cdef int n1 = <int>S.shape[1], m1 = <int>S.shape[2], D = <int>S.shape[3]
+    cdef int dd = D - 1
+    cdef int i, j, c, di, dj, axis, deg
+    cdef double lo[3]
+    cdef double hi[3]
+    cdef double cc[3]
+    cdef double x[3]
+    cdef double w, w_min, rho, s, v, best, wa, wb
+    for k in range(K):
+        w_min = S[k, 0, 0, dd]
+        for c in range(dd):
+            lo[c] = S[k, 0, 0, c] / w_min
+            hi[c] = lo[c]
+        for i in range(n1):
+            for j in range(m1):
+                w = S[k, i, j, dd]
+                if w < w_min:
+                    w_min = w
+                for c in range(dd):
+                    v = S[k, i, j, c] / w
+                    if v < lo[c]:
+                        lo[c] = v
+                    if v > hi[c]:
+                        hi[c] = v
+        for c in range(dd):
+            cc[c] = 0.5 * (lo[c] + hi[c])
+        rho = 0.0
+        for i in range(n1):
+            for j in range(m1):
+                w = S[k, i, j, dd]
+                for c in range(dd):
+                    x[c] = S[k, i, j, c] / w - cc[c]
+                s = x[0] * x[0]
+                for c in range(1, dd):
+                    s = s + x[c] * x[c]
+                s = sqrt(s)
+                if (i == 0 and j == 0) or s > rho:
+                    rho = s
+        for axis in range(2):
+            deg = n1 - 1 if axis == 0 else m1 - 1
+            if deg == 0:
+                out[k, axis] = 0.0
+                continue
+            di = 1 if axis == 0 else 0
+            dj = 1 - di
+            best = 0.0
+            for i in range(n1 - di):
+                for j in range(m1 - dj):
+                    wa = S[k, i, j, dd]
+                    wb = S[k, i + di, j + dj, dd]
+                    for c in range(dd):
+                        x[c] = (S[k, i + di, j + dj, c] - cc[c] * wb) - (S[k, i, j, c] - cc[c] * wa)
+                    s = x[0] * x[0]
+                    for c in range(1, dd):
+                        s = s + x[c] * x[c]
+                    v = sqrt(s) + rho * fabs(wb - wa)
+                    if (i == 0 and j == 0) or v > best:
+                        best = v
+            out[k, axis] = deg * best / w_min

@@ -359,7 +359,6 @@ def curve_step(P, eps, method: str = "new-tw") -> CurveStep:
     P = as_curve(P)
     eps = _as_eps(eps)
     method = _as_method(method)
-    n = P.shape[0] - 1
     d = P.shape[1] - 1
     w = P[:, -1]
     pts = P[:, :-1] / w[:, None]

@@ -22,6 +22,14 @@ from ..errors import InvalidInputError
 
 __all__ = ["curve_speed_bound", "surface_gradient_bound", "surface_gradient_bounds_many"]
 
+try:  # the compiled loop of surface_gradient_bounds_many (setup.py; session 15)
+    from ._csurfaces import gradient_bounds as _compiled_gradients
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_gradients = None
+
+#: Whether :func:`surface_gradient_bounds_many` runs the compiled loop.
+COMPILED = _compiled_gradients is not None
+
 
 def _centre_and_radius(points: np.ndarray) -> tuple[np.ndarray, float]:
     """Centre of the axis-aligned box of ``points (K, d)`` and the largest distance to it."""
@@ -84,6 +92,23 @@ def surface_gradient_bounds_many(S) -> np.ndarray:
         raise InvalidInputError(f"S must have shape (K, n+1, m+1, d+1); got {S.shape}")
     if not np.all(np.isfinite(S)) or not np.all(S[..., -1] > 0):
         raise InvalidInputError("S must be finite with positive weights")
+    return _gradient_bounds_unchecked(S)
+
+
+def _gradient_bounds_unchecked(S: np.ndarray) -> np.ndarray:
+    """:func:`surface_gradient_bounds_many` of float64 nets already known to be finite
+    with positive weights: the compiled loop (``ratess.steps._csurfaces.gradient_bounds``,
+    bit-identical) when it is built and ``d <= 3``, else :func:`_gradient_bounds_numpy`."""
+    if _compiled_gradients is not None and 2 <= S.shape[-1] <= 4 and S.shape[1] and S.shape[2]:
+        out = np.empty((S.shape[0], 2))
+        _compiled_gradients(np.ascontiguousarray(S), out)
+        return out
+    return _gradient_bounds_numpy(S)
+
+
+def _gradient_bounds_numpy(S: np.ndarray) -> np.ndarray:
+    """:func:`surface_gradient_bounds_many` in numpy: the reference of the compiled loop
+    and its fallback (``S`` checked by the caller)."""
     K, n1, m1, d1 = S.shape
     w = S[..., -1]
     pts = (S[..., :-1] / w[..., None]).reshape(K, -1, d1 - 1)
