@@ -1,11 +1,13 @@
 """The compiled kernels (everything else is in pyproject.toml).
 
 ratess.steps._ctriangles is the triangle certificate's loop in C (Cython),
-ratess.steps._csurfaces the patches' second-derivative bounds', ratess._cbezier the
+ratess.steps._csurfaces the patches' second-derivative bounds' (and, since session 15,
+the gradient bounds' and the ruled patches' bounds'), ratess._cbezier the
 patches' restriction to boxes, ratess._cedges the curve evaluation's and the pcurve chord
 bulges', ratess._cstepfile the STEP text's screens.  All are optional: without a C compiler the
 install goes on and ratess runs the same computations in numpy (COMPILED in
-ratess.steps.triangles, ratess.steps.surfaces, ratess.bezier and ratess.edges tells which)."""
+ratess.steps.triangles, ratess.steps.surfaces, ratess.steps.gradients, ratess.steps.extrusion,
+ratess.bezier and ratess.edges tells which)."""
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 

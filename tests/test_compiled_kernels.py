@@ -19,7 +19,7 @@ needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriang
 
 
 @pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.steps.gradients",
-                                    "ratess.bezier", "ratess.edges", "ratess.domain", "ratess.stepfile"])
+                                    "ratess.steps.extrusion", "ratess.bezier", "ratess.edges", "ratess.domain", "ratess.stepfile"])
 def test_the_kernels_are_built_where_a_compiler_is(module):
     """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
@@ -294,6 +294,37 @@ def test_compiled_gradient_bounds_equal_numpy(seed, n, m, d, K):
     assert GR.surface_gradient_bounds_many(S).tobytes() == ref.tobytes()
     if n == 0:
         assert (got[:, 0] == 0).all()
+
+
+from ratess.steps import extrusion as EX  # noqa: E402
+
+
+@pytest.mark.skipif(not EX.COMPILED, reason="ratess.steps._csurfaces is not built")
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 12), K=st.integers(1, 5),
+       spoil=st.sampled_from(["none", "nan", "inf", "weight", "rounding"]))
+def test_compiled_ruled_bounds_equal_numpy(seed, n, K, spoil):
+    """ruled_bounds' compiled loop against its numpy reference, bit for bit, with nets
+    far from the origin, weights differing by rounding between the rows, and spoiled
+    nets (a NaN, an infinity, a non-positive weight: +inf rows in both)."""
+    rng = np.random.default_rng(seed)
+    P = rng.normal(size=(K, n + 1, 2, 3)) * 10.0 ** rng.uniform(-3, 4)
+    P += rng.normal(size=(K, 1, 1, 3)) * 10.0 ** rng.uniform(0, 6)
+    w = np.repeat(rng.uniform(0.05, 4.0, size=(K, n + 1, 1, 1)), 2, axis=2)
+    if spoil == "rounding":
+        w[:, :, 1] *= 1.0 + 1e-10 * rng.normal(size=(K, n + 1, 1))
+    S = np.concatenate([P * w, w], axis=-1)
+    k = int(rng.integers(0, K))
+    if spoil == "nan":
+        S[k, 0, 0, 0] = np.nan
+    elif spoil == "inf":
+        S[k, -1, 1, 2] = np.inf
+    elif spoil == "weight":
+        S[k, 0, 1, 3] = 0.0
+    ref = EX._ruled_bounds_numpy(S)
+    got = EX.ruled_bounds(S)
+    assert got.shape == ref.shape == (K, 3) and got.tobytes() == ref.tobytes()
+    if spoil in ("nan", "inf", "weight"):
+        assert np.isinf(got[k]).all()
 
 
 # ------------------------------------------------------------------ patch restriction

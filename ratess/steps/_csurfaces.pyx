@@ -10,8 +10,13 @@ distance ``r`` of the farthest point, the homogeneous second hodographs (the fac
 function other than ``sqrt`` is used, so the values are bit-identical to numpy's
 (``tests/test_compiled_kernels.py`` compares).  The numpy code stays the reference and
 the fallback; inputs are validated by the caller.
+
+Two more loops in the same way (session 15): :func:`gradient_bounds`
+(``ratess.steps.gradients.surface_gradient_bounds_many``, the edge sampler's local
+gradients) and :func:`ruled_bounds` (``ratess.steps.extrusion.ruled_bounds``, the ruled
+patches' certificate, which checks its nets itself).
 """
-from libc.math cimport sqrt, fabs
+from libc.math cimport sqrt, fabs, INFINITY
 
 DEF MAXN = 32  # rows per parameter direction handled (degree <= 31)
 DEF MAXW = 34  # after the weight points: two more
@@ -245,3 +250,109 @@ def gradient_bounds(const double[:, :, :, ::1] S, double[:, ::1] out):
                     if (i == 0 and j == 0) or v > best:
                         best = v
             out[k, axis] = deg * best / w_min
+
+
+cdef inline double _maxn(double best, double v) noexcept nogil:
+    # numpy's max of (best, v): NaN once either is NaN
+    if best != best:
+        return best
+    if v != v or v > best:
+        return v
+    return best
+
+
+cdef inline double _minn(double best, double v) noexcept nogil:
+    # numpy's min of (best, v): NaN once either is NaN
+    if best != best:
+        return best
+    if v != v or v < best:
+        return v
+    return best
+
+
+cdef void _curve_bounds(double (*P)[3], double* w, int n1, double* G, double* M) noexcept nogil:
+    # ratess.steps.extrusion.curve_derivative_bounds of one curve, in its order
+    cdef int n = n1 - 1, i, c
+    cdef double lo[3]
+    cdef double hi[3]
+    cdef double cc[3]
+    cdef double x[3]
+    cdef double rho, wmin, dQ, dw, d2Q, d2w, s, g
+    for c in range(3):
+        lo[c] = P[0][c]
+        hi[c] = P[0][c]
+    wmin = w[0]
+    for i in range(n1):
+        for c in range(3):
+            lo[c] = _minn(lo[c], P[i][c])
+            hi[c] = _maxn(hi[c], P[i][c])
+        wmin = _minn(wmin, w[i])
+    for c in range(3):
+        cc[c] = 0.5 * (lo[c] + hi[c])
+    rho = 0.0
+    for i in range(n1):
+        for c in range(3):
+            x[c] = P[i][c] - cc[c]
+        s = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        rho = s if i == 0 else _maxn(rho, s)
+    dQ = 0.0
+    dw = 0.0
+    for i in range(n):
+        for c in range(3):
+            x[c] = (P[i + 1][c] - cc[c]) * w[i + 1] - (P[i][c] - cc[c]) * w[i]
+        s = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+        dQ = s if i == 0 else _maxn(dQ, s)
+        s = fabs(w[i + 1] - w[i])
+        dw = s if i == 0 else _maxn(dw, s)
+    g = (n * dQ + n * dw * rho) / wmin
+    d2Q = 0.0
+    d2w = 0.0
+    if n >= 2:
+        for i in range(n - 1):
+            for c in range(3):
+                x[c] = (((P[i + 2][c] - cc[c]) * w[i + 2] - (P[i + 1][c] - cc[c]) * w[i + 1])
+                        - ((P[i + 1][c] - cc[c]) * w[i + 1] - (P[i][c] - cc[c]) * w[i]))
+            s = sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2])
+            d2Q = s if i == 0 else _maxn(d2Q, s)
+            s = fabs((w[i + 2] - w[i + 1]) - (w[i + 1] - w[i]))
+            d2w = s if i == 0 else _maxn(d2w, s)
+    G[0] = g
+    M[0] = (<double>(n * (n - 1)) * d2Q + 2.0 * n * dw * g + <double>(n * (n - 1)) * d2w * rho) / wmin
+
+
+def ruled_bounds(const double[:, :, :, ::1] H, double[:, ::1] out):
+    """:func:`ratess.steps.extrusion.ruled_bounds` net by net (session 15), the same
+    operations in the same order: ``(M_A + M_D, G_D, 0)`` of the ruled nets ``H (K, n+1,
+    2, 4)``, ``n + 1 <= 32``, +inf rows where a weight is not positive or an entry not
+    finite; ``out (K, 3)``."""
+    cdef Py_ssize_t K = H.shape[0], k
+    cdef int n1 = <int>H.shape[1], i, c, r, good
+    cdef double P0[MAXN][3]
+    cdef double Dd[MAXN][3]
+    cdef double w[MAXN]
+    cdef double v, GA, MA, GD, MD
+    for k in range(K):
+        good = 1
+        for i in range(n1):
+            for r in range(2):
+                if not H[k, i, r, 3] > 0:
+                    good = 0
+                for c in range(4):
+                    v = H[k, i, r, c]
+                    if v != v or v - v != 0.0:  # NaN or infinite
+                        good = 0
+        if not good:
+            out[k, 0] = INFINITY
+            out[k, 1] = INFINITY
+            out[k, 2] = INFINITY
+            continue
+        for i in range(n1):
+            w[i] = H[k, i, 0, 3]
+            for c in range(3):
+                P0[i][c] = H[k, i, 0, c] / H[k, i, 0, 3]
+                Dd[i][c] = H[k, i, 1, c] / H[k, i, 1, 3] - P0[i][c]
+        _curve_bounds(P0, w, n1, &GA, &MA)
+        _curve_bounds(Dd, w, n1, &GD, &MD)
+        out[k, 0] = MA + MD
+        out[k, 1] = GD
+        out[k, 2] = 0.0

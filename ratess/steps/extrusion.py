@@ -48,6 +48,16 @@ from .triangles import triangle_ratio
 
 __all__ = ["ruled_axis", "ruled_bounds", "ruled_ratio", "ruled_ratio_sets", "curve_derivative_bounds"]
 
+try:  # the compiled loop of ruled_bounds (setup.py; session 15)
+    from ._csurfaces import max_rows as _compiled_max_rows, ruled_bounds as _compiled_ruled_bounds
+    _COMPILED_ROWS = _compiled_max_rows()
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_ruled_bounds = None
+    _COMPILED_ROWS = 0
+
+#: Whether :func:`ruled_bounds` runs the compiled loop (``ratess.steps._csurfaces``).
+COMPILED = _compiled_ruled_bounds is not None
+
 # largest relative difference of the two rows' weights treated as rounding (its effect is
 # carried in the certificate as 2 zeta; not a tolerance)
 _MAX_DELTA = 1e-9
@@ -102,7 +112,18 @@ def curve_derivative_bounds(P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, n
 def ruled_bounds(nets: np.ndarray) -> np.ndarray:
     """``(K, 3)``: ``(M_A + M_D, G_D, 0)`` of ruled nets ``(K, n+1, 2, 4)`` (ruling along
     the second axis), in their own unit-square parameters; +inf where a weight is not
-    positive or a value is not finite."""
+    positive or a value is not finite.  Runs the compiled loop (bit-identical) when it is
+    built, else :func:`_ruled_bounds_numpy`."""
+    if (_compiled_ruled_bounds is not None and nets.ndim == 4 and nets.shape[2:] == (2, 4)
+            and 1 <= nets.shape[1] <= _COMPILED_ROWS):
+        out = np.empty((nets.shape[0], 3))
+        _compiled_ruled_bounds(np.ascontiguousarray(nets, dtype=np.float64), out)
+        return out
+    return _ruled_bounds_numpy(nets)
+
+
+def _ruled_bounds_numpy(nets: np.ndarray) -> np.ndarray:
+    """:func:`ruled_bounds` in numpy: the reference of the compiled loop and its fallback."""
     out = np.full((nets.shape[0], 3), np.inf)
     w = nets[:, :, 0, 3]
     good = np.all(w > 0, axis=1) & np.all(nets[:, :, :, 3] > 0, axis=(1, 2)) & np.all(np.isfinite(nets), axis=(1, 2, 3))
