@@ -296,6 +296,29 @@ def test_compiled_gradient_bounds_equal_numpy(seed, n, m, d, K):
         assert (got[:, 0] == 0).all()
 
 
+@needs_surfaces_kernel
+@given(seed=st.integers(0, 10_000), K=st.integers(1, 40), jitter=st.booleans(), zeros=st.booleans())
+def test_compiled_ulp_rounding_equals_numpy(seed, K, jitter, zeros):
+    """_round_into_31 with its float steps compiled against the numpy loop: the same
+    steps bit for bit and the same ok flags, the exact-arithmetic decisions included (the
+    rule's steps solve (31) with equality, so many patches reach them)."""
+    rng = np.random.default_rng(seed)
+    D = rng.uniform(0.0, 1.0, size=(K, 3)) * 10.0 ** rng.uniform(-8, 6, size=(K, 1))
+    if zeros:
+        for j in range(3):
+            D[rng.random(K) < 0.25, j] = 0.0
+    scale = rng.uniform(1e-6, 10.0, size=K)
+    with np.errstate(all="ignore"):
+        du, dv = SF._rule_steps_many(D, scale)
+        if jitter:
+            du = du * (1.0 + 1e-13 * rng.normal(size=K))
+            dv = np.minimum(dv * (1.0 + 3e-14 * rng.normal(size=K)), 1.0)
+        ref = SF._round_into_31_numpy(D, scale, du, dv)
+        got = SF._round_into_31(D, scale, du, dv)
+    for a, b in zip(ref, got):
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+
+
 from ratess.steps import extrusion as EX  # noqa: E402
 
 

@@ -14,9 +14,10 @@ the fallback; inputs are validated by the caller.
 Two more loops in the same way (session 15): :func:`gradient_bounds`
 (``ratess.steps.gradients.surface_gradient_bounds_many``, the edge sampler's local
 gradients) and :func:`ruled_bounds` (``ratess.steps.extrusion.ruled_bounds``, the ruled
-patches' certificate, which checks its nets itself).
+patches' certificate, which checks its nets itself), and the float part of the steps'
+ulp rounding into (31), :func:`round_into_31`.
 """
-from libc.math cimport sqrt, fabs, INFINITY
+from libc.math cimport sqrt, fabs, nextafter, INFINITY
 
 DEF MAXN = 32  # rows per parameter direction handled (degree <= 31)
 DEF MAXW = 34  # after the weight points: two more
@@ -356,3 +357,42 @@ def ruled_bounds(const double[:, :, :, ::1] H, double[:, ::1] out):
         out[k, 0] = MA + MD
         out[k, 1] = GD
         out[k, 2] = 0.0
+
+
+def round_into_31(const double[:, ::1] D, const double[::1] scale, double[::1] du, double[::1] dv,
+                  const unsigned char[::1] move_u, const unsigned char[::1] move_v,
+                  unsigned char[::1] status, long[::1] at, double safe, int float_ulps, int max_steps):
+    """The float part of :func:`ratess.steps.surfaces._round_into_31`, patch by patch
+    (session 15), in place on ``du, dv (K,)``: each step moves ``du`` down one ulp where
+    ``move_u`` (``dv`` where ``move_v``) until the float left side of (31) passes with the
+    margin ``safe``.  ``status[k]``: 0
+    passed; 1 the float test was inconclusive at step ``at[k] >= float_ulps`` (the
+    caller goes on from there with exact arithmetic, the steps not yet moved); 2 no pass
+    within ``max_steps`` steps."""
+    cdef Py_ssize_t K = du.shape[0], k
+    cdef int it, mu, mv
+    cdef double u, v, lhs, st
+    for k in range(K):
+        u = du[k]
+        v = dv[k]
+        st = scale[k]
+        mu = move_u[k]
+        mv = move_v[k]
+        status[k] = 2
+        at[k] = max_steps
+        for it in range(max_steps):
+            lhs = D[k, 0] * u * u + 2.0 * D[k, 1] * u * v + D[k, 2] * v * v
+            if lhs * safe <= st:
+                status[k] = 0
+                at[k] = it
+                break
+            if it >= float_ulps and lhs <= st * safe:
+                status[k] = 1
+                at[k] = it
+                break
+            if mu:
+                u = nextafter(u, 0.0)
+            if mv:
+                v = nextafter(v, 0.0)
+        du[k] = u
+        dv[k] = v

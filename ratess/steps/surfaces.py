@@ -74,9 +74,11 @@ __all__ = [
 
 try:  # the compiled loop of surface_bounds_many, built at install with a C compiler (setup.py)
     from ._csurfaces import max_rows as _compiled_max_rows, surface_bounds as _compiled_bounds
+    from ._csurfaces import round_into_31 as _compiled_round
     _COMPILED_ROWS = _compiled_max_rows()
 except ImportError:  # pragma: no cover - exercised where the extension is not built
     _compiled_bounds = None
+    _compiled_round = None
     _COMPILED_ROWS = 0
 
 #: Whether :func:`surface_bounds_many` runs the compiled loop (``ratess.steps._csurfaces``).
@@ -566,12 +568,53 @@ def _round_into_31(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndar
     rational arithmetic used.  The steps may therefore end up to that many ulps below
     :func:`step_from_bounds`'s (both satisfy (31) exactly).  Returns ``(du, dv, ok)``;
     ``ok`` False where 256 steps did not suffice or a step is not positive (the caller
-    falls back to the scalar path)."""
+    falls back to the scalar path).  The float steps run in the compiled loop
+    (``ratess.steps._csurfaces.round_into_31``) when it is built, the few exact
+    decisions here; else :func:`_round_into_31_numpy`, the reference."""
+    if _compiled_round is None:
+        return _round_into_31_numpy(D, scale, du, dv)
+    move_u = (du < 1.0) | (dv == 1.0)
+    move_v = (dv < 1.0) | (du == 1.0)
+    du = np.array(du, dtype=np.float64)
+    dv = np.array(dv, dtype=np.float64)
+    K = len(du)
+    status = np.empty(K, dtype=np.uint8)
+    at = np.empty(K, dtype=np.int64)
+    D = np.ascontiguousarray(D, dtype=np.float64)
+    scale = np.ascontiguousarray(scale, dtype=np.float64)
+    _compiled_round(D, scale, du, dv, move_u.astype(np.uint8), move_v.astype(np.uint8), status, at,
+                    _LHS_SAFE, _FLOAT_ULPS, _MAX_ULP_STEPS)
+    for k in np.nonzero(status == 1)[0].tolist():
+        # the float test was inconclusive at step at[k] >= _FLOAT_ULPS: from there on as
+        # the numpy loop does it, for this patch alone
+        Dk, st = D[k], float(scale[k])
+        u, v = du[k], dv[k]
+        status[k] = 2
+        for it in range(int(at[k]), _MAX_ULP_STEPS):
+            lhs = Dk[0] * u * u + 2.0 * Dk[1] * u * v + Dk[2] * v * v
+            good = lhs * _LHS_SAFE <= st
+            if not good and lhs <= st * _LHS_SAFE:  # (it >= _FLOAT_ULPS here)
+                good = _lhs31_exact(Dk[0], Dk[1], Dk[2], u, v) <= Fraction(st)
+            if good:
+                status[k] = 0
+                break
+            if move_u[k]:
+                u = np.nextafter(u, 0.0)
+            if move_v[k]:
+                v = np.nextafter(v, 0.0)
+        du[k], dv[k] = u, v
+    ok = (du > 0.0) & (dv > 0.0) & (status == 0)
+    return du, dv, ok
+
+
+def _round_into_31_numpy(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndarray):
+    """:func:`_round_into_31` in numpy: the reference of the compiled loop and its
+    fallback."""
     du, dv = du.copy(), dv.copy()
     move_u = (du < 1.0) | (dv == 1.0)
     move_v = (dv < 1.0) | (du == 1.0)
     todo = np.arange(len(du))
-    for it in range(256):
+    for it in range(_MAX_ULP_STEPS):
         if not len(todo):
             break
         Dt, st, u, v = D[todo], scale[todo], du[todo], dv[todo]
@@ -595,6 +638,8 @@ def _round_into_31(D: np.ndarray, scale: np.ndarray, du: np.ndarray, dv: np.ndar
 _LHS_SAFE = 1.0 + 16.0 * np.finfo(np.float64).eps
 # ulps the steps may move down on the float test alone before exact arithmetic decides
 _FLOAT_ULPS = 24
+# ulp steps tried before the vectorized path gives a patch up to the scalar one
+_MAX_ULP_STEPS = 256
 
 
 def _rule_steps_many(D: np.ndarray, scale: np.ndarray):
