@@ -79,6 +79,18 @@ __all__ = [
 # Work-array budget (number of point/segment pairs handled at once).  A memory knob,
 # not a tolerance.
 _PAIR_BUDGET = 1 << 21
+# refine stops, uncertified, after this many rounds in a row without progress: no fewer
+# failing triangles than the round before, and none of the failing ratios (sorted, the
+# k-th smallest against the k-th smallest) lower by a share _STALL_GAIN.  Progress is a
+# failing triangle split, which divides its ratio by about 4.  Without it the insertions
+# only re-make a failing triangle at the same ratio, as a point converging on a boundary
+# segment does: a face of bm2_ec_t4-A at 1e-3 ran its 80 rounds so, the point's v halving
+# towards 0 and the largest of its 19 failing ratios converging on 7.2129534669825
+# (changes below 1e-4 from round 15 on).  The mesher then gives the face's edges the grid
+# spacing, as after 80 rounds.  A LEPP walk's path shortens round by round, so a
+# failing triangle that a walk can reach is split within a few; session 15
+_STALL_ROUNDS = 8
+_STALL_GAIN = 1e-4
 
 
 # --------------------------------------------------------------------------- validation
@@ -945,8 +957,10 @@ def refine(
     such walks crowded points onto the boundary chord round after round until
     ``max_rounds``).  Stops when certified, when a round
     inserts nothing (every remaining failure is boundary-limited, or its edge is too
-    short to have a distinct midpoint in floating point), or after ``max_rounds``
-    rounds, with ``certified`` False.
+    short to have a distinct midpoint in floating point), after ``max_rounds``
+    rounds, or once :data:`_STALL_ROUNDS` rounds in a row made no progress (no fewer
+    failing triangles, none of their sorted ratios lower by a share :data:`_STALL_GAIN`:
+    the insertions only re-make failing triangles), with ``certified`` False.
 
     ``boundary_tail`` (0 to 1; 0 = off): also stop, uncertified, once a boundary split is
     pending and a round would insert fewer than ``boundary_tail`` times the point count.
@@ -970,6 +984,8 @@ def refine(
     cur_pts = pts
     n_prev = len(cur_pts)
     rounds = 0
+    # stall guard: the rounds in a row without progress (_STALL_ROUNDS; session 15)
+    stalled, prev_fail = 0, None
     while True:
         dm = triangulate(cur_pts, segs, bc, n_boundary_segments=nbs, merge_tol=merge_tol)
         # constraint pieces become the segments of the next round (boundary first)
@@ -1015,6 +1031,13 @@ def refine(
         e_bnd = e_is_seg & is_bnd_edge[e_seg]
 
         failing = np.flatnonzero(fail)
+        fail_ratios = np.sort(ratio[failing])
+        if prev_fail is not None and len(fail_ratios) >= len(prev_fail) and not np.any(
+                fail_ratios[:len(prev_fail)] < prev_fail * (1.0 - _STALL_GAIN)):
+            stalled += 1
+        else:
+            stalled = 0
+        prev_fail = fail_ratios
         first_e = longest[failing]
         blimited = e_bnd[first_e]
         boundary_splits, inv = np.unique(origin[e_seg[first_e[blimited]]], return_inverse=True)
@@ -1043,7 +1066,7 @@ def refine(
         ok = np.any(mid != a, axis=1) & np.any(mid != b, axis=1)
         term, mid = term[ok], mid[ok]
         tail = len(boundary_splits) > 0 and term.size < boundary_tail * len(cur_pts)
-        if rounds >= rounds_max or term.size == 0 or tail:
+        if rounds >= rounds_max or term.size == 0 or tail or stalled >= _STALL_ROUNDS:
             return _finish(dm, tri, ratio, rounds, boundary_splits, n_in, segs, origin, split_ratio)
         rounds += 1
         new_idx = len(cur_pts) + np.arange(len(term))

@@ -862,3 +862,59 @@ def test_refine_waits_for_a_boundary_split_instead_of_crowding_the_boundary():
         if not len(ref.boundary_splits):
             break
     assert ref.certified and ref.rounds < 60
+
+
+def _point_trap(p0):
+    """A ratio no refinement can lower: 1.5 for every triangle whose closure holds
+    ``p0``, else 0 (the insertions around ``p0`` only re-make such triangles)."""
+    def ratio_fn(tri):
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+
+        def cross(u, v, w):
+            return (v[:, 0] - u[:, 0]) * (w[:, 1] - u[:, 1]) - (v[:, 1] - u[:, 1]) * (w[:, 0] - u[:, 0])
+
+        P = np.broadcast_to(np.asarray(p0, dtype=float), a.shape)
+        s = np.stack([cross(a, b, P), cross(b, c, P), cross(c, a, P)], axis=1)
+        inside = np.all(s >= 0, axis=1) | np.all(s <= 0, axis=1)
+        return np.where(inside, 1.5, 0.0)
+    return ratio_fn
+
+
+def test_refine_stops_when_rounds_make_no_progress(monkeypatch):
+    """Rounds that only re-make failing triangles at the same ratios end the refinement
+    after _STALL_ROUNDS of them, uncertified (session 15: a face of bm2_ec_t4-A at 1e-3
+    spent 80 rounds so); with the guard off the same input runs far longer."""
+    bnd, segs, nbs = square_with_knot_line(8)
+    fn = _point_trap((0.3141, 0.2718))
+    r = D.refine(bnd, segs, len(bnd), fn, unit_metric, max_rounds=200, n_boundary_segments=nbs)
+    assert not r.certified and r.rounds <= D._STALL_ROUNDS + 2
+    check_refinement(r, bnd, segs, nbs)
+    stall = D._STALL_ROUNDS
+    monkeypatch.setattr(D, "_STALL_ROUNDS", 10 ** 9)
+    r_off = D.refine(bnd, segs, len(bnd), fn, unit_metric, max_rounds=200, n_boundary_segments=nbs)
+    assert not r_off.certified and r_off.rounds > 3 * stall
+
+
+@given(h=st.floats(0.02, 0.2), cx=st.floats(0.0, 1.0), cy=st.floats(0.0, 1.0))
+def test_the_stall_guard_leaves_converging_refinements_alone(h, cx, cy):
+    """A graded size field (small near a random point) needs many rounds, and near the
+    boundary asks for boundary splits; the result is the same with the stall guard off,
+    bit for bit."""
+    bnd, segs, nbs = square_with_knot_line(12)
+
+    def ratio(t):
+        c = t.mean(axis=1)
+        size = h * (0.15 + np.hypot(c[:, 0] - cx, c[:, 1] - cy))
+        return (circumradius(t) / size) ** 2
+
+    r = D.refine(bnd, segs, len(bnd), ratio, unit_metric, max_rounds=80, n_boundary_segments=nbs)
+    old = D._STALL_ROUNDS
+    D._STALL_ROUNDS = 10 ** 9
+    try:
+        r_off = D.refine(bnd, segs, len(bnd), ratio, unit_metric, max_rounds=80, n_boundary_segments=nbs)
+    finally:
+        D._STALL_ROUNDS = old
+    assert (r.certified, r.rounds) == (r_off.certified, r_off.rounds)
+    assert r.boundary_splits.tolist() == r_off.boundary_splits.tolist()
+    np.testing.assert_array_equal(r.points, r_off.points)
+    np.testing.assert_array_equal(r.triangles, r_off.triangles)
