@@ -997,7 +997,8 @@ def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, ep
     for pi in np.unique(patch):
         shapes.setdefault(plan.patches[pi].net.shape, []).append(pi)
     for group in shapes.values():
-        sel = np.nonzero(np.isin(patch, group))[0]
+        # (one net shape, the common case: every triangle, without the membership test)
+        sel = np.arange(len(patch)) if len(shapes) == 1 else np.nonzero(np.isin(patch, group))[0]
         pr = rng[patch[sel]]
         lu = pr[:, 1] - pr[:, 0]
         lv = pr[:, 3] - pr[:, 2]

@@ -1186,9 +1186,7 @@ def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) ->
             continue
     for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
         if res is not None and key not in cache:
-            # (res is this batch's own: no one else holds its arrays, so it is kept as
-            # it is; every use gets a copy, _pcurve_pieces)
-            cache[key] = (job[0], res[0], list(res[1]))
+            cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
 
 
 def _pcurve_key(c2d, first: float, last: float, tol: float, ptol: float) -> tuple:
