@@ -189,6 +189,20 @@ def _unwrap_curve(c, trimmed_types):
     return c
 
 
+def _unwrap_surface(s):
+    """``s`` without its rectangular trims."""
+    while isinstance(s, Geom_RectangularTrimmedSurface):
+        s = s.BasisSurface()
+    return s
+
+
+def _spline_basis(swept) -> bool:
+    """True when the basis curve of the swept surface ``swept`` (an extrusion or a
+    revolution) is, through trimmed curves, a line, B-spline or Bézier curve."""
+    return isinstance(_unwrap_curve(swept.BasisCurve(), Geom_TrimmedCurve),
+                      (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve))
+
+
 # --------------------------------------------------------------------------- curves
 
 
@@ -372,8 +386,7 @@ def _native_surface(base, analytic, uv_bounds):
                 np.array([umin, umax], dtype=np.float64), np.array([vmin, vmax], dtype=np.float64), [], [], 0.0)
     if isinstance(base, Geom_SurfaceOfRevolution):
         # the basis curve's own pieces in v (exact), the rotation's trig pieces in u
-        if not isinstance(_unwrap_curve(base.BasisCurve(), Geom_TrimmedCurve),
-                          (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve)):
+        if not _spline_basis(base):
             return None
         pc, probs, _ = _pieces_unchecked(base.BasisCurve(), vmin, vmax, 3, 1e-9)
         if pc is None or probs:
@@ -826,8 +839,7 @@ def _exact_extrusion(base) -> bool:
     times a degree-1 ``v``), so the face's own pcurves stay valid (session 14; the
     conversion is checked against OCC's surface like any other, and
     tests/test_native_extrusion.py compares it densely)."""
-    return isinstance(base, Geom_SurfaceOfLinearExtrusion) and isinstance(
-        _unwrap_curve(base.BasisCurve(), Geom_TrimmedCurve), (Geom_Line, Geom_BSplineCurve, Geom_BezierCurve))
+    return isinstance(base, Geom_SurfaceOfLinearExtrusion) and _spline_basis(base)
 
 
 def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: float = 0.0):
@@ -838,9 +850,7 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
     beyond a non-periodic surface's knot range (the face's tolerance).
     Returns ``(patches, u_knots, v_knots, u_continuity, v_continuity, problems)``."""
     problems: list[str] = []
-    base = surface
-    while isinstance(base, Geom_RectangularTrimmedSurface):
-        base = base.BasisSurface()
+    base = _unwrap_surface(surface)
     umin, umax, vmin, vmax = uv_bounds
     if isinstance(base, Geom_BSplineSurface):
         bs = base
@@ -1133,9 +1143,7 @@ def _affine_use(c3d, surface, c2d) -> bool:
     whose ``v`` runs along a straight generator at unit speed."""
     if not isinstance(c3d, Geom_Line) or not isinstance(c2d, Geom2d_Line):
         return False
-    base = surface
-    while isinstance(base, Geom_RectangularTrimmedSurface):
-        base = base.BasisSurface()
+    base = _unwrap_surface(surface)
     if isinstance(base, Geom_Plane):
         return True
     return isinstance(base, (Geom_CylindricalSurface, Geom_ConicalSurface)) and c2d.Direction().X() == 0.0
@@ -1356,9 +1364,7 @@ def _extract_face(
             BRep_Tool.Tolerance_s(fwd),
             BRep_Tool.MaxTolerance_s(fwd, TopAbs_EDGE),
         )
-        base = surface
-        while isinstance(base, Geom_RectangularTrimmedSurface):
-            base = base.BasisSurface()
+        base = _unwrap_surface(surface)
         kept = _native_surface(base, face.analytic, uv)  # not NurbsConverted: kept in its own parameters
         if kept is not None:
             patches, uk, vk, uc, vc, face.conversion_error = kept
