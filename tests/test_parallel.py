@@ -394,3 +394,98 @@ def test_team_meshes_identical_through_fallbacks_and_repairs(samples_dir, corpus
 
     ratess.convert(samples_dir / "bracket.step", tol_rel=1e-2, workers=2, progress=progress)
     assert set(log.read_text().split()) == {str(os.getpid())}
+
+
+def _model_arrays(model) -> list:
+    """Every value of ``model``'s curves, pcurves, patches and reports, in order (exact
+    doubles as bytes), to compare two extractions bit for bit."""
+    out = []
+
+    def curve(c):
+        if c is None:
+            out.append(None)
+            return
+        out.append((tuple(c.continuity), c.error, c.arc, len(c.pieces)))
+        for p in c.pieces:
+            out.append((float(p.t0), float(p.t1), p.net.shape, np.ascontiguousarray(p.net).tobytes()))
+
+    for e in model.edges:
+        curve(e.curve)
+    for f in model.faces:
+        out.append((f.surface_type, tuple(f.problems), f.conversion_error, f.uv_bounds, len(f.loops)))
+        out.extend(p.net.tobytes() for p in f.patches)
+        for loop in f.loops:
+            for use in loop.uses:
+                curve(use.pcurve)
+    out.append(tuple(model.problems))
+    return out
+
+
+@linux
+def test_curve_conversions_on_workers_give_the_same_model(samples_dir, corpus_dir, monkeypatch):
+    """The curve and pcurve conversions cut into chunks on two processes
+    (``_convert_curve_jobs``, the work threshold lowered so that small files go too; the
+    children's pieces sent back as arrays) give the model of one process bit for bit,
+    also when a chunk's batched check raises (its entries are converted by the
+    extraction itself, as a raising batch's are)."""
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    monkeypatch.setattr(T, "_PARALLEL_CURVE_WORK", 0)
+    calls = []
+    real_map = T.fork_map
+
+    def spy_map(fn, items, workers, **kw):
+        calls.append((len(items), workers))
+        return real_map(fn, items, workers, **kw)
+
+    monkeypatch.setattr(T, "fork_map", spy_map)
+    paths = (samples_dir / "bracket.step", corpus_dir / "asitus" / "as1-oc-214.stp")
+    for path in paths:
+        doc = load(str(path))
+        one = T.extract(doc, workers=1).model
+        calls.clear()
+        two = T.extract(doc, workers=2).model
+        assert any(n > 2 and w == 2 for n, w in calls)  # the chunks went to the workers
+        assert _model_arrays(one) == _model_arrays(two)
+    # a chunk whose check raises (in the child or here): its curves fall back, the same model
+    real_check = T._check_curves
+
+    def flaky(items, dim):
+        if len(items) % 3 == 1:
+            raise RuntimeError("a batch that fails")
+        return real_check(items, dim)
+
+    doc = load(str(paths[1]))
+    one = T.extract(doc, workers=1).model
+    monkeypatch.setattr(T, "_check_curves", flaky)
+    assert _model_arrays(T.extract(doc, workers=2).model) == _model_arrays(one)
+
+
+def test_curve_results_encoded_and_decoded_exactly(samples_dir):
+    """``_encode_curves`` / ``_decode_curves`` (the children's pieces as a few arrays):
+    the same pieces, continuities, errors, arcs and problems, and the entries of failed
+    conversions (None, or no curve with its problems) as they were."""
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    doc = load(str(samples_dir / "bracket.step"))
+    model = T.extract(doc, workers=1).model
+    edges = [e.curve for e in model.edges if e.curve is not None]
+    pcurves = [u.pcurve for f in model.faces for lp in f.loops for u in lp.uses]
+    assert any(c.arc is not None for c in edges) and any(len(c.pieces) > 1 for c in pcurves + edges)
+    for curves in (edges, pcurves):  # (a chunk holds one dimension)
+        results = [(c, [f"problem {i}"] if i % 5 == 0 else []) for i, c in enumerate(curves)]
+        results[3:3] = [None, (None, ["bad parameter range"])]
+        got = T._decode_curves(T._encode_curves(results))
+        assert len(got) == len(results)
+        for r, g in zip(results, got):
+            if r is None or r[0] is None:
+                assert g == r
+                continue
+            a, b = r[0], g[0]
+            assert (a.continuity, a.error, a.arc, r[1]) == (b.continuity, b.error, b.arc, g[1])
+            assert [(p.t0, p.t1) for p in a.pieces] == [(p.t0, p.t1) for p in b.pieces]
+            assert all(np.array_equal(p.net, q.net) and p.net.dtype == q.net.dtype
+                       for p, q in zip(a.pieces, b.pieces))
+    assert T._decode_curves(T._encode_curves([])) == []

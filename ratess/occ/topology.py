@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import io
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -1159,13 +1160,13 @@ def _uv_tol(cf, check_rtol: float) -> float:
     return check_rtol * uv_size * 10
 
 
-def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) -> None:
-    """Convert the pcurves :func:`_wire_uses` will meet, all checks in one batch
-    (:func:`_curves_to_pieces`), into ``cache`` as :func:`_pcurve_pieces` keeps them (the
-    same key: the pcurve's identity, range and tolerance, so an entry is what
-    ``_pcurve_pieces`` would compute).  Faces without a surface or with bad UV bounds
-    (whose loops are never read) are left alone; anything that raises is left to the
-    extraction, to raise there."""
+def _prefill_jobs(conv_faces, check_rtol: float, ptol: float) -> tuple[list, list]:
+    """The pcurve conversions :func:`_wire_uses` will make, as ``(keys, jobs)``: each
+    job ``(pcurve, first, last, tol)`` for :func:`_curves_to_pieces`, once per cache key
+    (:func:`_pcurve_key`: the pcurve's identity, range and tolerance, so a converted job
+    is what ``_pcurve_pieces`` would compute).  Faces without a surface or with bad UV
+    bounds (whose loops are never read) are left out; anything that raises is left to
+    the extraction, to raise there."""
     jobs, keys, seen = [], [], set()
     for cf in conv_faces:
         try:
@@ -1192,9 +1193,117 @@ def _prefill_pcurves(conv_faces, check_rtol: float, ptol: float, cache: dict) ->
                     keys.append(key)
         except Exception:
             continue
-    for key, job, res in zip(keys, jobs, _curves_to_pieces(jobs, 2, ptol)):
+    return keys, jobs
+
+
+def _prefill_pcurves(keys: list, jobs: list, results: list, cache: dict) -> None:
+    """Fill ``cache`` with the converted pcurves of :func:`_prefill_jobs` (``results``:
+    :func:`_curves_to_pieces` of ``jobs``) as :func:`_pcurve_pieces` keeps them."""
+    for key, job, res in zip(keys, jobs, results):
         if res is not None and key not in cache:
             cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
+
+
+#: the estimated work (pieces) below which the curve conversions run in this process:
+#: forking a process that holds the document, and sending the pieces back, cost more
+#: than the second core gives on smaller files (session 16)
+_PARALLEL_CURVE_WORK = 2000
+#: parts per process of the work, handed out heaviest first
+_CURVE_CHUNKS_PER_WORKER = 4
+
+
+def _job_work(job) -> int:
+    """A job's expected cost for :func:`_convert_curve_jobs`: the knots of a B-spline
+    curve (about its pieces), else 1."""
+    nk = getattr(job[0], "NbKnots", None)
+    return int(nk()) if nk is not None else 1
+
+
+def _convert_curve_jobs(jobs2d: list, jobs3d: list, ptol: float, workers: int) -> tuple[list, list]:
+    """``(_curves_to_pieces(jobs2d, 2, ptol), _curves_to_pieces(jobs3d, 3, ptol))``, the
+    same values, on ``workers`` processes when the work is large enough
+    (:data:`_PARALLEL_CURVE_WORK`): each job list is cut into contiguous chunks
+    (``_curves_to_pieces`` converts and checks every job by itself: a chunk's values are
+    those of the whole batch), computed by :func:`ratess.parallel.fork_map` (the
+    children read the parent's OCC curves, inherited by ``fork``), a child's pieces sent
+    back as one array per chunk (:func:`_encode_curves`: pickling each piece cost as much
+    as converting it).  A chunk whose check raised comes back as ``None`` entries, as the
+    whole batch would: the extraction converts those itself, where they raise."""
+    w2 = [_job_work(j) for j in jobs2d] if workers > 1 else []
+    w3 = [_job_work(j) for j in jobs3d] if workers > 1 else []
+    total = sum(w2) + sum(w3)
+    if workers <= 1 or total < _PARALLEL_CURVE_WORK:
+        return _curves_to_pieces(jobs2d, 2, ptol), _curves_to_pieces(jobs3d, 3, ptol)
+    target = total / (workers * _CURVE_CHUNKS_PER_WORKER)
+    items, weights = [], []
+    for dim, jobs, w in ((2, jobs2d, w2), (3, jobs3d, w3)):
+        start, acc = 0, 0
+        for i, x in enumerate(w):
+            acc += x
+            if acc >= target or i == len(w) - 1:
+                items.append((dim, start, i + 1))
+                weights.append(acc)
+                start, acc = i + 1, 0
+    parent = os.getpid()
+    lists = {2: jobs2d, 3: jobs3d}
+
+    def run(item):
+        dim, a, b = item
+        res = _curves_to_pieces(lists[dim][a:b], dim, ptol)
+        return res if os.getpid() == parent else _encode_curves(res)
+
+    out = {2: [], 3: []}
+    for (dim, _, _), (raised, val) in zip(items, fork_map(run, items, workers, weights=weights, min_items=2)):
+        if raised:  # (_curves_to_pieces does not raise: its own failures are None entries)
+            raise val
+        out[dim].extend(_decode_curves(val) if isinstance(val, _EncodedCurves) else val)
+    return out[2], out[3]
+
+
+@dataclass
+class _EncodedCurves:
+    """:func:`_curves_to_pieces`' results in a few arrays (:func:`_encode_curves`)."""
+
+    meta: list  # per entry: None, (None, problems) or (pieces, continuity, error, arc, problems)
+    t: np.ndarray  # (P, 2) every piece's (t0, t1)
+    rows: np.ndarray  # (P,) every piece's net row count
+    nets: np.ndarray | None  # (sum rows, d+1) the nets stacked; None without pieces
+
+
+def _encode_curves(results: list) -> _EncodedCurves:
+    """``results`` of :func:`_curves_to_pieces` as :class:`_EncodedCurves` (exact
+    doubles; :func:`_decode_curves` rebuilds them)."""
+    meta, t, rows, nets = [], [], [], []
+    for r in results:
+        if r is None or r[0] is None:
+            meta.append(r)
+            continue
+        pc, probs = r
+        meta.append((len(pc.pieces), list(pc.continuity), pc.error, pc.arc, list(probs)))
+        for p in pc.pieces:
+            t.append((p.t0, p.t1))
+            rows.append(p.net.shape[0])
+            nets.append(p.net)
+    return _EncodedCurves(meta, np.array(t, dtype=np.float64).reshape(-1, 2), np.array(rows, dtype=np.int64),
+                          np.concatenate(nets) if nets else None)
+
+
+def _decode_curves(enc: _EncodedCurves) -> list:
+    """The :func:`_curves_to_pieces` results :func:`_encode_curves` encoded: the same
+    values; each piece's net a row block of one array (the blocks do not overlap)."""
+    offs = np.concatenate([[0], np.cumsum(enc.rows)]).tolist()
+    t = enc.t.tolist()
+    out: list = []
+    k = 0
+    for m in enc.meta:
+        if m is None or m[0] is None:
+            out.append(m)
+            continue
+        n, continuity, error, arc, probs = m
+        pieces = [BezierCurvePiece(t[j][0], t[j][1], enc.nets[offs[j]:offs[j + 1]]) for j in range(k, k + n)]
+        k += n
+        out.append((PiecewiseCurve(pieces, continuity, error=error, arc=arc), probs))
+    return out
 
 
 def _pcurve_key(c2d, first: float, last: float, tol: float, ptol: float) -> tuple:
@@ -1844,7 +1953,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     evaluation, 17 parameters) by more than this many times the edge tolerance is recorded
     as a face problem (a file whose tolerances understate its gaps, or a pcurve NurbsConvert
     broke).
-    ``workers``: processes for the conversion of a document of several parts (None:
+    ``workers``: processes for the conversion of a document of several parts, and for
+    the curve and pcurve conversions of a large one (:func:`_convert_curve_jobs`; None:
     every core, on Linux; 1: this process only); the model does not depend on it."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
@@ -1865,7 +1975,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         if key not in proto_index:
             proto_index[key] = len(protos)
             protos.append(part.shape.Located(TopLoc_Location()))
-    regions = _convert(protos, model_problems, resolve_workers(workers), use_tol_factor)
+    n_workers = resolve_workers(workers)
+    regions = _convert(protos, model_problems, n_workers, use_tol_factor)
 
     # the model's numbering: the maps of the original located parts (the converted images
     # have the same structure, so the same order), converted images recorded against them
@@ -1925,7 +2036,11 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     # the 3D points of use_deviation per edge (shared by its faces), and the converted
     # pcurves (shared by the instances of a part), filled in one batch first
     cache: dict = {}
-    _prefill_pcurves([cf for _, conv in part_faces for cf in conv], check_rtol, ptol, cache)
+    keys2d, jobs2d = _prefill_jobs([cf for _, conv in part_faces for cf in conv], check_rtol, ptol)
+    # the edges' 3D curves too (no face extraction changes them), all on the workers
+    eidx, ejobs = _edge_jobs(edge_num, tol)
+    res2d, res3d = _convert_curve_jobs(jobs2d, ejobs, ptol, n_workers)
+    _prefill_pcurves(keys2d, jobs2d, res2d, cache)
     # pcurve check tolerance: the UV extent varies per face; use a relative one
     for b, (part, (orig, conv)) in enumerate(zip(doc.parts, part_faces)):
         idxs: list[int] = []
@@ -1974,12 +2089,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         )
     edges = []
     edge_problems: dict[int, list[str]] = {}
-    eidx, ejobs = _edge_jobs(edge_num, tol)
-    pre = {
-        i: ((job[1], job[2]), res)
-        for i, job, res in zip(eidx, ejobs, _curves_to_pieces(ejobs, 3, ptol))
-        if res is not None
-    }
+    pre = {i: ((job[1], job[2]), res) for i, job, res in zip(eidx, ejobs, res3d) if res is not None}
     for i in range(1, edge_map.Extent() + 1):
         extra: list = []
         probs: list[str] = []
