@@ -422,32 +422,44 @@ def _model_arrays(model) -> list:
 
 
 @linux
-def test_curve_conversions_on_workers_give_the_same_model(samples_dir, corpus_dir, monkeypatch):
-    """The curve and pcurve conversions cut into chunks on two processes
-    (``_convert_curve_jobs``, the work threshold lowered so that small files go too; the
-    children's pieces sent back as arrays) give the model of one process bit for bit,
-    also when a chunk's batched check raises (its entries are converted by the
-    extraction itself, as a raising batch's are)."""
+@pytest.mark.parametrize("path_kind", ["curves", "faces"])
+def test_extraction_on_workers_gives_the_same_model(samples_dir, corpus_dir, monkeypatch, path_kind):
+    """Extraction on two processes gives the model of one process bit for bit, on both
+    parallel paths, their thresholds lowered so that small files take them: "curves",
+    only the curve and pcurve conversions cut into chunks (``_convert_curve_jobs``);
+    "faces", the faces in chunks, each converting its own pcurves, with the edges' 3D
+    curves (``_extract_all``).  The children's results come back as arrays.  The same
+    also when a chunk's batched curve check raises (its curves are converted one by one
+    by the extraction, as a raising batch's are), and when a face's extraction raises
+    (it is recorded as failed, in a child as here)."""
     from ratess.occ import topology as T
     from ratess.occ.read import load
 
-    monkeypatch.setattr(T, "_PARALLEL_CURVE_WORK", 0)
+    if path_kind == "curves":
+        monkeypatch.setattr(T, "_PARALLEL_CURVE_WORK", 0)
+        monkeypatch.setattr(T, "_PARALLEL_EXTRACT_FACES", 10**9)
+    else:
+        monkeypatch.setattr(T, "_PARALLEL_EXTRACT_FACES", 2)
     calls = []
     real_map = T.fork_map
 
     def spy_map(fn, items, workers, **kw):
-        calls.append((len(items), workers))
+        calls.append((items, workers))
         return real_map(fn, items, workers, **kw)
 
     monkeypatch.setattr(T, "fork_map", spy_map)
-    paths = (samples_dir / "bracket.step", corpus_dir / "asitus" / "as1-oc-214.stp")
+    paths = (samples_dir / "bracket.step", samples_dir / "assembly.step", corpus_dir / "asitus" / "as1-oc-214.stp")
     for path in paths:
         doc = load(str(path))
         one = T.extract(doc, workers=1).model
         calls.clear()
         two = T.extract(doc, workers=2).model
-        assert any(n > 2 and w == 2 for n, w in calls)  # the chunks went to the workers
+        # the chunks went to the workers, on the path asked for
+        kinds = {it[0] for items, w in calls if w == 2 and len(items) > 2 for it in items}
+        assert kinds == ({2, 3} if path_kind == "curves" else {"faces", "edges"})
         assert _model_arrays(one) == _model_arrays(two)
+    doc = load(str(paths[2]))
+    one = T.extract(doc, workers=1).model
     # a chunk whose check raises (in the child or here): its curves fall back, the same model
     real_check = T._check_curves
 
@@ -456,10 +468,79 @@ def test_curve_conversions_on_workers_give_the_same_model(samples_dir, corpus_di
             raise RuntimeError("a batch that fails")
         return real_check(items, dim)
 
-    doc = load(str(paths[1]))
-    one = T.extract(doc, workers=1).model
     monkeypatch.setattr(T, "_check_curves", flaky)
     assert _model_arrays(T.extract(doc, workers=2).model) == _model_arrays(one)
+    monkeypatch.setattr(T, "_check_curves", real_check)
+    # faces whose extraction raises: failed faces, reported alike
+    real_face = T._extract_face
+
+    def fails(index, *args, **kw):
+        if index % 7 == 3:
+            raise ValueError(f"face {index} cannot be read")
+        return real_face(index, *args, **kw)
+
+    monkeypatch.setattr(T, "_extract_face", fails)
+    one = T.extract(doc, workers=1).model
+    two = T.extract(doc, workers=2).model
+    failed = [f.index for f in two.faces if f.problems and "cannot be read" in f.problems[0]]
+    assert failed and all(i % 7 == 3 for i in failed)
+    assert _model_arrays(one) == _model_arrays(two)
+
+
+def test_faces_encoded_and_decoded_exactly(samples_dir, corpus_dir):
+    """``_encode_faces`` / ``_decode_faces`` (a child's faces as a few arrays): every
+    field the same, nets and knots exact, on faces with names and colours, analytic
+    frames, native and NurbsConverted patches, holes and seams."""
+    from dataclasses import fields
+
+    from ratess.brep import Face
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    faces = []
+    for path in (samples_dir / "bracket.step", corpus_dir / "asitus" / "bolt-colored-faces.stp"):
+        faces += T.extract(load(str(path)), workers=1).model.faces
+    assert any(f.color is not None for f in faces) and any(f.analytic is not None for f in faces)
+    assert any(f.native for f in faces) and any(len(f.loops) > 1 for f in faces)
+    faces.append(T._failed_face(len(faces), *_a_face_pair(samples_dir), ValueError("x")))
+    got = T._decode_faces(T._encode_faces(faces))
+    assert len(got) == len(faces)
+    assert _model_arrays(_AsModel(faces)) == _model_arrays(_AsModel(got))
+    for f, g in zip(faces, got):
+        for fld in fields(Face):
+            a, b = getattr(f, fld.name), getattr(g, fld.name)
+            if fld.name in ("patches", "loops"):
+                assert len(a) == len(b)
+            elif fld.name == "analytic" and a is not None:
+                assert a[0] == b[0] and all(np.array_equal(x, y) for x, y in zip(a[1:], b[1:]))
+            elif isinstance(a, np.ndarray):
+                assert a.dtype == b.dtype and np.array_equal(a, b)
+            else:
+                assert a == b, fld.name
+        for p, q in zip(f.patches, g.patches):
+            assert (p.u_range, p.v_range, p.span) == (q.u_range, q.v_range, q.span)
+            assert p.net.dtype == q.net.dtype and np.array_equal(p.net, q.net)
+        for lp, lq in zip(f.loops, g.loops):
+            assert lp.outer == lq.outer and [(u.edge, u.reversed) for u in lp.uses] == [
+                (u.edge, u.reversed) for u in lq.uses]
+    assert T._decode_faces(T._encode_faces([])) == []
+
+
+class _AsModel:
+    """Faces as :func:`_model_arrays` reads a model."""
+
+    def __init__(self, faces):
+        self.faces, self.edges, self.problems = faces, [], []
+
+
+def _a_face_pair(samples_dir):
+    """A (converted, original) OCC face pair for ``_failed_face``."""
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    shape = load(str(samples_dir / "bracket.step")).parts[0].shape
+    f = T._explore(shape, T.TopAbs_FACE)[0]
+    return f, f
 
 
 def test_curve_results_encoded_and_decoded_exactly(samples_dir):

@@ -1519,6 +1519,184 @@ def _extract_face(
     return face
 
 
+def _failed_face(index: int, conv_face, orig_face, exc: Exception) -> Face:
+    """The face :func:`extract` records for a face whose extraction raised ``exc``."""
+    return Face(
+        index=index,
+        surface_type=_surface_type(orig_face),
+        reversed=conv_face.Orientation() == TopAbs_REVERSED,
+        patches=[],
+        loops=[],
+        uv_bounds=(0.0, 0.0, 0.0, 0.0),
+        u_knots=np.zeros(0),
+        v_knots=np.zeros(0),
+        u_continuity=[],
+        v_continuity=[],
+        problems=[f"face extraction failed: {type(exc).__name__}: {exc}"],
+    )
+
+
+#: faces to extract from which they are extracted on the workers: below, the fork and
+#: sending the faces back cost more than the second core gives (session 16)
+_PARALLEL_EXTRACT_FACES = 100
+#: chunks of faces per process, handed out largest first
+_FACE_CHUNKS_PER_WORKER = 4
+#: a face's extraction costs about as much as converting this many curve pieces (the
+#: weights of :func:`_extract_all`'s chunks; measured on nist_ctc_04, session 16)
+_PIECES_PER_FACE = 25.0
+
+
+@dataclass
+class _FaceContext:
+    """What :func:`_extract_face` takes besides the face (:func:`_extract_all`)."""
+
+    edge_map: object  # the model's edge numbering (_Numbering)
+    doc: Document
+    tol: float
+    check_rtol: float
+    ptol: float
+    use_tol_factor: float | None
+
+    def extract(self, task, cache: dict) -> Face:
+        """:func:`_extract_face` of ``task`` ``(index, converted face, original face)``;
+        a face that raises is recorded as failed (never a crash on one face)."""
+        i, cf, of = task
+        try:
+            return _extract_face(i, cf, of, self.edge_map, self.doc, self.tol, _uv_tol(cf, self.check_rtol),
+                                 self.ptol, self.use_tol_factor, cache)
+        except Exception as exc:
+            return _failed_face(i, cf, of, exc)
+
+    def faces(self, tasks: list, cache: dict) -> list[Face]:
+        """The faces of ``tasks``, their pcurves converted first in one batch into
+        ``cache`` (:func:`_prefill_jobs`, :func:`_curves_to_pieces`): the 3D points of
+        :func:`use_deviation` per edge, shared by its faces, and the converted pcurves,
+        shared by the instances of a part, go there too."""
+        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], self.check_rtol, self.ptol)
+        _prefill_pcurves(keys, jobs, _curves_to_pieces(jobs, 2, self.ptol), cache)
+        return [self.extract(t, cache) for t in tasks]
+
+
+def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> tuple[list[Face], list]:
+    """``(faces, curves)``: the face of each task (``ctx.faces``) and
+    ``_curves_to_pieces(ejobs, 3, ptol)``, the same values on any number of processes.
+
+    With ``workers`` > 1 and :data:`_PARALLEL_EXTRACT_FACES` faces or more, the tasks
+    and the edge jobs are cut into contiguous chunks mapped by
+    :func:`ratess.parallel.fork_map` (each process has the document's OCC shapes, by
+    ``fork``); a chunk of faces converts its own pcurves and extracts its faces, and a
+    child sends them back as a few arrays (:func:`_encode_faces`, :func:`_encode_curves`:
+    pickling each net and piece cost what extracting the face did).  A face depends on
+    its own shapes only: its cache entries (a pcurve two chunks share, say) are the
+    values it would compute anyway.  With fewer faces, the conversions alone go to the
+    workers when their work is large (:func:`_convert_curve_jobs`), then the faces are
+    extracted here."""
+    cache: dict = {}
+    if workers <= 1 or len(tasks) < _PARALLEL_EXTRACT_FACES:
+        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
+        res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
+        _prefill_pcurves(keys, jobs, res2d, cache)
+        return [ctx.extract(t, cache) for t in tasks], res3d
+    n = min(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)
+    cuts = [round(k * len(tasks) / n) for k in range(n + 1)]
+    items = [("faces", a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    weights = [float(b - a) for _, a, b in items]
+    w3 = [_job_work(j) for j in ejobs]
+    if ejobs:
+        n3 = min(len(ejobs), workers * _CURVE_CHUNKS_PER_WORKER)
+        cuts3 = [round(k * len(ejobs) / n3) for k in range(n3 + 1)]
+        for a, b in zip(cuts3[:-1], cuts3[1:]):
+            if b > a:
+                items.append(("edges", a, b))
+                weights.append(sum(w3[a:b]) / _PIECES_PER_FACE)
+    parent = os.getpid()
+
+    def run(item):
+        kind, a, b = item
+        if kind == "faces":
+            got = ctx.faces(tasks[a:b], cache)
+            return got if os.getpid() == parent else _encode_faces(got)
+        got = _curves_to_pieces(ejobs[a:b], 3, ctx.ptol)
+        return got if os.getpid() == parent else _encode_curves(got)
+
+    faces: list[Face] = []
+    curves: list = []
+    for (kind, _, _), (raised, val) in zip(items, fork_map(run, items, workers, weights=weights, min_items=2)):
+        if raised:  # (neither raises: failures are failed faces and None entries)
+            raise val
+        if kind == "faces":
+            faces.extend(_decode_faces(val) if isinstance(val, _EncodedFaces) else val)
+        else:
+            curves.extend(_decode_curves(val) if isinstance(val, _EncodedCurves) else val)
+    return faces, curves
+
+
+@dataclass
+class _EncodedFaces:
+    """Faces in a few arrays (:func:`_encode_faces`)."""
+
+    meta: list  # per face: its scalars, lists and small tuples (knots as lists of floats)
+    patches: list  # per patch: (u_range, v_range, span, net shape)
+    nets: np.ndarray  # every patch's net, raveled and concatenated
+    loops: list  # per face: per loop (outer, [(edge, reversed) per use])
+    pcurves: _EncodedCurves  # every use's pcurve, in order
+
+
+def _knots_out(k: np.ndarray):
+    """A knot array for :class:`_EncodedFaces`: a list of floats for a float64 vector
+    (rebuilt exactly), else the array itself."""
+    return k.tolist() if k.dtype == np.float64 and k.ndim == 1 else k
+
+
+def _knots_in(k) -> np.ndarray:
+    return np.array(k, dtype=np.float64) if isinstance(k, list) else k
+
+
+def _encode_faces(faces: list[Face]) -> _EncodedFaces:
+    """``faces`` as :class:`_EncodedFaces` (exact doubles; :func:`_decode_faces` rebuilds
+    them): pickling each net, knot vector and piece cost what extracting the face did."""
+    meta, patches, nets, loops, curves = [], [], [], [], []
+    for f in faces:
+        meta.append((f.index, f.surface_type, f.reversed, f.uv_bounds, _knots_out(f.u_knots), _knots_out(f.v_knots),
+                     f.u_continuity, f.v_continuity, f.conversion_error, f.name, f.color, f.problems, f.analytic,
+                     f.native, len(f.patches)))
+        for p in f.patches:
+            patches.append((p.u_range, p.v_range, p.span, p.net.shape))
+            nets.append(p.net.ravel())
+        lps = []
+        for lp in f.loops:
+            lps.append((lp.outer, [(u.edge, u.reversed) for u in lp.uses]))
+            curves.extend((u.pcurve, []) for u in lp.uses)
+        loops.append(lps)
+    flat = np.concatenate(nets) if nets else np.zeros(0)
+    return _EncodedFaces(meta, patches, flat, loops, _encode_curves(curves))
+
+
+def _decode_faces(enc: _EncodedFaces) -> list[Face]:
+    """The faces :func:`_encode_faces` encoded: the same values (each patch's net a block
+    of one array, the blocks apart)."""
+    curves = iter(_decode_curves(enc.pcurves))
+    out = []
+    k = 0
+    off = 0
+    for m, lps in zip(enc.meta, enc.loops):
+        (index, kind, rev, uvb, uk, vk, uc, vc, err, name, color, problems, analytic, nat, n_p) = m
+        pats = []
+        for u_range, v_range, span, shape in enc.patches[k:k + n_p]:
+            size = int(np.prod(shape))
+            pats.append(Patch(net=enc.nets[off:off + size].reshape(shape), u_range=u_range, v_range=v_range,
+                              span=span))
+            off += size
+        k += n_p
+        loops = [Loop(uses=[EdgeUse(edge=e, reversed=r, pcurve=next(curves)[0]) for e, r in uses], outer=outer)
+                 for outer, uses in lps]
+        out.append(Face(index=index, surface_type=kind, reversed=rev, patches=pats, loops=loops, uv_bounds=uvb,
+                        u_knots=_knots_in(uk), v_knots=_knots_in(vk), u_continuity=uc, v_continuity=vc,
+                        conversion_error=err, name=name, color=color, problems=problems, analytic=analytic,
+                        native=nat))
+    return out
+
+
 # --------------------------------------------------------------------------- edges
 
 
@@ -2033,15 +2211,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     faces: list[Face | None] = [None] * face_map.Extent()
     original_faces: list = [None] * face_map.Extent()
     bodies = []
-    # the 3D points of use_deviation per edge (shared by its faces), and the converted
-    # pcurves (shared by the instances of a part), filled in one batch first
-    cache: dict = {}
-    keys2d, jobs2d = _prefill_jobs([cf for _, conv in part_faces for cf in conv], check_rtol, ptol)
-    # the edges' 3D curves too (no face extraction changes them), all on the workers
-    eidx, ejobs = _edge_jobs(edge_num, tol)
-    res2d, res3d = _convert_curve_jobs(jobs2d, ejobs, ptol, n_workers)
-    _prefill_pcurves(keys2d, jobs2d, res2d, cache)
-    # pcurve check tolerance: the UV extent varies per face; use a relative one
+    # each face once, from its first part (the model's face map is of the located
+    # parts: instances have faces of their own)
+    tasks: list = []
     for b, (part, (orig, conv)) in enumerate(zip(doc.parts, part_faces)):
         idxs: list[int] = []
         for of, cf in zip(orig, conv):
@@ -2049,30 +2221,18 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             if i in idxs:
                 continue
             idxs.append(i)
-            if faces[i] is not None:
+            if original_faces[i] is not None:
                 continue
             original_faces[i] = of
-            try:
-                faces[i] = _extract_face(
-                    i, cf, of, edge_num, doc, tol, _uv_tol(cf, check_rtol), ptol, use_tol_factor,
-                    cache,
-                )
-            except Exception as exc:  # never crash on one face
-                faces[i] = Face(
-                    index=i,
-                    surface_type=_surface_type(of),
-                    reversed=cf.Orientation() == TopAbs_REVERSED,
-                    patches=[],
-                    loops=[],
-                    uv_bounds=(0.0, 0.0, 0.0, 0.0),
-                    u_knots=np.zeros(0),
-                    v_knots=np.zeros(0),
-                    u_continuity=[],
-                    v_continuity=[],
-                    problems=[f"face extraction failed: {type(exc).__name__}: {exc}"],
-                )
+            tasks.append((i, cf, of))
         bodies.append(Body(index=b, kind=part.kind, faces=idxs, name=part.name, color=part.color,
                            prototype=proto_index[face_key(part.shape)], placement=_placement(part.shape)))
+    # the faces, and the edges' 3D curve conversions (no face extraction changes them)
+    eidx, ejobs = _edge_jobs(edge_num, tol)
+    ctx = _FaceContext(edge_num, doc, tol, check_rtol, ptol, use_tol_factor)
+    extracted, res3d = _extract_all(tasks, ejobs, ctx, n_workers)
+    for (i, _, _), face in zip(tasks, extracted):
+        faces[i] = face
     for i, f in enumerate(faces):
         if f is None:  # in the map but never reached by exploration (should not happen)
             faces[i] = Face(
