@@ -316,6 +316,75 @@ def knot_crossings_many(queries) -> list[np.ndarray]:
     once: the (piece, line) polynomials of all queries are solved in one
     :func:`bernstein_roots_many` batch per degree (each row's roots depend on that row
     only, so the values are those of one call per query).  Returns one ``(R_i,)`` array
+    per query, in the order of the roots of each (piece, line) row.
+
+    The rows are found by array operations over all pieces of a degree (the lines of
+    each query padded with NaN, which no comparison accepts), in the order, and with
+    the values, of :func:`_knot_crossings_many_reference`'s loop over the pieces (tested
+    equal): by query, piece, axis (u, then v) and line; degrees in the order of their
+    first row."""
+    Q = len(queries)
+    sel = [q for q, (_, u_lines, v_lines) in enumerate(queries) if u_lines.size or v_lines.size]
+    if not sel:
+        return [np.zeros(0) for _ in range(Q)]
+    tabs = [queries[q][0].net_table() for q in sel]
+    ptabs = [queries[q][0].piece_table() for q in sel]
+    n_pieces = np.array([len(t[0]) - 1 for t in tabs], dtype=np.int64)
+    base = np.cumsum([0] + [len(t[1]) for t in tabs])
+    # every piece's first row in the stacked nets, and the end (the nets are contiguous)
+    offs = np.concatenate([t[0][:-1] + b for t, b in zip(tabs, base[:-1])] + [base[-1:]])
+    starts = offs[:-1]
+    n1s = offs[1:] - starts
+    nets = np.concatenate([t[1] for t in tabs])  # (N, 3): (w u, w v, w)
+    t0s = np.concatenate([pt[0][:-1] for pt in ptabs])
+    t1s = np.concatenate([pt[1] for pt in ptabs])
+    owner = np.repeat(np.arange(len(sel)), n_pieces)  # the selected query of each piece
+    lines = []
+    for axis in (0, 1):
+        ln = [queries[q][1 + axis] for q in sel]
+        L = np.full((len(sel), max(1, max(x.size for x in ln))), np.nan)
+        for i, x in enumerate(ln):
+            L[i, :x.size] = x
+        lines.append(L)
+    groups = []  # (first piece with a row, degree rows, C, row piece)
+    for n1 in np.unique(n1s).tolist():
+        k = np.flatnonzero(n1s == n1)
+        N = nets[starts[k][:, None] + np.arange(n1)[None, :]]  # (K, n1, 3)
+        w = N[:, :, 2]
+        uv = N[:, :, :2] / w[:, :, None]
+        lo = uv.min(axis=1)
+        hi = uv.max(axis=1)
+        parts = []
+        for axis in (0, 1):
+            lk = lines[axis][owner[k]]  # (K, L)
+            hit = (lk > lo[:, axis:axis + 1]) & (lk < hi[:, axis:axis + 1])
+            kk, jj = np.nonzero(hit)  # by piece, then line
+            c = N[kk, :, axis] - lk[kk, jj][:, None] * w[kk]
+            parts.append((k[kk], np.full(len(kk), axis), jj, c))
+        piece = np.concatenate([p[0] for p in parts])
+        if not len(piece):
+            continue
+        order = np.lexsort((np.concatenate([p[2] for p in parts]), np.concatenate([p[1] for p in parts]), piece))
+        groups.append((int(piece[order[0]]), piece[order], np.concatenate([p[3] for p in parts])[order]))
+    groups.sort(key=lambda g: g[0])
+    out: list[list] = [[] for _ in queries]
+    for _, piece, C in groups:
+        roots = bernstein_roots_many(C)
+        t0 = t0s[piece]
+        t1 = t1s[piece]
+        qs = owner[piece]
+        for r, s_ in enumerate(roots):
+            if len(s_):
+                out[sel[qs[r]]].append(t0[r] + s_ * (t1[r] - t0[r]))  # from_local
+    return [np.concatenate(o) if o else np.zeros(0) for o in out]
+
+
+def _knot_crossings_many_reference(queries) -> list[np.ndarray]:
+    """:func:`knot_crossings_many` by a loop over the pieces (the reference it is tested
+    against; sessions 1-15).  :func:`knot_crossings` of every ``(pcurve, u_lines,
+    v_lines)`` of ``queries`` at once: the (piece, line) polynomials of all queries are solved in one
+    :func:`bernstein_roots_many` batch per degree (each row's roots depend on that row
+    only, so the values are those of one call per query).  Returns one ``(R_i,)`` array
     per query, in the order of the roots of each (piece, line) row."""
     rows: dict[int, list] = {}  # degree -> [(coefficients (L, n+1), t0, t1, query)]
     for q, (pcurve, u_lines, v_lines) in enumerate(queries):

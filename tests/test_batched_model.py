@@ -237,3 +237,39 @@ def test_shortcuts_of_session_13_equal_the_general_code(model):
                     assert float(h.max()) == 0.0
                     n_lines += 1
     assert n_ends > 10
+
+
+@st.composite
+def _crossing_queries(draw):
+    """Queries ``(pcurve, u_lines, v_lines)``: pcurves of 1-4 pieces of mixed degrees
+    (rational, weights 0.5-2) in the unit square, 0-4 lines per axis (some empty)."""
+    from ratess.brep import BezierCurvePiece, PiecewiseCurve
+
+    out = []
+    for _ in range(draw(st.integers(1, 6))):
+        n_p = draw(st.integers(1, 4))
+        t = np.cumsum([0.0] + [draw(st.floats(0.1, 2.0)) for _ in range(n_p)])
+        pieces = []
+        for k in range(n_p):
+            deg = draw(st.sampled_from([1, 2, 3, 5]))
+            seed = draw(st.integers(0, 2**31 - 1))
+            rng = np.random.default_rng(seed)
+            w = rng.uniform(0.5, 2.0, size=deg + 1)
+            uv = rng.uniform(0.0, 1.0, size=(deg + 1, 2))
+            pieces.append(BezierCurvePiece(float(t[k]), float(t[k + 1]), np.column_stack([uv * w[:, None], w])))
+        lines = [np.sort(np.array(draw(st.lists(st.floats(0.0, 1.0), max_size=4)))) for _ in range(2)]
+        out.append((PiecewiseCurve(pieces, [0] * (n_p - 1)), lines[0], lines[1]))
+    return out
+
+
+@given(_crossing_queries())
+def test_knot_crossings_many_equals_its_piece_loop(queries):
+    """The array form of ``knot_crossings_many`` gives its reference loop's arrays bit for
+    bit, in the same order, whatever the degrees, pieces and lines."""
+    from ratess.edges import _knot_crossings_many_reference
+
+    got = knot_crossings_many(queries)
+    ref = _knot_crossings_many_reference(queries)
+    assert len(got) == len(ref) == len(queries)
+    for a, b in zip(got, ref):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
