@@ -2805,6 +2805,24 @@ def _median(x: np.ndarray) -> float:
     return float(s[n // 2]) if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0
 
 
+def _evaluations(tess: "_Tessellator", results: dict, order: list, team: Team | None) -> dict:
+    """``{face: _face_evaluations(...)}`` of the meshed faces ``order``: shared out by the
+    ``team`` when there is one (session 16: a map costs an exchange of the points and
+    normals, not a fork; with forked workers, pickling them back had cost what the
+    evaluation saved), else in this process.  The same values either way: every process
+    of a team holds the same tessellator."""
+    if team is None:
+        return {f: _face_evaluations(tess, f, results[f]) for f in order}
+    res = team.map(lambda f: _face_evaluations(tess, f, results[f]), order,
+                   weights=[len(results[f][0].points) for f in order], min_items=_TEAM_MIN_ITEMS)
+    out = {}
+    for f, (raised, val) in zip(order, res):
+        if raised:
+            raise val
+        out[f] = val
+    return out
+
+
 def _face_evaluations(tess: "_Tessellator", f: int, result: tuple):
     """What the assembly needs of a meshed face, on the exact surface: ``(inner points
     (N, 3), unit normals at every face point (P, 3), the measured edge/surface mismatch,
@@ -3023,6 +3041,8 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
         tess = _Tessellator(model, float(tol), method, shares, n_workers, team)
         tess.progress = progress if team is None or not team.is_child else None
         results = tess.run()
+        order = sorted(results)
+        evals = _evaluations(tess, results, order, team)
     except BaseException:
         if team is not None:
             team.abort()  # (a child exits here)
@@ -3065,9 +3085,6 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
 
     face_tris: dict[int, np.ndarray] = {}
     normals_acc: dict[int, np.ndarray] = {}
-    order = sorted(results)
-    # (in this process: in workers, pickling the points back cost what the evaluation saved)
-    evals = {f: _face_evaluations(tess, f, results[f]) for f in order}
     for f in order:
         ref, buv, bkeys = results[f]
         plan = tess.plans[f]
