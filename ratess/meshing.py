@@ -3035,7 +3035,7 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
     """:func:`tessellate` of every face of ``model`` (arguments checked)."""
     t_start = time.perf_counter()
     # with several processes, one team for the whole run (forked once: session 14); a
-    # child of it leaves at team.close(), after the last map
+    # child of it leaves at team.leave(), after the last map
     team = Team(n_workers) if n_workers > 1 and len(model.faces) >= _TEAM_MIN_FACES else None
     try:
         tess = _Tessellator(model, float(tol), method, shares, n_workers, team)
@@ -3048,7 +3048,23 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
             team.abort()  # (a child exits here)
         raise
     if team is not None:
-        team.close()  # (a child exits here)
+        team.leave()  # (a child exits here; the parent waits for it after the assembly)
+    try:
+        out = _assemble(model, tess, results, order, evals, float(tol), method, progress, t_start)
+    except BaseException:
+        if team is not None:
+            team.abort()
+        raise
+    if team is not None:
+        team.join()
+    return out
+
+
+def _assemble(model: Model, tess: "_Tessellator", results: dict, order: list, evals: dict, tol: float,
+              method: str, progress, t_start: float) -> MeshResult:
+    """The mesh of the meshed faces ``results`` (``order``: sorted; ``evals``:
+    :func:`_evaluations`): the global vertex ids, the bodies' triangles, their repairs,
+    the normals and the faces' final bounds (:func:`_tessellate`'s last step)."""
     if progress is not None:
         progress(len(model.faces), len(model.faces))
 

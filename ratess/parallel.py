@@ -184,6 +184,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                     os.close(tr)
                     os.set_blocking(tw, False)
                     res = _run(fn, items, queue, tw)
+                    os.close(tw)  # the parent's tick reader sees the end now, not at the exit
                     try:
                         data = pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
                     except Exception as exc:  # an unpicklable result: say so instead
@@ -217,6 +218,12 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
         while kids:
             pid, r, tr = kids[0]
             data = _read_all(r)
+            # the results read before the wait: the child's exit (its pages freed) takes
+            # a few milliseconds, which the unpickling overlaps
+            try:
+                res = pickle.loads(data) if data else None
+            except Exception:  # cut short: the child died writing
+                res = None
             _, status = os.waitpid(pid, 0)
             kids.pop(0)
             os.close(r)
@@ -226,9 +233,8 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                 if rest:
                     tick(len(rest))
             os.close(tr)
-            if not data or status != 0:
+            if res is None or status != 0:
                 raise RuntimeError(f"a worker process ended without its results (wait status {status})")
-            res = pickle.loads(data)
             if isinstance(res, BaseException):
                 raise res
             for i, r_i in res:
@@ -312,6 +318,7 @@ class Team:
         self.is_child = False
         self.size = 1
         self._kids: list[tuple[int, int, int]] = []  # (pid, read fd, write fd), in the parent
+        self._leaving: list[int] = []  # children that left (leave()), not yet waited for (join())
         self._up: tuple[int, int] | None = None  # (read fd, write fd) to the parent, in a child
         self._seq = 0
         self._counter = None
@@ -451,24 +458,41 @@ class Team:
 
     def close(self) -> None:
         """End the team: a child exits here (status 0), the parent waits for them (and
-        raises :class:`RuntimeError` if one of them failed)."""
+        raises :class:`RuntimeError` if one of them failed): :meth:`leave`, then
+        :meth:`join`."""
+        self.leave()
+        self.join()
+
+    def leave(self) -> None:
+        """End the team's work: a child exits here (status 0); the parent closes the
+        pipes and goes on alone, without waiting for the children to exit (that takes a
+        process several milliseconds: its pages are freed), until :meth:`join`."""
         if self.is_child:
             os._exit(0)
         kids, self._kids = self._kids, []
-        failed = []
         for pid, r, wfd in kids:
             for fd in (r, wfd):
                 try:
                     os.close(fd)
                 except OSError:
                     pass
+            self._leaving.append(pid)
+        self.size = 1
+
+    def join(self) -> None:
+        """Wait for the children that left (:meth:`leave`); raise
+        :class:`RuntimeError` if one of them failed (a child whose own code raised
+        between or after the maps: its results were all in by then, but the failure is
+        not hidden)."""
+        pids, self._leaving = self._leaving, []
+        failed = []
+        for pid in pids:
             try:
                 _, status = os.waitpid(pid, 0)
             except ChildProcessError:
                 continue
             if status != 0:
                 failed.append(status)
-        self.size = 1
         if failed and not self._aborting:
             raise RuntimeError(f"a worker process of the team failed (wait status {failed[0]})")
 
@@ -477,7 +501,7 @@ class Team:
         its children."""
         if self.is_child:
             os._exit(1)
-        for pid, _, _ in self._kids:
+        for pid in [k[0] for k in self._kids] + self._leaving:
             try:
                 os.kill(pid, 9)
             except ProcessLookupError:
