@@ -2132,7 +2132,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     as a face problem (a file whose tolerances understate its gaps, or a pcurve NurbsConvert
     broke).
     ``workers``: processes for the conversion of a document of several parts, and for
-    the curve and pcurve conversions of a large one (:func:`_convert_curve_jobs`; None:
+    the faces, curves and pcurves of a large one (:func:`_extract_all`; None:
     every core, on Linux; 1: this process only); the model does not depend on it."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
