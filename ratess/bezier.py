@@ -110,7 +110,7 @@ def _as_float_array(x, what: str) -> np.ndarray:
             f"{what} must be real numbers (int or float); got dtype {arr.dtype}"
         )
     arr = arr.astype(np.float64, copy=False)
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = tuple(int(i) for i in np.argwhere(~np.isfinite(arr))[0])
         where = ", ".join(str(i) for i in bad)
         raise InvalidInputError(f"{what} must be finite; got {float(arr[bad])} at index [{where}]")

@@ -105,7 +105,7 @@ def _as_points(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
         raise InvalidInputError(f"{name} must have shape (N, 2), got {a.shape}")
     if not allow_empty and a.shape[0] == 0:
         raise InvalidInputError(f"{name} is empty")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise InvalidInputError(f"{name} contains non-finite values")
     return a + 0.0  # a fresh array, and -0.0 becomes 0.0 (exact duplicate detection)
 
@@ -133,7 +133,7 @@ def _as_scale(scale) -> np.ndarray:
     s = np.asarray(scale, dtype=np.float64)
     if s.ndim == 0:
         s = np.full(2, float(s))
-    if s.shape != (2,) or not np.all(np.isfinite(s)) or np.any(s <= 0):
+    if s.shape != (2,) or not np.isfinite(s).all() or (s <= 0).any():
         raise InvalidInputError(f"scale must be a positive finite scalar or (2,), got {scale!r}")
     return s
 

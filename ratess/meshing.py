@@ -412,7 +412,8 @@ def _by_shape(nets: list):
     for i, n in enumerate(nets):
         groups.setdefault(n.shape, []).append(i)
     for idx in groups.values():
-        yield np.array(idx, dtype=np.int64), np.stack([nets[i] for i in idx])
+        # (np.stack's values, without its per-array checks)
+        yield np.array(idx, dtype=np.int64), np.concatenate([nets[i] for i in idx]).reshape(len(idx), *nets[idx[0]].shape)
 
 
 def _bounds_many(nets: list, eps, method: str):
@@ -835,24 +836,34 @@ def _extend_patches(face: Face):
     # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
     # with one Bernstein matrix per degree, all nets of a shape in one stacked product
     # (numpy multiplies each stacked net exactly as alone: the same values)
+    # (whole pcurves of one row count through their stacked nets, the others piece by
+    # piece: the same products, and min/max do not depend on the order of the points)
     by_shape: dict = {}
     for loop in face.loops:
         for use in loop.uses:
-            for p in use.pcurve.pieces:
-                by_shape.setdefault(p.net.shape, []).append(p.net)
+            pc = use.pcurve
+            offs, nets, rows = pc.net_table()
+            if rows * (len(offs) - 1) == len(nets):  # every piece has `rows` rows
+                by_shape.setdefault((rows, nets.shape[1]), []).append(nets)
+            else:
+                for p in pc.pieces:
+                    by_shape.setdefault(p.net.shape, []).append(p.net)
     if not by_shape:
         return list(face.patches), None
-    pts = []
+    lo = hi = None
     for (n1, d1), nets in by_shape.items():
-        N = np.concatenate(nets).reshape(len(nets), n1, d1)  # np.stack(nets), without its per-net checks
-        if n1 == 2:  # straight pieces: their end points (the segment is their hull)
-            pts.append((N[..., :-1] / N[..., -1:]).reshape(-1, d1 - 1))
-            continue
-        H = np.matmul(_hull_samples_basis(n1 - 1), N)  # (P, 65, d+1)
-        pts.append((H[..., :-1] / H[..., -1:]).reshape(-1, d1 - 1))
-    allp = np.concatenate(pts)
-    lo = allp.min(axis=0)
-    hi = allp.max(axis=0)
+        N = np.concatenate(nets).reshape(-1, n1, d1)  # np.stack of the pieces' nets
+        # straight pieces: their end points (the segment is their hull)
+        H = N if n1 == 2 else np.matmul(_hull_samples_basis(n1 - 1), N)  # (P, 65, d+1)
+        # each coordinate divided and reduced on its own: the quotients of
+        # H[..., :-1] / H[..., -1:], whose min over axis 0 of the (P*65, d) rows was a
+        # strided reduction 25x slower (session 16)
+        w = H[..., -1]
+        q = [H[..., j] / w for j in range(d1 - 1)]
+        a = np.array([x.min() for x in q])
+        b = np.array([x.max() for x in q])
+        lo = a if lo is None else np.minimum(lo, a)
+        hi = b if hi is None else np.maximum(hi, b)
     # a row or column of patches that the boundary only grazes (it overlaps the curves'
     # range by under 1% of its size) is dropped and its neighbour extended instead: a
     # knot line a hair inside the boundary would otherwise cut every triangle there
