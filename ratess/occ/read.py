@@ -517,7 +517,7 @@ def _has_any_shape(doc: TDocStd_Document) -> bool:
     tool = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
     labels = Sequence_TDF_Label()
     tool.GetFreeShapes(labels)
-    for i in range(1, labels.Length() + 1):
+    for i in range(1, len(labels) + 1):
         if not XCAFDoc_ShapeTool.GetShape_s(labels.Value(i)).IsNull():
             return True
     return False
@@ -542,12 +542,14 @@ def _walk_xcaf(doc: TDocStd_Document):
         info: dict = {}
         stack = [ref]
         keep = []  # labels from Sequence.Value() refer into their sequence: keep it alive
+        # (len(), not Length(): OCP dispatches a sequence's Length() through the overloads
+        # of every sequence type it binds, 0.14 ms a call for labels; len() is direct)
         while stack:
             lab = stack.pop()
             subs = Sequence_TDF_Label()
             keep.append(subs)
             XCAFDoc_ShapeTool.GetSubShapes_s(lab, subs)
-            for i in range(1, subs.Length() + 1):
+            for i in range(1, len(subs) + 1):
                 sl = subs.Value(i)
                 shp = XCAFDoc_ShapeTool.GetShape_s(sl)
                 if shp.IsNull():
@@ -589,7 +591,7 @@ def _walk_xcaf(doc: TDocStd_Document):
         if XCAFDoc_ShapeTool.IsAssembly_s(ref):
             comps = Sequence_TDF_Label()
             XCAFDoc_ShapeTool.GetComponents_s(ref, comps, False)
-            for i in range(1, comps.Length() + 1):
+            for i in range(1, len(comps) + 1):
                 visit(comps.Value(i), loc, name, color, depth + 1)
             return
         shape = XCAFDoc_ShapeTool.GetShape_s(ref)
@@ -602,7 +604,7 @@ def _walk_xcaf(doc: TDocStd_Document):
 
     labels = Sequence_TDF_Label()
     tool.GetFreeShapes(labels)
-    for i in range(1, labels.Length() + 1):
+    for i in range(1, len(labels) + 1):
         visit(labels.Value(i), TopLoc_Location(), None, None, 0)
     return parts, face_names, face_colors
 
