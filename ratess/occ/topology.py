@@ -1438,19 +1438,8 @@ def _extract_face(
     use_tol_factor: float | None = None,
     cache: dict | None = None,
 ) -> Face:
-    face = Face(
-        index=index,
-        surface_type=_surface_type(orig_face),
-        analytic=_surface_axes(orig_face),
-        reversed=conv_face.Orientation() == TopAbs_REVERSED,
-        patches=[],
-        loops=[],
-        uv_bounds=(0.0, 0.0, 0.0, 0.0),
-        u_knots=np.zeros(0),
-        v_knots=np.zeros(0),
-        u_continuity=[],
-        v_continuity=[],
-    )
+    face = _bare_face(index, _surface_type(orig_face), conv_face.Orientation() == TopAbs_REVERSED,
+                      analytic=_surface_axes(orig_face))
     key = face_key(orig_face)
     face.name = doc.face_names.get(key)
     face.color = doc.face_colors.get(key)
@@ -1519,21 +1508,18 @@ def _extract_face(
     return face
 
 
+def _bare_face(index: int, surface_type: str, reversed_: bool, **fields) -> Face:
+    """A face without geometry yet (no patches, loops, knots; zero UV bounds), with
+    ``fields`` set (``problems``, ``analytic``...)."""
+    return Face(index=index, surface_type=surface_type, reversed=reversed_, patches=[], loops=[],
+                uv_bounds=(0.0, 0.0, 0.0, 0.0), u_knots=np.zeros(0), v_knots=np.zeros(0), u_continuity=[],
+                v_continuity=[], **fields)
+
+
 def _failed_face(index: int, conv_face, orig_face, exc: Exception) -> Face:
     """The face :func:`extract` records for a face whose extraction raised ``exc``."""
-    return Face(
-        index=index,
-        surface_type=_surface_type(orig_face),
-        reversed=conv_face.Orientation() == TopAbs_REVERSED,
-        patches=[],
-        loops=[],
-        uv_bounds=(0.0, 0.0, 0.0, 0.0),
-        u_knots=np.zeros(0),
-        v_knots=np.zeros(0),
-        u_continuity=[],
-        v_continuity=[],
-        problems=[f"face extraction failed: {type(exc).__name__}: {exc}"],
-    )
+    return _bare_face(index, _surface_type(orig_face), conv_face.Orientation() == TopAbs_REVERSED,
+                      problems=[f"face extraction failed: {type(exc).__name__}: {exc}"])
 
 
 #: faces to extract from which they are extracted on the workers: below, the fork and
@@ -2235,11 +2221,7 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         faces[i] = face
     for i, f in enumerate(faces):
         if f is None:  # in the map but never reached by exploration (should not happen)
-            faces[i] = Face(
-                index=i, surface_type="other", reversed=False, patches=[], loops=[],
-                uv_bounds=(0.0, 0.0, 0.0, 0.0), u_knots=np.zeros(0), v_knots=np.zeros(0),
-                u_continuity=[], v_continuity=[], problems=["face not reached"],
-            )
+            faces[i] = _bare_face(i, "other", False, problems=["face not reached"])
 
     vertices = []
     for i in range(1, vertex_map.Extent() + 1):
