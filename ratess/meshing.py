@@ -412,8 +412,8 @@ def _by_shape(nets: list):
     for i, n in enumerate(nets):
         groups.setdefault(n.shape, []).append(i)
     for idx in groups.values():
-        # (np.stack's values, without its per-array checks)
-        yield np.array(idx, dtype=np.int64), np.concatenate([nets[i] for i in idx]).reshape(len(idx), *nets[idx[0]].shape)
+        stack = np.concatenate([nets[i] for i in idx]).reshape(len(idx), *nets[idx[0]].shape)
+        yield np.array(idx, dtype=np.int64), stack  # (np.stack's values, without its per-array checks)
 
 
 def _bounds_many(nets: list, eps, method: str):
