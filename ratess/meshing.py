@@ -3054,17 +3054,12 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
         results = tess.run()
         order = sorted(results)
         evals = _evaluations(tess, results, order, team)
-    except BaseException:
         if team is not None:
-            team.abort()  # (a child exits here)
-        raise
-    if team is not None:
-        team.leave()  # (a child exits here; the parent waits for it after the assembly)
-    try:
+            team.leave()  # (a child exits here; the parent waits for it after the assembly)
         out = _assemble(model, tess, results, order, evals, float(tol), method, progress, t_start)
     except BaseException:
         if team is not None:
-            team.abort()
+            team.abort()  # (a child exits here; the parent kills and waits for its children)
         raise
     if team is not None:
         team.join()

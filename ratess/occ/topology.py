@@ -1508,6 +1508,14 @@ def _extract_face(
     return face
 
 
+def _even_cuts(n: int, c: int) -> list[tuple[int, int]]:
+    """``min(c, n)`` consecutive ranges ``[a, b)`` of nearly equal length covering
+    ``range(n)`` (the bounds rounded from ``i n / c``), none empty."""
+    c = min(c, n)
+    cuts = [round(i * n / c) for i in range(c + 1)] if c > 0 else [0]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
 def _bare_face(index: int, surface_type: str, reversed_: bool, **fields) -> Face:
     """A face without geometry yet (no patches, loops, knots; zero UV bounds), with
     ``fields`` set (``problems``, ``analytic``...)."""
@@ -1583,18 +1591,12 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
         _prefill_pcurves(keys, jobs, res2d, cache)
         return [ctx.extract(t, cache) for t in tasks], res3d
-    n = min(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)
-    cuts = [round(k * len(tasks) / n) for k in range(n + 1)]
-    items = [("faces", a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+    items = [("faces", a, b) for a, b in _even_cuts(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)]
     weights = [float(b - a) for _, a, b in items]
     w3 = [_job_work(j) for j in ejobs]
-    if ejobs:
-        n3 = min(len(ejobs), workers * _CURVE_CHUNKS_PER_WORKER)
-        cuts3 = [round(k * len(ejobs) / n3) for k in range(n3 + 1)]
-        for a, b in zip(cuts3[:-1], cuts3[1:]):
-            if b > a:
-                items.append(("edges", a, b))
-                weights.append(sum(w3[a:b]) / _PIECES_PER_FACE)
+    for a, b in _even_cuts(len(ejobs), workers * _CURVE_CHUNKS_PER_WORKER):
+        items.append(("edges", a, b))
+        weights.append(sum(w3[a:b]) / _PIECES_PER_FACE)
     parent = os.getpid()
 
     def run(item):
@@ -1669,7 +1671,7 @@ def _decode_faces(enc: _EncodedFaces) -> list[Face]:
         (index, kind, rev, uvb, uk, vk, uc, vc, err, name, color, problems, analytic, nat, n_p) = m
         pats = []
         for u_range, v_range, span, shape in enc.patches[k:k + n_p]:
-            size = int(np.prod(shape))
+            size = math.prod(shape)
             pats.append(Patch(net=enc.nets[off:off + size].reshape(shape), u_range=u_range, v_range=v_range,
                               span=span))
             off += size
@@ -1927,8 +1929,7 @@ def _pieces(jobs: list) -> list[tuple[int, TopoDS_Shape, list[int] | None]]:
             continue
         faces = _explore(it, TopAbs_FACE)
         where = pos if pos is not None else list(range(n))
-        cuts = [round(i * n / c) for i in range(c + 1)]
-        for a, b in zip(cuts[:-1], cuts[1:]):
+        for a, b in _even_cuts(n, c):
             out.append((k, _compound(faces[a:b]), where[a:b]))
     return out
 
