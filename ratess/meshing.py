@@ -58,7 +58,7 @@ from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many
 from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
 from .native import arc_bulge
 from .native import cell_net as native_cell_net
-from .steps.revolution import KINDS, expected_net, matches, revolution_bounds, revolution_ratio
+from .steps.revolution import KINDS, expected_net, matches_many, revolution_bounds, revolution_ratio
 from .steps.triangles import triangle_ratio
 
 try:  # the edge seed's compiled loop (setup.py; optional: else the numpy code below)
@@ -581,10 +581,15 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
     the patches of all faces (each row of a batch depends on its own patch and
     tolerance only, so every plan is the one a face planned alone gets).
     ``extended``: a dict (face position -> :func:`_extend_patches` of that face) shared
-    by calls on the same ``faces``, filled on demand (the result is pure in the face,
-    and no stage modifies a patch)."""
+    by calls on the same ``faces``, filled here for the faces that need it and lack it
+    (:func:`_extend_patches_many`; the result is pure in the face, and no stage
+    modifies a patch)."""
     plans: list = [None] * len(faces)
     todo = []  # (face position, report, patches, eps_int, eps_grid)
+    extended = {} if extended is None else extended
+    need = [fi for fi, face in enumerate(faces)
+            if fi not in extended and face.patches and face.loops and tol - face.conversion_error > 0]
+    extended.update(zip(need, _extend_patches_many([faces[fi] for fi in need])))
     for fi, face in enumerate(faces):
         report = FaceReport(
             index=face.index, surface_type=face.surface_type, name=face.name,
@@ -609,13 +614,8 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         eps_grid = shares["grid"] * avail
         report.eps_interior = eps_int
         report.eps_boundary = eps_grid
-        if extended is None:
-            patches, msg = _extend_patches(face)
-        else:
-            if fi not in extended:
-                extended[fi] = _extend_patches(face)
-            patches, msg = extended[fi]
-            patches = None if patches is None else list(patches)
+        patches, msg = extended[fi]
+        patches = None if patches is None else list(patches)
         if msg:
             report.problems.append(msg)
             plans[fi] = _empty_plan(face, report)
@@ -684,16 +684,21 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
         face = faces[fi]
         a, b = int(start[k]), int(start[k + 1])
         P = b - a
-        uk = np.unique(np.concatenate([[p.u_range[0], p.u_range[1]] for p in patches]))
-        vk = np.unique(np.concatenate([[p.v_range[0], p.v_range[1]] for p in patches]))
+        # the distinct patch boundaries (a sorted set: np.unique's values, without its
+        # dozen numpy calls per face) and each patch's cell by its lower corner
+        uk_l = sorted({float(x) for p in patches for x in p.u_range})
+        vk_l = sorted({float(x) for p in patches for x in p.v_range})
+        at_u = {x: i for i, x in enumerate(uk_l)}
+        at_v = {x: i for i, x in enumerate(vk_l)}
+        uk, vk = np.array(uk_l, dtype=np.float64), np.array(vk_l, dtype=np.float64)
         cell_patch = np.zeros((len(uk) - 1, len(vk) - 1), dtype=np.int64)
         cell_has = np.zeros_like(cell_patch, dtype=bool)
         du = np.empty(P)
         dv = np.empty(P)
         for i, p in enumerate(patches):
             g = a + i
-            iu = int(np.searchsorted(uk, p.u_range[0]))
-            iv = int(np.searchsorted(vk, p.v_range[0]))
+            iu = at_u[float(p.u_range[0])]
+            iv = at_v[float(p.v_range[0])]
             cell_patch[iu, iv] = i
             cell_has[iu, iv] = True
             report.steps.append((float(du_p[g]), float(dv_p[g])))
@@ -774,10 +779,9 @@ def _apply_revolution(plans: list[_FacePlan], shares: dict) -> None:
     plan.  Used by :func:`tessellate` and :func:`plan` alike."""
     if not shares.get("revolution", True):
         return
-    lat = float(shares.get("lattice", 1.0))
-    for pl in plans:
-        if pl.ok:
-            _plan_revolution(pl, float(shares["grid"]) * pl.report.eps_interior, lat)
+    ok = [pl for pl in plans if pl.ok]
+    _plan_revolution_many(ok, [float(shares["grid"]) * pl.report.eps_interior for pl in ok],
+                          float(shares.get("lattice", 1.0)))
 
 
 def _apply_ruled(plans: list[_FacePlan], model: Model, shares: dict) -> None:
@@ -904,6 +908,118 @@ def _extend_patches(face: Face):
             return None, "extending a boundary patch to cover its pcurves gives non-positive weights"
         out.append(dc_replace(p, net=net, u_range=(a - ea, b + eb), v_range=(c - ec, d + ed)))
     return out, None
+
+
+def _extend_patches_many(faces: list) -> list:
+    """:func:`_extend_patches` of every face, ``[(patches, None) or (None, message)]``:
+    the pcurve hulls of all faces' pieces of one net shape in one product (each face's
+    bounds the min and max of its own rows: exact, whatever the order), and the
+    extended patches of all faces of one net shape in one restriction
+    (``_surface_restrict_many``: the blossoming :func:`surface_restrict` does, the same
+    operations in the same order).  The same results as face by face, bit for bit."""
+    from dataclasses import replace as dc_replace
+
+    F = len(faces)
+    lo = np.full((F, 2), np.inf)
+    hi = np.full((F, 2), -np.inf)
+    has = np.zeros(F, dtype=bool)
+    by_shape: dict = {}  # (rows, dims) -> ([nets], [face per net stack], [pieces per stack])
+    for k, face in enumerate(faces):
+        for loop in face.loops:
+            for use in loop.uses:
+                pc = use.pcurve
+                offs, nets, rows = pc.net_table()
+                if rows * (len(offs) - 1) == len(nets):  # every piece has `rows` rows
+                    g = by_shape.setdefault((rows, nets.shape[1]), ([], [], []))
+                    g[0].append(nets)
+                    g[1].append(k)
+                    g[2].append(len(offs) - 1)
+                else:
+                    for pce in pc.pieces:
+                        g = by_shape.setdefault(pce.net.shape, ([], [], []))
+                        g[0].append(pce.net)
+                        g[1].append(k)
+                        g[2].append(1)
+    for (n1, d1), (nets, owner, count) in by_shape.items():
+        N = np.concatenate(nets).reshape(-1, n1, d1)
+        H = N if n1 == 2 else np.matmul(_hull_samples_basis(n1 - 1), N)  # (P, 65 or 2, 3)
+        w = H[..., -1]
+        per_face = np.repeat(np.array(owner, dtype=np.int64), count)  # (P,) the face of each piece
+        for j in range(2):  # (a pcurve's nets are (u w, v w, w))
+            q = H[..., j] / w
+            np.minimum.at(lo[:, j], per_face, q.min(axis=1))
+            np.maximum.at(hi[:, j], per_face, q.max(axis=1))
+        has[per_face] = True
+    out: list = [None] * F
+    jobs: dict = {}  # net shape -> [(face, slot, patch, (ea, eb, ec, ed))]
+    slots: list = [None] * F
+    for k, face in enumerate(faces):
+        if not has[k]:
+            out[k] = (list(face.patches), None)
+            continue
+        flo, fhi = lo[k], hi[k]
+        # a row or column of patches that the boundary only grazes: as _extend_patches
+        patches = []
+        for p in face.patches:
+            (a, b), (c, d) = p.u_range, p.v_range
+            ou = min(b, fhi[0]) - max(a, flo[0])
+            ov = min(d, fhi[1]) - max(c, flo[1])
+            if ou >= 0.01 * (b - a) and ov >= 0.01 * (d - c):
+                patches.append(p)
+        if not patches:
+            patches = list(face.patches)
+        u0 = min(p.u_range[0] for p in patches)
+        u1 = max(p.u_range[1] for p in patches)
+        v0 = min(p.v_range[0] for p in patches)
+        v1 = max(p.v_range[1] for p in patches)
+        mine: list = []
+        msg = None
+        for p in patches:
+            (a, b), (c, d) = p.u_range, p.v_range
+            lu, lv = b - a, d - c
+            ea = max(a - flo[0], 0.0) if a == u0 else 0.0
+            eb = max(fhi[0] - b, 0.0) if b == u1 else 0.0
+            ec = max(c - flo[1], 0.0) if c == v0 else 0.0
+            ed = max(fhi[1] - d, 0.0) if d == v1 else 0.0
+            if max(ea, eb) == 0.0 and max(ec, ed) == 0.0:
+                mine.append(p)
+                continue
+            ea, eb, ec, ed = (x + 0.02 * l if x > 0 else 0.0 for x, l in ((ea, lu), (eb, lu), (ec, lv), (ed, lv)))
+            if max(ea, eb) > _MAX_EXTENSION * lu or max(ec, ed) > _MAX_EXTENSION * lv:
+                msg = (f"the boundary curves leave the surface's parameter range by more than "
+                       f"{_MAX_EXTENSION:.0%} of a patch (pcurves span u {flo[0]:.6g}..{fhi[0]:.6g}, "
+                       f"v {flo[1]:.6g}..{fhi[1]:.6g}; surface u {u0:.6g}..{u1:.6g}, v {v0:.6g}..{v1:.6g})")
+                break
+            mine.append(None)
+            jobs.setdefault(p.net.shape, []).append((k, len(mine) - 1, p, (ea, eb, ec, ed)))
+        slots[k] = (mine, msg)
+    for items in jobs.values():
+        S = np.stack([p.net for _, _, p, _ in items])
+        lu = np.array([p.u_range[1] - p.u_range[0] for _, _, p, _ in items])
+        lv = np.array([p.v_range[1] - p.v_range[0] for _, _, p, _ in items])
+        e = np.array([x for _, _, _, x in items])  # (J, 4)
+        nets = _surface_restrict_many(S, -e[:, 0] / lu, 1.0 + e[:, 1] / lu, -e[:, 2] / lv, 1.0 + e[:, 3] / lv)
+        for (k, slot, p, (ea, eb, ec, ed)), net in zip(items, nets):
+            (a, b), (c, d) = p.u_range, p.v_range
+            if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
+                net = None
+            slots[k][0][slot] = (p, net, (a - ea, b + eb), (c - ec, d + ed))
+    for k in range(F):
+        if out[k] is not None:
+            continue
+        mine, msg = slots[k]
+        res = []
+        for x in mine:
+            if not isinstance(x, tuple):
+                res.append(x)
+                continue
+            p, net, ur, vr = x
+            if net is None:  # (the first failure in patch order, as face by face)
+                msg = "extending a boundary patch to cover its pcurves gives non-positive weights"
+                break
+            res.append(dc_replace(p, net=net, u_range=ur, v_range=vr))
+        out[k] = (None, msg) if msg else (res, None)
+    return out
 
 
 def _gradient_bounds_enlarged(nets: list, margin: float) -> np.ndarray:
@@ -1080,70 +1196,99 @@ def _plan_revolution(plan: _FacePlan, eps_grid: float, lattice: float) -> None:
     certificate of their exact second derivatives, stored as ``plan.revolution``.  When every patch has it, the face's
     seed steps come from that certificate over each whole cell (the paper's step rule,
     as for the a-priori bounds, then ``lattice``) and replace the subdivided seeds when
-    coarser."""
-    plan.revolution = {}
-    an = plan.face.analytic
-    if an is None:
+    coarser.  (:func:`_plan_revolution_many` for one plan.)"""
+    _plan_revolution_many([plan], [eps_grid], lattice)
+
+
+def _plan_revolution_many(plans: list, eps_grids: list, lattice: float) -> None:
+    """:func:`_plan_revolution` of every plan (``eps_grids``: one per plan): the cells
+    of every face matched together (:func:`_revolution_cells`), the whole-cell bounds and cell counts of every face all of
+    whose patches have the certificate in one batch (element-wise: each row's values as
+    alone)."""
+    full = [(pl, eg) for pl, eg, every in zip(plans, eps_grids, _revolution_cells(plans, eps_grids)) if every]
+    if not full:
         return
-    kind, frame, R, r = an
-    nat = bool(plan.face.native)
-    cells = {q.span: q for q in plan.face.patches}  # the converted surface's own cells
-    for i, p in enumerate(plan.patches):
-        q = cells.get(p.span)
-        if q is None:
-            continue
-        us, vs = tuple(map(float, q.u_range)), tuple(map(float, q.v_range))
-        if nat:
-            # in the surface's own parameters (ratess.native): the cell's net as that
-            # module builds it, within its proven bound of the true surface
-            if (p.u_range, p.v_range) != (q.u_range, q.v_range):
-                continue  # extended beyond the cell: the bound holds on the cell only
-            try:
-                exact, bound = native_cell_net(kind, frame, R, r, us, vs)
-            except ValueError:
-                continue
-            zeta = matches(p.net, exact) + bound
-            if 2.0 * zeta <= 1e-3 * eps_grid:
-                plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind, True)
-            continue
-        exact = expected_net(frame, R, r, us, vs, kind)
-        if (p.u_range, p.v_range) != (q.u_range, q.v_range):
-            # an extended outer patch (_extend_patches): compare it with the exact surface
-            # continued over the same larger cell (the same rational polynomial, blossomed)
-            lu, lv = us[1] - us[0], vs[1] - vs[0]
-            exact = surface_restrict(exact, (p.u_range[0] - us[0]) / lu, (p.u_range[1] - us[0]) / lu,
-                                     (p.v_range[0] - vs[0]) / lv, (p.v_range[1] - vs[0]) / lv, extrapolate=True)
-            if not (np.all(exact[..., 3] > 0) and np.all(np.isfinite(exact))):
-                continue
-        zeta = matches(p.net, exact)
-        if 2.0 * zeta <= 1e-3 * eps_grid:
-            plan.revolution[i] = (float(R), float(r), us, vs, zeta, kind, False)
-    if len(plan.revolution) != len(plan.patches) or not plan.patches:
-        return
-    box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for p in plan.patches])
-    rv = [plan.revolution[i] for i in range(len(plan.patches))]
-    # every cell's bounds in one call (element-wise: each row's values as alone)
-    D = revolution_bounds(R, r, (np.array([v[2][0] for v in rv]), np.array([v[2][1] for v in rv])),
-                          (np.array([v[3][0] for v in rv]), np.array([v[3][1] for v in rv])), box, kind,
+    box = np.array([[p.u_range[0], p.u_range[1], p.v_range[0], p.v_range[1]] for pl, _ in full for p in pl.patches])
+    rv = [pl.revolution[i] for pl, _ in full for i in range(len(pl.patches))]
+    start = np.cumsum([0] + [len(pl.patches) for pl, _ in full])
+    # every cell's bounds in one call
+    D = revolution_bounds(np.array([v[0] for v in rv]), np.array([v[1] for v in rv]),
+                          (np.array([v[2][0] for v in rv]), np.array([v[2][1] for v in rv])),
+                          (np.array([v[3][0] for v in rv]), np.array([v[3][1] for v in rv])), box,
+                          np.array([KINDS.index(v[5]) for v in rv], dtype=np.int64),
                           np.array([v[6] for v in rv], dtype=bool))
     lu, lv = box[:, 1] - box[:, 0], box[:, 3] - box[:, 2]
     Dl = D * np.stack([lu * lu, lu * lv, lv * lv], axis=1)  # in each cell's unit square
-    zmax = max(v[4] for v in plan.revolution.values())
-    sc = np.full(len(box), 8.0 * (eps_grid - 2.0 * zmax))
+    sc = np.concatenate([np.full(len(pl.patches), 8.0 * (eg - 2.0 * max(v[4] for v in pl.revolution.values())))
+                         for pl, eg in full])
     nu, nv = _rule_counts(Dl, sc)
     nu = np.maximum(1, np.ceil(nu / lattice - 1e-9))
     nv = np.maximum(1, np.ceil(nv / lattice - 1e-9))
     du, dv = lu / nu, lv / nv
-    sp = plan.seeds
-    # coarser than the current seeds (by the cell count they give over the face)?
-    mine = float(np.sum(nu * nv))
-    theirs = float(sum(max(1, round((q.u_range[1] - q.u_range[0]) / sp.du_face[k]))
-                       * max(1, round((q.v_range[1] - q.v_range[0]) / sp.dv_face[k])) for k, q in enumerate(sp.patches)))
-    if mine < theirs:
-        plan.seed_backup = (plan.seed, plan.du_face, plan.dv_face)
-        plan.seed = None
-        plan.du_face = du
-        plan.dv_face = dv
+    for k, (plan, _) in enumerate(full):
+        a, b = int(start[k]), int(start[k + 1])
+        sp = plan.seeds
+        # coarser than the current seeds (by the cell count they give over the face)?
+        mine = float(np.sum(nu[a:b] * nv[a:b]))
+        theirs = float(sum(max(1, round((q.u_range[1] - q.u_range[0]) / sp.du_face[j]))
+                           * max(1, round((q.v_range[1] - q.v_range[0]) / sp.dv_face[j]))
+                           for j, q in enumerate(sp.patches)))
+        if mine < theirs:
+            plan.seed_backup = (plan.seed, plan.du_face, plan.dv_face)
+            plan.seed = None
+            plan.du_face = du[a:b].copy()
+            plan.dv_face = dv[a:b].copy()
+
+
+def _revolution_cells(plans: list, eps_grids: list) -> list[bool]:
+    """:func:`_plan_revolution`'s matching, for every plan: ``plan.revolution`` of the
+    patches whose nets are the exact ones (within ``zeta``), all faces' comparisons in
+    one :func:`matches_many`; per plan, True when every patch (at least one) has it."""
+    cand = []  # (plan, eps_grid, patch, the certificate's entry without zeta, added bound)
+    nets, exact_nets = [], []
+    for plan, eps_grid in zip(plans, eps_grids):
+        plan.revolution = {}
+        an = plan.face.analytic
+        if an is None:
+            continue
+        kind, frame, R, r = an
+        nat = bool(plan.face.native)
+        cells = {q.span: q for q in plan.face.patches}  # the converted surface's own cells
+        for i, p in enumerate(plan.patches):
+            q = cells.get(p.span)
+            if q is None:
+                continue
+            us, vs = tuple(map(float, q.u_range)), tuple(map(float, q.v_range))
+            if nat:
+                # in the surface's own parameters (ratess.native): the cell's net as that
+                # module builds it, within its proven bound of the true surface
+                if (p.u_range, p.v_range) != (q.u_range, q.v_range):
+                    continue  # extended beyond the cell: the bound holds on the cell only
+                try:
+                    exact, bound = native_cell_net(kind, frame, R, r, us, vs)
+                except ValueError:
+                    continue
+                cand.append((plan, eps_grid, i, (float(R), float(r), us, vs, kind, True), bound))
+                nets.append(p.net)
+                exact_nets.append(exact)
+                continue
+            exact = expected_net(frame, R, r, us, vs, kind)
+            if (p.u_range, p.v_range) != (q.u_range, q.v_range):
+                # an extended outer patch (_extend_patches): compare it with the exact surface
+                # continued over the same larger cell (the same rational polynomial, blossomed)
+                lu, lv = us[1] - us[0], vs[1] - vs[0]
+                exact = surface_restrict(exact, (p.u_range[0] - us[0]) / lu, (p.u_range[1] - us[0]) / lu,
+                                         (p.v_range[0] - vs[0]) / lv, (p.v_range[1] - vs[0]) / lv, extrapolate=True)
+                if not (np.all(exact[..., 3] > 0) and np.all(np.isfinite(exact))):
+                    continue
+            cand.append((plan, eps_grid, i, (float(R), float(r), us, vs, kind, False), None))
+            nets.append(p.net)
+            exact_nets.append(exact)
+    for (plan, eps_grid, i, (R, r, us, vs, kind, nat), bound), z in zip(cand, matches_many(nets, exact_nets)):
+        zeta = float(z) if bound is None else float(z) + bound
+        if 2.0 * zeta <= 1e-3 * eps_grid:
+            plan.revolution[i] = (R, r, us, vs, zeta, kind, nat)
+    return [bool(plan.patches) and len(plan.revolution) == len(plan.patches) for plan in plans]
 
 
 def _rule_counts(D: np.ndarray, sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -42,7 +42,7 @@ import numpy as np
 
 from .triangles import triangle_ratio
 
-__all__ = ["expected_net", "matches", "angle_bounds", "revolution_bounds", "revolution_ratio"]
+__all__ = ["expected_net", "matches", "matches_many", "angle_bounds", "revolution_bounds", "revolution_ratio"]
 
 # a cell whose arc spans more than this is not a standard OCC arc (OCC uses at most 120
 # degrees per span); the closed forms below hold for any span below pi, this only keeps
@@ -106,6 +106,41 @@ def matches(net: np.ndarray, expected: np.ndarray) -> float:
     c = 0.5 * (P.min(axis=(0, 1)) + P.max(axis=(0, 1)))
     rho = float(np.linalg.norm(P - c, axis=-1).max())
     return dP + 2.0 * dw / (1.0 - dw) * rho
+
+
+def matches_many(nets: list, expected: list) -> np.ndarray:
+    """:func:`matches` of each pair ``nets[k], expected[k]`` (lists of ``K`` nets),
+    ``(K,)``: the pairs of one shape in one stacked computation (every reduction is per
+    pair, over the same elements in the same order: the values :func:`matches` gives)."""
+    K = len(nets)
+    if len(expected) != K:
+        raise ValueError(f"{K} nets and {len(expected)} expected nets")
+    out = np.full(K, math.inf)
+    groups: dict = {}
+    for k, (n, e) in enumerate(zip(nets, expected)):
+        n = np.asarray(n, dtype=np.float64)
+        if n.shape == e.shape and n.ndim == 3 and n.shape[2] == 4:
+            groups.setdefault(n.shape, []).append((k, n, e))
+    for items in groups.values():
+        idx = np.array([k for k, _, _ in items], dtype=np.int64)
+        N = np.stack([n for _, n, _ in items])  # (G, n+1, m+1, 4)
+        E = np.stack([e for _, _, e in items])
+        ok = np.isfinite(N).all(axis=(1, 2, 3)) & (N[..., 3] > 0).all(axis=(1, 2))
+        if not ok.any():
+            continue
+        idx, N, E = idx[ok], N[ok], E[ok]
+        s = N[:, 0, 0, 3] / E[:, 0, 0, 3]
+        dw = np.abs(N[..., 3] / s[:, None, None] / E[..., 3] - 1.0).max(axis=(1, 2))
+        P = N[..., :3] / N[..., 3:]
+        Pe = E[..., :3] / E[..., 3:]
+        dP = np.linalg.norm(P - Pe, axis=-1).max(axis=(1, 2))
+        c = 0.5 * (P.min(axis=(1, 2)) + P.max(axis=(1, 2)))
+        rho = np.linalg.norm(P - c[:, None, None, :], axis=-1).max(axis=(1, 2))
+        good = dw < 0.5
+        with np.errstate(divide="ignore", invalid="ignore"):
+            val = dP + 2.0 * dw / (1.0 - dw) * rho
+        out[idx[good]] = val[good]
+    return out
 
 
 def angle_bounds(span, lo: np.ndarray, hi: np.ndarray, native=False) -> tuple[np.ndarray, np.ndarray]:
