@@ -55,7 +55,7 @@ from .errors import ConversionError, InvalidInputError, RatessError
 from .steps.curves import _new_tw_step, curve_step
 from .steps.gradients import _gradient_bounds_unchecked, surface_gradient_bounds_many
 from .steps.surfaces import BEST_CANDIDATES, surface_bounds, surface_bounds_many, surface_step, surface_steps_many
-from .steps.extrusion import ruled_axis, ruled_ratio, ruled_ratio_sets
+from .steps.extrusion import ruled_axis, ruled_axis_many, ruled_ratio, ruled_ratio_sets
 from .native import arc_bulge
 from .native import cell_net as native_cell_net
 from .steps.revolution import KINDS, expected_net, matches_many, revolution_bounds, revolution_ratio
@@ -1356,10 +1356,11 @@ def _plan_ruled_many(plans: list, eps_grids: list, max_cells: int = 4096) -> Non
     certificates of all of them in one batch each.  Every row is computed by the same
     element-wise operations as patch by patch (bit-identical steps)."""
     todo = []  # [plan, patch index, axis, zeta, eps_grid, n]
+    axes = iter(ruled_axis_many([p.net for plan in plans for p in plan.patches]))
     for plan, eps_grid in zip(plans, eps_grids):
         plan.ruled = {}
         for i, p in enumerate(plan.patches):
-            r = ruled_axis(p.net)
+            r = next(axes)
             if r is None:
                 continue
             axis, zeta = r

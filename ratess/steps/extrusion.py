@@ -46,7 +46,7 @@ import numpy as np
 
 from .triangles import triangle_ratio
 
-__all__ = ["ruled_axis", "ruled_bounds", "ruled_ratio", "ruled_ratio_sets", "curve_derivative_bounds"]
+__all__ = ["ruled_axis", "ruled_axis_many", "ruled_bounds", "ruled_ratio", "ruled_ratio_sets", "curve_derivative_bounds"]
 
 try:  # the compiled loop of ruled_bounds (setup.py; session 15)
     from ._csurfaces import max_rows as _compiled_max_rows, ruled_bounds as _compiled_ruled_bounds
@@ -82,6 +82,45 @@ def ruled_axis(net: np.ndarray):
         rho = float(np.linalg.norm(P - c, axis=2).max())
         return axis, 2.0 * delta / (1.0 - delta) * rho
     return None
+
+
+def ruled_axis_many(nets: list) -> list:
+    """:func:`ruled_axis` of every net of ``nets`` (a list): the nets of one shape
+    stacked, each axis tried on the ones not yet found ruled, every reduction per net
+    over the same elements (the values :func:`ruled_axis` gives)."""
+    out: list = [None] * len(nets)
+    groups: dict = {}
+    for k, n in enumerate(nets):
+        groups.setdefault(n.shape, []).append(k)
+    for shape, idx in groups.items():
+        if len(shape) != 3 or shape[2] != 4:
+            for k in idx:
+                out[k] = ruled_axis(nets[k])
+            continue
+        N = np.stack([nets[k] for k in idx])  # (G, n+1, m+1, 4)
+        pending = np.ones(len(idx), dtype=bool)
+        for axis in (1, 0):
+            H = N if axis == 1 else np.swapaxes(N, 1, 2)
+            if H.shape[2] != 2 or H.shape[1] < 2 or not pending.any():
+                continue
+            rows = np.flatnonzero(pending)
+            w0, w1 = H[rows, :, 0, 3], H[rows, :, 1, 3]
+            ok = (w0 > 0).all(axis=1) & (w1 > 0).all(axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                delta = np.abs(w1 / w0 - 1.0).max(axis=1)
+            ok &= ~(delta > _MAX_DELTA)
+            rows, delta = rows[ok], delta[ok]
+            if not len(rows):
+                continue
+            Hs = H[rows]
+            P = Hs[..., :3] / Hs[..., 3:]
+            c = 0.5 * (P.min(axis=(1, 2)) + P.max(axis=(1, 2)))
+            rho = np.linalg.norm(P - c[:, None, None, :], axis=3).max(axis=(1, 2))
+            zeta = 2.0 * delta / (1.0 - delta) * rho
+            for j, z in zip(rows.tolist(), zeta.tolist()):
+                out[idx[j]] = (axis, z)
+            pending[rows] = False
+    return out
 
 
 def curve_derivative_bounds(P: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
