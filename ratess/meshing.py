@@ -575,7 +575,7 @@ def _plan_face(face: Face, tol: float, method: str, shares: dict, subdivide: boo
 
 
 def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: bool = True,
-                extended: dict | None = None) -> list[_FacePlan]:
+                extended: dict | None = None, only_cut: bool = False) -> list:
     """The plan of every face of ``faces``: sub-patches, grid steps and bounds.  The
     per-patch work (subdivision, steps, bounds, gradient bounds) runs in batches over
     the patches of all faces (each row of a batch depends on its own patch and
@@ -583,7 +583,9 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
     ``extended``: a dict (face position -> :func:`_extend_patches` of that face) shared
     by calls on the same ``faces``, filled here for the faces that need it and lack it
     (:func:`_extend_patches_many`; the result is pure in the face, and no stage
-    modifies a patch)."""
+    modifies a patch).  ``only_cut`` (with ``subdivide``): only the faces whose
+    subdivision cut a patch are planned, the others' entries are None (the plans of
+    faces that cannot be planned are there as always)."""
     plans: list = [None] * len(faces)
     todo = []  # (face position, report, patches, eps_int, eps_grid)
     extended = {} if extended is None else extended
@@ -632,9 +634,16 @@ def _plan_faces(faces: list, tol: float, method: str, shares: dict, subdivide: b
                  and _all_ruled(t[2], t[4]) for t in todo]
         cut = [k for k, w in enumerate(whole) if not w]
         subs = _subdivide_patches_many([todo[k][2] for k in cut], [todo[k][4] for k in cut], method)
+        split = set()
         for k, ps in zip(cut, subs):
-            fi, rep, _, ei, eg = todo[k]
+            fi, rep, own, ei, eg = todo[k]
+            if len(ps) > len(own):
+                split.add(k)
             todo[k] = (fi, rep, ps, ei, eg)
+        if only_cut:
+            todo = [t for k, t in enumerate(todo) if k in split]
+            if not todo:
+                return plans
     # every patch of every face, in face order
     allp = [p for t in todo for p in t[2]]
     start = np.cumsum([0] + [len(t[2]) for t in todo])
@@ -725,10 +734,11 @@ def _plan_faces_seeded(faces: list, tol: float, method: str, shares: dict) -> li
         return _plan_faces(faces, tol, method, shares)
     extended: dict = {}  # (the two calls extend the same patches)
     own = _plan_faces(faces, tol, method, shares, subdivide=False, extended=extended)
-    cut = _plan_faces(faces, tol, method, shares, subdivide=True, extended=extended)
+    # (only the faces the subdivision cuts: the others keep their own plan)
+    cut = _plan_faces(faces, tol, method, shares, subdivide=True, extended=extended, only_cut=True)
     out = []
     for a, b in zip(own, cut):
-        if not (a.ok and b.ok and len(b.patches) > len(a.patches)):
+        if b is None or not (a.ok and b.ok and len(b.patches) > len(a.patches)):
             out.append(a)
         elif bool(shares.get("ruled", True)) and _any_ruled(a.patches, float(shares["grid"]) * a.report.eps_interior):
             # faces with ruled patches (cylinders, cones, extrusions) keep the cut patches
