@@ -18,9 +18,12 @@ from ratess.meshing import (
     DEFAULT_SHARES,
     _are_flat,
     _extend_patches,
+    _extend_patches_many,
     _is_flat,
     _plan_face,
     _plan_faces,
+    _plan_faces_all,
+    _plan_revolution,
     _subdivide_patches,
     _subdivide_patches_many,
 )
@@ -61,6 +64,96 @@ def test_plan_faces_equals_each_face_alone(model, tol_rel):
     ok = [p for p in batch if p.ok]
     eps = [0.05 * p.report.eps_interior for p in ok]
     assert _are_flat(ok, eps) == [_is_flat(p, e) for p, e in zip(ok, eps)]
+
+
+def _check_extend_many(faces) -> int:
+    many = _extend_patches_many(faces)
+    n_extended = 0
+    for face, (got, msg) in zip(faces, many):
+        want, want_msg = _extend_patches(face)
+        assert msg == want_msg
+        assert (got is None) == (want is None)
+        for p, q in zip(got or [], want or []):
+            assert p.net.tobytes() == q.net.tobytes() and p.u_range == q.u_range and p.v_range == q.v_range
+        assert len(got or []) == len(want or [])
+        n_extended += sum(all(p is not q for q in face.patches) for p in got or [])
+    return n_extended
+
+
+def test_extend_patches_many_equals_each_face_alone(model, corpus_dir):
+    """All faces' patch extensions at once (the pcurve hulls by net shape, the
+    restrictions by net shape) give each face what _extend_patches gives it alone: on
+    the samples, and on OCC22459-TEST2, where 50 patches get extended."""
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    _check_extend_many(list(model.faces))
+    corpus = extract(load(str(corpus_dir / "occt" / "OCC22459-TEST2.stp"))).model
+    assert _check_extend_many(list(corpus.faces)) >= 10
+
+
+def test_extend_patches_many_reports_what_each_face_reports():
+    """A pcurve far outside its surface's range: the batch gives that face the message
+    _extend_patches gives, and the other faces their patches."""
+    from dataclasses import replace
+
+    from ratess.brep import BezierCurvePiece, PiecewiseCurve
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    faces = list(extract(load(str(SAMPLES / "bracket.step"))).model.faces)
+    f = next(f for f in faces if f.loops and f.patches)
+    use = f.loops[0].uses[0]
+    (u0, u1), (v0, v1) = f.patches[0].u_range, f.patches[0].v_range
+    far = np.array([[u0 - 5.0 * (u1 - u0), v0, 1.0], [u1, v1, 1.0]])
+    pc = PiecewiseCurve([BezierCurvePiece(net=far, t0=0.0, t1=1.0)])
+    loop = replace(f.loops[0], uses=[replace(use, pcurve=pc)] + list(f.loops[0].uses[1:]))
+    bad = replace(f, loops=[loop] + list(f.loops[1:]))
+    many = _extend_patches_many([faces[1], bad, faces[2]])
+    assert many[1] == _extend_patches(bad) and many[1][0] is None and "leave the surface" in many[1][1]
+    for got, face in zip((many[0], many[2]), (faces[1], faces[2])):
+        want = _extend_patches(face)
+        assert got[1] == want[1] and [p.net.tobytes() for p in got[0]] == [p.net.tobytes() for p in want[0]]
+
+
+@pytest.mark.parametrize("tol_rel", [1e-2, 1e-3])
+def test_only_cut_plans_the_cut_faces_as_the_full_call_does(model, tol_rel):
+    """_plan_faces with only_cut gives the faces the subdivision cuts the plans the full
+    call gives them, and None to the others (whose subdivided plan the seeded planner
+    would drop)."""
+    tol = resolve_tolerance(model, None, tol_rel)
+    shares = dict(DEFAULT_SHARES)
+    faces = list(model.faces)
+    own = _plan_faces(faces, tol, "best", shares, subdivide=False)
+    full = _plan_faces(faces, tol, "best", shares, subdivide=True)
+    some = _plan_faces(faces, tol, "best", shares, subdivide=True, only_cut=True)
+    for a, b, c in zip(own, full, some):
+        if a.ok and b.ok and len(b.patches) > len(a.patches):
+            _same_plan(c, b)
+        elif a.ok:
+            assert c is None
+        else:
+            assert c is not None and not c.ok and c.report.problems == b.report.problems
+
+
+def test_revolution_planning_of_all_faces_equals_each_face_alone(model):
+    """The exact-derivative planning of all faces in one batch gives each face what
+    _plan_revolution gives it alone: the same certificates and the same seed steps."""
+    tol = resolve_tolerance(model, None, 1e-3)
+    shares = dict(DEFAULT_SHARES)
+    batch = _plan_faces_all(model, list(model.faces), tol, "best", shares)
+    shares_off = dict(shares, revolution=False)
+    alone = _plan_faces_all(model, list(model.faces), tol, "best", shares_off)
+    n_full = 0
+    for a, b in zip(batch, alone):
+        if b.ok:
+            _plan_revolution(b, float(shares["grid"]) * b.report.eps_interior, float(shares.get("lattice", 1.0)))
+        assert a.revolution == b.revolution
+        assert np.array_equal(a.du_face, b.du_face) and np.array_equal(a.dv_face, b.dv_face)
+        assert (a.seed is None) == (b.seed is None)
+        n_full += bool(a.revolution) and len(a.revolution) == len(a.patches)
+    if model.faces[0].surface_type is not None and any(f.analytic for f in model.faces):
+        assert n_full > 0
 
 
 def test_subdivide_many_equals_each_face_alone(model):

@@ -13,7 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ratess.bezier import surface_eval, surface_restrict
-from ratess.steps.revolution import _angle, expected_net, matches, revolution_ratio
+from ratess.steps.revolution import _angle, expected_net, matches, matches_many, revolution_ratio
 
 
 def _frame(seed: int) -> np.ndarray:
@@ -144,6 +144,32 @@ def test_net_check_bounds_the_difference(cell, dp, dw):
     gap = np.linalg.norm(surface_eval(N, s, t) - surface_eval(E, s, t), axis=1).max()
     assert gap <= zeta * (1 + 1e-9) + 1e-12 * (R + abs(r) + 100.0 + np.abs(vs).max())
     assert matches(E[:, :1], E) == math.inf and matches(-E, E) == math.inf
+
+
+@given(st.lists(st.tuples(cells(), st.floats(1e-12, 1e-1), st.floats(0.0, 0.7), st.integers(0, 5)),
+                min_size=1, max_size=12))
+def test_matches_many_equals_matches_pair_by_pair(items):
+    """The batched net check (all faces' cells at once, by shape) gives each pair what
+    :func:`matches` gives it alone, bit for bit: close nets, weights past the 1/2 limit,
+    a non-positive weight, a non-finite point, a net of another shape."""
+    nets, exact = [], []
+    for (kind, R, r, us, vs, seed), dp, dw, flaw in items:
+        E = expected_net(_frame(seed), R, r, us, vs, kind)
+        rng = np.random.default_rng(seed)
+        P = E[..., :3] / E[..., 3:] + rng.uniform(-1, 1, size=E.shape[:2] + (3,)) * dp * (R + abs(r))
+        w = E[..., 3] * (1.0 + rng.uniform(-dw, dw, size=E.shape[:2]))
+        N = np.concatenate([P * w[..., None], w[..., None]], axis=-1) * rng.uniform(0.5, 3.0)
+        if flaw == 1:
+            N[0, -1, 3] = -N[0, -1, 3]
+        elif flaw == 2:
+            N[-1, 0, 1] = np.nan
+        elif flaw == 3:
+            N = N[:, :1]
+        nets.append(N)
+        exact.append(E)
+    want = np.array([matches(N, E) for N, E in zip(nets, exact)])
+    got = matches_many(nets, exact)
+    assert got.shape == want.shape and got.tobytes() == want.tobytes()
 
 
 def test_bracket_tori_and_cylinders_get_the_certificate_and_planes_do_not(samples_dir):

@@ -19,7 +19,7 @@ from ratess.brep import BezierCurvePiece, Patch, PiecewiseCurve, to_local
 from ratess.edges import evaluate
 from ratess.errors import ConversionError
 from ratess.meshing import _bulge, _jump_breaks, _ruled_ratio_tri
-from ratess.steps.extrusion import ruled_axis
+from ratess.steps.extrusion import ruled_axis, ruled_axis_many
 
 
 def _ruled_patch(seed: int, n: int, kind: str, u_range=(2.0, 5.0), v_range=(-1.0, 0.5), axis: int = 1) -> Patch:
@@ -254,3 +254,27 @@ def test_jump_breaks_stacked_equals_piece_by_piece(seed, pieces, n, jumps):
     want = np.array([p.t0 for p in pcs[1:]])[~(gap <= 1e-9 * max(ext, 1e-300))]
     assert len(want) == len(jump_at)
     assert np.array_equal(_jump_breaks(curve), want)
+
+
+@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(1, 4),
+                          st.sampled_from(["extrusion", "cone", "general", "rounded", "curved", "bad weight"]),
+                          st.integers(0, 1)), min_size=1, max_size=10))
+def test_ruled_axis_many_equals_ruled_axis_net_by_net(items):
+    """The batched ruled test (all faces' patches at once, by shape) gives each net what
+    :func:`ruled_axis` gives it alone: the same axis and the same zeta, bit for bit;
+    nets ruled along u or v, rows with rounded weights, nets curved both ways, a
+    non-positive weight."""
+    nets = []
+    for seed, n, kind, axis in items:
+        if kind in ("curved", "bad weight"):
+            rng = np.random.default_rng(seed)
+            w = rng.uniform(0.3, 3.0, size=(n + 1, n + 2))
+            if kind == "bad weight":
+                w[0, 0] = -w[0, 0]
+            net = np.concatenate([rng.normal(size=(n + 1, n + 2, 3)) * w[..., None], w[..., None]], axis=-1)
+            if kind == "bad weight":  # (an otherwise ruled net: two rows)
+                net = net[:, :2]
+        else:
+            net = _ruled_patch(seed, n, kind, axis=axis).net
+        nets.append(net)
+    assert ruled_axis_many(nets) == [ruled_axis(net) for net in nets]
