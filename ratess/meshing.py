@@ -2076,9 +2076,7 @@ def _plan_faces_team(model: Model, tol: float, method: str, shares: dict, team: 
     def one(ch):
         out = _plan_faces_all(model, [model.faces[i] for i in ch], tol, method, shares)
         for pl in out:
-            pl.face = None  # (not sent: every process has the model; put back below)
-            if pl.use_bulge_memo is not None:
-                pl.use_bulge_memo = (None, pl.use_bulge_memo[1])
+            _strip_plan(pl)
         return out
 
     res = team.map(one, chunks, weights=[sum(len(model.faces[i].patches) for i in ch) for ch in chunks],
@@ -2088,11 +2086,50 @@ def _plan_faces_team(model: Model, tol: float, method: str, shares: dict, team: 
         if raised:
             raise val
         for i, pl in zip(ch, val):
-            pl.face = model.faces[i]
-            if pl.use_bulge_memo is not None:
-                pl.use_bulge_memo = (pl.face, pl.use_bulge_memo[1])
+            _unstrip_plan(pl, model.faces[i])
             plans[i] = pl
     return plans
+
+
+# the caches a plan keeps in its __dict__, derived from its patches (_patch_ranges,
+# _patch_stacks): not sent between processes, recomputed where asked for
+_PLAN_CACHES = ("_ranges", "_stacks", "_slots")
+
+
+def _strip_plan(plan: _FacePlan) -> None:
+    """Take out of ``plan`` (and of its seed plans) what every process of a team has:
+    the face, and the patches that are the face's own (each replaced by its position in
+    ``face.patches``; :func:`_unstrip_plan` puts them back), and drop its caches.  The
+    plans of a large model are mostly their faces' patches: sending them cost 0.2 s
+    each way on bug31670 (7 MB; session 17)."""
+    face = plan.face
+    own = {id(q): j for j, q in enumerate(face.patches)}
+    for pl in _plan_layers(plan):
+        pl.face = None
+        pl.patches = [own.get(id(q), q) for q in pl.patches]
+        for k in _PLAN_CACHES:
+            pl.__dict__.pop(k, None)
+        if pl.use_bulge_memo is not None:
+            pl.use_bulge_memo = (None, pl.use_bulge_memo[1])
+
+
+def _unstrip_plan(plan: _FacePlan, face: Face) -> None:
+    """Undo :func:`_strip_plan` with the process's own ``face``."""
+    for pl in _plan_layers(plan):
+        pl.face = face
+        pl.patches = [face.patches[q] if isinstance(q, int) else q for q in pl.patches]
+        if pl.use_bulge_memo is not None:
+            pl.use_bulge_memo = (face, pl.use_bulge_memo[1])
+
+
+def _plan_layers(plan: _FacePlan) -> list:
+    """The plan and the seed plans it holds (its seed, and the one kept in
+    ``seed_backup``)."""
+    out = [plan]
+    for s in (plan.seed, plan.seed_backup[0] if plan.seed_backup is not None else None):
+        if s is not None and all(s is not x for x in out):
+            out.append(s)
+    return out
 
 
 # ----------------------------------------------------------------------------- faces

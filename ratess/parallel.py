@@ -221,7 +221,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
             # the results read before the wait: the child's exit (its pages freed) takes
             # a few milliseconds, which the unpickling overlaps
             try:
-                res = pickle.loads(data) if data else None
+                res = _loads(data) if data else None
             except Exception:  # cut short: the child died writing
                 res = None
             _, status = os.waitpid(pid, 0)
@@ -286,6 +286,21 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
         parts.append(b)
         got += len(b)
     return b"".join(parts)
+
+
+def _loads(data: bytes):
+    """``pickle.loads(data)`` with the garbage collector paused: every object it makes
+    stays alive (they are the results), so the collections their allocations trigger
+    find nothing, and on the plans of a large model they cost twice the unpickling
+    itself (bug31670: 0.25 s against 0.08 s; session 17).  The collector's state is
+    restored afterwards."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        return pickle.loads(data)
+    finally:
+        if was:
+            gc.enable()
 
 
 def _dumps(res: list) -> bytes:
@@ -432,7 +447,7 @@ class Team:
             data = _read_msg(r)
             if data is None:
                 raise RuntimeError("the team's parent process is gone")
-            for i, res in pickle.loads(data):
+            for i, res in _loads(data):
                 out[i] = res
         else:
             theirs = []
@@ -440,7 +455,7 @@ class Team:
                 data = _read_msg(r)
                 if data is None:
                     raise RuntimeError("a worker process of the team ended without its results")
-                theirs.append(pickle.loads(data))
+                theirs.append(_loads(data))
             everything = [mine] + theirs
             for k, (_, _, wfd) in enumerate(self._kids):
                 # each child gets the results it does not have: the parent's and the other

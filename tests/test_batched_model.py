@@ -366,3 +366,79 @@ def test_knot_crossings_many_equals_its_piece_loop(queries):
     assert len(got) == len(ref) == len(queries)
     for a, b in zip(got, ref):
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+
+
+def test_plans_sent_between_processes_come_back_whole(model):
+    """A team sends plans without what every process has (_strip_plan: the face, its
+    own patches as positions, the caches); unpickled and put back (_unstrip_plan) they
+    are the plans planned in place: the face's own patch objects, the same nets, steps,
+    seeds and certificates."""
+    import pickle
+
+    from ratess.meshing import _patch_ranges, _plan_layers, _strip_plan, _unstrip_plan
+
+    tol = resolve_tolerance(model, None, 1e-3)
+    shares = dict(DEFAULT_SHARES)
+    plans = _plan_faces_all(model, list(model.faces), tol, "best", shares)
+    ref = _plan_faces_all(model, list(model.faces), tol, "best", shares)
+    n_own = n_seeds = 0
+    for pl in plans:
+        _patch_ranges(pl)  # (a cache: not sent)
+        _strip_plan(pl)
+        assert pl.face is None and "_ranges" not in pl.__dict__
+    back = pickle.loads(pickle.dumps(plans, protocol=pickle.HIGHEST_PROTOCOL))
+    for pl, want, face in zip(back, ref, model.faces):
+        _unstrip_plan(pl, face)
+        assert pl.face is face
+        layers, want_layers = _plan_layers(pl), _plan_layers(want)
+        assert len(layers) == len(want_layers)
+        n_seeds += len(layers) - 1
+        for a, b in zip(layers, want_layers):
+            assert a.face is face
+            for p, q in zip(a.patches, b.patches):
+                if any(q is x for x in face.patches):
+                    assert p is q
+                    n_own += 1
+                assert p.net.tobytes() == q.net.tobytes() and (p.u_range, p.v_range) == (q.u_range, q.v_range)
+            assert len(a.patches) == len(b.patches)
+            for name in ("du_face", "dv_face", "D_int", "D_bnd", "s_int", "s_bnd", "grad", "u_knots", "v_knots"):
+                assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+            assert a.revolution == b.revolution and a.ruled == b.ruled and a.eps_sliver == b.eps_sliver
+    assert n_own > 0
+
+
+def test_results_are_unpickled_with_the_collector_paused():
+    """ratess.parallel._loads: the collector is off while it unpickles and back in its
+    state afterwards (on or off), also when the data is bad."""
+    import gc
+    import pickle
+
+    from ratess import parallel
+
+    seen = _PROBE_SEEN
+
+    class Probe:
+        def __reduce__(self):
+            return (_probe_state, ())
+
+    data = pickle.dumps([Probe()])
+    was = gc.isenabled()
+    try:
+        for state in (True, False):
+            (gc.enable if state else gc.disable)()
+            parallel._loads(data)
+            assert seen[-1] is False and gc.isenabled() is state
+            with pytest.raises(Exception):
+                parallel._loads(b"not a pickle")
+            assert gc.isenabled() is state
+    finally:
+        (gc.enable if was else gc.disable)()
+
+
+_PROBE_SEEN: list = []  # (the collector's state, as the unpickled probes saw it)
+
+
+def _probe_state():
+    import gc
+
+    _PROBE_SEEN.append(gc.isenabled())
