@@ -27,10 +27,13 @@ items are too few to pay for the forks, the loop runs serially in the caller.
 from __future__ import annotations
 
 import gc
+import io
 import os
 import pickle
 import sys
 from typing import Callable, Sequence
+
+import numpy as np
 
 from .errors import InvalidInputError
 
@@ -186,7 +189,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                     res = _run(fn, items, queue, tw)
                     os.close(tw)  # the parent's tick reader sees the end now, not at the exit
                     try:
-                        data = pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
+                        data = _pickle(res)
                     except Exception as exc:  # an unpicklable result: say so instead
                         data = pickle.dumps(RuntimeError(f"worker result not picklable: {exc}"))
                     with os.fdopen(wfd, "wb") as fh:
@@ -303,9 +306,36 @@ def _loads(data: bytes):
             gc.enable()
 
 
+def _array_from_buffer(buf, dtype: str, shape: tuple):
+    """An array pickled by :class:`_Pickler`: its bytes (a ``bytearray`` when it was
+    writeable, so it is again), dtype string and shape."""
+    return np.frombuffer(buf, dtype=dtype).reshape(shape)
+
+
+class _Pickler(pickle.Pickler):
+    """The results' pickler: a C-contiguous numeric array goes as its raw bytes
+    (in band, protocol 5), its dtype string and its shape, what numpy's own pickling
+    sends for it less the per-array dtype object and module lookups (results hold
+    thousands of small arrays: 0.5x the time on 21,000 of them; session 17).  The array
+    comes back with the same dtype, shape, values and writeable flag; any other object
+    is pickled as ``pickle`` does."""
+
+    def reducer_override(self, obj):
+        if type(obj) is np.ndarray and obj.dtype.kind in "biufc" and obj.flags.c_contiguous:
+            return _array_from_buffer, (pickle.PickleBuffer(obj), obj.dtype.str, obj.shape)
+        return NotImplemented
+
+
+def _pickle(obj) -> bytes:
+    """``obj`` pickled by :class:`_Pickler` (highest protocol)."""
+    f = io.BytesIO()
+    _Pickler(f, protocol=pickle.HIGHEST_PROTOCOL).dump(obj)
+    return f.getvalue()
+
+
 def _dumps(res: list) -> bytes:
     try:
-        return pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
+        return _pickle(res)
     except Exception as exc:  # an unpicklable result (an exception of a C library, say)
         return pickle.dumps([(i, (_RAISED, RuntimeError(f"worker result not picklable: {exc}"))) for i, _ in res])
 

@@ -9,6 +9,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ratess.errors import ConversionError, InvalidInputError
 from ratess.parallel import available_workers, fork_map, resolve_workers
@@ -570,3 +572,39 @@ def test_curve_results_encoded_and_decoded_exactly(samples_dir):
             assert all(np.array_equal(p.net, q.net) and p.net.dtype == q.net.dtype
                        for p, q in zip(a.pieces, b.pieces))
     assert T._decode_curves(T._encode_curves([])) == []
+
+
+_DTYPES = ["<f8", "<f4", "<i8", "<i4", "|b1", "|u1", "<c16", ">f8"]
+
+
+@given(st.lists(st.tuples(st.sampled_from(_DTYPES), st.lists(st.integers(0, 4), min_size=0, max_size=3),
+                          st.sampled_from(["c", "f", "strided", "readonly"]), st.integers(0, 1000)),
+                min_size=1, max_size=8))
+def test_results_pickler_gives_back_what_pickle_gives(specs):
+    """The results' pickler (ratess.parallel._pickle) sends C-contiguous numeric arrays
+    as raw bytes: unpickled, every array has the dtype, shape, values, writeable flag
+    and memory order that pickle's own round trip gives it (Fortran-ordered, strided
+    and object arrays go pickle's way), inside lists, tuples and dicts."""
+    import pickle
+
+    from ratess.parallel import _loads, _pickle
+
+    rng = np.random.default_rng(len(specs))
+    arrays = []
+    for dt, shape, layout, seed in specs:
+        a = np.array(np.random.default_rng(seed).normal(size=tuple(shape)) * 100, dtype=dt)  # (0-d too)
+        if layout == "f" and a.ndim >= 2:
+            a = np.asfortranarray(a)
+        elif layout == "strided" and a.ndim >= 1:
+            a = np.repeat(a, 2, axis=0)[::2]
+        elif layout == "readonly":
+            a.flags.writeable = False
+        arrays.append(a)
+    obj = [{"k": tuple(arrays)}, arrays[::-1], np.array([None, 1.5], dtype=object), rng.normal(size=3)]
+    got = _loads(_pickle(obj))
+    want = pickle.loads(pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL))
+    for g, w in zip(got[0]["k"] + tuple(got[1]) + (got[3],), want[0]["k"] + tuple(want[1]) + (want[3],)):
+        assert type(g) is np.ndarray and g.dtype == w.dtype and g.shape == w.shape
+        assert g.tobytes() == w.tobytes() and g.flags.writeable == w.flags.writeable
+        assert g.flags.c_contiguous == w.flags.c_contiguous and g.flags.f_contiguous == w.flags.f_contiguous
+    assert list(got[2]) == [None, 1.5]
