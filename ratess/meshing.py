@@ -2299,16 +2299,19 @@ class _Tessellator:
                 t = self.edge_t[use.edge]
                 uv = self.use_uv(plan, li, ui)
                 hit = self._mismatch_memo.get(key)
-                if hit is not None and np.array_equal(hit[0], t) and np.array_equal(hit[1], uv):
+                # (the same objects first: the memo's arrays are usually the current ones)
+                if hit is not None and ((hit[0] is t or np.array_equal(hit[0], t))
+                                        and (hit[1] is uv or np.array_equal(hit[1], uv))):
                     worst = max(worst, hit[2])
                 else:
                     miss.append((key, t, uv, self.edge_points(use.edge).points))
         if miss:
             S = self.surface_points(plan, np.concatenate([m[2] for m in miss]))
-            pos = 0
-            for key, t, uv, c in miss:
-                value = float(np.linalg.norm(c - S[pos:pos + len(uv)], axis=1).max())
-                pos += len(uv)
+            # every sample's distance in one call, each use's largest by reduceat (the
+            # same rows and the same maxima as use by use)
+            d = np.linalg.norm(np.concatenate([m[3] for m in miss]) - S, axis=1)
+            starts = np.cumsum([0] + [len(m[2]) for m in miss[:-1]])
+            for (key, t, uv, _), value in zip(miss, np.maximum.reduceat(d, starts).tolist()):
                 self._mismatch_memo[key] = (t, uv, value)
                 worst = max(worst, value)
         return worst
