@@ -2091,9 +2091,9 @@ def _plan_faces_team(model: Model, tol: float, method: str, shares: dict, team: 
     return plans
 
 
-# the caches a plan keeps in its __dict__, derived from its patches (_patch_ranges,
-# _patch_stacks): not sent between processes, recomputed where asked for
-_PLAN_CACHES = ("_ranges", "_stacks", "_slots")
+# the caches of stacked nets a plan may keep in its __dict__ (_patch_stacks), copies of
+# its patches' nets: not sent between processes, recomputed where asked for
+_PLAN_CACHES = ("_stacks", "_slots")
 
 
 def _strip_plan(plan: _FacePlan) -> None:

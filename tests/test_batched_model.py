@@ -375,7 +375,7 @@ def test_plans_sent_between_processes_come_back_whole(model):
     seeds and certificates."""
     import pickle
 
-    from ratess.meshing import _patch_ranges, _plan_layers, _strip_plan, _unstrip_plan
+    from ratess.meshing import _patch_stacks, _plan_layers, _strip_plan, _unstrip_plan
 
     tol = resolve_tolerance(model, None, 1e-3)
     shares = dict(DEFAULT_SHARES)
@@ -383,9 +383,9 @@ def test_plans_sent_between_processes_come_back_whole(model):
     ref = _plan_faces_all(model, list(model.faces), tol, "best", shares)
     n_own = n_seeds = 0
     for pl in plans:
-        _patch_ranges(pl)  # (a cache: not sent)
+        _patch_stacks(pl)  # (a cache of net copies: not sent)
         _strip_plan(pl)
-        assert pl.face is None and "_ranges" not in pl.__dict__
+        assert pl.face is None and "_stacks" not in pl.__dict__
     back = pickle.loads(pickle.dumps(plans, protocol=pickle.HIGHEST_PROTOCOL))
     for pl, want, face in zip(back, ref, model.faces):
         _unstrip_plan(pl, face)
