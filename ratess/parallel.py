@@ -189,7 +189,10 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
                     res = _run(fn, items, queue, tw)
                     os.close(tw)  # the parent's tick reader sees the end now, not at the exit
                     try:
-                        data = _pickle(res)
+                        # (pickle's own: what the callers send here is a few large
+                        # arrays, which _Pickler sends no faster: 0.021 s against 0.015
+                        # on bug31670's extraction, 6.3 MB; session 17)
+                        data = pickle.dumps(res, protocol=pickle.HIGHEST_PROTOCOL)
                     except Exception as exc:  # an unpicklable result: say so instead
                         data = pickle.dumps(RuntimeError(f"worker result not picklable: {exc}"))
                     with os.fdopen(wfd, "wb") as fh:
@@ -313,10 +316,11 @@ def _array_from_buffer(buf, dtype: str, shape: tuple):
 
 
 class _Pickler(pickle.Pickler):
-    """The results' pickler: a C-contiguous numeric array goes as its raw bytes
-    (in band, protocol 5), its dtype string and its shape, what numpy's own pickling
-    sends for it less the per-array dtype object and module lookups (results hold
-    thousands of small arrays: 0.5x the time on 21,000 of them; session 17).  The array
+    """The team's pickler (:meth:`Team.map`): a C-contiguous numeric array goes as its
+    raw bytes (in band, protocol 5), its dtype string and its shape, what numpy's own
+    pickling sends for it less the per-array dtype object and module lookups (the
+    team's results hold thousands of small arrays: 0.5x the time on 21,000 of them;
+    session 17).  The array
     comes back with the same dtype, shape, values and writeable flag; any other object
     is pickled as ``pickle`` does."""
 
