@@ -878,23 +878,48 @@ def _extend_patches(face: Face):
         b = np.array([x.max() for x in q])
         lo = a if lo is None else np.minimum(lo, a)
         hi = b if hi is None else np.maximum(hi, b)
+    steps, msg = _extension_steps(face.patches, lo, hi)
+    out = []
+    for p, ext in steps:
+        if ext is None:
+            out.append(p)
+            continue
+        ea, eb, ec, ed = ext
+        (a, b), (c, d) = p.u_range, p.v_range
+        lu, lv = b - a, d - c
+        net = surface_restrict(p.net, -ea / lu, 1.0 + eb / lu, -ec / lv, 1.0 + ed / lv, extrapolate=True)
+        if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
+            return None, _EXTENSION_WEIGHTS
+        out.append(dc_replace(p, net=net, u_range=(a - ea, b + eb), v_range=(c - ec, d + ed)))
+    return (None, msg) if msg else (out, None)
+
+
+_EXTENSION_WEIGHTS = "extending a boundary patch to cover its pcurves gives non-positive weights"
+
+
+def _extension_steps(face_patches: list, lo, hi) -> tuple[list, str | None]:
+    """What :func:`_extend_patches` does to each patch, given the pcurves' range ``lo,
+    hi (2,)`` in (u, v): ``([(patch, None: kept as it is, or (ea, eb, ec, ed): extended
+    by these amounts before u0, after u1, before v0, after v1)], message)``, in patch
+    order; the list stops before the first patch that would be extended by more than
+    :data:`_MAX_EXTENSION` of its size, and ``message`` then says so (else None)."""
     # a row or column of patches that the boundary only grazes (it overlaps the curves'
     # range by under 1% of its size) is dropped and its neighbour extended instead: a
     # knot line a hair inside the boundary would otherwise cut every triangle there
     patches = []
-    for p in face.patches:
+    for p in face_patches:
         (a, b), (c, d) = p.u_range, p.v_range
         ou = min(b, hi[0]) - max(a, lo[0])
         ov = min(d, hi[1]) - max(c, lo[1])
         if ou >= 0.01 * (b - a) and ov >= 0.01 * (d - c):
             patches.append(p)
     if not patches:
-        patches = list(face.patches)
+        patches = list(face_patches)
     u0 = min(p.u_range[0] for p in patches)
     u1 = max(p.u_range[1] for p in patches)
     v0 = min(p.v_range[0] for p in patches)
     v1 = max(p.v_range[1] for p in patches)
-    out = []
+    steps: list = []
     for p in patches:
         (a, b), (c, d) = p.u_range, p.v_range
         lu, lv = b - a, d - c
@@ -903,21 +928,18 @@ def _extend_patches(face: Face):
         ec = max(c - lo[1], 0.0) if c == v0 else 0.0
         ed = max(hi[1] - d, 0.0) if d == v1 else 0.0
         if max(ea, eb) == 0.0 and max(ec, ed) == 0.0:
-            out.append(p)
+            steps.append((p, None))
             continue
         # more than the sampled overhang: the curve between samples, and the hulls of its
         # pieces once the edge sampler has split them, must fit too
         ea, eb, ec, ed = (x + 0.02 * l if x > 0 else 0.0 for x, l in ((ea, lu), (eb, lu), (ec, lv), (ed, lv)))
         if max(ea, eb) > _MAX_EXTENSION * lu or max(ec, ed) > _MAX_EXTENSION * lv:
-            return None, (
+            return steps, (
                 f"the boundary curves leave the surface's parameter range by more than "
                 f"{_MAX_EXTENSION:.0%} of a patch (pcurves span u {lo[0]:.6g}..{hi[0]:.6g}, "
                 f"v {lo[1]:.6g}..{hi[1]:.6g}; surface u {u0:.6g}..{u1:.6g}, v {v0:.6g}..{v1:.6g})")
-        net = surface_restrict(p.net, -ea / lu, 1.0 + eb / lu, -ec / lv, 1.0 + ed / lv, extrapolate=True)
-        if not (np.all(net[..., -1] > 0) and np.all(np.isfinite(net))):
-            return None, "extending a boundary patch to cover its pcurves gives non-positive weights"
-        out.append(dc_replace(p, net=net, u_range=(a - ea, b + eb), v_range=(c - ec, d + ed)))
-    return out, None
+        steps.append((p, (ea, eb, ec, ed)))
+    return steps, None
 
 
 def _extend_patches_many(faces: list) -> list:
@@ -967,41 +989,12 @@ def _extend_patches_many(faces: list) -> list:
         if not has[k]:
             out[k] = (list(face.patches), None)
             continue
-        flo, fhi = lo[k], hi[k]
-        # a row or column of patches that the boundary only grazes: as _extend_patches
-        patches = []
-        for p in face.patches:
-            (a, b), (c, d) = p.u_range, p.v_range
-            ou = min(b, fhi[0]) - max(a, flo[0])
-            ov = min(d, fhi[1]) - max(c, flo[1])
-            if ou >= 0.01 * (b - a) and ov >= 0.01 * (d - c):
-                patches.append(p)
-        if not patches:
-            patches = list(face.patches)
-        u0 = min(p.u_range[0] for p in patches)
-        u1 = max(p.u_range[1] for p in patches)
-        v0 = min(p.v_range[0] for p in patches)
-        v1 = max(p.v_range[1] for p in patches)
+        steps, msg = _extension_steps(face.patches, lo[k], hi[k])
         mine: list = []
-        msg = None
-        for p in patches:
-            (a, b), (c, d) = p.u_range, p.v_range
-            lu, lv = b - a, d - c
-            ea = max(a - flo[0], 0.0) if a == u0 else 0.0
-            eb = max(fhi[0] - b, 0.0) if b == u1 else 0.0
-            ec = max(c - flo[1], 0.0) if c == v0 else 0.0
-            ed = max(fhi[1] - d, 0.0) if d == v1 else 0.0
-            if max(ea, eb) == 0.0 and max(ec, ed) == 0.0:
-                mine.append(p)
-                continue
-            ea, eb, ec, ed = (x + 0.02 * l if x > 0 else 0.0 for x, l in ((ea, lu), (eb, lu), (ec, lv), (ed, lv)))
-            if max(ea, eb) > _MAX_EXTENSION * lu or max(ec, ed) > _MAX_EXTENSION * lv:
-                msg = (f"the boundary curves leave the surface's parameter range by more than "
-                       f"{_MAX_EXTENSION:.0%} of a patch (pcurves span u {flo[0]:.6g}..{fhi[0]:.6g}, "
-                       f"v {flo[1]:.6g}..{fhi[1]:.6g}; surface u {u0:.6g}..{u1:.6g}, v {v0:.6g}..{v1:.6g})")
-                break
-            mine.append(None)
-            jobs.setdefault(p.net.shape, []).append((k, len(mine) - 1, p, (ea, eb, ec, ed)))
+        for p, ext in steps:
+            mine.append(p if ext is None else None)
+            if ext is not None:
+                jobs.setdefault(p.net.shape, []).append((k, len(mine) - 1, p, ext))
         slots[k] = (mine, msg)
     for items in jobs.values():
         S = np.stack([p.net for _, _, p, _ in items])
@@ -1025,7 +1018,7 @@ def _extend_patches_many(faces: list) -> list:
                 continue
             p, net, ur, vr = x
             if net is None:  # (the first failure in patch order, as face by face)
-                msg = "extending a boundary patch to cover its pcurves gives non-positive weights"
+                msg = _EXTENSION_WEIGHTS
                 break
             res.append(dc_replace(p, net=net, u_range=ur, v_range=vr))
         out[k] = (None, msg) if msg else (res, None)
