@@ -320,9 +320,8 @@ class _Pickler(pickle.Pickler):
     raw bytes (in band, protocol 5), its dtype string and its shape, what numpy's own
     pickling sends for it less the per-array dtype object and module lookups (the
     team's results hold thousands of small arrays: 0.5x the time on 21,000 of them;
-    session 17).  The array
-    comes back with the same dtype, shape, values and writeable flag; any other object
-    is pickled as ``pickle`` does."""
+    session 17).  The array comes back with the same dtype, shape, values and writeable
+    flag; any other object is pickled as ``pickle`` does."""
 
     def reducer_override(self, obj):
         if type(obj) is np.ndarray and obj.dtype.kind in "biufc" and obj.flags.c_contiguous:

@@ -40,6 +40,7 @@ import math
 
 import numpy as np
 
+from ..errors import InvalidInputError
 from .triangles import triangle_ratio
 
 __all__ = ["expected_net", "matches", "matches_many", "angle_bounds", "revolution_bounds", "revolution_ratio"]
@@ -114,7 +115,7 @@ def matches_many(nets: list, expected: list) -> np.ndarray:
     pair, over the same elements in the same order: the values :func:`matches` gives)."""
     K = len(nets)
     if len(expected) != K:
-        raise ValueError(f"{K} nets and {len(expected)} expected nets")
+        raise InvalidInputError(f"{K} nets and {len(expected)} expected nets")
     out = np.full(K, math.inf)
     groups: dict = {}
     for k, (n, e) in enumerate(zip(nets, expected)):
