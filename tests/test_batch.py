@@ -276,14 +276,22 @@ def test_progress_callback_reaches_the_total(samples_dir):
     assert all(c[1] == n for c in calls) and [c[0] for c in calls] == sorted(c[0] for c in calls)
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_cleanly(tmp_path, samples_dir):
     d = hooked_dir(tmp_path, samples_dir, "hang.step")
     out, summ = tmp_path / "out", tmp_path / "s.json"
     env = dict(os.environ, RATESS_TEST_HANG="hang.step")
+    # Ctrl-C's default action in the child, whatever this process inherited: a test run
+    # started in the background by a shell without job control has SIGINT ignored, the
+    # CLI then inherits that, and Python installs no KeyboardInterrupt for it (session 17)
     proc = subprocess.Popen([sys.executable, "-m", "ratess_cli", "mesh", str(d), "-o", str(out), *TOL,
                              "--jobs", "2", "--summary", str(summ)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_sigint)
     try:
         deadline = time.monotonic() + 120
         while not (out / "good.stl").exists() and time.monotonic() < deadline and proc.poll() is None:
