@@ -845,8 +845,6 @@ def _extend_patches(face: Face):
     their cells contain the convex hulls of all pcurve pieces.  Returns ``(patches,
     None)`` or ``(None, message)`` when a pcurve leaves the surface's range by more than
     :data:`_MAX_EXTENSION` or an extended weight would not be positive."""
-    from dataclasses import replace as dc_replace
-
     # the pieces' nets were validated at extraction: curve_eval's products, unchecked,
     # with one Bernstein matrix per degree, all nets of a shape in one stacked product
     # (numpy multiplies each stacked net exactly as alone: the same values)
@@ -949,8 +947,6 @@ def _extend_patches_many(faces: list) -> list:
     extended patches of all faces of one net shape in one restriction
     (``_surface_restrict_many``: the blossoming :func:`surface_restrict` does, the same
     operations in the same order).  The same results as face by face, bit for bit."""
-    from dataclasses import replace as dc_replace
-
     F = len(faces)
     lo = np.full((F, 2), np.inf)
     hi = np.full((F, 2), -np.inf)
