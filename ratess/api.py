@@ -16,6 +16,7 @@ import numpy as np
 from .brep import Model
 from .errors import ConversionError, InvalidInputError
 from .meshing import SURFACE_METHODS, MeshResult, tessellate
+from .parallel import pausing_collector
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,7 @@ def resolve_tolerance(model: Model, tol: float | None, tol_rel: float | None) ->
     return value * diag
 
 
+@pausing_collector
 def convert(
     source,
     tol: float | None = None,
@@ -99,7 +101,9 @@ def convert(
     is valid UTF-8, else CP1252).  ``progress(faces_done, faces_total)`` is called as
     faces are meshed (see :func:`ratess.meshing.tessellate`).  ``workers``: processes
     for the conversion and the meshing (None: every core, on Linux; 1: this process
-    only; the mesh is the same either way).
+    only; the mesh is the same either way).  Python's cyclic garbage collector is paused
+    while it runs, and given back its state after (:func:`ratess.parallel.collector_paused`;
+    ``extract`` and ``tessellate`` do the same).
     """
     if method not in SURFACE_METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {', '.join(SURFACE_METHODS)}")

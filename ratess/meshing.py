@@ -33,7 +33,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from . import domain, repair
-from .parallel import Team, fork_map, resolve_workers
+from .parallel import Team, fork_map, pausing_collector, resolve_workers
 from .bezier import _decasteljau_split, _surface_points_numpy, _surface_restrict_many, _uclip, surface_derivs, surface_points_many, surface_restrict
 from .brep import Face, Model, to_local
 from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
@@ -3105,6 +3105,7 @@ def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: i
     return sample_of
 
 
+@pausing_collector
 def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None,
                progress: Callable[[int, int], None] | None = None, workers: int | None = None,
                instances: bool = True) -> MeshResult:

@@ -26,18 +26,20 @@ items are too few to pay for the forks, the loop runs serially in the caller.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import gc
 import io
 import os
 import pickle
 import sys
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
 from .errors import InvalidInputError
 
-__all__ = ["fork_map", "Team", "available_workers", "resolve_workers"]
+__all__ = ["fork_map", "Team", "available_workers", "resolve_workers", "collector_paused", "pausing_collector"]
 
 _OK, _RAISED = 0, 1
 
@@ -294,19 +296,45 @@ def _read_exactly(fd: int, n: int) -> bytes | None:
     return b"".join(parts)
 
 
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector for the block, and give it back its
+    state afterwards, even when the block raises.  A nested pause is a no-op: only
+    the outermost one re-enables the collector.
+
+    ratess makes many objects and almost no reference cycles: a whole conversion of
+    corpus nist_ctc_04 leaves 529 objects that only the collector frees, while the
+    collections its allocations trigger take 6 % of its time in one process (a full
+    collection of a heap that holds OCP is 80 ms here; session 18).  Reference counting
+    still frees everything else at once, so memory does not grow."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def pausing_collector(fn: Callable) -> Callable:
+    """``fn`` run under :func:`collector_paused` (a decorator for the entry points:
+    ``ratess.convert``, ``extract``, ``tessellate``)."""
+
+    @functools.wraps(fn)
+    def paused(*args, **kwargs):
+        with collector_paused():
+            return fn(*args, **kwargs)
+
+    return paused
+
+
 def _loads(data: bytes):
     """``pickle.loads(data)`` with the garbage collector paused: every object it makes
     stays alive (they are the results), so the collections their allocations trigger
     find nothing, and on the plans of a large model they cost twice the unpickling
-    itself (bug31670: 0.25 s against 0.08 s; session 17).  The collector's state is
-    restored afterwards."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
+    itself (bug31670: 0.25 s against 0.08 s; session 17)."""
+    with collector_paused():
         return pickle.loads(data)
-    finally:
-        if was:
-            gc.enable()
 
 
 def _array_from_buffer(buf, dtype: str, shape: tuple):

@@ -608,3 +608,56 @@ def test_results_pickler_gives_back_what_pickle_gives(specs):
         assert g.tobytes() == w.tobytes() and g.flags.writeable == w.flags.writeable
         assert g.flags.c_contiguous == w.flags.c_contiguous and g.flags.f_contiguous == w.flags.f_contiguous
     assert list(got[2]) == [None, 1.5]
+
+
+@pytest.mark.parametrize("enabled", [True, False])
+def test_collector_paused_restores_the_collector_state(enabled):
+    """``collector_paused`` turns the cyclic collector off inside and gives back the
+    state it found, after a normal exit, an exception and a nested pause alike."""
+    import gc
+
+    from ratess.parallel import collector_paused, pausing_collector
+
+    was = gc.isenabled()
+    try:
+        gc.enable() if enabled else gc.disable()
+        with collector_paused():
+            assert not gc.isenabled()
+            with collector_paused():
+                assert not gc.isenabled()
+            assert not gc.isenabled()  # the inner pause does not re-enable it
+        assert gc.isenabled() == enabled
+        with pytest.raises(ConversionError):
+            with collector_paused():
+                raise ConversionError("inside")
+        assert gc.isenabled() == enabled
+
+        @pausing_collector
+        def probe(x, *, y):
+            """doc"""
+            return gc.isenabled(), x + y
+
+        assert probe(1, y=2) == (False, 3)
+        assert probe.__name__ == "probe" and probe.__doc__ == "doc"
+        assert gc.isenabled() == enabled
+    finally:
+        gc.enable() if was else gc.disable()
+
+
+def test_convert_runs_with_the_collector_paused(samples_dir):
+    """A conversion runs with the cyclic collector off (seen from its progress
+    callback) and leaves it on, as it found it, also when it fails on bad input."""
+    import gc
+
+    import ratess
+    from ratess.errors import ReadError
+
+    seen = []
+    assert gc.isenabled()
+    ratess.convert(samples_dir / "sphere.step", tol_rel=1e-2, workers=1,
+                   progress=lambda done, total: seen.append(gc.isenabled()))
+    assert seen and not any(seen)
+    assert gc.isenabled()
+    with pytest.raises(ReadError):
+        ratess.convert(samples_dir / "no-such-file.step", tol_rel=1e-2)
+    assert gc.isenabled()

@@ -111,7 +111,7 @@ from ..brep import (
     to_local,
 )
 from ..errors import InvalidInputError
-from ..parallel import fork_map, resolve_workers
+from ..parallel import fork_map, pausing_collector, resolve_workers
 from .read import Document, face_key
 
 SURFACE_TYPES = {
@@ -2107,6 +2107,7 @@ class _Numbering:
 _PARALLEL_MIN_FACES = 64
 
 
+@pausing_collector
 def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0, *,
             workers: int | None = None) -> Extraction:
     """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
