@@ -127,6 +127,9 @@ _PARALLEL_MIN_FACES = 64
 # on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14")
 _TEAM_MIN_FACES = 32
 _TEAM_MIN_ITEMS = 8
+# the edges are sampled in about this many chunks per process when they are sampled in
+# parallel (each chunk finds its own uses' knot crossings: session 18)
+_EDGE_CHUNKS_PER_WORKER = 8
 _MAX_CROSSING_ROUNDS = 6
 # After this many rounds of a face's boundary crossing itself (edge splits did not
 # separate the chords), the (u, v) of the samples of the edges involved are re-derived
@@ -2054,6 +2057,20 @@ def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: 
     return plans
 
 
+def _weighted_cuts(weights: list, c: int) -> list[tuple[int, int]]:
+    """At most ``c`` consecutive ranges ``[a, b)`` covering ``range(len(weights))``,
+    none empty, each ending where the running sum of the (positive) ``weights`` first
+    reaches its share ``i / c`` of the total; ``[]`` for no weights."""
+    n = len(weights)
+    if n == 0:
+        return []
+    c = max(min(int(c), n), 1)
+    run = np.cumsum(np.asarray(weights, dtype=np.float64))
+    ends = np.searchsorted(run, run[-1] * np.arange(1, c) / c) + 1  # (first index reaching each share) + 1
+    cuts = [0, *sorted(set(np.minimum(ends, n).tolist()) - {0, n}), n]
+    return list(zip(cuts[:-1], cuts[1:]))
+
+
 def _plan_faces_team(model: Model, tol: float, method: str, shares: dict, team: Team) -> list[_FacePlan]:
     """:func:`_plan_faces_all` of every face by a team: the faces cut into as many
     chunks as the team has processes (balanced by patch count, round robin from the
@@ -2198,27 +2215,38 @@ class _Tessellator:
 
     # -- edges
     def sample_edges(self) -> None:
-        # the knot crossings of every use depend on its pcurve and face only: one batch
-        keys = [(f, li, ui) for e in range(len(self.model.edges)) for f, li, ui in self.uses_of_edge.get(e, [])
-                if self.plans[f].ok]
-        queries = []
-        for f, li, ui in keys:
-            plan = self.plans[f]
-            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
-        crossings = dict(zip(keys, knot_crossings_many(queries)))
-        edges = range(len(self.model.edges))
-        weights = [1 + len(self.uses_of_edge.get(e, [])) for e in edges]
-        res = self._map(lambda e: self._sample_edge(e, crossings), edges,
-                        weights=weights, min_items=_PARALLEL_MIN_EDGES)
-        for e, (raised, val) in zip(edges, res):
-            if raised:
+        n = len(self.model.edges)
+        weights = [1 + len(self.uses_of_edge.get(e, [])) for e in range(n)]
+        teamed = self.team is not None and self.team.size > 1
+        parallel = n >= _TEAM_MIN_ITEMS if teamed else (self.workers > 1 and n >= _PARALLEL_MIN_EDGES)
+        size = self.team.size if teamed else self.workers
+        chunks = _weighted_cuts(weights, size * _EDGE_CHUNKS_PER_WORKER if parallel else 1)
+        res = self._map(self._sample_edge_range, chunks, weights=[sum(weights[a:b]) for a, b in chunks], min_items=2)
+        vals = []
+        for raised, val in res:
+            if raised:  # (the first failing edge's, as in a loop over the edges)
                 raise val
-            t, must_t, spacing, memos = val
+            vals.extend(val)
+        for e, (t, must_t, spacing, memos) in enumerate(vals):
             if must_t is not None:
                 self.edge_must[e] = must_t
             self.edge_spacing_of[e] = spacing
             self._sliver_memo.update(memos)
             self.edge_t[e] = t
+
+    def _sample_edge_range(self, bounds: tuple[int, int]) -> list:
+        """:meth:`_sample_edge` of the edges ``a <= e < b`` (``bounds`` ``(a, b)``), in
+        order, with the knot crossings of their uses found in one batch
+        (:func:`ratess.edges.knot_crossings_many`: a use's crossings depend on its pcurve
+        and face only, whatever the batch); raises what the first failing edge raises."""
+        a, b = bounds
+        keys = [(f, li, ui) for e in range(a, b) for f, li, ui in self.uses_of_edge.get(e, []) if self.plans[f].ok]
+        queries = []
+        for f, li, ui in keys:
+            plan = self.plans[f]
+            queries.append((plan.face.loops[li].uses[ui].pcurve, plan.u_knots[1:-1], plan.v_knots[1:-1]))
+        crossings = dict(zip(keys, knot_crossings_many(queries)))
+        return [self._sample_edge(e, crossings) for e in range(a, b)]
 
     def _sample_edge(self, e: int, crossings: dict):
         """The samples of edge ``e`` (its seed, its faces' mandatory parameters, every

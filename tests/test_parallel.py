@@ -661,3 +661,25 @@ def test_convert_runs_with_the_collector_paused(samples_dir):
     with pytest.raises(ReadError):
         ratess.convert(samples_dir / "no-such-file.step", tol_rel=1e-2)
     assert gc.isenabled()
+
+
+@given(st.lists(st.integers(1, 50), max_size=300), st.integers(1, 40))
+def test_weighted_cuts_cover_the_edges_in_order(weights, c):
+    """The edge sampler's chunks (meshing._weighted_cuts): consecutive, non-empty ranges
+    covering every edge once, at most ``c`` of them, and none but the last starting
+    after its share of the total weight is reached."""
+    from ratess.meshing import _weighted_cuts
+
+    cuts = _weighted_cuts(weights, c)
+    if not weights:
+        assert cuts == []
+        return
+    assert 1 <= len(cuts) <= min(c, len(weights))
+    assert cuts[0][0] == 0 and cuts[-1][1] == len(weights)
+    assert all(a < b for a, b in cuts) and all(b == a2 for (_, b), (a2, _) in zip(cuts, cuts[1:]))
+    run = np.cumsum(np.asarray(weights, dtype=np.float64))
+    shares = run[-1] * np.arange(1, c) / c
+    for _, b in cuts[:-1]:
+        # a chunk ends at the first edge whose running sum reaches some share j / c
+        before = run[b - 2] if b >= 2 else 0.0
+        assert ((shares > before) & (shares <= run[b - 1])).any()
