@@ -843,8 +843,11 @@ class _RatioCache:
     triangles come in the canonical rotation, so a cached value is bit-identical to a
     fresh evaluation)."""
 
-    def __init__(self, ratio_fn):
+    def __init__(self, ratio_fn, boundary_count: int | None = None):
         self.fn = ratio_fn
+        # with a count, fn also gets whether each triangle has one of the first
+        # boundary_count points as a vertex (refine's boundary_flags)
+        self.bc = boundary_count
         self.keys = np.zeros(0, dtype=np.int64)
         self.vals = np.zeros(0)
 
@@ -889,7 +892,10 @@ class _RatioCache:
         self.vals = self.vals[order]
 
     def _eval(self, points, tri):
-        r = np.asarray(self.fn(points[tri]), dtype=np.float64)
+        if self.bc is None:
+            r = np.asarray(self.fn(points[tri]), dtype=np.float64)
+        else:
+            r = np.asarray(self.fn(points[tri], (tri < self.bc).any(axis=1)), dtype=np.float64)
         if r.shape != (len(tri),):
             raise InvalidInputError(f"ratio_fn must return shape ({len(tri)},), got {r.shape}")
         if np.any(np.isnan(r)):
@@ -930,6 +936,7 @@ def refine(
     n_boundary_segments: int | None = None,
     merge_tol: float = 0.0,
     boundary_tail: float = 0.0,
+    boundary_flags: bool = False,
 ) -> Refinement:
     """Longest-edge (Rivara LEPP) refinement of the domain until every triangle is
     certified.
@@ -937,7 +944,12 @@ def refine(
     ``points``, ``segments``, ``boundary_count``, ``n_boundary_segments``, ``merge_tol``:
     as for :func:`triangulate`.  ``ratio_fn(tri_uv (T, 3, 2)) -> (T,)``: each triangle's
     certificate ratio (<= 1 certified; +inf allowed, NaN raises); it must depend on the
-    three vertices only (results are cached per vertex triple).
+    three vertices only (results are cached per vertex triple).  With ``boundary_flags``
+    it is called as ``ratio_fn(tri_uv, on_boundary (T,) bool)``, ``on_boundary`` true
+    for a triangle with a boundary point (one of the first ``boundary_count``) among its
+    vertices: the points never move and new ones are appended, and a triangle's vertices
+    are the first of any exactly equal points (:func:`triangulate`), so this is the
+    same as asking whether one of its corners equals a boundary point.
     ``metric_fn(centroids (T, 2)) -> (T, 2)``: positive per-triangle scales ``(su, sv)``;
     the length of an edge ``(du, dv)`` is ``hypot(su*du, sv*dv)``, and a shared edge
     takes the larger of its two triangles' lengths (one length per edge keeps the LEPP
@@ -977,7 +989,9 @@ def refine(
         raise InvalidInputError(f"boundary_tail must be a number in [0, 1], got {boundary_tail!r}")
     if not callable(ratio_fn) or not callable(metric_fn):
         raise InvalidInputError("ratio_fn and metric_fn must be callable")
-    cache = _RatioCache(ratio_fn)
+    if not isinstance(boundary_flags, bool):
+        raise InvalidInputError(f"boundary_flags must be True or False, got {boundary_flags!r}")
+    cache = _RatioCache(ratio_fn, bc if boundary_flags else None)
 
     origin = np.arange(len(segs), dtype=np.int64)
     nbs = n_boundary_segments

@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from dataclasses import replace as dc_replace
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import domain, repair
 from .parallel import Team, fork_map, pausing_collector, resolve_workers
@@ -2809,11 +2808,11 @@ class _Tessellator:
         # and Delaunay does not fan long slivers across its rows.  Certificates are
         # computed back in face parameters.
         sc = np.array([1.0 / _median(sp.du_face), 1.0 / _median(sp.dv_face)])
-        btree_s = cKDTree(buv * sc)
 
         rev_first = bool(plan.face.native) and bool(plan.patches) and len(plan.revolution) == len(plan.patches)
 
-        def ratio_fn(tri_s):
+        def ratio_fn(tri_s, touches):
+            # touches: the triangle has a boundary sample as a vertex (refine's boundary_flags)
             tri_uv = tri_s / sc
             c = tri_uv.mean(axis=1)
             patch, has = plan.cells(c)
@@ -2821,8 +2820,6 @@ class _Tessellator:
             # a triangle across a knot line has no single patch to be certified by
             has &= ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), inner_u, tiny_u)
             has &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), inner_v, tiny_v)
-            d, _ = btree_s.query(tri_s.reshape(-1, 2))
-            touches = (d.reshape(-1, 3) == 0.0).any(axis=1)
             D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
             s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
             if sp is not plan:
@@ -2874,7 +2871,7 @@ class _Tessellator:
             return np.stack([1.0 / (sp.du_face[patch] * sc[0]), 1.0 / (sp.dv_face[patch] * sc[1])], axis=1)
 
         ref = domain.refine(pts * sc, segs, B, ratio_fn, metric_fn, max_rounds=80, n_boundary_segments=n_bseg,
-                            boundary_tail=0.0 if final else _BOUNDARY_TAIL)
+                            boundary_tail=0.0 if final else _BOUNDARY_TAIL, boundary_flags=True)
         ref = dc_replace(ref, points=ref.points / sc)
         splits = []
         if len(ref.boundary_splits):

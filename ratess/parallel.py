@@ -306,7 +306,8 @@ def collector_paused() -> Iterator[None]:
     corpus nist_ctc_04 leaves 529 objects that only the collector frees, while the
     collections its allocations trigger take 6 % of its time in one process (a full
     collection of a heap that holds OCP is 80 ms here; session 18).  Reference counting
-    still frees everything else at once, so memory does not grow."""
+    still frees everything else at once; only those few cyclic objects wait for the
+    collector's next run."""
     was = gc.isenabled()
     gc.disable()
     try:

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 from ratess import domain as D
 from ratess.errors import ConversionError, InvalidInputError
@@ -690,6 +690,48 @@ def test_refine_max_rounds_and_errors():
         D.refine(bnd, segs, len(bnd), ratio, lambda c: -np.ones_like(c), n_boundary_segments=nbs)
     with pytest.raises(InvalidInputError):
         D.refine(bnd, segs, len(bnd), ratio, unit_metric, max_rounds=-1, n_boundary_segments=nbs)
+
+
+
+@given(st.integers(4, 12), st.floats(0.02, 0.2), st.integers(0, 2**31 - 1))
+@settings(max_examples=25, deadline=None)
+def test_refine_boundary_flags_are_corners_on_boundary_points(m, h, seed):
+    """refine's ``boundary_flags``: each triangle's flag, from its vertex indices, is
+    whether one of its corners equals a boundary point (what the mesher had asked a
+    KD-tree before session 18), with interior points that duplicate boundary points
+    and each other; and the refinement is the one a ratio computed from coordinates
+    gives, round for round."""
+    bnd, segs, nbs = square_with_knot_line(2 * m)
+    rng = np.random.default_rng(seed)
+    inner = rng.uniform(0.05, 0.95, size=(rng.integers(0, 30), 2))
+    dups = bnd[rng.integers(0, len(bnd), size=3)]  # interior rows equal to boundary points
+    pts = np.concatenate([bnd, inner, inner[:2], dups])
+    seen = []
+
+    def by_coords(t):
+        eq = (t[:, :, None, :] == bnd[None, None, :, :]).all(axis=3).any(axis=2)  # (T, 3)
+        return eq.any(axis=1)
+
+    def ratio_flags(t, on_boundary):
+        seen.append((t.copy(), on_boundary.copy()))
+        return (circumradius(t) / h) ** 2 * np.where(on_boundary, 0.5, 1.0)
+
+    def ratio_coords(t):
+        return (circumradius(t) / h) ** 2 * np.where(by_coords(t), 0.5, 1.0)
+
+    try:
+        r1 = D.refine(pts, segs, len(bnd), ratio_flags, unit_metric, n_boundary_segments=nbs, boundary_flags=True)
+    except ConversionError:  # a random interior point on the knot line or too close: not this test's subject
+        return
+    r2 = D.refine(pts, segs, len(bnd), ratio_coords, unit_metric, n_boundary_segments=nbs)
+    assert seen
+    for t, flags in seen:
+        np.testing.assert_array_equal(flags, by_coords(t))
+    np.testing.assert_array_equal(r1.points, r2.points)
+    np.testing.assert_array_equal(r1.triangles, r2.triangles)
+    np.testing.assert_array_equal(r1.ratio, r2.ratio)
+    with pytest.raises(InvalidInputError):
+        D.refine(pts, segs, len(bnd), ratio_flags, unit_metric, n_boundary_segments=nbs, boundary_flags=1)
 
 
 # ------------------------------------------------------------------------------ speed
