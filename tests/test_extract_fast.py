@@ -485,6 +485,44 @@ def test_check_curves_matches_check_curve(recorded):
     assert n_batched > 100 and n_multi > 10
 
 
+
+def test_check_pieces_evaluates_repeated_parameters_once(recorded, monkeypatch):
+    """_check_pieces_valid asks OCC once per run of equal sample parameters (a piece's
+    last sample is usually the next piece's first, session 18) and gives the value of
+    asking at every parameter (to rounding: the reference here evaluates the pieces as
+    _eval_pieces does, which agrees with the batched contraction to 1e-13)."""
+    rec, _ = recorded
+    calls = {"all": 0, "asked": 0}
+    n_repeats = 0
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        for (curve, first, last, tol) in jobs:
+            pc, _, _ = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            if pc is None or len(pc.pieces) < 2 or len({p.net.shape for p in pc.pieces}) != 1:
+                continue
+            breaks, t1s, _ = pc.piece_table()
+            t0s = breaks[:-1]
+            tp = t0s[:, None] + topo._CHECK_S[None, :] * (t1s - t0s)[:, None]
+            t = topo.bezier._uclip(np.concatenate([tp.ravel(), topo._linspace(first, last, topo._RAMP7)]), first, last)
+            n_repeats += int((t[1:] == t[:-1]).sum())
+            # every parameter asked, as before session 18
+            ours = topo._eval_pieces(pc, t)
+            want = topo._max_row_norm(ours - np.array([curve.Value(x).Coord() for x in t.tolist()]))
+
+            class Counting:  # curve.Value, counted
+                def __init__(self, c):
+                    self.c = c
+
+                def Value(self, x):  # noqa: N802 (OCC's name)
+                    calls["asked"] += 1
+                    return self.c.Value(x)
+
+            got = topo._check_pieces_valid([(Counting(curve), pc, first, last)], pc.pieces[0].net.shape)[0]
+            calls["all"] += len(t)
+            size = max(1.0, max(float(np.abs(p.net[:, :-1] / p.net[:, -1:]).max()) for p in pc.pieces))
+            assert abs(got - want) <= 1e-13 * size
+    assert n_repeats > 10 and calls["asked"] == calls["all"] - n_repeats
+
+
 def test_curves_to_pieces_matches_curve_to_pieces(recorded):
     rec, _ = recorded
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:

@@ -650,7 +650,12 @@ def _check_pieces_valid(items, shape: tuple) -> list[float]:
     start = 0
     for (curve, _, _, _), t in zip(items, ts):
         value = curve.Value
-        occ = np.array([value(x).Coord() for x in t.tolist()])
+        # a piece's last sample is usually the next piece's first (next to it in t): OCC
+        # evaluates each run of equal parameters once (the same point, so the same check)
+        new = np.empty(len(t), dtype=bool)
+        new[0] = True
+        np.not_equal(t[1:], t[:-1], out=new[1:])
+        occ = np.array([value(x).Coord() for x in t[new].tolist()])[np.cumsum(new) - 1]
         out.append(_max_row_norm(ours[start:start + len(t)] - occ))
         start += len(t)
     return out
