@@ -486,7 +486,7 @@ def test_check_curves_matches_check_curve(recorded):
 
 
 
-def test_check_pieces_evaluates_repeated_parameters_once(recorded, monkeypatch):
+def test_check_pieces_evaluates_repeated_parameters_once(recorded):
     """_check_pieces_valid asks OCC once per run of equal sample parameters (a piece's
     last sample is usually the next piece's first, session 18) and gives the value of
     asking at every parameter (to rounding: the reference here evaluates the pieces as
@@ -494,6 +494,15 @@ def test_check_pieces_evaluates_repeated_parameters_once(recorded, monkeypatch):
     rec, _ = recorded
     calls = {"all": 0, "asked": 0}
     n_repeats = 0
+
+    class Counting:  # curve.Value, counted
+        def __init__(self, c):
+            self.c = c
+
+        def Value(self, x):  # noqa: N802 (OCC's name)
+            calls["asked"] += 1
+            return self.c.Value(x)
+
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
         for (curve, first, last, tol) in jobs:
             pc, _, _ = topo._pieces_unchecked(curve, first, last, dim, ptol)
@@ -507,14 +516,6 @@ def test_check_pieces_evaluates_repeated_parameters_once(recorded, monkeypatch):
             # every parameter asked, as before session 18
             ours = topo._eval_pieces(pc, t)
             want = topo._max_row_norm(ours - np.array([curve.Value(x).Coord() for x in t.tolist()]))
-
-            class Counting:  # curve.Value, counted
-                def __init__(self, c):
-                    self.c = c
-
-                def Value(self, x):  # noqa: N802 (OCC's name)
-                    calls["asked"] += 1
-                    return self.c.Value(x)
 
             got = topo._check_pieces_valid([(Counting(curve), pc, first, last)], pc.pieces[0].net.shape)[0]
             calls["all"] += len(t)
