@@ -103,6 +103,33 @@ class PiecewiseCurve:
             self.__dict__["_net_table"] = tab
         return tab[:3]
 
+    @classmethod
+    def from_blocks(cls, t0: np.ndarray, t1: np.ndarray, offs: np.ndarray, nets: np.ndarray,
+                    continuity: list[int], *, error: float = 0.0, arc: float | None = None) -> "PiecewiseCurve":
+        """The curve whose piece ``k`` covers ``[t0[k], t1[k]]`` with the net
+        ``nets[offs[k]:offs[k+1]]``: ``t0, t1 (P,)`` float64, ``offs (P+1,)`` int64 from 0,
+        ``nets (offs[-1], d+1)`` C-contiguous float64, shared (each piece's net is a row
+        block of it, not a copy).  :meth:`net_table` and :meth:`piece_table` come with it,
+        read from the blocks (the values building them from the pieces gives, without
+        concatenating the nets again).  For decoding curves sent between processes."""
+        P = len(t0)
+        nets = np.ascontiguousarray(nets, dtype=np.float64)  # (as net_table keeps them)
+        t0l, t1l, ol = t0.tolist(), t1.tolist(), offs.tolist()
+        pieces = [BezierCurvePiece(t0l[k], t1l[k], nets[ol[k]:ol[k + 1]]) for k in range(P)]
+        pc = cls(pieces, continuity, error=error, arc=arc)
+        rows = [ol[k + 1] - ol[k] for k in range(P)]
+        breaks = np.empty(P + 1)
+        breaks[:P] = t0
+        breaks[P] = t1l[-1]
+        t1v = t1.view()
+        offv, netv = offs.view(), nets.view()
+        for a in (breaks, t1v, offv, netv):
+            a.flags.writeable = False
+        n1 = rows[0] if all(r == rows[0] for r in rows) else None
+        pc.__dict__["_piece_table"] = (breaks, t1v, n1, pieces, P)
+        pc.__dict__["_net_table"] = (offv, netv, max(rows), pieces, P)
+        return pc
+
     @property
     def t_range(self) -> tuple[float, float]:
         return self.pieces[0].t0, self.pieces[-1].t1

@@ -830,6 +830,11 @@ _MAX_EXTENSION = 1.0
 _HULL_BASIS: dict = {}
 
 
+#: pcurve pieces sampled together by :func:`_extend_patches_many` (65 samples each:
+#: about 0.4 MB of points per block)
+_HULL_BLOCK = 256
+
+
 def _hull_samples_basis(n: int) -> np.ndarray:
     """``(65, n+1)`` Bernstein matrix of degree ``n`` at 65 equally spaced parameters (the
     samples :func:`_extend_patches` takes of each pcurve piece), computed once per degree."""
@@ -972,13 +977,20 @@ def _extend_patches_many(faces: list) -> list:
                         g[2].append(1)
     for (n1, d1), (nets, owner, count) in by_shape.items():
         N = np.concatenate(nets).reshape(-1, n1, d1)
-        H = N if n1 == 2 else np.matmul(_hull_samples_basis(n1 - 1), N)  # (P, 65 or 2, 3)
-        w = H[..., -1]
         per_face = np.repeat(np.array(owner, dtype=np.int64), count)  # (P,) the face of each piece
-        for j in range(2):  # (a pcurve's nets are (u w, v w, w))
-            q = H[..., j] / w
-            np.minimum.at(lo[:, j], per_face, q.min(axis=1))
-            np.maximum.at(hi[:, j], per_face, q.max(axis=1))
+        # the samples in blocks of pieces (each piece's rows are its own product, and
+        # min/max do not depend on the order): a block's temporaries stay small, where
+        # all pieces at once took 18-26 MB on pcurve-heavy files, every page of it a
+        # fault in a freshly forked team process (session 19)
+        for a in range(0, len(N), _HULL_BLOCK):
+            Nb = N[a:a + _HULL_BLOCK]
+            H = Nb if n1 == 2 else np.matmul(_hull_samples_basis(n1 - 1), Nb)  # (P, 65 or 2, 3)
+            w = H[..., -1]
+            pf = per_face[a:a + _HULL_BLOCK]
+            for j in range(2):  # (a pcurve's nets are (u w, v w, w))
+                q = H[..., j] / w
+                np.minimum.at(lo[:, j], pf, q.min(axis=1))
+                np.maximum.at(hi[:, j], pf, q.max(axis=1))
         has[per_face] = True
     out: list = [None] * F
     jobs: dict = {}  # net shape -> [(face, slot, patch, (ea, eb, ec, ed))]

@@ -92,6 +92,20 @@ def test_extend_patches_many_equals_each_face_alone(model, corpus_dir):
     assert _check_extend_many(list(corpus.faces)) >= 10
 
 
+def test_extend_patches_many_in_blocks_of_pieces(model, corpus_dir, monkeypatch):
+    """The pcurve hull samples taken in blocks of 1, 7 and 256 pieces (a block's
+    temporaries stay small; session 19) give each face what _extend_patches gives it."""
+    from ratess import meshing
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    corpus = extract(load(str(corpus_dir / "occt" / "OCC22459-TEST2.stp"))).model
+    for block in (1, 7, 256):
+        monkeypatch.setattr(meshing, "_HULL_BLOCK", block)
+        _check_extend_many(list(model.faces))
+        assert _check_extend_many(list(corpus.faces)) >= 10
+
+
 def test_extend_patches_many_reports_what_each_face_reports():
     """A pcurve far outside its surface's range: the batch gives that face the message
     _extend_patches gives, and the other faces their patches."""

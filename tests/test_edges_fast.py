@@ -196,6 +196,37 @@ def test_piece_table_matches_pieces_and_follows_a_new_list():
     assert len(c.breaks) == 3 and c.piece_table()[2] is None
 
 
+def _same_tables(a: PiecewiseCurve, b: PiecewiseCurve) -> None:
+    for x, y in zip(a.net_table() + a.piece_table(), b.net_table() + b.piece_table()):
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+            assert not x.flags.writeable and x.flags.c_contiguous
+        else:
+            assert x == y
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6), st.lists(st.integers(1, 4), min_size=1, max_size=3),
+       st.integers(2, 3))
+def test_from_blocks_gives_the_tables_the_pieces_give(seed, pieces, degrees, d):
+    """PiecewiseCurve.from_blocks (a decoded curve: pieces as row blocks of one array,
+    its tables read from the blocks) has the pieces, and the net and piece tables, that
+    building them from those pieces gives; its pieces' nets share the array; a replaced
+    pieces list is still noticed."""
+    c = _curve(seed, pieces, degrees, d)
+    nets = np.concatenate([p.net for p in c.pieces])
+    offs = np.cumsum([0] + [p.net.shape[0] for p in c.pieces]).astype(np.int64)
+    t0 = np.array([p.t0 for p in c.pieces])
+    t1 = np.array([p.t1 for p in c.pieces])
+    got = PiecewiseCurve.from_blocks(t0, t1, offs, nets, list(c.continuity), error=0.25, arc=None)
+    assert [(p.t0, p.t1) for p in got.pieces] == [(p.t0, p.t1) for p in c.pieces]
+    assert all(type(p.t0) is float and p.net.tobytes() == q.net.tobytes() and np.shares_memory(p.net, nets)
+               for p, q in zip(got.pieces, c.pieces))
+    assert (got.continuity, got.error, got.arc) == (c.continuity, 0.25, None)
+    _same_tables(got, PiecewiseCurve(list(got.pieces), list(got.continuity)))
+    got.pieces = got.pieces[:1]
+    assert len(got.breaks) == 2 and got.net_table()[1].shape == c.pieces[0].net.shape
+
+
 def test_diff_equals_np_diff():
     """bezier._diff (slicing) is np.diff, bit for bit, along every axis and order."""
     from ratess.bezier import _diff

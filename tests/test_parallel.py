@@ -12,6 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from ratess.brep import PiecewiseCurve
 from ratess.errors import ConversionError, InvalidInputError
 from ratess.parallel import available_workers, fork_map, resolve_workers
 
@@ -571,7 +572,27 @@ def test_curve_results_encoded_and_decoded_exactly(samples_dir):
             assert [(p.t0, p.t1) for p in a.pieces] == [(p.t0, p.t1) for p in b.pieces]
             assert all(np.array_equal(p.net, q.net) and p.net.dtype == q.net.dtype
                        for p, q in zip(a.pieces, b.pieces))
+            # the decoded curve comes with its lookup tables, the ones its pieces give
+            assert "_net_table" in b.__dict__ and "_piece_table" in b.__dict__
+            fresh = PiecewiseCurve(list(b.pieces), list(b.continuity))
+            for x, y in zip(b.net_table() + b.piece_table(), fresh.net_table() + fresh.piece_table()):
+                assert (x.dtype, x.shape, x.tobytes()) == (y.dtype, y.shape, y.tobytes()) if isinstance(
+                    x, np.ndarray) else x == y
     assert T._decode_curves(T._encode_curves([])) == []
+
+
+def test_extracted_curves_have_their_tables(samples_dir, corpus_dir):
+    """The extraction builds every pcurve's and edge curve's lookup tables (the
+    tessellation's processes would each build them), with one process and with two
+    (as1-oc-214: 160 faces, extracted on the workers and decoded)."""
+    from ratess.occ import topology as T
+    from ratess.occ.read import load
+
+    for path, workers in ((samples_dir / "bracket.step", 1), (corpus_dir / "asitus" / "as1-oc-214.stp", 2)):
+        model = T.extract(load(str(path)), workers=workers).model
+        curves = [u.pcurve for f in model.faces for lp in f.loops for u in lp.uses if u.pcurve is not None]
+        curves += [e.curve for e in model.edges if e.curve is not None]
+        assert curves and all("_net_table" in c.__dict__ and "_piece_table" in c.__dict__ for c in curves)
 
 
 _DTYPES = ["<f8", "<f4", "<i8", "<i4", "|b1", "|u1", "<c16", ">f8"]

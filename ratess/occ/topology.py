@@ -1296,8 +1296,8 @@ def _encode_curves(results: list) -> _EncodedCurves:
 def _decode_curves(enc: _EncodedCurves) -> list:
     """The :func:`_curves_to_pieces` results :func:`_encode_curves` encoded: the same
     values; each piece's net a row block of one array (the blocks do not overlap)."""
-    offs = np.concatenate([[0], np.cumsum(enc.rows)]).tolist()
-    t = enc.t.tolist()
+    offs = np.concatenate([np.zeros(1, dtype=np.int64), np.cumsum(enc.rows, dtype=np.int64)])
+    t0, t1 = np.ascontiguousarray(enc.t[:, 0]), np.ascontiguousarray(enc.t[:, 1])
     out: list = []
     k = 0
     for m in enc.meta:
@@ -1305,9 +1305,13 @@ def _decode_curves(enc: _EncodedCurves) -> list:
             out.append(m)
             continue
         n, continuity, error, arc, probs = m
-        pieces = [BezierCurvePiece(t[j][0], t[j][1], enc.nets[offs[j]:offs[j + 1]]) for j in range(k, k + n)]
+        a, b = int(offs[k]), int(offs[k + n])
+        # (its lookup tables come with it, as views of the arrays received: every
+        # process of a tessellation team would otherwise build them for itself)
+        pc = PiecewiseCurve.from_blocks(t0[k:k + n], t1[k:k + n], offs[k:k + n + 1] - a, enc.nets[a:b], continuity,
+                                        error=error, arc=arc)
         k += n
-        out.append((PiecewiseCurve(pieces, continuity, error=error, arc=arc), probs))
+        out.append((pc, probs))
     return out
 
 
@@ -1595,7 +1599,9 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
         _prefill_pcurves(keys, jobs, res2d, cache)
-        return [ctx.extract(t, cache) for t in tasks], res3d
+        faces = [ctx.extract(t, cache) for t in tasks]
+        _build_tables(faces, res3d)
+        return faces, res3d
     items = [("faces", a, b) for a, b in _even_cuts(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)]
     weights = [float(b - a) for _, a, b in items]
     w3 = [_job_work(j) for j in ejobs]
@@ -1608,9 +1614,15 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         kind, a, b = item
         if kind == "faces":
             got = ctx.faces(tasks[a:b], cache)
-            return got if os.getpid() == parent else _encode_faces(got)
+            if os.getpid() != parent:
+                return _encode_faces(got)  # (decoded with their tables)
+            _build_tables(got, [])
+            return got
         got = _curves_to_pieces(ejobs[a:b], 3, ctx.ptol)
-        return got if os.getpid() == parent else _encode_curves(got)
+        if os.getpid() != parent:
+            return _encode_curves(got)
+        _build_tables([], got)
+        return got
 
     faces: list[Face] = []
     curves: list = []
@@ -1622,6 +1634,24 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         else:
             curves.extend(_decode_curves(val) if isinstance(val, _EncodedCurves) else val)
     return faces, curves
+
+
+def _build_tables(faces: list[Face], curves: list) -> None:
+    """Build the lookup tables (:meth:`~ratess.brep.PiecewiseCurve.net_table`,
+    :meth:`~ratess.brep.PiecewiseCurve.piece_table`) of the pcurves of ``faces`` and of
+    the curves of ``curves`` (:func:`_curves_to_pieces` results) now, in the process
+    that extracts them: the tessellation reads every one, and the processes of its team
+    would each build them for themselves, in pages the fork shares (session 19)."""
+    for f in faces:
+        for lp in f.loops:
+            for u in lp.uses:
+                if u.pcurve is not None:
+                    u.pcurve.net_table()
+                    u.pcurve.piece_table()
+    for r in curves:
+        if r is not None and r[0] is not None:
+            r[0].net_table()
+            r[0].piece_table()
 
 
 @dataclass
@@ -2259,6 +2289,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 vs[k] = len(vertices) - 1
         data["vertices"] = (vs[0], vs[1])
         edges.append(Edge(index=i - 1, **data))
+
+    # (the curves converted outside the batch get their tables here too)
+    _build_tables([], [(e.curve, None) for e in edges])
 
     # a face using a troubled edge says so (the details are in Model.problems)
     for f in faces:
