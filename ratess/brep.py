@@ -105,7 +105,7 @@ class PiecewiseCurve:
 
     @classmethod
     def from_blocks(cls, t0: np.ndarray, t1: np.ndarray, offs: np.ndarray, nets: np.ndarray,
-                    continuity: list[int], *, error: float = 0.0, arc: float | None = None) -> "PiecewiseCurve":
+                    continuity: list[int], *, error: float = 0.0, arc: float | None = None) -> PiecewiseCurve:
         """The curve whose piece ``k`` covers ``[t0[k], t1[k]]`` with the net
         ``nets[offs[k]:offs[k+1]]``: ``t0, t1 (P,)`` float64, ``offs (P+1,)`` int64 from 0,
         ``nets (offs[-1], d+1)`` C-contiguous float64, shared (each piece's net is a row
