@@ -412,3 +412,144 @@ def crossing_pairs_all(const double[:, ::1] a, const double[:, ::1] b, const dou
                     out[k, 1] = j
                     k += 1
     return out_arr[:k].copy()
+
+
+# ----------------------------------------------------------------------------- cells
+
+cdef inline Py_ssize_t _right(const double[::1] k, double x) noexcept nogil:
+    # np.searchsorted(k, x, side="right") for finite x: the count of entries <= x
+    cdef Py_ssize_t lo = 0, hi = k.shape[0], mid
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if k[mid] <= x:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+cdef inline bint _straddles(double lo, double hi, const double[::1] k, double tiny) noexcept nogil:
+    # meshing's straddles() for one triangle: a knot strictly inside (lo + tiny, hi - tiny)
+    cdef Py_ssize_t K = k.shape[0], i
+    if K == 0:
+        return False
+    i = _right(k, lo + tiny)
+    return i < K and k[i if i < K - 1 else K - 1] < hi - tiny
+
+
+cdef inline Py_ssize_t _cell(const double[::1] kn, double x) noexcept nogil:
+    # _FacePlan.cells' index along one axis: searchsorted(right) - 1, clipped to [0, len - 2]
+    cdef Py_ssize_t i = _right(kn, x) - 1
+    if i < 0:
+        i = 0
+    if i > kn.shape[0] - 2:
+        i = kn.shape[0] - 2
+    return i
+
+
+def cell_bounds(const double[:, :, ::1] tri_s, double sc0, double sc1, const unsigned char[::1] touches,
+                const double[::1] uk, const double[::1] vk, const long[:, ::1] cell_patch,
+                const unsigned char[:, ::1] cell_has, const double[::1] inner_u, const double[::1] inner_v,
+                double tiny_u, double tiny_v, const double[:, ::1] D_int, const double[:, ::1] D_bnd,
+                const double[::1] s_int, const double[::1] s_bnd,
+                double[:, :, ::1] tri_uv, long[::1] patch, unsigned char[::1] has, double[:, ::1] D,
+                double[::1] s):
+    """The certificate's inputs of each triangle of a face (``meshing._cell_bounds_numpy``
+    for one layer of patches, the same values): ``tri_uv = tri_s / (sc0, sc1)``; the
+    patch of the cell holding its centroid (0 where no patch covers it), whether it has
+    one and lies within it (no knot line strictly inside its u or v range, by
+    ``tiny_u``/``tiny_v``), and that patch's bounds ``D (T, 3)``, ``s (T,)``: the
+    boundary ones where ``touches``.  All arrays C-contiguous, validated by the caller."""
+    cdef Py_ssize_t T = tri_s.shape[0], i, k, iu, iv, p
+    cdef double cu, cv, ulo, uhi, vlo, vhi, x, y
+    cdef bint h
+    with nogil:
+        for i in range(T):
+            for k in range(3):
+                tri_uv[i, k, 0] = tri_s[i, k, 0] / sc0
+                tri_uv[i, k, 1] = tri_s[i, k, 1] / sc1
+            # the centroid as numpy's mean: ((a + b) + c) / 3
+            cu = (tri_uv[i, 0, 0] + tri_uv[i, 1, 0] + tri_uv[i, 2, 0]) / 3.0
+            cv = (tri_uv[i, 0, 1] + tri_uv[i, 1, 1] + tri_uv[i, 2, 1]) / 3.0
+            iu = _cell(uk, cu)
+            iv = _cell(vk, cv)
+            h = cell_has[iu, iv] != 0
+            p = cell_patch[iu, iv] if h else 0
+            ulo = uhi = tri_uv[i, 0, 0]
+            vlo = vhi = tri_uv[i, 0, 1]
+            for k in range(1, 3):
+                x = tri_uv[i, k, 0]
+                y = tri_uv[i, k, 1]
+                if x < ulo:
+                    ulo = x
+                if x > uhi:
+                    uhi = x
+                if y < vlo:
+                    vlo = y
+                if y > vhi:
+                    vhi = y
+            if h and _straddles(ulo, uhi, inner_u, tiny_u):
+                h = False
+            if h and _straddles(vlo, vhi, inner_v, tiny_v):
+                h = False
+            patch[i] = p
+            has[i] = h
+            if touches[i]:
+                D[i, 0] = D_bnd[p, 0]
+                D[i, 1] = D_bnd[p, 1]
+                D[i, 2] = D_bnd[p, 2]
+                s[i] = s_bnd[p]
+            else:
+                D[i, 0] = D_int[p, 0]
+                D[i, 1] = D_int[p, 1]
+                D[i, 2] = D_int[p, 2]
+                s[i] = s_int[p]
+
+
+def seed_bounds(const double[:, :, ::1] tri_uv, const unsigned char[::1] touches, const unsigned char[::1] has,
+                const double[::1] uk, const double[::1] vk, const long[:, ::1] cell_patch,
+                const unsigned char[:, ::1] cell_has, const double[::1] seed_u, const double[::1] seed_v,
+                double tiny_u, double tiny_v, const double[:, ::1] D_int, const double[:, ::1] D_bnd,
+                const double[::1] s_int, const double[::1] s_bnd, double[:, ::1] D, double[::1] s):
+    """The seed layer's override of :func:`cell_bounds`' ``D`` and ``s`` (in place), as
+    ``meshing._cell_bounds_numpy`` makes it: where a triangle ``has`` its patch and its
+    centroid's seed cell has a seed patch whose cut lines (``seed_u``, ``seed_v``) do not
+    cross it, that seed patch's bounds."""
+    cdef Py_ssize_t T = tri_uv.shape[0], i, k, iu, iv, p
+    cdef double cu, cv, ulo, uhi, vlo, vhi, x, y
+    with nogil:
+        for i in range(T):
+            if not has[i]:
+                continue
+            cu = (tri_uv[i, 0, 0] + tri_uv[i, 1, 0] + tri_uv[i, 2, 0]) / 3.0
+            cv = (tri_uv[i, 0, 1] + tri_uv[i, 1, 1] + tri_uv[i, 2, 1]) / 3.0
+            iu = _cell(uk, cu)
+            iv = _cell(vk, cv)
+            if cell_has[iu, iv] == 0:
+                continue
+            ulo = uhi = tri_uv[i, 0, 0]
+            vlo = vhi = tri_uv[i, 0, 1]
+            for k in range(1, 3):
+                x = tri_uv[i, k, 0]
+                y = tri_uv[i, k, 1]
+                if x < ulo:
+                    ulo = x
+                if x > uhi:
+                    uhi = x
+                if y < vlo:
+                    vlo = y
+                if y > vhi:
+                    vhi = y
+            if _straddles(ulo, uhi, seed_u, tiny_u) or _straddles(vlo, vhi, seed_v, tiny_v):
+                continue
+            p = cell_patch[iu, iv]
+            if touches[i]:
+                D[i, 0] = D_bnd[p, 0]
+                D[i, 1] = D_bnd[p, 1]
+                D[i, 2] = D_bnd[p, 2]
+                s[i] = s_bnd[p]
+            else:
+                D[i, 0] = D_int[p, 0]
+                D[i, 1] = D_int[p, 1]
+                D[i, 2] = D_int[p, 2]
+                s[i] = s_int[p]

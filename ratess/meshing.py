@@ -69,6 +69,11 @@ try:  # the edge seed's compiled loop (setup.py; optional: else the numpy code b
 except ImportError:  # pragma: no cover - exercised where the extension is not built
     _compiled_seed = _compiled_round = None
     _CEDGES_ROWS = 0
+try:  # the certificate's cell lookups in C (ratess/_cdomain.pyx; optional: else _cell_bounds_numpy)
+    from ._cdomain import cell_bounds as _compiled_cell_bounds
+    from ._cdomain import seed_bounds as _compiled_seed_bounds
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _compiled_cell_bounds = _compiled_seed_bounds = None
 
 log = logging.getLogger(__name__)
 
@@ -1167,6 +1172,94 @@ def _restricted_ratio(plan: _FacePlan, patch: np.ndarray, tri_uv: np.ndarray, ep
             best = np.minimum(best, triangle_ratio(b["D"] * fac, b["scale"], t, iterations=iterations))
         out[sel] = best
     return out
+
+
+def _straddles(lo: np.ndarray, hi: np.ndarray, knots: np.ndarray, tiny: float) -> np.ndarray:
+    """``(T,)`` bool: a knot of ``knots`` (sorted) lies strictly inside ``(lo + tiny, hi
+    - tiny)`` (``lo, hi (T,)``): a triangle over that range is cut by the knot line."""
+    if knots.size == 0:
+        return np.zeros(lo.shape, dtype=bool)
+    i = np.searchsorted(knots, lo + tiny, side="right")
+    return (i < knots.size) & (knots[np.minimum(i, knots.size - 1)] < hi - tiny)
+
+
+def _cell_bounds_numpy(plan: _FacePlan, sp: _FacePlan, tri_s: np.ndarray, sc: np.ndarray, touches: np.ndarray,
+                       tiny_u: float, tiny_v: float) -> tuple:
+    """The inputs of the triangle certificate of each triangle ``tri_s (T, 3, 2)`` of a
+    face meshed in the scaled parameters ``(u, v) * sc``: ``(tri_uv (T, 3, 2) in face
+    parameters, patch (T,), has (T,) bool, D (T, 3), s (T,))``.  ``patch``: the patch of
+    the plan's cell holding the centroid (0 where no patch covers it); ``has``: it has
+    one and no knot line of the plan strictly crosses the triangle (by ``tiny_u``,
+    ``tiny_v``: a triangle across a knot line has no single patch to be certified by);
+    ``D, s``: that patch's bounds, its boundary ones where ``touches (T,)`` (a boundary
+    sample among the vertices), replaced by the seed patch's where the seed plan ``sp``
+    (when it is not ``plan``) has one holding the centroid that no seed cut line
+    crosses (an exact restriction of the patch, de Casteljau: its own, tighter
+    patch-wide bounds).  The reference of :func:`_cell_bounds`' compiled path."""
+    tri_uv = tri_s / sc
+    c = tri_uv.mean(axis=1)
+    patch, has = plan.cells(c)
+    patch = np.where(has, patch, 0)
+    ulo, uhi = tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1)
+    vlo, vhi = tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1)
+    has &= ~_straddles(ulo, uhi, plan.u_knots[1:-1], tiny_u)
+    has &= ~_straddles(vlo, vhi, plan.v_knots[1:-1], tiny_v)
+    D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
+    s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
+    if sp is not plan:
+        spatch, shas = sp.cells(c)
+        shas &= has & ~_straddles(ulo, uhi, sp.u_knots[1:-1], tiny_u)
+        shas &= ~_straddles(vlo, vhi, sp.v_knots[1:-1], tiny_v)
+        spatch = np.where(shas, spatch, 0)
+        D = np.where(shas[:, None], np.where(touches[:, None], sp.D_bnd[spatch], sp.D_int[spatch]), D)
+        s = np.where(shas, np.where(touches, sp.s_bnd[spatch], sp.s_int[spatch]), s)
+    return tri_uv, patch, has, D, s
+
+
+_CELL_DTYPES = (np.float64, np.float64, np.int64, np.bool_, np.float64, np.float64, np.float64, np.float64)
+
+
+def _cell_arrays(plan: _FacePlan) -> tuple | None:
+    """The compiled :func:`_cell_bounds`' view of a plan's lookup (its own arrays, not
+    copies: ``set_boundary_eps`` rewrites the boundary bounds in place), or None when
+    one of them is not C-contiguous of the expected type (then the numpy path runs)."""
+    arrays = (plan.u_knots, plan.v_knots, plan.cell_patch, plan.cell_has, plan.D_int, plan.D_bnd, plan.s_int,
+              plan.s_bnd)
+    for x, dt in zip(arrays, _CELL_DTYPES):
+        if not (isinstance(x, np.ndarray) and x.dtype == dt and x.flags.c_contiguous):
+            return None
+    uk, vk, cp, ch, Di, Db, si, sb = arrays
+    if len(uk) < 2 or len(vk) < 2 or Di.ndim != 2 or Di.shape[1:] != (3,) or Db.shape != Di.shape:
+        return None
+    return uk, vk, cp, ch.view(np.uint8), uk[1:-1], vk[1:-1], Di, Db, si, sb
+
+
+def _cell_bounds(plan: _FacePlan, sp: _FacePlan, tri_s: np.ndarray, sc: np.ndarray, touches: np.ndarray,
+                 tiny_u: float, tiny_v: float) -> tuple:
+    """:func:`_cell_bounds_numpy`, the same arrays, in two C loops
+    (``ratess._cdomain.cell_bounds`` / ``seed_bounds``) where they are built: one call
+    per layer instead of some thirty numpy calls on every refinement round of every
+    face (session 19)."""
+    own = _cell_arrays(plan) if _compiled_cell_bounds is not None else None
+    seed = own if sp is plan else (_cell_arrays(sp) if own is not None else None)
+    if own is None or seed is None:
+        return _cell_bounds_numpy(plan, sp, tri_s, sc, touches, tiny_u, tiny_v)
+    T = len(tri_s)
+    tri_s = np.ascontiguousarray(tri_s, dtype=np.float64)
+    tch = np.ascontiguousarray(touches, dtype=bool).view(np.uint8)
+    tri_uv = np.empty((T, 3, 2))
+    patch = np.empty(T, dtype=np.int64)
+    has = np.empty(T, dtype=bool)
+    D = np.empty((T, 3))
+    s = np.empty(T)
+    uk, vk, cp, ch, iu, iv, Di, Db, si, sb = own
+    _compiled_cell_bounds(tri_s, float(sc[0]), float(sc[1]), tch, uk, vk, cp, ch, iu, iv, float(tiny_u),
+                          float(tiny_v), Di, Db, si, sb, tri_uv, patch, has.view(np.uint8), D, s)
+    if sp is not plan:
+        uk, vk, cp, ch, iu, iv, Di, Db, si, sb = seed
+        _compiled_seed_bounds(tri_uv, tch, has.view(np.uint8), uk, vk, cp, ch, iu, iv, float(tiny_u), float(tiny_v),
+                              Di, Db, si, sb, D, s)
+    return tri_uv, patch, has, D, s
 
 
 def _patch_ranges(plan: _FacePlan) -> np.ndarray:
@@ -2802,18 +2895,8 @@ class _Tessellator:
         # certificate: interior eps for triangles away from the boundary, boundary eps
         # for any triangle touching a boundary point
 
-        inner_u = plan.u_knots[1:-1]
-        inner_v = plan.v_knots[1:-1]
-        seed_u = sp.u_knots[1:-1]
-        seed_v = sp.v_knots[1:-1]
         tiny_u = 1e-9 * (plan.u_knots[-1] - plan.u_knots[0])
         tiny_v = 1e-9 * (plan.v_knots[-1] - plan.v_knots[0])
-
-        def straddles(lo, hi, knots, tiny):
-            if knots.size == 0:
-                return np.zeros(lo.shape, dtype=bool)
-            i = np.searchsorted(knots, lo + tiny, side="right")
-            return (i < knots.size) & (knots[np.minimum(i, knots.size - 1)] < hi - tiny)
 
         # The triangulation runs in coordinates scaled by the face's typical grid steps,
         # so that a grid which is strongly anisotropic in (u, v) is (nearly) square there
@@ -2825,24 +2908,7 @@ class _Tessellator:
 
         def ratio_fn(tri_s, touches):
             # touches: the triangle has a boundary sample as a vertex (refine's boundary_flags)
-            tri_uv = tri_s / sc
-            c = tri_uv.mean(axis=1)
-            patch, has = plan.cells(c)
-            patch = np.where(has, patch, 0)
-            # a triangle across a knot line has no single patch to be certified by
-            has &= ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), inner_u, tiny_u)
-            has &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), inner_v, tiny_v)
-            D = np.where(touches[:, None], plan.D_bnd[patch], plan.D_int[patch])
-            s = np.where(touches, plan.s_bnd[patch], plan.s_int[patch])
-            if sp is not plan:
-                # inside one seed patch (an exact restriction of the patch, de Casteljau):
-                # its own, tighter patch-wide bounds
-                spatch, shas = sp.cells(c)
-                shas &= has & ~straddles(tri_uv[:, :, 0].min(1), tri_uv[:, :, 0].max(1), seed_u, tiny_u)
-                shas &= ~straddles(tri_uv[:, :, 1].min(1), tri_uv[:, :, 1].max(1), seed_v, tiny_v)
-                spatch = np.where(shas, spatch, 0)
-                D = np.where(shas[:, None], np.where(touches[:, None], sp.D_bnd[spatch], sp.D_int[spatch]), D)
-                s = np.where(shas, np.where(touches, sp.s_bnd[spatch], sp.s_int[spatch]), s)
+            tri_uv, patch, has, D, s = _cell_bounds(plan, sp, tri_s, sc, touches, tiny_u, tiny_v)
             if rev_first:
                 # every patch has its exact-derivative certificate (a face kept in its own
                 # parameters, ratess.native): it first, the others only where it fails

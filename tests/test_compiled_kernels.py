@@ -730,3 +730,83 @@ def test_compiled_crossing_pairs_equal_numpy(seed, P, S, grid):
     ref = DM._crossing_segments_naive(pts, segs)
     assert got.dtype == ref.dtype == np.int64 and got.shape == ref.shape
     assert np.array_equal(got, ref)
+
+
+# ----------------------------------------------------------------------------- the certificate's cell lookups
+
+
+@pytest.fixture(scope="module")
+def cell_plans():
+    """Plans of the samples' faces at 1e-3 (some with a seed layer, some without)."""
+    from pathlib import Path
+
+    from ratess.api import resolve_tolerance
+    from ratess.meshing import DEFAULT_SHARES, _plan_faces_all
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    samples = Path(__file__).resolve().parent.parent / "samples"
+    out = []
+    for name in ("freeform.step", "vase.step", "bracket.step", "sphere.step"):
+        m = extract(load(str(samples / name))).model
+        tol = resolve_tolerance(m, None, 1e-3)
+        out += [p for p in _plan_faces_all(m, list(m.faces), tol, "best", dict(DEFAULT_SHARES)) if p.ok]
+    assert any(p.seed is not None for p in out) and any(p.seed is None for p in out)
+    assert any(len(p.u_knots) > 2 for p in out)
+    return out
+
+
+def _coord(knots: np.ndarray, lo: float, hi: float):
+    span = hi - lo
+    return st.one_of(st.sampled_from(knots.tolist()),  # on a knot or cut line
+                     st.floats(lo - 0.1 * span, hi + 0.1 * span, allow_nan=False),
+                     st.sampled_from(knots.tolist()).map(lambda k: k + 1e-10 * span))  # a hair past one
+
+
+@given(st.data())
+def test_cell_bounds_compiled_equals_numpy(cell_plans, data):
+    """meshing._cell_bounds (the C loops of ratess._cdomain) gives the arrays of its numpy
+    reference, bit for bit: the face-parameter triangles, each triangle's patch, whether
+    it lies within one, and its bounds (the boundary ones where it touches the boundary,
+    the seed patch's where a seed patch holds it), for triangles with vertices on knot
+    and seed cut lines, a hair past them, and outside the face's range."""
+    from ratess import meshing as M
+
+    if M._compiled_cell_bounds is None:
+        pytest.skip("ratess._cdomain is not built")
+    plan = data.draw(st.sampled_from(cell_plans))
+    sp = plan.seeds
+    uk = np.union1d(plan.u_knots, sp.u_knots)
+    vk = np.union1d(plan.v_knots, sp.v_knots)
+    T = data.draw(st.integers(1, 12))
+    pts = [(data.draw(_coord(uk, uk[0], uk[-1])), data.draw(_coord(vk, vk[0], vk[-1]))) for _ in range(3 * T)]
+    sc = np.array([1.0 / M._median(sp.du_face), 1.0 / M._median(sp.dv_face)])
+    tri_s = np.array(pts, dtype=np.float64).reshape(T, 3, 2) * sc
+    touches = np.array(data.draw(st.lists(st.booleans(), min_size=T, max_size=T)))
+    tiny_u = 1e-9 * (plan.u_knots[-1] - plan.u_knots[0])
+    tiny_v = 1e-9 * (plan.v_knots[-1] - plan.v_knots[0])
+    got = M._cell_bounds(plan, sp, tri_s, sc, touches, tiny_u, tiny_v)
+    want = M._cell_bounds_numpy(plan, sp, tri_s, sc, touches, tiny_u, tiny_v)
+    for g, w in zip(got, want):
+        assert g.dtype == w.dtype and g.shape == w.shape and g.tobytes() == w.tobytes()
+
+
+def test_cell_bounds_fall_back_on_tables_it_cannot_read(cell_plans):
+    """A plan whose tables are not C-contiguous of the expected types goes through the
+    numpy reference (the same arrays), not the C loops."""
+    from dataclasses import replace
+
+    from ratess import meshing as M
+
+    plan = next(p for p in cell_plans if len(p.patches) >= 2)
+    odd = replace(plan, D_int=np.repeat(plan.D_int, 2, axis=0)[::2])  # (the same values, every other row)
+    assert M._cell_arrays(odd) is None and M._cell_arrays(plan) is not None
+    rng = np.random.default_rng(5)
+    lo = np.array([plan.u_knots[0], plan.v_knots[0]])
+    hi = np.array([plan.u_knots[-1], plan.v_knots[-1]])
+    tri = lo + rng.uniform(size=(20, 3, 2)) * (hi - lo)
+    touches = rng.uniform(size=20) < 0.5
+    sc = np.array([2.0, 0.5])
+    got = M._cell_bounds(odd, odd, tri * sc, sc, touches, 1e-12, 1e-12)
+    want = M._cell_bounds_numpy(plan, plan, tri * sc, sc, touches, 1e-12, 1e-12)
+    assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want))
