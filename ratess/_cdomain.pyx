@@ -447,6 +447,34 @@ cdef inline Py_ssize_t _cell(const double[::1] kn, double x) noexcept nogil:
     return i
 
 
+cdef inline void _box(const double[:, :, ::1] tri, Py_ssize_t i, double* box) noexcept nogil:
+    # (u min, u max, v min, v max) of triangle i's corners, as numpy's min/max give them
+    cdef int k
+    cdef double x, y
+    box[0] = box[1] = tri[i, 0, 0]
+    box[2] = box[3] = tri[i, 0, 1]
+    for k in range(1, 3):
+        x = tri[i, k, 0]
+        y = tri[i, k, 1]
+        if x < box[0]:
+            box[0] = x
+        if x > box[1]:
+            box[1] = x
+        if y < box[2]:
+            box[2] = y
+        if y > box[3]:
+            box[3] = y
+
+
+cdef inline void _take(const double[:, ::1] Dp, const double[::1] sp, Py_ssize_t p, double[:, ::1] D, double[::1] s,
+                       Py_ssize_t i) noexcept nogil:
+    # triangle i gets patch p's bounds
+    D[i, 0] = Dp[p, 0]
+    D[i, 1] = Dp[p, 1]
+    D[i, 2] = Dp[p, 2]
+    s[i] = sp[p]
+
+
 def cell_bounds(const double[:, :, ::1] tri_s, double sc0, double sc1, const unsigned char[::1] touches,
                 const double[::1] uk, const double[::1] vk, const long[:, ::1] cell_patch,
                 const unsigned char[:, ::1] cell_has, const double[::1] inner_u, const double[::1] inner_v,
@@ -461,7 +489,8 @@ def cell_bounds(const double[:, :, ::1] tri_s, double sc0, double sc1, const uns
     ``tiny_u``/``tiny_v``), and that patch's bounds ``D (T, 3)``, ``s (T,)``: the
     boundary ones where ``touches``.  All arrays C-contiguous, validated by the caller."""
     cdef Py_ssize_t T = tri_s.shape[0], i, k, iu, iv, p
-    cdef double cu, cv, ulo, uhi, vlo, vhi, x, y
+    cdef double cu, cv
+    cdef double box[4]
     cdef bint h
     with nogil:
         for i in range(T):
@@ -475,35 +504,17 @@ def cell_bounds(const double[:, :, ::1] tri_s, double sc0, double sc1, const uns
             iv = _cell(vk, cv)
             h = cell_has[iu, iv] != 0
             p = cell_patch[iu, iv] if h else 0
-            ulo = uhi = tri_uv[i, 0, 0]
-            vlo = vhi = tri_uv[i, 0, 1]
-            for k in range(1, 3):
-                x = tri_uv[i, k, 0]
-                y = tri_uv[i, k, 1]
-                if x < ulo:
-                    ulo = x
-                if x > uhi:
-                    uhi = x
-                if y < vlo:
-                    vlo = y
-                if y > vhi:
-                    vhi = y
-            if h and _straddles(ulo, uhi, inner_u, tiny_u):
+            _box(tri_uv, i, box)
+            if h and _straddles(box[0], box[1], inner_u, tiny_u):
                 h = False
-            if h and _straddles(vlo, vhi, inner_v, tiny_v):
+            if h and _straddles(box[2], box[3], inner_v, tiny_v):
                 h = False
             patch[i] = p
             has[i] = h
             if touches[i]:
-                D[i, 0] = D_bnd[p, 0]
-                D[i, 1] = D_bnd[p, 1]
-                D[i, 2] = D_bnd[p, 2]
-                s[i] = s_bnd[p]
+                _take(D_bnd, s_bnd, p, D, s, i)
             else:
-                D[i, 0] = D_int[p, 0]
-                D[i, 1] = D_int[p, 1]
-                D[i, 2] = D_int[p, 2]
-                s[i] = s_int[p]
+                _take(D_int, s_int, p, D, s, i)
 
 
 def seed_bounds(const double[:, :, ::1] tri_uv, const unsigned char[::1] touches, const unsigned char[::1] has,
@@ -515,8 +526,9 @@ def seed_bounds(const double[:, :, ::1] tri_uv, const unsigned char[::1] touches
     ``meshing._cell_bounds_numpy`` makes it: where a triangle ``has`` its patch and its
     centroid's seed cell has a seed patch whose cut lines (``seed_u``, ``seed_v``) do not
     cross it, that seed patch's bounds."""
-    cdef Py_ssize_t T = tri_uv.shape[0], i, k, iu, iv, p
-    cdef double cu, cv, ulo, uhi, vlo, vhi, x, y
+    cdef Py_ssize_t T = tri_uv.shape[0], i, iu, iv, p
+    cdef double cu, cv
+    cdef double box[4]
     with nogil:
         for i in range(T):
             if not has[i]:
@@ -527,29 +539,11 @@ def seed_bounds(const double[:, :, ::1] tri_uv, const unsigned char[::1] touches
             iv = _cell(vk, cv)
             if cell_has[iu, iv] == 0:
                 continue
-            ulo = uhi = tri_uv[i, 0, 0]
-            vlo = vhi = tri_uv[i, 0, 1]
-            for k in range(1, 3):
-                x = tri_uv[i, k, 0]
-                y = tri_uv[i, k, 1]
-                if x < ulo:
-                    ulo = x
-                if x > uhi:
-                    uhi = x
-                if y < vlo:
-                    vlo = y
-                if y > vhi:
-                    vhi = y
-            if _straddles(ulo, uhi, seed_u, tiny_u) or _straddles(vlo, vhi, seed_v, tiny_v):
+            _box(tri_uv, i, box)
+            if _straddles(box[0], box[1], seed_u, tiny_u) or _straddles(box[2], box[3], seed_v, tiny_v):
                 continue
             p = cell_patch[iu, iv]
             if touches[i]:
-                D[i, 0] = D_bnd[p, 0]
-                D[i, 1] = D_bnd[p, 1]
-                D[i, 2] = D_bnd[p, 2]
-                s[i] = s_bnd[p]
+                _take(D_bnd, s_bnd, p, D, s, i)
             else:
-                D[i, 0] = D_int[p, 0]
-                D[i, 1] = D_int[p, 1]
-                D[i, 2] = D_int[p, 2]
-                s[i] = s_int[p]
+                _take(D_int, s_int, p, D, s, i)
