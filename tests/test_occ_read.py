@@ -497,3 +497,19 @@ def test_non_ascii_path(tmp_path):
     path.write_bytes(GOOD.read_bytes())
     doc = load(path)
     assert faces_of(doc) == 6 and doc.source == str(path)
+
+
+@pytest.mark.parametrize("old, new, what", [
+    (b"#12 = CARTESIAN_POINT('',(0.,0.,0.));", b"#12 = CARTESIAN_POINT('',(0.,NaN,0.));", "CartesianPoint"),
+    (b"#22 = SPHERICAL_SURFACE('',#23,25.);", b"#22 = SPHERICAL_SURFACE('',#23,25.,3.);", "SphericalSurface"),
+])
+def test_a_geometry_entity_the_parser_could_not_read_is_named(tmp_path, samples_dir, old, new, what):
+    """A number the STEP parser could not read (NaN) or a wrong count of parameters in a
+    geometry entity: the reader stops with the entity's number and type, from the
+    parser's own (syntactic) check list, before any OCCT algorithm sees the value."""
+    data = (samples_dir / "sphere.step").read_bytes()
+    assert old in data
+    bad = tmp_path / "bad.step"
+    bad.write_bytes(data.replace(old, new))
+    with pytest.raises(ReadError, match=rf"entity \d+ \(in file order\), a {what}, cannot be read"):
+        load(bad)

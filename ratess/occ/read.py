@@ -495,7 +495,10 @@ def _check_geometry_entities(reader: STEPCAFControl_Reader, path: Path) -> None:
     number the parser could not read, or the wrong count of parameters: its value would
     be arbitrary.  Other failures (names that are not strings, unresolved references in
     product structure...) are left to OCCT, which tolerates them."""
-    checks = reader.Reader().WS().ModelCheckList()
+    # the parser's own reports (the syntactic list) hold these failures; the complete
+    # list also computes every entity's semantic check: twice the time (nist_ctc_04
+    # 30 ms against 14 ms) for the same geometry-entity failures (session 19)
+    checks = reader.Reader().WS().ModelCheckList(False)
     checks.Start()
     while checks.More():
         chk = checks.Value()
