@@ -1600,7 +1600,7 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
         _prefill_pcurves(keys, jobs, res2d, cache)
         faces = [ctx.extract(t, cache) for t in tasks]
-        _build_tables(faces, res3d)
+        _build_tables(faces, [])  # (the edges' curves get theirs at the end of extract)
         return faces, res3d
     items = [("faces", a, b) for a, b in _even_cuts(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)]
     weights = [float(b - a) for _, a, b in items]
@@ -2290,7 +2290,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         data["vertices"] = (vs[0], vs[1])
         edges.append(Edge(index=i - 1, **data))
 
-    # (the curves converted outside the batch get their tables here too)
+    # every edge curve's tables (those of a worker's chunk came with it, those of the
+    # parent's chunks were built there: the rest are built here)
     _build_tables([], [(e.curve, None) for e in edges])
 
     # a face using a troubled edge says so (the details are in Model.problems)
