@@ -1759,9 +1759,12 @@ def _c_arrays(plan: _FacePlan) -> tuple:
     """The plan's lookup tables as the compiled round takes them (C-contiguous; the bool
     cell table as bytes), kept on the plan while its tables are the same objects."""
     memo = plan.c_arrays_memo
+    if memo is not None:
+        k = memo[0]
+        if (k[0] is plan.u_knots and k[1] is plan.v_knots and k[2] is plan.cell_has and k[3] is plan.cell_patch
+                and k[4] is plan.grad and k[5] is plan.du_face and k[6] is plan.dv_face):
+            return memo[1]
     key = (plan.u_knots, plan.v_knots, plan.cell_has, plan.cell_patch, plan.grad, plan.du_face, plan.dv_face)
-    if memo is not None and all(a is b for a, b in zip(memo[0], key)):
-        return memo[1]
     arrs = (np.ascontiguousarray(plan.u_knots, dtype=np.float64), np.ascontiguousarray(plan.v_knots, dtype=np.float64),
             np.ascontiguousarray(plan.cell_has, dtype=bool).view(np.uint8),
             np.ascontiguousarray(plan.cell_patch, dtype=np.int64), np.ascontiguousarray(plan.grad, dtype=np.float64),
@@ -1956,7 +1959,7 @@ def _negligible_slivers(plan: _FacePlan, limit: float) -> bool:
 
 def _crease_breaks(pcurve) -> np.ndarray:
     """The interior breaks of a pcurve declared C0 (``continuity == 0``), ``(J,)``."""
-    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
+    br = pcurve.piece_table()[0][1:-1]  # (the read-only table: a copy is taken below)
     c = np.asarray(pcurve.continuity, dtype=np.int64)
     if len(c) != len(br):
         return br  # continuity unknown: keep every break
@@ -1982,18 +1985,24 @@ def _jump_mask(pcurve) -> np.ndarray:
         return memo[2]
     mask = np.zeros(len(pcs) + 1, dtype=bool)
     if len(pcs) >= 2:
-        mask[1:-1] = _jumps_between(pcs)
+        mask[1:-1] = _jumps_between(pcs, pcurve)
     mask.flags.writeable = False
     pcurve.__dict__["_jump_mask"] = (pcs, len(pcs), mask)
     return mask
 
 
-def _jumps_between(pcs: list) -> np.ndarray:
+def _jumps_between(pcs: list, curve=None) -> np.ndarray:
     """``(P-1,)`` bool: where consecutive pieces do not meet (:func:`_jump_breaks`)."""
     shape = pcs[0].net.shape
-    if all(p.net.shape == shape for p in pcs):
-        # all nets at once: the same quotients as piece by piece
-        N = np.stack([p.net for p in pcs])
+    if curve is not None:  # (pcs is its pieces: its tables say whether the nets stack)
+        same = curve.piece_table()[2] is not None
+    else:
+        same = all(p.net.shape == shape for p in pcs)
+    if same:
+        # all nets at once: the same quotients as piece by piece (a curve's stacked net
+        # table holds the pieces' nets in order: reshaped, it is np.stack's array)
+        N = (curve.net_table()[1].reshape(len(pcs), shape[0], shape[1]) if curve is not None
+             else np.stack([p.net for p in pcs]))
         ends = N[:-1, -1, :-1] / N[:-1, -1, -1:]
         starts = N[1:, 0, :-1] / N[1:, 0, -1:]
         allp = (N[:, :, :-1] / N[:, :, -1:]).reshape(-1, shape[1] - 1)
@@ -2009,9 +2018,9 @@ def _jumps_between(pcs: list) -> np.ndarray:
 def _breaks_on_knots(plan: _FacePlan, pcurve) -> np.ndarray:
     """The interior breaks of a pcurve whose point lies on an interior knot line of the
     face (within the knot-line rounding allowance, 1e-9 of the knot range), ``(J,)``."""
-    br = np.asarray(pcurve.breaks, dtype=np.float64)[1:-1]
-    if not len(br):
-        return br
+    br = pcurve.piece_table()[0][1:-1]
+    if not len(br) or (len(plan.u_knots) <= 2 and len(plan.v_knots) <= 2):
+        return br[:0].copy()  # (no interior break, or no interior knot line)
     uv = evaluate(pcurve, br)
     on = np.zeros(len(br), dtype=bool)
     for axis, kn in ((0, plan.u_knots), (1, plan.v_knots)):
@@ -2710,45 +2719,22 @@ class _Tessellator:
         return hit
 
     def _orientations_of(self, loop) -> list[bool]:
-        ends = []
+        rows = []  # per use: its start and end as (x, y, w) rows, the point (x/w, y/w)
         for use in loop.uses:
             t0, t1 = self.model.edges[use.edge].t_range
             pcs = use.pcurve.pieces
             if t0 == pcs[0].t0 and t1 == pcs[-1].t1:
                 # the pcurve's own ends: its first and last control points (evaluate gives
                 # them exactly there: Bernstein rows (1, 0, ...) and (..., 0, 1))
-                n0, n1 = pcs[0].net, pcs[-1].net
-                ends.append((n0[0, :-1] / n0[0, -1], n1[-1, :-1] / n1[-1, -1]))
+                rows.append((pcs[0].net[0], pcs[-1].net[-1]))
                 continue
             a, b = evaluate(use.pcurve, np.array([t0, t1]))
-            ends.append((a, b))
+            rows.append(((a[0], a[1], 1.0), (b[0], b[1], 1.0)))  # (x / 1.0 is x)
         declared = [u.reversed for u in loop.uses]
-        n = len(ends)
-        if n < 2:
+        if len(rows) < 2:
             return declared
-
-        E = np.array(ends)  # (n, 2, 2): (start, end) of each use in edge direction
-        nxt = np.roll(np.arange(n), -1)
-
-        def gap(flags):
-            # the summed distances from each use's last point to the next one's first
-            rev = np.array(flags, dtype=bool)
-            last = np.where(rev[:, None], E[:, 0], E[:, 1])
-            first = np.where(rev[:, None], E[:, 1], E[:, 0])[nxt]
-            d = last - first
-            return sum(np.hypot(d[:, 0], d[:, 1]).tolist())  # left to right, as a running total
-
-        best = list(declared)
-        g = gap(best)
-        if g == 0.0:
-            return best
-        for i in range(n):  # greedy single flips until no improvement
-            trial = list(best)
-            trial[i] = not trial[i]
-            gt = gap(trial)
-            if gt < g * 0.5:
-                best, g = trial, gt
-        return best
+        R = np.array(rows, dtype=np.float64)  # (n, 2, 3)
+        return _chain_orientations(R[..., :2] / R[..., 2:], declared)
 
     def _record_uv(self, plan: _FacePlan, buv: np.ndarray) -> None:
         """Remember, per use, the (u, v) the face is meshed with where it is not the
@@ -2889,7 +2875,7 @@ class _Tessellator:
             guv = np.unique(guv, axis=0)
         pts = np.concatenate([buv, guv])
         segs = [bsegs]
-        segs.extend(self._knot_constraints(plan, pts, buv, bsegs))
+        segs.extend(_knot_constraints(plan, pts, buv, bsegs))
         segs = np.concatenate(segs)
         n_bseg = len(bsegs)
         # certificate: interior eps for triangles away from the boundary, boundary eps
@@ -2957,42 +2943,6 @@ class _Tessellator:
             splits = [(int(e), int(k), float(r)) for (e, k), r in zip(own, ref.boundary_split_ratio)]
         return ref, buv, bkeys, splits
 
-    def _knot_constraints(self, plan, pts, buv, bsegs):
-        """Constraint polylines along interior knot lines, inside the domain: the points
-        on a knot line (grid points and boundary samples at pcurve crossings), sorted
-        along it, joined where the piece between two of them lies inside the domain and
-        crosses no boundary segment."""
-        out = []
-        for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
-            other = 1 - axis
-            kn = plan.u_knots if axis == 0 else plan.v_knots
-            scale = 1e-9 * (kn[-1] - kn[0])
-            ba = buv[bsegs[:, 0]]
-            bb = buv[bsegs[:, 1]]
-            for k in knots:
-                on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
-                if len(on) < 2:
-                    continue
-                on = on[np.argsort(pts[on, other], kind="stable")]
-                a, b = on[:-1], on[1:]
-                lo, hi = pts[a, other], pts[b, other]
-                mid = 0.5 * (pts[a] + pts[b])
-                sel = (hi > lo) & domain.inside_domain(mid, buv, bsegs)
-                # boundary segments properly crossing the line u = k (ends on the line
-                # within `scale` count as on it, not across)
-                sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
-                sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
-                cross = sa * sb < 0
-                if cross.any():
-                    pa, pb = ba[cross], bb[cross]
-                    x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
-                    x.sort()
-                    # a crossing strictly inside (lo, hi) disqualifies the piece
-                    first = np.searchsorted(x, lo, side="right")
-                    sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
-                if sel.any():
-                    out.append(np.stack([a[sel], b[sel]], axis=1))
-        return out
 
     # -- the whole model
     def run(self):
@@ -3091,6 +3041,173 @@ class _Tessellator:
 
 
 # ---------------------------------------------------------------------------- assemble
+
+
+def _knot_constraints(plan, pts: np.ndarray, buv: np.ndarray, bsegs: np.ndarray) -> list[np.ndarray]:
+    """Constraint polylines along interior knot lines, inside the domain: the points
+    on a knot line (grid points and boundary samples at pcurve crossings), sorted
+    along it, joined where the piece between two of them lies inside the domain and
+    crosses no boundary segment: ``[(C, 2)]`` int64 index pairs into ``pts (P, 2)`` (the
+    boundary samples ``buv (B, 2)`` first, joined by ``bsegs (S, 2)``); the same arrays as
+    :func:`_knot_constraints_reference`, with every line's midpoints classified at once."""
+    lines = []  # per knot line with two points or more on it: (axis, k, scale, a, b, mid)
+    for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
+        other = 1 - axis
+        kn = plan.u_knots if axis == 0 else plan.v_knots
+        scale = 1e-9 * (kn[-1] - kn[0])
+        for k in knots:
+            on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
+            if len(on) < 2:
+                continue
+            on = on[np.argsort(pts[on, other], kind="stable")]
+            a, b = on[:-1], on[1:]
+            lines.append((axis, k, scale, a, b, 0.5 * (pts[a] + pts[b])))
+    if not lines:
+        return []
+    # every line's piece midpoints classified in one call (each point's class is its
+    # own: the same values as line by line)
+    inside = domain.inside_domain(np.concatenate([ln[5] for ln in lines]), buv, bsegs)
+    ba = buv[bsegs[:, 0]]
+    bb = buv[bsegs[:, 1]]
+    out = []
+    pos = 0
+    for axis, k, scale, a, b, _ in lines:
+        other = 1 - axis
+        lo, hi = pts[a, other], pts[b, other]
+        sel = (hi > lo) & inside[pos:pos + len(a)]
+        pos += len(a)
+        # boundary segments properly crossing the line u = k (ends on the line
+        # within `scale` count as on it, not across)
+        sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
+        sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
+        cross = sa * sb < 0
+        if cross.any():
+            pa, pb = ba[cross], bb[cross]
+            x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
+            x.sort()
+            # a crossing strictly inside (lo, hi) disqualifies the piece
+            first = np.searchsorted(x, lo, side="right")
+            sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
+        if sel.any():
+            out.append(np.stack([a[sel], b[sel]], axis=1))
+    return out
+
+
+def _knot_constraints_reference(plan, pts: np.ndarray, buv: np.ndarray, bsegs: np.ndarray) -> list[np.ndarray]:
+    """:func:`_knot_constraints` line by line, as first written (the tests' reference)."""
+    out = []
+    for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
+        other = 1 - axis
+        kn = plan.u_knots if axis == 0 else plan.v_knots
+        scale = 1e-9 * (kn[-1] - kn[0])
+        ba = buv[bsegs[:, 0]]
+        bb = buv[bsegs[:, 1]]
+        for k in knots:
+            on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
+            if len(on) < 2:
+                continue
+            on = on[np.argsort(pts[on, other], kind="stable")]
+            a, b = on[:-1], on[1:]
+            lo, hi = pts[a, other], pts[b, other]
+            mid = 0.5 * (pts[a] + pts[b])
+            sel = (hi > lo) & domain.inside_domain(mid, buv, bsegs)
+            sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
+            sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
+            cross = sa * sb < 0
+            if cross.any():
+                pa, pb = ba[cross], bb[cross]
+                x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
+                x.sort()
+                first = np.searchsorted(x, lo, side="right")
+                sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
+            if sel.any():
+                out.append(np.stack([a[sel], b[sel]], axis=1))
+    return out
+
+
+def _chain_gaps(E: np.ndarray, flags: list[bool]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For a loop's uses walked in the directions ``flags`` (``E (n, 2, 2)``: each use's
+    (start, end) in edge direction, n >= 2): ``(terms, flip_own, flip_prev)``, each
+    ``(n,)``.  ``terms[k]``: the distance from use k's last point to use k+1's first (the
+    next after the last is the first); with use i alone flipped, ``terms[i]`` becomes
+    ``flip_own[i]`` and ``terms[i-1]`` becomes ``flip_prev[i]`` (flipping a use swaps
+    its first and last points)."""
+    rev = np.array(flags, dtype=bool)[:, None]
+    last = np.where(rev, E[:, 0], E[:, 1])
+    first = np.where(rev, E[:, 1], E[:, 0])
+    n = len(E)
+    nxt = np.arange(1, n + 1)
+    nxt[-1] = 0
+    prv = np.arange(-1, n - 1)
+    prv[0] = n - 1
+
+    def dist(d):
+        return np.hypot(d[:, 0], d[:, 1])
+
+    return dist(last - first[nxt]), dist(first - first[nxt]), dist(last[prv] - last)
+
+
+def _chain_orientations(E: np.ndarray, declared: list[bool]) -> list[bool]:
+    """The direction to walk each use of a loop (``E (n, 2, 2)``: each use's (start,
+    end) in edge direction; ``declared``: the B-rep's reversed flags, n >= 2): the
+    declared ones when their chain of end points closes exactly, else single flips,
+    taken greedily in use order, that at least halve the chain's summed gap (the
+    distances from each use's last point to the next one's first, added left to right
+    as a running total).  The same flags as :func:`_chain_orientations_reference`
+    (tests compare), with each round's trial gaps from the terms one flip changes."""
+    best = list(declared)
+    n = len(best)
+    terms, own, prev = _chain_gaps(E, best)
+    base = terms.tolist()
+    g = sum(base)
+    if g == 0.0:
+        return best
+    own_l, prev_l = own.tolist(), prev.tolist()
+    i = 0
+    while i < n:
+        hit = None
+        for j in range(i, n):
+            trial = list(base)
+            trial[j] = own_l[j]
+            trial[j - 1] = prev_l[j]  # (j = 0: the last term)
+            gt = sum(trial)
+            if gt < g * 0.5:
+                hit = j
+                break
+        if hit is None:
+            break
+        best[hit] = not best[hit]
+        g = gt
+        terms, own, prev = _chain_gaps(E, best)
+        base, own_l, prev_l = terms.tolist(), own.tolist(), prev.tolist()
+        i = hit + 1
+    return best
+
+
+def _chain_orientations_reference(E: np.ndarray, declared: list[bool]) -> list[bool]:
+    """:func:`_chain_orientations` as it was first written: every trial's chain gap
+    computed whole (the reference the tests compare it with)."""
+    n = len(E)
+    nxt = np.roll(np.arange(n), -1)
+
+    def gap(flags):
+        rev = np.array(flags, dtype=bool)
+        last = np.where(rev[:, None], E[:, 0], E[:, 1])
+        first = np.where(rev[:, None], E[:, 1], E[:, 0])[nxt]
+        d = last - first
+        return sum(np.hypot(d[:, 0], d[:, 1]).tolist())  # left to right, as a running total
+
+    best = list(declared)
+    g = gap(best)
+    if g == 0.0:
+        return best
+    for i in range(n):  # greedy single flips until no improvement
+        trial = list(best)
+        trial[i] = not trial[i]
+        gt = gap(trial)
+        if gt < g * 0.5:
+            best, g = trial, gt
+    return best
 
 
 def _median(x: np.ndarray) -> float:
