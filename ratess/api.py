@@ -15,6 +15,7 @@ import numpy as np
 
 from .brep import Model
 from .errors import ConversionError, InvalidInputError
+from . import meshing as _meshing
 from .meshing import SURFACE_METHODS, MeshResult, tessellate
 from .parallel import pausing_collector
 
@@ -111,17 +112,30 @@ def convert(
     from .occ.topology import extract
 
     doc = load(source, unit=unit, codepage=codepage)
-    ext = extract(doc, workers=workers)
-    model = ext.model
-    where = model.source or "input"
-    if not model.faces:
-        raise ConversionError(f"{where}: no faces to mesh")
-    if model.faces and not any(f.patches for f in model.faces):
-        why = next((p for f in model.faces for p in f.problems), "no surface geometry")
-        raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "
-                              f"(face 0: {why})")
-    abs_tol = resolve_tolerance(model, tol, tol_rel)
-    result = tessellate(model, abs_tol, method=method, progress=progress, workers=workers)
+    # with several workers and enough faces, the extraction's processes stay together as
+    # the tessellation's team (session 20): the model is then built in each process's own
+    # pages, and the team is forked once; from its forming on, this code runs in each of
+    # its processes until the tessellation's last map, where its children exit (at an
+    # error before that, here)
+    slot: dict = {"min_faces": _meshing._TEAM_MIN_FACES}
+    try:
+        ext = extract(doc, workers=workers, _team_slot=slot)
+        model = ext.model
+        where = model.source or "input"
+        if not model.faces:
+            raise ConversionError(f"{where}: no faces to mesh")
+        if model.faces and not any(f.patches for f in model.faces):
+            why = next((p for f in model.faces for p in f.problems), "no surface geometry")
+            raise ConversionError(f"{where}: none of its {len(model.faces)} faces has surface geometry "
+                                  f"(face 0: {why})")
+        abs_tol = resolve_tolerance(model, tol, tol_rel)
+        result = tessellate(model, abs_tol, method=method, progress=progress, workers=workers,
+                            _team=slot.get("team"))
+    except BaseException:
+        team = slot.get("team")
+        if team is not None:
+            team.abort()  # (a child exits here; the parent kills and waits for its children)
+        raise
     if result.problems and not allow_partial:
         first = result.problems[0]
         more = f" (and {len(result.problems) - 1} more)" if len(result.problems) > 1 else ""

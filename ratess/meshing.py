@@ -128,8 +128,11 @@ _PARALLEL_MIN_EDGES = 160
 _PARALLEL_MIN_FACES = 64
 # a model of at least this many faces is tessellated by a team of processes
 # (ratess.parallel.Team, forked once: session 14), whose maps split from this many items
-# on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14")
-_TEAM_MIN_FACES = 32
+# on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14"); a
+# conversion's team is formed by its extraction, at the same count (session 20: 32 until
+# then; the 42 faces of assembly.step took 0.82x the time without a team, trj7's 46
+# 1.05x, the files of 78-99 faces 1.12-1.26x)
+_TEAM_MIN_FACES = 64
 _TEAM_MIN_ITEMS = 8
 # the edges are sampled in about this many chunks per process when they are sampled in
 # parallel (each chunk finds its own uses' knot crossings: session 18)
@@ -3328,7 +3331,7 @@ def _sample_tables(model: Model, tess: "_Tessellator", e_base, e_K, e_deg, V0: i
 @pausing_collector
 def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict | None = None,
                progress: Callable[[int, int], None] | None = None, workers: int | None = None,
-               instances: bool = True) -> MeshResult:
+               instances: bool = True, _team: Team | None = None) -> MeshResult:
     """Certified meshes of every body of ``model`` within the absolute tolerance ``tol``.
 
     ``method``: the surface step method (one of :data:`SURFACE_METHODS`; "best" takes,
@@ -3341,6 +3344,10 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     mesh each part placed several times once and move its mesh to the other placements
     (:mod:`ratess.instances`; each copy's report says so and its bound carries the
     rounding of the move); False meshes every placement anew.
+
+    ``_team`` (for :func:`ratess.api.convert` only): the team its extraction formed
+    (:func:`ratess.occ.topology.extract`'s ``_team_slot``), used instead of forming one;
+    its children exit here, after the last map (or at an error).
     """
     t_start = time.perf_counter()
     if not (isinstance(tol, (int, float)) and math.isfinite(tol) and tol > 0):
@@ -3357,7 +3364,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     log.debug("meshing with %d process(es)", n_workers)
     copies = find_copies(model) if instances else []
     if not copies:
-        res = _tessellate(model, float(tol), method, shares, progress, n_workers)
+        res = _tessellate(model, float(tol), method, shares, progress, n_workers, _team)
         res.seconds = time.perf_counter() - t_start
         return res
     sub, face_ids = reduce_model(model, {c.body for c in copies})
@@ -3379,7 +3386,7 @@ def tessellate(model: Model, tol: float, *, method: str = "best", shares: dict |
     if progress is not None:
         def sub_progress(done: int, total: int) -> None:
             progress(done, total + n_copied)
-    res = _tessellate(sub, float(tol), method, shares, sub_progress, n_workers)
+    res = _tessellate(sub, float(tol), method, shares, sub_progress, n_workers, _team)
     res = _place_copies(model, res, copies, face_ids, reserved)
     if progress is not None:
         progress(len(model.faces), len(model.faces))
@@ -3448,12 +3455,16 @@ def _place_copies(model: Model, res: MeshResult, copies: list, face_ids: np.ndar
     )
 
 
-def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n_workers: int) -> MeshResult:
-    """:func:`tessellate` of every face of ``model`` (arguments checked)."""
+def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n_workers: int,
+                team: Team | None = None) -> MeshResult:
+    """:func:`tessellate` of every face of ``model`` (arguments checked), on ``team``
+    when one is given (the conversion's: its model then comes from the team's own
+    extraction, the same in every process of it)."""
     t_start = time.perf_counter()
     # with several processes, one team for the whole run (forked once: session 14); a
     # child of it leaves at team.leave(), after the last map
-    team = Team(n_workers) if n_workers > 1 and len(model.faces) >= _TEAM_MIN_FACES else None
+    if team is None and n_workers > 1 and len(model.faces) >= _TEAM_MIN_FACES:
+        team = Team(n_workers)
     try:
         tess = _Tessellator(model, float(tol), method, shares, n_workers, team)
         tess.progress = progress if team is None or not team.is_child else None

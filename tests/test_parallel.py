@@ -490,6 +490,99 @@ def test_extraction_on_workers_gives_the_same_model(samples_dir, corpus_dir, mon
     assert _model_arrays(one) == _model_arrays(two)
 
 
+def _team_spy(monkeypatch) -> list:
+    """Record, per Team formed in this process, the pids of its children."""
+    from ratess import parallel as P
+
+    formed = []
+    real_init = P.Team.__init__
+
+    def init(self, workers):
+        real_init(self, workers)
+        if not self.is_child:
+            formed.append([k[0] for k in self._kids])
+
+    monkeypatch.setattr(P.Team, "__init__", init)
+    return formed
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+@linux
+@pytest.mark.parametrize("name", ["as1-oc-214.stp", "ANC101.stp"])
+def test_conversion_extracts_and_tessellates_on_one_team(corpus_dir, monkeypatch, name):
+    """With two workers, a conversion forks once (session 20): the processes that extract
+    the faces (as1-oc-214: 160 faces, past the extraction's own fork threshold; ANC101:
+    87, below it) stay together as the tessellation's team, and no other fork happens.  The
+    model and the meshes are those of one process, bit for bit, and the team's children
+    are gone afterwards."""
+    import ratess
+    from ratess.occ import topology as T
+
+    path = corpus_dir / "asitus" / name
+    one = ratess.convert(path, tol_rel=1e-2, workers=1)
+    formed = _team_spy(monkeypatch)
+    forks = []
+    real_map = T.fork_map
+
+    def spy_map(fn, items, workers, **kw):
+        forks.append(len(items))
+        return real_map(fn, items, workers, **kw)
+
+    monkeypatch.setattr(T, "fork_map", spy_map)
+    two = ratess.convert(path, tol_rel=1e-2, workers=2)
+    assert len(formed) == 1 and len(formed[0]) == 1
+    assert forks == []
+    assert _model_arrays(one.model) == _model_arrays(two.model)
+    _same(one.result, two.result)
+    assert all(_gone(pid) for pid in formed[0])
+
+
+@linux
+def test_extract_alone_never_forms_a_team(corpus_dir, monkeypatch):
+    """``extract`` called by itself (not by ``convert``) returns in this process only: no
+    team is formed, whatever the workers."""
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    formed = _team_spy(monkeypatch)
+    extract(load(str(corpus_dir / "asitus" / "as1-oc-214.stp")), workers=2)
+    assert formed == []
+
+
+@linux
+def test_conversion_team_ends_at_an_error(corpus_dir, monkeypatch):
+    """An error once the conversion's team is formed ends it: a bad tolerance found after
+    the extraction raises the clear error in the caller alone, and a face whose
+    evaluation raises in the team's child raises in the caller; no child is left."""
+    import ratess
+    import ratess.meshing as M
+
+    path = corpus_dir / "asitus" / "ANC101.stp"
+    formed = _team_spy(monkeypatch)
+    with pytest.raises(InvalidInputError, match="tol"):
+        ratess.convert(path, tol_rel=-1.0, workers=2)
+    assert len(formed) == 1 and all(_gone(pid) for pid in formed[0])
+    parent = os.getpid()
+    real = M._face_evaluations
+
+    def flaky(tess, f, result):
+        if os.getpid() != parent:
+            raise ValueError("a face that cannot be evaluated in the child")
+        return real(tess, f, result)
+
+    monkeypatch.setattr(M, "_face_evaluations", flaky)
+    with pytest.raises((ValueError, RuntimeError)):
+        ratess.convert(path, tol_rel=1e-2, workers=2)
+    assert len(formed) == 2 and all(_gone(pid) for pid in formed[1])
+
+
 def test_faces_encoded_and_decoded_exactly(samples_dir, corpus_dir):
     """``_encode_faces`` / ``_decode_faces`` (a child's faces as a few arrays): every
     field the same, nets and knots exact, on faces with names and colours, analytic

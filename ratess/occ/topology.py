@@ -111,7 +111,7 @@ from ..brep import (
     to_local,
 )
 from ..errors import InvalidInputError
-from ..parallel import fork_map, pausing_collector, resolve_workers
+from ..parallel import Team, fork_map, pausing_collector, resolve_workers
 from .read import Document, face_key
 
 SURFACE_TYPES = {
@@ -1542,6 +1542,10 @@ def _failed_face(index: int, conv_face, orig_face, exc: Exception) -> Face:
 #: faces to extract from which they are extracted on the workers: below, the fork and
 #: sending the faces back cost more than the second core gives (session 16)
 _PARALLEL_EXTRACT_FACES = 100
+# a conversion's team (formed by extract for the tessellation: ratess.api.convert)
+# shares out the extraction from this many faces
+# on: it costs an exchange of the results, not a fork
+_TEAM_EXTRACT_FACES = 32
 #: chunks of faces per process, handed out largest first
 _FACE_CHUNKS_PER_WORKER = 4
 #: a face's extraction costs about as much as converting this many curve pieces (the
@@ -1580,7 +1584,8 @@ class _FaceContext:
         return [self.extract(t, cache) for t in tasks]
 
 
-def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> tuple[list[Face], list]:
+def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int,
+                 team: Team | None = None) -> tuple[list[Face], list]:
     """``(faces, curves)``: the face of each task (``ctx.faces``) and
     ``_curves_to_pieces(ejobs, 3, ptol)``, the same values on any number of processes.
 
@@ -1593,8 +1598,17 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
     its own shapes only: its cache entries (a pcurve two chunks share, say) are the
     values it would compute anyway.  With fewer faces, the conversions alone go to the
     workers when their work is large (:func:`_convert_curve_jobs`), then the faces are
-    extracted here."""
+    extracted here.
+
+    With a ``team`` (:class:`ratess.parallel.Team`, formed by :func:`extract` for the
+    conversion that tessellates on it next), the same chunks are shared out by the team,
+    from :data:`_TEAM_EXTRACT_FACES` faces on: every process gets every chunk's faces and
+    curves (its own as computed, the others' decoded from their encoding,
+    :class:`_Shipped`), so that the tessellation's model is in pages of each process's
+    own, not in pages the fork shares (session 20)."""
     cache: dict = {}
+    if team is not None and team.size > 1 and len(tasks) >= _TEAM_EXTRACT_FACES:
+        return _extract_on_team(tasks, ejobs, ctx, team)
     if workers <= 1 or len(tasks) < _PARALLEL_EXTRACT_FACES:
         keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
@@ -1602,12 +1616,7 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
         faces = [ctx.extract(t, cache) for t in tasks]
         _build_tables(faces, [])  # (the edges' curves get theirs at the end of extract)
         return faces, res3d
-    items = [("faces", a, b) for a, b in _even_cuts(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)]
-    weights = [float(b - a) for _, a, b in items]
-    w3 = [_job_work(j) for j in ejobs]
-    for a, b in _even_cuts(len(ejobs), workers * _CURVE_CHUNKS_PER_WORKER):
-        items.append(("edges", a, b))
-        weights.append(sum(w3[a:b]) / _PIECES_PER_FACE)
+    items, weights = _extraction_chunks(tasks, ejobs, workers)
     parent = os.getpid()
 
     def run(item):
@@ -1633,6 +1642,64 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int) -> t
             faces.extend(_decode_faces(val) if isinstance(val, _EncodedFaces) else val)
         else:
             curves.extend(_decode_curves(val) if isinstance(val, _EncodedCurves) else val)
+    return faces, curves
+
+
+def _extraction_chunks(tasks: list, ejobs: list, workers: int) -> tuple[list, list]:
+    """``(items, weights)``: the chunks of faces ``("faces", a, b)`` and of edge curve
+    jobs ``("edges", a, b)`` that :func:`_extract_all` shares out, and their expected
+    costs (a face's; a curve job's by its pieces)."""
+    items = [("faces", a, b) for a, b in _even_cuts(len(tasks), workers * _FACE_CHUNKS_PER_WORKER)]
+    weights = [float(b - a) for _, a, b in items]
+    w3 = [_job_work(j) for j in ejobs]
+    for a, b in _even_cuts(len(ejobs), workers * _CURVE_CHUNKS_PER_WORKER):
+        items.append(("edges", a, b))
+        weights.append(sum(w3[a:b]) / _PIECES_PER_FACE)
+    return items, weights
+
+
+class _Shipped:
+    """Faces or curves (``kind`` "faces" or "edges") extracted in this process, with
+    their tables built; pickled as their encoding (:func:`_encode_faces`,
+    :func:`_encode_curves`) and decoded where they arrive (:func:`_arrived`), so that a
+    team's exchange sends a few arrays per chunk and every process ends with the same
+    values."""
+
+    def __init__(self, kind: str, value: list):
+        self.kind = kind
+        self.value = value
+
+    def __reduce__(self):
+        enc = _encode_faces(self.value) if self.kind == "faces" else _encode_curves(self.value)
+        return _arrived, (self.kind, enc)
+
+
+def _arrived(kind: str, enc) -> _Shipped:
+    return _Shipped(kind, _decode_faces(enc) if kind == "faces" else _decode_curves(enc))
+
+
+def _extract_on_team(tasks: list, ejobs: list, ctx: _FaceContext, team: Team) -> tuple[list[Face], list]:
+    """:func:`_extract_all`'s chunks shared out by ``team`` (every process of it gets
+    every result)."""
+    items, weights = _extraction_chunks(tasks, ejobs, team.size)
+    cache: dict = {}
+
+    def run(item):
+        kind, a, b = item
+        if kind == "faces":
+            got = ctx.faces(tasks[a:b], cache)
+            _build_tables(got, [])
+        else:
+            got = _curves_to_pieces(ejobs[a:b], 3, ctx.ptol)
+            _build_tables([], got)
+        return _Shipped(kind, got)
+
+    faces: list[Face] = []
+    curves: list = []
+    for (kind, _, _), (raised, val) in zip(items, team.map(run, items, weights=weights, min_items=2)):
+        if raised:  # (neither raises: failures are failed faces and None entries)
+            raise val
+        (faces if kind == "faces" else curves).extend(val.value)
     return faces, curves
 
 
@@ -2144,7 +2211,7 @@ _PARALLEL_MIN_FACES = 64
 
 @pausing_collector
 def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0, *,
-            workers: int | None = None) -> Extraction:
+            workers: int | None = None, _team_slot: dict | None = None) -> Extraction:
     """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
 
     ``check_rtol``: the deviation accepted between OCC's evaluation of a curve or surface
@@ -2156,7 +2223,13 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     broke).
     ``workers``: processes for the conversion of a document of several parts, and for
     the faces, curves and pcurves of a large one (:func:`_extract_all`; None:
-    every core, on Linux; 1: this process only); the model does not depend on it."""
+    every core, on Linux; 1: this process only); the model does not depend on it.
+
+    ``_team_slot`` (for :func:`ratess.api.convert` only): with several workers and
+    ``_team_slot["min_faces"]`` faces or more, the processes that extract the faces become a team
+    (:class:`ratess.parallel.Team`), stored in the dict as ``"team"``, which the caller
+    must hand to :func:`ratess.meshing.tessellate` (where its children exit) or abort:
+    from its forming on, this function returns in each of the team's processes."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
     for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)):
@@ -2253,7 +2326,10 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     # the faces, and the edges' 3D curve conversions (no face extraction changes them)
     eidx, ejobs = _edge_jobs(edge_num, tol)
     ctx = _FaceContext(edge_num, doc, tol, check_rtol, ptol, use_tol_factor)
-    extracted, res3d = _extract_all(tasks, ejobs, ctx, n_workers)
+    team = None
+    if _team_slot is not None and n_workers > 1 and face_map.Extent() >= _team_slot["min_faces"]:
+        team = _team_slot["team"] = Team(n_workers)
+    extracted, res3d = _extract_all(tasks, ejobs, ctx, n_workers, team)
     for (i, _, _), face in zip(tasks, extracted):
         faces[i] = face
     for i, f in enumerate(faces):
