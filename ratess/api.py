@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import meshing as _meshing
 from .brep import Model
 from .errors import ConversionError, InvalidInputError
-from . import meshing as _meshing
 from .meshing import SURFACE_METHODS, MeshResult, tessellate
 from .parallel import pausing_collector
 
