@@ -1678,6 +1678,8 @@ def _fill_gaps(seed: np.ndarray, must: np.ndarray) -> np.ndarray:
     sampling should start (docs/guarantee.md, section 8), so mandatory samples replace
     seed samples instead of being added between them.  Returns ``(K',)``."""
     t0, t1 = float(seed[0]), float(seed[-1])
+    if not len(must) and t1 - t0 > 1e-9 * max(abs(t1 - t0), 1e-300):
+        return seed  # (merge_params([must], t0, t1) is [t0, t1] then)
     m = merge_params([must], t0, t1)
     if len(m) == 2:
         return seed

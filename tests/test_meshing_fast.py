@@ -137,3 +137,22 @@ def test_breaks_on_knots_of_a_face_without_interior_knots_are_none():
     x = float(pc.pieces[2].net[0, 0] / pc.pieces[2].net[0, 2])
     knotted = SimpleNamespace(u_knots=np.array([x - 5.0, x, x + 5.0]), v_knots=np.array([0.0, 1.0]))
     assert _breaks_on_knots(knotted, pc).tolist() == [pc.pieces[2].t0]
+
+
+@given(seed=st.integers(0, 10**6), k=st.integers(2, 30))
+def test_fill_gaps_without_mandatory_samples_is_the_seed(seed, k):
+    """No mandatory sample: the seed itself (the shortcut skips ``merge_params``, whose
+    union would be just the two ends), and with one: what the merge path gives."""
+    from ratess.edges import merge_params
+    from ratess.meshing import _fill_gaps
+
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(-3.0, 5.0, size=k))
+    t = np.unique(t)
+    if len(t) < 2:
+        return
+    assert _fill_gaps(t, np.zeros(0)) is t
+    assert merge_params([np.zeros(0)], float(t[0]), float(t[-1])).tolist() == [t[0], t[-1]]
+    mid = np.array([0.5 * (t[0] + t[-1])])
+    out = _fill_gaps(t, mid)
+    assert out[0] == t[0] and out[-1] == t[-1] and np.all(np.diff(out) > 0) and mid[0] in out

@@ -1542,10 +1542,6 @@ def _failed_face(index: int, conv_face, orig_face, exc: Exception) -> Face:
 #: faces to extract from which they are extracted on the workers: below, the fork and
 #: sending the faces back cost more than the second core gives (session 16)
 _PARALLEL_EXTRACT_FACES = 100
-# a conversion's team (formed by extract for the tessellation: ratess.api.convert)
-# shares out the extraction from this many faces
-# on: it costs an exchange of the results, not a fork
-_TEAM_EXTRACT_FACES = 32
 #: chunks of faces per process, handed out largest first
 _FACE_CHUNKS_PER_WORKER = 4
 #: a face's extraction costs about as much as converting this many curve pieces (the
@@ -1601,13 +1597,13 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int,
     extracted here.
 
     With a ``team`` (:class:`ratess.parallel.Team`, formed by :func:`extract` for the
-    conversion that tessellates on it next), the same chunks are shared out by the team,
-    from :data:`_TEAM_EXTRACT_FACES` faces on: every process gets every chunk's faces and
-    curves (its own as computed, the others' decoded from their encoding,
-    :class:`_Shipped`), so that the tessellation's model is in pages of each process's
-    own, not in pages the fork shares (session 20)."""
+    conversion that tessellates on it next), the same chunks are shared out by the team
+    whatever their number (a map costs an exchange of the results, not a fork): every
+    process gets every chunk's faces and curves (its own as computed, the others'
+    decoded from their encoding, :class:`_Shipped`), so that the tessellation's model is
+    in pages of each process's own, not in pages the fork shares (session 20)."""
     cache: dict = {}
-    if team is not None and team.size > 1 and len(tasks) >= _TEAM_EXTRACT_FACES:
+    if team is not None and team.size > 1:
         return _extract_on_team(tasks, ejobs, ctx, team)
     if workers <= 1 or len(tasks) < _PARALLEL_EXTRACT_FACES:
         keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
@@ -2226,10 +2222,11 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     every core, on Linux; 1: this process only); the model does not depend on it.
 
     ``_team_slot`` (for :func:`ratess.api.convert` only): with several workers and
-    ``_team_slot["min_faces"]`` faces or more, the processes that extract the faces become a team
-    (:class:`ratess.parallel.Team`), stored in the dict as ``"team"``, which the caller
-    must hand to :func:`ratess.meshing.tessellate` (where its children exit) or abort:
-    from its forming on, this function returns in each of the team's processes."""
+    ``_team_slot["min_faces"]`` faces or more, the processes that extract the faces
+    become a team (:class:`ratess.parallel.Team`), stored in the dict as ``"team"``,
+    which the caller must hand to :func:`ratess.meshing.tessellate` (where its children
+    exit) or abort: from its forming on, this function returns in each of the team's
+    processes."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
     for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)):
