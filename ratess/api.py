@@ -117,7 +117,7 @@ def convert(
     # pages, and the team is forked once; from its forming on, this code runs in each of
     # its processes until the tessellation's last map, where its children exit (at an
     # error before that, here)
-    slot: dict = {"min_faces": _meshing._TEAM_MIN_FACES}
+    slot: dict = {"min_faces": _meshing._CONVERSION_TEAM_MIN_FACES}
     try:
         ext = extract(doc, workers=workers, _team_slot=slot)
         model = ext.model

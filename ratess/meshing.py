@@ -128,11 +128,14 @@ _PARALLEL_MIN_EDGES = 160
 _PARALLEL_MIN_FACES = 64
 # a model of at least this many faces is tessellated by a team of processes
 # (ratess.parallel.Team, forked once: session 14), whose maps split from this many items
-# on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14"); a
-# conversion's team is formed by its extraction, at the same count (session 20: 32 until
-# then; the 42 faces of assembly.step took 0.82x the time without a team, trj7's 46
-# 1.05x, the files of 78-99 faces 1.12-1.26x)
-_TEAM_MIN_FACES = 64
+# on (a map costs an exchange there, not a fork; docs/benchmarks.md, "Session 14")
+_TEAM_MIN_FACES = 32
+# a conversion (ratess.api.convert) of a model of this many faces or more, and fewer than
+# the extraction's own fork threshold (ratess.occ.topology._PARALLEL_EXTRACT_FACES),
+# forms its team at the extraction, which then runs on it (session 20: at 32, the 42
+# faces of assembly.step took 1.2x the time they take without a team; the files of
+# 78-99 faces took 0.80-0.89x their time without one)
+_CONVERSION_TEAM_MIN_FACES = 64
 _TEAM_MIN_ITEMS = 8
 # the edges are sampled in about this many chunks per process when they are sampled in
 # parallel (each chunk finds its own uses' knot crossings: session 18)

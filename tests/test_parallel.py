@@ -384,6 +384,7 @@ def test_team_meshes_identical_through_fallbacks_and_repairs(samples_dir, corpus
     import ratess.meshing as M
 
     monkeypatch.setattr(M, "_TEAM_MIN_FACES", 2)
+    monkeypatch.setattr(M, "_CONVERSION_TEAM_MIN_FACES", 2)
     monkeypatch.setattr(M, "_TEAM_MIN_ITEMS", 2)
     for path, tr in ((samples_dir / "bracket.step", 1e-3), (corpus_dir / "occt" / "bug25013_25013faces.stp", 1e-3),
                      (corpus_dir / "occt" / "OCC22459-TEST2.stp", 1e-3)):
@@ -515,13 +516,14 @@ def _gone(pid: int) -> bool:
 
 
 @linux
-@pytest.mark.parametrize("name", ["as1-oc-214.stp", "ANC101.stp"])
+@pytest.mark.parametrize("name", ["ANC101.stp", "as1-oc-214.stp"])
 def test_conversion_extracts_and_tessellates_on_one_team(corpus_dir, monkeypatch, name):
-    """With two workers, a conversion forks once (session 20): the processes that extract
-    the faces (as1-oc-214: 160 faces, past the extraction's own fork threshold; ANC101:
-    87, below it) stay together as the tessellation's team, and no other fork happens.  The
-    model and the meshes are those of one process, bit for bit, and the team's children
-    are gone afterwards."""
+    """With two workers, a conversion of 64 to 99 faces forks once (session 20): the
+    processes that extract the faces (ANC101: 87) stay together as the tessellation's
+    team, and no other fork happens.  From 100 faces on (as1-oc-214: 160) the extraction
+    forks its own workers and the tessellation forms its team, as before.  The model and
+    the meshes are those of one process, bit for bit, and the team's children are gone
+    afterwards."""
     import ratess
     from ratess.occ import topology as T
 
@@ -537,8 +539,13 @@ def test_conversion_extracts_and_tessellates_on_one_team(corpus_dir, monkeypatch
 
     monkeypatch.setattr(T, "fork_map", spy_map)
     two = ratess.convert(path, tol_rel=1e-2, workers=2)
-    assert len(formed) == 1 and len(formed[0]) == 1
-    assert forks == []
+    n_faces = len(one.model.faces)
+    shared = n_faces < T._PARALLEL_EXTRACT_FACES
+    assert shared == (name == "ANC101.stp")
+    if shared:  # the conversion's team, and no other fork
+        assert len(formed) == 1 and len(formed[0]) == 1 and forks == []
+    else:  # the extraction's workers (as1-oc-214's 53 meshed faces: the tessellation's team too)
+        assert forks and len(formed) == 1 and len(formed[0]) == 1
     assert _model_arrays(one.model) == _model_arrays(two.model)
     _same(one.result, two.result)
     assert all(_gone(pid) for pid in formed[0])

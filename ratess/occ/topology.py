@@ -2222,8 +2222,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     every core, on Linux; 1: this process only); the model does not depend on it.
 
     ``_team_slot`` (for :func:`ratess.api.convert` only): with several workers and
-    ``_team_slot["min_faces"]`` faces or more, the processes that extract the faces
-    become a team (:class:`ratess.parallel.Team`), stored in the dict as ``"team"``,
+    ``_team_slot["min_faces"]`` faces or more, but fewer than
+    :data:`_PARALLEL_EXTRACT_FACES`, the processes that extract the faces become a team (:class:`ratess.parallel.Team`), stored in the dict as ``"team"``,
     which the caller must hand to :func:`ratess.meshing.tessellate` (where its children
     exit) or abort: from its forming on, this function returns in each of the team's
     processes."""
@@ -2324,7 +2324,11 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     eidx, ejobs = _edge_jobs(edge_num, tol)
     ctx = _FaceContext(edge_num, doc, tol, check_rtol, ptol, use_tol_factor)
     team = None
-    if _team_slot is not None and n_workers > 1 and face_map.Extent() >= _team_slot["min_faces"]:
+    # (not from _PARALLEL_EXTRACT_FACES on, where the extraction forks its own workers:
+    # measured there, the team's extraction and the tessellation after it were slower,
+    # bug31670 1.07-1.09x, nist_ctc_04 1.04-1.07x; session 20)
+    if (_team_slot is not None and n_workers > 1
+            and _team_slot["min_faces"] <= face_map.Extent() < _PARALLEL_EXTRACT_FACES):
         team = _team_slot["team"] = Team(n_workers)
     extracted, res3d = _extract_all(tasks, ejobs, ctx, n_workers, team)
     for (i, _, _), face in zip(tasks, extracted):
