@@ -3051,85 +3051,80 @@ class _Tessellator:
 # ---------------------------------------------------------------------------- assemble
 
 
+def _knot_lines(plan, pts: np.ndarray) -> list[tuple]:
+    """The interior knot lines of ``plan`` with two points or more of ``pts (P, 2)`` on
+    them (within 1e-9 of the knot range): ``(axis, k, scale, a, b)`` each, ``a, b`` the
+    index pairs of consecutive points along the line."""
+    lines = []
+    for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
+        other = 1 - axis
+        kn = plan.u_knots if axis == 0 else plan.v_knots
+        scale = 1e-9 * (kn[-1] - kn[0])
+        for k in knots:
+            on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
+            if len(on) < 2:
+                continue
+            on = on[np.argsort(pts[on, other], kind="stable")]
+            lines.append((axis, k, scale, on[:-1], on[1:]))
+    return lines
+
+
+def _knot_line_pairs(pts: np.ndarray, ba: np.ndarray, bb: np.ndarray, line: tuple,
+                     inside: np.ndarray) -> np.ndarray | None:
+    """The pieces ``(C, 2)`` of one knot line (:func:`_knot_lines`) kept as constraints:
+    of positive length, their midpoint ``inside`` the domain, crossed by no boundary
+    segment ``ba (S, 2) -> bb (S, 2)``; None when there is none."""
+    axis, k, scale, a, b = line
+    other = 1 - axis
+    lo, hi = pts[a, other], pts[b, other]
+    sel = (hi > lo) & inside
+    # boundary segments properly crossing the line u = k (ends on the line within
+    # `scale` count as on it, not across)
+    sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
+    sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
+    cross = sa * sb < 0
+    if cross.any():
+        pa, pb = ba[cross], bb[cross]
+        x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
+        x.sort()
+        # a crossing strictly inside (lo, hi) disqualifies the piece
+        first = np.searchsorted(x, lo, side="right")
+        sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
+    return np.stack([a[sel], b[sel]], axis=1) if sel.any() else None
+
+
 def _knot_constraints(plan, pts: np.ndarray, buv: np.ndarray, bsegs: np.ndarray) -> list[np.ndarray]:
     """Constraint polylines along interior knot lines, inside the domain: the points
     on a knot line (grid points and boundary samples at pcurve crossings), sorted
     along it, joined where the piece between two of them lies inside the domain and
     crosses no boundary segment: ``[(C, 2)]`` int64 index pairs into ``pts (P, 2)`` (the
-    boundary samples ``buv (B, 2)`` first, joined by ``bsegs (S, 2)``); the same arrays as
-    :func:`_knot_constraints_reference`, with every line's midpoints classified at once."""
-    lines = []  # per knot line with two points or more on it: (axis, k, scale, a, b, mid)
-    for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
-        other = 1 - axis
-        kn = plan.u_knots if axis == 0 else plan.v_knots
-        scale = 1e-9 * (kn[-1] - kn[0])
-        for k in knots:
-            on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
-            if len(on) < 2:
-                continue
-            on = on[np.argsort(pts[on, other], kind="stable")]
-            a, b = on[:-1], on[1:]
-            lines.append((axis, k, scale, a, b, 0.5 * (pts[a] + pts[b])))
+    boundary samples ``buv (B, 2)`` first, joined by ``bsegs (S, 2)``).  Every line's
+    piece midpoints are classified in one call (each point's class is its own: the
+    same arrays as :func:`_knot_constraints_reference`, line by line)."""
+    lines = _knot_lines(plan, pts)
     if not lines:
         return []
-    # every line's piece midpoints classified in one call (each point's class is its
-    # own: the same values as line by line)
-    inside = domain.inside_domain(np.concatenate([ln[5] for ln in lines]), buv, bsegs)
-    ba = buv[bsegs[:, 0]]
-    bb = buv[bsegs[:, 1]]
+    inside = domain.inside_domain(np.concatenate([0.5 * (pts[ln[3]] + pts[ln[4]]) for ln in lines]), buv, bsegs)
+    ba, bb = buv[bsegs[:, 0]], buv[bsegs[:, 1]]
     out = []
     pos = 0
-    for axis, k, scale, a, b, _ in lines:
-        other = 1 - axis
-        lo, hi = pts[a, other], pts[b, other]
-        sel = (hi > lo) & inside[pos:pos + len(a)]
-        pos += len(a)
-        # boundary segments properly crossing the line u = k (ends on the line
-        # within `scale` count as on it, not across)
-        sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
-        sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
-        cross = sa * sb < 0
-        if cross.any():
-            pa, pb = ba[cross], bb[cross]
-            x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
-            x.sort()
-            # a crossing strictly inside (lo, hi) disqualifies the piece
-            first = np.searchsorted(x, lo, side="right")
-            sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
-        if sel.any():
-            out.append(np.stack([a[sel], b[sel]], axis=1))
+    for ln in lines:
+        got = _knot_line_pairs(pts, ba, bb, ln, inside[pos:pos + len(ln[3])])
+        pos += len(ln[3])
+        if got is not None:
+            out.append(got)
     return out
 
 
 def _knot_constraints_reference(plan, pts: np.ndarray, buv: np.ndarray, bsegs: np.ndarray) -> list[np.ndarray]:
-    """:func:`_knot_constraints` line by line, as first written (the tests' reference)."""
+    """:func:`_knot_constraints` with each line's midpoints classified on their own (as
+    first written; the tests' reference)."""
+    ba, bb = buv[bsegs[:, 0]], buv[bsegs[:, 1]]
     out = []
-    for axis, knots in ((0, plan.u_knots[1:-1]), (1, plan.v_knots[1:-1])):
-        other = 1 - axis
-        kn = plan.u_knots if axis == 0 else plan.v_knots
-        scale = 1e-9 * (kn[-1] - kn[0])
-        ba = buv[bsegs[:, 0]]
-        bb = buv[bsegs[:, 1]]
-        for k in knots:
-            on = np.nonzero(np.abs(pts[:, axis] - k) <= scale)[0]
-            if len(on) < 2:
-                continue
-            on = on[np.argsort(pts[on, other], kind="stable")]
-            a, b = on[:-1], on[1:]
-            lo, hi = pts[a, other], pts[b, other]
-            mid = 0.5 * (pts[a] + pts[b])
-            sel = (hi > lo) & domain.inside_domain(mid, buv, bsegs)
-            sa = np.where(np.abs(ba[:, axis] - k) <= scale, 0.0, np.sign(ba[:, axis] - k))
-            sb = np.where(np.abs(bb[:, axis] - k) <= scale, 0.0, np.sign(bb[:, axis] - k))
-            cross = sa * sb < 0
-            if cross.any():
-                pa, pb = ba[cross], bb[cross]
-                x = pa[:, other] + (k - pa[:, axis]) / (pb[:, axis] - pa[:, axis]) * (pb[:, other] - pa[:, other])
-                x.sort()
-                first = np.searchsorted(x, lo, side="right")
-                sel &= ~((first < len(x)) & (x[np.minimum(first, len(x) - 1)] < hi))
-            if sel.any():
-                out.append(np.stack([a[sel], b[sel]], axis=1))
+    for ln in _knot_lines(plan, pts):
+        got = _knot_line_pairs(pts, ba, bb, ln, domain.inside_domain(0.5 * (pts[ln[3]] + pts[ln[4]]), buv, bsegs))
+        if got is not None:
+            out.append(got)
     return out
 
 
