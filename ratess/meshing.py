@@ -1967,10 +1967,10 @@ def _negligible_slivers(plan: _FacePlan, limit: float) -> bool:
 
 def _crease_breaks(pcurve) -> np.ndarray:
     """The interior breaks of a pcurve declared C0 (``continuity == 0``), ``(J,)``."""
-    br = pcurve.piece_table()[0][1:-1]  # (the read-only table: a copy is taken below)
+    br = pcurve.piece_table()[0][1:-1]  # (a view of the read-only table: copies returned)
     c = np.asarray(pcurve.continuity, dtype=np.int64)
     if len(c) != len(br):
-        return br  # continuity unknown: keep every break
+        return br.copy()  # continuity unknown: keep every break
     return br[c <= 0]
 
 
