@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import logging
 import math
+import operator
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -1767,12 +1768,9 @@ def _c_arrays(plan: _FacePlan) -> tuple:
     """The plan's lookup tables as the compiled round takes them (C-contiguous; the bool
     cell table as bytes), kept on the plan while its tables are the same objects."""
     memo = plan.c_arrays_memo
-    if memo is not None:
-        k = memo[0]
-        if (k[0] is plan.u_knots and k[1] is plan.v_knots and k[2] is plan.cell_has and k[3] is plan.cell_patch
-                and k[4] is plan.grad and k[5] is plan.du_face and k[6] is plan.dv_face):
-            return memo[1]
     key = (plan.u_knots, plan.v_knots, plan.cell_has, plan.cell_patch, plan.grad, plan.du_face, plan.dv_face)
+    if memo is not None and all(map(operator.is_, memo[0], key)):
+        return memo[1]
     arrs = (np.ascontiguousarray(plan.u_knots, dtype=np.float64), np.ascontiguousarray(plan.v_knots, dtype=np.float64),
             np.ascontiguousarray(plan.cell_has, dtype=bool).view(np.uint8),
             np.ascontiguousarray(plan.cell_patch, dtype=np.int64), np.ascontiguousarray(plan.grad, dtype=np.float64),

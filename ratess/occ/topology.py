@@ -1602,9 +1602,9 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int,
     process gets every chunk's faces and curves (its own as computed, the others'
     decoded from their encoding, :class:`_Shipped`), so that the tessellation's model is
     in pages of each process's own, not in pages the fork shares (session 20)."""
-    cache: dict = {}
     if team is not None and team.size > 1:
         return _extract_on_team(tasks, ejobs, ctx, team)
+    cache: dict = {}
     if workers <= 1 or len(tasks) < _PARALLEL_EXTRACT_FACES:
         keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
