@@ -285,6 +285,27 @@ def _read_msg(fd: int) -> bytes | None:
     return body
 
 
+def _write_parts(fd: int, parts: list[bytes]) -> None:
+    """The messages ``parts`` on ``fd``, preceded by their count (:func:`_read_parts`)."""
+    _write_msg(fd, len(parts).to_bytes(8, "little"))
+    for data in parts:
+        _write_msg(fd, data)
+
+
+def _read_parts(fd: int) -> list[bytes] | None:
+    """The messages of one :func:`_write_parts` from ``fd``; None at end of file."""
+    head = _read_msg(fd)
+    if head is None or len(head) != 8:
+        return None
+    parts = []
+    for _ in range(int.from_bytes(head, "little")):
+        data = _read_msg(fd)
+        if data is None:
+            return None
+        parts.append(data)
+    return parts
+
+
 def _read_exactly(fd: int, n: int) -> bytes | None:
     parts, got = [], 0
     while got < n:
@@ -478,7 +499,7 @@ class Team:
         """``[(status, value)]`` per item, in item order, in every process of the team (as
         :func:`fork_map` returns them).  Fewer than ``min_items`` items: each process
         computes them all.  ``tick(k)``: called in the parent only (``k`` items done),
-        after each of its own items and once for the others' at the exchange."""
+        after each of its own items and once per child's results at the exchange."""
         n = len(items)
         w = weights if weights is not None else [1.0] * n
         if len(w) != n:
@@ -503,32 +524,36 @@ class Team:
         out: list = [None] * n
         for i, r in mine:
             out[i] = r
+        # every process pickles its own results before it reads anyone's, and the parent
+        # forwards each child's bytes as they came (session 21: it unpickled and pickled
+        # them again before, so a child waited for the parent's unpickling of its
+        # results, then for the parent's pickling); a child writes all it sends before
+        # it reads, and the parent reads every child before it writes, so no pipe fills
+        # up on both sides at once
+        own = _dumps(mine)
         if self.is_child:
             r, wfd = self._up
-            _write_msg(wfd, _dumps(mine))
-            data = _read_msg(r)
-            if data is None:
+            _write_msg(wfd, own)
+            parts = _read_parts(r)
+            if parts is None:
                 raise RuntimeError("the team's parent process is gone")
-            for i, res in _loads(data):
-                out[i] = res
         else:
-            theirs = []
+            parts = []
             for pid, r, _ in self._kids:
                 data = _read_msg(r)
                 if data is None:
                     raise RuntimeError("a worker process of the team ended without its results")
-                theirs.append(_loads(data))
-            everything = [mine] + theirs
+                parts.append(data)
             for k, (_, _, wfd) in enumerate(self._kids):
-                # each child gets the results it does not have: the parent's and the other
-                # children's (pickled as one list)
-                others = [x for j, part in enumerate(everything) if j != k + 1 for x in part]
-                _write_msg(wfd, _dumps(others))
-            for part in theirs:
-                for i, res in part:
-                    out[i] = res
-            if tick is not None:
-                tick(sum(len(p) for p in theirs))
+                # each child gets the results it does not have: the parent's and the
+                # other children's
+                _write_parts(wfd, [own] + [d for j, d in enumerate(parts) if j != k])
+        for data in parts:
+            got = _loads(data)
+            if tick is not None and not self.is_child:
+                tick(len(got))
+            for i, res in got:
+                out[i] = res
         if any(x is None for x in out):
             raise RuntimeError("the team left items without results")
         return out
