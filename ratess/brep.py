@@ -71,7 +71,8 @@ class PiecewiseCurve:
         """``(breaks (P+1,), t1 (P,), n1)``: :attr:`breaks`, the pieces' ``t1`` and their
         common row count ``n + 1`` (``None`` for mixed degrees), read-only arrays built
         once (the evaluators' per-call lookups).  The pieces are not modified once the
-        curve is built (extraction finishes them first); a replaced or resized
+        curve is built (extraction finishes them first, and the uses of one pcurve
+        share its curve); a replaced or resized
         ``pieces`` list is noticed and the table rebuilt."""
         tab = self.__dict__.get("_piece_table")
         if tab is None or tab[3] is not self.pieces or tab[4] != len(self.pieces):

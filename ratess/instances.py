@@ -166,6 +166,8 @@ def _discrepancy(model: Model, copy_faces, edges: dict, vertices: dict, M: np.nd
             chunks_b.append((pB.net[..., :3] / wb[..., None]).reshape(-1, 3))
         for la, lb in zip(A.loops, B.loops):
             for ua, ub in zip(la.uses, lb.uses):
+                if ua.pcurve is ub.pcurve:  # (the extraction's uses of one pcurve share it)
+                    continue
                 qa, qb = ua.pcurve.pieces, ub.pcurve.pieces
                 if len(qa) != len(qb) or any(
                         x.t0 != y.t0 or x.t1 != y.t1 or not np.array_equal(x.net, y.net) for x, y in zip(qa, qb)):

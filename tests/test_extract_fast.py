@@ -353,15 +353,21 @@ def test_nets_match_reference(recorded):
     assert 0 < rational < len(rec["_bezier_surface_net"])
 
 
-def test_pcurve_cache_gives_unshared_copies(recorded):
+def test_pcurve_cache_shares_read_only_curves(recorded):
     """assembly.step has located instances of one part: their pcurves come from the cache,
-    equal to a fresh conversion, and no net array is shared between two uses."""
+    equal to a fresh conversion; the uses of one pcurve share its curve, whose nets are
+    read-only (no use can change what another sees)."""
     _, docs = recorded
     doc, ex = docs[FILES.index("assembly.step")]
     assert len({rd.face_key(p.shape) for p in doc.parts}) < len(doc.parts)
     uses = [u for f in ex.model.faces for lp in f.loops for u in lp.uses]
-    ids = [id(p.net) for u in uses for p in u.pcurve.pieces]
-    assert len(ids) == len(set(ids))
+    curves = {id(u.pcurve): u.pcurve for u in uses}
+    assert len(curves) < len(uses)  # shared
+    for pc in curves.values():
+        for p in pc.pieces:
+            assert not p.net.flags.writeable
+            with pytest.raises(ValueError):
+                p.net[0, 0] = 0.0
     # the same model without the cache (every pcurve converted anew)
     mp = pytest.MonkeyPatch()
     try:

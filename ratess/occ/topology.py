@@ -208,34 +208,45 @@ def _spline_basis(swept) -> bool:
 
 
 def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
-    nets = []
+    rows, counts = [], []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom_BezierCurve = conv.Arc(k)
         pole = arc.Pole
+        idx = range(1, arc.NbPoles() + 1)
         if arc.IsRational():
-            idx = range(1, arc.NbPoles() + 1)
             weight = arc.Weight
-            rows = [(c[0] * w, c[1] * w, c[2] * w, w)  # (double products, as np.multiply's)
-                    for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
+            rows += [(c[0] * w, c[1] * w, c[2] * w, w)  # (double products, as np.multiply's)
+                     for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
         else:  # every weight is 1.0: x * 1.0 is x
-            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
-        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 4))
-    return nets
+            rows += [(*pole(i).Coord(), 1.0) for i in idx]
+        counts.append(len(idx))
+    return _row_blocks(rows, counts, 4)
 
 
 def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
-    nets = []
+    rows, counts = [], []
     for k in range(1, conv.NbArcs() + 1):
         arc: Geom2d_BezierCurve = conv.Arc(k)
         pole = arc.Pole
+        idx = range(1, arc.NbPoles() + 1)
         if arc.IsRational():
-            idx = range(1, arc.NbPoles() + 1)
             weight = arc.Weight
-            rows = [(c[0] * w, c[1] * w, w) for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
+            rows += [(c[0] * w, c[1] * w, w) for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
         else:  # every weight is 1.0: x * 1.0 is x
-            rows = [(*pole(i).Coord(), 1.0) for i in range(1, arc.NbPoles() + 1)]
-        nets.append(np.array(rows, dtype=np.float64).reshape(-1, 3))
-    return nets
+            rows += [(*pole(i).Coord(), 1.0) for i in idx]
+        counts.append(len(idx))
+    return _row_blocks(rows, counts, 3)
+
+
+def _row_blocks(rows: list, counts: list[int], width: int) -> list[np.ndarray]:
+    """The arcs' nets from their ``rows`` (``width`` floats each, every arc's in turn,
+    ``counts`` per arc): one array made, each net a block of its rows (session 21: an
+    array per arc was 48,000 ``np.array`` calls on 11 medium corpus rows)."""
+    table = np.array(rows, dtype=np.float64).reshape(-1, width)
+    offs = [0]
+    for n in counts:
+        offs.append(offs[-1] + n)
+    return [table[offs[k]:offs[k + 1]] for k in range(len(counts))]
 
 
 def _knot_continuity(bs, breaks: np.ndarray, ptol: float) -> list[int]:
@@ -1203,10 +1214,11 @@ def _prefill_jobs(conv_faces, check_rtol: float, ptol: float) -> tuple[list, lis
 
 def _prefill_pcurves(keys: list, jobs: list, results: list, cache: dict) -> None:
     """Fill ``cache`` with the converted pcurves of :func:`_prefill_jobs` (``results``:
-    :func:`_curves_to_pieces` of ``jobs``) as :func:`_pcurve_pieces` keeps them."""
+    :func:`_curves_to_pieces` of ``jobs``) as :func:`_pcurve_pieces` keeps them (the
+    converted curves themselves: nothing else holds them)."""
     for key, job, res in zip(keys, jobs, results):
         if res is not None and key not in cache:
-            cache[key] = (job[0], _copy_pieces(res[0]), list(res[1]))
+            cache[key] = (job[0], _read_only(res[0]), list(res[1]))
 
 
 #: the estimated work (pieces) below which the curve conversions run in this process:
@@ -1331,33 +1343,35 @@ def _pcurve_key(c2d, first: float, last: float, tol: float, ptol: float) -> tupl
     return ("pcurve", id(c2d), first, last, tol, ptol)
 
 
-def _copy_pieces(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
-    """A copy of ``pc`` sharing no array with it."""
-    if pc is None:
-        return None
-    return PiecewiseCurve(
-        [BezierCurvePiece(p.t0, p.t1, p.net.copy()) for p in pc.pieces], list(pc.continuity), error=pc.error,
-        arc=pc.arc)
-
-
 def _pcurve_pieces(c2d, first: float, last: float, tol: float, ptol: float, cache: dict | None):
     """``curve_to_pieces(c2d, first, last, 2, tol, ptol)``, converted once per pcurve.
 
     The located instances of one part share their TShapes, so the pcurve of an edge on a
     face (its location relative to the face's, hence the same ``Geom2d_Curve``) comes back
-    for every instance.  ``cache`` keeps each conversion (a copy: the caller gets arrays
-    of its own) under the identity of the ``Geom2d_Curve`` it came from, which the cache
-    holds, so the identity stays that curve's; every use gets a fresh copy and its own
-    problems list."""
+    for every instance.  ``cache`` keeps each conversion under the identity of the
+    ``Geom2d_Curve`` it came from, which the cache holds, so the identity stays that
+    curve's; every use of it gets the same :class:`~ratess.brep.PiecewiseCurve` (no
+    one modifies a curve once it is built, and its nets are made read-only, so that no
+    one can change what the other uses see: session 21; it copied the pieces for every
+    use before, 17,000 copies on 11 medium corpus rows, and each copy built its lookup
+    tables again) and a problems list of its own."""
     if cache is None:
         return curve_to_pieces(c2d, first, last, 2, tol, ptol)
     key = _pcurve_key(c2d, first, last, tol, ptol)
     hit = cache.get(key)
     if hit is None:
         pc, probs = curve_to_pieces(c2d, first, last, 2, tol, ptol)
-        cache[key] = (c2d, _copy_pieces(pc), list(probs))
+        cache[key] = (c2d, _read_only(pc), list(probs))
         return pc, probs
-    return _copy_pieces(hit[1]), list(hit[2])
+    return hit[1], list(hit[2])
+
+
+def _read_only(pc: PiecewiseCurve | None) -> PiecewiseCurve | None:
+    """``pc`` with every piece's net made read-only (the cache's curves are shared)."""
+    if pc is not None:
+        for p in pc.pieces:
+            p.net.flags.writeable = False
+    return pc
 
 
 def _wire_uses(
