@@ -208,34 +208,29 @@ def _spline_basis(swept) -> bool:
 
 
 def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
+    return _bezier_nets(conv, 4)
+
+
+def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
+    return _bezier_nets(conv, 3)
+
+
+def _bezier_nets(conv, width: int) -> list[np.ndarray]:
+    """The homogeneous nets ``(n+1, width)`` of the Bézier arcs of ``conv`` (a 3D or 2D
+    converter: ``width`` 4 or 3), each pole ``(w x, w y[, w z], w)``."""
     rows, counts = [], []
     for k in range(1, conv.NbArcs() + 1):
-        arc: Geom_BezierCurve = conv.Arc(k)
+        arc = conv.Arc(k)
         pole = arc.Pole
         idx = range(1, arc.NbPoles() + 1)
         if arc.IsRational():
             weight = arc.Weight
-            rows += [(c[0] * w, c[1] * w, c[2] * w, w)  # (double products, as np.multiply's)
+            rows += [(*[x * w for x in c], w)  # (double products, as np.multiply's)
                      for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
         else:  # every weight is 1.0: x * 1.0 is x
             rows += [(*pole(i).Coord(), 1.0) for i in idx]
         counts.append(len(idx))
-    return _row_blocks(rows, counts, 4)
-
-
-def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
-    rows, counts = [], []
-    for k in range(1, conv.NbArcs() + 1):
-        arc: Geom2d_BezierCurve = conv.Arc(k)
-        pole = arc.Pole
-        idx = range(1, arc.NbPoles() + 1)
-        if arc.IsRational():
-            weight = arc.Weight
-            rows += [(c[0] * w, c[1] * w, w) for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
-        else:  # every weight is 1.0: x * 1.0 is x
-            rows += [(*pole(i).Coord(), 1.0) for i in idx]
-        counts.append(len(idx))
-    return _row_blocks(rows, counts, 3)
+    return _row_blocks(rows, counts, width)
 
 
 def _row_blocks(rows: list, counts: list[int], width: int) -> list[np.ndarray]:
