@@ -33,6 +33,12 @@ own, as before (never a silent change of what is meshed):
   rational patch with the same weights is a convex combination of its control points, so
   the copy's surface is within that distance of the moved one).
 
+Since session 22 the extraction makes a qualifying later placement's patches and edge
+curves from its representative's, moved by ``M`` (:func:`place_net`;
+``ratess.occ.topology._placed_copies``): on those, the control-point check measures the
+rounding of the move, and the vertices, read from OCC for every placement, still check
+``M`` against the file's geometry.
+
 Pure numpy; no OCP.
 """
 from __future__ import annotations
@@ -45,7 +51,8 @@ import numpy as np
 
 from .brep import Body, Edge, EdgeUse, Face, Loop, Model
 
-__all__ = ["Copy", "find_copies", "reduce_model", "rounding_allowance", "place_points", "reserve"]
+__all__ = ["Copy", "find_copies", "reduce_model", "rounding_allowance", "place_points", "place_net",
+           "relative_placement", "reserve"]
 
 # how far (relative to the coordinates' scale) the copy's vertices and control points may be
 # from the representative's moved ones: far above rounding (1e-16), far below any real
@@ -76,6 +83,27 @@ def place_points(matrix: np.ndarray, points: np.ndarray) -> np.ndarray:
     """``points (N, 3)`` moved by ``matrix (3, 4)``: ``(N, 3)``."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     return p @ matrix[:, :3].T + matrix[:, 3]
+
+
+def place_net(matrix: np.ndarray, net: np.ndarray) -> np.ndarray:
+    """A homogeneous net ``(..., 4)`` (rows ``(w x, w y, w z, w)``) moved by ``matrix
+    (3, 4)``: ``(..., 4)``, the net of the moved curve or patch.  A rigid motion is affine,
+    so the moved rational curve's net is ``(R (w x) + w t, w)`` with the weights kept."""
+    net = np.asarray(net, dtype=np.float64)
+    out = np.empty_like(net)
+    out[..., :3] = net[..., :3] @ matrix[:, :3].T + net[..., 3:4] * matrix[:, 3]
+    out[..., 3] = net[..., 3]
+    return out
+
+
+def relative_placement(Pa, Pb) -> np.ndarray | None:
+    """``M = Pb Pa^-1 (3, 4)`` of two placements ``(3, 4)``, or None unless both are rigid
+    (orthonormal rotation part, determinant +1: no scaling, no mirror)."""
+    Pa = np.asarray(Pa, dtype=np.float64)
+    Pb = np.asarray(Pb, dtype=np.float64)
+    if Pa.shape != (3, 4) or Pb.shape != (3, 4) or not (_is_rigid(Pa) and _is_rigid(Pb)):
+        return None
+    return _relative(Pa, Pb)
 
 
 def rounding_allowance(matrix: np.ndarray, points: np.ndarray) -> float:

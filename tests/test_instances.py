@@ -10,7 +10,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ratess.instances import _relative, place_points, rounding_allowance
@@ -263,3 +263,171 @@ def test_info_plans_each_part_once_with_the_same_prediction(samples_dir, monkeyp
             assert got.faces[fb].steps == got.faces[fa].steps
     assert [b["copy_of"] for b in got.bodies].count(None) == 2 and "2 placed copies" in got.to_text()
     assert all(b["copy_of"] is None for b in ref.bodies)
+
+
+# ------------------------------------- placed copies extracted from their representative
+
+def _extract_both(doc, monkeypatch):
+    """``(anew, moved, n_moved)``: the extraction of ``doc`` with every placement
+    extracted from its own located shapes, and with the later placements moved from the
+    first (``topology.MOVE_COPIES``), with the count of faces the latter moved."""
+    import ratess.occ.topology as topo
+
+    monkeypatch.setattr(topo, "MOVE_COPIES", False)
+    anew = extract(doc, workers=1).model
+    monkeypatch.setattr(topo, "MOVE_COPIES", True)
+    moved_faces = []
+    real = topo._moved_face
+
+    def spy(rep, index, pc):
+        moved_faces.append(index)
+        return real(rep, index, pc)
+
+    monkeypatch.setattr(topo, "_moved_face", spy)
+    moved = extract(doc, workers=1).model
+    return anew, moved, moved_faces
+
+
+def _assert_models_agree(a, b, rtol: float):
+    """Two extractions of one document agree: the same structure, parameters, weights,
+    pcurves, ranges, tolerances and problems exactly; points (control points, vertices,
+    analytic frames) within ``rtol`` of the coordinates' scale; conversion errors within
+    ``rtol`` of it too (each is measured on its own placement)."""
+    scale = max(float(np.abs(v.point).max()) for v in a.vertices)
+    atol = rtol * scale
+    assert (len(a.vertices), len(a.edges), len(a.faces)) == (len(b.vertices), len(b.edges), len(b.faces))
+    assert a.problems == b.problems
+    assert [(x.faces, x.prototype) for x in a.bodies] == [(x.faces, x.prototype) for x in b.bodies]
+    for va, vb in zip(a.vertices, b.vertices):
+        assert np.array_equal(va.point, vb.point) and va.tolerance == vb.tolerance
+    for ea, eb in zip(a.edges, b.edges):
+        assert (ea.t_range, ea.vertices, ea.tolerance, ea.degenerate) == (eb.t_range, eb.vertices, eb.tolerance,
+                                                                          eb.degenerate)
+        assert (ea.curve is None) == (eb.curve is None)
+        if ea.curve is not None:
+            assert ea.curve.continuity == eb.curve.continuity and ea.curve.arc == eb.curve.arc
+            for pa, pb in zip(ea.curve.pieces, eb.curve.pieces, strict=True):
+                assert (pa.t0, pa.t1) == (pb.t0, pb.t1) and np.array_equal(pa.net[:, 3], pb.net[:, 3])
+                assert np.abs(pa.net[:, :3] / pa.net[:, 3:] - pb.net[:, :3] / pb.net[:, 3:]).max() <= atol
+    for fa, fb in zip(a.faces, b.faces):
+        assert (fa.surface_type, fa.reversed, fa.uv_bounds, fa.native, fa.name, fa.color, fa.problems) == (
+            fb.surface_type, fb.reversed, fb.uv_bounds, fb.native, fb.name, fb.color, fb.problems)
+        assert np.array_equal(fa.u_knots, fb.u_knots) and np.array_equal(fa.v_knots, fb.v_knots)
+        assert (fa.u_continuity, fa.v_continuity) == (fb.u_continuity, fb.v_continuity)
+        assert abs(fa.conversion_error - fb.conversion_error) <= atol
+        assert (fa.analytic is None) == (fb.analytic is None)
+        if fa.analytic is not None:
+            assert fa.analytic[0] == fb.analytic[0] and fa.analytic[2:] == fb.analytic[2:]
+            assert np.abs(fa.analytic[1][0] - fb.analytic[1][0]).max() <= atol
+            assert np.abs(fa.analytic[1][1:] - fb.analytic[1][1:]).max() <= rtol
+        for pa, pb in zip(fa.patches, fb.patches, strict=True):
+            assert (pa.u_range, pa.v_range, pa.span) == (pb.u_range, pb.v_range, pb.span)
+            assert np.array_equal(pa.net[..., 3], pb.net[..., 3])
+            assert np.abs(pa.net[..., :3] / pa.net[..., 3:] - pb.net[..., :3] / pb.net[..., 3:]).max() <= atol
+        for la, lb in zip(fa.loops, fb.loops, strict=True):
+            assert la.outer == lb.outer
+            for ua, ub in zip(la.uses, lb.uses, strict=True):
+                assert (ua.edge, ua.reversed) == (ub.edge, ub.reversed)
+                assert ua.pcurve.continuity == ub.pcurve.continuity and ua.pcurve.error == ub.pcurve.error
+                for pa, pb in zip(ua.pcurve.pieces, ub.pcurve.pieces, strict=True):
+                    assert (pa.t0, pa.t1) == (pb.t0, pb.t1) and np.array_equal(pa.net, pb.net)
+
+
+@pytest.mark.parametrize("where,name,n_moved", [("samples", "assembly.step", 22),
+                                                 ("corpus", "asitus/as1-oc-214.stp", 107),
+                                                 ("corpus", "occt/as1_motor.step", 107)])
+def test_moved_copies_are_their_extraction_anew(where, name, n_moved, samples_dir, corpus_dir, monkeypatch):
+    """The faces and edges of a later placement, moved from the first placement's, are
+    what extracting that placement anew gives (points within 1e-12 of the coordinates,
+    the rest exactly); the same copies are found and the meshes are the same."""
+    doc = load(str((samples_dir if where == "samples" else corpus_dir) / name))
+    anew, moved, moved_faces = _extract_both(doc, monkeypatch)
+    assert len(moved_faces) == n_moved
+    _assert_models_agree(anew, moved, 1e-12)
+    ca, cb = find_copies(anew), find_copies(moved)
+    assert [(c.rep, c.body, c.faces) for c in ca] == [(c.rep, c.body, c.faces) for c in cb]
+    assert sum(len(c.faces) for c in cb) == n_moved
+    tol = resolve_tolerance(anew, None, 1e-2)
+    ra, rb = tessellate(anew, tol, workers=1), tessellate(moved, tol, workers=1)
+    for x, y in zip(ra.combined(), rb.combined()):
+        assert np.array_equal(x, y)
+    assert rb.certified and max(f.bound for f in rb.faces) <= tol
+
+
+@settings(max_examples=12)
+@given(a1=angle, a2=angle, shift=st.tuples(coord, coord, coord), far=st.sampled_from([1.0, 1e3, 1e6]))
+def test_moved_copies_of_rotated_placements_property(samples_dir, a1, a2, shift, far):
+    """Random rigid placements of the bracket, near and far from the origin: the moved
+    copies agree with the extraction anew, and are found as copies."""
+    import ratess.occ.topology as topo
+
+    shape = read_step_plain(str(samples_dir / "bracket.step"))
+    doc = from_object(_placed(shape, [_rigid(a1, (far, 0.0, 0.0)), _rigid(a2, shift)]))
+    saved = topo.MOVE_COPIES
+    try:
+        topo.MOVE_COPIES = False
+        anew = extract(doc, workers=1).model
+        topo.MOVE_COPIES = True
+        moved = extract(doc, workers=1).model
+    finally:
+        topo.MOVE_COPIES = saved
+    _assert_models_agree(anew, moved, 1e-12)
+    assert [c.body for c in find_copies(moved)] == [1] == [c.body for c in find_copies(anew)]
+
+
+def test_a_copy_of_a_troubled_representative_is_extracted_anew(samples_dir, monkeypatch):
+    """Where the representative's extraction recorded a problem (here: one put on its
+    face 0), its copies are extracted anew from their own shapes, not moved; with every
+    copy refused, the extraction is the one anew bit for bit."""
+    import ratess.occ.topology as topo
+
+    doc = load(str(samples_dir / "assembly.step"))
+    monkeypatch.setattr(topo, "MOVE_COPIES", False)
+    anew = extract(doc, workers=1).model
+    monkeypatch.setattr(topo, "MOVE_COPIES", True)
+    monkeypatch.setattr(topo, "_movable", lambda *a: False)
+    refused = extract(doc, workers=1).model
+    _assert_models_agree(anew, refused, 0.0)
+    monkeypatch.undo()
+
+    real = topo._extract_face
+    rep_face = find_copies(anew)[0].faces[0][0]
+
+    def troubled(index, *a, **k):
+        face = real(index, *a, **k)
+        if index == rep_face:
+            face.problems.append("a problem put here by the test")
+        return face
+
+    monkeypatch.setattr(topo, "_extract_face", troubled)
+    got = extract(doc, workers=1).model
+    copy = next(c for c in find_copies(anew) if c.faces[0][0] == rep_face)
+    assert got.faces[rep_face].problems == ["a problem put here by the test"]
+    # the copy's faces came from its own extraction: as extracted anew, no problem
+    for _, fb in copy.faces:
+        assert got.faces[fb].problems == [] and np.array_equal(got.faces[fb].patches[0].net,
+                                                               anew.faces[fb].patches[0].net)
+    assert copy.body not in {c.body for c in find_copies(got)}
+
+
+def test_movable_refuses_problems_and_unpaired_edges():
+    from ratess.brep import Edge, EdgeUse, Loop, PiecewiseCurve
+    from ratess.occ.topology import _movable, _PlacedCopy
+
+    pc = _PlacedCopy(body=1, rep=0, matrix=np.eye(3, 4), faces=[(0, 1)], edges={0: 1}, vertices={0: 2, 1: 3})
+    pcurve = PiecewiseCurve([])
+    face = replace(_bare(0), loops=[Loop(uses=[EdgeUse(edge=0, reversed=False, pcurve=pcurve)], outer=True)])
+    edge = Edge(index=0, t_range=(0.0, 1.0), vertices=(0, 1), tolerance=1e-7, degenerate=False, curve=None)
+    assert _movable(pc, [face, None], [edge, None], {})
+    assert not _movable(pc, [replace(face, problems=["x"]), None], [edge, None], {})
+    assert not _movable(pc, [face, None], [edge, None], {0: ["edge 0: x"]})
+    assert not _movable(pc, [None, None], [edge, None], {})
+    assert not _movable(pc, [face, None], [replace(edge, vertices=(0, 5)), None], {})
+    other = replace(face, loops=[Loop(uses=[EdgeUse(edge=7, reversed=False, pcurve=pcurve)], outer=True)])
+    assert not _movable(pc, [other, None], [edge, None], {})
+
+
+def _bare(index):
+    from ratess.occ.topology import _bare_face
+
+    return _bare_face(index, "plane", False)

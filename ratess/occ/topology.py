@@ -33,7 +33,8 @@ from __future__ import annotations
 import io
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from dataclasses import replace as dc_replace
 
 import numpy as np
 
@@ -111,6 +112,7 @@ from ..brep import (
     to_local,
 )
 from ..errors import InvalidInputError
+from ..instances import place_net, relative_placement
 from ..parallel import Team, fork_map, pausing_collector, resolve_workers
 from .read import Document, face_key
 
@@ -1795,11 +1797,14 @@ def _decode_faces(enc: _EncodedFaces) -> list[Face]:
 # --------------------------------------------------------------------------- edges
 
 
-def _edge_jobs(edge_map, tol: float):
-    """The 3D curve conversions :func:`_extract_edge` will make (edges with a 3D curve),
-    as ``(indices, jobs)`` for :func:`_curves_to_pieces`."""
+def _edge_jobs(edge_map, tol: float, skip=frozenset()):
+    """The 3D curve conversions :func:`_extract_edge` will make (edges with a 3D curve,
+    but for the 0-based indices in ``skip``), as ``(indices, jobs)`` for
+    :func:`_curves_to_pieces`."""
     idx, jobs = [], []
     for i in range(1, edge_map.Extent() + 1):
+        if i - 1 in skip:
+            continue
         try:
             fwd = TopoDS.Edge(edge_map.FindKey(i).Oriented(TopAbs_FORWARD))
             if BRep_Tool.Degenerated_s(fwd):
@@ -2208,6 +2213,149 @@ class _Numbering:
         return self.orig.Extent()
 
 
+# --------------------------------------------------------------------------- placed copies
+
+#: build the faces and edges of a part's later placements from its first placement's,
+#: moved (:func:`_placed_copies`, session 22), instead of extracting each anew; tests
+#: switch it off to compare with the extraction anew
+MOVE_COPIES = True
+
+
+@dataclass
+class _PlacedCopy:
+    """Part ``body`` (a position in ``doc.parts``) is a placement of the prototype of the
+    earlier part ``rep``, moved by the rigid ``matrix (3, 4)`` (``x -> R x + t``) from it.
+    ``faces``: ``(rep face, copy face)`` model indices, in the parts' exploration order;
+    ``edges``, ``vertices``: dicts rep index -> copy index; ``tasks``: the copy's face
+    tasks ``(index, converted face, original face)``, for extracting it anew."""
+
+    body: int
+    rep: int
+    matrix: np.ndarray
+    faces: list
+    edges: dict
+    vertices: dict
+    tasks: list = field(default_factory=list)
+
+
+def _part_indices(shape, kind, shape_map) -> list[int]:
+    """The model indices (0-based, in ``shape_map``) of the sub-shapes of ``kind`` of
+    ``shape``, in the order OCC maps them."""
+    m = ShapeMap()
+    TopExp.MapShapes_s(shape, kind, m)
+    return [shape_map.FindIndex(m.FindKey(i)) - 1 for i in range(1, m.Extent() + 1)]
+
+
+def _pairing(a: list[int], b: list[int]) -> dict | None:
+    """The one-to-one map ``a[k] -> b[k]``, or None when ``a`` and ``b`` differ in length
+    or the pairs are not one to one (or an index is missing: -1 from a map)."""
+    if len(a) != len(b):
+        return None
+    d = dict(zip(a, b))
+    if len(set(d.values())) != len(d) or any(d[x] != y for x, y in zip(a, b)) or min(a + b, default=0) < 0:
+        return None
+    return d
+
+
+def _placed_copies(parts, part_protos: list[int], part_faces: list, face_map, edge_map, vertex_map,
+                   troubled: set) -> dict[int, _PlacedCopy]:
+    """The later placements of each prototype whose model faces, edges and vertices can be
+    made from its first placement's (the representative's) moved by their relative
+    placement, by part position.  A placement qualifies when both placements are rigid
+    and of equal orientation, the two parts' faces, edges and vertices pair one to one in
+    the order OCC explores them (the same TShape explored from two locations), no other
+    part has any of the copy's, and the prototype's conversion recorded no problem
+    (``troubled``: the prototypes that did).  Whether the representative's extraction
+    came out clean is checked after it (:func:`_movable`).
+
+    Why the moved data is the copy's (docs/guarantee.md, "Placed copies"): a located
+    instance's geometry is its prototype's under the location, so the copy's surfaces,
+    curves and points are the representative's moved by ``P_copy P_rep^-1``; the
+    parameters, weights, pcurves and tolerances are the same (a location moves points
+    only)."""
+    groups: dict[int, list[int]] = {}
+    for b, k in enumerate(part_protos):
+        groups.setdefault(k, []).append(b)
+    if not MOVE_COPIES or not any(len(g) > 1 for k, g in groups.items() if k not in troubled):
+        return {}
+    subs = []
+    counts: list[dict[int, int]] = [{}, {}, {}]
+    for b, part in enumerate(parts):
+        sub = ([face_map.FindIndex(f) - 1 for f in part_faces[b][0]],
+               _part_indices(part.shape, TopAbs_EDGE, edge_map), _part_indices(part.shape, TopAbs_VERTEX, vertex_map))
+        subs.append(sub)
+        for c, idx in zip(counts, sub):
+            for i in set(idx):
+                c[i] = c.get(i, 0) + 1
+    out: dict[int, _PlacedCopy] = {}
+    for k, bodies in groups.items():
+        if k in troubled:
+            continue
+        r = bodies[0]
+        for b in bodies[1:]:
+            if parts[b].shape.Orientation() != parts[r].shape.Orientation():
+                continue
+            M = relative_placement(_placement(parts[r].shape), _placement(parts[b].shape))
+            maps = [_pairing(x, y) for x, y in zip(subs[r], subs[b])]
+            if M is None or any(m is None for m in maps) or any(
+                    c[i] != 1 for c, idx in zip(counts, subs[b]) for i in idx):
+                continue
+            out[b] = _PlacedCopy(body=b, rep=r, matrix=M, faces=list(maps[0].items()), edges=maps[1],
+                                 vertices=maps[2])
+    return out
+
+
+def _movable(pc: _PlacedCopy, faces: list, edges: list, edge_problems: dict) -> bool:
+    """Whether the representative's extracted faces and edges of ``pc`` can be moved to
+    the copy: every one extracted without a problem (a problem's message speaks of the
+    representative's own edges and geometry; such a copy is extracted anew), and every
+    edge and vertex they use paired with the copy's."""
+    for r, _ in pc.faces:
+        f = faces[r]
+        if f is None or f.problems or any(u.edge not in pc.edges for lp in f.loops for u in lp.uses):
+            return False
+    for r in pc.edges:
+        e = edges[r]
+        if e is None or r in edge_problems or any(v not in pc.vertices for v in e.vertices):
+            return False
+    return True
+
+
+def _moved_face(rep: Face, index: int, pc: _PlacedCopy) -> Face:
+    """The copy's face ``index``: the representative's face ``rep`` moved by
+    ``pc.matrix`` (patch nets and the analytic frame moved; parameters, weights, pcurves,
+    knots and bounds the same; its uses on the copy's edges)."""
+    M = pc.matrix
+    analytic = rep.analytic
+    if analytic is not None:
+        kind, frame, R, r = analytic
+        moved = np.empty_like(frame)
+        moved[0] = M[:, :3] @ frame[0] + M[:, 3]
+        moved[1:] = frame[1:] @ M[:, :3].T
+        analytic = (kind, moved, R, r)
+    return dc_replace(
+        rep, index=index, analytic=analytic, problems=[],
+        patches=[Patch(net=place_net(M, p.net), u_range=p.u_range, v_range=p.v_range, span=p.span)
+                 for p in rep.patches],
+        loops=[Loop(uses=[EdgeUse(edge=pc.edges[u.edge], reversed=u.reversed, pcurve=u.pcurve) for u in lp.uses],
+                    outer=lp.outer) for lp in rep.loops],
+        u_knots=rep.u_knots.copy(), v_knots=rep.v_knots.copy(),
+        u_continuity=list(rep.u_continuity), v_continuity=list(rep.v_continuity))
+
+
+def _moved_edge(rep: Edge, index: int, pc: _PlacedCopy) -> Edge:
+    """The copy's edge ``index``: the representative's edge ``rep`` moved by
+    ``pc.matrix`` (its curve's nets moved, one array; range, tolerance the same)."""
+    curve = rep.curve
+    if curve is not None:
+        offs, nets, _ = curve.net_table()
+        breaks, t1, _ = curve.piece_table()
+        curve = PiecewiseCurve.from_blocks(breaks[:-1], t1, offs, place_net(pc.matrix, nets), list(curve.continuity),
+                                           error=curve.error, arc=curve.arc)
+    return Edge(index=index, t_range=rep.t_range, vertices=(pc.vertices[rep.vertices[0]], pc.vertices[rep.vertices[1]]),
+                tolerance=rep.tolerance, degenerate=rep.degenerate, curve=curve)
+
+
 # fewer faces than this to convert: one NurbsConvert call for the whole document, no
 # pieces (as the tessellator's ratess.meshing._PARALLEL_MIN_FACES: below it the forks
 # cost what they save)
@@ -2270,6 +2418,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     # converted) edge and vertex pairs of the region, in exploration order
     region_faces: list[dict[int, TopoDS_Shape]] = [{} for _ in protos]
     region_subs: list[list] = [[] for _ in protos]
+    troubled: set[int] = set()  # prototypes whose conversion recorded a problem
+    n_problems = len(model_problems)
     for k, reg in ((k, reg) for k, regs in enumerate(regions) for reg in regs):
         fo, fc = _explore(reg.orig, TopAbs_FACE), _explore(reg.conv, TopAbs_FACE)
         pos = reg.faces if reg.faces is not None else list(range(len(fo)))
@@ -2286,12 +2436,15 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             model_problems.append(f"part prototype {k}: {len(fo)} original faces to convert but {len(fc)} converted ones")
         region_faces[k].update(zip(pos, fc))
         region_subs[k].append(pairs)
+        if len(model_problems) > n_problems:
+            troubled.add(k)
+            n_problems = len(model_problems)
 
     # per part, its faces (original, as in the model) and what the extraction reads
     # (the converted image, or the original face where it was kept)
     part_faces = []
-    for part in doc.parts:
-        k = proto_index[face_key(part.shape)]
+    part_protos = [proto_index[face_key(part.shape)] for part in doc.parts]
+    for part, k in zip(doc.parts, part_protos):
         loc = part.shape.Location()
         flip = part.shape.Orientation() != protos[k].Orientation()
         orig = _explore(part.shape, TopAbs_FACE)
@@ -2305,9 +2458,14 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 for so, sc in pairs:
                     if not num.add_image(sc.Moved(loc), so.Moved(loc)):
                         model_problems.append(f"part prototype {k}: a converted sub-shape has no original in the model")
+                        troubled.add(k)
         part_faces.append((orig, conv))
     edge_num.equalize_tolerances()
     vertex_num.equalize_tolerances()
+    # the later placements of a part whose faces and edges are made from the first's, moved
+    placed = _placed_copies(doc.parts, part_protos, part_faces, face_map, edge_map, vertex_map, troubled)
+    copy_face = {c: pc for pc in placed.values() for _, c in pc.faces}
+    copy_edges = {c for pc in placed.values() for c in pc.edges.values()}
 
     # faces, bodies
     faces: list[Face | None] = [None] * face_map.Extent()
@@ -2326,11 +2484,14 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             if original_faces[i] is not None:
                 continue
             original_faces[i] = of
-            tasks.append((i, cf, of))
+            if i in copy_face:
+                copy_face[i].tasks.append((i, cf, of))
+            else:
+                tasks.append((i, cf, of))
         bodies.append(Body(index=b, kind=part.kind, faces=idxs, name=part.name, color=part.color,
-                           prototype=proto_index[face_key(part.shape)], placement=_placement(part.shape)))
+                           prototype=part_protos[b], placement=_placement(part.shape)))
     # the faces, and the edges' 3D curve conversions (no face extraction changes them)
-    eidx, ejobs = _edge_jobs(edge_num, tol)
+    eidx, ejobs = _edge_jobs(edge_num, tol, copy_edges)
     ctx = _FaceContext(edge_num, doc, tol, check_rtol, ptol, use_tol_factor)
     team = None
     # (not from _PARALLEL_EXTRACT_FACES on, where the extraction forks its own workers:
@@ -2342,9 +2503,6 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     extracted, res3d = _extract_all(tasks, ejobs, ctx, n_workers, team)
     for (i, _, _), face in zip(tasks, extracted):
         faces[i] = face
-    for i, f in enumerate(faces):
-        if f is None:  # in the map but never reached by exploration (should not happen)
-            faces[i] = _bare_face(i, "other", False, problems=["face not reached"])
 
     vertices = []
     for i in range(1, vertex_map.Extent() + 1):
@@ -2352,20 +2510,20 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
         vertices.append(
             Vertex(index=i - 1, point=np.array(_xyz(BRep_Tool.Pnt_s(v))), tolerance=float(BRep_Tool.Tolerance_s(v)))
         )
-    edges = []
+    edges: list[Edge | None] = [None] * edge_map.Extent()
     edge_problems: dict[int, list[str]] = {}
     pre = {i: ((job[1], job[2]), res) for i, job, res in zip(eidx, ejobs, res3d) if res is not None}
-    for i in range(1, edge_map.Extent() + 1):
+
+    def extract_edge(i: int, pre: dict | None) -> None:
         extra: list = []
         probs: list[str] = []
         try:
-            data = _extract_edge(i - 1, edge_num.FindKey(i), vertex_num, tol, ptol, probs, extra, pre)
+            data = _extract_edge(i, edge_num.FindKey(i + 1), vertex_num, tol, ptol, probs, extra, pre)
         except Exception as exc:
-            probs.append(f"edge {i - 1}: extraction failed: {type(exc).__name__}: {exc}")
+            probs.append(f"edge {i}: extraction failed: {type(exc).__name__}: {exc}")
             data = dict(t_range=(0.0, 0.0), vertices=(None, None), tolerance=0.0, degenerate=False, curve=None)
         if probs:
-            model_problems.extend(probs)
-            edge_problems[i - 1] = probs
+            edge_problems[i] = probs
         # make vertices for missing ones
         vs = list(data["vertices"])
         for k in range(2):
@@ -2374,7 +2532,31 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
                 vertices.append(Vertex(index=len(vertices), point=np.asarray(p, float), tolerance=float(t)))
                 vs[k] = len(vertices) - 1
         data["vertices"] = (vs[0], vs[1])
-        edges.append(Edge(index=i - 1, **data))
+        edges[i] = Edge(index=i, **data)
+
+    for i in range(len(edges)):
+        if i not in copy_edges:
+            extract_edge(i, pre)
+    # the placed copies: moved from their representative, or (where its extraction
+    # recorded a problem) extracted anew
+    for pc in placed.values():
+        if _movable(pc, faces, edges, edge_problems):
+            for r, c in pc.faces:
+                faces[c] = _moved_face(faces[r], c, pc)
+            for r, c in pc.edges.items():
+                edges[c] = _moved_edge(edges[r], c, pc)
+        else:
+            anew = ctx.faces(pc.tasks, {})
+            _build_tables(anew, [])
+            for (i, _, _), face in zip(pc.tasks, anew):
+                faces[i] = face
+            for i in sorted(pc.edges.values()):
+                extract_edge(i, None)
+    for i in sorted(edge_problems):
+        model_problems.extend(edge_problems[i])
+    for i, f in enumerate(faces):
+        if f is None:  # in the map but never reached by exploration (should not happen)
+            faces[i] = _bare_face(i, "other", False, problems=["face not reached"])
 
     # every edge curve's tables (those of a worker's chunk came with it, those of the
     # parent's chunks were built there: the rest are built here)
