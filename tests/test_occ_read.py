@@ -2,6 +2,7 @@
 clean failures, a silent stdout, and in-memory objects recognized by duck typing."""
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -9,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytestmark = pytest.mark.occ
 
@@ -513,3 +516,79 @@ def test_a_geometry_entity_the_parser_could_not_read_is_named(tmp_path, samples_
     bad.write_bytes(data.replace(old, new))
     with pytest.raises(ReadError, match=rf"entity \d+ \(in file order\), a {what}, cannot be read"):
         load(bad)
+
+
+# ------------------------------------------- the geometry screen of parts placed several times
+
+def _trsf(angle: float, scale: float, shift) -> gp_Trsf:
+    r = gp_Trsf()
+    r.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(0.2, 0.9, -0.4)), angle)
+    s = gp_Trsf()
+    s.SetScale(gp_Pnt(0, 0, 0), scale)
+    t = gp_Trsf()
+    t.SetTranslation(gp_Vec(*shift))
+    return t * r * s
+
+
+def _placed_parts(shape, trsfs) -> list:
+    return [Part(shape=shape.Moved(TopLoc_Location(t)), kind="solid") for t in trsfs]
+
+
+_far = st.floats(-1.2e12, 1.2e12, allow_nan=False)
+
+
+@settings(max_examples=40)
+@given(angle=st.floats(-3.2, 3.2, allow_nan=False), scale=st.sampled_from([1.0, -1.0, 0.5, 3.0, 1e6]),
+       shift=st.tuples(_far, _far, _far), size=st.sampled_from([1.0, 1e4, 1e9]),
+       edge=st.one_of(st.none(), st.tuples(st.integers(0, 2), st.sampled_from([-1.0, 1.0]),
+                                           st.floats(0.99, 1.0, allow_nan=False))))
+def test_screen_of_placements_passes_only_what_each_placement_passes(angle, scale, shift, size, edge):
+    """``_screen_placements`` (one screen per part placed several times, unlocated, with
+    a limit its placements cannot exceed) passes a part only where that part's own
+    screen passes: placements near and beyond MAX_COORDINATE (``edge``: one translation
+    component within 1% below it), scaled and mirrored."""
+    from ratess.occ.read import MAX_COORDINATE, _screen_placements, geometry_problem
+
+    if edge is not None:
+        axis, sign, frac = edge
+        shift = tuple(sign * frac * MAX_COORDINATE if i == axis else c for i, c in enumerate(shift))
+
+    box = BRepPrimAPI_MakeBox(gp_Pnt(-size, -0.5 * size, 0.0), size, 2.0 * size, 0.3 * size).Shape()
+    parts = _placed_parts(box, [gp_Trsf(), _trsf(angle, scale, shift), _trsf(-angle, 1.0, (0.0, 5.0, 0.0))])
+    own = [geometry_problem(p.shape) for p in parts]
+    passed = _screen_placements(parts)
+    assert all(own[k] is None for k in passed)
+    if all(w is None for w in own) and (abs(scale) * size * 4 + max(map(abs, shift))) < 0.5e12:
+        assert passed == {0, 1, 2}  # (far from the limit: the one screen suffices)
+
+
+def test_screen_of_placements_leaves_a_far_placement_to_its_own_screen():
+    """A placement that moves the part beyond MAX_COORDINATE is not passed by the shared
+    screen; its own screen names the absurd point (read_step's error for that body)."""
+    from ratess.occ.read import MAX_COORDINATE, _screen_placements, geometry_problem
+
+    box = BRepPrimAPI_MakeBox(10.0, 20.0, 30.0).Shape()
+    parts = _placed_parts(box, [gp_Trsf(), _trsf(0.3, 1.0, (2.0 * MAX_COORDINATE, 0.0, 0.0)), gp_Trsf()])
+    assert _screen_placements(parts) == set()
+    assert geometry_problem(parts[0].shape) is None
+    assert "absurd" in geometry_problem(parts[1].shape)
+    # a translation inside the limit that carries the part across it
+    big = BRepPrimAPI_MakeBox(gp_Pnt(-1e9, -1e9, -1e9), 2e9, 2e9, 2e9).Shape()
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            shift = [0.0, 0.0, 0.0]
+            shift[axis] = sign * (MAX_COORDINATE - 5e8)
+            across = _placed_parts(big, [gp_Trsf(), _trsf(0.0, 1.0, shift)])
+            assert geometry_problem(across[0].shape) is None and "absurd" in geometry_problem(across[1].shape)
+            assert _screen_placements(across) == set()
+    # a rotation that turns the corner (1e9, 1e9, 1e9) onto the x axis: sqrt(3) 1e9 there
+    turn = gp_Trsf()
+    turn.SetRotation(gp_Ax1(gp_Pnt(0, 0, 0), gp_Dir(0.0, 1.0, -1.0)), math.acos(1.0 / math.sqrt(3.0)))
+    move = gp_Trsf()
+    move.SetTranslation(gp_Vec(MAX_COORDINATE - 1.5e9, 0.0, 0.0))
+    across = _placed_parts(big, [gp_Trsf(), move * turn])
+    assert "absurd" in geometry_problem(across[1].shape) and _screen_placements(across) == set()
+    near = _placed_parts(box, [gp_Trsf(), _trsf(0.3, 1.0, (1e3, 0.0, 0.0))])
+    assert _screen_placements(near) == {0, 1}
+    single = _placed_parts(box, [gp_Trsf()]) + _placed_parts(BRepPrimAPI_MakeBox(1.0, 1.0, 1.0).Shape(), [gp_Trsf()])
+    assert _screen_placements(single) == set()  # (each placed once: their own screens)

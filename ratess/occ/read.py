@@ -30,7 +30,9 @@ its text is screened (:func:`ratess.stepfile.check_entity_ids`: entity numbers b
 beyond 1e100, an id defined twice differently, reference cycles); after parsing, a
 geometry entity with a number the parser could not read (NaN, INF) is refused
 (:func:`_check_geometry_entities`); after the transfer, :func:`geometry_problem` refuses
-non-finite or absurd points, parameter ranges and degenerate radii.  Each raises
+non-finite or absurd points, parameter ranges and degenerate radii (a part placed
+several times is screened once, unlocated, against a limit none of its placements can
+exceed: :func:`_screen_placements`; else each placement on its own).  Each raises
 :class:`ReadError` naming the file.  Not covered: a reference to a missing entity or
 of the wrong type that the transfer dereferences (a segfault inside OCCT; corpus
 bug32314 shows such references are often harmless, so they are not refused) — only a
@@ -298,7 +300,10 @@ def read_step(path, unit: str = "mm", *, codepage: str | None = None) -> Documen
                 "nothing to mesh"
             )
         raise ReadError(f"{path}: no shapes in the STEP file")
+    screened = _screen_placements(parts)
     for k, part in enumerate(parts):
+        if k in screened:
+            continue
         why = geometry_problem(part.shape)
         if why is not None:
             raise ReadError(f"{path}: unusable geometry in body {k}: {why}")
@@ -400,9 +405,9 @@ def _has_face(shape: TopoDS_Shape) -> bool:
     return TopExp_Explorer(shape, TopAbs_FACE).More()
 
 
-def _bad_point(p) -> bool:
+def _bad_point(p, limit: float = MAX_COORDINATE) -> bool:
     x, y, z = p.Coord()
-    return not (abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE and abs(z) <= MAX_COORDINATE)  # NaN too
+    return not (abs(x) <= limit and abs(y) <= limit and abs(z) <= limit)  # NaN too
 
 
 def _unique(shape: TopoDS_Shape, kind, cast) -> list:
@@ -413,16 +418,56 @@ def _unique(shape: TopoDS_Shape, kind, cast) -> list:
     return [cast(m.FindKey(i)) for i in range(1, m.Extent() + 1)]
 
 
-def geometry_problem(shape: TopoDS_Shape) -> str | None:
+def placement_bounds(shape: TopoDS_Shape) -> tuple[float, float]:
+    """``(scale, shift)`` of the location of ``shape``: ``|x -> s R x + t|`` with ``R``
+    orthogonal moves no coordinate of a point ``p`` beyond ``scale * sqrt(3) * max|p_i| +
+    shift`` (``scale = |s|``, ``shift = max|t_i|``)."""
+    tr = shape.Location().Transformation()
+    return abs(tr.ScaleFactor()), max(abs(c) for c in tr.TranslationPart().Coord())
+
+
+def _screen_placements(parts) -> set[int]:
+    """The positions of the parts of ``parts`` that :func:`geometry_problem` passes,
+    found by screening each part placed several times once, unlocated: a placement
+    ``s R x + t`` (``R`` orthogonal) keeps a finite point finite and moves no coordinate
+    beyond ``|s| sqrt(3) max|p_i| + max|t_i|``, and leaves parameter ranges, radii,
+    tolerances and pcurves as they are, so the prototype's screen with the limit
+    ``(MAX_COORDINATE - max|t_i|) / (|s| sqrt 3)`` (less a 1e-6 margin for the rounding
+    of ``R``), over every placement, passes each placement's screen.  A prototype that
+    fails it is left to the screen of each part (which then names the first one that
+    fails, as before); so are parts placed once."""
+    groups: dict[int, list[int]] = {}
+    for k, part in enumerate(parts):
+        groups.setdefault(face_key(part.shape), []).append(k)
+    out: set[int] = set()
+    for ks in groups.values():
+        if len(ks) < 2:
+            continue
+        limit = math.inf
+        for k in ks:
+            scale, shift = placement_bounds(parts[k].shape)
+            if not (scale > 0.0 and math.isfinite(scale) and shift < MAX_COORDINATE):  # (NaN too)
+                limit = 0.0
+                break
+            limit = min(limit, (MAX_COORDINATE - shift) / (scale * math.sqrt(3.0)) * (1.0 - 1e-6))
+        if not limit > 0.0:
+            continue
+        if geometry_problem(parts[ks[0]].shape.Located(TopLoc_Location()), limit) is None:
+            out.update(ks)
+    return out
+
+
+def geometry_problem(shape: TopoDS_Shape, limit: float = MAX_COORDINATE) -> str | None:
     """Why ``shape`` cannot be meshed as geometry, or None: a vertex, an edge curve
     (ends and middle) or a face surface (corners and centre of its parameter range) at
-    a non-finite point or beyond :data:`MAX_COORDINATE`, a non-finite or unbounded
-    parameter range, a non-finite tolerance.  A cheap screen run before any OCCT
-    algorithm sees the shape: those hang or crash on such input."""
+    a non-finite point or beyond ``limit`` (:data:`MAX_COORDINATE`), a non-finite or
+    unbounded parameter range, a non-finite tolerance.  A cheap screen run before any
+    OCCT algorithm sees the shape: those hang or crash on such input."""
+    _bad = _bad_point if limit == MAX_COORDINATE else (lambda p: _bad_point(p, limit))
     try:
         # each vertex and edge once (an explorer visits a vertex once per edge end)
         for v in _unique(shape, TopAbs_VERTEX, TopoDS.Vertex):
-            if _bad_point(BRep_Tool.Pnt_s(v)) or not math.isfinite(BRep_Tool.Tolerance_s(v)):
+            if _bad(BRep_Tool.Pnt_s(v)) or not math.isfinite(BRep_Tool.Tolerance_s(v)):
                 return "a vertex has a non-finite or absurd position or tolerance"
         for e in _unique(shape, TopAbs_EDGE, TopoDS.Edge):
             if not math.isfinite(BRep_Tool.Tolerance_s(e)):
@@ -439,7 +484,7 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
             if radius is not None and not radius >= MIN_RADIUS:
                 return f"a {c.GetType().name[8:].lower()} edge has a degenerate radius {radius!r}"
             value = c.Value
-            if _bad_point(value(t0)) or _bad_point(value(0.5 * (t0 + t1))) or _bad_point(value(t1)):
+            if _bad(value(t0)) or _bad(value(0.5 * (t0 + t1))) or _bad(value(t1)):
                 return "an edge curve reaches a non-finite or absurd point"
         exp = TopExp_Explorer(shape, TopAbs_FACE)
         while exp.More():
@@ -459,8 +504,8 @@ def geometry_problem(shape: TopoDS_Shape) -> str | None:
                 return f"a {s.GetType().name[8:].lower()} face has a degenerate radius {radius!r}"
             um, vm = 0.5 * (u0 + u1), 0.5 * (v0 + v1)
             value = s.Value
-            if (_bad_point(value(u0, v0)) or _bad_point(value(u1, v0)) or _bad_point(value(u0, v1))
-                    or _bad_point(value(u1, v1)) or _bad_point(value(um, vm))):
+            if (_bad(value(u0, v0)) or _bad(value(u1, v0)) or _bad(value(u0, v1))
+                    or _bad(value(u1, v1)) or _bad(value(um, vm))):
                 return "a face surface reaches a non-finite or absurd point"
             ee = TopExp_Explorer(f, TopAbs_EDGE)
             while ee.More():
