@@ -418,7 +418,7 @@ def _unique(shape: TopoDS_Shape, kind, cast) -> list:
     return [cast(m.FindKey(i)) for i in range(1, m.Extent() + 1)]
 
 
-def placement_bounds(shape: TopoDS_Shape) -> tuple[float, float]:
+def _placement_bounds(shape: TopoDS_Shape) -> tuple[float, float]:
     """``(scale, shift)`` of the location of ``shape``: ``|x -> s R x + t|`` with ``R``
     orthogonal moves no coordinate of a point ``p`` beyond ``scale * sqrt(3) * max|p_i| +
     shift`` (``scale = |s|``, ``shift = max|t_i|``)."""
@@ -445,7 +445,7 @@ def _screen_placements(parts) -> set[int]:
             continue
         limit = math.inf
         for k in ks:
-            scale, shift = placement_bounds(parts[k].shape)
+            scale, shift = _placement_bounds(parts[k].shape)
             if not (scale > 0.0 and math.isfinite(scale) and shift < MAX_COORDINATE):  # (NaN too)
                 limit = 0.0
                 break
