@@ -52,7 +52,7 @@ import numpy as np
 from .brep import Body, Edge, EdgeUse, Face, Loop, Model
 
 __all__ = ["Copy", "find_copies", "reduce_model", "rounding_allowance", "place_points", "place_net",
-           "relative_placement", "reserve"]
+           "relative_placement", "remap_loops", "reserve"]
 
 # how far (relative to the coordinates' scale) the copy's vertices and control points may be
 # from the representative's moved ones: far above rounding (1e-16), far below any real
@@ -261,6 +261,13 @@ def find_copies(model: Model) -> list[Copy]:
     return out
 
 
+def remap_loops(loops: list[Loop], edges: dict) -> list[Loop]:
+    """``loops`` with each use on edge ``edges[use.edge]`` instead (orientation and pcurve,
+    shared, the same)."""
+    return [Loop(uses=[EdgeUse(edge=edges[u.edge], reversed=u.reversed, pcurve=u.pcurve) for u in lp.uses],
+                 outer=lp.outer) for lp in loops]
+
+
 def reduce_model(model: Model, drop: set[int]) -> tuple[Model, np.ndarray]:
     """``model`` without the bodies whose positions are in ``drop``, their faces and the
     edges only they use: ``(sub model, face_ids)``, where ``face_ids[k]`` is the index in
@@ -282,9 +289,7 @@ def reduce_model(model: Model, drop: set[int]) -> tuple[Model, np.ndarray]:
     faces: list[Face] = []
     for f in keep_f:
         F = model.faces[f]
-        loops = [Loop(uses=[EdgeUse(edge=emap[u.edge], reversed=u.reversed, pcurve=u.pcurve) for u in lp.uses],
-                      outer=lp.outer) for lp in F.loops]
-        faces.append(dc_replace(F, index=fmap[f], loops=loops))
+        faces.append(dc_replace(F, index=fmap[f], loops=remap_loops(F.loops, emap)))
     bodies = [dc_replace(b, faces=[fmap[f] for f in b.faces]) for b in model.bodies if b.index not in drop]
     sub = Model(vertices=model.vertices, edges=edges, faces=faces, bodies=bodies, unit=model.unit,
                 source=model.source, problems=list(model.problems))

@@ -112,7 +112,7 @@ from ..brep import (
     to_local,
 )
 from ..errors import InvalidInputError
-from ..instances import place_net, relative_placement
+from ..instances import place_net, relative_placement, remap_loops
 from ..parallel import Team, fork_map, pausing_collector, resolve_workers
 from .read import Document, face_key
 
@@ -2337,8 +2337,7 @@ def _moved_face(rep: Face, index: int, pc: _PlacedCopy) -> Face:
         rep, index=index, analytic=analytic, problems=[],
         patches=[Patch(net=place_net(M, p.net), u_range=p.u_range, v_range=p.v_range, span=p.span)
                  for p in rep.patches],
-        loops=[Loop(uses=[EdgeUse(edge=pc.edges[u.edge], reversed=u.reversed, pcurve=u.pcurve) for u in lp.uses],
-                    outer=lp.outer) for lp in rep.loops],
+        loops=remap_loops(rep.loops, pc.edges),
         u_knots=rep.u_knots.copy(), v_knots=rep.v_knots.copy(),
         u_continuity=list(rep.u_continuity), v_continuity=list(rep.v_continuity))
 
