@@ -359,18 +359,10 @@ def test_moved_copies_are_their_extraction_anew(where, name, n_moved, samples_di
 def test_moved_copies_of_rotated_placements_property(samples_dir, a1, a2, shift, far):
     """Random rigid placements of the bracket, near and far from the origin: the moved
     copies agree with the extraction anew, and are found as copies."""
-    import ratess.occ.topology as topo
-
     shape = read_step_plain(str(samples_dir / "bracket.step"))
     doc = from_object(_placed(shape, [_rigid(a1, (far, 0.0, 0.0)), _rigid(a2, shift)]))
-    saved = topo.MOVE_COPIES
-    try:
-        topo.MOVE_COPIES = False
-        anew = extract(doc, workers=1).model
-        topo.MOVE_COPIES = True
-        moved = extract(doc, workers=1).model
-    finally:
-        topo.MOVE_COPIES = saved
+    with pytest.MonkeyPatch.context() as mp:  # (hypothesis: no function-scoped fixture)
+        anew, moved, _ = _extract_both(doc, mp)
     _assert_models_agree(anew, moved, 1e-12)
     assert [c.body for c in find_copies(moved)] == [1] == [c.body for c in find_copies(anew)]
 
