@@ -3470,7 +3470,7 @@ def _tessellate(model: Model, tol: float, method: str, shares: dict, progress, n
         order = sorted(results)
         evals = _evaluations(tess, results, order, team)
         if team is not None:
-            team.leave()  # (a child exits here; the parent waits for it after the assembly)
+            team.leave()  # (a child exits here; the parent reads its farewell after the assembly)
         out = _assemble(model, tess, results, order, evals, float(tol), method, progress, t_start)
     except BaseException:
         if team is not None:

@@ -20,6 +20,13 @@ Children never call back into the caller; the parent reports their progress thro
 die with their parent (``PR_SET_PDEATHSIG``), so a batch worker killed on a timeout
 leaves none behind.
 
+A child that has sent everything it had to send exits on its own; its exit (the kernel
+freeing its pages) takes several milliseconds, which the parent no longer waits for
+(session 23): its results are complete (a pickle that ends, or the team's farewell
+message), so its exit status tells nothing more.  Such children are reaped without
+waiting at the next :func:`fork_map` or :class:`Team`, and at once by
+:func:`reap_children`, which waits for them.
+
 Where ``fork`` is not available or not safe (not Linux, or ``workers`` <= 1), or the
 items are too few to pay for the forks, the loop runs serially in the caller.
 """
@@ -39,9 +46,42 @@ import numpy as np
 
 from .errors import InvalidInputError
 
-__all__ = ["fork_map", "Team", "available_workers", "resolve_workers", "collector_paused", "pausing_collector"]
+__all__ = ["fork_map", "Team", "available_workers", "resolve_workers", "collector_paused", "pausing_collector",
+           "reap_children"]
 
 _OK, _RAISED = 0, 1
+
+# a team's child's last message (Team.leave), after its last results
+_FAREWELL = b"farewell"
+
+# children that sent all their results and exit on their own, not yet waited for
+# (their pids); reaped by _reap_exited and reap_children
+_unreaped: list[int] = []
+
+
+def _reap_exited() -> None:
+    """Wait for the children of :data:`_unreaped` that have exited, without blocking."""
+    left = []
+    for pid in _unreaped:
+        try:
+            done, _ = os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:  # reaped already (by the caller's own wait, say)
+            continue
+        if done == 0:
+            left.append(pid)
+    _unreaped[:] = left
+
+
+def reap_children() -> None:
+    """Wait until every worker process that :func:`fork_map` and :class:`Team` left to
+    exit on its own has exited (they sent all their results before; the computations
+    no longer wait for their exits, which take several milliseconds each)."""
+    while _unreaped:
+        pid = _unreaped.pop()
+        try:
+            os.waitpid(pid, 0)
+        except ChildProcessError:
+            pass
 
 
 def available_workers() -> int:
@@ -162,6 +202,7 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
             if tick is not None:
                 tick(1)
         return out
+    _reap_exited()
     kids = []  # (pid, result fd, tick fd)
     # the objects that exist now move to the collector's permanent generation for the
     # map: neither the children's collections nor the caller's touch their headers, so the
@@ -226,23 +267,30 @@ def fork_map(fn: Callable, items: Sequence, workers: int, *, weights: Sequence[f
         while kids:
             pid, r, tr = kids[0]
             data = _read_all(r)
-            # the results read before the wait: the child's exit (its pages freed) takes
-            # a few milliseconds, which the unpickling overlaps
+            # a pickle cut short does not load (it ends with its STOP opcode): a child
+            # that died before or while writing leaves None here
             try:
                 res = _loads(data) if data else None
-            except Exception:  # cut short: the child died writing
+            except Exception:
                 res = None
-            _, status = os.waitpid(pid, 0)
+            if res is None:
+                _, status = os.waitpid(pid, 0)
+                kids.pop(0)
+                for fd in (r, tr):
+                    os.close(fd)
+                raise RuntimeError(f"a worker process ended without its results (wait status {status})")
+            # complete results: the child only exits now (its pages freed, several
+            # milliseconds), which is not waited for (reaped later: _reap_exited)
             kids.pop(0)
+            _unreaped.append(pid)
             os.close(r)
             if tick is not None:
+                # the child closed its tick pipe before it wrote its results
                 os.set_blocking(tr, True)
                 rest = _read_all(tr)
                 if rest:
                     tick(len(rest))
             os.close(tr)
-            if res is None or status != 0:
-                raise RuntimeError(f"a worker process ended without its results (wait status {status})")
             if isinstance(res, BaseException):
                 raise res
             for i, r_i in res:
@@ -416,13 +464,14 @@ class Team:
         self.is_child = False
         self.size = 1
         self._kids: list[tuple[int, int, int]] = []  # (pid, read fd, write fd), in the parent
-        self._leaving: list[int] = []  # children that left (leave()), not yet waited for (join())
+        self._leaving: list[tuple[int, int]] = []  # (pid, read fd) of children that left (leave()), not yet joined
         self._up: tuple[int, int] | None = None  # (read fd, write fd) to the parent, in a child
         self._seq = 0
         self._counter = None
         self._aborting = False
         if workers <= 1:
             return
+        _reap_exited()
         try:
             import multiprocessing
 
@@ -559,42 +608,56 @@ class Team:
         return out
 
     def close(self) -> None:
-        """End the team: a child exits here (status 0), the parent waits for them (and
-        raises :class:`RuntimeError` if one of them failed): :meth:`leave`, then
+        """End the team: a child exits here (status 0), the parent reads their farewells
+        (and raises :class:`RuntimeError` if one of them failed): :meth:`leave`, then
         :meth:`join`."""
         self.leave()
         self.join()
 
     def leave(self) -> None:
-        """End the team's work: a child exits here (status 0); the parent closes the
-        pipes and goes on alone, without waiting for the children to exit (that takes a
-        process several milliseconds: its pages are freed), until :meth:`join`."""
+        """End the team's work: a child says farewell to the parent and exits here
+        (status 0); the parent closes its pipes to the children and goes on alone, until
+        :meth:`join` reads their farewells."""
         if self.is_child:
+            try:
+                _write_msg(self._up[1], _FAREWELL)
+            except OSError:  # the parent is gone: nobody to tell
+                pass
             os._exit(0)
         kids, self._kids = self._kids, []
         for pid, r, wfd in kids:
-            for fd in (r, wfd):
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
-            self._leaving.append(pid)
+            try:
+                os.close(wfd)
+            except OSError:
+                pass
+            self._leaving.append((pid, r))
         self.size = 1
 
     def join(self) -> None:
-        """Wait for the children that left (:meth:`leave`); raise
+        """Read the farewell of each child that left (:meth:`leave`); raise
         :class:`RuntimeError` if one of them failed (a child whose own code raised
-        between or after the maps: its results were all in by then, but the failure is
-        not hidden)."""
-        pids, self._leaving = self._leaving, []
+        between or after the maps ends without a farewell: its results were all in by
+        then, but the failure is not hidden).  A child that said farewell only exits
+        then (its pages freed, several milliseconds), which is not waited for: it is
+        reaped later (:func:`reap_children`)."""
+        kids, self._leaving = self._leaving, []
         failed = []
-        for pid in pids:
+        for pid, r in kids:
+            try:
+                msg = _read_msg(r)
+            except OSError:
+                msg = None
+            finally:
+                os.close(r)
+            if msg == _FAREWELL:
+                _unreaped.append(pid)
+                continue
             try:
                 _, status = os.waitpid(pid, 0)
             except ChildProcessError:
                 continue
-            if status != 0:
-                failed.append(status)
+            failed.append(status)
+        _reap_exited()
         if failed and not self._aborting:
             raise RuntimeError(f"a worker process of the team failed (wait status {failed[0]})")
 
@@ -603,7 +666,7 @@ class Team:
         its children."""
         if self.is_child:
             os._exit(1)
-        for pid in [k[0] for k in self._kids] + self._leaving:
+        for pid in [k[0] for k in self._kids] + [k[0] for k in self._leaving]:
             try:
                 os.kill(pid, 9)
             except ProcessLookupError:

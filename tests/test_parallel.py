@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from ratess.brep import PiecewiseCurve
 from ratess.errors import ConversionError, InvalidInputError
-from ratess.parallel import available_workers, fork_map, resolve_workers
+from ratess.parallel import available_workers, fork_map, reap_children, resolve_workers
 
 linux = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork_map forks on Linux only")
 
@@ -92,6 +92,60 @@ def test_ticks_count_every_item():
 def test_a_dead_worker_is_an_error_not_a_silent_loss():
     with pytest.raises(RuntimeError, match="without its results"):
         fork_map(_dies_in_a_child(os.getpid()), list(range(40)), 2, min_items=2)
+
+
+def _blocking_waits(monkeypatch) -> list:
+    """Record the pids that ``os.waitpid`` is asked to wait for, blocking."""
+    real, waited = os.waitpid, []
+
+    def waitpid(pid, options):
+        if not options & os.WNOHANG:
+            waited.append(pid)
+        return real(pid, options)
+
+    monkeypatch.setattr(os, "waitpid", waitpid)
+    return waited
+
+
+@linux
+def test_finished_workers_are_not_waited_for(monkeypatch):
+    """A child that sent complete results exits on its own; the map returns without
+    waiting for its exit (several milliseconds: session 23), and the child is reaped
+    later, without blocking at the next map, or by ``reap_children``."""
+    from ratess import parallel as P
+
+    waited = _blocking_waits(monkeypatch)
+
+    def fn(_):
+        time.sleep(0.005)
+        return os.getpid()
+
+    out = fork_map(fn, list(range(40)), 2, min_items=2)
+    kids = {p for _, p in out} - {os.getpid()}
+    assert len(kids) == 1 and waited == []
+    assert kids <= set(P._unreaped)
+    child = kids.pop()
+    deadline = time.monotonic() + 10.0
+    while child in P._unreaped and time.monotonic() < deadline:  # the next map reaps it
+        time.sleep(0.02)
+        fork_map(_square, list(range(4)), 2, min_items=2)
+    assert child not in P._unreaped and waited == []
+    assert _gone(child) and P._unreaped == []
+
+
+@linux
+def test_team_farewells_are_read_and_the_exits_not_waited_for(monkeypatch):
+    """A team's child that leaves says farewell: ``join`` reads it and returns without
+    waiting for the child's exit; a child without a farewell is waited for and raises
+    (``test_team_exceptions_ticks_and_a_dead_worker``)."""
+    from ratess import parallel as P
+
+    waited = _blocking_waits(monkeypatch)
+    pids = _in_team(2, lambda team: {p for _, p in team.map(lambda _: (time.sleep(0.005), os.getpid())[1],
+                                                          list(range(40)), min_items=2)})
+    kids = pids - {os.getpid()}
+    assert len(kids) == 1 and waited == [] and kids <= set(P._unreaped)
+    assert _gone(kids.pop())
 
 
 def test_bad_arguments():
@@ -508,6 +562,9 @@ def _team_spy(monkeypatch) -> list:
 
 
 def _gone(pid: int) -> bool:
+    """True when ``pid`` has exited: the maps leave their finished children to exit on
+    their own (session 23), so first wait for those (:func:`reap_children`)."""
+    reap_children()
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
