@@ -101,7 +101,7 @@ def _face_label(face, ext, doc) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ratess.api import resolve_tolerance
+    from ratess.api import resolve_tolerance, tolerance_hint
     from ratess.export import atomic_write_text, resolve_output
     from ratess.occ.read import load
     from ratess.occ.topology import extract
@@ -110,7 +110,8 @@ def run(args: argparse.Namespace) -> int:
     report_path = resolve_output(args.report, inputs=(args.input, args.mesh)) if args.report else None
     V, T = load_mesh(args.mesh)  # cheap: fail on a bad mesh before reading the STEP
     doc = load(args.input, unit=args.units)
-    ext = extract(doc)
+    # the model `ratess mesh` extracts (its diagonal is what tol_rel is measured on)
+    ext = extract(doc, mesh_tol=tolerance_hint(doc, args.tol, args.tol_rel))
     tol = resolve_tolerance(ext.model, args.tol, args.tol_rel)
     dev = measure(ext.original_faces, V, T, tol=tol)
     passed = bool(dev.within(tol))

@@ -33,12 +33,15 @@ def register(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ratess.api import tolerance_hint
     from ratess.info import describe
     from ratess.occ.read import load
     from ratess.occ.topology import extract
 
     t0 = time.perf_counter()
-    model = extract(load(args.input, unit=args.units, codepage=args.codepage)).model
+    doc = load(args.input, unit=args.units, codepage=args.codepage)
+    # with a tolerance, the model `ratess mesh` extracts for it (extract's mesh_tol)
+    model = extract(doc, mesh_tol=tolerance_hint(doc, args.tol, args.tol_rel)).model
     t_read = time.perf_counter() - t0
     info = describe(model, args.tol, tol_rel=args.tol_rel, method=args.method)
     if args.format == "json":

@@ -21,7 +21,7 @@ from .parallel import pausing_collector
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Conversion", "convert", "mesh", "resolve_tolerance", "model_diagonal"]
+__all__ = ["Conversion", "convert", "mesh", "resolve_tolerance", "model_diagonal", "tolerance_hint"]
 
 
 @dataclass
@@ -77,6 +77,27 @@ def resolve_tolerance(model: Model, tol: float | None, tol_rel: float | None) ->
     return value * diag
 
 
+def tolerance_hint(doc, tol, tol_rel) -> float | None:
+    """The absolute tolerance a conversion will mesh within, as far as it is known before
+    the extraction (``extract``'s ``mesh_tol``; ``doc`` a loaded document): ``tol``, or
+    ``tol_rel`` times the diagonal of OCC's box of the document (the model's own box,
+    which :func:`resolve_tolerance` measures ``tol_rel`` on, exists only after it); None
+    for arguments that :func:`resolve_tolerance` refuses, which it then reports.  Whoever
+    resolves ``tol_rel`` on an extracted model (``ratess check``) extracts with this hint,
+    so that the model, hence its diagonal, is the conversion's."""
+    from .occ.topology import document_diagonal
+
+    if (tol is None) == (tol_rel is None):
+        return None
+    try:
+        value = float(tol if tol is not None else tol_rel)
+    except (TypeError, ValueError):
+        return None
+    if tol_rel is not None:
+        value *= document_diagonal(doc)
+    return value if math.isfinite(value) and value > 0 else None
+
+
 @pausing_collector
 def convert(
     source,
@@ -119,7 +140,7 @@ def convert(
     # error before that, here)
     slot: dict = {"min_faces": _meshing._CONVERSION_TEAM_MIN_FACES}
     try:
-        ext = extract(doc, workers=workers, _team_slot=slot)
+        ext = extract(doc, mesh_tol=tolerance_hint(doc, tol, tol_rel), workers=workers, _team_slot=slot)
         model = ext.model
         where = model.source or "input"
         if not model.faces:

@@ -204,3 +204,22 @@ def test_check_against_faces_without_surfaces_is_one_line(tmp_path, corpus_dir, 
     code, out, err = run(["check", corpus_dir / "occt" / "nist_ftc_08_asme1_ap242-2.stp", mesh, "--tol", "1"], capsys)
     assert code == 2
     assert len(err.strip().splitlines()) == 1 and "no surface geometry" in err
+
+
+def test_tol_rel_is_the_conversions_where_the_tolerance_keeps_a_part(tmp_path, corpus_dir, capsys):
+    """Corpus bug32596: ``convert`` with ``tol_rel`` keeps its part in its own parameters
+    (its pcurves miss within the tolerance's share, session 23), whose box is tighter than
+    NurbsConvert's; ``ratess check --tol-rel`` extracts the same model, so it measures
+    the mesh against the same absolute tolerance, and the mesh passes."""
+    import ratess
+
+    path = corpus_dir / "occt" / "bug32596_abc_0_13.step"
+    conv = ratess.convert(path, tol_rel=1e-2)
+    assert any(f.native for f in conv.model.faces if f.surface_type == "revolution")
+    V, T, _, _ = conv.result.combined()
+    ply = tmp_path / "part.ply"
+    write_mesh(ply, V, T)
+    rep = tmp_path / "check.json"
+    code, _, err = run(["check", path, ply, "--tol-rel", "1e-2", "--report", rep], capsys)
+    assert json.loads(rep.read_text())["tol"] == pytest.approx(conv.result.tol, rel=1e-12)
+    assert code == 0, err

@@ -119,16 +119,67 @@ def test_a_surface_of_revolution_is_kept_in_its_own_parameters(samples_dir):
     _check(conv, conv.result.tol)
 
 
-def test_a_revolution_whose_pcurves_miss_their_edges_is_converted(corpus_dir):
+def _swept_misses(doc) -> float:
+    """The largest OCC deviation (``use_deviation``, 17 points) of a pcurve from its edge
+    over the swept faces of ``doc``'s parts that exceeds 10 times the edge tolerance
+    (what ``_uses_meet`` gates on; 0.0 if none does)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_SurfaceType as S
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_FORWARD
+    from OCP.TopoDS import TopoDS
+
+    worst = 0.0
+    for part in doc.parts:
+        for f in T._explore(part.shape, TopAbs_FACE):
+            face = TopoDS.Face(f)
+            if BRepAdaptor_Surface(face).GetType() not in (S.GeomAbs_SurfaceOfRevolution, S.GeomAbs_SurfaceOfExtrusion):
+                continue
+            fwd = TopoDS.Face(face.Oriented(TopAbs_FORWARD))
+            surface = BRep_Tool.Surface_s(fwd)
+            for e in T._explore(fwd, TopAbs_EDGE):
+                edge = TopoDS.Edge(e)
+                dev, etol = T.use_deviation(edge, fwd, surface, BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0))
+                if dev > 10.0 * etol:
+                    worst = max(worst, dev)
+    return worst
+
+
+def test_a_revolution_whose_pcurves_miss_their_edges_is_converted_without_a_tolerance(corpus_dir):
     """Corpus bug32596: the file's pcurves on its surfaces of revolution are off their
-    edges by up to 0.008 (hundreds of times the edge tolerances).  Kept as they are, that
-    mismatch would count in every bound; its part is NurbsConverted instead (which
-    re-projects them), as before session 14, and no face reports a mismatch."""
+    edges by up to 0.0028 (OCC's 17 points; hundreds of times the edge tolerances).
+    Extracted without a meshing tolerance, its part is NurbsConverted (which re-projects
+    them), as before session 14, and no face reports a mismatch."""
+    from ratess.occ.read import load
+
+    model = T.extract(load(corpus_dir / "occt" / "bug32596_abc_0_13.step"), workers=1).model
+    assert any(f.surface_type == "revolution" for f in model.faces)
+    assert not any(f.native for f in model.faces)
+    assert not any("surface(pcurve(t))" in p for f in model.faces for p in f.problems)
+
+
+def test_pcurves_that_miss_within_the_tolerance_keep_their_part(corpus_dir):
+    """The same part with the meshing tolerance known (session 23): kept in its own
+    parameters exactly when the largest miss is within ``KEPT_MISS_SHARE`` of the
+    tolerance, NurbsConverted above; kept, the revolutions note their misses, and
+    ``convert`` (which passes its tolerance) meshes it certified and within tol by OCC,
+    the mismatch counted in the faces' bounds."""
+    from ratess.occ.read import load
+
+    doc = load(corpus_dir / "occt" / "bug32596_abc_0_13.step")
+    miss = _swept_misses(doc)
+    assert 1e-3 < miss < 1e-2  # (what the gate is about on this file)
+    edge = miss / T.KEPT_MISS_SHARE
+    below = T.extract(doc, mesh_tol=0.98 * edge, workers=1).model
+    assert not any(f.native for f in below.faces)
+    kept = T.extract(doc, mesh_tol=1.02 * edge, workers=1).model
+    rev = [f for f in kept.faces if f.surface_type == "revolution"]
+    assert rev and all(f.native for f in rev)
+    assert any("surface(pcurve(t))" in p for f in rev for p in f.problems)
     conv = ratess.convert(corpus_dir / "occt" / "bug32596_abc_0_13.step", tol_rel=1e-2)
-    rev = [f for f in conv.model.faces if f.surface_type == "revolution"]
-    assert rev and not any(f.native for f in conv.model.faces)
-    assert not any("surface(pcurve(t))" in p for f in conv.model.faces for p in f.problems)
-    assert conv.result.certified
+    assert all(f.native for f in conv.model.faces if f.surface_type == "revolution")
+    assert max(rep.mismatch for rep in conv.result.faces) >= miss  # counted, not hidden
+    _check(conv, conv.result.tol)
 
 
 def test_the_bracket_pcurves_still_meet_their_edges(samples_dir):

@@ -656,6 +656,9 @@ def test_extract_validates_its_arguments():
             topo.extract(doc, check_rtol=bad)
         with pytest.raises(InvalidInputError):
             topo.extract(doc, use_tol_factor=bad)
+        with pytest.raises(InvalidInputError, match="mesh_tol"):
+            topo.extract(doc, mesh_tol=bad)
+    assert topo.extract(doc, mesh_tol=None).model.faces  # (None: not known)
 
 
 def test_names_colours_and_units_reach_the_model():

@@ -172,6 +172,12 @@ def _xyz(p) -> tuple[float, float, float]:
     return p.Coord()  # (X(), Y(), Z()) in one call
 
 
+def document_diagonal(doc: Document) -> float:
+    """The diagonal of OCC's bounding box of the document's parts (1.0 if it has none):
+    the size :func:`extract` measures ``check_rtol`` by, known before the extraction."""
+    return _shape_size(_compound([p.shape for p in doc.parts]))
+
+
 def _shape_size(shape: TopoDS_Shape) -> float:
     """The diagonal of the shape's bounding box (1.0 if it has none)."""
     box = Bnd_Box()
@@ -1917,9 +1923,10 @@ def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_p
     return True
 
 
-def _uses_meet(face, factor: float) -> bool:
+def _uses_meet(face, factor: float, room: float = 0.0) -> bool:
     """True when every edge use of ``face`` has its pcurve on the surface within
-    ``factor`` times the edge tolerance of its 3D curve (:func:`use_deviation`)."""
+    ``factor`` times the edge tolerance of its 3D curve, or within ``room`` (absolute)
+    (:func:`use_deviation`)."""
     fwd = TopoDS.Face(face.Oriented(TopAbs_FORWARD))
     surface = BRep_Tool.Surface_s(fwd)
     for e in _explore(fwd, TopAbs_EDGE):
@@ -1928,12 +1935,20 @@ def _uses_meet(face, factor: float) -> bool:
         if c2d is None:
             return False
         dev, etol = use_deviation(edge, fwd, surface, c2d)
-        if not dev <= factor * etol:
+        if not (dev <= factor * etol or dev <= room):
             return False
     return True
 
 
-def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
+#: the share of the meshing tolerance by which the pcurves of a part's swept faces may
+#: miss their edges (beyond ``use_tol_factor`` times the edge tolerances) and the part
+#: still be kept in its own parameters (:func:`extract`'s ``mesh_tol``; session 23): the
+#: boundary triangles' budget gives up 1.25 times the measured mismatch
+#: (``meshing._Tessellator._boundary_eps``), 5 % of the tolerance at this share
+KEPT_MISS_SHARE = 0.04
+
+
+def _native_ok(proto, use_tol_factor: float = 10.0, room: float = 0.0) -> bool:
     """True when ``proto`` can be kept in its own parameters (:mod:`ratess.native`,
     session 12) instead of being NurbsConverted: every face a plane, cylinder, cone,
     sphere, torus, B-spline or Bézier surface, or a linear extrusion or a revolution of a
@@ -1946,7 +1961,8 @@ def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
     ``use_tol_factor`` times the edge tolerances (:func:`_uses_meet`): a file whose own
     pcurves there are off (corpus bug32596, up to 0.008 on a 71 mm part) is converted
     as before, NurbsConvert re-projecting them (which a tight tolerance needs: the
-    mismatch counts in every face's bound)."""
+    mismatch counts in every face's bound), unless they miss by ``room`` at most (the
+    meshing tolerance's :data:`KEPT_MISS_SHARE`, when the caller knows it)."""
     from OCP.GeomAbs import GeomAbs_CurveType as C
 
     S = GeomAbs_SurfaceType
@@ -1955,7 +1971,7 @@ def _native_ok(proto, use_tol_factor: float = 10.0) -> bool:
     return _kinds_within(proto, (S.GeomAbs_Plane, S.GeomAbs_Cylinder, S.GeomAbs_Cone, S.GeomAbs_Sphere,
                                  S.GeomAbs_Torus, S.GeomAbs_BSplineSurface, S.GeomAbs_BezierSurface),
                          splines + conics, splines, conics, splines,
-                         lambda face: _uses_meet(face, use_tol_factor))
+                         lambda face: _uses_meet(face, use_tol_factor, room))
 
 
 def _already_spline(proto) -> bool:
@@ -2077,17 +2093,17 @@ def _convert_pieces(pieces: list, workers: int) -> list:
 
 
 def _convert(protos: list, model_problems: list[str], workers: int = 1,
-             use_tol_factor: float = 10.0) -> list[list[_Region]]:
+             use_tol_factor: float = 10.0, room: float = 0.0) -> list[list[_Region]]:
     """NurbsConvert the prototypes (those that are not B-spline already; of a prototype,
     the faces :func:`_faces_to_convert` names): together in one call, or in pieces
     (:func:`_pieces`, :func:`_convert_pieces`) for a larger document; on failure one by
     one.  Per prototype, the converted :class:`_Region` s, none for a prototype left as it
     is (B-spline already, or whose conversion failed: its faces are then converted face
-    by face later)."""
+    by face later).  ``room``: :func:`_native_ok`'s."""
     out: list[list[_Region]] = [[] for _ in protos]
     jobs = []
     for k, p in enumerate(protos):
-        if NATIVE and _native_ok(p, use_tol_factor):
+        if NATIVE and _native_ok(p, use_tol_factor, room):
             continue  # kept in its own parameters: nothing to convert
         pick = _faces_to_convert(p)  # (one pass over the faces: _already_spline of each)
         if pick == []:
@@ -2363,7 +2379,8 @@ _PARALLEL_MIN_FACES = 64
 
 @pausing_collector
 def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.0, *,
-            workers: int | None = None, _team_slot: dict | None = None) -> Extraction:
+            mesh_tol: float | None = None, workers: int | None = None,
+            _team_slot: dict | None = None) -> Extraction:
     """Extract the plain-data :class:`~ratess.brep.Model` of ``doc``.
 
     ``check_rtol``: the deviation accepted between OCC's evaluation of a curve or surface
@@ -2373,6 +2390,13 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     evaluation, 17 parameters) by more than this many times the edge tolerance is recorded
     as a face problem (a file whose tolerances understate its gaps, or a pcurve NurbsConvert
     broke).
+    ``mesh_tol``: the absolute tolerance the model is to be meshed within, when the caller
+    knows it (:func:`ratess.api.convert` passes it).  A part whose swept faces' pcurves
+    miss their edges by more than ``use_tol_factor`` times the edge tolerances is then
+    still kept in its own parameters when they miss by :data:`KEPT_MISS_SHARE` of it at
+    most (session 23); without it, or beyond, the part is NurbsConverted (which
+    re-projects the pcurves).  Either way the mismatch is measured at every boundary
+    sample and counted in the faces' bounds (docs/guarantee.md, (I3)).
     ``workers``: processes for the conversion of a document of several parts, and for
     the faces, curves and pcurves of a large one (:func:`_extract_all`; None:
     every core, on Linux; 1: this process only); the model does not depend on it.
@@ -2385,7 +2409,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     processes."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
-    for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)):
+    for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor), ("mesh_tol", mesh_tol)):
+        if val is None and name == "mesh_tol":
+            continue
         if isinstance(val, bool) or not isinstance(val, float | int) or not (val > 0 and math.isfinite(val)):
             raise InvalidInputError(f"{name} must be a positive finite number, got {val!r}")
     model_problems: list[str] = []
@@ -2403,7 +2429,8 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
             proto_index[key] = len(protos)
             protos.append(part.shape.Located(TopLoc_Location()))
     n_workers = resolve_workers(workers)
-    regions = _convert(protos, model_problems, n_workers, use_tol_factor)
+    room = 0.0 if mesh_tol is None else KEPT_MISS_SHARE * float(mesh_tol)
+    regions = _convert(protos, model_problems, n_workers, use_tol_factor, room)
 
     # the model's numbering: the maps of the original located parts (the converted images
     # have the same structure, so the same order), converted images recorded against them
