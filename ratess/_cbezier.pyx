@@ -61,12 +61,13 @@ cdef inline void _pair(const double[:, :, :, ::1] S, Py_ssize_t p, int n1, int m
 
 
 def surface_points(const double[:, :, :, ::1] S, const long[::1] patch, const double[::1] s,
-                   const double[::1] t, double[:, ::1] out, bint normals):
+                   const double[::1] t, double[:, ::1] out, int mode):
     """Point ``k`` of the patch ``S[patch[k]]`` at its Bézier parameters ``(s[k], t[k])``:
-    ``out[k]`` = the projected point (``normals`` False) or the cross product ``s_u x
-    s_v`` of its projected partials (True; the quotient rule of
-    ``bezier._surface_first_derivs`` on the hodographs' points).  ``S (P, n+1, m+1, 4)``
-    with ``n, m < max_rows()``, positive weights (validated nets); ``out (N, 3)``."""
+    ``out[k]`` = the projected point (``mode`` 0), the cross product ``s_u x s_v`` of
+    its projected partials (1; the quotient rule of ``bezier._surface_first_derivs`` on
+    the hodographs' points), or the point and both partials, ``(s, s_u, s_v)`` in a row
+    of 9 (2; session 23).  ``S (P, n+1, m+1, 4)`` with ``n, m < max_rows()``, positive
+    weights (validated nets); ``out (N, 3)`` (modes 0, 1) or ``(N, 9)`` (mode 2)."""
     cdef Py_ssize_t N = out.shape[0], k, p
     cdef int n1 = <int>S.shape[1], m1 = <int>S.shape[2], c
     cdef double Bu[MAXN]
@@ -90,7 +91,7 @@ def surface_points(const double[:, :, :, ::1] S, const long[::1] patch, const do
             w0 = H[3]
             for c in range(3):
                 P[c] = H[c] / w0
-            if not normals:
+            if mode == 0:
                 for c in range(3):
                     out[k, c] = P[c]
                 continue
@@ -107,6 +108,12 @@ def surface_points(const double[:, :, :, ::1] S, const long[::1] patch, const do
             for c in range(3):
                 su[c] = (Hu[c] - P[c] * Hu[3]) / w0
                 sv[c] = (Hv[c] - P[c] * Hv[3]) / w0
+            if mode == 2:
+                for c in range(3):
+                    out[k, c] = P[c]
+                    out[k, 3 + c] = su[c]
+                    out[k, 6 + c] = sv[c]
+                continue
             out[k, 0] = su[1] * sv[2] - su[2] * sv[1]
             out[k, 1] = su[2] * sv[0] - su[0] * sv[2]
             out[k, 2] = su[0] * sv[1] - su[1] * sv[0]

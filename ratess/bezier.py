@@ -773,9 +773,42 @@ def surface_points_many(nets: np.ndarray, patch: np.ndarray, u: np.ndarray, v: n
         out = np.empty((N, 3))
         _compiled_points(np.ascontiguousarray(nets, dtype=np.float64), np.ascontiguousarray(patch, dtype=np.int64),
                          np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64),
-                         out, bool(normals))
+                         out, 1 if normals else 0)
         return out
     return _surface_points_numpy(nets, patch, u, v, normals=normals)
+
+
+def surface_first_derivs_many(nets, patch: np.ndarray, u: np.ndarray, v: np.ndarray):
+    """Unchecked: ``(s, s_u, s_v)``, each ``(N, 3)``, of point ``k`` of patch
+    ``nets[patch[k]]`` at its Bézier parameters ``(u[k], v[k])`` (anywhere: outside
+    [0, 1] the patch is extrapolated), the projected point and its partials in those
+    parameters.  ``nets (P, n+1, m+1, 4)`` validated (positive weights), or a list of
+    such nets of different shapes; ``patch (N,)`` int, ``u, v (N,)``.  Runs the compiled
+    loop (``ratess._cbezier.surface_points``, mode 2; session 23) on stacked nets when it
+    is built, else :func:`_surface_first_derivs_numpy`; the two agree to rounding
+    (tests/test_compiled_kernels.py)."""
+    N = len(patch)
+    if (_compiled_points is not None and not isinstance(nets, list) and nets.shape[1] <= _COMPILED_ROWS
+            and nets.shape[2] <= _COMPILED_ROWS and nets.shape[3] == 4):
+        out = np.empty((N, 9))
+        _compiled_points(np.ascontiguousarray(nets, dtype=np.float64), np.ascontiguousarray(patch, dtype=np.int64),
+                         np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(v, dtype=np.float64),
+                         out, 2)
+        return out[:, 0:3], out[:, 3:6], out[:, 6:9]
+    return _surface_first_derivs_numpy(nets, patch, u, v)
+
+
+def _surface_first_derivs_numpy(nets, patch: np.ndarray, u: np.ndarray, v: np.ndarray):
+    """:func:`surface_first_derivs_many` patch by patch in numpy (the reference of the
+    compiled loop and its fallback): :func:`_surface_first_derivs` on each patch's
+    points."""
+    patch = np.asarray(patch, dtype=np.int64)
+    out = [np.empty((len(patch), 3)) for _ in range(3)]
+    for pi in np.unique(patch):
+        sel = patch == pi
+        for o, d in zip(out, _surface_first_derivs(nets[int(pi)], u[sel], v[sel])):
+            o[sel] = d
+    return tuple(out)
 
 
 def _surface_points_numpy(nets: np.ndarray, patch: np.ndarray, u: np.ndarray, v: np.ndarray, *,

@@ -34,7 +34,7 @@ import numpy as np
 
 from . import domain, repair
 from .parallel import Team, fork_map, pausing_collector, resolve_workers
-from .bezier import _decasteljau_split, _surface_points_numpy, _surface_restrict_many, _uclip, surface_derivs, surface_points_many, surface_restrict
+from .bezier import _decasteljau_split, _surface_points_numpy, _surface_restrict_many, _uclip, surface_derivs, surface_first_derivs_many, surface_points_many, surface_restrict
 from .brep import Face, Model, to_local
 from .instances import find_copies, place_points, reduce_model, reserve, rounding_allowance
 from .edges import (
@@ -2498,7 +2498,21 @@ class _Tessellator:
     @staticmethod
     def surface_derivs_face(plan: _FacePlan, uv: np.ndarray):
         """``(S, S_u, S_v)``, each ``(N, 3)``, in face parameters at ``uv (N, 2)``, each
-        point on the patch of its cell (extrapolated just outside it)."""
+        point on the patch of its cell (extrapolated just outside it): one call over the
+        plan's patch table (:func:`ratess.bezier.surface_first_derivs_many`; session 23:
+        a loop over the cells' patches, with the second partials, had taken 0.15 s of
+        the boundary projections on corpus bug32596 at 1e-3)."""
+        nets, u0, u1, v0, v1 = _patch_table(plan)
+        patch, has = plan.cells(uv)
+        patch = np.where(has, patch, 0)
+        lu, lv = u1[patch] - u0[patch], v1[patch] - v0[patch]
+        S, Su, Sv = surface_first_derivs_many(nets, patch, (uv[:, 0] - u0[patch]) / lu, (uv[:, 1] - v0[patch]) / lv)
+        return S, Su / lu[:, None], Sv / lv[:, None]
+
+    @staticmethod
+    def _surface_derivs_face_reference(plan: _FacePlan, uv: np.ndarray):
+        """:meth:`surface_derivs_face` patch by patch with :func:`ratess.bezier.surface_derivs`
+        (as first written; the tests' reference)."""
         patch, has = plan.cells(uv)
         patch = np.where(has, patch, 0)
         S = np.empty((len(uv), 3))

@@ -424,6 +424,65 @@ def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside)
         np.testing.assert_array_equal(a, exact)
 
 
+@needs_bezier_kernel
+@given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), P=st.integers(1, 6),
+       N=st.integers(1, 80), outside=st.booleans())
+def test_compiled_first_derivatives_equal_numpy(seed, n, m, P, N, outside):
+    """The compiled loop's first-derivative mode (session 23) gives
+    bezier._surface_first_derivs_numpy's points and partials bit for bit (the same
+    operations as the normals), and both are surface_derivs' first three rows to
+    rounding; nets of different shapes (a list) take the numpy path, patch by patch."""
+    rng = np.random.default_rng(seed)
+    nets = rng.normal(size=(P, n + 1, m + 1, 4)) * 10.0 ** rng.uniform(-3, 3)
+    nets[..., 3] = rng.uniform(0.2, 3.0, size=(P, n + 1, m + 1))
+    nets[..., :3] *= nets[..., 3:]
+    patch = rng.integers(0, P, N)
+    lo, hi = (-0.05, 1.05) if outside else (0.0, 1.0)
+    u, v = rng.uniform(lo, hi, N), rng.uniform(lo, hi, N)
+    got = BZ.surface_first_derivs_many(nets, patch, u, v)
+    ref = BZ._surface_first_derivs_numpy(nets, patch, u, v)
+    for a, b in zip(got, ref):
+        assert a.shape == (N, 3) and np.array_equal(a, b)
+    full = np.stack([BZ.surface_derivs(nets[p], np.array([x]), np.array([y]))[:3, 0]
+                     for p, x, y in zip(patch, u, v)], axis=1)
+    for a, b in zip(got, full):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12 * float(np.abs(b).max()))
+    mixed = [nets[0], np.concatenate([nets[0], nets[0][-1:]], axis=0)]  # (n+1) and (n+2) rows
+    k = rng.integers(0, 2, N)
+    for a, b in zip(BZ.surface_first_derivs_many(mixed, k, u, v), BZ._surface_first_derivs_numpy(mixed, k, u, v)):
+        assert np.array_equal(a, b)
+
+
+def test_face_derivatives_in_one_call_equal_the_patch_loop(corpus_dir, samples_dir):
+    """``_Tessellator.surface_derivs_face`` (the boundary projections' derivatives: one
+    call over the plan's patch table, session 23) gives what the loop over the cells'
+    patches with ``surface_derivs`` gave, to rounding, at points spread over each face's
+    parameter box and just outside it (B-spline faces of many cells, a freeform face,
+    analytic faces kept in their own parameters)."""
+    from ratess.meshing import _Tessellator, plan
+    from ratess.occ.read import load
+    from ratess.occ.topology import extract
+
+    rng = np.random.default_rng(5)
+    n = 0
+    for path in (corpus_dir / "occt" / "bug32596_abc_0_13.step", samples_dir / "freeform.step",
+                 samples_dir / "bracket.step"):
+        model = extract(load(str(path)), workers=1).model
+        for pl in plan(model, 0.5):
+            if not pl.ok:
+                continue
+            u0, u1, v0, v1 = pl.face.uv_bounds
+            du, dv = 0.01 * (u1 - u0), 0.01 * (v1 - v0)
+            uv = np.column_stack([rng.uniform(u0 - du, u1 + du, 40), rng.uniform(v0 - dv, v1 + dv, 40)])
+            got = _Tessellator.surface_derivs_face(pl, uv)
+            ref = _Tessellator._surface_derivs_face_reference(pl, uv)
+            for a, b in zip(got, ref):
+                scale = float(np.abs(b).max()) + 1.0
+                np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-11 * scale)
+            n += 1
+    assert n > 100
+
+
 def _curve3d(rng, P: int, degrees: list[int], circle: bool):
     """A random continuous 3D piecewise rational curve (:func:`_pcurve`), or with
     ``circle`` a full circle of radius up to 1e3 in ``P`` exact rational quadratic arcs
