@@ -400,6 +400,19 @@ def test_compiled_bernstein_equals_numpy(seed, n, T, strided):
     np.testing.assert_allclose(got.sum(axis=1), 1.0, rtol=0, atol=1e-12 * (n + 1))
 
 
+def _random_points_on_patches(seed, n, m, P, N, outside):
+    """``(rng, nets (P, n+1, m+1, 4), patch (N,), u (N,), v (N,))``: random rational nets
+    (weights 0.2-3, coordinates scaled by 1e-3 to 1e3) and parameters in [0, 1], or with
+    ``outside`` in [-0.05, 1.05]."""
+    rng = np.random.default_rng(seed)
+    nets = rng.normal(size=(P, n + 1, m + 1, 4)) * 10.0 ** rng.uniform(-3, 3)
+    nets[..., 3] = rng.uniform(0.2, 3.0, size=(P, n + 1, m + 1))
+    nets[..., :3] *= nets[..., 3:]
+    patch = rng.integers(0, P, N)
+    lo, hi = (-0.05, 1.05) if outside else (0.0, 1.0)
+    return rng, nets, patch, rng.uniform(lo, hi, N), rng.uniform(lo, hi, N)
+
+
 @needs_bezier_kernel
 @given(seed=st.integers(0, 10_000), n=st.integers(0, 7), m=st.integers(0, 7), P=st.integers(1, 6),
        N=st.integers(1, 80), normals=st.booleans(), outside=st.booleans())
@@ -408,13 +421,7 @@ def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside)
     points and normal cross products bit for bit: the same Bernstein recursion, the
     same two contractions in einsum's order, the same quotient rule (degrees 0-7,
     parameters inside and, extrapolated, just outside [0, 1])."""
-    rng = np.random.default_rng(seed)
-    nets = rng.normal(size=(P, n + 1, m + 1, 4)) * 10.0 ** rng.uniform(-3, 3)
-    nets[..., 3] = rng.uniform(0.2, 3.0, size=(P, n + 1, m + 1))
-    nets[..., :3] *= nets[..., 3:]
-    patch = rng.integers(0, P, N)
-    lo, hi = (-0.05, 1.05) if outside else (0.0, 1.0)
-    u, v = rng.uniform(lo, hi, N), rng.uniform(lo, hi, N)
+    rng, nets, patch, u, v = _random_points_on_patches(seed, n, m, P, N, outside)
     a = BZ.surface_points_many(nets, patch, u, v, normals=normals)
     b = BZ._surface_points_numpy(nets, patch, u, v, normals=normals)
     assert np.array_equal(a, b)
@@ -432,13 +439,7 @@ def test_compiled_first_derivatives_equal_numpy(seed, n, m, P, N, outside):
     bezier._surface_first_derivs_numpy's points and partials bit for bit (the same
     operations as the normals), and both are surface_derivs' first three rows to
     rounding; nets of different shapes (a list) take the numpy path, patch by patch."""
-    rng = np.random.default_rng(seed)
-    nets = rng.normal(size=(P, n + 1, m + 1, 4)) * 10.0 ** rng.uniform(-3, 3)
-    nets[..., 3] = rng.uniform(0.2, 3.0, size=(P, n + 1, m + 1))
-    nets[..., :3] *= nets[..., 3:]
-    patch = rng.integers(0, P, N)
-    lo, hi = (-0.05, 1.05) if outside else (0.0, 1.0)
-    u, v = rng.uniform(lo, hi, N), rng.uniform(lo, hi, N)
+    rng, nets, patch, u, v = _random_points_on_patches(seed, n, m, P, N, outside)
     got = BZ.surface_first_derivs_many(nets, patch, u, v)
     ref = BZ._surface_first_derivs_numpy(nets, patch, u, v)
     for a, b in zip(got, ref):
