@@ -421,7 +421,7 @@ def test_compiled_surface_points_equal_numpy(seed, n, m, P, N, normals, outside)
     points and normal cross products bit for bit: the same Bernstein recursion, the
     same two contractions in einsum's order, the same quotient rule (degrees 0-7,
     parameters inside and, extrapolated, just outside [0, 1])."""
-    rng, nets, patch, u, v = _random_points_on_patches(seed, n, m, P, N, outside)
+    _, nets, patch, u, v = _random_points_on_patches(seed, n, m, P, N, outside)
     a = BZ.surface_points_many(nets, patch, u, v, normals=normals)
     b = BZ._surface_points_numpy(nets, patch, u, v, normals=normals)
     assert np.array_equal(a, b)
