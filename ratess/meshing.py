@@ -2278,6 +2278,18 @@ def _patch_table(plan: _FacePlan):
     return table
 
 
+def _table_params(plan: _FacePlan, uv: np.ndarray):
+    """``(nets, patch, s, t, lu, lv)``: the plan's patch table's nets (:func:`_patch_table`),
+    the patch of each point's cell of ``uv (N, 2)`` (face parameters), the point's Bézier
+    parameters ``s, t (N,)`` in that patch (not clipped) and the patch's parameter lengths
+    ``lu, lv (N,)``."""
+    nets, u0, u1, v0, v1 = _patch_table(plan)
+    patch, has = plan.cells(uv)
+    patch = np.where(has, patch, 0)
+    lu, lv = u1[patch] - u0[patch], v1[patch] - v0[patch]
+    return nets, patch, (uv[:, 0] - u0[patch]) / lu, (uv[:, 1] - v0[patch]) / lv, lu, lv
+
+
 class _Tessellator:
     progress: Callable[[int, int], None] | None = None  # see tessellate()
 
@@ -2502,11 +2514,8 @@ class _Tessellator:
         plan's patch table (:func:`ratess.bezier.surface_first_derivs_many`; session 23:
         a loop over the cells' patches, with the second partials, had taken 0.15 s of
         the boundary projections on corpus bug32596 at 1e-3)."""
-        nets, u0, u1, v0, v1 = _patch_table(plan)
-        patch, has = plan.cells(uv)
-        patch = np.where(has, patch, 0)
-        lu, lv = u1[patch] - u0[patch], v1[patch] - v0[patch]
-        S, Su, Sv = surface_first_derivs_many(nets, patch, (uv[:, 0] - u0[patch]) / lu, (uv[:, 1] - v0[patch]) / lv)
+        nets, patch, s_, t_, lu, lv = _table_params(plan, uv)
+        S, Su, Sv = surface_first_derivs_many(nets, patch, s_, t_)
         return S, Su / lu[:, None], Sv / lv[:, None]
 
     @staticmethod
@@ -2545,11 +2554,7 @@ class _Tessellator:
         :meth:`surface_normals`, in each cell's patch at its Bézier parameters:
         :func:`ratess.bezier.surface_points_many` on the stacked nets, or its numpy
         reference patch by patch where the nets differ in shape (:func:`_patch_table`)."""
-        nets, u0, u1, v0, v1 = _patch_table(plan)
-        patch, has = plan.cells(uv)
-        patch = np.where(has, patch, 0)
-        s_ = (uv[:, 0] - u0[patch]) / (u1[patch] - u0[patch])
-        t_ = (uv[:, 1] - v0[patch]) / (v1[patch] - v0[patch])
+        nets, patch, s_, t_, _, _ = _table_params(plan, uv)
         if clip:
             s_, t_ = _uclip(s_, 0.0, 1.0), _uclip(t_, 0.0, 1.0)
         if isinstance(nets, list):

@@ -2409,9 +2409,9 @@ def extract(doc: Document, check_rtol: float = 1e-9, use_tol_factor: float = 10.
     processes."""
     if not isinstance(doc, Document):
         raise InvalidInputError(f"extract() needs a ratess.occ.read.Document, not {type(doc).__name__}")
-    for name, val in (("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor), ("mesh_tol", mesh_tol)):
-        if val is None and name == "mesh_tol":
-            continue
+    given = [("check_rtol", check_rtol), ("use_tol_factor", use_tol_factor)]
+    given += [("mesh_tol", mesh_tol)] if mesh_tol is not None else []  # (None: not known)
+    for name, val in given:
         if isinstance(val, bool) or not isinstance(val, float | int) or not (val > 0 and math.isfinite(val)):
             raise InvalidInputError(f"{name} must be a positive finite number, got {val!r}")
     model_problems: list[str] = []
