@@ -785,7 +785,7 @@ def surface_first_derivs_many(nets, patch: np.ndarray, u: np.ndarray, v: np.ndar
     parameters.  ``nets (P, n+1, m+1, 4)`` validated (positive weights), or a list of
     such nets of different shapes; ``patch (N,)`` int, ``u, v (N,)``.  Runs the compiled
     loop (``ratess._cbezier.surface_points``, mode 2; session 23) on stacked nets when it
-    is built, else :func:`_surface_first_derivs_numpy`; the two agree to rounding
+    is built, else :func:`_surface_first_derivs_numpy`; the two agree bit for bit
     (tests/test_compiled_kernels.py)."""
     N = len(patch)
     if (_compiled_points is not None and not isinstance(nets, list) and nets.shape[1] <= _COMPILED_ROWS
