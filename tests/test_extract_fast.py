@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 OCP = pytest.importorskip("OCP")
 
@@ -85,8 +87,8 @@ def _ref_use_deviation(edge, face, surface, c2d, n=17, ends_only=False):
     return worst, tol
 
 
-def _ref_check_patches(surface, patches):
-    s = np.array([0.0, 0.5, 1.0, 0.25, 0.75])
+def _ref_check_patches(surface, patches, affine=False):
+    s = np.array([0.0, 1.0]) if affine else np.array([0.0, 0.5, 1.0, 0.25, 0.75])
     uu, vv = np.meshgrid(s, s, indexing="ij")
     uu, vv = uu.ravel(), vv.ravel()
     worst = 0.0
@@ -309,6 +311,33 @@ def test_check_patches_matches_reference(recorded):
         assert out == _ref_check_patches(*a, **k)
 
 
+def test_plane_patches_deviate_most_at_their_corners(recorded):
+    """A plane's patch is checked at its 4 corners only (session 25): their value is the
+    largest of the 25 points checked before, to rounding, on every plane face of the
+    samples (the difference of two affine maps is affine, so its norm is largest at a
+    corner); and a patch that is not the plane's (a corner moved off it, or the net made
+    curved in its middle only, which the corners cannot see and an affine net cannot
+    have) is caught, or is not a net of the form the corners path takes."""
+    from OCP.Geom import Geom_Plane
+
+    rec, _ = recorded
+    n = 0
+    for a, k, out in rec["_check_patches"]:
+        if not k.get("affine"):
+            continue
+        surface, patches = a
+        assert isinstance(topo._unwrap_surface(surface), Geom_Plane)
+        size = max(1.0, max(float(np.abs(p.net[..., :-1]).max()) for p in patches))
+        assert _ref_check_patches(surface, patches) <= out + 1e-13 * size
+        for p in patches:
+            assert p.net.shape == (2, 2, 4) and (p.net[..., -1] == 1.0).all()
+        moved = [dataclasses.replace(patches[0], net=patches[0].net.copy())]
+        moved[0].net[1, 1, :3] += 1e-3 * size
+        assert topo._check_patches(surface, moved, affine=True) >= 0.9e-3 * size
+        n += 1
+    assert n >= 10  # bracket's and assembly's planes
+
+
 def test_check_patches_invalid_net_raises_as_before():
     from OCP.Geom import Geom_Plane
     from OCP.gp import gp_Ax3
@@ -528,6 +557,62 @@ def test_check_pieces_evaluates_repeated_parameters_once(recorded):
             size = max(1.0, max(float(np.abs(p.net[:, :-1] / p.net[:, -1:]).max()) for p in pc.pieces))
             assert abs(got - want) <= 1e-13 * size
     assert n_repeats > 10 and calls["asked"] == calls["all"] - n_repeats
+
+
+def test_lines_need_no_sampled_check(recorded):
+    """The pieces of a line are not checked at sample parameters (session 25,
+    ``topology._exact_line``): on every line of the samples the check that was skipped
+    stays within its tolerance, by rounding only (1e-15 of the line's size)."""
+    rec, _ = recorded
+    n = 0
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        for (curve, first, last, tol), got in zip(jobs, out):
+            pc, problems, base = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            if not topo._exact_line(base, dim):
+                continue
+            assert got[1] == [] and len(pc.pieces) == 1 and pc.pieces[0].net.shape == (2, dim + 1)
+            size = max(1.0, float(np.abs(pc.pieces[0].net[:, :-1]).max()))
+            err = _ref_check_curve(curve, pc, first, last, dim, tol)
+            assert err <= tol and err <= 1e-15 * size * 8
+            n += 1
+    assert n > 50
+
+
+@given(dim=st.sampled_from([2, 3]), data=st.data())
+def test_line_pieces_are_occs_lines(dim, data):
+    """Since a line's pieces are not checked against OCC at extraction (session 25), the
+    pieces themselves are tested here: at 41 parameters over the range they are OCC's
+    points to rounding, for lines anywhere up to 1e6 from the origin, with any direction
+    and any range; a piece built with its ends swapped or its parameter shifted (the
+    mistakes the skipped check was there for) fails the same comparison."""
+    from OCP.Geom import Geom_Line, Geom_TrimmedCurve
+    from OCP.Geom2d import Geom2d_Line, Geom2d_TrimmedCurve
+    from OCP.gp import gp_Dir, gp_Dir2d, gp_Pnt2d
+
+    coord = st.floats(-1e6, 1e6, allow_nan=False)
+    loc = [data.draw(coord) for _ in range(dim)]
+    direction = data.draw(st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=dim, max_size=dim)
+                          .filter(lambda d: float(np.hypot.reduce(d)) > 1e-3))
+    first = data.draw(st.floats(-1e4, 1e4, allow_nan=False))
+    length = data.draw(st.floats(1e-3, 1e4, allow_nan=False))
+    last = first + length
+    if dim == 3:
+        line = Geom_Line(gp_Pnt(*loc), gp_Dir(*direction))
+        curve = Geom_TrimmedCurve(line, first, last) if data.draw(st.booleans()) else line
+    else:
+        line = Geom2d_Line(gp_Pnt2d(*loc), gp_Dir2d(*direction))
+        curve = Geom2d_TrimmedCurve(line, first, last) if data.draw(st.booleans()) else line
+    pc, problems = topo.curve_to_pieces(curve, first, last, dim, 1e-9, 1e-9)
+    assert problems == [] and len(pc.pieces) == 1 and pc.t_range == (first, last)
+    t = np.linspace(first, last, 41)
+    occ = np.array([curve.Value(float(x)).Coord() for x in t])
+    scale = max(1.0, float(np.abs(occ).max()))
+    assert np.abs(topo._eval_pieces(pc, t) - occ).max() <= 1e-14 * scale
+    p = pc.pieces[0]
+    swapped = PiecewiseCurve([BezierCurvePiece(p.t0, p.t1, p.net[::-1].copy())], [])
+    shifted = PiecewiseCurve([BezierCurvePiece(p.t0 + 0.01 * length, p.t1 + 0.01 * length, p.net)], [])
+    for bad in (swapped, shifted):
+        assert np.abs(topo._eval_pieces(bad, t) - occ).max() > 1e-3 * length
 
 
 def test_curves_to_pieces_matches_curve_to_pieces(recorded):

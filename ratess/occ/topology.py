@@ -680,15 +680,33 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
     ``[first, last]`` to a :class:`PiecewiseCurve` in the same parameter.
 
     ``tol`` is the largest accepted deviation between OCC's evaluation and the pieces
-    (checked at sample parameters); ``ptol`` a parametric tolerance. Returns
+    (checked at sample parameters, except on a line, whose piece is exact by
+    construction: :func:`_exact_line`); ``ptol`` a parametric tolerance. Returns
     ``(PiecewiseCurve | None, problems)``; never raises for geometric trouble."""
     pc, problems, base = _pieces_unchecked(curve, first, last, dim, ptol)
     if pc is None:
         return None, problems
+    if _exact_line(base, dim):
+        return pc, problems
     err = _check_curve(curve, pc, first, last, dim, tol)
     if not err <= tol:
         problems.append(_check_message(base, err, tol))
     return pc, problems
+
+
+def _exact_line(base, dim: int) -> bool:
+    """Whether the unwrapped curve ``base`` is a line, whose piece needs no sampled check.
+
+    Its piece (:func:`_line_piece`) holds OCC's own points at ``first`` and ``last``
+    with unit weights, so it is ``a + s (b - a)``, ``s = (t - first) / (last - first)``,
+    and evaluates to ``a`` and ``b`` exactly at the two ends (Bernstein rows ``(1, 0)`` and
+    ``(0, 1)``).  OCC's line is ``loc + t dir``.  Both are affine in ``t``, so their
+    difference is affine and zero at both ends, hence zero over the whole range: what
+    :func:`_check_curve` measured at its 12 parameters was the rounding of the two
+    evaluations (at most 2.9e-11 on the 10,897 lines of the 11 medium benchmark rows,
+    1.2e-13 for the lines in (u, v); session 25).  ``tests/test_occ_topology.py`` checks
+    the pieces against OCC's points on random lines."""
+    return isinstance(base, Geom_Line if dim == 3 else Geom2d_Line)
 
 
 def _check_message(base, err: float, tol: float) -> str:
@@ -709,15 +727,15 @@ def _curves_to_pieces(jobs, dim: int, ptol: float) -> list:
             conv.append(_pieces_unchecked(curve, first, last, dim, ptol))
         except Exception:
             conv.append(None)
-    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None]
+    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None and not _exact_line(c[2], dim)]
     try:
         errs = _check_curves([(jobs[k][0], conv[k][0], jobs[k][1], jobs[k][2]) for k in todo], dim)
     except Exception:
         return [None] * len(jobs)
     out: list = [None] * len(jobs)
     for k, c in enumerate(conv):
-        if c is not None and c[0] is None:
-            out[k] = (None, c[1])
+        if c is not None and (c[0] is None or _exact_line(c[2], dim)):
+            out[k] = (c[0], c[1])
     for k, err in zip(todo, errs):
         pc, problems, base = conv[k]
         tol = jobs[k][3]
@@ -982,16 +1000,22 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
 _PATCH_UU, _PATCH_VV = (
     g.ravel() for g in np.meshgrid(*([np.array([0.0, 0.5, 1.0, 0.25, 0.75])] * 2), indexing="ij")
 )  # (25,) each: the local sample parameters of _check_patches
+_CORNER_UU, _CORNER_VV = np.array([0.0, 1.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0, 1.0])  # its corners
 
 
-def _check_patches(surface, patches: list[Patch]) -> float:
-    """Max distance between OCC's surface and the patches at 25 local parameters each.
+def _check_patches(surface, patches: list[Patch], affine: bool = False) -> float:
+    """Max distance between OCC's surface and the patches at 25 local parameters each,
+    or at the 4 corners of each patch when ``affine``: a plane and its patch of degree
+    (1, 1) with unit weights (:func:`_native_surface`: the bilinear net of four points of
+    the affine map, which is that map) are both affine in ``(u, v)``, so their distance
+    is a convex function whose maximum over the patch is at a corner (session 25; the
+    same argument as for the edge-use deviations of straight edges, session 14).
 
     A valid net (3-D float64, finite, positive weights: what ``bezier.surface_eval``
     accepts) is evaluated with the products of ``bezier._eval_pairs`` on the Bernstein
     rows of the fixed parameters, computed once per degree; any other goes through
     ``surface_eval`` (which raises on it, as before)."""
-    uu, vv = _PATCH_UU, _PATCH_VV
+    uu, vv = (_CORNER_UU, _CORNER_VV) if affine else (_PATCH_UU, _PATCH_VV)
     rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     value = surface.Value
     worst = 0.0
@@ -1493,7 +1517,7 @@ def _extract_face(
         if kept is not None:
             patches, uk, vk, uc, vc, face.conversion_error = kept
             face.native = face.surface_type != "plane"
-            err = _check_patches(surface, patches)
+            err = _check_patches(surface, patches, affine=isinstance(base, Geom_Plane))
             probs = [] if err <= tol + face.conversion_error else [
                 f"surface patches deviate from OCC's surface by {err:.3g} at equal parameters "
                 f"(accepted {tol:.3g} plus the bound {face.conversion_error:.3g})"]
