@@ -567,7 +567,7 @@ def test_lines_need_no_sampled_check(recorded):
     n = 0
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
         for (curve, first, last, tol), got in zip(jobs, out):
-            pc, problems, base = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            pc, _, base = topo._pieces_unchecked(curve, first, last, dim, ptol)
             if not topo._exact_line(base, dim):
                 continue
             assert got[1] == [] and len(pc.pieces) == 1 and pc.pieces[0].net.shape == (2, dim + 1)
