@@ -704,7 +704,7 @@ def _exact_line(base, dim: int) -> bool:
     difference is affine and zero at both ends, hence zero over the whole range: what
     :func:`_check_curve` measured at its 12 parameters was the rounding of the two
     evaluations (at most 2.9e-11 on the 10,897 lines of the 11 medium benchmark rows,
-    1.2e-13 for the lines in (u, v); session 25).  ``tests/test_occ_topology.py`` checks
+    1.2e-13 for the lines in (u, v); session 25).  ``tests/test_extract_fast.py`` checks
     the pieces against OCC's points on random lines."""
     return isinstance(base, Geom_Line if dim == 3 else Geom2d_Line)
 
