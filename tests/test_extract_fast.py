@@ -315,9 +315,9 @@ def test_plane_patches_deviate_most_at_their_corners(recorded):
     """A plane's patch is checked at its 4 corners only (session 25): their value is the
     largest of the 25 points checked before, to rounding, on every plane face of the
     samples (the difference of two affine maps is affine, so its norm is largest at a
-    corner); and a patch that is not the plane's (a corner moved off it, or the net made
-    curved in its middle only, which the corners cannot see and an affine net cannot
-    have) is caught, or is not a net of the form the corners path takes."""
+    corner); every such patch is of degree (1, 1) with unit weights, so it cannot bend
+    between its corners where they would not see it; and a patch with a corner moved
+    off the plane is caught."""
     from OCP.Geom import Geom_Plane
 
     rec, _ = recorded
@@ -562,7 +562,7 @@ def test_check_pieces_evaluates_repeated_parameters_once(recorded):
 def test_lines_need_no_sampled_check(recorded):
     """The pieces of a line are not checked at sample parameters (session 25,
     ``topology._exact_line``): on every line of the samples the check that was skipped
-    stays within its tolerance, by rounding only (1e-15 of the line's size)."""
+    stays within its tolerance, by rounding only (8e-15 of the line's size)."""
     rec, _ = recorded
     n = 0
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
