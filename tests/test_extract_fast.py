@@ -121,6 +121,18 @@ def _ref_knot_continuity(bs, breaks, ptol):
     return [deg - mults[k] if abs(knots[k] - b) <= ptol else deg for b, k in zip(inner, nearest.tolist())]
 
 
+def _ref_bezier_arcs(bs, dim):
+    """OCC's own converter, arc by arc (the code before session 26): the nets and knots."""
+    from OCP.collections import Array1_double
+    from OCP.Geom2dConvert import Geom2dConvert_BSplineCurveToBezierCurve
+    from OCP.GeomConvert import GeomConvert_BSplineCurveToBezierCurve
+
+    conv = (GeomConvert_BSplineCurveToBezierCurve if dim == 3 else Geom2dConvert_BSplineCurveToBezierCurve)(bs)
+    arr = Array1_double(1, conv.NbArcs() + 1)
+    conv.Knots(arr)
+    return _ref_curve_nets(conv, dim), [arr.Value(i) for i in range(1, conv.NbArcs() + 2)], conv
+
+
 def _ref_curve_nets(conv, dim):
     nets = []
     for k in range(1, conv.NbArcs() + 1):
@@ -170,7 +182,7 @@ def _ref_analytic_radius(adaptor):
 
 
 NAMES = ["_curves_to_pieces", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
-         "_bezier_nets_2d", "_bezier_nets_3d", "_bezier_surface_net"]
+         "_bezier_arcs", "_bezier_surface_net"]
 
 
 @pytest.fixture(scope="module")
@@ -364,13 +376,17 @@ def test_multiplicities_and_continuity_match_reference(recorded):
 
 def test_nets_match_reference(recorded):
     rec, _ = recorded
-    for dim, name in ((2, "_bezier_nets_2d"), (3, "_bezier_nets_3d")):
+    for dim in (2, 3):
         rational = plain = 0
-        for a, k, out in rec[name]:
-            ref = _ref_curve_nets(a[0], dim)
-            assert len(out) == len(ref) and all(np.array_equal(x, y) for x, y in zip(out, ref))
-            for i in range(1, a[0].NbArcs() + 1):
-                if a[0].Arc(i).IsRational():
+        for a, k, out in rec["_bezier_arcs"]:
+            if a[1] != dim:
+                continue
+            ref_nets, ref_knots, conv = _ref_bezier_arcs(*a)
+            nets, knots = out
+            assert knots == ref_knots
+            assert len(nets) == len(ref_nets) and all(np.array_equal(x, y) for x, y in zip(nets, ref_nets))
+            for i in range(1, conv.NbArcs() + 1):
+                if conv.Arc(i).IsRational():
                     rational += 1
                 else:
                     plain += 1
@@ -577,6 +593,75 @@ def test_lines_need_no_sampled_check(recorded):
             n += 1
     assert n > 50
 
+
+
+def _random_bspline(data, dim):
+    """A B-spline curve drawn by hypothesis: degree 1-5, up to 6 inner knots of any
+    multiplicity up to the degree, plain or rational (random weights, or weights equal
+    but on a few poles, so that some arcs are rational and others not), clamped or
+    periodic; None where OCC refuses the data."""
+    from OCP.collections import Array1_double, Array1_gp_Pnt, Array1_gp_Pnt2d, Array1_int
+    from OCP.Geom import Geom_BSplineCurve
+    from OCP.Geom2d import Geom2d_BSplineCurve
+    from OCP.gp import gp_Pnt2d
+    from OCP.Standard import Standard_Failure
+
+    d = data.draw(st.integers(1, 5), label="degree")
+    inner = data.draw(st.lists(st.integers(1, d), max_size=6), label="inner multiplicities")
+    periodic = data.draw(st.booleans(), label="periodic")
+    steps = data.draw(st.lists(st.floats(0.01, 10.0), min_size=len(inner) + 1, max_size=len(inner) + 1))
+    knots = list(np.cumsum([data.draw(st.floats(-100.0, 100.0))] + steps))
+    if periodic:
+        end = data.draw(st.integers(1, d), label="end multiplicity")
+        mults = [end, *inner, end]
+        n = sum(mults) - end
+    else:
+        mults = [d + 1, *inner, d + 1]
+        n = sum(mults) - d - 1
+    if n < 2 or (periodic and n <= d):
+        return None
+    coord = st.floats(-1e3, 1e3, allow_nan=False)
+    poles = [[data.draw(coord) for _ in range(dim)] for _ in range(n)]
+    kind = data.draw(st.sampled_from(["plain", "random", "mostly equal"]), label="weights")
+    if kind == "random":
+        weights = [data.draw(st.floats(0.1, 10.0)) for _ in range(n)]
+    else:
+        weights = [2.5] * n
+        for i in data.draw(st.lists(st.integers(0, n - 1), max_size=2)):
+            weights[i] = data.draw(st.floats(0.1, 10.0))
+    P = (Array1_gp_Pnt if dim == 3 else Array1_gp_Pnt2d)(1, n)
+    for i, c in enumerate(poles, 1):
+        P.SetValue(i, gp_Pnt(*c) if dim == 3 else gp_Pnt2d(*c))
+    K, M, W = Array1_double(1, len(knots)), Array1_int(1, len(knots)), Array1_double(1, n)
+    for i, (k, m) in enumerate(zip(knots, mults), 1):
+        K.SetValue(i, float(k))
+        M.SetValue(i, m)
+    for i, w in enumerate(weights, 1):
+        W.SetValue(i, w)
+    cls = Geom_BSplineCurve if dim == 3 else Geom2d_BSplineCurve
+    try:
+        return cls(P, K, M, d, periodic) if kind == "plain" else cls(P, W, K, M, d, periodic)
+    except Standard_Failure:
+        return None
+
+
+@given(dim=st.sampled_from([2, 3]), data=st.data())
+def test_bezier_arcs_are_occs_converter(dim, data):
+    """:func:`topology._bezier_arcs` (session 26: OCC's converter's steps on one copy, its
+    poles read once) gives the nets and knots of OCC's converter arc by arc, bit for bit,
+    on random B-spline curves: any degree up to 5, inner knots of any multiplicity,
+    periodic or not, plain, rational, or rational with arcs of equal weights (which the
+    converter's Bézier arcs make non-rational)."""
+    from hypothesis import assume
+
+    bs = _random_bspline(data, dim)
+    assume(bs is not None)
+    nets, knots = topo._bezier_arcs(bs, dim)
+    ref_nets, ref_knots, _ = _ref_bezier_arcs(bs, dim)
+    assert knots == ref_knots
+    assert len(nets) == len(ref_nets)
+    for a, b in zip(nets, ref_nets):
+        assert a.shape == b.shape and np.array_equal(a, b)
 
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_line_pieces_are_occs_lines(dim, data):

@@ -76,14 +76,14 @@ from OCP.Geom2d import (
     Geom2d_Line,
     Geom2d_TrimmedCurve,
 )
-from OCP.Geom2dConvert import Geom2dConvert, Geom2dConvert_BSplineCurveToBezierCurve
+from OCP.Geom2dConvert import Geom2dConvert
 from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
 from OCP.GeomConvert import (
     GeomConvert,
-    GeomConvert_BSplineCurveToBezierCurve,
     GeomConvert_BSplineSurfaceToBezierSurface,
 )
+from OCP.gp import gp
 from OCP.TopAbs import (
     TopAbs_EDGE,
     TopAbs_FACE,
@@ -215,30 +215,57 @@ def _spline_basis(swept) -> bool:
 # --------------------------------------------------------------------------- curves
 
 
-def _bezier_nets_3d(conv: GeomConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
-    return _bezier_nets(conv, 4)
+#: ``gp::Resolution()``: two weights of a Bézier arc closer than this are equal (the arc
+#: is then not rational; ``Geom_BezierCurve``'s own test)
+_WEIGHT_RESOLUTION = gp.Resolution_s()
 
 
-def _bezier_nets_2d(conv: Geom2dConvert_BSplineCurveToBezierCurve) -> list[np.ndarray]:
-    return _bezier_nets(conv, 3)
+def _bezier_arcs(bs, dim: int) -> tuple[list[np.ndarray], list[float]]:
+    """The Bézier arcs of the B-spline curve ``bs`` (``dim`` 3 or 2) as OCC's converter
+    (``GeomConvert_BSplineCurveToBezierCurve``, ``Geom2dConvert_...``) makes them, bit for
+    bit: ``(nets, knots)``, each net ``(degree+1, dim+1)`` homogeneous, each pole
+    ``(w x, w y[, w z], w)``, and the arcs' ends ``(arcs + 1,)``.
 
-
-def _bezier_nets(conv, width: int) -> list[np.ndarray]:
-    """The homogeneous nets ``(n+1, width)`` of the Bézier arcs of ``conv`` (a 3D or 2D
-    converter: ``width`` 4 or 3), each pole ``(w x, w y[, w z], w)``."""
-    rows, counts = [], []
-    for k in range(1, conv.NbArcs() + 1):
-        arc = conv.Arc(k)
-        pole = arc.Pole
-        idx = range(1, arc.NbPoles() + 1)
-        if arc.IsRational():
-            weight = arc.Weight
-            rows += [(*[x * w for x in c], w)  # (double products, as np.multiply's)
-                     for c, w in zip([pole(i).Coord() for i in idx], [weight(i) for i in idx])]
-        else:  # every weight is 1.0: x * 1.0 is x
-            rows += [(*pole(i).Coord(), 1.0) for i in idx]
-        counts.append(len(idx))
-    return _row_blocks(rows, counts, width)
+    The converter's own steps on a copy of ``bs`` (a 2-D one made non-periodic first,
+    segmented to its own range, every knot raised to the degree); arc ``k`` is then poles
+    ``k d .. k d + d`` of the copy (``d`` the degree), rational only where two of its
+    consecutive weights differ by more than ``gp::Resolution()`` (the Bézier curve's test:
+    an arc of equal weights has weight 1 everywhere and its poles unscaled).  The copy's
+    poles are read once, where the converter's ``Arc`` builds a Bézier curve for each arc
+    and its poles are read arc by arc (twice at each inner knot); ``tests/test_extract_fast.py``
+    compares both on every curve of the samples and on random curves.  Raises
+    ``ValueError`` where the copy has fewer poles than its arcs need (``Arc`` raises
+    there too)."""
+    c = bs.Copy()
+    if dim == 2 and c.IsPeriodic():
+        c.SetNotPeriodic()
+    c.Segment(c.FirstParameter(), c.LastParameter())
+    d = c.Degree()
+    c.IncreaseMultiplicity(c.FirstUKnotIndex(), c.LastUKnotIndex(), d)
+    knot = c.Knot
+    knots = [knot(i) for i in range(1, c.NbKnots() + 1)]
+    na = len(knots) - 1
+    n = c.NbPoles()
+    if n < d * na + 1:
+        raise ValueError(f"{n} poles for {na} Bézier arcs of degree {d}")
+    pole = c.Pole
+    coords = [pole(i).Coord() for i in range(1, n + 1)]
+    if not c.IsRational():
+        table = np.empty((n, dim + 1))
+        table[:, :dim] = coords
+        table[:, dim] = 1.0
+        arcs = table[d * np.arange(na)[:, None] + np.arange(d + 1)[None, :]]  # (arcs, d+1, dim+1), a copy
+        return list(arcs), knots
+    weight = c.Weight
+    ws = [weight(i) for i in range(1, n + 1)]
+    rows = []
+    for k in range(na):
+        cs, wk = coords[d * k:d * k + d + 1], ws[d * k:d * k + d + 1]
+        if any(abs(a - b) > _WEIGHT_RESOLUTION for a, b in zip(wk, wk[1:])):
+            rows += [(*[x * w for x in p], w) for p, w in zip(cs, wk)]  # (double products, as np.multiply's)
+        else:  # not rational: every weight is 1.0, x * 1.0 is x
+            rows += [(*p, 1.0) for p in cs]
+    return _row_blocks(rows, [d + 1] * na, dim + 1), knots
 
 
 def _row_blocks(rows: list, counts: list[int], width: int) -> list[np.ndarray]:
@@ -322,16 +349,7 @@ def _pieces_from_bspline(bs, first: float, last: float, dim: int, ptol: float):
     ):
         cp = bs.Copy()
         cp.Segment(seg_lo, seg_hi, ptol)
-    conv = (
-        GeomConvert_BSplineCurveToBezierCurve(cp)
-        if dim == 3
-        else Geom2dConvert_BSplineCurveToBezierCurve(cp)
-    )
-    nets = _bezier_nets_3d(conv) if dim == 3 else _bezier_nets_2d(conv)
-    na = conv.NbArcs()
-    arr = Array1_double(1, na + 1)
-    conv.Knots(arr)
-    breaks = [arr.Value(i) for i in range(1, na + 2)]  # (floats, as float(np.float64) gave)
+    nets, breaks = _bezier_arcs(cp, dim)
     pieces = [
         BezierCurvePiece(breaks[k], breaks[k + 1], nets[k])
         for k in range(len(nets))
