@@ -1948,7 +1948,7 @@ def _kinds_within(shape, surfaces: tuple, curves: tuple, pcurves: tuple, plane_p
             return False
         for f in faces:
             face = TopoDS.Face(f)
-            adaptor = BRepAdaptor_Surface(face)
+            adaptor = BRepAdaptor_Surface(face, False)  # (its types only: no UV bounds)
             st = adaptor.GetType()
             if st not in surfaces and not (st in swept and adaptor.BasisCurve().GetType() in swept_bases
                                            and (swept_ok is None or swept_ok(face))):
