@@ -772,3 +772,35 @@ def test_pcurves_of_planes_convert_once():
         exp.Next()
     assert n_fresh > 10
     assert len(keys) > 20  # different pcurves, different keys
+
+
+def test_face_uv_bounds_asked_once(monkeypatch):
+    """Each face's pcurve tolerance and UV bounds are computed once, in the pcurve
+    prefill, and reused by its extraction (session 26): the faces come out as when the
+    extraction asks OCC again, and the prefill's values are what OCC gives."""
+    hits = []
+    real = topo._face_uv
+
+    def recording(cf, check_rtol, cache):
+        got = real(cf, check_rtol, cache)
+        hits.append(got[1] is not None)
+        if got[1] is not None:  # the prefill's values are OCC's
+            fwd = TopoDS.Face(cf.Oriented(topo.TopAbs_FORWARD))
+            assert got == (topo._uv_tol(cf, check_rtol), tuple(float(x) for x in topo.BRepTools.UVBounds_s(fwd)))
+        return got
+
+    def asking(cf, check_rtol, cache):
+        return topo._uv_tol(cf, check_rtol), None
+
+    for name in FILES:
+        monkeypatch.setattr(topo, "_face_uv", recording)
+        a = topo.extract(rd.load(SAMPLES / name)).model
+        monkeypatch.setattr(topo, "_face_uv", asking)
+        b = topo.extract(rd.load(SAMPLES / name)).model
+        assert len(a.faces) == len(b.faces)
+        for fa, fb in zip(a.faces, b.faces):
+            assert fa.uv_bounds == fb.uv_bounds and fa.problems == fb.problems
+            assert len(fa.patches) == len(fb.patches)
+            assert all(np.array_equal(p.net, q.net) and p.u_range == q.u_range and p.v_range == q.v_range
+                       for p, q in zip(fa.patches, fb.patches))
+    assert hits and all(hits)  # every face found its prefilled bounds

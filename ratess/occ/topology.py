@@ -1221,13 +1221,14 @@ def _uv_tol(cf, check_rtol: float) -> float:
     return check_rtol * uv_size * 10
 
 
-def _prefill_jobs(conv_faces, check_rtol: float, ptol: float) -> tuple[list, list]:
+def _prefill_jobs(conv_faces, check_rtol: float, ptol: float, cache: dict | None = None) -> tuple[list, list]:
     """The pcurve conversions :func:`_wire_uses` will make, as ``(keys, jobs)``: each
     job ``(pcurve, first, last, tol)`` for :func:`_curves_to_pieces`, once per cache key
     (:func:`_pcurve_key`: the pcurve's identity, range and tolerance, so a converted job
     is what ``_pcurve_pieces`` would compute).  Faces without a surface or with bad UV
     bounds (whose loops are never read) are left out; anything that raises is left to
-    the extraction, to raise there."""
+    the extraction, to raise there.  ``cache``: where each face's pcurve tolerance and
+    UV bounds go for its extraction (:func:`_face_uv`), which asks for the same two."""
     jobs, keys, seen = [], [], set()
     for cf in conv_faces:
         try:
@@ -1236,6 +1237,8 @@ def _prefill_jobs(conv_faces, check_rtol: float, ptol: float) -> tuple[list, lis
             if BRep_Tool.Surface_s(fwd) is None:
                 continue
             uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+            if cache is not None:
+                cache[(_FACE_UV, id(cf))] = (cf, tol, uv)
             if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
                 continue
             for wire in _explore(fwd, TopAbs_WIRE):
@@ -1255,6 +1258,22 @@ def _prefill_jobs(conv_faces, check_rtol: float, ptol: float) -> tuple[list, lis
         except Exception:
             continue
     return keys, jobs
+
+
+#: the first item of a :func:`_prefill_jobs` cache key (no pcurve key starts with it)
+_FACE_UV = "face uv"
+
+
+def _face_uv(cf, check_rtol: float, cache: dict | None) -> tuple:
+    """``(uv_tol, uv)`` of converted face ``cf`` as :func:`_prefill_jobs` kept them in
+    ``cache`` (the same two OCC calls, made once per face: each asks OCC for the bounds
+    of the face's pcurves, 11 us a face on the medium benchmark rows), else
+    ``(_uv_tol(cf, check_rtol), None)``: the extraction then asks OCC for the bounds
+    itself.  The entry holds ``cf`` and is used for that very object only."""
+    hit = cache.get((_FACE_UV, id(cf))) if cache is not None else None
+    if hit is not None and hit[0] is cf:
+        return hit[1], hit[2]
+    return _uv_tol(cf, check_rtol), None
 
 
 def _prefill_pcurves(keys: list, jobs: list, results: list, cache: dict) -> None:
@@ -1505,6 +1524,7 @@ def _extract_face(
     ptol: float,
     use_tol_factor: float | None = None,
     cache: dict | None = None,
+    uv_bounds: tuple | None = None,
 ) -> Face:
     face = _bare_face(index, _surface_type(orig_face), conv_face.Orientation() == TopAbs_REVERSED,
                       analytic=_surface_axes(orig_face))
@@ -1521,7 +1541,7 @@ def _extract_face(
         face.problems.append("the face has no surface geometry (tessellation only?)")
         return face
     try:
-        uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd))
+        uv = tuple(float(x) for x in BRepTools.UVBounds_s(fwd)) if uv_bounds is None else uv_bounds
         face.uv_bounds = uv
         if not all(math.isfinite(x) for x in uv) or uv[1] < uv[0] or uv[3] < uv[2]:
             face.problems.append(f"bad UV bounds {uv}")
@@ -1624,8 +1644,9 @@ class _FaceContext:
         a face that raises is recorded as failed (never a crash on one face)."""
         i, cf, of = task
         try:
-            return _extract_face(i, cf, of, self.edge_map, self.doc, self.tol, _uv_tol(cf, self.check_rtol),
-                                 self.ptol, self.use_tol_factor, cache)
+            uv_tol, uv = _face_uv(cf, self.check_rtol, cache)
+            return _extract_face(i, cf, of, self.edge_map, self.doc, self.tol, uv_tol, self.ptol,
+                                 self.use_tol_factor, cache, uv)
         except Exception as exc:
             return _failed_face(i, cf, of, exc)
 
@@ -1634,7 +1655,7 @@ class _FaceContext:
         ``cache`` (:func:`_prefill_jobs`, :func:`_curves_to_pieces`): the 3D points of
         :func:`use_deviation` per edge, shared by its faces, and the converted pcurves,
         shared by the instances of a part, go there too."""
-        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], self.check_rtol, self.ptol)
+        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], self.check_rtol, self.ptol, cache)
         _prefill_pcurves(keys, jobs, _curves_to_pieces(jobs, 2, self.ptol), cache)
         return [self.extract(t, cache) for t in tasks]
 
@@ -1665,7 +1686,7 @@ def _extract_all(tasks: list, ejobs: list, ctx: _FaceContext, workers: int,
         return _extract_on_team(tasks, ejobs, ctx, team)
     cache: dict = {}
     if workers <= 1 or len(tasks) < _PARALLEL_EXTRACT_FACES:
-        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol)
+        keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], ctx.check_rtol, ctx.ptol, cache)
         res2d, res3d = _convert_curve_jobs(jobs, ejobs, ctx.ptol, workers)
         _prefill_pcurves(keys, jobs, res2d, cache)
         faces = [ctx.extract(t, cache) for t in tasks]
