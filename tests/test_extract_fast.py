@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 OCP = pytest.importorskip("OCP")
@@ -594,7 +594,6 @@ def test_lines_need_no_sampled_check(recorded):
     assert n > 50
 
 
-
 def _random_bspline(data, dim):
     """A B-spline curve drawn by hypothesis: degree 1-5, up to 6 inner knots of any
     multiplicity up to the degree, plain or rational (random weights, or weights equal
@@ -652,8 +651,6 @@ def test_bezier_arcs_are_occs_converter(dim, data):
     on random B-spline curves: any degree up to 5, inner knots of any multiplicity,
     periodic or not, plain, rational, or rational with arcs of equal weights (which the
     converter's Bézier arcs make non-rational)."""
-    from hypothesis import assume
-
     bs = _random_bspline(data, dim)
     assume(bs is not None)
     nets, knots = topo._bezier_arcs(bs, dim)
@@ -662,6 +659,7 @@ def test_bezier_arcs_are_occs_converter(dim, data):
     assert len(nets) == len(ref_nets)
     for a, b in zip(nets, ref_nets):
         assert a.shape == b.shape and np.array_equal(a, b)
+
 
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_line_pieces_are_occs_lines(dim, data):

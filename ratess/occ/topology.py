@@ -1654,7 +1654,8 @@ class _FaceContext:
         """The faces of ``tasks``, their pcurves converted first in one batch into
         ``cache`` (:func:`_prefill_jobs`, :func:`_curves_to_pieces`): the 3D points of
         :func:`use_deviation` per edge, shared by its faces, and the converted pcurves,
-        shared by the instances of a part, go there too."""
+        shared by the instances of a part, and each face's UV bounds (:func:`_face_uv`)
+        go there too."""
         keys, jobs = _prefill_jobs([cf for _, cf, _ in tasks], self.check_rtol, self.ptol, cache)
         _prefill_pcurves(keys, jobs, _curves_to_pieces(jobs, 2, self.ptol), cache)
         return [self.extract(t, cache) for t in tasks]
