@@ -19,6 +19,7 @@ otherwise) and already include every location (assembly placement) of the instan
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import accumulate
 
 import numpy as np
 
@@ -96,8 +97,14 @@ class PiecewiseCurve:
         tab = self.__dict__.get("_net_table")
         if tab is None or tab[3] is not self.pieces or tab[4] != len(self.pieces):
             pcs = self.pieces
-            offs = np.cumsum([0] + [p.net.shape[0] for p in pcs]).astype(np.int64)
-            nets = np.ascontiguousarray(np.concatenate([p.net for p in pcs]), dtype=np.float64)
+            # (the running sums in Python: np.cumsum of a short list cost 4.7 us of the
+            # 8 us this took per line on the corpus, session 27)
+            offs = np.array(list(accumulate([p.net.shape[0] for p in pcs], initial=0)), dtype=np.int64)
+            net0 = pcs[0].net
+            if len(pcs) == 1 and net0.dtype == np.float64 and net0.ndim == 2:
+                nets = np.array(net0, order="C")  # (a copy: np.concatenate's of one array)
+            else:
+                nets = np.ascontiguousarray(np.concatenate([p.net for p in pcs]), dtype=np.float64)
             offs.flags.writeable = False
             nets.flags.writeable = False
             tab = (offs, nets, int(max(p.net.shape[0] for p in pcs)), pcs, len(pcs))

@@ -196,6 +196,33 @@ def test_piece_table_matches_pieces_and_follows_a_new_list():
     assert len(c.breaks) == 3 and c.piece_table()[2] is None
 
 
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4), st.sampled_from(["C", "F", "float32", "view"]))
+def test_net_table_is_the_concatenation(seed, pieces, layout):
+    """PiecewiseCurve.net_table equals its construction before session 27 (np.cumsum of
+    the row counts, the nets concatenated into a C-contiguous float64 copy), bit for bit,
+    one piece or several, whatever the nets' layout and dtype; its nets are a copy."""
+    rng = np.random.default_rng(seed)
+    width = int(rng.integers(3, 5))
+    pcs = []
+    for k in range(pieces):
+        net = rng.normal(size=(int(rng.integers(1, 6)), width)) * 10.0 ** rng.integers(-5, 5)
+        if layout == "F":
+            net = np.asfortranarray(net)
+        elif layout == "float32":
+            net = net.astype(np.float32)
+        elif layout == "view":
+            net = np.repeat(net, 2, axis=0)[::2]
+        pcs.append(BezierCurvePiece(float(k), float(k + 1), net))
+    offs, nets, rows = PiecewiseCurve(pcs, [0] * (pieces - 1)).net_table()
+    want_offs = np.cumsum([0] + [p.net.shape[0] for p in pcs]).astype(np.int64)
+    want = np.ascontiguousarray(np.concatenate([p.net for p in pcs]), dtype=np.float64)
+    assert offs.dtype == want_offs.dtype and offs.tobytes() == want_offs.tobytes()
+    assert nets.dtype == want.dtype and nets.shape == want.shape and nets.tobytes() == want.tobytes()
+    assert nets.flags.c_contiguous and not nets.flags.writeable and not offs.flags.writeable
+    assert rows == max(p.net.shape[0] for p in pcs)
+    assert not any(np.shares_memory(nets, p.net) for p in pcs) and all(p.net.flags.writeable for p in pcs)
+
+
 def _same_tables(a: PiecewiseCurve, b: PiecewiseCurve) -> None:
     for x, y in zip(a.net_table() + a.piece_table(), b.net_table() + b.piece_table()):
         if isinstance(x, np.ndarray):
