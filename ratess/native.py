@@ -36,7 +36,7 @@ import numpy as np
 from .bezier import _bernstein
 
 __all__ = ["DEGREE", "MAX_SPAN", "trig_spans", "trig_error", "circle_pieces", "hyperbola_pieces", "cylinder_nets",
-           "cone_nets", "sphere_nets", "torus_nets", "revolution_nets", "surface_nets", "cell_net", "arc_bulge"]
+           "cone_nets", "sphere_nets", "torus_nets", "revolution_nets", "surface_nets", "cell_net", "arc_bulge", "rounding"]
 
 #: the polynomial degree of every piece (a third of a turn: 2e-13 of the radius)
 DEGREE = 12
@@ -49,7 +49,7 @@ _ROUNDING = 1e-14
 _ULPS = 64.0 * np.finfo(np.float64).eps
 
 
-def _rounding(origin, *radii) -> float:
+def rounding(origin, *radii) -> float:
     """The rounding allowance of a shape at ``origin`` with extents ``radii``."""
     return _ULPS * (float(np.max(np.abs(np.asarray(origin, dtype=np.float64)))) + sum(abs(float(r)) for r in radii))
 
@@ -129,7 +129,7 @@ def circle_pieces(origin, xdir, ydir, rx: float, ry: float, t0: float, t1: float
         pts = o + (rx * cs[:, :1]) * x + (ry * cs[:, 1:]) * y
         out.append((float(a), float(b), np.concatenate([pts, np.ones((len(pts), 1))], axis=1)))
         worst = max(worst, max(abs(rx), abs(ry)) * e)
-    return out, worst + _rounding(o, rx, ry)
+    return out, worst + rounding(o, rx, ry)
 
 
 def hyperbola_pieces(origin, xdir, ydir, a: float, b: float, t0: float, t1: float):
@@ -162,7 +162,7 @@ def hyperbola_pieces(origin, xdir, ydir, a: float, b: float, t0: float, t1: floa
         out.append((ta, tb, np.concatenate([pts, np.ones((len(pts), 1))], axis=1)))
         worst = max(worst, (abs(a) + abs(b)) * e)
         top = max(top, big)
-    return out, worst + _rounding(o, a * top, b * top)
+    return out, worst + rounding(o, a * top, b * top)
 
 
 def _tensor(u_spans, v_spans, point):
@@ -198,7 +198,7 @@ def cylinder_nets(frame, R: float, u0: float, u1: float, v0: float, v1: float):
         return xyz, abs(R) * eu
 
     pats, bound = _tensor(us, vs, point)
-    return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
+    return pats, us, vs, bound + rounding(frame[0], R, v0, v1)
 
 
 def cone_nets(frame, R: float, angle: float, u0: float, u1: float, v0: float, v1: float):
@@ -215,7 +215,7 @@ def cone_nets(frame, R: float, angle: float, u0: float, u1: float, v0: float, v1
         return xyz, max(abs(R + va * sa), abs(R + vb * sa)) * eu
 
     pats, bound = _tensor(us, vs, point)
-    return pats, us, vs, bound + _rounding(frame[0], R, v0, v1)
+    return pats, us, vs, bound + rounding(frame[0], R, v0, v1)
 
 
 def sphere_nets(frame, r: float, u0: float, u1: float, v0: float, v1: float):
@@ -249,7 +249,7 @@ def torus_nets(frame, R: float, r: float, u0: float, u1: float, v0: float, v1: f
         return xyz, (abs(R) + abs(r)) * eu + 2.0 * abs(r) * ev + abs(r) * eu * ev
 
     pats, bound = _tensor(us, vs, point)
-    return pats, us, vs, bound + _rounding(frame[0], R, r)
+    return pats, us, vs, bound + rounding(frame[0], R, r)
 
 
 def revolution_nets(origin, axis, pieces, u0: float, u1: float):
@@ -290,7 +290,7 @@ def revolution_nets(origin, axis, pieces, u0: float, u1: float):
             net = np.concatenate([xyz * w[None, :, None], np.broadcast_to(w, xyz.shape[:2])[..., None]], axis=2)
             out.append(((float(ua), float(ub)), (float(va), float(vb)), net))
         worst = max(worst, top * eu)
-    return out, us, np.array(vs, dtype=np.float64), worst + _rounding(o, top, reach)
+    return out, us, np.array(vs, dtype=np.float64), worst + rounding(o, top, reach)
 
 
 def surface_nets(kind: str, frame, R: float, r: float, u0: float, u1: float, v0: float, v1: float):

@@ -25,7 +25,7 @@ from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE  # noqa: E402
 from OCP.TopExp import TopExp  # noqa: E402
 from OCP.TopoDS import TopoDS, TopoDS_Vertex  # noqa: E402
 
-from ratess import bezier  # noqa: E402
+from ratess import bezier, native  # noqa: E402
 import dataclasses  # noqa: E402
 
 from ratess.brep import BezierCurvePiece, PiecewiseCurve, from_local  # noqa: E402
@@ -157,6 +157,41 @@ def _ref_surface_net(patch):
     return net
 
 
+def _ref_bezier_patches(bs):
+    """OCC's own converter, patch by patch (the code before session 27): ``{(i, j): net}``
+    (0-based) and the knots."""
+    from OCP.collections import Array1_double
+    from OCP.GeomConvert import GeomConvert_BSplineSurfaceToBezierSurface
+
+    conv = GeomConvert_BSplineSurfaceToBezierSurface(bs)
+    knots = []
+    for n, get in ((conv.NbUPatches(), conv.UKnots), (conv.NbVPatches(), conv.VKnots)):
+        arr = Array1_double(1, n + 1)
+        get(arr)
+        knots.append([arr.Value(i) for i in range(1, n + 2)])
+    nets, rational = {}, {}
+    for i in range(conv.NbUPatches()):
+        for j in range(conv.NbVPatches()):
+            patch = conv.Patch(i + 1, j + 1)
+            nets[(i, j)] = _ref_surface_net(patch)
+            rational[(i, j)] = patch.IsURational() or patch.IsVRational()
+    return nets, knots, rational
+
+
+def _same_patches(bs) -> tuple[int, int]:
+    """Assert that ``topology._BezierPatches(bs)`` gives the converter's patches and knots
+    bit for bit, every patch asked at once and one at a time; (rational, plain) counts."""
+    ref, (uk, vk), rational = _ref_bezier_patches(bs)
+    got = topo._BezierPatches(bs)
+    assert got.u_knots == uk and got.v_knots == vk
+    nets = got.nets(set(ref))
+    assert set(nets) == set(ref)
+    for key, net in ref.items():
+        assert nets[key].dtype == np.float64 and nets[key].tobytes() == net.tobytes(), key
+        assert got.nets([key])[key].tobytes() == net.tobytes()
+    return sum(rational.values()), len(ref) - sum(rational.values())
+
+
 def _ref_bad_point(p):
     xyz = (p.X(), p.Y(), p.Z())
     return not all(abs(c) <= rd.MAX_COORDINATE for c in xyz)
@@ -182,7 +217,7 @@ def _ref_analytic_radius(adaptor):
 
 
 NAMES = ["_curves_to_pieces", "use_deviation", "_check_patches", "_multiplicities", "_knot_continuity",
-         "_bezier_arcs", "_bezier_surface_net"]
+         "_bezier_arcs", "_BezierPatches"]
 
 
 @pytest.fixture(scope="module")
@@ -201,6 +236,10 @@ def recorded():
                 return out
 
             mp.setattr(topo, name, wrapper)
+        # the checks a proof makes unnecessary (conics, analytic patches: session 27)
+        # are made here, so that the checks' tests see those curves and patches too
+        mp.setattr(topo, "_exact_conic", lambda *a: False)
+        mp.setattr(topo, "_native_proven", lambda *a: False)
         for name in FILES:
             doc = rd.load(SAMPLES / name)
             docs.append((doc, topo.extract(doc)))
@@ -391,11 +430,12 @@ def test_nets_match_reference(recorded):
                 else:
                     plain += 1
         assert rational and plain  # both branches were compared
-    rational = 0
-    for a, k, out in rec["_bezier_surface_net"]:
-        assert np.array_equal(out, _ref_surface_net(a[0]))
-        rational += a[0].IsURational() or a[0].IsVRational()
-    assert 0 < rational < len(rec["_bezier_surface_net"])
+    rational = plain = 0
+    for a, k, out in rec["_BezierPatches"]:
+        r, p = _same_patches(a[0])
+        rational += r
+        plain += p
+    assert rational and plain  # both kinds of patch were compared
 
 
 def test_pcurve_cache_shares_read_only_curves(recorded):
@@ -661,6 +701,77 @@ def test_bezier_arcs_are_occs_converter(dim, data):
         assert a.shape == b.shape and np.array_equal(a, b)
 
 
+@given(data=st.data())
+def test_bezier_patches_are_occs_converter(data):
+    """``topology._BezierPatches`` gives the nets and knots of OCC's converter, read
+    patch by patch (the code before session 27), bit for bit, on random B-spline
+    surfaces: degrees 1-4 in each direction, up to 3 inner knots of any multiplicity up
+    to the degree, plain, rational (weights changing in both directions or in one only),
+    or rational with all weights equal but one or two (so that some patches are rational
+    and others not), made non-periodic as ``surface_to_patches`` does for periodic
+    ones."""
+    from OCP.collections import Array1_double, Array1_int, Array2_double, Array2_gp_Pnt
+    from OCP.Geom import Geom_BSplineSurface
+    from OCP.Standard import Standard_Failure
+
+    def direction(label):
+        d = data.draw(st.integers(1, 4), label=f"{label} degree")
+        inner = data.draw(st.lists(st.integers(1, d), max_size=3), label=f"{label} inner multiplicities")
+        periodic = data.draw(st.booleans(), label=f"{label} periodic")
+        steps = data.draw(st.lists(st.floats(0.01, 10.0), min_size=len(inner) + 1, max_size=len(inner) + 1))
+        knots = list(np.cumsum([data.draw(st.floats(-100.0, 100.0))] + steps))
+        if periodic:
+            end = data.draw(st.integers(1, d), label=f"{label} end multiplicity")
+            mults = [end, *inner, end]
+            n = sum(mults) - end
+        else:
+            mults = [d + 1, *inner, d + 1]
+            n = sum(mults) - d - 1
+        return d, knots, mults, periodic, n
+
+    du, uknots, umults, uper, nu = direction("u")
+    dv, vknots, vmults, vper, nv = direction("v")
+    assume(nu >= 2 and nv >= 2 and (not uper or nu > du) and (not vper or nv > dv))
+    coord = st.floats(-1e3, 1e3, allow_nan=False)
+    kind = data.draw(st.sampled_from(["plain", "random", "mostly equal", "along u", "along v"]), label="weights")
+    if kind == "random":
+        weights = [[data.draw(st.floats(0.1, 10.0)) for _ in range(nv)] for _ in range(nu)]
+    elif kind in ("along u", "along v"):  # the weights change in one direction only
+        ws = [data.draw(st.floats(0.1, 10.0)) for _ in range(nu if kind == "along u" else nv)]
+        weights = [[ws[i] if kind == "along u" else ws[j] for j in range(nv)] for i in range(nu)]
+    else:
+        weights = [[2.5] * nv for _ in range(nu)]
+        for i, j in data.draw(st.lists(st.tuples(st.integers(0, nu - 1), st.integers(0, nv - 1)), max_size=2)):
+            weights[i][j] = data.draw(st.floats(0.1, 10.0))
+    P, W = Array2_gp_Pnt(1, nu, 1, nv), Array2_double(1, nu, 1, nv)
+    for i in range(nu):
+        for j in range(nv):
+            P.SetValue(i + 1, j + 1, gp_Pnt(data.draw(coord), data.draw(coord), data.draw(coord)))
+            W.SetValue(i + 1, j + 1, weights[i][j])
+
+    def arrays(knots, mults):
+        K, M = Array1_double(1, len(knots)), Array1_int(1, len(knots))
+        for i, (k, m) in enumerate(zip(knots, mults), 1):
+            K.SetValue(i, float(k))
+            M.SetValue(i, m)
+        return K, M
+
+    UK, UM = arrays(uknots, umults)
+    VK, VM = arrays(vknots, vmults)
+    try:
+        if kind == "plain":
+            bs = Geom_BSplineSurface(P, UK, VK, UM, VM, du, dv, uper, vper)
+        else:
+            bs = Geom_BSplineSurface(P, W, UK, VK, UM, VM, du, dv, uper, vper)
+    except Standard_Failure:
+        assume(False)
+    if bs.IsUPeriodic():
+        bs.SetUNotPeriodic()
+    if bs.IsVPeriodic():
+        bs.SetVNotPeriodic()
+    _same_patches(bs)
+
+
 @given(dim=st.sampled_from([2, 3]), data=st.data())
 def test_line_pieces_are_occs_lines(dim, data):
     """Since a line's pieces are not checked against OCC at extraction (session 25), the
@@ -696,6 +807,207 @@ def test_line_pieces_are_occs_lines(dim, data):
     shifted = PiecewiseCurve([BezierCurvePiece(p.t0 + 0.01 * length, p.t1 + 0.01 * length, p.net)], [])
     for bad in (swapped, shifted):
         assert np.abs(topo._eval_pieces(bad, t) - occ).max() > 1e-3 * length
+
+
+def test_conics_need_no_sampled_check(recorded):
+    """The pieces of a circle or an ellipse are not checked at sample parameters where
+    twice their proven bound is within the check's tolerance (``topology._exact_conic``):
+    on every such curve of the samples the check that was skipped stays within its
+    tolerance, and within twice the bound."""
+    rec, _ = recorded
+    n = 0
+    for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
+        for (curve, first, last, tol), got in zip(jobs, out):
+            pc, _, base = topo._pieces_unchecked(curve, first, last, dim, ptol)
+            if not topo._exact_conic(base, pc, dim, tol):
+                continue
+            err = _ref_check_curve(curve, pc, first, last, dim, tol)
+            assert got[1] == [] and err <= tol and err <= 2.0 * pc.error
+            n += 1
+    assert n > 20
+
+
+@given(dim=st.sampled_from([2, 3]), data=st.data())
+def test_conic_pieces_are_occs_conics(dim, data):
+    """Since the pieces of circles and ellipses are not checked against OCC at extraction
+    when twice their bound is within tolerance (``topology._exact_conic``), they are
+    tested here: at 41 parameters over the range they are within twice their bound of
+    OCC's points (the argument of ``_exact_conic``: the bound covers the pieces, and
+    OCC's own rounding is below it), for circles and ellipses anywhere up to 1e6 from the
+    origin, radii from 1e-3 to 1e4, any axes (2-D ones direct or indirect), any range of
+    up to four turns, plain or trimmed; the same pieces with their parameter shifted or
+    their radius off by 1e-6 (the mistakes a check would catch) fail the comparison."""
+    from OCP.Geom import Geom_Circle, Geom_Ellipse, Geom_TrimmedCurve
+    from OCP.Geom2d import Geom2d_Circle, Geom2d_Ellipse, Geom2d_TrimmedCurve
+    from OCP.gp import gp_Ax2, gp_Ax2d, gp_Ax22d, gp_Dir, gp_Dir2d, gp_Pnt2d
+
+    coord = st.floats(-1e6, 1e6, allow_nan=False)
+    loc = [data.draw(coord) for _ in range(dim)]
+    unit = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=dim, max_size=dim).filter(
+        lambda d: float(np.hypot.reduce(d)) > 1e-3)
+    ellipse = data.draw(st.booleans(), label="ellipse")
+    r1 = data.draw(st.floats(1e-3, 1e4), label="radius")
+    r2 = data.draw(st.floats(1e-3, 1.0), label="minor / major") * r1 if ellipse else r1
+    major, minor = max(r1, r2), min(r1, r2)
+    first = data.draw(st.floats(-100.0, 100.0, allow_nan=False))
+    last = first + data.draw(st.floats(1e-3, 8.0 * math.pi), label="length")
+    if dim == 3:
+        n = data.draw(unit, label="normal")
+        x = data.draw(unit.filter(lambda v: float(np.linalg.norm(np.cross(v, n))) > 1e-2 * float(
+            np.linalg.norm(v) * np.linalg.norm(n))), label="x direction")
+        ax = gp_Ax2(gp_Pnt(*loc), gp_Dir(*n), gp_Dir(*x))
+        conic = Geom_Ellipse(ax, major, minor) if ellipse else Geom_Circle(ax, major)
+        trimmed = Geom_TrimmedCurve
+    else:
+        ax = gp_Ax22d(gp_Ax2d(gp_Pnt2d(*loc), gp_Dir2d(*data.draw(unit, label="x direction"))),
+                      data.draw(st.booleans(), label="direct"))
+        conic = Geom2d_Ellipse(ax, major, minor) if ellipse else Geom2d_Circle(ax, major)
+        trimmed = Geom2d_TrimmedCurve
+    curve = trimmed(conic, first, last) if data.draw(st.booleans(), label="trimmed") else conic
+    pc, problems = topo.curve_to_pieces(curve, first, last, dim, 1.0, 1e-9)
+    assert problems == [] and pc.t_range == (first, last) and pc.arc == major
+    assert topo._exact_conic(conic, pc, dim, 2.0 * pc.error)
+    assert not topo._exact_conic(conic, pc, dim, 1.99 * pc.error)
+    t = np.linspace(first, last, 41)
+    occ = np.array([curve.Value(float(x)).Coord() for x in t])
+    assert np.hypot.reduce(topo._eval_pieces(pc, t) - occ, axis=1).max() <= 2.0 * pc.error
+    # mistakes of 1e-6 (relative), or of a thousand bounds where that is more
+    delta = 1e-6 + 1e3 * pc.error / minor
+    shifted = PiecewiseCurve([BezierCurvePiece(p.t0 + delta, p.t1 + delta, p.net) for p in pc.pieces],
+                             pc.continuity)
+    o = np.array(loc)
+    wide = PiecewiseCurve([BezierCurvePiece(p.t0, p.t1, np.concatenate(
+        [o + (1.0 + delta) * (p.net[:, :-1] - o), p.net[:, -1:]], axis=1)) for p in pc.pieces], pc.continuity)
+    for bad in (shifted, wide):
+        assert np.hypot.reduce(topo._eval_pieces(bad, t) - occ, axis=1).max() > 2.0 * pc.error
+
+
+def _patch_distance(surface, patches, n=9):
+    """The largest distance between OCC's ``surface`` and ``patches`` on an ``n x n``
+    grid of each patch (its corners included)."""
+    s = np.linspace(0.0, 1.0, n)
+    uu, vv = (g.ravel() for g in np.meshgrid(s, s, indexing="ij"))
+    worst = 0.0
+    for p in patches:
+        ours = bezier.surface_eval(p.net, uu, vv)
+        u, v = from_local(uu, *p.u_range), from_local(vv, *p.v_range)
+        occ = np.array([surface.Value(float(a), float(b)).Coord() for a, b in zip(u, v)])
+        worst = max(worst, float(np.hypot.reduce(ours - occ, axis=1).max()))
+    return worst
+
+
+def test_native_patches_need_no_sampled_check():
+    """The native patches of planes, cylinders, cones, spheres and tori are not checked
+    against OCC where ``topology._native_proven`` holds (session 27): on every such face
+    of the samples they are within their bound plus four times ``native.rounding`` of
+    OCC's surface on a 9 x 9 grid of each patch, so within what the check accepted."""
+    from OCP.BRepTools import BRepTools
+
+    n = 0
+    kinds = set()
+    for name in FILES:
+        doc = rd.load(SAMPLES / name)
+        for part in doc.parts:
+            for face in topo._explore(part.shape, TopAbs_FACE):
+                face = TopoDS.Face(face)
+                surface = BRep_Tool.Surface_s(face)
+                base = topo._unwrap_surface(surface)
+                analytic = topo._surface_axes(face)
+                uv = tuple(float(x) for x in BRepTools.UVBounds_s(face))
+                kept = topo._native_surface(base, analytic, uv)
+                if kept is None or not topo._native_proven(base, analytic, uv, 1e-6):
+                    continue
+                patches, bound = kept[0], kept[5]
+                margin = 4.0 * _surface_rounding(base, analytic, uv)
+                assert margin <= 1e-6
+                assert _patch_distance(surface, patches) <= bound + margin
+                kinds.add(type(base).__name__)
+                n += 1
+    assert n > 50 and len(kinds) >= 4, kinds
+
+
+def _surface_rounding(base, analytic, uv):
+    """``native.rounding`` of the extents ``topology._native_proven`` takes."""
+    from OCP.Geom import Geom_Plane
+
+    umin, umax, vmin, vmax = uv
+    if isinstance(base, Geom_Plane):
+        return native.rounding(base.Position().Location().Coord(), max(abs(umin), abs(umax)),
+                               max(abs(vmin), abs(vmax)))
+    kind, frame, R, r = analytic
+    return native.rounding(frame[0], *((R, vmin, vmax) if kind in ("cylinder", "cone") else (R, r)))
+
+
+@given(data=st.data())
+def test_analytic_patches_are_occs_surfaces(data):
+    """Since the native patches are not checked against OCC where
+    ``topology._native_proven`` holds, they are tested here on random surfaces: planes,
+    cylinders, cones, spheres and tori placed up to 1e6 from the origin with any axes
+    (right- or left-handed), radii from 1e-3 to 1e4, any parameter ranges (up to two
+    turns), made into faces as OCC does; on a 9 x 9 grid of every patch they are within
+    their bound plus four times ``native.rounding`` of OCC's surface, and
+    ``_native_proven`` holds at that tolerance and fails below it; a frame or radius off
+    by one unit in the last place is not exempt."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace
+    from OCP.BRepTools import BRepTools
+    from OCP.Geom import (Geom_ConicalSurface, Geom_CylindricalSurface, Geom_Plane, Geom_SphericalSurface,
+                          Geom_ToroidalSurface)
+    from OCP.gp import gp_Ax3, gp_Dir
+
+    coord = st.floats(-1e6, 1e6, allow_nan=False)
+    unit = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3).filter(
+        lambda d: float(np.linalg.norm(d)) > 1e-3)
+    z = data.draw(unit, label="z")
+    x = data.draw(unit.filter(lambda v: float(np.linalg.norm(np.cross(v, z))) > 1e-2 * float(
+        np.linalg.norm(v) * np.linalg.norm(z))), label="x")
+    ax = gp_Ax3(gp_Pnt(*[data.draw(coord) for _ in range(3)]), gp_Dir(*z), gp_Dir(*x))
+    if data.draw(st.booleans(), label="left-handed"):
+        ax.YReverse()
+    kind = data.draw(st.sampled_from(["plane", "cylinder", "cone", "sphere", "torus"]), label="kind")
+    R = data.draw(st.floats(1e-3, 1e4), label="radius")
+    u0 = data.draw(st.floats(-10.0, 10.0), label="u0")
+    u1 = u0 + data.draw(st.floats(1e-2, 4.0 * math.pi), label="u length")
+    v0 = data.draw(st.floats(-1e3, 1e3), label="v0")
+    v1 = v0 + data.draw(st.floats(1e-2, 1e3), label="v length")
+    if kind == "plane":
+        surface = Geom_Plane(ax)
+        u0, u1 = u0 * R, u1 * R
+    elif kind == "cylinder":
+        surface = Geom_CylindricalSurface(ax, R)
+    elif kind == "cone":
+        angle = data.draw(st.floats(0.05, 1.4) | st.floats(-1.4, -0.05), label="semi-angle")
+        surface = Geom_ConicalSurface(ax, angle, R)
+        apex = -R / math.sin(angle)  # keep the range on one side of the apex
+        v0, v1 = (apex + 1e-2 * R, apex + 1e-2 * R + (v1 - v0)) if angle > 0 else (apex - 1e-2 * R - (v1 - v0),
+                                                                                    apex - 1e-2 * R)
+    elif kind == "sphere":
+        surface = Geom_SphericalSurface(ax, R)
+        v0 = data.draw(st.floats(-1.5, 1.4), label="v0")
+        v1 = min(v0 + data.draw(st.floats(1e-2, 3.0), label="v length"), 1.5)
+    else:
+        r = data.draw(st.floats(1e-3, 0.99), label="minor / major") * R
+        surface = Geom_ToroidalSurface(ax, R, r)
+        v0 = data.draw(st.floats(-10.0, 10.0), label="v0")
+        v1 = v0 + data.draw(st.floats(1e-2, 4.0 * math.pi), label="v length")
+    face = BRepBuilderAPI_MakeFace(surface, u0, u1, v0, v1, 1e-7).Face()
+    surf = BRep_Tool.Surface_s(face)
+    base = topo._unwrap_surface(surf)
+    analytic = topo._surface_axes(face)
+    uv = tuple(float(x) for x in BRepTools.UVBounds_s(face))
+    kept = topo._native_surface(base, analytic, uv)
+    assert kept is not None
+    patches, bound = kept[0], kept[5]
+    margin = 4.0 * _surface_rounding(base, analytic, uv)
+    assert topo._native_proven(base, analytic, uv, margin)
+    assert not topo._native_proven(base, analytic, uv, 0.99 * margin)
+    assert _patch_distance(surf, patches) <= bound + margin
+    if analytic is not None:
+        k, frame, Ra, ra = analytic
+        off = frame.copy()
+        off[1, 0] = np.nextafter(off[1, 0], np.inf)
+        assert not topo._native_proven(base, (k, off, Ra, ra), uv, 1.0)
+        assert not topo._native_proven(base, (k, frame, np.nextafter(Ra, np.inf), ra), uv, 1.0) or k == "sphere"
+        assert not topo._native_proven(base, (k, frame, Ra, np.nextafter(ra, np.inf)), uv, 1.0) or k == "cylinder"
 
 
 def test_curves_to_pieces_matches_curve_to_pieces(recorded):

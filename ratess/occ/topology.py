@@ -46,7 +46,6 @@ from OCP.BRepLib import BRepLib
 from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
 from OCP.BinTools import BinTools, BinTools_FormatVersion
 from OCP.Bnd import Bnd_Box
-from OCP.collections import Array1_double
 from OCP.collections import IndexedMap_TopoDS_Shape_TopTools_ShapeMapHasher as ShapeMap
 from OCP.Geom import (
     Geom_BezierCurve,
@@ -81,7 +80,6 @@ from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
 from OCP.GeomConvert import (
     GeomConvert,
-    GeomConvert_BSplineSurfaceToBezierSurface,
 )
 from OCP.gp import gp
 from OCP.TopAbs import (
@@ -441,6 +439,70 @@ def _native_surface(base, analytic, uv_bounds):
     return patches, us, vs, [0] * (nu - 1), [0] * (nv - 1), float(bound)
 
 
+#: the analytic surfaces whose native nets :func:`_native_proven` can exempt, with the
+#: ``Face.analytic`` kind of each
+_ANALYTIC_KINDS = ((Geom_CylindricalSurface, "cylinder"), (Geom_ConicalSurface, "cone"),
+                   (Geom_SphericalSurface, "sphere"), (Geom_ToroidalSurface, "torus"))
+
+
+def _native_proven(base, analytic, uv_bounds, tol: float) -> bool:
+    """Whether the patches :func:`_native_surface` made of ``base`` (the face's located
+    surface, unwrapped) over ``uv_bounds`` are within ``tol`` plus their bound of OCC's
+    surface by proof, so that :func:`_check_patches` need not sample them.
+
+    A plane's net is the bilinear net of its four corners ``o + u X + v Y``, made from
+    ``base``'s own placement, and OCC's plane is ``U X + V Y + o`` (``ElSLib::PlaneValue``),
+    affine in ``(u, v)``: the net's bilinear interpolant differs from that map by the
+    interpolant of the corners' errors, so by at most the largest of them (session 25's
+    argument for the 4-corner check).  At a corner each coordinate of either is rounded
+    by at most ``3 u_r (|o_i| + |u| + |v|)`` (``u_r`` the unit roundoff: two products, two
+    sums), so the distance is at most ``2 sqrt(3) 3 u_r (max|o_i| + max|u| + max|v|)``,
+    far less than ``native.rounding(o, u, v)`` (64 units in the last place, ``128 u_r``
+    times that sum); exempt when four times that is within ``tol`` (the plane's bound is
+    0).
+
+    A cylinder, cone, sphere or torus is built from ``analytic`` (``Face.analytic``, read
+    through the original face's adaptor): exempt only where that frame and those radii
+    are, bit for bit, ``base``'s own (``Position()``'s location, X, Y and Z directions;
+    ``Radius``, ``RefRadius`` and ``SemiAngle``, ``MajorRadius`` and ``MinorRadius``), so
+    the nets are made from the numbers OCC evaluates.  :mod:`ratess.native` proves them,
+    evaluated in floating point, within their bound of the exact surface (its own
+    rounding included: ``native.rounding(O, R, v0, v1)`` for cylinders and cones,
+    ``(O, R, r)`` for spheres and tori).  OCC's value (``ElSLib::CylinderD0``,
+    ``ConeD0``, ``SphereD0``, ``TorusD0``: each coordinate ``A1 X_i + A2 Y_i + A3 Z_i +
+    O_i`` from two to four products of radii, ``v`` and cosines or sines) rounds each
+    coordinate by at most ``35 u_r (max|O_i| + e)`` (``e``: ``R + |v|``, ``|R| + |v|``,
+    ``r``, ``R + r``), and the torus' zeroing of each of ``A1, A2, A3`` below
+    ``10 (R + r) eps`` adds at most ``60 u_r (R + r)`` more: in all at most ``sqrt(3) 95
+    u_r`` times that sum, less than four times ``native.rounding`` of it.  So the
+    distance the check would measure is at most the bound plus ``4 native.rounding``,
+    within ``tol`` plus the bound (the check's acceptance) when ``4 native.rounding <=
+    tol``.  Surfaces of revolution are checked as before.  ``tests/test_extract_fast.py``
+    compares random analytic surfaces' patches with OCC's points."""
+    umin, umax, vmin, vmax = uv_bounds
+    if isinstance(base, Geom_Plane):
+        o = base.Position().Location()
+        return bool(4.0 * native.rounding(o.Coord(), max(abs(umin), abs(umax)), max(abs(vmin), abs(vmax))) <= tol)
+    kind = next((k for cls, k in _ANALYTIC_KINDS if isinstance(base, cls)), None)
+    if kind is None or analytic is None or analytic[0] != kind:
+        return False
+    _, frame, R, r = analytic
+    ax = base.Position()
+    own = np.array([ax.Location().Coord(), ax.XDirection().Coord(), ax.YDirection().Coord(),
+                    ax.Direction().Coord()])
+    if not np.array_equal(own, frame):
+        return False
+    if kind == "cylinder":
+        same, extents = base.Radius() == R, (R, vmin, vmax)
+    elif kind == "cone":
+        same, extents = base.RefRadius() == R and base.SemiAngle() == r, (R, vmin, vmax)
+    elif kind == "sphere":
+        same, extents = base.Radius() == r, (R, r)
+    else:
+        same, extents = base.MajorRadius() == R and base.MinorRadius() == r, (R, r)
+    return bool(same and 4.0 * native.rounding(frame[0], *extents) <= tol)
+
+
 def _line_piece(curve, first: float, last: float, dim: int) -> PiecewiseCurve:
     """A line is exactly one degree-1 piece with the same (affine) parameterization."""
     a, b = curve.Value(first), curve.Value(last)
@@ -698,13 +760,14 @@ def curve_to_pieces(curve, first: float, last: float, dim: int, tol: float, ptol
     ``[first, last]`` to a :class:`PiecewiseCurve` in the same parameter.
 
     ``tol`` is the largest accepted deviation between OCC's evaluation and the pieces
-    (checked at sample parameters, except on a line, whose piece is exact by
-    construction: :func:`_exact_line`); ``ptol`` a parametric tolerance. Returns
+    (checked at sample parameters, except where a proof gives it: a line, whose piece is
+    exact by construction, and a circle or ellipse whose proven bound leaves room for
+    OCC's rounding: :func:`_proven`); ``ptol`` a parametric tolerance. Returns
     ``(PiecewiseCurve | None, problems)``; never raises for geometric trouble."""
     pc, problems, base = _pieces_unchecked(curve, first, last, dim, ptol)
     if pc is None:
         return None, problems
-    if _exact_line(base, dim):
+    if _proven(base, pc, dim, tol):
         return pc, problems
     err = _check_curve(curve, pc, first, last, dim, tol)
     if not err <= tol:
@@ -727,6 +790,42 @@ def _exact_line(base, dim: int) -> bool:
     return isinstance(base, Geom_Line if dim == 3 else Geom2d_Line)
 
 
+#: the curves :func:`_exact_conic` exempts from the sampled check, per dimension
+_CONICS = {3: (Geom_Circle, Geom_Ellipse), 2: (Geom2d_Circle, Geom2d_Ellipse)}
+
+
+def _exact_conic(base, pc: PiecewiseCurve, dim: int, tol: float) -> bool:
+    """True when the unwrapped curve ``base`` is a circle or an ellipse whose pieces
+    ``pc`` (:func:`_conic_pieces`) are within ``tol`` of OCC's evaluation by proof, so
+    that they need no sampled check: ``2 pc.error <= tol``.
+
+    The pieces are made from OCC's own placement and radii of ``base``: its location
+    ``o``, directions ``X``, ``Y`` and radii ``rx``, ``ry`` (``rx = ry`` for a circle).
+    :func:`ratess.native.circle_pieces` proves that, evaluated in floating point, they
+    are within ``pc.error`` of ``o + rx cos t X + ry sin t Y`` at every ``t`` of the
+    range, the interpolation remainder, the solve's residuals and the rounding of the
+    nets and their evaluation (``native.rounding(o, rx, ry)``, 64 units in the last
+    place of ``max|o_i| + rx + ry``) all counted.  That formula is what OCC evaluates
+    (``ElCLib::CircleValue`` and ``EllipseValue``, 2-D and 3-D: ``A1 = rx cos t``,
+    ``A2 = ry sin t``, each coordinate ``A1 X_i + A2 Y_i + o_i``), rounding each
+    coordinate by at most ``10 u (rx + ry + |o_i|)`` (``u`` the unit roundoff; cos and
+    sin to within one ulp, two products, two sums), so the point by at most
+    ``sqrt(3) 10 u (max|o_i| + rx + ry)``, less than the part of ``pc.error`` that is
+    ``native.rounding``.  Hence the value :func:`_check_curve` would measure is at most
+    ``2 pc.error``, within ``tol`` here.  ``pc.arc`` is set for circles and ellipses
+    only (not hyperbolas, which are checked); ``tests/test_extract_fast.py`` compares
+    the pieces of random conics with OCC's points."""
+    return (pc.arc is not None and isinstance(base, _CONICS[dim]) and math.isfinite(pc.error)
+            and 2.0 * pc.error <= tol)
+
+
+def _proven(base, pc: PiecewiseCurve, dim: int, tol: float) -> bool:
+    """Whether the pieces ``pc`` of the unwrapped curve ``base`` are within ``tol`` of
+    OCC's evaluation by proof: a line (:func:`_exact_line`) or a circle or ellipse
+    (:func:`_exact_conic`); the others are checked at sample parameters."""
+    return _exact_line(base, dim) or _exact_conic(base, pc, dim, tol)
+
+
 def _check_message(base, err: float, tol: float) -> str:
     return (
         f"{type(base).__name__} conversion changed the parameterization "
@@ -745,14 +844,15 @@ def _curves_to_pieces(jobs, dim: int, ptol: float) -> list:
             conv.append(_pieces_unchecked(curve, first, last, dim, ptol))
         except Exception:
             conv.append(None)
-    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None and not _exact_line(c[2], dim)]
+    proven = [c is not None and c[0] is not None and _proven(c[2], c[0], dim, job[3]) for c, job in zip(conv, jobs)]
+    todo = [k for k, c in enumerate(conv) if c is not None and c[0] is not None and not proven[k]]
     try:
         errs = _check_curves([(jobs[k][0], conv[k][0], jobs[k][1], jobs[k][2]) for k in todo], dim)
     except Exception:
         return [None] * len(jobs)
     out: list = [None] * len(jobs)
     for k, c in enumerate(conv):
-        if c is not None and (c[0] is None or _exact_line(c[2], dim)):
+        if c is not None and (c[0] is None or proven[k]):
             out[k] = (c[0], c[1])
     for k, err in zip(todo, errs):
         pc, problems, base = conv[k]
@@ -795,19 +895,75 @@ def _pieces_unchecked(curve, first: float, last: float, dim: int, ptol: float):
 # --------------------------------------------------------------------------- surfaces
 
 
-def _bezier_surface_net(patch: Geom_BezierSurface) -> np.ndarray:
-    nu, nv = patch.NbUPoles(), patch.NbVPoles()
-    pole = patch.Pole
-    if not (patch.IsURational() or patch.IsVRational()):  # every weight is 1.0: x * 1.0 is x
-        rows = [(*pole(i, j).Coord(), 1.0) for i in range(1, nu + 1) for j in range(1, nv + 1)]
-        return np.array(rows, dtype=np.float64).reshape(nu, nv, 4)
-    net = np.empty((nu, nv, 4))
-    for i in range(1, nu + 1):
-        for j in range(1, nv + 1):
-            w = patch.Weight(i, j)
-            p = pole(i, j)
-            net[i - 1, j - 1] = (p.X() * w, p.Y() * w, p.Z() * w, w)
-    return net
+class _BezierPatches:
+    """The Bézier patches of the B-spline surface ``bs`` as OCC's converter
+    (``GeomConvert_BSplineSurfaceToBezierSurface``) makes them, bit for bit, their poles
+    read once.
+
+    The converter's own steps on a copy of ``bs`` (segmented to its own bounds, every
+    knot raised to the degree in both directions); patch ``(i, j)`` (0-based) is then
+    poles ``i du .. i du + du`` by ``j dv .. j dv + dv`` of the copy (``du, dv`` the
+    degrees), rational only where two of its weights next to each other (along either
+    direction) differ by more than ``Epsilon`` of the first (``Geom_BezierSurface``'s
+    test, ``np.spacing`` here): a patch of equal weights has weight 1 everywhere and its
+    poles unscaled, and a rational one the copy's weights and its poles times them
+    (``(w x, w y, w z, w)``, the double products).  The converter's ``Patch`` builds a Bézier
+    surface for each patch, whose poles were then read patch by patch (each pole shared
+    by up to four patches read up to four times); ``tests/test_extract_fast.py``
+    compares both on random surfaces and on the samples'.
+
+    ``u_knots``, ``v_knots``: the patches' ends (the copy's knots, as the converter's
+    ``UKnots``/``VKnots`` give them)."""
+
+    def __init__(self, bs):
+        c = bs.Copy()
+        c.Segment(*c.Bounds())
+        c.IncreaseUMultiplicity(c.FirstUKnotIndex(), c.LastUKnotIndex(), c.UDegree())
+        c.IncreaseVMultiplicity(c.FirstVKnotIndex(), c.LastVKnotIndex(), c.VDegree())
+        self._c = c
+        self.du, self.dv = c.UDegree(), c.VDegree()
+        self.u_knots = [c.UKnot(i) for i in range(1, c.NbUKnots() + 1)]
+        self.v_knots = [c.VKnot(i) for i in range(1, c.NbVKnots() + 1)]
+
+    def nets(self, wanted) -> dict[tuple[int, int], np.ndarray]:
+        """``{(i, j): net (du+1, dv+1, 4)}`` of the patches ``wanted`` (0-based pairs),
+        homogeneous, from one read of the block of poles they span."""
+        c, du, dv = self._c, self.du, self.dv
+        wanted = sorted(wanted)
+        if not wanted:
+            return {}
+        nu, nv = len(self.u_knots) - 1, len(self.v_knots) - 1
+        if any(not (0 <= i < nu and 0 <= j < nv) for i, j in wanted):
+            raise IndexError(f"no patch {wanted} among {nu} x {nv}")
+        i0, i1 = min(i for i, _ in wanted), max(i for i, _ in wanted)
+        j0, j1 = min(j for _, j in wanted), max(j for _, j in wanted)
+        rows = range(i0 * du + 1, i1 * du + du + 2)  # the poles' 1-based indices
+        cols = range(j0 * dv + 1, j1 * dv + dv + 2)
+        pole = c.Pole
+        xyz = np.array([pole(a, b).Coord() for a in rows for b in cols], dtype=np.float64).reshape(
+            len(rows), len(cols), 3)
+        rational = c.IsURational() or c.IsVRational()
+        if rational:
+            weight = c.Weight
+            w = np.array([weight(a, b) for a in rows for b in cols], dtype=np.float64).reshape(len(rows), len(cols))
+        out = {}
+        for i, j in wanted:
+            ra, ca = (i - i0) * du, (j - j0) * dv
+            p = xyz[ra:ra + du + 1, ca:ca + dv + 1]
+            net = np.empty((du + 1, dv + 1, 4))
+            if rational:
+                wk = w[ra:ra + du + 1, ca:ca + dv + 1]
+                spacing = np.spacing(np.abs(wk))
+                if (np.abs(wk[1:] - wk[:-1]) > spacing[:-1]).any() or (
+                        np.abs(wk[:, 1:] - wk[:, :-1]) > spacing[:, :-1]).any():
+                    net[..., :3] = p * wk[..., None]  # (the double products of p.X() * w)
+                    net[..., 3] = wk
+                    out[(i, j)] = net
+                    continue
+            net[..., :3] = p  # not rational: every weight is 1.0, x * 1.0 is x
+            net[..., 3] = 1.0
+            out[(i, j)] = net
+        return out
 
 
 def _multiplicities(breaks: np.ndarray, knots, mults, ptol: float) -> list[int]:
@@ -933,15 +1089,11 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
         cp.SetUNotPeriodic()
     if v_period is not None:
         cp.SetVNotPeriodic()
-    conv = GeomConvert_BSplineSurfaceToBezierSurface(cp)
+    conv = _BezierPatches(cp)
     # the patch boundaries (a non-periodic copy of a periodic surface has unclamped end
     # knots outside its range, so the surface's own knot list is not the patch list)
-    ua = Array1_double(1, conv.NbUPatches() + 1)
-    conv.UKnots(ua)
-    va = Array1_double(1, conv.NbVPatches() + 1)
-    conv.VKnots(va)
-    uk = np.array([ua.Value(i) for i in range(1, conv.NbUPatches() + 2)])
-    vk = np.array([va.Value(i) for i in range(1, conv.NbVPatches() + 2)])
+    uk = np.array(conv.u_knots)
+    vk = np.array(conv.v_knots)
     um = _multiplicities(uk, [cp.UKnot(i) for i in range(1, cp.NbUKnots() + 1)],
                          [cp.UMultiplicity(i) for i in range(1, cp.NbUKnots() + 1)], ptol)
     vm = _multiplicities(vk, [cp.VKnot(i) for i in range(1, cp.NbVKnots() + 1)],
@@ -972,13 +1124,11 @@ def surface_to_patches(surface, uv_bounds, tol: float, ptol: float, excess_tol: 
         uspans = _extend_spans(uspans, umin, umax)
     if v_period is None:
         vspans = _extend_spans(vspans, vmin, vmax)
-    nets: dict[tuple[int, int], np.ndarray] = {}
+    nets = conv.nets({(i, j) for i, _, _, _ in uspans for j, _, _, _ in vspans})
     patches = []
     Nu, Nv = len(uk) - 1, len(vk) - 1
     for i, n, ua, ub in uspans:
         for j, m, va, vb in vspans:
-            if (i, j) not in nets:
-                nets[(i, j)] = _bezier_surface_net(conv.Patch(i + 1, j + 1))
             net = nets[(i, j)]
             if ua != uk[i] + (n * u_period if u_period else 0.0) or ub != uk[i + 1] + (
                 n * u_period if u_period else 0.0
@@ -1555,7 +1705,9 @@ def _extract_face(
         if kept is not None:
             patches, uk, vk, uc, vc, face.conversion_error = kept
             face.native = face.surface_type != "plane"
-            err = _check_patches(surface, patches, affine=isinstance(base, Geom_Plane))
+            # (0.0 where proven: within tol plus the bound, the check's acceptance)
+            err = 0.0 if _native_proven(base, face.analytic, uv, tol) else _check_patches(
+                surface, patches, affine=isinstance(base, Geom_Plane))
             probs = [] if err <= tol + face.conversion_error else [
                 f"surface patches deviate from OCC's surface by {err:.3g} at equal parameters "
                 f"(accepted {tol:.3g} plus the bound {face.conversion_error:.3g})"]
