@@ -472,9 +472,11 @@ def _native_proven(base, analytic, uv_bounds, tol: float) -> bool:
     ``ConeD0``, ``SphereD0``, ``TorusD0``: each coordinate ``A1 X_i + A2 Y_i + A3 Z_i +
     O_i`` from two to four products of radii, ``v`` and cosines or sines) rounds each
     coordinate by at most ``35 u_r (max|O_i| + e)`` (``e``: ``R + |v|``, ``|R| + |v|``,
-    ``r``, ``R + r``), and the torus' zeroing of each of ``A1, A2, A3`` below
-    ``10 (R + r) eps`` adds at most ``60 u_r (R + r)`` more: in all at most ``sqrt(3) 95
-    u_r`` times that sum, less than four times ``native.rounding`` of it.  So the
+    ``r``, ``R + r``), and the torus' canonicalisations near zero (OCCT 7: ``A1, A2, A3``
+    below ``10 (R + r) eps`` set to 0; newer: sines and cosines within ``eps (1 +
+    min(|θ|, 2π))`` of 0, and ``R + r cos v`` near 0) add at most ``61 u_r (R + r)``
+    more: in all at most ``sqrt(3) 96 u_r`` times that sum, less than four times
+    ``native.rounding`` of it (docs/guarantee.md, section 7).  So the
     distance the check would measure is at most the bound plus ``4 native.rounding``,
     within ``tol`` plus the bound (the check's acceptance) when ``4 native.rounding <=
     tol``.  Surfaces of revolution are checked as before.  ``tests/test_extract_fast.py``
