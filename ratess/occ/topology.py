@@ -78,9 +78,7 @@ from OCP.Geom2d import (
 from OCP.Geom2dConvert import Geom2dConvert
 from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
-from OCP.GeomConvert import (
-    GeomConvert,
-)
+from OCP.GeomConvert import GeomConvert
 from OCP.gp import gp
 from OCP.TopAbs import (
     TopAbs_EDGE,
