@@ -8,6 +8,7 @@ naive reference (the previous code, kept here as a private function, or in the m
 """
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -329,31 +330,50 @@ def test_check_curve_matches_reference(recorded):
     assert n > 100
 
 
+def _occ_params(first, last, n=17):
+    """``BRepLib_ValidateEdge``'s parameters (its equal-parameter mode, n - 1 intervals)."""
+    return [((n - 1 - i) * first + i * last) / (n - 1) for i in range(n)]
+
+
 def test_use_deviation_matches_reference(recorded):
+    """``use_deviation`` against OCC's points asked for one at a time: bit for bit at the
+    ends of an affine use and on a degenerate edge (the same calls); elsewhere
+    ``BRepLib_ValidateEdge`` measures, reporting 1.00001 times its largest distance, at
+    the same parameters up to rounding and through OCC's adaptors (an isoline of an
+    elementary surface is evaluated as the 3D line or circle it is): equal to 1.00001
+    times the one-at-a-time value at its parameters, to rounding of the coordinates and
+    of the parameter (``|t|`` times the speed)."""
     rec, _ = recorded
-    cache: dict = {}
-    owner = None
-    n_affine = [0]
+    n_affine = n_checked = 0
+    eps = np.finfo(float).eps
     for a, k, out in rec["use_deviation"]:
-        if k.get("cache") is not owner:  # a new extract() call: edge indices start anew
-            owner, cache = k.get("cache"), {}
+        edge, face, surface, c2d = a[:4]
         ref = _ref_use_deviation(*a[:4])
-        edge, _, surface, c2d = a[:4]
-        if not BRep_Tool.Degenerated_s(edge) and topo._affine_use(BRep_Tool.Curve_s(edge, 0.0, 0.0), surface, c2d):
+        assert out[1] == ref[1]
+        again = topo.use_deviation(*a[:4])  # without the face's shared adaptor
+        assert again == out or (math.isnan(again[0]) and math.isnan(out[0]))
+        c3d = None if BRep_Tool.Degenerated_s(edge) else BRep_Tool.Curve_s(edge, 0.0, 0.0)
+        if c3d is None:
+            assert out == ref or (math.isnan(out[0]) and math.isnan(ref[0]))
+        elif topo._affine_use(c3d, surface, c2d):
             # measured at the two ends (exact for an affine difference): the 17-point
             # value is no larger, up to rounding of the coordinates
             d2, tol2, mag = _ref_use_deviation(*a[:4], ends_only=True)
-            assert out == (d2, tol2) and tol2 == ref[1]
+            assert out == (d2, tol2)
             assert ref[0] <= d2 + 1e-12 * (1.0 + mag), (ref, d2, mag)
-            n_affine[0] += 1
-            ref = (d2, tol2)
+            n_affine += 1
         else:
-            assert out == ref or (math.isnan(out[0]) and math.isnan(ref[0]) and out[1] == ref[1])
-        # and with a fresh cache of our own, keyed as extract() keys it
-        again = topo.use_deviation(*a[:4], cache=cache, key=k.get("key"))
-        assert again == ref or (math.isnan(again[0]) and math.isnan(ref[0]))
-    assert any(k.get("cache") for _, k, _ in rec["use_deviation"])  # the cache was used
-    assert 0 < n_affine[0] < len(rec["use_deviation"])  # both paths were taken
+            first, last = BRep_Tool.Range_s(edge, face)
+            ts = _occ_params(first, last)
+            p = [c3d.Value(t) for t in ts]
+            worst = max(0.0, *(surface.Value(*c2d.Value(t).Coord()).Distance(q) for t, q in zip(ts, p)))
+            mag = max(abs(x) for q in p for x in q.Coord())
+            speed = max(p[i + 1].Distance(p[i]) for i in range(16)) / max(last - first, 1e-300)
+            room = 1e-12 * (1.0 + mag) + 64 * eps * max(abs(first), abs(last)) * speed
+            assert abs(out[0] - 1.00001 * worst) <= room, (out, worst, mag, speed)
+            assert out[0] >= 1.00001 * ref[0] - room - 64 * eps * max(abs(first), abs(last)) * speed
+            n_checked += 1
+    assert 0 < n_affine and n_checked > 100  # both paths were taken
 
 
 def test_check_patches_matches_reference(recorded):
@@ -1114,3 +1134,78 @@ def test_face_uv_bounds_asked_once(monkeypatch):
             assert all(np.array_equal(p.net, q.net) and p.u_range == q.u_range and p.v_range == q.v_range
                        for p, q in zip(fa.patches, fb.patches))
     assert hits and all(hits)  # every face found its prefilled bounds
+
+
+@given(data=st.data())
+def test_use_deviation_measures_pcurves_that_miss_their_edges(data):
+    """``use_deviation`` (OCC's ``BRepLib_ValidateEdge``) on edges whose pcurve really
+    misses them: a straight or circular edge of a planar face, or a circular edge of a
+    cylinder's face, whose pcurve is replaced by a B-spline through its own points moved
+    by up to ``bump`` in (u, v) at random parameters.  It is 1.00001 times the largest
+    miss at its 17 parameters (OCC's points asked for one at a time), to rounding; so
+    the miss between them, or at fewer parameters, is not what it reports."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeWire
+    from OCP.Geom import Geom_CylindricalSurface
+    from OCP.Geom2dAPI import Geom2dAPI_Interpolate
+    from OCP.gp import gp_Ax2, gp_Ax3, gp_Circ, gp_Dir, gp_Pnt2d
+    from OCP.collections import HArray1_double, HArray1_gp_Pnt2d
+
+    kind = data.draw(st.sampled_from(["plane line", "plane circle", "cylinder circle"]), label="kind")
+    size = data.draw(st.floats(1e-2, 1e3), label="size")
+    origin = gp_Pnt(*[data.draw(st.floats(-1e4, 1e4)) for _ in range(3)])
+    if kind == "plane line":
+        b = gp_Pnt(origin.X() + size, origin.Y(), origin.Z())
+        c = gp_Pnt(origin.X(), origin.Y() + size, origin.Z())
+        wire = BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(origin, b).Edge(),
+                                       BRepBuilderAPI_MakeEdge(b, c).Edge(),
+                                       BRepBuilderAPI_MakeEdge(c, origin).Edge()).Wire()
+        face = BRepBuilderAPI_MakeFace(wire, True).Face()
+    elif kind == "plane circle":
+        circ = gp_Circ(gp_Ax2(origin, gp_Dir(0, 0, 1)), size)
+        face = BRepBuilderAPI_MakeFace(BRepBuilderAPI_MakeWire(BRepBuilderAPI_MakeEdge(circ).Edge()).Wire(),
+                                       True).Face()
+    else:
+        cyl = Geom_CylindricalSurface(gp_Ax3(origin, gp_Dir(0, 0, 1)), size)
+        face = BRepBuilderAPI_MakeFace(cyl, 0.0, 2 * math.pi, 0.0, size, 1e-7).Face()
+    fwd = TopoDS.Face(face.Oriented(topo.TopAbs_FORWARD))
+    surface = BRep_Tool.Surface_s(fwd)
+    edges = [TopoDS.Edge(e) for e in topo._explore(fwd, TopAbs_EDGE)]
+    edges = [e for e in edges if not BRep_Tool.Degenerated_s(e) and not BRep_Tool.IsClosed_s(e, fwd)]
+    edge = edges[data.draw(st.integers(0, len(edges) - 1), label="edge")]
+    first, last = BRep_Tool.Range_s(edge, fwd)
+    old = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
+    k = data.draw(st.integers(3, 12), label="points")
+    bump = data.draw(st.floats(1e-6, 1e-1), label="bump") * (size if kind != "cylinder circle" else 1.0)
+    inner = sorted(set(data.draw(st.lists(st.floats(0.02, 0.98), min_size=k - 2, max_size=k - 2), label="at")))
+    ts = [first] + [first + s * (last - first) for s in inner] + [last]
+    pts, prm = HArray1_gp_Pnt2d(1, len(ts)), HArray1_double(1, len(ts))
+    for i, t in enumerate(ts):
+        uv = old.Value(t)
+        dx, dy = (0.0, 0.0) if i in (0, len(ts) - 1) else (data.draw(st.floats(-1.0, 1.0)) * bump,
+                                                            data.draw(st.floats(-1.0, 1.0)) * bump)
+        pts.SetValue(i + 1, gp_Pnt2d(uv.X() + dx, uv.Y() + dy))
+        prm.SetValue(i + 1, t)
+    interp = Geom2dAPI_Interpolate(pts, prm, False, 1e-12)
+    interp.Perform()
+    assume(interp.IsDone())
+    BRep_Builder().UpdateEdge(edge, interp.Curve(), fwd, BRep_Tool.Tolerance_s(edge))
+    c2d = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
+    c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+    assert not topo._affine_use(c3d, surface, c2d)
+
+    def miss(params):
+        return max(0.0, *(surface.Value(*c2d.Value(t).Coord()).Distance(c3d.Value(t)) for t in params))
+
+    dev, tol = topo.use_deviation(edge, fwd, surface, c2d)
+    assert tol == BRep_Tool.Tolerance_s(edge)
+    worst = miss(_occ_params(first, last))
+    mag = max(abs(x) for t in (first, last) for x in c3d.Value(t).Coord()) + size
+    room = 1e-12 * (1.0 + mag)
+    assert abs(dev - 1.00001 * worst) <= room, (dev, worst)
+    # the measure is at those 17 parameters: fewer (5), or others between them, miss differently
+    coarse, between = miss(_occ_params(first, last, 5)), miss([(a + b) / 2 for a, b in itertools.pairwise(
+        _occ_params(first, last))])
+    assert worst >= coarse - room
+    if worst > 1e3 * room and abs(between - worst) > 1e-3 * worst:
+        assert abs(dev - 1.00001 * between) > room

@@ -38,11 +38,12 @@ from dataclasses import replace as dc_replace
 
 import numpy as np
 
+from OCP.Adaptor3d import Adaptor3d_CurveOnSurface
 from OCP.BRep import BRep_Builder, BRep_Tool
 from OCP.BRepAdaptor import BRepAdaptor_Surface
 from OCP.BRepBndLib import BRepBndLib
 from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
-from OCP.BRepLib import BRepLib
+from OCP.BRepLib import BRepLib, BRepLib_ValidateEdge
 from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
 from OCP.BinTools import BinTools, BinTools_FormatVersion
 from OCP.Bnd import Bnd_Box
@@ -75,7 +76,9 @@ from OCP.Geom2d import (
     Geom2d_Line,
     Geom2d_TrimmedCurve,
 )
+from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
 from OCP.Geom2dConvert import Geom2dConvert
+from OCP.GeomAdaptor import GeomAdaptor_Curve, GeomAdaptor_Surface
 from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
 from OCP.GeomConvert import GeomConvert
@@ -1302,14 +1305,17 @@ def _loop_gap(uses: list[EdgeUse]) -> float:
     )
 
 
-def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = None,
-                  key=None) -> tuple[float, float]:
+def use_deviation(edge, face, surface, c2d, n: int = 17, adaptor=None) -> tuple[float, float]:
     """OCC's own ``max |edge(t) - surface(pcurve(t))|`` over ``n`` parameters of an edge
     use (the vertex stands in for a degenerate edge's 3D curve), and the edge tolerance.
 
-    ``cache`` (a dict) with ``key`` (the edge's identity, say its index in the model's
-    edge map) keeps the 3D points of the edge at the ``n`` parameters for the edge's other
-    uses with the same parameter range (the same OCC evaluations, made once).
+    OCC measures it: ``BRepLib_ValidateEdge`` in its equal-parameter mode, at the ``n``
+    parameters ``((n-1-i) first + i last) / (n-1)`` of the pcurve's range, both curves
+    evaluated through OCC's adaptors (session 28; before, each point was asked for in
+    its own call, 55 us a use).  Its figure is 1.00001 times the largest distance it
+    found: a report of pcurves that miss their edges, conservative by that factor.
+    ``adaptor``: a ``GeomAdaptor_Surface`` of ``surface``, shared by a face's uses
+    (made here when None).
 
     A straight edge whose pcurve is a line on a plane, or a line of constant ``u`` on a
     cylinder or cone (:func:`_affine_use`), is measured at its two ends only: there
@@ -1318,35 +1324,31 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, cache: dict | None = No
     ends, so the ``n``-point value cannot be larger, up to rounding)."""
     tol = BRep_Tool.Tolerance_s(edge)
     first, last = BRep_Tool.Range_s(edge, face)
-    c3d = None
-    degenerate = BRep_Tool.Degenerated_s(edge)
-    if not degenerate:
-        c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
-        if c3d is not None and _affine_use(c3d, surface, c2d):
-            cval, sval, value = c2d.Value, surface.Value, c3d.Value
-            return max([0.0, *(sval(*cval(t).Coord()).Distance(value(t)) for t in (first, last))]), tol
-    ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
-    ck = (key, first, last, n) if cache is not None and key is not None else None
-    refs = cache.get(ck) if ck is not None else None
-    if refs is None:
-        if degenerate:
-            v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
-            TopExp.Vertices_s(edge, v1, v2)
-            if v1.IsNull():
-                return math.nan, tol
-            refs = [BRep_Tool.Pnt_s(v1)] * len(ts)
-        else:
-            if c3d is None:
-                return math.nan, tol
-            value = c3d.Value
-            refs = [value(t) for t in ts]
-        if ck is not None:
-            cache[ck] = refs
-    cval, sval = c2d.Value, surface.Value
-    uvs = [cval(t).Coord() for t in ts]
-    dist = [sval(u, v).Distance(ref) for (u, v), ref in zip(uvs, refs)]
-    # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
-    return max([0.0, *dist]), tol
+    if BRep_Tool.Degenerated_s(edge):
+        v1, v2 = TopoDS_Vertex(), TopoDS_Vertex()
+        TopExp.Vertices_s(edge, v1, v2)
+        if v1.IsNull():
+            return math.nan, tol
+        pole = BRep_Tool.Pnt_s(v1)
+        cval, sval = c2d.Value, surface.Value
+        ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
+        # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
+        return max([0.0, *(sval(*cval(t).Coord()).Distance(pole) for t in ts)]), tol
+    c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
+    if c3d is None:
+        return math.nan, tol
+    if _affine_use(c3d, surface, c2d):
+        cval, sval, value = c2d.Value, surface.Value, c3d.Value
+        return max([0.0, *(sval(*cval(t).Coord()).Distance(value(t)) for t in (first, last))]), tol
+    if adaptor is None:
+        adaptor = GeomAdaptor_Surface(surface)
+    check = BRepLib_ValidateEdge(GeomAdaptor_Curve(c3d, first, last),
+                                 Adaptor3d_CurveOnSurface(Geom2dAdaptor_Curve(c2d, first, last), adaptor), True)
+    check.SetControlPointsNumber(n - 1)
+    check.Process()
+    if not check.IsDone():  # (only in its projection mode, which equal ranges never take)
+        return math.nan, tol
+    return check.GetMaxDistance(), tol
 
 
 def _affine_use(c3d, surface, c2d) -> bool:
@@ -1613,6 +1615,7 @@ def _wire_uses(
         ordered = stored
         rechain = True
     uses = []
+    adaptor = None  # the surface's, for use_deviation, made once
     for e in ordered:
         idx = edge_map.FindIndex(e)
         if idx == 0:
@@ -1627,7 +1630,9 @@ def _wire_uses(
             first, last = BRep_Tool.Range_s(e, face)
             pc, probs = _pcurve_pieces(c2d, first, last, tol, ptol, cache)
             if surface is not None and use_tol_factor is not None:
-                dev, etol = use_deviation(e, face, surface, c2d, cache=cache, key=idx)
+                if adaptor is None:
+                    adaptor = GeomAdaptor_Surface(surface)
+                dev, etol = use_deviation(e, face, surface, c2d, adaptor=adaptor)
                 if not dev <= use_tol_factor * etol:
                     probs.append(
                         f"|edge(t) - surface(pcurve(t))| reaches {dev:.3g}, "
@@ -2145,12 +2150,13 @@ def _uses_meet(face, factor: float, room: float = 0.0) -> bool:
     (:func:`use_deviation`)."""
     fwd = TopoDS.Face(face.Oriented(TopAbs_FORWARD))
     surface = BRep_Tool.Surface_s(fwd)
+    adaptor = GeomAdaptor_Surface(surface)
     for e in _explore(fwd, TopAbs_EDGE):
         edge = TopoDS.Edge(e)
         c2d = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
         if c2d is None:
             return False
-        dev, etol = use_deviation(edge, fwd, surface, c2d)
+        dev, etol = use_deviation(edge, fwd, surface, c2d, adaptor=adaptor)
         if not (dev <= factor * etol or dev <= room):
             return False
     return True
