@@ -1146,10 +1146,10 @@ def test_use_deviation_measures_pcurves_that_miss_their_edges(data):
     the miss between them, or at fewer parameters, is not what it reports."""
     from OCP.BRep import BRep_Builder
     from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeEdge, BRepBuilderAPI_MakeFace, BRepBuilderAPI_MakeWire
+    from OCP.collections import HArray1_double, HArray1_gp_Pnt2d
     from OCP.Geom import Geom_CylindricalSurface
     from OCP.Geom2dAPI import Geom2dAPI_Interpolate
     from OCP.gp import gp_Ax2, gp_Ax3, gp_Circ, gp_Dir, gp_Pnt2d
-    from OCP.collections import HArray1_double, HArray1_gp_Pnt2d
 
     kind = data.draw(st.sampled_from(["plane line", "plane circle", "cylinder circle"]), label="kind")
     size = data.draw(st.floats(1e-2, 1e3), label="size")
