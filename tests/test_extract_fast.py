@@ -1177,8 +1177,9 @@ def test_use_deviation_measures_pcurves_that_miss_their_edges(data):
     old = BRep_Tool.CurveOnSurface_s(edge, fwd, 0.0, 0.0)
     k = data.draw(st.integers(3, 12), label="points")
     bump = data.draw(st.floats(1e-6, 1e-1), label="bump") * (size if kind != "cylinder circle" else 1.0)
-    inner = sorted(set(data.draw(st.lists(st.floats(0.02, 0.98), min_size=k - 2, max_size=k - 2), label="at")))
-    ts = [first] + [first + s * (last - first) for s in inner] + [last]
+    gaps = data.draw(st.lists(st.floats(0.05, 1.0), min_size=k - 1, max_size=k - 1), label="gaps")
+    at = np.cumsum(gaps[:-1]) / sum(gaps)  # k - 2 inner parameters, apart by 1 % of the range or more
+    ts = [first] + [first + float(s) * (last - first) for s in at] + [last]
     pts, prm = HArray1_gp_Pnt2d(1, len(ts)), HArray1_double(1, len(ts))
     for i, t in enumerate(ts):
         uv = old.Value(t)
