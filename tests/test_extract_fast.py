@@ -1207,6 +1207,8 @@ def test_use_deviation_measures_pcurves_that_miss_their_edges(data):
     # the measure is at those 17 parameters: fewer (5), or others between them, miss differently
     coarse, between = miss(_occ_params(first, last, 5)), miss([(a + b) / 2 for a, b in itertools.pairwise(
         _occ_params(first, last))])
+    # a reversed range (which OCC's adaptors refuse) is measured one point at a time
+    assert topo._deviation_at(surface, c2d, c3d.Value, last, first, 17) == miss(np.linspace(last, first, 17).tolist())
     assert worst >= coarse - room
     if worst > 1e3 * room and abs(between - worst) > 1e-3 * worst:
         assert abs(dev - 1.00001 * between) > room

@@ -78,8 +78,8 @@ from OCP.Geom2d import (
 )
 from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
 from OCP.Geom2dConvert import Geom2dConvert
-from OCP.GeomAdaptor import GeomAdaptor_Curve, GeomAdaptor_Surface
 from OCP.GeomAbs import GeomAbs_SurfaceType
+from OCP.GeomAdaptor import GeomAdaptor_Curve, GeomAdaptor_Surface
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
 from OCP.GeomConvert import GeomConvert
 from OCP.gp import gp
@@ -1330,16 +1330,15 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, adaptor=None) -> tuple[
         if v1.IsNull():
             return math.nan, tol
         pole = BRep_Tool.Pnt_s(v1)
-        cval, sval = c2d.Value, surface.Value
-        ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
-        # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
-        return max([0.0, *(sval(*cval(t).Coord()).Distance(pole) for t in ts)]), tol
+        return _deviation_at(surface, c2d, lambda t: pole, first, last, n), tol
     c3d = BRep_Tool.Curve_s(edge, 0.0, 0.0)
     if c3d is None:
         return math.nan, tol
     if _affine_use(c3d, surface, c2d):
         cval, sval, value = c2d.Value, surface.Value, c3d.Value
         return max([0.0, *(sval(*cval(t).Coord()).Distance(value(t)) for t in (first, last))]), tol
+    if not first <= last:  # (OCC's adaptors refuse a reversed range; NaN too)
+        return _deviation_at(surface, c2d, c3d.Value, first, last, n), tol
     if adaptor is None:
         adaptor = GeomAdaptor_Surface(surface)
     check = BRepLib_ValidateEdge(GeomAdaptor_Curve(c3d, first, last),
@@ -1349,6 +1348,15 @@ def use_deviation(edge, face, surface, c2d, n: int = 17, adaptor=None) -> tuple[
     if not check.IsDone():  # (only in its projection mode, which equal ranges never take)
         return math.nan, tol
     return check.GetMaxDistance(), tol
+
+
+def _deviation_at(surface, c2d, ref, first: float, last: float, n: int) -> float:
+    """``max |ref(t) - surface(c2d(t))|`` over ``np.linspace(first, last, n)``, OCC's
+    points asked for one at a time (``ref``: the edge's point at ``t``)."""
+    cval, sval = c2d.Value, surface.Value
+    ts = (_linspace(first, last, _RAMP17) if n == 17 else np.linspace(first, last, n)).tolist()
+    # max() over the list is the running max(worst, d) from 0.0 (the same comparisons)
+    return max([0.0, *(sval(*cval(t).Coord()).Distance(ref(t)) for t in ts)])
 
 
 def _affine_use(c3d, surface, c2d) -> bool:
