@@ -606,13 +606,13 @@ def test_check_pieces_evaluates_repeated_parameters_once(recorded):
     calls = {"all": 0, "asked": 0}
     n_repeats = 0
 
-    class Counting:  # curve.Value, counted
+    class Counting:  # curve.D0 (what _occ_points asks), counted
         def __init__(self, c):
             self.c = c
 
-        def Value(self, x):  # noqa: N802 (OCC's name)
+        def D0(self, x, p):  # noqa: N802 (OCC's name)
             calls["asked"] += 1
-            return self.c.Value(x)
+            return self.c.D0(x, p)
 
     for (jobs, dim, ptol), k, out in rec["_curves_to_pieces"]:
         for (curve, first, last, tol) in jobs:
@@ -719,6 +719,40 @@ def test_bezier_arcs_are_occs_converter(dim, data):
     assert len(nets) == len(ref_nets)
     for a, b in zip(nets, ref_nets):
         assert a.shape == b.shape and np.array_equal(a, b)
+
+
+@given(dim=st.sampled_from([2, 3]), data=st.data())
+def test_occ_points_are_occs_values(dim, data):
+    """:func:`topology._occ_points` (session 29: ``D0`` into one point object) gives
+    ``curve.Value(t).Coord()`` bit for bit, on random B-spline curves (plain, rational,
+    periodic) and their trimmed and offset forms, at parameters inside and beyond the
+    knot range; so do :func:`topology._occ_surface_points` and ``Value`` on an extrusion
+    of the curve."""
+    from OCP.Geom import Geom_OffsetCurve, Geom_SurfaceOfLinearExtrusion, Geom_TrimmedCurve
+    from OCP.Geom2d import Geom2d_OffsetCurve, Geom2d_TrimmedCurve
+    from OCP.gp import gp_Dir
+
+    bs = _random_bspline(data, dim)
+    assume(bs is not None)
+    a, b = bs.FirstParameter(), bs.LastParameter()
+    t = data.draw(st.lists(st.floats(a - 0.5 * (b - a), b + 0.5 * (b - a)), min_size=1, max_size=20))
+    t += [a, b, 0.5 * (a + b)]
+    kind = data.draw(st.sampled_from(["plain", "trimmed", "offset"]), label="curve")
+    curve = bs
+    try:
+        if kind == "trimmed":
+            curve = (Geom_TrimmedCurve if dim == 3 else Geom2d_TrimmedCurve)(bs, a + 0.25 * (b - a), b)
+        elif kind == "offset":
+            curve = (Geom_OffsetCurve(bs, 0.5, gp_Dir(0.0, 0.0, 1.0)) if dim == 3
+                     else Geom2d_OffsetCurve(bs, 0.5))
+        expected = [curve.Value(x).Coord() for x in t]
+    except Exception:  # OCC refuses the offset of a curve with a cusp, say
+        assume(False)
+    assert topo._occ_points(curve, t, dim) == expected
+    if dim == 3:
+        surface = Geom_SurfaceOfLinearExtrusion(bs, gp_Dir(0.3, -0.4, 0.866))
+        v = [x * 0.37 - 1.0 for x in t]
+        assert topo._occ_surface_points(surface, t, v) == [surface.Value(x, y).Coord() for x, y in zip(t, v)]
 
 
 @given(data=st.data())

@@ -82,7 +82,7 @@ from OCP.GeomAbs import GeomAbs_SurfaceType
 from OCP.GeomAdaptor import GeomAdaptor_Curve, GeomAdaptor_Surface
 from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
 from OCP.GeomConvert import GeomConvert
-from OCP.gp import gp
+from OCP.gp import gp, gp_Pnt, gp_Pnt2d
 from OCP.TopAbs import (
     TopAbs_EDGE,
     TopAbs_FACE,
@@ -630,6 +630,23 @@ def _eval_pieces_reference(pc: PiecewiseCurve, t: np.ndarray) -> np.ndarray:
     return out
 
 
+def _occ_points(curve, ts: list, dim: int) -> list:
+    """OCC's points of ``curve`` (a ``Geom_Curve`` if ``dim == 3``, a ``Geom2d_Curve`` if
+    2) at the parameters ``ts``: ``[curve.Value(t).Coord() for t in ts]``, bit for bit.
+    OCC's ``Value`` is ``D0`` into a fresh point (``Geom_Curve::Value``,
+    ``Geom2d_Curve::Value``); here ``D0`` writes one point object in turn, which saves
+    the wrapping of a new point per parameter: 1.23 against 1.70 us a point on a
+    rational B-spline (session 29).  ``tests/test_extract_fast.py`` compares both."""
+    p = gp_Pnt() if dim == 3 else gp_Pnt2d()
+    d0, coord = curve.D0, p.Coord
+    out = []
+    append = out.append
+    for t in ts:
+        d0(t, p)
+        append(coord())
+    return out
+
+
 _CHECK_S = np.linspace(0.0, 1.0, 5)  # the local sample parameters of _check_curve per piece
 _RAMP7 = np.arange(7, dtype=np.float64)  # np.linspace(first, last, 7) through _linspace
 _RAMP17 = np.arange(17, dtype=np.float64)  # use_deviation's 17 parameters
@@ -644,8 +661,7 @@ def _check_curve(curve, pc: PiecewiseCurve, first: float, last: float, dim: int,
                         _linspace(first, last, _RAMP7)])
     t = bezier._uclip(t, first, last)  # np.clip
     ours = _eval_pieces(pc, t)
-    value = curve.Value
-    occ = np.array([value(x).Coord() for x in t.tolist()])  # ((X, Y[, Z]) per parameter)
+    occ = np.array(_occ_points(curve, t.tolist(), dim))  # ((X, Y[, Z]) per parameter)
     return _max_row_norm(ours - occ)
 
 
@@ -695,8 +711,7 @@ def _check_curves(items, dim: int) -> list[float]:
         ours = H[..., :-1] / H[..., -1:]
         occ = []
         for i, row in zip(idx, t.tolist()):
-            value = items[i][0].Value
-            occ += [value(x).Coord() for x in row]
+            occ += _occ_points(items[i][0], row, dim)
         d = ours - np.array(occ).reshape(ours.shape)
         err = np.sqrt(np.add.reduce(d * d, axis=2)).max(axis=1).tolist()
         for i, e in zip(idx, err):
@@ -746,13 +761,12 @@ def _check_pieces_valid(items, shape: tuple) -> list[float]:
     out = []
     start = 0
     for (curve, _, _, _), t in zip(items, ts):
-        value = curve.Value
         # a piece's last sample is usually the next piece's first (next to it in t): OCC
         # evaluates each run of equal parameters once (the same point, so the same check)
         new = np.empty(len(t), dtype=bool)
         new[0] = True
         np.not_equal(t[1:], t[:-1], out=new[1:])
-        occ = np.array([value(x).Coord() for x in t[new].tolist()])[np.cumsum(new) - 1]
+        occ = np.array(_occ_points(curve, t[new].tolist(), shape[1] - 1))[np.cumsum(new) - 1]
         out.append(_max_row_norm(ours[start:start + len(t)] - occ))
         start += len(t)
     return out
@@ -1174,6 +1188,21 @@ _PATCH_UU, _PATCH_VV = (
 _CORNER_UU, _CORNER_VV = np.array([0.0, 1.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0, 1.0])  # its corners
 
 
+def _occ_surface_points(surface, us: list, vs: list) -> list:
+    """OCC's points of the ``Geom_Surface`` ``surface`` at the parameter pairs of ``us``
+    and ``vs``: ``[surface.Value(u, v).Coord() for u, v in zip(us, vs)]``, bit for bit
+    (``Geom_Surface::Value`` is ``D0`` into a fresh point), written by ``D0`` into one
+    point object in turn (:func:`_occ_points`)."""
+    p = gp_Pnt()
+    d0, coord = surface.D0, p.Coord
+    out = []
+    append = out.append
+    for u, v in zip(us, vs):
+        d0(u, v, p)
+        append(coord())
+    return out
+
+
 def _check_patches(surface, patches: list[Patch], affine: bool = False) -> float:
     """Max distance between OCC's surface and the patches at 25 local parameters each,
     or at the 4 corners of each patch when ``affine``: a plane and its patch of degree
@@ -1188,7 +1217,6 @@ def _check_patches(surface, patches: list[Patch], affine: bool = False) -> float
     ``surface_eval`` (which raises on it, as before)."""
     uu, vv = (_CORNER_UU, _CORNER_VV) if affine else (_PATCH_UU, _PATCH_VV)
     rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    value = surface.Value
     worst = 0.0
     for p in patches:
         net = p.net
@@ -1209,7 +1237,7 @@ def _check_patches(surface, patches: list[Patch], affine: bool = False) -> float
             ours = bezier.surface_eval(net, uu, vv)
         u = from_local(uu, *p.u_range).tolist()
         v = from_local(vv, *p.v_range).tolist()
-        occ = np.array([value(a, b).Coord() for a, b in zip(u, v)])
+        occ = np.array(_occ_surface_points(surface, u, v))
         worst = max(worst, _max_row_norm(ours - occ))
     return worst
 
