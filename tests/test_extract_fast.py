@@ -728,9 +728,16 @@ def test_occ_points_are_occs_values(dim, data):
     periodic) and their trimmed and offset forms, at parameters inside and beyond the
     knot range; so do :func:`topology._occ_surface_points` and ``Value`` on an extrusion
     of the curve."""
-    from OCP.Geom import Geom_OffsetCurve, Geom_SurfaceOfLinearExtrusion, Geom_TrimmedCurve
+    from OCP.Geom import (
+        Geom_OffsetCurve,
+        Geom_SurfaceOfLinearExtrusion,
+        Geom_TrimmedCurve,
+    )
     from OCP.Geom2d import Geom2d_OffsetCurve, Geom2d_TrimmedCurve
     from OCP.gp import gp_Dir
+
+    def bits(pts):  # bit for bit, NaN too
+        return np.array(pts, dtype=np.float64).tobytes()
 
     bs = _random_bspline(data, dim)
     assume(bs is not None)
@@ -746,13 +753,14 @@ def test_occ_points_are_occs_values(dim, data):
             curve = (Geom_OffsetCurve(bs, 0.5, gp_Dir(0.0, 0.0, 1.0)) if dim == 3
                      else Geom2d_OffsetCurve(bs, 0.5))
         expected = [curve.Value(x).Coord() for x in t]
-    except Exception:  # OCC refuses the offset of a curve with a cusp, say
+    except Exception:  # noqa: BLE001 (OCC refuses the offset of a C0 curve; OCP's exceptions share no base)
         assume(False)
-    assert topo._occ_points(curve, t, dim) == expected
+    assert bits(topo._occ_points(curve, t, dim)) == bits(expected)
     if dim == 3:
         surface = Geom_SurfaceOfLinearExtrusion(bs, gp_Dir(0.3, -0.4, 0.866))
         v = [x * 0.37 - 1.0 for x in t]
-        assert topo._occ_surface_points(surface, t, v) == [surface.Value(x, y).Coord() for x, y in zip(t, v)]
+        want = [surface.Value(x, y).Coord() for x, y in zip(t, v)]
+        assert bits(topo._occ_surface_points(surface, t, v)) == bits(want)
 
 
 @given(data=st.data())
