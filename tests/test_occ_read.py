@@ -592,3 +592,36 @@ def test_screen_of_placements_leaves_a_far_placement_to_its_own_screen():
     assert _screen_placements(near) == {0, 1}
     single = _placed_parts(box, [gp_Trsf()]) + _placed_parts(BRepPrimAPI_MakeBox(1.0, 1.0, 1.0).Shape(), [gp_Trsf()])
     assert _screen_placements(single) == set()  # (each placed once: their own screens)
+
+
+@pytest.mark.parametrize("exc_name", ["Standard_Failure", "Standard_ConstructionError", "Standard_OutOfRange",
+                                      "Geom_UndefinedValue"])
+def test_geometry_screen_reports_every_occ_exception(monkeypatch, exc_name):
+    """OCP raises each OCCT exception as a class of its own with no common base but
+    ``Exception`` (session 29: ``Standard_OutOfRange`` is not a ``Standard_Failure``), so
+    the geometry screen names any of them as the reason the shape cannot be meshed (a
+    one-line ReadError from read_step), while an error of ratess's own code still
+    propagates."""
+    import OCP.Geom
+    import OCP.Standard
+
+    from ratess.occ import read as rd
+
+    cls = getattr(OCP.Standard, exc_name, None) or getattr(OCP.Geom, exc_name)
+    assert not issubclass(cls, OCP.Standard.Standard_Failure) or exc_name == "Standard_Failure"
+    box = BRepPrimAPI_MakeCylinder(2.0, 5.0).Shape()
+    assert rd.geometry_problem(box) is None
+
+    def boom(adaptor):
+        raise cls("evaluation failed")
+
+    monkeypatch.setattr(rd, "_analytic_radius", boom)
+    why = rd.geometry_problem(box)
+    assert why == f"OpenCASCADE failed evaluating it ({exc_name}: evaluation failed)"
+
+    def bug(adaptor):
+        raise TypeError("a bug of ours")
+
+    monkeypatch.setattr(rd, "_analytic_radius", bug)
+    with pytest.raises(TypeError):
+        rd.geometry_problem(box)

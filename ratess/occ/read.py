@@ -32,8 +32,10 @@ geometry entity with a number the parser could not read (NaN, INF) is refused
 (:func:`_check_geometry_entities`); after the transfer, :func:`geometry_problem` refuses
 non-finite or absurd points, parameter ranges and degenerate radii (a part placed
 several times is screened once, unlocated, against a limit none of its placements can
-exceed: :func:`_screen_placements`; else each placement on its own).  Each raises
-:class:`ReadError` naming the file.  Not covered: a reference to a missing entity or
+exceed: :func:`_screen_placements`; else each placement on its own); an OCCT exception
+of any class while screening is such a reason too (:func:`is_occ_error`: OCP gives
+OCCT's exception classes no common base).  Each raises :class:`ReadError` naming the
+file.  Not covered: a reference to a missing entity or
 of the wrong type that the transfer dereferences (a segfault inside OCCT; corpus
 bug32314 shows such references are often harmless, so they are not refused) — only a
 separate process can contain that.
@@ -52,7 +54,6 @@ from pathlib import Path
 from OCP.IFSelect import IFSelect_RetDone
 from OCP.Interface import Interface_Static
 from OCP.Message import Message
-from OCP.Standard import Standard_Failure
 from OCP.Quantity import Quantity_Color, Quantity_ColorRGBA, Quantity_TOC_RGB
 from OCP.STEPCAFControl import STEPCAFControl_Reader
 from OCP.STEPControl import STEPControl_Controller
@@ -524,9 +525,20 @@ def geometry_problem(shape: TopoDS_Shape, limit: float = MAX_COORDINATE) -> str 
                     x, y = value(t).Coord()
                     if not (abs(x) < 1e100 and abs(y) < 1e100):
                         return "an edge's curve on a face reaches a non-finite or absurd (u, v)"
-    except Standard_Failure as exc:  # while evaluating damaged geometry
+    except Exception as exc:  # while evaluating damaged geometry
+        if not is_occ_error(exc):
+            raise
         return f"OpenCASCADE failed evaluating it ({type(exc).__name__}: {exc})"
     return None
+
+
+def is_occ_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is one of OpenCASCADE's exceptions as OCP raises them.  Each
+    OCCT exception class is a Python exception class of its own, with no common base
+    but ``Exception`` (``Standard_ConstructionError`` and ``Geom_UndefinedValue`` do not
+    derive from ``Standard_Failure``), all defined in OCP's modules; so an
+    ``except Standard_Failure`` catches that one class only (session 29)."""
+    return type(exc).__module__.split(".", 1)[0] == "OCP"
 
 
 #: Failures OCCT's STEP parser records on an entity while leaving the field it could not
