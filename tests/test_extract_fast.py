@@ -663,7 +663,6 @@ def _random_bspline(data, dim):
     from OCP.Geom import Geom_BSplineCurve
     from OCP.Geom2d import Geom2d_BSplineCurve
     from OCP.gp import gp_Pnt2d
-    from OCP.Standard import Standard_Failure
 
     d = data.draw(st.integers(1, 5), label="degree")
     inner = data.draw(st.lists(st.integers(1, d), max_size=6), label="inner multiplicities")
@@ -700,7 +699,9 @@ def _random_bspline(data, dim):
     cls = Geom_BSplineCurve if dim == 3 else Geom2d_BSplineCurve
     try:
         return cls(P, K, M, d, periodic) if kind == "plain" else cls(P, W, K, M, d, periodic)
-    except Standard_Failure:
+    except Exception as exc:  # OCC's refusal, of whichever class (read.is_occ_error)
+        if not rd.is_occ_error(exc):
+            raise
         return None
 
 
@@ -753,7 +754,9 @@ def test_occ_points_are_occs_values(dim, data):
             curve = (Geom_OffsetCurve(bs, 0.5, gp_Dir(0.0, 0.0, 1.0)) if dim == 3
                      else Geom2d_OffsetCurve(bs, 0.5))
         expected = [curve.Value(x).Coord() for x in t]
-    except Exception:  # noqa: BLE001 (OCC refuses the offset of a C0 curve; OCP's exceptions share no base)
+    except Exception as exc:  # OCC refuses the offset of a C0 curve (read.is_occ_error)
+        if not rd.is_occ_error(exc):
+            raise
         assume(False)
     assert bits(topo._occ_points(curve, t, dim)) == bits(expected)
     if dim == 3:
@@ -774,7 +777,6 @@ def test_bezier_patches_are_occs_converter(data):
     ones."""
     from OCP.collections import Array1_double, Array1_int, Array2_double, Array2_gp_Pnt
     from OCP.Geom import Geom_BSplineSurface
-    from OCP.Standard import Standard_Failure
 
     def direction(label):
         d = data.draw(st.integers(1, 4), label=f"{label} degree")
@@ -825,7 +827,9 @@ def test_bezier_patches_are_occs_converter(data):
             bs = Geom_BSplineSurface(P, UK, VK, UM, VM, du, dv, uper, vper)
         else:
             bs = Geom_BSplineSurface(P, W, UK, VK, UM, VM, du, dv, uper, vper)
-    except Standard_Failure:
+    except Exception as exc:  # OCC's refusal, of whichever class (read.is_occ_error)
+        if not rd.is_occ_error(exc):
+            raise
         assume(False)
     if bs.IsUPeriodic():
         bs.SetUNotPeriodic()
