@@ -19,7 +19,8 @@ needs_kernel = pytest.mark.skipif(not TR.COMPILED, reason="ratess.steps._ctriang
 
 
 @pytest.mark.parametrize("module", ["ratess.steps.triangles", "ratess.steps.surfaces", "ratess.steps.gradients",
-                                    "ratess.steps.extrusion", "ratess.bezier", "ratess.edges", "ratess.domain", "ratess.stepfile"])
+                                    "ratess.steps.extrusion", "ratess.steps.revolution", "ratess.bezier", "ratess.edges",
+                                    "ratess.domain", "ratess.stepfile"])
 def test_the_kernels_are_built_where_a_compiler_is(module):
     """setup.py builds the extensions whenever the install finds a C compiler (the CI
     machine has gcc): a silent fallback to numpy there would hide a broken build."""
@@ -348,6 +349,69 @@ def test_compiled_ruled_bounds_equal_numpy(seed, n, K, spoil):
     assert got.shape == ref.shape == (K, 3) and got.tobytes() == ref.tobytes()
     if spoil in ("nan", "inf", "weight"):
         assert np.isinf(got[k]).all()
+
+
+# ------------------------------------------------------------------ revolution bounds
+
+from ratess.steps import revolution as RV  # noqa: E402
+
+_SPECIAL_ANGLES = [0.0, 0.5 * np.pi, np.pi, 1.5 * np.pi, 2.0 * np.pi, -0.5 * np.pi, -np.pi]
+
+
+@pytest.mark.skipif(not RV.COMPILED, reason="ratess.steps._csurfaces is not built")
+@given(seed=st.integers(0, 10_000), K=st.integers(1, 12), special=st.booleans(), shift=st.sampled_from([0.0, 1e3, 1e6]))
+def test_compiled_revolution_bounds_equal_numpy(seed, K, special, shift):
+    """revolution_bounds' compiled loop (rows in the angles' own parameters) against
+    its numpy reference, bit for bit: every kind, boxes anywhere in the angle (several
+    turns, negative, ends exactly at multiples of pi/2 or one ulp off them, empty
+    width), radii from 0 (a sphere's R) to far from the origin."""
+    rng = np.random.default_rng(seed)
+    code = rng.integers(0, 4, size=K)
+    R = rng.uniform(-2.0, 5.0, size=K) * 10.0 ** rng.uniform(-3, 3, size=K) + shift
+    R[code == 1] = 0.0
+    r = np.where(code == 3, rng.uniform(-1.4, 1.4, size=K), rng.uniform(0.0, 3.0, size=K))
+    r[code == 2] = 0.0
+    lo = rng.uniform(-8.0, 8.0, size=K)
+    hi = lo + rng.uniform(0.0, 7.0, size=K) * (rng.random(K) < 0.9)
+    if special:
+        pick = rng.integers(0, len(_SPECIAL_ANGLES), size=(K, 2))
+        a = np.array(_SPECIAL_ANGLES)[pick]
+        nudge = rng.integers(-1, 2, size=(K, 2))
+        a = np.where(nudge < 0, np.nextafter(a, -np.inf), np.where(nudge > 0, np.nextafter(a, np.inf), a))
+        lo, hi = a.min(axis=1), a.max(axis=1)
+    v = rng.uniform(-50.0, 50.0, size=(K, 2))
+    box = np.stack([lo - 0.1, hi + 0.1, np.where(code >= 2, v.min(axis=1), lo), np.where(code >= 2, v.max(axis=1), hi)],
+                   axis=1)
+    span = (np.zeros(K), np.ones(K))
+    nat = np.ones(K, dtype=bool)
+    ref = RV._revolution_bounds_numpy(R, r, span, span, box, code, nat)
+    got = RV.revolution_bounds(R, r, span, span, box, code, nat)
+    assert got.shape == ref.shape == (K, 3) and got.tobytes() == ref.tobytes()
+
+
+@pytest.mark.skipif(not RV.COMPILED, reason="ratess.steps._csurfaces is not built")
+def test_revolution_bounds_run_the_kernel_on_native_rows_only(monkeypatch):
+    """The compiled loop takes the calls whose rows are all native, and no other: a
+    row in the arcs' parameters (tan and arctan, which numpy computes its own way) keeps
+    the whole call in numpy."""
+    calls = []
+    real = RV._compiled_native
+
+    def spy(*args):
+        calls.append(len(args[3]))
+        return real(*args)
+
+    monkeypatch.setattr(RV, "_compiled_native", spy)
+    box = np.array([[0.1, 0.5, 0.2, 0.9], [0.3, 0.7, -0.4, 0.1]])
+    span = (np.array([0.0, 0.0]), np.array([2.0, 2.0]))
+    RV.revolution_bounds(np.array([3.0, 2.0]), np.array([1.0, 0.5]), span, span, box, "torus", np.array([True, True]))
+    assert calls == [2]
+    mixed = RV.revolution_bounds(np.array([3.0, 2.0]), np.array([1.0, 0.5]), span, span, box, "torus",
+                                 np.array([True, False]))
+    assert calls == [2]
+    ref = RV._revolution_bounds_numpy(np.array([3.0, 2.0]), np.array([1.0, 0.5]), span, span, box,
+                                      np.zeros(2, dtype=np.int64), np.array([True, False]))
+    assert mixed.tobytes() == ref.tobytes()
 
 
 # ------------------------------------------------------------------ patch restriction

@@ -16,8 +16,13 @@ Two more loops in the same way (session 15): :func:`gradient_bounds`
 gradients) and :func:`ruled_bounds` (``ratess.steps.extrusion.ruled_bounds``, the ruled
 patches' certificate, which checks its nets itself), and the float part of the steps'
 ulp rounding into (31), :func:`round_into_31`.
+
+And (session 30) :func:`revolution_bounds_native`, ``ratess.steps.revolution.revolution_bounds``
+of the rows whose face keeps the angles as its parameters: it also calls ``sin`` and
+``cos``, which give numpy's values on this build (numpy's own ``tan``, ``arctan`` and
+``hypot`` do not, so the rows that need them stay in numpy; the tests compare).
 """
-from libc.math cimport sqrt, fabs, nextafter, INFINITY
+from libc.math cimport sqrt, fabs, nextafter, INFINITY, sin, cos, ceil
 
 DEF MAXN = 32  # rows per parameter direction handled (degree <= 31)
 DEF MAXW = 34  # after the weight points: two more
@@ -396,3 +401,67 @@ def round_into_31(const double[:, ::1] D, const double[::1] scale, double[::1] d
                 v = nextafter(v, 0.0)
         du[k] = u
         dv[k] = v
+
+
+# 2 pi and pi / 2 as revolution._cos_sin_ranges computes them (2.0 * math.pi, 0.5 * math.pi:
+# exact scalings of the double nearest pi)
+cdef double _TWO_PI = 2.0 * 3.141592653589793
+cdef double _PI = 3.141592653589793
+cdef double _HALF_PI = 0.5 * 3.141592653589793
+
+
+cdef inline double _nmax(double a, double b) noexcept nogil:
+    # np.maximum: NaN when either is
+    if a != a:
+        return a
+    return a if a >= b else b
+
+
+cdef inline double _nmin(double a, double b) noexcept nogil:
+    # np.minimum: NaN when either is
+    if a != a:
+        return a
+    return a if a <= b else b
+
+
+cdef inline bint _has_angle(double t, double lo, double hi) noexcept nogil:
+    # revolution._cos_sin_ranges.has: an angle t + 2 pi n inside [lo, hi]
+    cdef double n = ceil((lo - t) / _TWO_PI)
+    return t + _TWO_PI * n <= hi
+
+
+def revolution_bounds_native(const double[::1] R, const double[::1] r, const long[::1] code,
+                             const double[:, ::1] box, double[:, ::1] out):
+    """``ratess.steps.revolution.revolution_bounds`` of ``K`` rows whose face keeps the
+    angles as its parameters (``native`` true on every row): ``R, r, code (K,)`` (the
+    kind's index in ``revolution.KINDS``), ``box (K, 4)``; fills ``out (K, 3)``.
+
+    There ``angle_bounds`` gives ``θ' = φ' = 1`` and ``θ'' = φ'' = 0`` and the angles are
+    the parameters, so numpy's rows reduce, exactly, to the ones below:
+    ``rho sqrt(0² + 1⁴) = rho``, ``1 |sin a|``, ``(1 · 1 · r) smax = r smax`` and
+    ``r sqrt(0² + 1⁴) = r`` (each factor 1 or a square root of 1 is exact).  The rest is
+    numpy's operations in numpy's order."""
+    cdef Py_ssize_t K = box.shape[0], i
+    cdef double sa, lo, hi, cl, ch, cmax, cmin, smax, rho
+    for i in range(K):
+        if code[i] >= 2:  # cylinder (sin a = 0) and cone (r = a)
+            sa = sin(r[i]) if code[i] == 3 else 0.0
+            rho = _nmax(fabs(R[i] + box[i, 2] * sa), fabs(R[i] + box[i, 3] * sa))
+            out[i, 0] = rho
+            out[i, 1] = fabs(sa)
+            out[i, 2] = 0.0
+        else:  # torus and sphere: phi over [box[i, 2], box[i, 3]]
+            lo = box[i, 2]
+            hi = box[i, 3]
+            cl = cos(lo)
+            ch = cos(hi)
+            cmax = 1.0 if _has_angle(0.0, lo, hi) else _nmax(cl, ch)
+            cmin = -1.0 if _has_angle(_PI, lo, hi) else _nmin(cl, ch)
+            if _has_angle(_HALF_PI, lo, hi) or _has_angle(-_HALF_PI, lo, hi):
+                smax = 1.0
+            else:
+                smax = _nmax(fabs(sin(lo)), fabs(sin(hi)))
+            rho = _nmax(fabs(R[i] + r[i] * cmax), fabs(R[i] + r[i] * cmin))
+            out[i, 0] = rho
+            out[i, 1] = r[i] * smax
+            out[i, 2] = r[i]

@@ -1,5 +1,6 @@
 """A certificate for triangles on torus and sphere patches from their exact second
-derivatives (session 5).  Pure numpy.
+derivatives (session 5).  In numpy, but for the bounds of rows in the angles' own
+parameters, which a compiled loop computes (session 30, :func:`revolution_bounds`).
 
 OCC converts a torus ``O + (R + r cos v)(cos u X + sin u Y) + r sin v Z`` (a sphere: the
 same with ``R = 0``, ``r`` its radius) into rational biquadratic patches that are, on each
@@ -42,6 +43,15 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from .triangles import triangle_ratio
+
+try:  # the native rows' bounds in C (session 30); None: numpy's alone
+    from ._csurfaces import revolution_bounds_native as _compiled_native
+except ImportError:  # pragma: no cover - built without a C compiler
+    _compiled_native = None
+
+#: Whether :func:`revolution_bounds` runs the compiled loop on native rows
+#: (``ratess.steps._csurfaces.revolution_bounds_native``).
+COMPILED = _compiled_native is not None
 
 __all__ = ["expected_net", "matches", "matches_many", "angle_bounds", "revolution_bounds", "revolution_ratio"]
 
@@ -222,6 +232,26 @@ def revolution_bounds(R, r, uspan, vspan, box: np.ndarray, kind="torus", native=
     code = np.broadcast_to(np.asarray(KINDS.index(kind) if isinstance(kind, str) else kind), (K,))
     R = np.broadcast_to(np.asarray(R, dtype=np.float64), (K,))
     r = np.broadcast_to(np.asarray(r, dtype=np.float64), (K,))
+    if _compiled_native is not None and box.shape == (K, 4) and native.all():
+        return _revolution_bounds_compiled(R, r, code, box)
+    return _revolution_bounds_numpy(R, r, uspan, vspan, box, code, native)
+
+
+def _revolution_bounds_compiled(R, r, code, box) -> np.ndarray:
+    """:func:`revolution_bounds` of rows that are all native, by the compiled loop (the
+    same values as :func:`_revolution_bounds_numpy`: ``tests/test_compiled_kernels.py``);
+    ``R, r, code`` ``(K,)`` (broadcast views allowed), ``box (K, 4)``.  ``(K, 3)``."""
+    out = np.empty((len(box), 3))
+    _compiled_native(np.ascontiguousarray(R, dtype=np.float64), np.ascontiguousarray(r, dtype=np.float64),
+                     np.ascontiguousarray(code, dtype=np.int64), np.ascontiguousarray(box, dtype=np.float64), out)
+    return out
+
+
+def _revolution_bounds_numpy(R, r, uspan, vspan, box, code, native) -> np.ndarray:
+    """:func:`revolution_bounds` in numpy (the reference of the compiled loop, and the path
+    of rows that are not all native): arguments as it has broadcast them, each ``(K,)``
+    but the spans and ``box (K, 4)``.  ``(K, 3)``."""
+    K = len(box)
     t1, t2 = angle_bounds(uspan, box[:, 0], box[:, 1], native)
     line = code >= 2
     out = np.empty((K, 3))
@@ -257,16 +287,20 @@ def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, ki
     eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
     out = np.full(K, np.inf)
     ok = eps > 0
-    if ok.any():
-        t = tri[ok]
+    every = K > 0 and bool(ok.all())  # (the usual case: no row to leave out)
+    if every or ok.any():
+        t = tri if every else tri[ok]
         box = np.stack([t[:, :, 0].min(1), t[:, :, 0].max(1), t[:, :, 1].min(1), t[:, :, 1].max(1)], axis=1)
 
         def rows(x):
             x = np.asarray(x)
-            return x[ok] if x.ndim and len(x) == K else x
+            return x[ok] if not every and x.ndim and len(x) == K else x
 
         code = KINDS.index(kind) if isinstance(kind, str) else rows(kind)
         D = revolution_bounds(rows(R), rows(r), (rows(uspan[0]), rows(uspan[1])), (rows(vspan[0]), rows(vspan[1])),
                               box, code, rows(native))
-        out[ok] = triangle_ratio(D, 8.0 * eps[ok], t, iterations=4)
+        ratio = triangle_ratio(D, 8.0 * (eps if every else eps[ok]), t, iterations=4)
+        if every:
+            return ratio
+        out[ok] = ratio
     return out
