@@ -12,7 +12,7 @@ colouring there is (the walk reaches every triangle of a triangulation) and fail
 same inconsistency (an odd cycle).  Exact duplicate points only (``merge_tol == 0``);
 inputs are validated by the caller.
 """
-from libc.math cimport sqrt
+from libc.math cimport sqrt, hypot
 
 import numpy as np
 
@@ -366,6 +366,101 @@ def inside_counts(double[:, ::1] uv, double[:, ::1] lo, double[:, ::1] hi, long[
                     crossings[q] += 1
                 if cross == 0 and px >= xmin and px <= xmax:
                     on[q] = 1
+
+
+#: the relative band around the gap within which grid_keep leaves the distance test
+#: to numpy (its hypot may round differently from the C library's, by an ulp or two)
+cdef double _DOUBT = 1e-12
+
+
+def grid_keep(const double[:, ::1] uv, const long[::1] gid, const double[:, ::1] scale,
+              const double[:, ::1] pts, const long[:, ::1] segs, double gap,
+              unsigned char[::1] keep, unsigned char[::1] doubt):
+    """``domain.grid_points_many``'s tests of the candidates ``uv (N, 2)`` (grid
+    ``gid[q]`` of each, its metric ``scale[gid[q]]``), every pair formed (the caller
+    keeps ``N * S`` small): ``keep[q]`` 1 when the point is strictly inside the boundary
+    ``pts, segs`` (``domain.inside_domain``'s even-odd rule, boundary excluded: the same
+    pairs, those whose v-range holds the point, and the same floating-point operations)
+    and, when ``gap > 0``, at distance ``>= gap`` from every segment
+    (``domain.point_segment_distance``'s operations in the scaled coordinates, but the
+    C library's ``hypot``).  ``doubt[q]`` 1 (and ``keep[q]`` 0) where a segment's
+    distance lies within a relative :data:`_DOUBT` of ``gap`` and none is surely nearer:
+    the caller decides those with numpy's distance."""
+    cdef Py_ssize_t N = uv.shape[0], S = segs.shape[0], q, s
+    cdef double px, py, ax, ay, bx, by, lx, ly, hx, hy, cross, xmin, xmax
+    cdef double su, sv, Px, Py, Ax, Ay, Bx, By, abx, aby, apx, apy, den, num, t, d
+    cdef double lo_gap = gap * (1.0 - _DOUBT), hi_gap = gap * (1.0 + _DOUBT)
+    cdef long count
+    cdef bint on, near, unsure
+    with nogil:
+        for q in range(N):
+            px = uv[q, 0]
+            py = uv[q, 1]
+            count = 0
+            on = False
+            for s in range(S):
+                ax = pts[segs[s, 0], 0]
+                ay = pts[segs[s, 0], 1]
+                bx = pts[segs[s, 1], 0]
+                by = pts[segs[s, 1], 1]
+                if ay <= by:  # the lower end first (inside_domain's lo, hi)
+                    lx, ly, hx, hy = ax, ay, bx, by
+                else:
+                    lx, ly, hx, hy = bx, by, ax, ay
+                if not (ly <= py and py <= hy):  # not a pair of the sorted sweep
+                    continue
+                xmin = lx if lx <= hx else hx
+                xmax = lx if lx >= hx else hx
+                cross = (hx - lx) * (py - ly) - (hy - ly) * (px - lx)
+                if ly <= py and py < hy and cross > 0:
+                    count += 1
+                if cross == 0 and px >= xmin and px <= xmax:
+                    on = True
+            keep[q] = 0
+            doubt[q] = 0
+            if on or count % 2 == 0:
+                continue
+            if not gap > 0:
+                keep[q] = 1
+                continue
+            su = scale[gid[q], 0]
+            sv = scale[gid[q], 1]
+            Px = px * su
+            Py = py * sv
+            near = False
+            unsure = False
+            for s in range(S):
+                Ax = pts[segs[s, 0], 0] * su
+                Ay = pts[segs[s, 0], 1] * sv
+                Bx = pts[segs[s, 1], 0] * su
+                By = pts[segs[s, 1], 1] * sv
+                # farther than the gap along an axis (with room for rounding): not near
+                if ((Ax if Ax <= Bx else Bx) - Px > hi_gap or Px - (Ax if Ax >= Bx else Bx) > hi_gap
+                        or (Ay if Ay <= By else By) - Py > hi_gap or Py - (Ay if Ay >= By else By) > hi_gap):
+                    continue
+                abx = Bx - Ax
+                aby = By - Ay
+                apx = Px - Ax
+                apy = Py - Ay
+                den = abx * abx + aby * aby
+                num = apx * abx + apy * aby
+                t = num / den if den > 0 else 0.0
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+                d = hypot(apx - t * abx, apy - t * aby)
+                if d < lo_gap:
+                    near = True
+                    break
+                if d <= hi_gap:
+                    unsure = True
+            if near:
+                continue
+            if unsure:
+                doubt[q] = 1
+            else:
+                keep[q] = 1
 
 
 def crossing_pairs_all(const double[:, ::1] a, const double[:, ::1] b, const double[:, ::1] mid,

@@ -79,6 +79,11 @@ __all__ = [
 # Work-array budget (number of point/segment pairs handled at once).  A memory knob,
 # not a tolerance.
 _PAIR_BUDGET = 1 << 21
+
+#: grid_points_many tests every (candidate, boundary segment) pair in one compiled loop up
+#: to this many pairs (beyond, the sorted sweep and the k-d tree of its numpy path cost
+#: less than all pairs)
+_GRID_BRUTE_PAIRS = 1 << 17
 # refine stops, uncertified, after this many rounds in a row without progress: no fewer
 # failing triangles than the round before, and none of the failing ratios (sorted, the
 # k-th smallest against the k-th smallest) lower by a share _STALL_GAIN.  Progress is a
@@ -396,6 +401,44 @@ def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarr
         scales.append(_as_scale(scale))
     if not cand:
         return []
+    if _cdomain is not None and sum(len(c) for c in cand) * len(segs) <= _GRID_BRUTE_PAIRS:
+        return _grid_points_many_compiled(cand, scales, pts, segs, gap)
+    return _grid_points_many_numpy(cand, scales, pts, segs, gap)
+
+
+def _grid_points_many_compiled(cand: list, scales: list, pts: np.ndarray, segs: np.ndarray, gap: float) -> list:
+    """:func:`grid_points_many` of validated candidates (``cand``: one ``(N_i, 2)`` per
+    grid, ``scales``: its ``(2,)`` metric) by one compiled loop over every (point,
+    segment) pair (``ratess._cdomain.grid_keep``: the inside test's operations, and the
+    distance's but for the C library's ``hypot``); the points whose distance it finds
+    within rounding of ``gap`` are decided by :func:`distance_to_segments`, as
+    :func:`_grid_points_many_numpy` decides every point.  The same arrays as that
+    reference (``tests/test_domain.py``)."""
+    allc = cand[0] if len(cand) == 1 else np.concatenate(cand)
+    n = len(allc)
+    keep = np.zeros(n, dtype=bool)
+    doubt = np.zeros(n, dtype=bool)
+    gid = np.repeat(np.arange(len(cand), dtype=np.int64), [len(c) for c in cand])
+    _cdomain.grid_keep(np.ascontiguousarray(allc), gid, np.ascontiguousarray(np.stack(scales)), pts,
+                       np.ascontiguousarray(segs, dtype=np.int64), gap, keep.view(np.uint8), doubt.view(np.uint8))
+    out = []
+    pos = 0
+    unsure = bool(doubt.any())
+    for uv, sc in zip(cand, scales):
+        k = keep[pos:pos + len(uv)]
+        if unsure:
+            dq = np.flatnonzero(doubt[pos:pos + len(uv)])
+            if len(dq):
+                k[dq] = distance_to_segments(uv[dq], pts, segs, scale=sc, max_distance=gap) >= gap
+        pos += len(uv)
+        out.append(uv[k])
+    return out
+
+
+def _grid_points_many_numpy(cand: list, scales: list, pts: np.ndarray, segs: np.ndarray, gap: float) -> list:
+    """:func:`grid_points_many` of validated candidates in numpy (the reference of
+    :func:`_grid_points_many_compiled`, and the path for many pairs: a sorted sweep for
+    the inside test, a k-d tree for the distances)."""
     allc = np.concatenate(cand)
     keep_all = inside_domain(allc, pts, segs, on_boundary=False)
     out = []

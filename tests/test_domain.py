@@ -274,6 +274,66 @@ def test_grid_points_matches_naive():
         D.grid_points(u, v, pts, segs, -0.1)
 
 
+@pytest.mark.skipif(not D.COMPILED, reason="ratess._cdomain is not built")
+@given(seed=st.integers(0, 10**6), G=st.integers(1, 4), gap=st.sampled_from([0.0, 0.05, 0.1, 0.25]),
+       on_lines=st.booleans(), scaled=st.booleans())
+def test_compiled_grid_points_equal_numpy(seed, G, gap, on_lines, scaled):
+    """grid_points_many's compiled loop against its numpy path (the sorted sweep and the
+    k-d tree), array for array: an L-shaped domain with a hole, its corners on grid
+    lines or at exactly ``gap`` from them (``on_lines``: the points on the boundary and
+    the distances equal to the gap that the compiled loop leaves to numpy's distance),
+    a metric per grid."""
+    rng = np.random.default_rng(seed)
+    q = 0.125 * rng.integers(1, 5)  # the L's notch, a multiple of the grid spacing below
+    outer = sample_polyline([(0, 0), (2, 0), (2, q), (q, q), (q, 2), (0, 2)], list(rng.integers(1, 8, 6)))
+    c = rng.uniform(0.3, 0.6) if not on_lines else 0.5
+    hole = np.array([[c, c], [c, c + 0.2], [c + 0.2, c + 0.2], [c + 0.2, c]])
+    pts = np.vstack([outer, hole])
+    segs = np.vstack([loop_segments(0, len(outer)), loop_segments(len(outer), 4)])
+    grids = []
+    for _ in range(G):
+        if on_lines:  # lines through the corners, and at exactly gap (times the metric) off them
+            sc = (1.0, 1.0) if not scaled else (2.0, 0.5)
+            base = np.arange(0.0, 2.01, 0.125)
+            u = np.unique(np.concatenate([base, base + gap / sc[0], base - gap / sc[0]]))
+            v = np.unique(np.concatenate([base, base + gap / sc[1], base - gap / sc[1]]))
+        else:
+            sc = tuple(rng.uniform(0.5, 20.0, 2)) if scaled else (1.0, 1.0)
+            u = np.linspace(*np.sort(rng.uniform(-0.2, 2.2, 2)), int(rng.integers(2, 30)))
+            v = np.linspace(*np.sort(rng.uniform(-0.2, 2.2, 2)), int(rng.integers(2, 30)))
+        grids.append((u, v, sc))
+    cand = [D._grid_candidates(u, v) for u, v, _ in grids]
+    scales = [D._as_scale(sc) for _, _, sc in grids]
+    pts = D._as_points(pts, "points")
+    got = D._grid_points_many_compiled(cand, scales, pts, segs, gap)
+    ref = D._grid_points_many_numpy(cand, scales, pts, segs, gap)
+    assert len(got) == len(ref) == G
+    for a, b in zip(got, ref):
+        assert a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.skipif(not D.COMPILED, reason="ratess._cdomain is not built")
+def test_compiled_grid_points_leave_the_gap_itself_to_numpy(monkeypatch):
+    """A grid point at exactly ``gap`` from the boundary is kept (``>= gap``), by numpy's
+    distance: the compiled loop's hypot is the C library's, so it hands such points
+    over instead of deciding them."""
+    pts = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    segs = loop_segments(0, 4)
+    u = np.array([0.25, 0.5])  # 0.25: exactly the gap from the side u = 0
+    v = np.array([0.5])
+    asked = []
+    real = D.distance_to_segments
+
+    def spy(uv, *a, **k):
+        asked.append(np.array(uv))
+        return real(uv, *a, **k)
+
+    monkeypatch.setattr(D, "distance_to_segments", spy)
+    got = D.grid_points_many([(u, v, 1.0)], pts, segs, 0.25)
+    assert np.array_equal(got[0], [[0.25, 0.5], [0.5, 0.5]])
+    assert len(asked) == 1 and np.array_equal(asked[0], [[0.25, 0.5]])
+
+
 # ------------------------------------------------------------------------ triangulate
 
 
