@@ -368,6 +368,36 @@ def inside_counts(double[:, ::1] uv, double[:, ::1] lo, double[:, ::1] hi, long[
                     on[q] = 1
 
 
+def boundary_columns(const long[::1] edges, const long[::1] counts, const unsigned char[::1] revs,
+                     const long[::1] loop_n, long[:, ::1] keys, long[:, ::1] segs, long[:, ::1] owner):
+    """The index columns of ``meshing._Tessellator.boundary`` (its numpy reference:
+    ``meshing._boundary_columns_numpy``): per use ``u`` (edge ``edges[u]``, ``counts[u]``
+    points, walked against the edge where ``revs[u]``) its points' ``keys`` (edge, sample
+    index) and ``owner`` (edge, interval index), then each loop's (``loop_n`` points in
+    a row) closed chain of ``segs``; every array ``(B, 2)``, ``B`` the counts' sum."""
+    cdef Py_ssize_t U = counts.shape[0], L = loop_n.shape[0], u, j, l, i, pos = 0, first = 0
+    cdef long c, e, n
+    for u in range(U):
+        c = counts[u]
+        e = edges[u]
+        for j in range(c):
+            keys[pos, 0] = e
+            owner[pos, 0] = e
+            if revs[u]:
+                keys[pos, 1] = c - j
+                owner[pos, 1] = c - 1 - j
+            else:
+                keys[pos, 1] = j
+                owner[pos, 1] = j
+            pos += 1
+    for l in range(L):
+        n = loop_n[l]
+        for i in range(first, first + n):
+            segs[i, 0] = i
+            segs[i, 1] = first + (i - first + 1) % n
+        first += n
+
+
 #: the relative band around the gap within which grid_keep leaves the distance test
 #: to numpy (its hypot may round differently from the C library's, by an ulp or two)
 cdef double _DOUBT = 1e-12

@@ -73,8 +73,9 @@ except ImportError:  # pragma: no cover - exercised where the extension is not b
 try:  # the certificate's cell lookups in C (ratess/_cdomain.pyx; optional: else _cell_bounds_numpy)
     from ._cdomain import cell_bounds as _compiled_cell_bounds
     from ._cdomain import seed_bounds as _compiled_seed_bounds
+    from ._cdomain import boundary_columns as _compiled_boundary_columns
 except ImportError:  # pragma: no cover - exercised where the extension is not built
-    _compiled_cell_bounds = _compiled_seed_bounds = None
+    _compiled_cell_bounds = _compiled_seed_bounds = _compiled_boundary_columns = None
 
 log = logging.getLogger(__name__)
 
@@ -2176,6 +2177,30 @@ def _plan_faces_all(model: Model, faces: list, tol: float, method: str, shares: 
     return plans
 
 
+def _boundary_columns_numpy(edges: list, counts: list, revs: list, loop_n: list):
+    """The index columns of :meth:`_Tessellator.boundary` in numpy (the reference of
+    ``ratess._cdomain.boundary_columns``): per use (its edge, its point count ``K - 1``,
+    whether it is walked against the edge) its points' ``keys`` (edge, sample index) and
+    ``owner`` (edge, index of the interval starting there), and the loops' (``loop_n``
+    points each, in a row) closed chains ``segs``; each ``(B, 2)`` int64."""
+    cnt = np.array(counts, dtype=np.int64)
+    B = int(cnt.sum())
+    e_col = np.repeat(np.array(edges, dtype=np.int64), cnt)
+    c_col = np.repeat(cnt, cnt)
+    r_col = np.repeat(np.array(revs, dtype=bool), cnt)
+    j = np.arange(B) - np.repeat(np.cumsum(cnt) - cnt, cnt)  # position within its use
+    # sample index: j along the edge, K - 1 - j against it; the interval starting at
+    # each point: j along, the one between samples K - 2 - j and K - 1 - j against
+    idx = np.where(r_col, c_col - j, j)
+    own = np.where(r_col, c_col - 1 - j, j)
+    ln = np.array(loop_n, dtype=np.int64)
+    first = np.repeat(np.cumsum(ln) - ln, ln)  # each point's loop start
+    size = np.repeat(ln, ln)
+    i = np.arange(B)
+    segs = np.stack([i, first + (i - first + 1) % size], axis=1)
+    return np.stack([e_col, idx], axis=1), segs, np.stack([e_col, own], axis=1)
+
+
 def _weighted_cuts(weights: list, c: int) -> list[tuple[int, int]]:
     """At most ``c`` consecutive ranges ``[a, b)`` covering ``range(len(weights))``,
     none empty, each ending where the running sum of the (positive) ``weights`` first
@@ -2715,23 +2740,17 @@ class _Tessellator:
                 revs.append(rev)
                 n += len(uv) - 1
             loop_n.append(n)
-        cnt = np.array(counts, dtype=np.int64)
-        B = int(cnt.sum())
-        e_col = np.repeat(np.array(edges, dtype=np.int64), cnt)
-        c_col = np.repeat(cnt, cnt)
-        r_col = np.repeat(np.array(revs, dtype=bool), cnt)
-        j = np.arange(B) - np.repeat(np.cumsum(cnt) - cnt, cnt)  # position within its use
-        # sample index: j along the edge, K - 1 - j against it; the interval starting at
-        # each point: j along, the one between samples K - 2 - j and K - 1 - j against
-        idx = np.where(r_col, c_col - j, j)
-        own = np.where(r_col, c_col - 1 - j, j)
-        ln = np.array(loop_n, dtype=np.int64)
-        first = np.repeat(np.cumsum(ln) - ln, ln)  # each point's loop start
-        size = np.repeat(ln, ln)
-        i = np.arange(B)
-        segs = np.stack([i, first + (i - first + 1) % size], axis=1)
-        return (np.concatenate(pts), np.stack([e_col, idx], axis=1), segs,
-                np.stack([e_col, own], axis=1))
+        if _compiled_boundary_columns is not None:
+            B = sum(counts)
+            keys = np.empty((B, 2), dtype=np.int64)
+            segs = np.empty((B, 2), dtype=np.int64)
+            owner = np.empty((B, 2), dtype=np.int64)
+            _compiled_boundary_columns(np.array(edges, dtype=np.int64), np.array(counts, dtype=np.int64),
+                                       np.array(revs, dtype=np.uint8), np.array(loop_n, dtype=np.int64),
+                                       keys, segs, owner)
+        else:
+            keys, segs, owner = _boundary_columns_numpy(edges, counts, revs, loop_n)
+        return np.concatenate(pts), keys, segs, owner
 
     def _orientations(self, loop) -> list[bool]:
         """The direction to walk each use of a loop.  The B-rep's own orientation flags

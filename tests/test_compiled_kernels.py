@@ -934,3 +934,28 @@ def test_cell_bounds_fall_back_on_tables_it_cannot_read(cell_plans):
     got = M._cell_bounds(odd, odd, tri * sc, sc, touches, 1e-12, 1e-12)
     want = M._cell_bounds_numpy(plan, plan, tri * sc, sc, touches, 1e-12, 1e-12)
     assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want))
+
+
+@needs_domain_kernel
+@given(seed=st.integers(0, 10**6), L=st.integers(1, 4))
+def test_compiled_boundary_columns_equal_numpy(seed, L):
+    """The boundary polylines' index columns (session 30) against their numpy
+    reference, array for array: loops of one to several uses, each walked along or
+    against its edge, uses of one point (a two-sample edge) and of many."""
+    from ratess import meshing as M
+
+    rng = np.random.default_rng(seed)
+    edges, counts, revs, loop_n = [], [], [], []
+    for _ in range(L):
+        U = int(rng.integers(1, 7))
+        c = [int(x) for x in rng.integers(1, 12, U)]
+        edges += [int(x) for x in rng.integers(0, 500, U)]
+        counts += c
+        revs += [bool(x) for x in rng.random(U) < 0.5]
+        loop_n.append(sum(c))
+    B = sum(counts)
+    got = [np.empty((B, 2), dtype=np.int64) for _ in range(3)]
+    M._compiled_boundary_columns(np.array(edges, dtype=np.int64), np.array(counts, dtype=np.int64),
+                                 np.array(revs, dtype=np.uint8), np.array(loop_n, dtype=np.int64), *got)
+    want = M._boundary_columns_numpy(edges, counts, revs, loop_n)
+    assert all(g.dtype == w.dtype and g.tobytes() == w.tobytes() for g, w in zip(got, want))
