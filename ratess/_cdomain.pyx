@@ -11,6 +11,11 @@ across an edge that lies on an odd number of boundary segments.  Both give the o
 colouring there is (the walk reaches every triangle of a triangulation) and fail on the
 same inconsistency (an odd cycle).  Exact duplicate points only (``merge_tol == 0``);
 inputs are validated by the caller.
+
+Later loops here, each with its numpy reference: the even-odd pair loop of
+``inside_domain``, the boundary crossings, the certificate's cell lookups, and (session
+30) the boundary polylines' index columns (:func:`boundary_columns`) and the grid points'
+inside and gap tests (:func:`grid_keep`).
 """
 from libc.math cimport sqrt, hypot
 

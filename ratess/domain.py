@@ -390,7 +390,9 @@ def grid_points_many(grids, points, boundary_segments, min_gap) -> list[np.ndarr
     looks at the segments whose bounding box comes within ``min_gap`` (in that grid's
     metric, with a margin) of the box of its remaining points: every segment nearer
     than ``min_gap`` to one of them is among those, so the nearest distance is the same
-    exact value wherever it is below ``min_gap`` and above it either way."""
+    exact value wherever it is below ``min_gap`` and above it either way.  Up to
+    :data:`_GRID_BRUTE_PAIRS` (candidate, segment) pairs, one compiled loop tests every
+    pair instead, with the same results (:func:`_grid_points_many_compiled`)."""
     gap = _as_nonneg(min_gap, "min_gap")
     pts = _as_points(points, "points")
     segs = _as_segments(boundary_segments, len(pts), "boundary_segments")
