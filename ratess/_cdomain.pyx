@@ -447,7 +447,7 @@ def grid_keep(const double[:, ::1] uv, const long[::1] gid, const double[:, ::1]
                 xmin = lx if lx <= hx else hx
                 xmax = lx if lx >= hx else hx
                 cross = (hx - lx) * (py - ly) - (hy - ly) * (px - lx)
-                if ly <= py and py < hy and cross > 0:
+                if py < hy and cross > 0:  # (ly <= py holds here)
                     count += 1
                 if cross == 0 and px >= xmin and px <= xmax:
                     on = True

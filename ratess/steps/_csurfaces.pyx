@@ -410,20 +410,6 @@ cdef double _PI = 3.141592653589793
 cdef double _HALF_PI = 0.5 * 3.141592653589793
 
 
-cdef inline double _nmax(double a, double b) noexcept nogil:
-    # np.maximum: NaN when either is
-    if a != a:
-        return a
-    return a if a >= b else b
-
-
-cdef inline double _nmin(double a, double b) noexcept nogil:
-    # np.minimum: NaN when either is
-    if a != a:
-        return a
-    return a if a <= b else b
-
-
 cdef inline bint _has_angle(double t, double lo, double hi) noexcept nogil:
     # revolution._cos_sin_ranges.has: an angle t + 2 pi n inside [lo, hi]
     cdef double n = ceil((lo - t) / _TWO_PI)
@@ -446,7 +432,7 @@ def revolution_bounds_native(const double[::1] R, const double[::1] r, const lon
     for i in range(K):
         if code[i] >= 2:  # cylinder (sin a = 0) and cone (r = a)
             sa = sin(r[i]) if code[i] == 3 else 0.0
-            rho = _nmax(fabs(R[i] + box[i, 2] * sa), fabs(R[i] + box[i, 3] * sa))
+            rho = _maxn(fabs(R[i] + box[i, 2] * sa), fabs(R[i] + box[i, 3] * sa))
             out[i, 0] = rho
             out[i, 1] = fabs(sa)
             out[i, 2] = 0.0
@@ -455,13 +441,13 @@ def revolution_bounds_native(const double[::1] R, const double[::1] r, const lon
             hi = box[i, 3]
             cl = cos(lo)
             ch = cos(hi)
-            cmax = 1.0 if _has_angle(0.0, lo, hi) else _nmax(cl, ch)
-            cmin = -1.0 if _has_angle(_PI, lo, hi) else _nmin(cl, ch)
+            cmax = 1.0 if _has_angle(0.0, lo, hi) else _maxn(cl, ch)
+            cmin = -1.0 if _has_angle(_PI, lo, hi) else _minn(cl, ch)
             if _has_angle(_HALF_PI, lo, hi) or _has_angle(-_HALF_PI, lo, hi):
                 smax = 1.0
             else:
-                smax = _nmax(fabs(sin(lo)), fabs(sin(hi)))
-            rho = _nmax(fabs(R[i] + r[i] * cmax), fabs(R[i] + r[i] * cmin))
+                smax = _maxn(fabs(sin(lo)), fabs(sin(hi)))
+            rho = _maxn(fabs(R[i] + r[i] * cmax), fabs(R[i] + r[i] * cmin))
             out[i, 0] = rho
             out[i, 1] = r[i] * smax
             out[i, 2] = r[i]

@@ -285,9 +285,9 @@ def revolution_ratio(R, r, uspan, vspan, tri_uv: np.ndarray, eps: np.ndarray, ki
     tri = np.asarray(tri_uv, dtype=np.float64)
     K = len(tri)
     eps = np.broadcast_to(np.asarray(eps, dtype=np.float64), (K,))
-    out = np.full(K, np.inf)
     ok = eps > 0
     every = K > 0 and bool(ok.all())  # (the usual case: no row to leave out)
+    out = None if every else np.full(K, np.inf)
     if every or ok.any():
         t = tri if every else tri[ok]
         box = np.stack([t[:, :, 0].min(1), t[:, :, 0].max(1), t[:, :, 1].min(1), t[:, :, 1].max(1)], axis=1)
